@@ -1,0 +1,20 @@
+"""neuroavoid: obstacle avoidance for redundant arms with two recurrent neural networks.
+
+The method of Hu, Wang and Zhang: a general projection neural network (GPNN) finds the critical
+points between links and convex obstacles, an improved dual neural network (IDNN) solves the
+joint-velocity QP with a smoothed escape constraint.  MuJoCo supplies kinematics and ground truth.
+"""
+
+from neuroavoid.arm import ArmAdapter, LinkSpec
+from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError, UnknownNameError
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ArmAdapter",
+    "LinkSpec",
+    "NeuroavoidError",
+    "UnknownNameError",
+    "GeometryError",
+    "ParameterError",
+]

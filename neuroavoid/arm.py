@@ -1,0 +1,213 @@
+"""Arm adapter: end-effector and link-segment kinematics of any MJCF arm.
+
+The adapter is built once from a model and names; every name is looked up at construction, so a
+typo fails at once with the list of valid names.  Per control tick, :meth:`ArmAdapter.update`
+runs the cheapest MuJoCo calls that make positions and Jacobians valid, and the accessors only read.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from neuroavoid.errors import GeometryError, NeuroavoidError, UnknownNameError
+
+__all__ = ["LinkSpec", "ArmAdapter"]
+
+_MIN_LINK_LENGTH = 1e-6  # [m]
+
+
+@dataclass(frozen=True)
+class LinkSpec:
+    """One link of the arm, modelled as a segment (the paper's link) with a capsule radius.
+
+    Attributes:
+        name: label used in logs and errors.
+        start: site or body name at the first end (a body stands for its origin).
+        end: site or body name at the second end.
+        radius: capsule radius around the segment, in [m]; clearance = distance - radius.
+        body: body the segment is rigidly fixed to, whose Jacobian moves its points; defaults to
+            the body of ``start``.
+    """
+
+    name: str
+    start: str
+    end: str
+    radius: float = 0.0
+    body: str | None = None
+
+
+def _names(model: mujoco.MjModel, objtype: mujoco.mjtObj, count: int) -> list[str]:
+    return [mujoco.mj_id2name(model, objtype, i) or "" for i in range(count)]
+
+
+def _lookup(model: mujoco.MjModel, objtype: mujoco.mjtObj, kind: str, count: int, name: str) -> int:
+    idx = mujoco.mj_name2id(model, objtype, name)
+    if idx < 0:
+        raise UnknownNameError(kind, name, _names(model, objtype, count))
+    return int(idx)
+
+
+class ArmAdapter:
+    """Kinematics of an arm: end-effector position and Jacobian, link segments, point Jacobians.
+
+    Args:
+        model: the MuJoCo model.
+        joints: names of the arm's 1-dof joints (hinge or slide), in chain order; n = len(joints).
+        ee_site: name of the end-effector site.
+        links: the link segments checked against obstacles.
+
+    Raises:
+        UnknownNameError: a joint, site or body name is not in the model.
+        GeometryError: a link has zero length at the model's reference pose.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        joints: Sequence[str],
+        ee_site: str,
+        links: Sequence[LinkSpec],
+    ) -> None:
+        self.model = model
+        if len(joints) == 0:
+            raise NeuroavoidError("an arm needs at least one joint; got an empty joint list")
+        self.joint_names = tuple(joints)
+        self.joint_ids = np.array(
+            [_lookup(model, mujoco.mjtObj.mjOBJ_JOINT, "joint", model.njnt, j) for j in joints]
+        )
+        for name, jid in zip(joints, self.joint_ids, strict=True):
+            jtype = int(model.jnt_type[jid])
+            if jtype not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
+                raise NeuroavoidError(
+                    f"joint {name!r} is of type {mujoco.mjtJoint(jtype).name}; the arm adapter "
+                    "takes hinge and slide joints only"
+                )
+        self.qpos_adr = model.jnt_qposadr[self.joint_ids].copy()
+        self.dof_adr = model.jnt_dofadr[self.joint_ids].copy()
+        self.ee_site = ee_site
+        self.ee_site_id = _lookup(model, mujoco.mjtObj.mjOBJ_SITE, "site", model.nsite, ee_site)
+        self.links = tuple(links)
+        self._ends = [(self._endpoint(spec.start), self._endpoint(spec.end)) for spec in links]
+        self.link_body_ids = np.array(
+            [
+                _lookup(model, mujoco.mjtObj.mjOBJ_BODY, "body", model.nbody, spec.body)
+                if spec.body is not None
+                else self._endpoint_body(end[0])
+                for spec, end in zip(links, self._ends, strict=True)
+            ],
+            dtype=int,
+        )
+        self.radii = np.array([spec.radius for spec in links], dtype=float)
+        if np.any(~np.isfinite(self.radii)) or np.any(self.radii < 0):
+            raise GeometryError(f"link radii must be finite and >= 0, got {self.radii.tolist()}")
+        self._jacp = np.zeros((3, model.nv))
+        self._check_link_lengths()
+
+    @property
+    def n(self) -> int:
+        """Number of arm joints."""
+        return len(self.joint_names)
+
+    @property
+    def link_names(self) -> tuple[str, ...]:
+        return tuple(spec.name for spec in self.links)
+
+    # -- construction helpers -------------------------------------------------------------------
+
+    def _endpoint(self, name: str) -> tuple[str, int]:
+        sid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, name)
+        if sid >= 0:
+            return ("site", int(sid))
+        bid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)
+        if bid >= 0:
+            return ("body", int(bid))
+        valid = _names(self.model, mujoco.mjtObj.mjOBJ_SITE, self.model.nsite) + _names(
+            self.model, mujoco.mjtObj.mjOBJ_BODY, self.model.nbody
+        )
+        raise UnknownNameError("site or body", name, valid)
+
+    def _endpoint_body(self, end: tuple[str, int]) -> int:
+        kind, idx = end
+        return int(self.model.site_bodyid[idx]) if kind == "site" else idx
+
+    def _check_link_lengths(self) -> None:
+        data = mujoco.MjData(self.model)
+        mujoco.mj_kinematics(self.model, data)
+        for spec, seg in zip(self.links, self.segments(data), strict=True):
+            length = float(np.linalg.norm(seg[1] - seg[0]))
+            if length < _MIN_LINK_LENGTH:
+                raise GeometryError(
+                    f"link {spec.name!r} from {spec.start!r} to {spec.end!r} has length "
+                    f"{length:.3g} m at the reference pose; a link segment needs two distinct "
+                    "ends (pick other sites)"
+                )
+
+    # -- per tick -------------------------------------------------------------------------------
+
+    def update(self, data: mujoco.MjData) -> None:
+        """Make positions and Jacobians valid for ``data.qpos``.
+
+        ``mj_kinematics`` gives the frames; ``mj_comPos`` the ``cdof`` that ``mj_jac`` reads.
+        This is cheaper than ``mj_forward``, which would also run dynamics.
+        """
+        mujoco.mj_kinematics(self.model, data)
+        mujoco.mj_comPos(self.model, data)
+
+    def q(self, data: mujoco.MjData) -> NDArray[np.float64]:
+        """Arm joint positions, shape (n,)."""
+        return data.qpos[self.qpos_adr].copy()
+
+    def qdot(self, data: mujoco.MjData) -> NDArray[np.float64]:
+        """Arm joint velocities, shape (n,)."""
+        return data.qvel[self.dof_adr].copy()
+
+    def ee_position(self, data: mujoco.MjData) -> NDArray[np.float64]:
+        """End-effector site position in the world frame, shape (3,), in [m]."""
+        return data.site_xpos[self.ee_site_id].copy()
+
+    def ee_jacobian(self, data: mujoco.MjData, rotation: bool = False) -> NDArray[np.float64]:
+        """End-effector Jacobian: shape (3, n), or (6, n) with the rotational rows below."""
+        jacp = np.zeros((3, self.model.nv))
+        jacr = np.zeros((3, self.model.nv)) if rotation else None
+        mujoco.mj_jacSite(self.model, data, jacp, jacr, self.ee_site_id)
+        if jacr is None:
+            return jacp[:, self.dof_adr]
+        return np.vstack([jacp[:, self.dof_adr], jacr[:, self.dof_adr]])
+
+    def segments(self, data: mujoco.MjData) -> NDArray[np.float64]:
+        """Link segment endpoints in the world frame, shape (p, 2, 3), in [m]."""
+        out = np.empty((len(self._ends), 2, 3))
+        for i, ends in enumerate(self._ends):
+            for j, (kind, idx) in enumerate(ends):
+                out[i, j] = data.site_xpos[idx] if kind == "site" else data.xpos[idx]
+        return out
+
+    def point_jacobian(
+        self, data: mujoco.MjData, link: int, point: ArrayLike
+    ) -> NDArray[np.float64]:
+        """Translational Jacobian of a world point moving with link ``link``, shape (3, n)."""
+        mujoco.mj_jac(
+            self.model,
+            data,
+            self._jacp,
+            None,
+            np.asarray(point, dtype=float),
+            int(self.link_body_ids[link]),
+        )
+        return self._jacp[:, self.dof_adr].copy()
+
+    def point_jacobians(
+        self, data: mujoco.MjData, links: ArrayLike, points: ArrayLike
+    ) -> NDArray[np.float64]:
+        """Jacobians of several points, one per (link index, point) pair: shape (k, 3, n)."""
+        links = np.asarray(links, dtype=int)
+        points = np.asarray(points, dtype=float).reshape(-1, 3)
+        out = np.empty((len(links), 3, self.n))
+        for k, (link, point) in enumerate(zip(links, points, strict=True)):
+            out[k] = self.point_jacobian(data, int(link), point)
+        return out

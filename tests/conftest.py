@@ -1,0 +1,26 @@
+"""Shared fixtures: the bundled PA10-7C model."""
+
+from __future__ import annotations
+
+import mujoco
+import pytest
+
+from neuroavoid.pa10 import SCENE_XML, pa10_arm
+
+
+@pytest.fixture
+def pa10_model() -> mujoco.MjModel:
+    return mujoco.MjModel.from_xml_path(str(SCENE_XML))
+
+
+@pytest.fixture
+def pa10_data(pa10_model: mujoco.MjModel) -> mujoco.MjData:
+    data = mujoco.MjData(pa10_model)
+    mujoco.mj_resetDataKeyframe(pa10_model, data, pa10_model.key("home").id)
+    mujoco.mj_forward(pa10_model, data)
+    return data
+
+
+@pytest.fixture
+def pa10(pa10_model: mujoco.MjModel):
+    return pa10_arm(pa10_model)

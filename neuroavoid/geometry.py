@@ -1,0 +1,176 @@
+"""Convex obstacles as polytopes ``A x <= e`` (rows of ``A`` of unit length).
+
+Polytopes are plain data: built from vertices (convex hull), from half-spaces, or from a MuJoCo
+box or mesh geom at its current world pose, and moved rigidly with :meth:`Polytope.transformed`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import linprog
+from scipy.spatial import ConvexHull, QhullError
+
+from neuroavoid.errors import GeometryError
+
+__all__ = ["Polytope", "pad_polytopes"]
+
+_PLANE_TOL = 1e-9  # two hull facets closer than this in (normal, offset) are one plane
+
+
+@dataclass(frozen=True)
+class Polytope:
+    """A bounded convex polyhedron ``{x : A x <= e}`` with unit-length rows of ``A``.
+
+    Attributes:
+        A: outward facet normals, shape (q, 3).
+        e: facet offsets, shape (q,), in [m].
+        vertices: the vertices, shape (k, 3), in [m], when known.
+    """
+
+    A: NDArray[np.float64]
+    e: NDArray[np.float64]
+    vertices: NDArray[np.float64] | None = None
+
+    @property
+    def n_facets(self) -> int:
+        return int(self.A.shape[0])
+
+    @classmethod
+    def from_vertices(cls, points: ArrayLike) -> Polytope:
+        """Convex hull of points, shape (k, 3) with k >= 4 not all coplanar.
+
+        Raises:
+            GeometryError: NaN or infinite coordinates, fewer than 4 points, or a flat point set.
+        """
+        pts = np.asarray(points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            raise GeometryError(f"vertices must have shape (k, 3), got {pts.shape}")
+        if not np.all(np.isfinite(pts)):
+            raise GeometryError("obstacle vertices contain NaN or infinite coordinates")
+        if len(pts) < 4:
+            raise GeometryError(
+                f"a convex obstacle needs at least 4 non-coplanar vertices, got {len(pts)}"
+            )
+        try:
+            hull = ConvexHull(pts)
+        except QhullError as exc:
+            raise GeometryError(
+                "obstacle vertices span no volume (all coplanar or collinear); give at least 4 "
+                "non-coplanar points"
+            ) from exc
+        if hull.volume < 1e-12:
+            raise GeometryError(f"obstacle has no volume ({hull.volume:.3g} m^3)")
+        eq = _unique_planes(hull.equations)
+        return cls(A=eq[:, :3].copy(), e=-eq[:, 3].copy(), vertices=pts[hull.vertices].copy())
+
+    @classmethod
+    def from_halfspaces(cls, A: ArrayLike, e: ArrayLike) -> Polytope:
+        """Polytope from ``A x <= e``; rows are normalised.
+
+        Raises:
+            GeometryError: NaN, zero rows, an empty set, a set with no interior, an unbounded set.
+        """
+        A = np.asarray(A, dtype=float)
+        e = np.asarray(e, dtype=float)
+        if A.ndim != 2 or A.shape[1] != 3 or e.shape != (A.shape[0],):
+            raise GeometryError(
+                f"need A of shape (q, 3) and e of shape (q,); got {A.shape=} {e.shape=}"
+            )
+        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(e))):
+            raise GeometryError("A or e contains NaN or infinite entries")
+        norms = np.linalg.norm(A, axis=1)
+        if np.any(norms < 1e-12):
+            raise GeometryError(f"rows {np.flatnonzero(norms < 1e-12).tolist()} of A are zero")
+        A, e = A / norms[:, None], e / norms
+        # Chebyshev ball: max r s.t. A x + r <= e.  r <= 0 means empty or flat.
+        res = linprog(
+            c=[0, 0, 0, -1.0],
+            A_ub=np.hstack([A, np.ones((len(A), 1))]),
+            b_ub=e,
+            bounds=[(None, None)] * 3 + [(None, 1e6)],
+        )
+        if res.status != 0 or res.x[3] <= 1e-9:
+            raise GeometryError("A x <= e is empty or has no interior (Chebyshev radius <= 0)")
+        for axis in range(3):
+            for sign in (1.0, -1.0):
+                c = np.zeros(3)
+                c[axis] = -sign
+                probe = linprog(c=c, A_ub=A, b_ub=e, bounds=[(None, None)] * 3)
+                if probe.status == 3:
+                    raise GeometryError(
+                        f"A x <= e is unbounded along {'+-'[sign < 0]}{'xyz'[axis]}; "
+                        "an obstacle must be a bounded polyhedron"
+                    )
+        return cls(A=A, e=e)
+
+    @classmethod
+    def box(cls, half_sizes: ArrayLike, pos: ArrayLike = (0, 0, 0), rot: ArrayLike | None = None):
+        """Box with the given half sizes [m], centred at ``pos``, axes the columns of ``rot``."""
+        half = np.asarray(half_sizes, dtype=float)
+        if half.shape != (3,) or not np.all(np.isfinite(half)) or np.any(half <= 0):
+            raise GeometryError(f"box half sizes must be 3 positive numbers, got {half}")
+        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+        local = cls.from_vertices(corners * half)
+        return local.transformed(np.eye(3) if rot is None else rot, pos)
+
+    @classmethod
+    def from_geom(cls, model: mujoco.MjModel, data: mujoco.MjData, geom: int) -> Polytope:
+        """A MuJoCo ``box`` or ``mesh`` geom at its current world pose (``data.geom_x*``).
+
+        Raises:
+            GeometryError: the geom is of another type.
+        """
+        gtype = int(model.geom_type[geom])
+        if gtype == int(mujoco.mjtGeom.mjGEOM_BOX):
+            local = cls.box(model.geom_size[geom])
+        elif gtype == int(mujoco.mjtGeom.mjGEOM_MESH):
+            mesh = int(model.geom_dataid[geom])
+            start, count = int(model.mesh_vertadr[mesh]), int(model.mesh_vertnum[mesh])
+            local = cls.from_vertices(model.mesh_vert[start : start + count])
+        else:
+            name = model.geom(geom).name or f"#{geom}"
+            raise GeometryError(
+                f"geom {name!r} has type {mujoco.mjtGeom(gtype).name}; only box and mesh geoms "
+                "are polytopes"
+            )
+        return local.transformed(data.geom_xmat[geom].reshape(3, 3), data.geom_xpos[geom])
+
+    def transformed(self, rot: ArrayLike, pos: ArrayLike) -> Polytope:
+        """The polytope moved rigidly: ``x_world = rot @ x + pos``."""
+        R = np.asarray(rot, dtype=float).reshape(3, 3)
+        t = np.asarray(pos, dtype=float).reshape(3)
+        A = self.A @ R.T
+        verts = None if self.vertices is None else self.vertices @ R.T + t
+        return Polytope(A=A, e=self.e + A @ t, vertices=verts)
+
+    def contains(self, point: ArrayLike, tol: float = 1e-12) -> bool:
+        return bool(np.all(self.A @ np.asarray(point, dtype=float) <= self.e + tol))
+
+
+def _unique_planes(eq: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Drop duplicate facet planes (Qhull triangulates coplanar faces)."""
+    keep: list[NDArray[np.float64]] = []
+    for row in eq:
+        if not any(np.max(np.abs(row - k)) < _PLANE_TOL for k in keep):
+            keep.append(row)
+    return np.array(keep)
+
+
+def pad_polytopes(polytopes: list[Polytope], n_facets: int | None = None):
+    """Stack polytopes into arrays ``A (P, q, 3)``, ``e (P, q)``, padding with inert rows.
+
+    A padding row is ``0 . x <= 1``: always satisfied, so it never acts in the GPNN.
+    """
+    q = max(p.n_facets for p in polytopes) if n_facets is None else n_facets
+    A = np.zeros((len(polytopes), q, 3))
+    e = np.ones((len(polytopes), q))
+    for i, p in enumerate(polytopes):
+        if p.n_facets > q:
+            raise GeometryError(f"polytope {i} has {p.n_facets} facets, more than {q=}")
+        A[i, : p.n_facets] = p.A
+        e[i, : p.n_facets] = p.e
+    return A, e

@@ -18,7 +18,10 @@ from neuroavoid.errors import GeometryError
 
 __all__ = ["Polytope", "pad_polytopes"]
 
-_PLANE_TOL = 1e-9  # two hull facets closer than this in (normal, offset) are one plane
+# Two hull facets closer than this in (unit normal, offset [m]) are one plane.  Qhull splits a
+# face into triangles whose planes differ by rounding; with float32 vertices (MuJoCo meshes) by
+# ~1e-8.  Left apart, such near-twins make the GPNN's multipliers huge and stall its residual.
+_PLANE_TOL = 1e-6
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,193 @@
+"""GPNN critical points against MuJoCo's distance query and exact geometry."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from oracles import mujoco_segment_distances
+
+from neuroavoid import GeometryError, ParameterError
+from neuroavoid.geometry import Polytope, pad_polytopes
+from neuroavoid.gpnn import GPNN, build_problem, segment_planes
+
+
+def _random_rotation(rng):
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    return q * np.sign(np.diag(r))
+
+
+def _well_shaped(pts, quality=0.05):
+    """Tetrahedron quality 6 V / l_max^3 (0.117 for the regular one); slivers excluded."""
+    a, b, c, d = pts
+    vol = abs(np.dot(b - a, np.cross(c - a, d - a))) / 6
+    lmax = max(np.linalg.norm(p - q) for p in pts for q in pts)
+    return 6 * vol / lmax**3 > quality
+
+
+def _random_shape(rng, kind):
+    centre = rng.uniform(-0.3, 0.3, 3)
+    if kind == "tetra":
+        while True:
+            pts = rng.normal(size=(4, 3)) * 0.08
+            if _well_shaped(pts):
+                return pts + centre
+    if kind == "box":
+        half = rng.uniform(0.02, 0.15, 3)
+        corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * half
+        rot = np.eye(3) if rng.uniform() < 0.3 else _random_rotation(rng)
+        return corners @ rot.T + centre
+    pts = rng.normal(size=(rng.integers(8, 16), 3)) * 0.08
+    return pts + centre
+
+
+def _random_segment(rng, kind, verts):
+    centre = verts.mean(axis=0)
+    length = rng.uniform(0.05, 0.5)
+    if kind == "vertical":
+        p1 = centre + rng.uniform(-0.3, 0.3, 3)
+        return np.array([p1, p1 + [0, 0, length]])
+    if kind == "axis":
+        axis = np.zeros(3)
+        axis[rng.integers(3)] = 1.0
+        p1 = centre + rng.uniform(-0.3, 0.3, 3)
+        return np.array([p1, p1 + length * axis])
+    u = rng.normal(size=3)
+    u /= np.linalg.norm(u)
+    if kind == "penetrating":
+        t = rng.uniform(0.2, 0.8)
+        p1 = centre - t * length * u
+        return np.array([p1, p1 + length * u])
+    if kind == "touching":
+        # One end exactly on the surface: a vertex of the hull.
+        v = verts[rng.integers(len(verts))]
+        out = v - centre
+        out /= np.linalg.norm(out)
+        return np.array([v, v + length * out])
+    if kind == "far":
+        p1 = centre + 1.0 * u
+        return np.array([p1, p1 + length * _random_rotation(rng)[:, 0]])
+    p1 = centre + rng.uniform(-0.35, 0.35, 3)
+    return np.array([p1, p1 + length * u])
+
+
+SEGMENT_KINDS = ["generic", "generic", "vertical", "axis", "penetrating", "touching", "far"]
+
+
+def _instances(n, seed):
+    rng = np.random.default_rng(seed)
+    verts, segs, kinds = [], [], []
+    for i in range(n):
+        shape = ("tetra", "box", "hull")[i % 3]
+        v = _random_shape(rng, shape)
+        kind = SEGMENT_KINDS[i % len(SEGMENT_KINDS)]
+        verts.append(v)
+        segs.append(_random_segment(rng, kind, Polytope.from_vertices(v).vertices))
+        kinds.append((shape, kind))
+    return verts, np.array(segs), kinds
+
+
+def _unique_closest_pair(poly, seg, o, c, dist, tau=1e-5):
+    """False where a small common slide along the segment keeps both points feasible."""
+    v = c - o
+    if dist < 1e-6:
+        return False  # touching or penetrating: the contact set may be a patch
+    u = (seg[1] - seg[0]) / np.linalg.norm(seg[1] - seg[0])
+    if abs(np.dot(u, v)) > 1e-6 * dist:
+        return True
+    for s in (tau, -tau):
+        t = np.dot(c + s * u - seg[0], seg[1] - seg[0]) / np.dot(seg[1] - seg[0], seg[1] - seg[0])
+        if 0 <= t <= 1 and poly.contains(o + s * u, tol=1e-10):
+            return False
+    return True
+
+
+def test_converged_gpnn_matches_mj_geom_distance():
+    """1050 random pairs: |OC| within 1e-5 m of mj_geomDistance, O and C within 1e-4 m if unique."""
+    verts, segs, kinds = _instances(1050, seed=7)
+    dist_ref, o_ref, c_ref, model, data = mujoco_segment_distances(verts, segs)
+    polys = [Polytope.from_geom(model, data, model.geom(f"obst{i}").id) for i in range(len(verts))]
+    A, e = pad_polytopes(polys)
+    net = GPNN(len(polys), A.shape[1])
+    net.set_problem(A, e, segs)
+    out, _ = net.converge(tol=1e-9, max_steps=1_000_000)
+    err = np.abs(out.distance - dist_ref)
+    worst = int(np.argmax(err))
+    assert err.max() < 1e-5, (err.max(), kinds[worst], out.residual[worst])
+    # The network's pair is feasible: O in the obstacle, C on the segment.
+    for i, poly in enumerate(polys):
+        assert np.all(poly.A @ out.obstacle_point[i] <= poly.e + 1e-7)
+    u = segs[:, 1] - segs[:, 0]
+    t = np.einsum("pj,pj->p", out.critical_point - segs[:, 0], u) / np.einsum("pj,pj->p", u, u)
+    off = out.critical_point - (segs[:, 0] + t[:, None] * u)
+    assert np.all((t > -1e-7) & (t < 1 + 1e-7)) and np.abs(off).max() < 1e-7
+    unique = [
+        _unique_closest_pair(polys[i], segs[i], o_ref[i], c_ref[i], dist_ref[i])
+        for i in range(len(polys))
+    ]
+    assert sum(unique) > 600  # most generic pairs are unique; the check below is not vacuous
+    for i in np.flatnonzero(unique):
+        np.testing.assert_allclose(
+            out.obstacle_point[i], o_ref[i], atol=1e-4, err_msg=str(kinds[i])
+        )
+        np.testing.assert_allclose(
+            out.critical_point[i], c_ref[i], atol=1e-4, err_msg=str(kinds[i])
+        )
+
+
+def test_segment_planes_not_degenerate_for_vertical_and_axis_links():
+    """G has orthonormal rows perpendicular to the link for vertical and axis-aligned segments."""
+    p1 = np.zeros((4, 3))
+    p2 = np.array([[0, 0, 1.0], [1.0, 0, 0], [0, 1.0, 0], [1.0, 1.0, 1.0]])
+    G, d = segment_planes(p1, p2)
+    for k in range(4):
+        np.testing.assert_allclose(G[k] @ G[k].T, np.eye(2), atol=1e-12)
+        np.testing.assert_allclose(G[k] @ p2[k], d[k], atol=1e-12)
+    # The paper's G would be rank-deficient for the vertical link: ours has rank 2.
+    assert np.linalg.matrix_rank(G[0]) == 2
+
+
+def test_build_problem_is_problem_one():
+    """The compact form: Q, K = blockdiag(A, G), Pi and W as in the paper, for a vertical link."""
+    box = Polytope.box([0.1, 0.1, 0.1])
+    p1, p2 = np.array([0.3, 0, -0.2]), np.array([0.3, 0, 0.2])
+    prob = build_problem(box.A, box.e, p1, p2)
+    assert prob.Q.shape == (6, 6) and prob.K.shape == (box.n_facets + 2, 6)
+    np.testing.assert_array_equal(prob.K[: box.n_facets, :3], box.A)
+    np.testing.assert_array_equal(prob.pi_lo[box.n_facets :], prob.pi_hi[box.n_facets :])
+    # Every point of the segment satisfies the G rows and the box; points off it do not.
+    for t in np.linspace(0, 1, 5):
+        x = p1 + t * (p2 - p1)
+        assert np.allclose(prob.K[box.n_facets :, 3:] @ x, prob.pi_hi[box.n_facets :])
+        assert np.all(x >= prob.w_lo[3:] - 1e-15) and np.all(x <= prob.w_hi[3:] + 1e-15)
+    off = p1 + [0.01, 0, 0]
+    assert not np.allclose(prob.K[box.n_facets :, 3:] @ off, prob.pi_hi[box.n_facets :])
+
+
+def test_warm_state_is_carried_between_ticks():
+    """A converged state stays converged when the problem does not change (equilibrium)."""
+    box = Polytope.box([0.1, 0.1, 0.1])
+    A, e = pad_polytopes([box])
+    net = GPNN(1, A.shape[1])
+    seg = np.array([[[0.3, 0.05, -0.2], [0.3, 0.05, 0.2]]])
+    net.set_problem(A, e, seg)
+    out, _ = net.converge(tol=1e-12)
+    assert out.distance[0] == pytest.approx(0.2, abs=1e-9)
+    net.set_problem(A, e, seg)
+    again = net.advance(1e-3)
+    assert again.residual[0] < 1e-11
+    np.testing.assert_allclose(again.critical_point, out.critical_point, atol=1e-11)
+
+
+def test_bad_input_is_rejected():
+    """Zero-length links, NaNs, bad eps and wrong shapes raise errors that name the problem."""
+    with pytest.raises(GeometryError, match="zero length"):
+        segment_planes([0, 0, 0], [0, 0, 0])
+    with pytest.raises(GeometryError, match="NaN"):
+        segment_planes([0, 0, np.nan], [0, 0, 1])
+    with pytest.raises(ParameterError, match="eps"):
+        GPNN(1, 6, eps=0.0)
+    net = GPNN(2, 6)
+    with pytest.raises(ParameterError, match="expected"):
+        net.set_problem(np.zeros((1, 6, 3)), np.ones((1, 6)), np.zeros((1, 2, 3)))
+    with pytest.raises(ParameterError, match="set_problem"):
+        net.advance(1e-3)

@@ -40,6 +40,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from neuroavoid._backend import kernels
 from neuroavoid.errors import GeometryError, ParameterError
 
 __all__ = ["CriticalPointProblem", "CriticalPoints", "GPNN", "segment_planes", "build_problem"]
@@ -179,13 +180,21 @@ class GPNN:
         self.network_time = 0.0
         self.started = False
 
-    def set_problem(self, A: ArrayLike, e: ArrayLike, segments: ArrayLike) -> None:
+    def set_problem(
+        self,
+        A: ArrayLike,
+        e: ArrayLike,
+        segments: ArrayLike,
+        a_norms: ArrayLike | None = None,
+    ) -> None:
         """Set this tick's problems.
 
         Args:
             A: obstacle normals per pair, shape (P, q, 3) (padded, see ``pad_polytopes``).
             e: offsets per pair, shape (P, q).
             segments: link segment per pair, shape (P, 2, 3).
+            a_norms: ``||A||_2`` per pair, (P,), if known (it does not change when an obstacle
+                moves rigidly, so a controller computes it once).
         """
         A = np.asarray(A, dtype=float)
         e = np.asarray(e, dtype=float)
@@ -216,7 +225,10 @@ class GPNN:
         self._pi_hi[:, q:] = d
         self._w_lo[:, 3:] = np.minimum(seg[:, 0], seg[:, 1])
         self._w_hi[:, 3:] = np.maximum(seg[:, 0], seg[:, 1])
-        norm_a = np.linalg.norm(A, ord=2, axis=(1, 2))
+        if a_norms is None:
+            norm_a = np.linalg.norm(A, ord=2, axis=(1, 2))
+        else:
+            norm_a = np.asarray(a_norms, dtype=float).reshape(self.P)
         bound = 3.0 + np.maximum(norm_a, 1.0)
         self._h_over_eps = 1.5 * self.step_scale / bound**2
         if not self.started:
@@ -303,7 +315,19 @@ def _residual_parts(w, nu, K, w_lo, w_hi, pi_lo, pi_hi):
 
 
 def _euler(w, nu, K, w_lo, w_hi, pi_lo, pi_hi, h_over_eps, n_steps):
-    """``n_steps`` explicit Euler steps of (10), in place on ``w`` and ``nu``."""
+    """``n_steps`` explicit Euler steps of (10), in place on ``w`` and ``nu`` (C or numpy)."""
+    lib = kernels()
+    if lib is None:
+        _euler_numpy(w, nu, K, w_lo, w_hi, pi_lo, pi_hi, h_over_eps, n_steps)
+        return
+    args = [np.ascontiguousarray(a, dtype=float) for a in (K, w_lo, w_hi, pi_lo, pi_hi)]
+    c = np.ascontiguousarray(h_over_eps, dtype=float)
+    P, k = nu.shape
+    lib.gpnn_euler(w, nu, *args, c, P, k, int(n_steps))
+
+
+def _euler_numpy(w, nu, K, w_lo, w_hi, pi_lo, pi_hi, h_over_eps, n_steps):
+    """The numpy reference of :func:`_euler`."""
     c = h_over_eps[:, None]
     for _ in range(n_steps):
         r_w, r_nu = _residual_parts(w, nu, K, w_lo, w_hi, pi_lo, pi_hi)

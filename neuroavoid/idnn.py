@@ -9,10 +9,11 @@ Problem (8): ``min 1/2 |v|^2  s.t.  J v = rdot,  L v <= b,  l <= v <= h``.  Netw
 Its equilibria are the KKT points of (8) (``rho`` the multipliers of ``L v <= b``, ``sigma``
 those of the equality; the box multipliers are implicit in the projection).
 
-**Integrator:** explicit Euler with ``h = eps / max(1, ||[L; J]||_2^2)``.  The flow is piecewise
-linear with Lipschitz constant ``max(1, ||[L; J]||_2^2) / eps``, so this step is half the
-stability limit, and an inactive row's ``rho`` decays to 0 in one step.  States are batched:
-arrays carry a leading batch axis B (B = 1 for a controller).
+**Integrator:** explicit Euler with ``h = eps / max(1, ||[L; J]||_F^2)``.  The flow is piecewise
+linear with Lipschitz constant ``max(1, ||[L; J]||_2^2) / eps`` (the Frobenius norm bounds it
+without an SVD per tick), so this step is at most half the stability limit, and an inactive
+row's ``rho`` decays to 0 in one step.  States are batched: arrays carry a leading batch axis B
+(B = 1 for a controller).
 
 **Infeasibility.**  When (8) has no solution the network does not settle: ``sigma`` drifts without
 bound while the primal residual stays up.  :meth:`IDNN.converge` reports such instances; the
@@ -28,6 +29,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from neuroavoid._backend import kernels
 from neuroavoid.errors import ParameterError
 
 __all__ = ["KKTResiduals", "IDNN", "safe_fallback"]
@@ -123,8 +125,8 @@ class IDNN:
                 k = min(p, self.rho.shape[1])
                 rho[:, :k] = self.rho[:, :k]
             self.rho = rho
-        stacked = np.concatenate([L, J], axis=1)
-        norm2 = np.linalg.norm(stacked, ord=2, axis=(1, 2)) ** 2
+        # Frobenius norm: an upper bound of the spectral norm without an SVD per tick.
+        norm2 = np.einsum("bpn,bpn->b", L, L) + np.einsum("bmn,bmn->b", J, J)
         self._h_over_eps = 1.0 / np.maximum(1.0, norm2)
 
     def output(self) -> NDArray[np.float64]:
@@ -183,6 +185,7 @@ class IDNN:
         if method != "implicit":
             raise ParameterError(f"unknown method {method!r}; choose 'implicit' or 'explicit'")
         B = len(self.J)
+        h_spec = self._spectral_step()
         h = np.full(B, 1e2)  # step in units of eps
         res = self._network_residual(np.arange(B), norm=2)
         for _ in range(max_steps // chunk + 200):
@@ -192,7 +195,7 @@ class IDNN:
             stuck = todo[h[todo] < 1e-3]
             if stuck.size:
                 # A kink the linear piece cannot see past: explicit steps move across it.
-                self._explicit_chunk(stuck, chunk)
+                self._explicit_chunk(stuck, chunk, h_spec)
                 res[stuck] = self._network_residual(stuck, norm=2)
                 h[stuck] = 1.0
             z, f, jac = self._piece(todo)
@@ -238,20 +241,26 @@ class IDNN:
         )
         return np.concatenate([rho, sigma], axis=1), np.concatenate([f_rho, f_sigma], axis=1), jac
 
-    def _explicit_chunk(self, idx: NDArray[np.intp], n_steps: int) -> None:
+    def _spectral_step(self) -> NDArray[np.float64]:
+        """``h / eps = 1 / max(1, ||[L; J]||_2^2)``: half the stability limit (one SVD each)."""
+        stacked = np.concatenate([self.L, self.J], axis=1)
+        return 1.0 / np.maximum(1.0, np.linalg.norm(stacked, ord=2, axis=(1, 2)) ** 2)
+
+    def _explicit_chunk(self, idx: NDArray[np.intp], n_steps: int, h_over_eps) -> None:
         rho, sigma = self.rho[idx], self.sigma[idx]
-        args = (self.L, self.b, self.J, self.rdot, self.lower, self.upper, self._h_over_eps)
-        _euler(rho, sigma, *(a[idx] for a in args), n_steps)
+        args = (self.L, self.b, self.J, self.rdot, self.lower, self.upper)
+        _euler(rho, sigma, *(a[idx] for a in args), h_over_eps[idx], n_steps)
         self.rho[idx], self.sigma[idx] = rho, sigma
 
     def _converge_explicit(self, tol: float, max_steps: int, chunk: int):
+        h_spec = self._spectral_step()
         steps = 0
         todo = np.arange(len(self.J))
         while steps < max_steps:
             todo = todo[self._network_residual(todo) > tol]
             if todo.size == 0:
                 break
-            self._explicit_chunk(todo, chunk)
+            self._explicit_chunk(todo, chunk, h_spec)
             steps += chunk
         converged = np.ones(len(self.J), dtype=bool)
         converged[todo[self._network_residual(todo) > tol]] = False
@@ -272,7 +281,19 @@ def _output(rho, sigma, L, J, lower, upper):
 
 
 def _euler(rho, sigma, L, b, J, rdot, lower, upper, h_over_eps, n_steps):
-    """``n_steps`` explicit Euler steps of (11), in place on ``rho`` and ``sigma``."""
+    """``n_steps`` explicit Euler steps of (11), in place on ``rho`` and ``sigma`` (C or numpy)."""
+    lib = kernels()
+    if lib is None:
+        _euler_numpy(rho, sigma, L, b, J, rdot, lower, upper, h_over_eps, n_steps)
+        return
+    args = [np.ascontiguousarray(a, dtype=float) for a in (L, b, J, rdot, lower, upper)]
+    c = np.ascontiguousarray(h_over_eps, dtype=float)
+    B, m, n = J.shape
+    lib.idnn_euler(rho, sigma, *args, c, B, L.shape[1], m, n, int(n_steps))
+
+
+def _euler_numpy(rho, sigma, L, b, J, rdot, lower, upper, h_over_eps, n_steps):
+    """The numpy reference of :func:`_euler`."""
     c = h_over_eps[:, None]
     for _ in range(n_steps):
         v = _output(rho, sigma, L, J, lower, upper)

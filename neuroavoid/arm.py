@@ -32,6 +32,7 @@ class LinkSpec:
         radius: capsule radius around the segment, in [m]; clearance = distance - radius.
         body: body the segment is rigidly fixed to, whose Jacobian moves its points; defaults to
             the body of ``start``.
+        geom: the link's collision geom, used for ground-truth distances (optional).
     """
 
     name: str
@@ -39,6 +40,7 @@ class LinkSpec:
     end: str
     radius: float = 0.0
     body: str | None = None
+    geom: str | None = None
 
 
 def _names(model: mujoco.MjModel, objtype: mujoco.mjtObj, count: int) -> list[str]:
@@ -102,6 +104,12 @@ class ArmAdapter:
             ],
             dtype=int,
         )
+        self.link_geom_ids = [
+            None
+            if spec.geom is None
+            else _lookup(model, mujoco.mjtObj.mjOBJ_GEOM, "geom", model.ngeom, spec.geom)
+            for spec in links
+        ]
         self.radii = np.array([spec.radius for spec in links], dtype=float)
         if np.any(~np.isfinite(self.radii)) or np.any(self.radii < 0):
             raise GeometryError(f"link radii must be finite and >= 0, got {self.radii.tolist()}")

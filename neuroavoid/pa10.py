@@ -97,5 +97,5 @@ def pa10_arm(model: mujoco.MjModel) -> ArmAdapter:
         gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
         if gid < 0:
             raise UnknownNameError("geom", name, [model.geom(i).name for i in range(model.ngeom)])
-        specs.append(LinkSpec(name, start, end, radius=float(model.geom_size[gid, 0])))
+        specs.append(LinkSpec(name, start, end, radius=float(model.geom_size[gid, 0]), geom=name))
     return ArmAdapter(model, JOINTS, EE_SITE, specs)

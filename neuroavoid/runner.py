@@ -1,0 +1,288 @@
+"""The MuJoCo loop of a scenario: controller at the control rate, ground truth, log, metrics.
+
+Physics: the mocap obstacles are moved before every physics step; the controller runs every
+``control_period`` and writes the velocity actuators.  Ground truth after each tick: per
+(link, obstacle) the surface clearance from ``mj_geomDistance`` against the link's capsule, and
+the segment distance (clearance + capsule radius, the quantity the paper and the GPNN measure);
+after every physics step, the arm-obstacle contacts in ``data.contact``.
+
+Contacts are kept in every run (what really happens: a mocap obstacle cannot be pushed, so it
+pushes the arm, and a colliding run without avoidance leaves the kinematic path).  In avoidance
+runs a contact is a failure.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from neuroavoid.arm import ArmAdapter
+from neuroavoid.controller import AvoidanceController
+from neuroavoid.errors import NeuroavoidError
+from neuroavoid.geometry import Polytope
+from neuroavoid.pa10 import pa10_arm
+from neuroavoid.scenario import Scenario, obstacle_path, paper_circle
+from neuroavoid.scenes import add_mocap_polytope
+
+__all__ = ["Simulation", "RunResult", "build_simulation", "run"]
+
+PRESETS = ("pa10",)
+
+
+@dataclass
+class Simulation:
+    """A compiled scenario: model, data, arm, obstacles and controller."""
+
+    scenario: Scenario
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    arm: ArmAdapter
+    obstacles: list[Polytope]  # body frames
+    mocap_ids: list[int]
+    obstacle_geoms: list[int]
+    controller: AvoidanceController
+
+    def obstacle_state(self, t: float):
+        """World positions and velocities of the obstacle bodies at ``t`` [s]."""
+        poses, vels = [], []
+        for spec in self.scenario.obstacles:
+            off, vel = obstacle_path(spec.path, t)
+            poses.append(spec.base() + off)
+            vels.append(vel)
+        return np.array(poses).reshape(-1, 3), np.array(vels).reshape(-1, 3)
+
+
+def build_simulation(scenario: Scenario) -> Simulation:
+    """Compile the scene with the scenario's obstacles as mocap bodies and build the controller."""
+    path = scenario.model_path
+    if not path.exists():
+        raise NeuroavoidError(f"model file {str(path)!r} of scenario {scenario.name!r} not found")
+    spec = mujoco.MjSpec.from_file(str(path))
+    spec.option.timestep = scenario.timestep
+    local = []
+    for ob in scenario.obstacles:
+        local.append(add_mocap_polytope(spec, ob.name, ob.vertices, ob.base()))
+        if not scenario.obstacle_collides:
+            geom = spec.geom(f"{ob.name}_geom")
+            geom.contype, geom.conaffinity = 0, 0
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    if scenario.keyframe:
+        key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, scenario.keyframe)
+        if key < 0:
+            names = [model.key(i).name for i in range(model.nkey)]
+            raise NeuroavoidError(f"keyframe {scenario.keyframe!r} not in the model; have {names}")
+        mujoco.mj_resetDataKeyframe(model, data, key)
+    if scenario.preset not in PRESETS:
+        raise NeuroavoidError(f"unknown arm preset {scenario.preset!r}; choose one of {PRESETS}")
+    arm = pa10_arm(model)
+    mocap = [int(model.body(ob.name).mocapid[0]) for ob in scenario.obstacles]
+    geoms = [int(model.geom(f"{ob.name}_geom").id) for ob in scenario.obstacles]
+    controller = AvoidanceController(arm, local, scenario.controller)
+    sim = Simulation(scenario, model, data, arm, local, mocap, geoms, controller)
+    poses, _ = sim.obstacle_state(0.0)
+    data.mocap_pos[mocap] = poses
+    mujoco.mj_forward(model, data)
+    return sim
+
+
+@dataclass
+class RunResult:
+    """Per-tick log (arrays with a leading tick axis) and the metrics of a run."""
+
+    scenario: Scenario
+    log: dict[str, NDArray[Any]]
+    metrics: dict[str, Any]
+    link_names: tuple[str, ...]
+    obstacle_names: tuple[str, ...]
+    interrupted: bool = False
+
+
+def _progress(done: int, total: int, start: float) -> None:
+    width = 30
+    frac = done / total
+    bar = "#" * int(frac * width)
+    elapsed = time.perf_counter() - start
+    sys.stderr.write(f"\r[{bar:<{width}}] {frac * 100:5.1f}%  {elapsed:6.1f} s")
+    if done == total:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
+
+
+def run(scenario: Scenario, progress: bool = False) -> RunResult:
+    """Run a scenario to its end (or to Ctrl-C, keeping what was done)."""
+    sim = build_simulation(scenario)
+    model, data, arm, ctrl = sim.model, sim.data, sim.arm, sim.controller
+    cfg = scenario.controller
+    dt, h = cfg.control_period, scenario.timestep
+    substeps = int(round(dt / h))
+    n_ticks = int(round(scenario.duration / dt))
+    p, n_obst, n = len(arm.links), len(sim.obstacles), arm.n
+    arm.update(data)
+    r0 = arm.ee_position(data)
+    arm_geoms = np.array(sorted(_arm_geoms(model, arm)), dtype=np.intp)
+    obstacle_geoms = np.array(sim.obstacle_geoms, dtype=np.intp)
+    log = {
+        "t": np.zeros(n_ticks),
+        "q": np.zeros((n_ticks, n)),
+        "qdot_cmd": np.zeros((n_ticks, n)),
+        "qdot": np.zeros((n_ticks, n)),
+        "r_des": np.zeros((n_ticks, 3)),
+        "r": np.zeros((n_ticks, 3)),
+        "rdot_des": np.zeros((n_ticks, 3)),
+        "rdot": np.zeros((n_ticks, 3)),
+        "obstacle_pos": np.zeros((n_ticks, n_obst, 3)),
+        "gpnn_distance": np.full((n_ticks, p, n_obst), np.nan),
+        "gpnn_residual": np.full((n_ticks, p, n_obst), np.nan),
+        "segment_distance": np.zeros((n_ticks, p, n_obst)),
+        "clearance": np.zeros((n_ticks, p, n_obst)),
+        "contacts": np.zeros(n_ticks, dtype=int),
+        "objective": np.zeros(n_ticks),
+        "idnn_residual": np.zeros(n_ticks),
+        "infeasible": np.zeros(n_ticks, dtype=bool),
+        "active_rows": np.zeros(n_ticks, dtype=int),
+        "tick_s": np.zeros(n_ticks),
+        "physics_s": np.zeros(n_ticks),
+        "truth_s": np.zeros(n_ticks),
+    }
+    stage_s = {"kinematics": 0.0, "gpnn": 0.0, "rows": 0.0, "idnn": 0.0}
+    contact_steps = 0
+    start = time.perf_counter()
+    done = 0
+    interrupted = False
+    try:
+        for k in range(n_ticks):
+            t = k * dt
+            poses, vels = sim.obstacle_state(t)
+            data.mocap_pos[sim.mocap_ids] = poses
+            r_des, rdot_des = paper_circle(t, r0, scenario.radius)
+            c0 = time.perf_counter()
+            info = ctrl.tick(data, r_des, rdot_des, [(np.eye(3), x) for x in poses], vels)
+            c1 = time.perf_counter()
+            for key in stage_s:
+                stage_s[key] += info.timings[key]
+            # Ground truth at the state the controller saw (kinematics are current).
+            qdot = arm.qdot(data)
+            J = arm.ee_jacobian(data)
+            log["t"][k] = t
+            log["q"][k] = arm.q(data)
+            log["qdot_cmd"][k] = info.v
+            log["qdot"][k] = qdot
+            log["r_des"][k], log["rdot_des"][k] = r_des, rdot_des
+            log["r"][k] = arm.ee_position(data)
+            log["rdot"][k] = J @ qdot
+            log["obstacle_pos"][k] = poses
+            if ctrl.n_pairs:
+                log["gpnn_distance"][k] = info.points.distance.reshape(p, n_obst)
+                log["gpnn_residual"][k] = info.points.residual.reshape(p, n_obst)
+            for i, geom in enumerate(arm.link_geom_ids):
+                for j, og in enumerate(sim.obstacle_geoms):
+                    clear = mujoco.mj_geomDistance(model, data, og, geom, 10.0, None)
+                    log["clearance"][k, i, j] = clear
+                    log["segment_distance"][k, i, j] = max(0.0, clear + arm.radii[i])
+            log["objective"][k] = 0.5 * float(info.v @ info.v)
+            log["idnn_residual"][k] = info.idnn_residual
+            log["infeasible"][k] = info.status == "infeasible"
+            log["active_rows"][k] = len(info.rows.b)
+            c2 = time.perf_counter()
+            touching = 0
+            for s in range(substeps):
+                if s:
+                    poses, _ = sim.obstacle_state(t + s * h)
+                    data.mocap_pos[sim.mocap_ids] = poses
+                mujoco.mj_step(model, data)
+                hits = _arm_obstacle_contacts(data, arm_geoms, obstacle_geoms)
+                touching = max(touching, hits)
+                contact_steps += hits > 0
+            c3 = time.perf_counter()
+            log["contacts"][k] = touching
+            log["tick_s"][k], log["truth_s"][k], log["physics_s"][k] = c1 - c0, c2 - c1, c3 - c2
+            done = k + 1
+            if progress and (done % 200 == 0 or done == n_ticks):
+                _progress(done, n_ticks, start)
+    except KeyboardInterrupt:
+        interrupted = True
+        if progress:
+            sys.stderr.write(f"\ninterrupted: keeping the first {done} ticks\n")
+    wall = time.perf_counter() - start
+    log = {key: value[:done] for key, value in log.items()}
+    metrics = _metrics(scenario, log, arm, sim, contact_steps, wall, stage_s, done)
+    metrics["interrupted"] = interrupted
+    names = tuple(ob.name for ob in scenario.obstacles)
+    return RunResult(scenario, log, metrics, arm.link_names, names, interrupted)
+
+
+def _arm_geoms(model: mujoco.MjModel, arm: ArmAdapter) -> set[int]:
+    """Geoms of the bodies the arm's joints move (joint bodies and their descendants)."""
+    joint_bodies = {int(model.jnt_bodyid[j]) for j in arm.joint_ids}
+    moving = set()
+    for body in range(model.nbody):
+        node = body
+        while node != 0 and node not in joint_bodies:
+            node = int(model.body_parentid[node])
+        if node != 0:
+            moving.add(body)
+    return {g for g in range(model.ngeom) if int(model.geom_bodyid[g]) in moving}
+
+
+def _arm_obstacle_contacts(
+    data: mujoco.MjData, arm_geoms: NDArray[np.intp], obstacle_geoms: NDArray[np.intp]
+) -> int:
+    """Number of penetrating contacts between an arm geom and an obstacle geom."""
+    if data.ncon == 0:
+        return 0
+    geom = data.contact.geom[: data.ncon]
+    dist = data.contact.dist[: data.ncon]
+    a_in_obst = np.isin(geom[:, 0], obstacle_geoms) & np.isin(geom[:, 1], arm_geoms)
+    b_in_obst = np.isin(geom[:, 1], obstacle_geoms) & np.isin(geom[:, 0], arm_geoms)
+    return int(np.sum((a_in_obst | b_in_obst) & (dist < 0)))
+
+
+def _metrics(scenario, log, arm, sim, contact_steps, wall, stage_s, done) -> dict[str, Any]:
+    links = arm.link_names
+    seg, clear = log["segment_distance"], log["clearance"]
+    pos_err = np.linalg.norm(log["r_des"] - log["r"], axis=1)
+    vel_err = np.linalg.norm(log["rdot_des"] - log["rdot"], axis=1)
+    steps = np.abs(np.diff(log["qdot_cmd"], axis=0)).max(axis=1) if done > 1 else np.zeros(1)
+    gerr = np.abs(log["gpnn_distance"] - seg)
+    tick_us = log["tick_s"] * 1e6
+    sim_time = done * scenario.controller.control_period
+    loop = float(np.sum(log["tick_s"] + log["truth_s"] + log["physics_s"]))
+    return {
+        "scenario": scenario.name,
+        "method": scenario.controller.method,
+        "duration_s": sim_time,
+        "min_distance_m": {n: float(seg[:, i].min()) for i, n in enumerate(links)} if done else {},
+        "min_clearance_m": {n: float(clear[:, i].min()) for i, n in enumerate(links)}
+        if done
+        else {},
+        "contact_steps": int(contact_steps),
+        "max_position_error_m": float(pos_err.max(initial=0.0)),
+        "rms_position_error_m": float(np.sqrt(np.mean(pos_err**2))) if done else 0.0,
+        "max_velocity_error_mps": float(vel_err.max(initial=0.0)),
+        "max_joint_velocity_step_radps": float(steps.max(initial=0.0)),
+        "max_gpnn_distance_error_m": float(np.nanmax(gerr)) if np.isfinite(gerr).any() else 0.0,
+        "infeasible_ticks": int(log["infeasible"].sum()),
+        "wall_time_s": wall,
+        "real_time_factor": sim_time / loop if loop > 0 else 0.0,
+        "controller_tick_us": {
+            "mean": float(tick_us.mean()) if done else 0.0,
+            "p50": float(np.percentile(tick_us, 50)) if done else 0.0,
+            "p99": float(np.percentile(tick_us, 99)) if done else 0.0,
+        },
+        "stage_us_per_tick": {k: v / max(done, 1) * 1e6 for k, v in stage_s.items()}
+        | {
+            "ground_truth": float(log["truth_s"].mean() * 1e6) if done else 0.0,
+            "physics": float(log["physics_s"].mean() * 1e6) if done else 0.0,
+        },
+        "controller": {
+            k: getattr(scenario.controller, k)
+            for k in ("reading", "normalise", "obstacle_velocity", "joint_limits", "feedback_gain")
+        },
+    }

@@ -5,6 +5,12 @@ points between links and convex obstacles, an improved dual neural network (IDNN
 joint-velocity QP with a smoothed escape constraint.  MuJoCo supplies kinematics and ground truth.
 """
 
+import os
+
+# Headless rendering by default (EGL: Mesa on CPU machines, the driver on GPUs).  MuJoCo reads
+# this when it is first imported; a value set by the user wins.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 from neuroavoid.arm import ArmAdapter, LinkSpec
 from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError, UnknownNameError
 

@@ -1,14 +1,18 @@
-"""Command line: ``neuroavoid info`` (model summary)."""
+"""Command line: ``neuroavoid run | compare | list | info``."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import shutil
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 import mujoco
 import numpy as np
 
+from neuroavoid.controller import METHODS
 from neuroavoid.errors import NeuroavoidError
 from neuroavoid.pa10 import SCENE_XML, pa10_arm
 
@@ -38,12 +42,149 @@ def _info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _list(args: argparse.Namespace) -> int:
+    from neuroavoid.scenario import list_scenarios, load_scenario
+
+    for path in list_scenarios():
+        sc = load_scenario(path)
+        print(f"{sc.name:<16} {sc.description}")
+    return 0
+
+
+def _prepare_out(out: Path, force: bool) -> None:
+    if out.exists() and any(out.iterdir()):
+        if not force:
+            raise NeuroavoidError(
+                f"output folder {str(out)!r} is not empty; pass --force to overwrite it or "
+                "choose another --out"
+            )
+        shutil.rmtree(out)
+    out.mkdir(parents=True, exist_ok=True)
+
+
+def _write_json(path: Path, payload: dict) -> None:
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(payload, indent=2, default=float) + "\n")
+    tmp.replace(path)
+
+
+def _save_run(result, out: Path, video: bool) -> dict:
+    from neuroavoid.figures import draw_figures
+    from neuroavoid.runner import build_simulation
+
+    tmp = out / "log.tmp.npz"
+    np.savez_compressed(tmp, **result.log)
+    tmp.replace(out / "log.npz")
+    _write_json(out / "metrics.json", result.metrics)
+    draw_figures(result, out / "figures")
+    if video and len(result.log["t"]):
+        from neuroavoid.video import render_video
+
+        sim = build_simulation(result.scenario)
+        render_video(sim, result.log, out / "video.mp4", still=out / "figures" / "still.png")
+    return result.metrics
+
+
+def _summary(metrics: dict, out: Path) -> None:
+    dist = ", ".join(f"{k} {v * 1e3:.1f}" for k, v in metrics["min_distance_m"].items())
+    clear = ", ".join(f"{k} {v * 1e3:.1f}" for k, v in metrics["min_clearance_m"].items())
+    tick = metrics["controller_tick_us"]
+    print(f"scenario            {metrics['scenario']}  (method {metrics['method']})")
+    print(f"simulated           {metrics['duration_s']:.3f} s in {metrics['wall_time_s']:.1f} s")
+    print(f"min distance [mm]   {dist}")
+    print(f"min clearance [mm]  {clear}")
+    print(f"contact steps       {metrics['contact_steps']}")
+    print(
+        f"position error      max {metrics['max_position_error_m'] * 1e3:.3f} mm, "
+        f"rms {metrics['rms_position_error_m'] * 1e3:.3f} mm"
+    )
+    print(f"velocity error      max {metrics['max_velocity_error_mps'] * 1e3:.3f} mm/s")
+    print(f"max command step    {metrics['max_joint_velocity_step_radps']:.4f} rad/s per tick")
+    print(f"GPNN distance error max {metrics['max_gpnn_distance_error_m'] * 1e3:.4f} mm")
+    print(f"infeasible ticks    {metrics['infeasible_ticks']}")
+    print(
+        f"controller tick     mean {tick['mean']:.0f} us, p50 {tick['p50']:.0f} us, "
+        f"p99 {tick['p99']:.0f} us;  real-time factor {metrics['real_time_factor']:.2f}"
+    )
+    print(f"outputs             {out}/ (metrics.json, log.npz, figures/, video.mp4)")
+
+
+def _run(args: argparse.Namespace) -> int:
+    from neuroavoid.runner import run
+    from neuroavoid.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    if args.method:
+        scenario = scenario.with_method(args.method)
+    out = Path(args.out)
+    _prepare_out(out, args.force)
+    result = run(scenario, progress=not args.quiet)
+    metrics = _save_run(result, out, video=not args.no_video)
+    _summary(metrics, out)
+    return 130 if result.interrupted else 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from neuroavoid.figures import draw_comparison
+    from neuroavoid.runner import run
+    from neuroavoid.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    out = Path(args.out)
+    _prepare_out(out, args.force)
+    results = {}
+    for method in METHODS:
+        print(f"--- {method}")
+        res = run(scenario.with_method(method), progress=not args.quiet)
+        sub = out / method
+        sub.mkdir()
+        _save_run(res, sub, video=not args.no_video and method == METHODS[0])
+        results[method] = res
+        if res.interrupted:
+            break
+    draw_comparison(results, out / "figures")
+    rows = [
+        ("min distance [mm]", lambda m: min(m["min_distance_m"].values()) * 1e3, "{:.1f}"),
+        ("min clearance [mm]", lambda m: min(m["min_clearance_m"].values()) * 1e3, "{:.1f}"),
+        ("contact steps", lambda m: m["contact_steps"], "{:d}"),
+        ("max position error [mm]", lambda m: m["max_position_error_m"] * 1e3, "{:.3f}"),
+        ("max command step [rad/s]", lambda m: m["max_joint_velocity_step_radps"], "{:.4f}"),
+        ("infeasible ticks", lambda m: m["infeasible_ticks"], "{:d}"),
+        ("real-time factor", lambda m: m["real_time_factor"], "{:.2f}"),
+    ]
+    lines = ["| quantity | " + " | ".join(results) + " |", "|---|" + "---|" * len(results)]
+    for label, get, fmt in rows:
+        cells = [fmt.format(get(r.metrics)) for r in results.values()]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    table = "\n".join(lines) + "\n"
+    (out / "comparison.md").write_text(table)
+    _write_json(out / "comparison.json", {k: r.metrics for k, r in results.items()})
+    print(table)
+    print(f"outputs: {out}/ (one folder per method, figures/fig4_compare.png, comparison.md)")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="neuroavoid", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     info = sub.add_parser("info", help="load a PA10 scene and print a summary")
     info.add_argument("--model", default=str(SCENE_XML), help="MJCF scene (default: bundled PA10)")
     info.set_defaults(func=_info)
+    lst = sub.add_parser("list", help="list the bundled scenarios")
+    lst.set_defaults(func=_list)
+    for name, func, text in (
+        ("run", _run, "run a scenario: metrics, log, figures, video"),
+        ("compare", _compare, "run all methods on a scenario and compare them"),
+    ):
+        p = sub.add_parser(name, help=text)
+        p.add_argument("scenario", help="bundled scenario name (see `list`) or a .toml path")
+        p.add_argument("--out", required=True, help="output folder")
+        if name == "run":
+            p.add_argument("--method", choices=METHODS, help="override the scenario's method")
+        p.add_argument("--no-video", action="store_true", help="skip the MP4")
+        p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
+        p.add_argument("--quiet", action="store_true", help="no progress bar")
+        p.set_defaults(func=func)
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))

@@ -206,7 +206,11 @@ class AvoidanceController:
             pairs = zip(self.obstacles, obstacle_poses, strict=True)
             world = [p.transformed(R, pos) for p, (R, pos) in pairs]
             A, e = pad_polytopes([world[j] for j in self.pair_obstacle], self.n_facets)
+            first = not self.gpnn.started
             self.gpnn.set_problem(A, e, segments[self.pair_link], self._a_norms)
+            if first:
+                # The network starts at its equilibrium for the initial scene.
+                self.gpnn.converge(tol=1e-10, max_steps=200_000)
             points = self.gpnn.advance(dt)
         else:
             z = np.zeros((0, 3))

@@ -160,8 +160,12 @@ class IDNN:
         method: str = "implicit",
         max_steps: int = 500_000,
         chunk: int = 200,
+        max_iterations: int | None = None,
     ):
         """Converged mode: integrate (11) until each instance's network residual is below ``tol``.
+
+        ``max_steps`` bounds the explicit steps, ``max_iterations`` (default
+        ``max_steps // chunk + 200``) the implicit ones.
 
         The network residual is the right-hand side of (11) per unit ``1/eps``: zero exactly at a
         KKT point of (8).  Two integrators:
@@ -188,7 +192,8 @@ class IDNN:
         h_spec = self._spectral_step()
         h = np.full(B, 1e2)  # step in units of eps
         res = self._network_residual(np.arange(B), norm=2)
-        for _ in range(max_steps // chunk + 200):
+        iterations = max_steps // chunk + 200 if max_iterations is None else max_iterations
+        for _ in range(iterations):
             todo = np.flatnonzero(res > tol)
             if todo.size == 0:
                 break
@@ -310,37 +315,22 @@ def safe_fallback(
     lower: ArrayLike,
     upper: ArrayLike,
     tol: float = 1e-10,
-    max_steps: int = 200_000,
 ) -> NDArray[np.float64]:
     """The safe velocity closest to ``v_ref``: ``min 1/2 |v - v_ref|^2, L v <= b, l <= v <= h``.
 
-    Solved by the dual network ``eps d(rho)/dt = -(rho - (rho + L v - b)^+)``,
-    ``v = P_[l,h](v_ref - L^T rho)`` (the IDNN without the equality), run to convergence.  Used when
-    (8) is infeasible: it keeps the escape rows and the box and gives up exact tracking.
-
-    Raises:
-        ParameterError: the safe set is empty (e.g. ``b < 0`` with ``v = 0`` outside it and no
-            other point found), or the inputs are malformed.
+    With ``w = v - v_ref`` this is the IDNN's problem without the equality (``min 1/2 |w|^2``,
+    ``L w <= b - L v_ref``, ``l - v_ref <= w <= h - v_ref``), run to convergence.  Used when (8)
+    is infeasible: it keeps the escape rows and the box and gives up exact tracking.  If the safe
+    set is empty the result is the network's best point; callers check ``L v <= b`` themselves.
     """
     v_ref = np.asarray(v_ref, dtype=float)
-    L = np.asarray(L, dtype=float).reshape(-1, v_ref.size)
+    n = v_ref.size
+    L = np.asarray(L, dtype=float).reshape(-1, n)
     b = np.asarray(b, dtype=float).reshape(-1)
     lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
     if np.any(lower > upper):
         raise ParameterError(f"velocity box is empty: l={lower} > h={upper}")
-    rho = np.zeros(len(b))
-    c = 1.0 / max(1.0, float(np.linalg.norm(L, ord=2)) ** 2 if L.size else 1.0)
-    for _ in range(max_steps):
-        v = np.clip(v_ref - L.T @ rho, lower, upper)
-        r = rho - np.maximum(0.0, rho + L @ v - b)
-        if np.abs(r).max(initial=0.0) <= tol:
-            break
-        rho -= c * r
-    v = np.clip(v_ref - L.T @ rho, lower, upper)
-    violation = float(np.max(L @ v - b, initial=0.0))
-    if violation > 1e-6:
-        raise ParameterError(
-            f"no safe joint velocity: escape rows violated by {violation:.3g} at the best point "
-            "found; the box [l, h] and L v <= b do not intersect"
-        )
-    return v
+    net = IDNN(eps=1.0)  # converged mode: the time scale does not matter
+    net.set_problem(np.zeros((0, n)), np.zeros(0), L, b - L @ v_ref, lower - v_ref, upper - v_ref)
+    w, _ = net.converge(tol=tol, max_steps=20_000, chunk=200, max_iterations=200)
+    return np.clip(v_ref + w[0], lower, upper)

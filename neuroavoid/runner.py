@@ -188,7 +188,7 @@ def run(scenario: Scenario, progress: bool = False) -> RunResult:
                     log["segment_distance"][k, i, j] = max(0.0, clear + arm.radii[i])
             log["objective"][k] = 0.5 * float(info.v @ info.v)
             log["idnn_residual"][k] = info.idnn_residual
-            log["infeasible"][k] = info.status == "infeasible"
+            log["infeasible"][k] = info.status in ("infeasible", "unsafe")
             log["active_rows"][k] = len(info.rows.b)
             c2 = time.perf_counter()
             touching = 0

@@ -33,7 +33,9 @@ class TickResult(NamedTuple):
     Attributes:
         v: the joint velocity command, (n,) [rad/s].
         residual: the network's largest KKT residual after the tick (before any fallback).
-        status: ``"ok"``, ``"lagging"`` (converged on re-check) or ``"infeasible"`` (fallback).
+        status: ``"ok"``, ``"lagging"`` (converged on re-check), ``"infeasible"`` (fallback
+            applied, escape rows and box kept) or ``"unsafe"`` (no velocity keeps every escape
+            row inside the box: the fallback's best point, violating a row).
     """
 
     v: NDArray[np.float64]
@@ -50,7 +52,7 @@ class JointVelocitySolver:
         check_steps: budget of the convergence re-check.
     """
 
-    def __init__(self, eps: float = 1e-4, tol: float = 1e-4, check_steps: int = 2000) -> None:
+    def __init__(self, eps: float = 1e-4, tol: float = 1e-4, check_steps: int = 1000) -> None:
         if not tol > 0:
             raise ParameterError(f"tol must be > 0, got {tol}")
         self.net = IDNN(eps=eps)
@@ -90,14 +92,18 @@ class JointVelocitySolver:
         status = "ok"
         if residual > self.tol:
             saved = (net.rho.copy(), net.sigma.copy())
-            v_conv, converged = net.converge(tol=1e-10, max_steps=self.check_steps)
+            v_conv, converged = net.converge(
+                tol=1e-10, max_steps=self.check_steps, chunk=100, max_iterations=40
+            )
             if converged[0]:
                 v, status = v_conv[0], "lagging"
             else:
                 net.rho, net.sigma = saved
                 net.sigma[:] = 0.0
                 v_ref = np.clip(np.linalg.pinv(J) @ np.asarray(rdot, float), lower, upper)
-                v, status = safe_fallback(v_ref, L, b, lower, upper), "infeasible"
+                v = safe_fallback(v_ref, L, b, lower, upper)
+                unsafe = len(b) and float(np.max(L @ v - b)) > 1e-6
+                status = "unsafe" if unsafe else "infeasible"
         self._rho = {int(i): float(r) for i, r in zip(ids, net.rho[0], strict=True)}
         return TickResult(v, residual, status)
 

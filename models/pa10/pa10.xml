@@ -20,7 +20,7 @@
       <default class="collision">
         <!-- Arm geoms: contype 2 / conaffinity 1, so arm links never collide with each other
              but do collide with obstacles and the floor (contype 1 / conaffinity 2). -->
-        <geom type="capsule" contype="2" conaffinity="1" group="3" rgba="0.95 0.95 0.97 1"/>
+        <geom type="capsule" contype="2" conaffinity="1" group="2" rgba="0.95 0.95 0.97 1"/>
       </default>
     </default>
   </default>

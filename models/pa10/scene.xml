@@ -20,7 +20,7 @@
     <light pos="0 0 2.5" dir="0 0 -1" directional="true"/>
     <geom name="floor" size="0 0 0.05" type="plane" material="groundplane" contype="1"
       conaffinity="2"/>
-    <camera name="front" pos="0.9 -1.6 1.0" xyaxes="0.87 0.49 0 -0.2 0.36 0.91"/>
-    <camera name="side" pos="-0.3 -2.0 0.6" xyaxes="1 0 0 0 0.2 1"/>
+    <camera name="front" pos="0.9 -1.2 1.2" xyaxes="0.766 0.643 0 -0.222 0.264 0.939"/>
+    <camera name="side" pos="-0.2 -1.6 0.8" xyaxes="1 0 0 0 0.117 0.993"/>
   </worldbody>
 </mujoco>

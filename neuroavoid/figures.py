@@ -1,0 +1,132 @@
+"""The paper's figures 2-7 from a run's log (matplotlib, Agg backend)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+__all__ = ["FIGURES", "draw_figures", "draw_comparison"]
+
+FIGURES = (
+    "fig2_paths.png",
+    "fig3_joint_velocities.png",
+    "fig4_min_distance.png",
+    "fig5_velocity_error.png",
+    "fig6_position_error.png",
+    "fig7_objective.png",
+)
+
+
+def _save(fig, path: Path) -> None:
+    tmp = path.with_suffix(".tmp.png")
+    fig.savefig(tmp, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def draw_figures(result, out_dir: Path) -> list[Path]:
+    """Write Figs. 2-7 of the paper for one run into ``out_dir``; returns the paths."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    log, cfg = result.log, result.scenario.controller
+    t = log["t"]
+    title = f"{result.scenario.name} / {cfg.method}"
+    paths = [out_dir / name for name in FIGURES]
+
+    fig = plt.figure(figsize=(6, 5))
+    ax = fig.add_subplot(projection="3d")
+    ax.plot(*log["r_des"].T, "k--", lw=1, label="desired end-effector path")
+    ax.plot(*log["r"].T, "C0", lw=1.5, label="end effector")
+    for j, name in enumerate(result.obstacle_names):
+        ax.plot(*log["obstacle_pos"][:, j].T, "C3", lw=1.5, label=f"obstacle {name} (body origin)")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.set_title(f"Fig. 2  paths  ({title})")
+    ax.legend(fontsize=7)
+    _save(fig, paths[0])
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for i in range(log["qdot_cmd"].shape[1]):
+        ax.plot(t, log["qdot_cmd"][:, i], lw=1, label=f"joint {i + 1}")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("joint velocity command [rad/s]")
+    ax.set_title(f"Fig. 3  joint velocities  ({title})")
+    ax.legend(fontsize=7, ncol=4)
+    _save(fig, paths[1])
+
+    seg = log["segment_distance"].min(axis=2)
+    n_links = seg.shape[1]
+    fig, axes = plt.subplots(n_links, 1, figsize=(7, 2.2 * n_links), sharex=True)
+    for i, ax in enumerate(np.atleast_1d(axes)):
+        ax.plot(t, seg[:, i], "C0", label="ground truth (mj_geomDistance + radius)")
+        if np.isfinite(log["gpnn_distance"]).any():
+            ax.plot(t, np.nanmin(log["gpnn_distance"][:, i], axis=1), "C1--", lw=1, label="GPNN")
+        ax.axhline(cfg.d1, color="r", lw=0.8, ls=":", label="d1")
+        ax.axhline(cfg.d2, color="g", lw=0.8, ls=":", label="d2")
+        ax.set_ylabel(f"{result.link_names[i]} [m]")
+        if i == 0:
+            ax.set_title(f"Fig. 4  minimum link-obstacle distance  ({title})")
+            ax.legend(fontsize=7)
+    np.atleast_1d(axes)[-1].set_xlabel("t [s]")
+    _save(fig, paths[2])
+
+    for path, key_des, key, label, num in (
+        (paths[3], "rdot_des", "rdot", "end-effector velocity error [m/s]", 5),
+        (paths[4], "r_des", "r", "end-effector position error [m]", 6),
+    ):
+        fig, ax = plt.subplots(figsize=(7, 3.5))
+        err = log[key_des] - log[key]
+        for c, axis in enumerate("xyz"):
+            ax.plot(t, err[:, c], lw=1, label=axis)
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel(label)
+        ax.set_title(f"Fig. {num}  {label.split(' [')[0]}  ({title})")
+        ax.legend(fontsize=7)
+        _save(fig, path)
+
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.plot(t, log["objective"], "C0")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("1/2 |qdot|^2 [rad^2/s^2]")
+    ax.set_title(f"Fig. 7  objective  ({title})")
+    _save(fig, paths[5])
+    return paths
+
+
+def draw_comparison(results: dict, out_dir: Path) -> list[Path]:
+    """Fig. 4 and Fig. 7 with every method overlaid (the paper's with/without avoidance)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    first = next(iter(results.values()))
+    cfg = first.scenario.controller
+    n_links = len(first.link_names)
+    fig, axes = plt.subplots(n_links, 1, figsize=(7, 2.2 * n_links), sharex=True)
+    for method, res in results.items():
+        seg = res.log["segment_distance"].min(axis=2)
+        for i, ax in enumerate(np.atleast_1d(axes)):
+            ax.plot(res.log["t"], seg[:, i], lw=1.2, label=method)
+    for i, ax in enumerate(np.atleast_1d(axes)):
+        ax.axhline(cfg.d1, color="r", lw=0.8, ls=":")
+        ax.axhline(cfg.d2, color="g", lw=0.8, ls=":")
+        ax.set_ylabel(f"{first.link_names[i]} [m]")
+    np.atleast_1d(axes)[0].set_title(
+        f"Fig. 4  minimum distance, methods compared ({first.scenario.name})"
+    )
+    np.atleast_1d(axes)[0].legend(fontsize=7)
+    np.atleast_1d(axes)[-1].set_xlabel("t [s]")
+    p4 = out_dir / "fig4_compare.png"
+    _save(fig, p4)
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    for method, res in results.items():
+        ax.plot(res.log["t"], res.log["objective"], lw=1.2, label=method)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("1/2 |qdot|^2 [rad^2/s^2]")
+    ax.set_title(f"Fig. 7  objective, methods compared ({first.scenario.name})")
+    ax.legend(fontsize=7)
+    p7 = out_dir / "fig7_compare.png"
+    _save(fig, p7)
+    return [p4, p7]

@@ -12,6 +12,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from neuroavoid.errors import NeuroavoidError
+
 __all__ = ["render_video", "frame_count"]
 
 
@@ -47,7 +49,13 @@ def render_video(
     )
     path = Path(path)
     tmp = path.with_name(path.stem + ".part.mp4")
-    renderer = mujoco.Renderer(model, height=height, width=width)
+    try:
+        renderer = mujoco.Renderer(model, height=height, width=width)
+    except mujoco.FatalError as exc:
+        raise NeuroavoidError(
+            f"cannot create an OpenGL context for the video ({exc}); set MUJOCO_GL=egl (or "
+            "osmesa) before mujoco is first imported, or pass --no-video"
+        ) from exc
     path_points = log["r_des"][:: max(1, len(t) // 120)]
     writer = imageio.get_writer(tmp, fps=fps, codec="libx264", quality=7, macro_block_size=1)
     try:

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
-import mujoco
-import pytest
+import os
 
-from neuroavoid.pa10 import SCENE_XML, pa10_arm
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; read when mujoco is imported
+
+import mujoco  # noqa: E402
+import pytest  # noqa: E402
+
+from neuroavoid.pa10 import SCENE_XML, pa10_arm  # noqa: E402
 
 
 @pytest.fixture

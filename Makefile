@@ -1,5 +1,6 @@
 # Two entry points, each creating the virtual environment on first use:
-#   make demo   - set up and run the main job
+#   make demo   - set up and run the main job (the paper's scenario, then the crossing variant
+#                 with all three methods): outputs under out/
 #   make test   - set up and run lint, format check and the test suite
 VENV ?= .venv
 PY := $(VENV)/bin/python
@@ -17,7 +18,8 @@ $(STAMP): pyproject.toml
 setup: $(STAMP)
 
 demo: $(STAMP)
-	$(VENV)/bin/neuroavoid info
+	$(VENV)/bin/neuroavoid run pa10-paper --out $(OUT)/pa10-paper --force
+	$(VENV)/bin/neuroavoid compare pa10-crossing --out $(OUT)/pa10-crossing --force
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -110,8 +110,8 @@ def draw_comparison(results: dict, out_dir: Path) -> list[Path]:
         for i, ax in enumerate(np.atleast_1d(axes)):
             ax.plot(res.log["t"], seg[:, i], lw=1.2, label=method)
     for i, ax in enumerate(np.atleast_1d(axes)):
-        ax.axhline(cfg.d1, color="r", lw=0.8, ls=":")
-        ax.axhline(cfg.d2, color="g", lw=0.8, ls=":")
+        ax.axhline(cfg.d1, color="r", lw=0.8, ls=":", label="d1" if i == 0 else None)
+        ax.axhline(cfg.d2, color="g", lw=0.8, ls=":", label="d2" if i == 0 else None)
         ax.set_ylabel(f"{first.link_names[i]} [m]")
     np.atleast_1d(axes)[0].set_title(
         f"Fig. 4  minimum distance, methods compared ({first.scenario.name})"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from neuroavoid.pa10 import VELOCITY_LIMITS
 from neuroavoid.velocity import JointVelocitySolver
@@ -36,3 +37,22 @@ def test_infeasible_tick_is_flagged_and_fallback_is_safe(pa10_data, pa10):
         assert np.all(np.abs(res.v) <= VELOCITY_LIMITS)
         assert np.all(np.isfinite(res.v))
         assert np.all(np.abs(solver.net.sigma) < 1e3)  # no wind-up while infeasible
+
+
+def test_joint_limits_fold_into_the_velocity_box(pa10_model):
+    """h = min(qdot_max, k (a q_max - q)), l = max(qdot_min, k (a q_min - q)); beyond a * q_max
+    the box makes the joint move back inside."""
+    from neuroavoid.controller import AvoidanceController, ControllerConfig
+    from neuroavoid.pa10 import JOINT_LIMITS, pa10_arm
+
+    ctrl = AvoidanceController(pa10_arm(pa10_model), [], ControllerConfig(joint_limit_gain=2.0))
+    q = np.zeros(7)
+    q[1] = 0.99 * JOINT_LIMITS[1] - 0.1  # 0.1 rad inside the margin
+    q[3] = 0.995 * JOINT_LIMITS[3]  # beyond a * q_max
+    lo, hi = ctrl.velocity_box(q)
+    assert hi[1] == pytest.approx(2.0 * 0.1) and lo[1] == -VELOCITY_LIMITS[1]
+    assert hi[3] == pytest.approx(2.0 * (0.99 - 0.995) * JOINT_LIMITS[3]) and hi[3] < 0
+    assert lo[3] == -VELOCITY_LIMITS[3]
+    np.testing.assert_allclose(hi[[0, 2, 4, 5, 6]], VELOCITY_LIMITS[[0, 2, 4, 5, 6]])
+    off = AvoidanceController(pa10_arm(pa10_model), [], ControllerConfig(joint_limits=False))
+    np.testing.assert_allclose(off.velocity_box(q)[1], VELOCITY_LIMITS)

@@ -53,6 +53,7 @@ def test_joint_limits_fold_into_the_velocity_box(pa10_model):
     assert hi[1] == pytest.approx(2.0 * 0.1) and lo[1] == -VELOCITY_LIMITS[1]
     assert hi[3] == pytest.approx(2.0 * (0.99 - 0.995) * JOINT_LIMITS[3]) and hi[3] < 0
     assert lo[3] == -VELOCITY_LIMITS[3]
-    np.testing.assert_allclose(hi[[0, 2, 4, 5, 6]], VELOCITY_LIMITS[[0, 2, 4, 5, 6]])
+    np.testing.assert_allclose(hi, np.minimum(VELOCITY_LIMITS, 2.0 * (0.99 * JOINT_LIMITS - q)))
+    np.testing.assert_allclose(lo, np.maximum(-VELOCITY_LIMITS, 2.0 * (-0.99 * JOINT_LIMITS - q)))
     off = AvoidanceController(pa10_arm(pa10_model), [], ControllerConfig(joint_limits=False))
     np.testing.assert_allclose(off.velocity_box(q)[1], VELOCITY_LIMITS)

@@ -1,0 +1,107 @@
+"""Assertions on a run for a user's own pytest suite.
+
+    from neuroavoid.testing import assert_collision_free, assert_tracks, assert_smooth
+
+    result = neuroavoid.runner.run(load_scenario("my_arm.toml"))
+    assert_collision_free(result, clearance=0.0)
+    assert_tracks(result, position_tol=1e-3)
+    assert_smooth(result, max_step=0.05)
+
+A failing assertion says when, which link, which obstacle and the distance, and writes the run's
+figures and video to a folder it names (``artifacts``, or a fresh temporary folder).
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from neuroavoid.runner import RunResult
+
+__all__ = ["assert_collision_free", "assert_tracks", "assert_smooth", "write_artifacts"]
+
+
+def write_artifacts(result: RunResult, artifacts: str | Path | None = None) -> Path:
+    """Write figures (and the video, when rendering works) of ``result``; returns the folder."""
+    from neuroavoid.errors import NeuroavoidError
+    from neuroavoid.figures import draw_figures
+
+    folder = Path(artifacts) if artifacts else Path(tempfile.mkdtemp(prefix="neuroavoid-"))
+    folder.mkdir(parents=True, exist_ok=True)
+    draw_figures(result, folder / "figures")
+    np.savez_compressed(folder / "log.npz", **result.log)
+    try:
+        from neuroavoid.runner import build_simulation
+        from neuroavoid.video import render_video
+
+        render_video(build_simulation(result.scenario), result.log, folder / "video.mp4")
+    except NeuroavoidError as exc:  # no GL context: figures are still there
+        (folder / "video-not-rendered.txt").write_text(str(exc) + "\n")
+    return folder
+
+
+def _fail(result: RunResult, message: str, artifacts) -> None:
+    folder = write_artifacts(result, artifacts)
+    raise AssertionError(f"{message}\n  figures and video of this run: {folder}")
+
+
+def assert_collision_free(
+    result: RunResult, clearance: float = 0.0, artifacts: str | Path | None = None
+) -> None:
+    """No arm-obstacle contact, and every link's surface clearance stays >= ``clearance`` [m]."""
+    clear = result.log["clearance"]  # (T, links, obstacles)
+    t = result.log["t"]
+    bad = clear < clearance
+    if bad.any() or result.metrics["contact_steps"]:
+        if bad.any():
+            k, i, j = np.argwhere(bad)[0]
+            worst = np.unravel_index(np.argmin(clear), clear.shape)
+            message = (
+                f"{result.scenario.name}: link {result.link_names[i]!r} comes within "
+                f"{clear[k, i, j] * 1e3:.2f} mm of obstacle {result.obstacle_names[j]!r} at "
+                f"t = {t[k]:.3f} s (required clearance {clearance * 1e3:.2f} mm); worst "
+                f"{clear[worst] * 1e3:.2f} mm for link {result.link_names[worst[1]]!r} at "
+                f"t = {t[worst[0]]:.3f} s; {result.metrics['contact_steps']} contact steps"
+            )
+        else:
+            k = int(np.argmax(result.log["contacts"] > 0))
+            message = (
+                f"{result.scenario.name}: {result.metrics['contact_steps']} physics steps with "
+                f"arm-obstacle contact, first at t = {t[k]:.3f} s"
+            )
+        _fail(result, message, artifacts)
+
+
+def assert_tracks(
+    result: RunResult, position_tol: float = 1e-3, artifacts: str | Path | None = None
+) -> None:
+    """The end effector stays within ``position_tol`` [m] of the desired path throughout."""
+    err = np.linalg.norm(result.log["r_des"] - result.log["r"], axis=1)
+    if err.size and err.max() > position_tol:
+        k = int(np.argmax(err > position_tol))
+        worst = int(np.argmax(err))
+        _fail(
+            result,
+            f"{result.scenario.name}: end-effector error {err[k] * 1e3:.3f} mm exceeds "
+            f"{position_tol * 1e3:.3f} mm first at t = {result.log['t'][k]:.3f} s (worst "
+            f"{err[worst] * 1e3:.3f} mm at t = {result.log['t'][worst]:.3f} s)",
+            artifacts,
+        )
+
+
+def assert_smooth(result: RunResult, max_step: float, artifacts: str | Path | None = None) -> None:
+    """The joint-velocity command changes by at most ``max_step`` [rad/s] between ticks."""
+    cmd = result.log["qdot_cmd"]
+    if len(cmd) < 2:
+        return
+    steps = np.abs(np.diff(cmd, axis=0))
+    if steps.max() > max_step:
+        k, joint = np.unravel_index(np.argmax(steps), steps.shape)
+        _fail(
+            result,
+            f"{result.scenario.name}: joint {joint + 1} command jumps by {steps[k, joint]:.4f} "
+            f"rad/s at t = {result.log['t'][k + 1]:.3f} s (allowed {max_step:.4f} rad/s)",
+            artifacts,
+        )

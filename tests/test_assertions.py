@@ -1,0 +1,25 @@
+"""The collision-free assertions can fail, and say when, which link and where the figures are."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from neuroavoid.testing import assert_collision_free, assert_smooth, assert_tracks
+
+
+def test_run_without_avoidance_fails_collision_free(neuroavoid_run, tmp_path):
+    """Method none on pa10-crossing: the message names the link, the time and the artifacts."""
+    result = neuroavoid_run("pa10-crossing", method="none", duration=4.5)
+    with pytest.raises(AssertionError) as info:
+        assert_collision_free(result, clearance=0.0, artifacts=tmp_path / "art")
+    message = str(info.value)
+    assert re.search(r"link '(upper_arm|forearm)'", message)
+    assert re.search(r"obstacle 'tetrahedron' at t = \d+\.\d{3} s", message)
+    assert str(tmp_path / "art") in message
+    assert (tmp_path / "art" / "figures" / "fig4_min_distance.png").exists()
+    with pytest.raises(AssertionError, match="end-effector error"):
+        assert_tracks(result, position_tol=1e-3, artifacts=tmp_path / "art")
+    with pytest.raises(AssertionError, match=r"joint \d command jumps"):
+        assert_smooth(result, max_step=1e-4, artifacts=tmp_path / "art")

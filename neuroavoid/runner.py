@@ -84,12 +84,31 @@ def build_simulation(scenario: Scenario) -> Simulation:
     arm = pa10_arm(model)
     mocap = [int(model.body(ob.name).mocapid[0]) for ob in scenario.obstacles]
     geoms = [int(model.geom(f"{ob.name}_geom").id) for ob in scenario.obstacles]
+    _check_reach(scenario, model, data, arm)
     controller = AvoidanceController(arm, local, scenario.controller)
     sim = Simulation(scenario, model, data, arm, local, mocap, geoms, controller)
     poses, _ = sim.obstacle_state(0.0)
     data.mocap_pos[mocap] = poses
     mujoco.mj_forward(model, data)
     return sim
+
+
+def _check_reach(scenario: Scenario, model, data, arm: ArmAdapter) -> None:
+    """Refuse a task whose path leaves the arm's reach (distance from the first link's start
+    larger than the summed link lengths): (8) would have no solution for most of the run."""
+    mujoco.mj_kinematics(model, data)
+    seg = arm.segments(data)
+    base, reach = seg[0, 0], float(np.sum(np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1)))
+    r0 = data.site_xpos[arm.ee_site_id].copy()
+    for t in np.linspace(0.0, scenario.duration, 201):
+        pos, _ = paper_circle(t, r0, scenario.radius)
+        if np.linalg.norm(pos - base) > reach:
+            raise NeuroavoidError(
+                f"the end-effector path of scenario {scenario.name!r} leaves the arm's reach at "
+                f"t = {t:.2f} s: point {np.round(pos, 3).tolist()} is "
+                f"{np.linalg.norm(pos - base):.3f} m from {arm.links[0].start!r}, reach "
+                f"{reach:.3f} m; use a smaller task radius (now {scenario.radius} m)"
+            )
 
 
 @dataclass

@@ -1,0 +1,142 @@
+"""Bad input is caught at the door with a message that names the value and the fix
+(the catalogue is docs/errors.md)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import pytest
+
+from neuroavoid import NeuroavoidError, ParameterError
+from neuroavoid.cli import main
+from neuroavoid.controller import ControllerConfig
+from neuroavoid.runner import build_simulation, run
+from neuroavoid.scenario import ObstacleSpec, load_scenario
+
+
+@pytest.fixture
+def crossing_text():
+    return open(load_scenario("pa10-crossing").source).read()
+
+
+def _write(tmp_path, text, name="s.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_missing_scenario_file(tmp_path):
+    """A .toml path that does not exist."""
+    with pytest.raises(NeuroavoidError, match="does not exist"):
+        load_scenario(tmp_path / "nope.toml")
+
+
+def test_unknown_scenario_lists_the_bundled_ones():
+    """An unknown scenario name lists the valid names."""
+    with pytest.raises(NeuroavoidError, match=r"unknown scenario 'pa11'.*pa10-crossing"):
+        load_scenario("pa11")
+
+
+def test_bad_toml(tmp_path):
+    """A file that is not TOML: the parser's message with line and column."""
+    with pytest.raises(NeuroavoidError, match="not valid TOML.*line"):
+        load_scenario(_write(tmp_path, "name = \n[["))
+
+
+def test_unknown_keys(tmp_path, crossing_text):
+    """A misspelt key lists the valid keys."""
+    with pytest.raises(NeuroavoidError, match=r"unknown keys \['dd2'\].*valid keys"):
+        load_scenario(_write(tmp_path, crossing_text.replace("d2 = 0.10", "dd2 = 0.10")))
+
+
+def test_missing_model_file(tmp_path, crossing_text):
+    """A scenario pointing to a model file that is not there."""
+    text = crossing_text.replace('model = "pa10/scene.xml"', 'model = "nowhere/arm.xml"')
+    sc = load_scenario(_write(tmp_path, text))
+    with pytest.raises(NeuroavoidError, match="model file .*nowhere/arm.xml.* not found"):
+        build_simulation(sc)
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "match"),
+    [
+        ("d2 = 0.10", "d2 = 0.05", "must exceed inner threshold"),
+        ("d1 = 0.05", "d1 = -0.01", "negative"),
+        ("eps_gpnn = 1e-4", "eps_gpnn = 0.0", "eps_gpnn must be a positive"),
+        ("eps_idnn = 1e-4", "eps_idnn = -1e-4", "eps_idnn must be a positive"),
+        ("control_period = 0.001", "control_period = 0.0", "control_period must be a positive"),
+        ("control_period = 0.001", "control_period = 0.0005", "whole multiple"),
+        ("control_period = 0.001", "control_period = 0.0015", "whole multiple"),
+        ('method = "smooth"', 'method = "magic"', "unknown method 'magic'"),
+        ('reading = "nominal"', 'reading = "psychic"', "unknown reading"),
+        ('path = "paper-half-circle"', 'path = "zigzag"', "unknown path 'zigzag'"),
+        ("duration = 10.0", "duration = -1.0", "duration must be > 0"),
+    ],
+)
+def test_bad_parameters_in_a_scenario(tmp_path, crossing_text, old, new, match):
+    """d2 <= d1, d1 < 0, eps <= 0, control period <= 0, shorter than or not a multiple of the
+    physics step, unknown method/reading/path, negative duration."""
+    assert old in crossing_text
+    with pytest.raises(ParameterError, match=match):
+        load_scenario(_write(tmp_path, crossing_text.replace(old, new)))
+
+
+@pytest.mark.parametrize(
+    ("vertices", "match"),
+    [
+        ([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], "no volume"),
+        ([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, float("nan")]], "NaN"),
+        ([[0, 0, 0], [1, 0, 0], [0, 1, 0]], ">= 4"),
+    ],
+)
+def test_bad_obstacles(vertices, match):
+    """Obstacles with NaN, no volume, or fewer than 4 vertices."""
+    sc = load_scenario("pa10-crossing")
+    with pytest.raises(NeuroavoidError, match=match):
+        ob = ObstacleSpec("bad", tuple(map(tuple, vertices)))
+        build_simulation(dataclasses.replace(sc, obstacles=(ob,)))
+
+
+def test_trajectory_out_of_reach():
+    """A task circle that leaves the arm's reach is refused before running."""
+    sc = dataclasses.replace(load_scenario("pa10-crossing"), radius=1.5)
+    with pytest.raises(NeuroavoidError, match="leaves the arm's reach.*smaller task radius"):
+        build_simulation(sc)
+
+
+def test_controller_parameters_are_checked():
+    """Impossible parameters in the API, not only in files."""
+    with pytest.raises(ParameterError, match="must exceed"):
+        ControllerConfig(d1=0.1, d2=0.1)
+    with pytest.raises(ParameterError, match="joint_limit_margin"):
+        ControllerConfig(joint_limit_margin=1.5)
+
+
+def test_cli_reports_errors_without_a_traceback(capsys):
+    """The CLI prints the message and exits with 2."""
+    assert main(["run", "pa11", "--out", "/tmp/never-written"]) == 2
+    assert "unknown scenario 'pa11'" in capsys.readouterr().err
+
+
+def test_ctrl_c_keeps_what_was_computed(tmp_path, monkeypatch):
+    """An interrupted run (KeyboardInterrupt mid-loop) still writes log, metrics and figures."""
+    real_step = mujoco.mj_step
+    calls = {"n": 0}
+
+    def step(model, data):
+        calls["n"] += 1
+        if calls["n"] == 300:
+            raise KeyboardInterrupt
+        real_step(model, data)
+
+    monkeypatch.setattr(mujoco, "mj_step", step)
+    out = tmp_path / "out"
+    code = main(["run", "pa10-crossing", "--out", str(out), "--no-video", "--quiet"])
+    assert code == 130
+    log = np.load(out / "log.npz")
+    assert 250 <= len(log["t"]) < 300
+    assert (out / "metrics.json").exists() and (out / "figures" / "fig4_min_distance.png").exists()
+    result = run(dataclasses.replace(load_scenario("pa10-crossing"), duration=0.01))
+    assert not result.interrupted

@@ -52,7 +52,7 @@ class Simulation:
         """World positions and velocities of the obstacle bodies at ``t`` [s]."""
         poses, vels = [], []
         for spec in self.scenario.obstacles:
-            off, vel = obstacle_path(spec.path, t)
+            off, vel = obstacle_path(spec.path, t, spec.velocity)
             poses.append(spec.base() + off)
             vels.append(vel)
         return np.array(poses).reshape(-1, 3), np.array(vels).reshape(-1, 3)
@@ -263,6 +263,20 @@ def _arm_obstacle_contacts(
     return int(np.sum((a_in_obst | b_in_obst) & (dist < 0)))
 
 
+def _per_link_min(values: NDArray[np.float64], links) -> dict[str, float | None]:
+    """Minimum over time and obstacles per link; None where there is nothing to measure."""
+    if values.size == 0:
+        return {name: None for name in links}
+    return {name: float(values[:, i].min()) for i, name in enumerate(links)}
+
+
+def _per_link_min(values: NDArray[np.float64], links) -> dict[str, float | None]:
+    """Minimum over time and obstacles per link; None where there is nothing to measure."""
+    if values.size == 0:
+        return {name: None for name in links}
+    return {name: float(values[:, i].min()) for i, name in enumerate(links)}
+
+
 def _metrics(scenario, log, arm, sim, contact_steps, wall, stage_s, done) -> dict[str, Any]:
     links = arm.link_names
     seg, clear = log["segment_distance"], log["clearance"]
@@ -277,10 +291,8 @@ def _metrics(scenario, log, arm, sim, contact_steps, wall, stage_s, done) -> dic
         "scenario": scenario.name,
         "method": scenario.controller.method,
         "duration_s": sim_time,
-        "min_distance_m": {n: float(seg[:, i].min()) for i, n in enumerate(links)} if done else {},
-        "min_clearance_m": {n: float(clear[:, i].min()) for i, n in enumerate(links)}
-        if done
-        else {},
+        "min_distance_m": _per_link_min(seg, links),
+        "min_clearance_m": _per_link_min(clear, links),
         "contact_steps": int(contact_steps),
         "max_position_error_m": float(pos_err.max(initial=0.0)),
         "rms_position_error_m": float(np.sqrt(np.mean(pos_err**2))) if done else 0.0,

@@ -27,7 +27,7 @@ __all__ = [
 
 #: Folder of the bundled scenarios.
 SCENARIO_DIR = MODEL_DIR.parent / "scenarios"
-PATHS = ("paper-half-circle", "static")
+PATHS = ("paper-half-circle", "static", "line")
 TASKS = ("paper-circle",)
 
 
@@ -47,10 +47,17 @@ def paper_circle(t: float, r0: NDArray[np.float64], radius: float = 0.2):
     return pos, vel
 
 
-def obstacle_path(kind: str, t: float):
-    """Offset [m] and velocity [m/s] of an obstacle path at ``t`` [s]."""
+def obstacle_path(kind: str, t: float, velocity=(0.0, 0.0, 0.0)):
+    """Offset [m] and velocity [m/s] of an obstacle path at ``t`` [s].
+
+    ``paper-half-circle``: the paper's 0.3 m half circle in 10 s; ``static``; ``line``: constant
+    ``velocity`` [m/s].
+    """
     if kind == "static":
         return np.zeros(3), np.zeros(3)
+    if kind == "line":
+        v = np.asarray(velocity, dtype=float)
+        return v * t, v.copy()
     w = np.pi * t / 10.0
     pos = np.array([-0.3 * np.sin(w), -0.3 + 0.3 * np.cos(w), 0.0])
     vel = 0.3 * np.pi / 10.0 * np.array([-np.cos(w), -np.sin(w), 0.0])
@@ -66,6 +73,7 @@ class ObstacleSpec:
     origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
     shift: tuple[float, float, float] = (0.0, 0.0, 0.0)
     path: str = "paper-half-circle"
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         verts = np.asarray(self.vertices, dtype=float)
@@ -175,7 +183,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     _check_keys(ctrl, ctrl_fields, f"{path} [controller]")
     obstacles = []
     for i, ob in enumerate(raw.get("obstacles", [])):
-        _check_keys(ob, {"name", "vertices", "origin", "shift", "path"}, f"{path} [[obstacles]]")
+        keys = {"name", "vertices", "origin", "shift", "path", "velocity"}
+        _check_keys(ob, keys, f"{path} [[obstacles]]")
         obstacles.append(
             ObstacleSpec(
                 name=ob.get("name", f"obstacle{i}"),
@@ -183,6 +192,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
                 origin=tuple(map(float, ob.get("origin", (0, 0, 0)))),
                 shift=tuple(map(float, ob.get("shift", (0, 0, 0)))),
                 path=ob.get("path", "paper-half-circle"),
+                velocity=tuple(map(float, ob.get("velocity", (0, 0, 0)))),
             )
         )
     return Scenario(

@@ -1,0 +1,128 @@
+"""Randomised safety suite: seeded random convex obstacles on random straight paths that cross
+the PA10's links while it follows the paper's circle.
+
+Each case is classified:
+
+- ``pass``: no arm-obstacle contact;
+- ``infeasible``: contact, and the controller flagged problem (8) infeasible before or while it
+  happened (the reason: the first infeasible tick and the link rows then active) - reported, not
+  silent;
+- ``fail``: contact that the controller did not flag.  This must not happen.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from functools import lru_cache
+from typing import NamedTuple
+
+import numpy as np
+
+from neuroavoid.runner import run
+from neuroavoid.scenario import ObstacleSpec, Scenario, load_scenario
+
+__all__ = ["SafetyCase", "random_case", "run_case"]
+
+BASE_SCENARIO = "pa10-crossing"
+
+
+class SafetyCase(NamedTuple):
+    seed: int
+    outcome: str  # pass / infeasible / fail
+    reason: str
+    min_clearance_m: float
+    contact_steps: int
+    infeasible_ticks: int
+
+
+@lru_cache(maxsize=1)
+def _nominal_motion():
+    """Link segments over the circle task without obstacles (the arm the obstacles aim at)."""
+    from neuroavoid.runner import build_simulation
+
+    base = load_scenario(BASE_SCENARIO)
+    sc = dataclasses.replace(base.with_method("none"), obstacles=())
+    res = run(sc)
+    sim = build_simulation(sc)
+    segs = []
+    for q in res.log["q"][::100]:
+        sim.data.qpos[sim.arm.qpos_adr] = q
+        sim.arm.update(sim.data)
+        segs.append(sim.arm.segments(sim.data))
+    return res.log["t"][::100], np.array(segs)
+
+
+def _shape(rng: np.random.Generator) -> np.ndarray:
+    kind = rng.integers(3)
+    size = rng.uniform(0.04, 0.08)
+    if kind == 0:  # tetrahedron, not a sliver
+        while True:
+            pts = rng.normal(size=(4, 3))
+            a, b, c, d = pts
+            vol = abs(np.dot(b - a, np.cross(c - a, d - a))) / 6
+            lmax = max(np.linalg.norm(p - q) for p in pts for q in pts)
+            if 6 * vol / lmax**3 > 0.05:
+                return pts / lmax * 2 * size
+    if kind == 1:  # box
+        half = rng.uniform(0.5, 1.0, 3) * size
+        return np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * half
+    pts = rng.normal(size=(int(rng.integers(8, 14)), 3))
+    return pts / np.abs(pts).max() * size
+
+
+def random_case(seed: int) -> Scenario:
+    """A seeded scenario: the crossing scenario's arm and settings, one random obstacle whose
+    straight path passes through a point of a random link at a random time (2-8 s), at
+    0.03-0.1 m/s, starting at least 0.15 m from every link."""
+    rng = np.random.default_rng(seed)
+    times, segs = _nominal_motion()
+    base = load_scenario(BASE_SCENARIO)
+    verts = _shape(rng)
+    while True:
+        k = int(rng.integers(np.searchsorted(times, 2.0), np.searchsorted(times, 8.0)))
+        link = int(rng.integers(0, segs.shape[1]))
+        u = rng.uniform(0.1, 0.9)
+        target = segs[k, link, 0] + u * (segs[k, link, 1] - segs[k, link, 0])
+        direction = rng.normal(size=3)
+        direction /= np.linalg.norm(direction)
+        speed = rng.uniform(0.03, 0.1)
+        start = target - direction * speed * times[k]
+        points = segs[0].reshape(-1, 2, 3)
+        d0 = min(_point_segment(start, a, b) for a, b in points)
+        if d0 > 0.15 and start[2] > 0.05:
+            break
+    ob = ObstacleSpec(
+        name="random",
+        vertices=tuple(map(tuple, verts)),
+        origin=tuple(start),
+        path="line",
+        velocity=tuple(direction * speed),
+    )
+    return dataclasses.replace(base, name=f"random-{seed}", obstacles=(ob,))
+
+
+def _point_segment(p, a, b) -> float:
+    t = np.clip(np.dot(p - a, b - a) / np.dot(b - a, b - a), 0, 1)
+    return float(np.linalg.norm(p - (a + t * (b - a))))
+
+
+def run_case(seed: int) -> SafetyCase:
+    res = run(random_case(seed))
+    m, log = res.metrics, res.log
+    clearance = float(log["clearance"].min()) if len(log["t"]) else float("nan")
+    contacts, infeasible = m["contact_steps"], m["infeasible_ticks"]
+    if contacts == 0:
+        return SafetyCase(seed, "pass", "", clearance, contacts, infeasible)
+    first_contact = int(np.argmax(log["contacts"] > 0))
+    flagged = np.flatnonzero(log["infeasible"][: first_contact + 1])
+    if flagged.size:
+        k = int(flagged[0])
+        near = log["segment_distance"][k].min(axis=1)
+        links = [res.link_names[i] for i in np.flatnonzero(near < res.scenario.controller.d2)]
+        reason = (
+            f"(8) infeasible from t = {log['t'][k]:.3f} s (links within d2: {links}); "
+            f"contact from t = {log['t'][first_contact]:.3f} s"
+        )
+        return SafetyCase(seed, "infeasible", reason, clearance, contacts, infeasible)
+    reason = f"unflagged contact at t = {log['t'][first_contact]:.3f} s"
+    return SafetyCase(seed, "fail", reason, clearance, contacts, infeasible)

@@ -1,0 +1,38 @@
+"""Randomised safety suite: pass / infeasible / fail counts over seeded random cases.
+
+    python scripts/safety_suite.py [--cases 200] [--first-seed 0]
+
+See neuroavoid/safety.py for the cases and the classification.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections import Counter
+
+from neuroavoid.safety import run_case
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cases", type=int, default=20)
+    parser.add_argument("--first-seed", type=int, default=0)
+    args = parser.parse_args()
+    counts: Counter[str] = Counter()
+    for seed in range(args.first_seed, args.first_seed + args.cases):
+        case = run_case(seed)
+        counts[case.outcome] += 1
+        print(
+            f"seed {seed:4d}  {case.outcome:<10} clearance {case.min_clearance_m * 1e3:7.1f} mm  "
+            f"contacts {case.contact_steps:5d}  infeasible ticks {case.infeasible_ticks:5d}  "
+            f"{case.reason}",
+            flush=True,
+        )
+    print(
+        f"cases {args.cases}: pass {counts['pass']}, infeasible (flagged) "
+        f"{counts['infeasible']}, fail {counts['fail']}"
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -85,9 +85,18 @@ def _save_run(result, out: Path, video: bool) -> dict:
     return result.metrics
 
 
+def _mm(value: float | None) -> str:
+    return "-" if value is None else f"{value * 1e3:.1f}"
+
+
+def _smallest(values: dict) -> float:
+    present = [v for v in values.values() if v is not None]
+    return min(present) if present else float("nan")
+
+
 def _summary(metrics: dict, out: Path) -> None:
-    dist = ", ".join(f"{k} {v * 1e3:.1f}" for k, v in metrics["min_distance_m"].items())
-    clear = ", ".join(f"{k} {v * 1e3:.1f}" for k, v in metrics["min_clearance_m"].items())
+    dist = ", ".join(f"{k} {_mm(v)}" for k, v in metrics["min_distance_m"].items())
+    clear = ", ".join(f"{k} {_mm(v)}" for k, v in metrics["min_clearance_m"].items())
     tick = metrics["controller_tick_us"]
     print(f"scenario            {metrics['scenario']}  (method {metrics['method']})")
     print(f"simulated           {metrics['duration_s']:.3f} s in {metrics['wall_time_s']:.1f} s")
@@ -144,8 +153,8 @@ def _compare(args: argparse.Namespace) -> int:
             break
     draw_comparison(results, out / "figures")
     rows = [
-        ("min distance [mm]", lambda m: min(m["min_distance_m"].values()) * 1e3, "{:.1f}"),
-        ("min clearance [mm]", lambda m: min(m["min_clearance_m"].values()) * 1e3, "{:.1f}"),
+        ("min distance [mm]", lambda m: _smallest(m["min_distance_m"]) * 1e3, "{:.1f}"),
+        ("min clearance [mm]", lambda m: _smallest(m["min_clearance_m"]) * 1e3, "{:.1f}"),
         ("contact steps", lambda m: m["contact_steps"], "{:d}"),
         ("max position error [mm]", lambda m: m["max_position_error_m"] * 1e3, "{:.3f}"),
         ("max command step [rad/s]", lambda m: m["max_joint_velocity_step_radps"], "{:.4f}"),

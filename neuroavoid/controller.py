@@ -138,9 +138,9 @@ class AvoidanceController:
         self.pair_link = np.repeat(np.arange(n_links), n_obst)
         self.pair_obstacle = np.tile(np.arange(n_obst), n_links)
         self.n_facets = max((p.n_facets for p in self.obstacles), default=4)
-        self.gpnn = GPNN(len(self.pair_link), self.n_facets, eps=self.config.eps_gpnn) if (
-            n_obst
-        ) else None  # fmt: skip
+        self.gpnn: GPNN | None = None
+        if n_obst:
+            self.gpnn = GPNN(len(self.pair_link), self.n_facets, eps=self.config.eps_gpnn)
         # ||A||_2 is invariant under rigid motion: computed once per obstacle.
         norms = np.array([np.linalg.norm(p.A, ord=2) for p in self.obstacles])
         self._a_norms = norms[self.pair_obstacle] if n_obst else np.zeros(0)

@@ -1,0 +1,262 @@
+"""Other MJCF arms: derive the joint chain and link segments, and build a simulation model.
+
+:func:`prepare_arm` reads a user's arm (a file path or an ``MjSpec``; the files are never
+edited), walks from the end effector back to the root to find the arm's 1-dof joints, puts one
+link segment between consecutive distinct joint anchors (and on to the end effector), estimates
+each link's capsule radius from its collision geoms, and rewrites a *copy* of the spec for
+velocity control: every arm joint gets a velocity servo (existing actuators on those joints are
+converted in place, so position- and torque-driven arms work, and arms without actuators get
+new ones), gravity compensation on the moving bodies, the ``implicitfast`` integrator.  It
+returns the rewritten spec (add obstacles to it, then compile), the link specs, and a list of
+what it changed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from neuroavoid.arm import ArmAdapter, LinkSpec
+from neuroavoid.errors import NeuroavoidError, UnknownNameError
+
+__all__ = ["PreparedArm", "prepare_arm"]
+
+_MIN_LINK = 0.02  # [m] joint anchors closer than this are one point of the chain
+_DEFAULT_SPEED = 2.0  # [rad/s] or [m/s] when the model gives no velocity limit
+
+
+@dataclass
+class PreparedArm:
+    """A user's arm rewritten for neuroavoid.
+
+    Attributes:
+        spec: the rewritten copy of the user's spec (add obstacles, then ``spec.compile()``).
+        joints: arm joint names, root to end effector.
+        ee_site: end-effector site name (added at the body origin if a body was named).
+        links: derived (or given) link segments with radius estimates.
+        velocity_limits: (n,) [rad/s], the servos' ``ctrlrange``.
+        changes: what was changed relative to the user's model, one line each.
+    """
+
+    spec: mujoco.MjSpec
+    joints: tuple[str, ...]
+    ee_site: str
+    links: tuple[LinkSpec, ...]
+    velocity_limits: NDArray[np.float64]
+    changes: tuple[str, ...]
+
+    def adapter(self, model: mujoco.MjModel) -> ArmAdapter:
+        """The arm adapter on a model compiled from :attr:`spec`."""
+        return ArmAdapter(model, self.joints, self.ee_site, self.links)
+
+
+def _names(model: mujoco.MjModel, objtype: mujoco.mjtObj, count: int) -> list[str]:
+    return [mujoco.mj_id2name(model, objtype, i) or "" for i in range(count)]
+
+
+def prepare_arm(
+    source: str | Path | mujoco.MjSpec,
+    ee: str,
+    joints: Sequence[str] | None = None,
+    links: Sequence[LinkSpec] | None = None,
+    velocity_limits: Sequence[float] | None = None,
+    kv: float = 400.0,
+) -> PreparedArm:
+    """Derive the chain of ``ee`` (a site or body name) and rewrite the arm for velocity control.
+
+    Raises:
+        UnknownNameError: ``ee`` or a given joint is not in the model.
+        NeuroavoidError: no 1-dof joints between the root and the end effector.
+    """
+    if isinstance(source, mujoco.MjSpec):
+        spec = source.copy()
+    else:
+        path = Path(source)
+        if not path.exists():
+            raise NeuroavoidError(f"arm model file {str(path)!r} does not exist")
+        spec = mujoco.MjSpec.from_file(str(path))
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    changes: list[str] = []
+
+    site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, ee)
+    if site >= 0:
+        ee_body, ee_site = int(model.site_bodyid[site]), ee
+        ee_point = data.site_xpos[site].copy()
+    else:
+        body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, ee)
+        if body < 0:
+            valid = _names(model, mujoco.mjtObj.mjOBJ_SITE, model.nsite)
+            valid += _names(model, mujoco.mjtObj.mjOBJ_BODY, model.nbody)
+            raise UnknownNameError("end-effector site or body", ee, valid)
+        ee_body, ee_site = int(body), f"neuroavoid_{ee}_origin"
+        ee_point = data.xpos[body].copy()
+        spec.body(ee).add_site(name=ee_site, pos=[0, 0, 0], size=[0.01, 0, 0])
+        changes.append(f"added site {ee_site!r} at the origin of body {ee!r}")
+
+    chain = _chain_joints(model, ee_body)
+    if joints is None:
+        if not chain:
+            raise NeuroavoidError(
+                f"no hinge or slide joints between the root and the end effector {ee!r}; "
+                "name the arm's end-effector site or body, or pass joints=[...]"
+            )
+        joints = [model.joint(j).name for j in chain]
+    else:
+        for name in joints:
+            if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name) < 0:
+                raise UnknownNameError(
+                    "joint", name, _names(model, mujoco.mjtObj.mjOBJ_JOINT, model.njnt)
+                )
+    joint_ids = [model.joint(name).id for name in joints]
+
+    if links is None:
+        links = _derive_links(spec, model, data, joint_ids, ee_point, changes)
+
+    limits = _velocity_servos(spec, model, joints, velocity_limits, kv, changes)
+    moving = _moving_bodies(model, joint_ids)
+    for b in moving:
+        body = spec.body(model.body(b).name) if model.body(b).name else None
+        if body is not None and body.gravcomp != 1:
+            body.gravcomp = 1
+    changes.append(f"gravity compensation on {len(moving)} moving bodies")
+    if spec.option.integrator != mujoco.mjtIntegrator.mjINT_IMPLICITFAST:
+        spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+        changes.append("integrator set to implicitfast (stable stiff velocity servos)")
+    return PreparedArm(spec, tuple(joints), ee_site, tuple(links), limits, tuple(changes))
+
+
+def _chain_joints(model: mujoco.MjModel, body: int) -> list[int]:
+    """1-dof joints from the root down to ``body``."""
+    found: list[int] = []
+    while body > 0:
+        start, count = int(model.body_jntadr[body]), int(model.body_jntnum[body])
+        for j in reversed(range(start, start + count)):
+            if int(model.jnt_type[j]) in (
+                int(mujoco.mjtJoint.mjJNT_HINGE),
+                int(mujoco.mjtJoint.mjJNT_SLIDE),
+            ):
+                found.append(j)
+        body = int(model.body_parentid[body])
+    return found[::-1]
+
+
+def _moving_bodies(model: mujoco.MjModel, joint_ids) -> list[int]:
+    first = {int(model.jnt_bodyid[j]) for j in joint_ids}
+    out = []
+    for b in range(1, model.nbody):
+        node = b
+        while node > 0 and node not in first:
+            node = int(model.body_parentid[node])
+        if node > 0:
+            out.append(b)
+    return out
+
+
+def _derive_links(spec, model, data, joint_ids, ee_point, changes) -> list[LinkSpec]:
+    """Segments between consecutive distinct joint anchors and on to the end effector.
+
+    Anchors closer than 2 cm are one point (e.g. a shoulder with two intersecting axes); the
+    segment from point k to point k + 1 is rigid in the body of the last joint at point k (no
+    joint lies between it and the next anchor), so that body's Jacobian moves its points.
+    """
+    merged: list[list] = []
+    for j in joint_ids:
+        p, body = data.xanchor[j].copy(), int(model.jnt_bodyid[j])
+        if merged and np.linalg.norm(p - merged[-1][0]) < _MIN_LINK:
+            merged[-1][1] = body
+        else:
+            merged.append([p, body])
+    if np.linalg.norm(ee_point - merged[-1][0]) >= _MIN_LINK:
+        merged.append([ee_point, None])
+    links = []
+    for k in range(len(merged) - 1):
+        (a, owner), (b_pt, _) = merged[k], merged[k + 1]
+        name = f"link{k + 1}"
+        body_name = model.body(owner).name
+        if not body_name:
+            raise NeuroavoidError(
+                f"body #{owner} on the arm's chain has no name; name it in the MJCF"
+            )
+        R, x = data.xmat[owner].reshape(3, 3), data.xpos[owner]
+        for end, p in (("start", a), ("end", b_pt)):
+            spec.body(body_name).add_site(
+                name=f"neuroavoid_{name}_{end}", pos=(R.T @ (p - x)).tolist(), size=[0.005, 0, 0]
+            )
+        radius = _radius_estimate(model, data, _rigid_group(model, owner), a, b_pt)
+        links.append(
+            LinkSpec(name, f"neuroavoid_{name}_start", f"neuroavoid_{name}_end", radius, body_name)
+        )
+    changes.append(
+        f"added {2 * len(links)} sites at the ends of {len(links)} derived link segments"
+    )
+    return links
+
+
+def _rigid_group(model: mujoco.MjModel, body: int) -> set[int]:
+    """``body`` and its descendants reached without crossing a joint."""
+    group = {body}
+    for b in range(body + 1, model.nbody):
+        if int(model.body_parentid[b]) in group and int(model.body_jntnum[b]) == 0:
+            group.add(b)
+    return group
+
+
+def _radius_estimate(model, data, bodies: set[int], a, b) -> float:
+    """Median distance from the segment of the collision geoms' surface points on ``bodies``
+    (mesh vertices; for primitives the centre +- the first size along each axis).  An estimate
+    of the link's thickness, not a bound."""
+    dists = []
+    for g in range(model.ngeom):
+        if int(model.geom_bodyid[g]) not in bodies or not (
+            model.geom_contype[g] or model.geom_conaffinity[g]
+        ):
+            continue
+        R, x = data.geom_xmat[g].reshape(3, 3), data.geom_xpos[g]
+        if int(model.geom_type[g]) == int(mujoco.mjtGeom.mjGEOM_MESH):
+            mesh = int(model.geom_dataid[g])
+            start, count = int(model.mesh_vertadr[mesh]), int(model.mesh_vertnum[mesh])
+            pts = model.mesh_vert[start : start + count] @ R.T + x
+        else:
+            pts = x[None] + model.geom_size[g, 0] * np.vstack([R.T, -R.T])
+        d = b - a
+        t = np.clip((pts - a) @ d / (d @ d), 0, 1)
+        dists.extend(np.linalg.norm(pts - (a + t[:, None] * d), axis=1))
+    return float(np.median(dists)) if dists else 0.0
+
+
+def _velocity_servos(spec, model, joints, limits, kv, changes) -> NDArray[np.float64]:
+    out = []
+    for k, name in enumerate(joints):
+        jid = model.joint(name).id
+        speed = float(limits[k]) if limits is not None else _DEFAULT_SPEED
+        acts = [
+            a
+            for a in range(model.nu)
+            if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT)
+            and int(model.actuator_trnid[a, 0]) == jid
+        ]
+        if acts:
+            act = (
+                spec.actuator(model.actuator(acts[0]).name)
+                if model.actuator(acts[0]).name
+                else spec.actuators[acts[0]]
+            )
+            act.set_to_velocity(kv=kv)
+            changes.append(f"actuator on joint {name!r} converted to a velocity servo (kv={kv:g})")
+        else:
+            act = spec.add_actuator(name=f"neuroavoid_{name}_velocity", target=name)
+            act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+            act.set_to_velocity(kv=kv)
+            changes.append(f"velocity servo added on joint {name!r} (kv={kv:g})")
+        act.ctrllimited = True
+        act.ctrlrange = [-speed, speed]
+        act.forcelimited = False
+        out.append(speed)
+    return np.array(out)

@@ -76,6 +76,7 @@ def escape_rows(
     normalise: bool = True,
     obstacle_velocity: ArrayLike | None = None,
     active_only: bool = True,
+    offset: ArrayLike | None = None,
 ) -> EscapeRows:
     """Build ``L, b`` of (7) with the smoothed bound of (5)-(6).
 
@@ -88,6 +89,8 @@ def escape_rows(
         normalise: divide row and bound by |OC|.
         obstacle_velocity: (p, 3) velocity of each pair's obstacle [m/s], or None (paper).
         active_only: keep only rows with |OC| < d2.
+        offset: (p,) subtracted from |OC| before the thresholds [m]: the link radius makes
+            d1, d2 surface distances instead of the paper's segment distances.
     """
     check_thresholds(d1, d2)
     if reading not in READINGS:
@@ -96,9 +99,10 @@ def escape_rows(
     n = rows.shape[1]
     contact = np.flatnonzero(dist < _CONTACT)
     keep = dist >= _CONTACT
+    gap = dist if offset is None else np.maximum(dist - np.asarray(offset, float), 0.0)
     if active_only:
-        keep &= dist < d2
-    s = smoothing(np.where(keep, dist, d2), d1, d2)
+        keep &= gap < d2
+    s = smoothing(np.where(keep, gap, d2), d1, d2)
     v_rel = np.zeros_like(oc) if obstacle_velocity is None else np.asarray(obstacle_velocity, float)
     # Obstacle approach term: n^T v_O per unit |OC| -> OC^T v_O on the unnormalised row.
     obst_term = np.einsum("pj,pj->p", oc, v_rel.reshape(oc.shape))
@@ -124,7 +128,7 @@ def hard_threshold_rows(
     O: ArrayLike,
     C: ArrayLike,
     Jc: ArrayLike,
-    threshold: float = 0.10,
+    threshold: float | ArrayLike = 0.10,
     c: float = 0.0,
     normalise: bool = True,
 ) -> EscapeRows:
@@ -132,7 +136,8 @@ def hard_threshold_rows(
 
     Written as ``(O - C)^T J_c qdot <= -c``.  ``c`` [m^2/s] (or [m/s] when normalised) >= 0.
     """
-    if not threshold > 0 or not np.isfinite(threshold):
+    threshold = np.asarray(threshold, dtype=float)
+    if np.any(~(threshold > 0)) or not np.all(np.isfinite(threshold)):
         raise ParameterError(f"hard threshold must be a positive distance, got {threshold}")
     if not c >= 0:
         raise ParameterError(f"escape speed c must be >= 0, got {c}")

@@ -48,6 +48,9 @@ class ControllerConfig:
             (0 = the paper's open-loop ``rdot_d``).
         hard_threshold: distance below which the hard-threshold rows act [m].
         hard_escape_speed: ``c`` of reference [3] (normalised rows: [m/s]).
+        distance: ``segment`` (the paper: d1, d2 and the threshold apply to the segment
+            distance) or ``surface`` (to the segment distance minus the link's radius, for
+            thick links such as those of third-party arms).
     """
 
     method: str = "smooth"
@@ -65,11 +68,16 @@ class ControllerConfig:
     feedback_gain: float = 20.0
     hard_threshold: float = 0.10
     hard_escape_speed: float = 0.0
+    distance: str = "segment"
     idnn_tol: float = field(default=1e-4)
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise ParameterError(f"unknown method {self.method!r}; choose one of {METHODS}")
+        if self.distance not in ("segment", "surface"):
+            raise ParameterError(
+                f"unknown distance {self.distance!r}; choose 'segment' or 'surface'"
+            )
         if self.reading not in READINGS:
             raise ParameterError(f"unknown reading {self.reading!r}; choose one of {READINGS}")
         check_thresholds(self.d1, self.d2)
@@ -233,15 +241,16 @@ class AvoidanceController:
             empty = np.zeros(0, dtype=np.intp)
             return EscapeRows(np.zeros((0, n)), np.zeros(0), empty, empty)
         # Jacobians only for pairs that can produce a row.
-        near = np.flatnonzero(
-            points.distance < (cfg.d2 if cfg.method == "smooth" else cfg.hard_threshold)
-        )
+        radius = self.arm.radii[self.pair_link] if cfg.distance == "surface" else 0.0
+        gap = points.distance - radius
+        near = np.flatnonzero(gap < (cfg.d2 if cfg.method == "smooth" else cfg.hard_threshold))
         Jc = self.arm.point_jacobians(data, self.pair_link[near], points.critical_point[near])
         O, C = points.obstacle_point[near], points.critical_point[near]
         if cfg.method == "hard-threshold":
-            rows = hard_threshold_rows(
-                O, C, Jc, cfg.hard_threshold, cfg.hard_escape_speed, cfg.normalise
+            threshold = cfg.hard_threshold + (
+                self.arm.radii[self.pair_link[near]] if cfg.distance == "surface" else 0.0
             )
+            rows = hard_threshold_rows(O, C, Jc, threshold, cfg.hard_escape_speed, cfg.normalise)
         else:
             if cfg.reading == "measured":
                 ref = self.arm.qdot(data)
@@ -252,8 +261,9 @@ class AvoidanceController:
             v_obst = None
             if cfg.obstacle_velocity and obstacle_velocities is not None:
                 v_obst = np.asarray(obstacle_velocities, float)[self.pair_obstacle[near]]
+            offset = self.arm.radii[self.pair_link[near]] if cfg.distance == "surface" else None
             rows = escape_rows(
-                O, C, Jc, cfg.d1, cfg.d2, cfg.reading, ref, cfg.normalise, v_obst, True
+                O, C, Jc, cfg.d1, cfg.d2, cfg.reading, ref, cfg.normalise, v_obst, True, offset
             )
         return EscapeRows(rows.L, rows.b, near[rows.pairs], near[rows.contact])
 

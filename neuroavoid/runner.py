@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 from neuroavoid.arm import ArmAdapter
 from neuroavoid.controller import AvoidanceController
 from neuroavoid.errors import NeuroavoidError
+from neuroavoid.external import prepare_arm
 from neuroavoid.geometry import Polytope
 from neuroavoid.pa10 import pa10_arm
 from neuroavoid.scenario import Scenario, obstacle_path, paper_circle
@@ -32,7 +33,8 @@ from neuroavoid.scenes import add_mocap_polytope
 
 __all__ = ["Simulation", "RunResult", "build_simulation", "run"]
 
-PRESETS = ("pa10",)
+PRESETS = ("pa10", "auto")
+_PROBE_RADIUS = 1e-4  # [m] thin capsule along a derived link's segment
 
 
 @dataclass
@@ -47,6 +49,8 @@ class Simulation:
     mocap_ids: list[int]
     obstacle_geoms: list[int]
     controller: AvoidanceController
+    link_probes: list[tuple[int, float]]  # per link: geom along the segment, its radius
+    link_collision: list[list[int]]  # per link: its collision geoms
 
     def obstacle_state(self, t: float):
         """World positions and velocities of the obstacle bodies at ``t`` [s]."""
@@ -59,11 +63,41 @@ class Simulation:
 
 
 def build_simulation(scenario: Scenario) -> Simulation:
-    """Compile the scene with the scenario's obstacles as mocap bodies and build the controller."""
+    """Compile the scene with the scenario's obstacles as mocap bodies and build the controller.
+
+    ``preset = "pa10"`` uses the bundled PA10 and its capsules; ``preset = "auto"`` takes any MJCF
+    arm and derives its chain from ``ee`` (:func:`neuroavoid.external.prepare_arm`).  Each link
+    gets a thin non-colliding probe capsule along its segment for the ground-truth segment
+    distance, unless its own capsule already is one (PA10).
+    """
     path = scenario.model_path
     if not path.exists():
         raise NeuroavoidError(f"model file {str(path)!r} of scenario {scenario.name!r} not found")
+    if scenario.preset not in PRESETS:
+        raise NeuroavoidError(f"unknown arm preset {scenario.preset!r}; choose one of {PRESETS}")
     spec = mujoco.MjSpec.from_file(str(path))
+    prepared = None
+    if scenario.preset == "auto":
+        if not scenario.ee:
+            raise NeuroavoidError(
+                f"scenario {scenario.name!r} uses preset 'auto' but names no end effector; "
+                'add ee = "<site or body>" to [arm]'
+            )
+        prepared = prepare_arm(spec, scenario.ee)
+        spec = prepared.spec
+        for link in prepared.links:
+            a = spec.site(link.start).pos
+            b = spec.site(link.end).pos
+            spec.body(link.body).add_geom(
+                name=f"neuroavoid_{link.name}_probe",
+                type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                fromto=[*a, *b],
+                size=[_PROBE_RADIUS, 0, 0],
+                contype=0,
+                conaffinity=0,
+                group=5,
+                mass=0,
+            )
     spec.option.timestep = scenario.timestep
     local = []
     for ob in scenario.obstacles:
@@ -79,18 +113,44 @@ def build_simulation(scenario: Scenario) -> Simulation:
             names = [model.key(i).name for i in range(model.nkey)]
             raise NeuroavoidError(f"keyframe {scenario.keyframe!r} not in the model; have {names}")
         mujoco.mj_resetDataKeyframe(model, data, key)
-    if scenario.preset not in PRESETS:
-        raise NeuroavoidError(f"unknown arm preset {scenario.preset!r}; choose one of {PRESETS}")
-    arm = pa10_arm(model)
+    if prepared is None:
+        arm = pa10_arm(model)
+        probes = [(int(g), float(r)) for g, r in zip(arm.link_geom_ids, arm.radii, strict=True)]
+        collision = [[int(g)] for g in arm.link_geom_ids]
+    else:
+        arm = prepared.adapter(model)
+        probes = [(model.geom(f"neuroavoid_{k.name}_probe").id, _PROBE_RADIUS) for k in arm.links]
+        collision = [_collision_geoms(model, int(b)) for b in arm.link_body_ids]
+    if scenario.initial_q:
+        q = np.asarray(scenario.initial_q, dtype=float)
+        if q.shape != (arm.n,):
+            raise NeuroavoidError(
+                f"initial_q has {q.size} values but the arm has {arm.n} joints {arm.joint_names}"
+            )
+        data.qpos[arm.qpos_adr] = q
     mocap = [int(model.body(ob.name).mocapid[0]) for ob in scenario.obstacles]
     geoms = [int(model.geom(f"{ob.name}_geom").id) for ob in scenario.obstacles]
     _check_reach(scenario, model, data, arm)
     controller = AvoidanceController(arm, local, scenario.controller)
-    sim = Simulation(scenario, model, data, arm, local, mocap, geoms, controller)
+    sim = Simulation(scenario, model, data, arm, local, mocap, geoms, controller, probes, collision)
     poses, _ = sim.obstacle_state(0.0)
     data.mocap_pos[mocap] = poses
     mujoco.mj_forward(model, data)
     return sim
+
+
+def _collision_geoms(model: mujoco.MjModel, body: int) -> list[int]:
+    """Colliding geoms on ``body`` and its descendants reached without crossing a joint."""
+    group = {body}
+    for b in range(body + 1, model.nbody):
+        if int(model.body_parentid[b]) in group and int(model.body_jntnum[b]) == 0:
+            group.add(b)
+    return [
+        g
+        for g in range(model.ngeom)
+        if int(model.geom_bodyid[g]) in group
+        and (model.geom_contype[g] or model.geom_conaffinity[g])
+    ]
 
 
 def _check_reach(scenario: Scenario, model, data, arm: ArmAdapter) -> None:
@@ -200,11 +260,15 @@ def run(scenario: Scenario, progress: bool = False) -> RunResult:
             if ctrl.n_pairs:
                 log["gpnn_distance"][k] = info.points.distance.reshape(p, n_obst)
                 log["gpnn_residual"][k] = info.points.residual.reshape(p, n_obst)
-            for i, geom in enumerate(arm.link_geom_ids):
+            for i, (probe, radius) in enumerate(sim.link_probes):
                 for j, og in enumerate(sim.obstacle_geoms):
-                    clear = mujoco.mj_geomDistance(model, data, og, geom, 10.0, None)
-                    log["clearance"][k, i, j] = clear
-                    log["segment_distance"][k, i, j] = max(0.0, clear + arm.radii[i])
+                    d = mujoco.mj_geomDistance(model, data, og, probe, 10.0, None)
+                    log["segment_distance"][k, i, j] = max(0.0, d + radius)
+                    log["clearance"][k, i, j] = min(
+                        (mujoco.mj_geomDistance(model, data, og, g, 10.0, None)
+                         for g in sim.link_collision[i]),
+                        default=np.inf,
+                    )  # fmt: skip
             log["objective"][k] = 0.5 * float(info.v @ info.v)
             log["idnn_residual"][k] = info.idnn_residual
             log["infeasible"][k] = info.status in ("infeasible", "unsafe")

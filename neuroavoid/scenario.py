@@ -101,6 +101,8 @@ class Scenario:
     model: str = "pa10/scene.xml"
     preset: str = "pa10"
     keyframe: str = "home"
+    ee: str = ""
+    initial_q: tuple[float, ...] = ()
     duration: float = 10.0
     task: str = "paper-circle"
     radius: float = 0.2
@@ -128,6 +130,19 @@ class Scenario:
 
     @property
     def model_path(self) -> Path:
+        """The MJCF file: absolute, next to the scenario file, ``package:NAME/relative`` inside an
+        installed Python package, or relative to the bundled ``models/``."""
+        if self.model.startswith("package:"):
+            import importlib.util
+
+            package, _, relative = self.model[len("package:") :].partition("/")
+            found = importlib.util.find_spec(package)
+            if found is None or not found.submodule_search_locations:
+                raise NeuroavoidError(
+                    f"scenario {self.name!r} needs the Python package {package!r} for its model "
+                    f"({self.model}); install it (make setup installs the bundled examples' ones)"
+                )
+            return Path(list(found.submodule_search_locations)[0]) / relative
         path = Path(self.model)
         if path.is_absolute():
             return path
@@ -173,7 +188,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     top = {"name", "description", "duration", "arm", "task", "obstacles", "controller", "physics"}
     _check_keys(raw, top, str(path))
     arm = raw.get("arm", {})
-    _check_keys(arm, {"model", "preset", "keyframe"}, f"{path} [arm]")
+    _check_keys(arm, {"model", "preset", "keyframe", "ee", "initial_q"}, f"{path} [arm]")
     task = raw.get("task", {})
     _check_keys(task, {"kind", "radius"}, f"{path} [task]")
     physics = raw.get("physics", {})
@@ -200,7 +215,9 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         description=raw.get("description", ""),
         model=arm.get("model", "pa10/scene.xml"),
         preset=arm.get("preset", "pa10"),
-        keyframe=arm.get("keyframe", "home"),
+        keyframe=arm.get("keyframe", "home" if arm.get("preset", "pa10") == "pa10" else ""),
+        ee=arm.get("ee", ""),
+        initial_q=tuple(map(float, arm.get("initial_q", ()))),
         duration=float(raw.get("duration", 10.0)),
         task=task.get("kind", "paper-circle"),
         radius=float(task.get("radius", 0.2)),

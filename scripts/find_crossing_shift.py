@@ -1,16 +1,18 @@
 """Search shifts of the paper's obstacle path for one that crosses a PA10 link mid-task.
 
-    python scripts/find_crossing_shift.py
+    python scripts/find_crossing_shift.py [SCENARIO] [--link K]
 
-Replays the arm motion of `pa10-paper` without avoidance (the arm does not depend on a
-non-colliding obstacle) and, for a grid of shifts, measures the ground-truth segment distance
-of each link every 50 ms.  Kept: shifts where the upper arm or forearm is penetrated, the hand
-stays > 15 cm away, and the obstacle is > 12 cm from every link at t = 0 and t = 10 s.  Prints
-the deepest crossings of the forearm between t = 4 s and 8 s.
+Replays the arm motion of SCENARIO (default pa10-paper) without avoidance (the arm does not
+depend on a non-colliding obstacle) and, for a grid of shifts added to the obstacle's base,
+measures the ground-truth segment distance of each link every 50 ms.  Kept: shifts where link K
+(default 1, the PA10's forearm) is penetrated between t = 4 s and 8 s, the last link stays
+> 15 cm away, and the obstacle is > 12 cm from every link at t = 0 and t = 10 s.  Prints the
+deepest crossings.
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import itertools
 
@@ -22,9 +24,13 @@ from neuroavoid.scenario import load_scenario, obstacle_path
 
 
 def main() -> None:
-    sc = dataclasses.replace(
-        load_scenario("pa10-paper").with_method("none"), obstacle_collides=False
-    )
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("scenario", nargs="?", default="pa10-paper")
+    parser.add_argument("--link", type=int, default=1)
+    args = parser.parse_args()
+    base = load_scenario(args.scenario)
+    ob = dataclasses.replace(base.obstacles[0], shift=(0.0, 0.0, 0.0))
+    sc = dataclasses.replace(base.with_method("none"), obstacle_collides=False, obstacles=(ob,))
     log = run(sc).log
     sim = build_simulation(sc)
     model, data, arm = sim.model, sim.data, sim.arm
@@ -40,19 +46,20 @@ def main() -> None:
                 np.array(shift) + obstacle_path("paper-half-circle", log["t"][k])[0]
             )
             mujoco.mj_kinematics(model, data)
-            for i, geom in enumerate(arm.link_geom_ids):
-                dist[a, i] = mujoco.mj_geomDistance(model, data, obstacle, geom, 1.0, None)
-                dist[a, i] += arm.radii[i]
-        if dist[:, 2].min() < 0.15 or dist[0].min() < 0.12 or dist[-1].min() < 0.12:
+            for i, (probe, radius) in enumerate(sim.link_probes):
+                dist[a, i] = mujoco.mj_geomDistance(model, data, obstacle, probe, 1.0, None)
+                dist[a, i] += radius
+        if dist[:, -1].min() < 0.15 or dist[0].min() < 0.12 or dist[-1].min() < 0.12:
             continue
-        k, link = np.unravel_index(np.argmin(dist[:, :2]), dist[:, :2].shape)
+        k = int(np.argmin(dist[:, args.link]))
         t = log["t"][ticks[k]]
-        if dist[k, link] < 0 and link == 1 and 4.0 <= t <= 8.0:
-            found.append((dist[k, link], shift, t))
+        if dist[k, args.link] < 0 and 4.0 <= t <= 8.0:
+            found.append((dist[k, args.link], shift, t))
     found.sort()
     for depth, shift, t in found[:10]:
         print(
-            f"shift {np.round(shift, 2)}  forearm penetrated by {-depth * 1e3:.1f} mm "
+            f"shift {np.round(shift, 2)}  {arm.link_names[args.link]} penetrated by "
+            f"{-depth * 1e3:.1f} mm "
             f"at t = {t:.2f} s"
         )
 

@@ -115,3 +115,31 @@ def test_bad_end_effectors():
         prepare_arm(spec, "on_the_floor")
     with pytest.raises(NeuroavoidError, match="does not exist"):
         prepare_arm("/nonexistent/arm.xml", "ee")
+
+
+@pytest.fixture(scope="module")
+def panda_runs():
+    from neuroavoid.runner import run
+    from neuroavoid.scenario import load_scenario
+
+    _package_file("mujoco_controllers", "")
+    scenario = load_scenario("panda-crossing")
+    return {m: run(scenario.with_method(m)) for m in ("none", "smooth")}
+
+
+def test_panda_without_avoidance_is_hit(panda_runs):
+    """panda-crossing, method none: the tetrahedron touches the Panda (MuJoCo contacts)."""
+    m = panda_runs["none"].metrics
+    assert m["contact_steps"] > 0
+    assert min(m["min_clearance_m"].values()) <= 0.0
+
+
+def test_panda_with_avoidance_is_safe_and_tracks(panda_runs):
+    """panda-crossing, smooth: zero contacts and end-effector error below 1 mm, with the
+    obstacle inside the outer threshold of the Panda's meshes at some time."""
+    res = panda_runs["smooth"]
+    m, cfg = res.metrics, res.scenario.controller
+    assert m["contact_steps"] == 0
+    assert m["max_position_error_m"] < 1e-3
+    # Avoidance was exercised: the real meshes came within the outer threshold.
+    assert min(m["min_clearance_m"].values()) < cfg.d2

@@ -222,6 +222,7 @@ def run(scenario: Scenario, progress: bool = False) -> RunResult:
         "segment_distance": np.zeros((n_ticks, p, n_obst)),
         "clearance": np.zeros((n_ticks, p, n_obst)),
         "contacts": np.zeros(n_ticks, dtype=int),
+        "contact_geom": np.full(n_ticks, -1, dtype=int),
         "objective": np.zeros(n_ticks),
         "idnn_residual": np.zeros(n_ticks),
         "infeasible": np.zeros(n_ticks, dtype=bool),
@@ -274,17 +275,19 @@ def run(scenario: Scenario, progress: bool = False) -> RunResult:
             log["infeasible"][k] = info.status in ("infeasible", "unsafe")
             log["active_rows"][k] = len(info.rows.b)
             c2 = time.perf_counter()
-            touching = 0
+            touching, touched = 0, -1
             for s in range(substeps):
                 if s:
                     poses, _ = sim.obstacle_state(t + s * h)
                     data.mocap_pos[sim.mocap_ids] = poses
                 mujoco.mj_step(model, data)
-                hits = _arm_obstacle_contacts(data, arm_geoms, obstacle_geoms)
-                touching = max(touching, hits)
+                hits, geom = _arm_obstacle_contacts(data, arm_geoms, obstacle_geoms)
+                if hits > touching:
+                    touching, touched = hits, geom
                 contact_steps += hits > 0
             c3 = time.perf_counter()
             log["contacts"][k] = touching
+            log["contact_geom"][k] = touched
             log["tick_s"][k], log["truth_s"][k], log["physics_s"][k] = c1 - c0, c2 - c1, c3 - c2
             done = k + 1
             if progress and (done % 200 == 0 or done == n_ticks):
@@ -316,15 +319,19 @@ def _arm_geoms(model: mujoco.MjModel, arm: ArmAdapter) -> set[int]:
 
 def _arm_obstacle_contacts(
     data: mujoco.MjData, arm_geoms: NDArray[np.intp], obstacle_geoms: NDArray[np.intp]
-) -> int:
-    """Number of penetrating contacts between an arm geom and an obstacle geom."""
+) -> tuple[int, int]:
+    """Penetrating contacts between an arm geom and an obstacle geom: (count, first arm geom)."""
     if data.ncon == 0:
-        return 0
+        return 0, -1
     geom = data.contact.geom[: data.ncon]
     dist = data.contact.dist[: data.ncon]
     a_in_obst = np.isin(geom[:, 0], obstacle_geoms) & np.isin(geom[:, 1], arm_geoms)
     b_in_obst = np.isin(geom[:, 1], obstacle_geoms) & np.isin(geom[:, 0], arm_geoms)
-    return int(np.sum((a_in_obst | b_in_obst) & (dist < 0)))
+    hits = (a_in_obst | b_in_obst) & (dist < 0)
+    if not hits.any():
+        return 0, -1
+    first = int(np.argmax(hits))
+    return int(hits.sum()), int(geom[first, 1] if a_in_obst[first] else geom[first, 0])
 
 
 def _per_link_min(values: NDArray[np.float64], links) -> dict[str, float | None]:

@@ -7,6 +7,8 @@ Each case is classified:
 - ``infeasible``: contact, and the controller flagged problem (8) infeasible before or while it
   happened (the reason: the first infeasible tick and the link rows then active) - reported, not
   silent;
+- ``unavoidable``: contact with a geom that no avoided link covers (the PA10's base column and
+  pedestal, which no joint can move away) - reported with the geom;
 - ``fail``: contact that the controller did not flag.  This must not happen.
 """
 
@@ -114,6 +116,18 @@ def run_case(seed: int) -> SafetyCase:
     if contacts == 0:
         return SafetyCase(seed, "pass", "", clearance, contacts, infeasible)
     first_contact = int(np.argmax(log["contacts"] > 0))
+    from neuroavoid.runner import build_simulation
+
+    sim = build_simulation(res.scenario)
+    geom_id = int(log["contact_geom"][first_contact])
+    touched = sim.model.geom(geom_id).name if geom_id >= 0 else "?"
+    covered = {g for geoms in sim.link_collision for g in geoms}
+    if geom_id >= 0 and geom_id not in covered:
+        reason = (
+            f"contact of geom {touched!r} at t = {log['t'][first_contact]:.3f} s: no avoided link "
+            "covers it (the base cannot move out of the way)"
+        )
+        return SafetyCase(seed, "unavoidable", reason, clearance, contacts, infeasible)
     flagged = np.flatnonzero(log["infeasible"][: first_contact + 1])
     if flagged.size:
         k = int(flagged[0])
@@ -121,8 +135,8 @@ def run_case(seed: int) -> SafetyCase:
         links = [res.link_names[i] for i in np.flatnonzero(near < res.scenario.controller.d2)]
         reason = (
             f"(8) infeasible from t = {log['t'][k]:.3f} s (links within d2: {links}); "
-            f"contact from t = {log['t'][first_contact]:.3f} s"
+            f"contact of geom {touched!r} from t = {log['t'][first_contact]:.3f} s"
         )
         return SafetyCase(seed, "infeasible", reason, clearance, contacts, infeasible)
-    reason = f"unflagged contact at t = {log['t'][first_contact]:.3f} s"
+    reason = f"unflagged contact of geom {touched!r} at t = {log['t'][first_contact]:.3f} s"
     return SafetyCase(seed, "fail", reason, clearance, contacts, infeasible)

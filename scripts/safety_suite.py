@@ -30,7 +30,8 @@ def main() -> None:
         )
     print(
         f"cases {args.cases}: pass {counts['pass']}, infeasible (flagged) "
-        f"{counts['infeasible']}, fail {counts['fail']}"
+        f"{counts['infeasible']}, unavoidable (base hit) {counts['unavoidable']}, "
+        f"fail {counts['fail']}"
     )
 
 

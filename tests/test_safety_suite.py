@@ -9,7 +9,8 @@ from neuroavoid.safety import random_case, run_case
 
 
 def test_random_cases_never_fail_silently(neuroavoid_cases):
-    """Every case has zero contacts, or the controller flagged (8) infeasible with a reason."""
+    """Every case has zero contacts, or the controller flagged (8) infeasible with a reason, or
+    the contact is with the immovable base and is reported as such."""
     outcomes = [run_case(seed) for seed in range(neuroavoid_cases)]
     silent = [c for c in outcomes if c.outcome == "fail"]
     assert not silent, silent

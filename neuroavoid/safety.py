@@ -109,34 +109,35 @@ def _point_segment(p, a, b) -> float:
 
 
 def run_case(seed: int) -> SafetyCase:
+    """Run one seeded case and classify it (module docstring)."""
+    from neuroavoid.runner import build_simulation
+
     res = run(random_case(seed))
     m, log = res.metrics, res.log
     clearance = float(log["clearance"].min()) if len(log["t"]) else float("nan")
     contacts, infeasible = m["contact_steps"], m["infeasible_ticks"]
-    if contacts == 0:
-        return SafetyCase(seed, "pass", "", clearance, contacts, infeasible)
-    first_contact = int(np.argmax(log["contacts"] > 0))
-    from neuroavoid.runner import build_simulation
-
-    sim = build_simulation(res.scenario)
-    geom_id = int(log["contact_geom"][first_contact])
-    touched = sim.model.geom(geom_id).name if geom_id >= 0 else "?"
-    covered = {g for geoms in sim.link_collision for g in geoms}
-    if geom_id >= 0 and geom_id not in covered:
+    # Contact of an avoided link: its clearance (over the link's collision geoms) is negative.
+    link_contact = np.flatnonzero(log["clearance"].min(axis=(1, 2)) < 0)
+    if link_contact.size:
+        first = int(link_contact[0])
+        flagged = np.flatnonzero(log["infeasible"][: first + 1])
+        near = log["segment_distance"][first].min(axis=1)
+        links = [res.link_names[i] for i in np.flatnonzero(near < res.scenario.controller.d2)]
+        if flagged.size:
+            reason = (
+                f"(8) infeasible from t = {log['t'][flagged[0]]:.3f} s; contact of "
+                f"{links} from t = {log['t'][first]:.3f} s"
+            )
+            return SafetyCase(seed, "infeasible", reason, clearance, contacts, infeasible)
+        reason = f"unflagged contact of {links} at t = {log['t'][first]:.3f} s"
+        return SafetyCase(seed, "fail", reason, clearance, contacts, infeasible)
+    if contacts:
+        k = int(np.argmax(log["contacts"] > 0))
+        geom = int(log["contact_geom"][k])
+        name = build_simulation(res.scenario).model.geom(geom).name if geom >= 0 else "?"
         reason = (
-            f"contact of geom {touched!r} at t = {log['t'][first_contact]:.3f} s: no avoided link "
-            "covers it (the base cannot move out of the way)"
+            f"contact of geom {name!r} at t = {log['t'][k]:.3f} s: no avoided link covers it "
+            "(the base cannot move out of the way)"
         )
         return SafetyCase(seed, "unavoidable", reason, clearance, contacts, infeasible)
-    flagged = np.flatnonzero(log["infeasible"][: first_contact + 1])
-    if flagged.size:
-        k = int(flagged[0])
-        near = log["segment_distance"][k].min(axis=1)
-        links = [res.link_names[i] for i in np.flatnonzero(near < res.scenario.controller.d2)]
-        reason = (
-            f"(8) infeasible from t = {log['t'][k]:.3f} s (links within d2: {links}); "
-            f"contact of geom {touched!r} from t = {log['t'][first_contact]:.3f} s"
-        )
-        return SafetyCase(seed, "infeasible", reason, clearance, contacts, infeasible)
-    reason = f"unflagged contact of geom {touched!r} at t = {log['t'][first_contact]:.3f} s"
-    return SafetyCase(seed, "fail", reason, clearance, contacts, infeasible)
+    return SafetyCase(seed, "pass", "", clearance, contacts, infeasible)

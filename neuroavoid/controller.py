@@ -241,15 +241,14 @@ class AvoidanceController:
             empty = np.zeros(0, dtype=np.intp)
             return EscapeRows(np.zeros((0, n)), np.zeros(0), empty, empty)
         # Jacobians only for pairs that can produce a row.
-        radius = self.arm.radii[self.pair_link] if cfg.distance == "surface" else 0.0
+        # Per-pair radius that turns segment distances into surface distances (0: the paper).
+        radius = self.arm.radii[self.pair_link] * (cfg.distance == "surface")
         gap = points.distance - radius
         near = np.flatnonzero(gap < (cfg.d2 if cfg.method == "smooth" else cfg.hard_threshold))
         Jc = self.arm.point_jacobians(data, self.pair_link[near], points.critical_point[near])
         O, C = points.obstacle_point[near], points.critical_point[near]
         if cfg.method == "hard-threshold":
-            threshold = cfg.hard_threshold + (
-                self.arm.radii[self.pair_link[near]] if cfg.distance == "surface" else 0.0
-            )
+            threshold = cfg.hard_threshold + radius[near]
             rows = hard_threshold_rows(O, C, Jc, threshold, cfg.hard_escape_speed, cfg.normalise)
         else:
             if cfg.reading == "measured":
@@ -261,9 +260,18 @@ class AvoidanceController:
             v_obst = None
             if cfg.obstacle_velocity and obstacle_velocities is not None:
                 v_obst = np.asarray(obstacle_velocities, float)[self.pair_obstacle[near]]
-            offset = self.arm.radii[self.pair_link[near]] if cfg.distance == "surface" else None
             rows = escape_rows(
-                O, C, Jc, cfg.d1, cfg.d2, cfg.reading, ref, cfg.normalise, v_obst, True, offset
+                O,
+                C,
+                Jc,
+                cfg.d1,
+                cfg.d2,
+                cfg.reading,
+                ref,
+                cfg.normalise,
+                v_obst,
+                True,
+                radius[near],
             )
         return EscapeRows(rows.L, rows.b, near[rows.pairs], near[rows.contact])
 

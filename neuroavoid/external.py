@@ -120,7 +120,7 @@ def prepare_arm(
         links = _derive_links(spec, model, data, joint_ids, ee_point, changes)
 
     limits = _velocity_servos(spec, model, joints, velocity_limits, kv, changes)
-    moving = _moving_bodies(model, joint_ids)
+    moving = moving_bodies(model, joint_ids)
     for b in moving:
         body = spec.body(model.body(b).name) if model.body(b).name else None
         if body is not None and body.gravcomp != 1:
@@ -147,7 +147,8 @@ def _chain_joints(model: mujoco.MjModel, body: int) -> list[int]:
     return found[::-1]
 
 
-def _moving_bodies(model: mujoco.MjModel, joint_ids) -> list[int]:
+def moving_bodies(model: mujoco.MjModel, joint_ids) -> list[int]:
+    """Bodies moved by the given joints: the joints' bodies and their descendants."""
     first = {int(model.jnt_bodyid[j]) for j in joint_ids}
     out = []
     for b in range(1, model.nbody):
@@ -189,7 +190,7 @@ def _derive_links(spec, model, data, joint_ids, ee_point, changes) -> list[LinkS
             spec.body(body_name).add_site(
                 name=f"neuroavoid_{name}_{end}", pos=(R.T @ (p - x)).tolist(), size=[0.005, 0, 0]
             )
-        radius = _radius_estimate(model, data, _rigid_group(model, owner), a, b_pt)
+        radius = _radius_estimate(model, data, link_collision_geoms(model, owner), a, b_pt)
         links.append(
             LinkSpec(name, f"neuroavoid_{name}_start", f"neuroavoid_{name}_end", radius, body_name)
         )
@@ -199,25 +200,26 @@ def _derive_links(spec, model, data, joint_ids, ee_point, changes) -> list[LinkS
     return links
 
 
-def _rigid_group(model: mujoco.MjModel, body: int) -> set[int]:
-    """``body`` and its descendants reached without crossing a joint."""
+def link_collision_geoms(model: mujoco.MjModel, body: int) -> list[int]:
+    """Colliding geoms on ``body`` and its descendants reached without crossing a joint."""
     group = {body}
     for b in range(body + 1, model.nbody):
         if int(model.body_parentid[b]) in group and int(model.body_jntnum[b]) == 0:
             group.add(b)
-    return group
+    return [
+        g
+        for g in range(model.ngeom)
+        if int(model.geom_bodyid[g]) in group
+        and (model.geom_contype[g] or model.geom_conaffinity[g])
+    ]
 
 
-def _radius_estimate(model, data, bodies: set[int], a, b) -> float:
-    """Median distance from the segment of the collision geoms' surface points on ``bodies``
-    (mesh vertices; for primitives the centre +- the first size along each axis).  An estimate
-    of the link's thickness, not a bound."""
+def _radius_estimate(model, data, geoms: list[int], a, b) -> float:
+    """Median distance from the segment of the surface points of ``geoms`` (mesh vertices; for
+    primitives the centre +- the first size along each axis).  An estimate of the link's
+    thickness, not a bound."""
     dists = []
-    for g in range(model.ngeom):
-        if int(model.geom_bodyid[g]) not in bodies or not (
-            model.geom_contype[g] or model.geom_conaffinity[g]
-        ):
-            continue
+    for g in geoms:
         R, x = data.geom_xmat[g].reshape(3, 3), data.geom_xpos[g]
         if int(model.geom_type[g]) == int(mujoco.mjtGeom.mjGEOM_MESH):
             mesh = int(model.geom_dataid[g])

@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from neuroavoid.arm import ArmAdapter
 from neuroavoid.controller import AvoidanceController
 from neuroavoid.errors import NeuroavoidError
-from neuroavoid.external import prepare_arm
+from neuroavoid.external import link_collision_geoms, moving_bodies, prepare_arm
 from neuroavoid.geometry import Polytope
 from neuroavoid.pa10 import pa10_arm
 from neuroavoid.scenario import Scenario, obstacle_path, paper_circle
@@ -120,7 +120,7 @@ def build_simulation(scenario: Scenario) -> Simulation:
     else:
         arm = prepared.adapter(model)
         probes = [(model.geom(f"neuroavoid_{k.name}_probe").id, _PROBE_RADIUS) for k in arm.links]
-        collision = [_collision_geoms(model, int(b)) for b in arm.link_body_ids]
+        collision = [link_collision_geoms(model, int(b)) for b in arm.link_body_ids]
     if scenario.initial_q:
         q = np.asarray(scenario.initial_q, dtype=float)
         if q.shape != (arm.n,):
@@ -137,20 +137,6 @@ def build_simulation(scenario: Scenario) -> Simulation:
     data.mocap_pos[mocap] = poses
     mujoco.mj_forward(model, data)
     return sim
-
-
-def _collision_geoms(model: mujoco.MjModel, body: int) -> list[int]:
-    """Colliding geoms on ``body`` and its descendants reached without crossing a joint."""
-    group = {body}
-    for b in range(body + 1, model.nbody):
-        if int(model.body_parentid[b]) in group and int(model.body_jntnum[b]) == 0:
-            group.add(b)
-    return [
-        g
-        for g in range(model.ngeom)
-        if int(model.geom_bodyid[g]) in group
-        and (model.geom_contype[g] or model.geom_conaffinity[g])
-    ]
 
 
 def _check_reach(scenario: Scenario, model, data, arm: ArmAdapter) -> None:
@@ -305,15 +291,8 @@ def run(scenario: Scenario, progress: bool = False) -> RunResult:
 
 
 def _arm_geoms(model: mujoco.MjModel, arm: ArmAdapter) -> set[int]:
-    """Geoms of the bodies the arm's joints move (joint bodies and their descendants)."""
-    joint_bodies = {int(model.jnt_bodyid[j]) for j in arm.joint_ids}
-    moving = set()
-    for body in range(model.nbody):
-        node = body
-        while node != 0 and node not in joint_bodies:
-            node = int(model.body_parentid[node])
-        if node != 0:
-            moving.add(body)
+    """Geoms of the bodies the arm's joints move."""
+    moving = set(moving_bodies(model, arm.joint_ids))
     return {g for g in range(model.ngeom) if int(model.geom_bodyid[g]) in moving}
 
 

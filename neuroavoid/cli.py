@@ -111,6 +111,9 @@ def _summary(metrics: dict, out: Path) -> None:
     print(f"max command step    {metrics['max_joint_velocity_step_radps']:.4f} rad/s per tick")
     print(f"GPNN distance error max {metrics['max_gpnn_distance_error_m'] * 1e3:.4f} mm")
     print(f"infeasible ticks    {metrics['infeasible_ticks']}")
+    print(f"blocked ticks       {metrics['blocked_ticks']}  (arm not following the command)")
+    if metrics.get("physics_error"):
+        print(f"STOPPED             {metrics['physics_error']}")
     print(
         f"controller tick     mean {tick['mean']:.0f} us, p50 {tick['p50']:.0f} us, "
         f"p99 {tick['p99']:.0f} us;  real-time factor {metrics['real_time_factor']:.2f}"
@@ -130,6 +133,8 @@ def _run(args: argparse.Namespace) -> int:
     result = run(scenario, progress=not args.quiet)
     metrics = _save_run(result, out, video=not args.no_video)
     _summary(metrics, out)
+    if result.physics_error:
+        return 3
     return 130 if result.interrupted else 0
 
 
@@ -149,6 +154,8 @@ def _compare(args: argparse.Namespace) -> int:
         sub.mkdir()
         _save_run(res, sub, video=not args.no_video and method == METHODS[0])
         results[method] = res
+        if res.physics_error:
+            print(f"{method}: {res.physics_error}", file=sys.stderr)
         if res.interrupted:
             break
     draw_comparison(results, out / "figures")
@@ -159,6 +166,7 @@ def _compare(args: argparse.Namespace) -> int:
         ("max position error [mm]", lambda m: m["max_position_error_m"] * 1e3, "{:.3f}"),
         ("max command step [rad/s]", lambda m: m["max_joint_velocity_step_radps"], "{:.4f}"),
         ("infeasible ticks", lambda m: m["infeasible_ticks"], "{:d}"),
+        ("blocked ticks", lambda m: m["blocked_ticks"], "{:d}"),
         ("real-time factor", lambda m: m["real_time_factor"], "{:.2f}"),
     ]
     lines = ["| quantity | " + " | ".join(results) + " |", "|---|" + "---|" * len(results)]

@@ -51,6 +51,13 @@ class ControllerConfig:
         distance: ``segment`` (the paper: d1, d2 and the threshold apply to the segment
             distance) or ``surface`` (to the segment distance minus the link's radius, for
             thick links such as those of third-party arms).
+        blocked_tolerance, blocked_time: a joint is reported *blocked* when its measured
+            velocity differs from the previous command by more than ``blocked_tolerance``
+            [rad/s] + 20 % of the command for ``blocked_time`` [s] in a row: something (a
+            contact, a joint stop) holds the arm, and the avoidance it computes is not what
+            happens.  The velocity servos follow a command within a few ms (measured: at
+            most 12 ms of larger deviations after a contact or a hard-threshold step), so
+            the default 25 ms does not fire on servo lag.
     """
 
     method: str = "smooth"
@@ -70,6 +77,8 @@ class ControllerConfig:
     hard_escape_speed: float = 0.0
     distance: str = "segment"
     idnn_tol: float = field(default=1e-4)
+    blocked_tolerance: float = 0.05
+    blocked_time: float = 0.025
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -89,6 +98,11 @@ class ControllerConfig:
             raise ParameterError(
                 f"joint_limit_margin must be in (0, 1], got {self.joint_limit_margin}"
             )
+        if not (self.blocked_tolerance > 0 and self.blocked_time > 0):
+            raise ParameterError(
+                f"blocked_tolerance [rad/s] and blocked_time [s] must be > 0, got "
+                f"{self.blocked_tolerance}, {self.blocked_time}"
+            )
         if self.joint_limit_gain <= 0 or self.feedback_gain < 0:
             raise ParameterError(
                 f"joint_limit_gain must be > 0 and feedback_gain >= 0, got "
@@ -106,6 +120,7 @@ class TickInfo(NamedTuple):
     idnn_residual: float
     rdot_cmd: NDArray[np.float64]  # (3,) task velocity given to the IDNN [m/s]
     timings: dict[str, float]  # seconds per stage
+    blocked: NDArray[np.intp]  # arm joints that have not followed the command (see config)
 
 
 class AvoidanceController:
@@ -153,6 +168,8 @@ class AvoidanceController:
         norms = np.array([np.linalg.norm(p.A, ord=2) for p in self.obstacles])
         self._a_norms = norms[self.pair_obstacle] if n_obst else np.zeros(0)
         self.solver = JointVelocitySolver(eps=self.config.eps_idnn, tol=self.config.idnn_tol)
+        self._last_v: NDArray[np.float64] | None = None
+        self._off_ticks = np.zeros(arm.n, dtype=int)
 
     @property
     def n_pairs(self) -> int:
@@ -162,6 +179,20 @@ class AvoidanceController:
         if self.gpnn is not None:
             self.gpnn.reset()
         self.solver.reset()
+        self._last_v = None
+        self._off_ticks[:] = 0
+
+    def _blocked(self, data: mujoco.MjData) -> NDArray[np.intp]:
+        """Joints whose measured velocity has not followed the last command for
+        ``blocked_time`` (see :class:`ControllerConfig`)."""
+        if self._last_v is None:
+            return np.zeros(0, dtype=np.intp)
+        cfg = self.config
+        off = np.abs(self.arm.qdot(data) - self._last_v) > (
+            cfg.blocked_tolerance + 0.2 * np.abs(self._last_v)
+        )
+        self._off_ticks = np.where(off, self._off_ticks + 1, 0)
+        return np.flatnonzero(self._off_ticks * cfg.control_period >= cfg.blocked_time - 1e-12)
 
     def velocity_box(self, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
         """Joint velocity box ``[l, h]`` with the joint limits folded in (when enabled)."""
@@ -205,6 +236,7 @@ class AvoidanceController:
         r = arm.ee_position(data)
         J = arm.ee_jacobian(data)
         segments = arm.segments(data)
+        blocked = self._blocked(data)
         t1 = clock()
         if self.gpnn is not None:
             if len(obstacle_poses) != len(self.obstacles):
@@ -230,9 +262,12 @@ class AvoidanceController:
         t3 = clock()
         result = self.solver.step(J, rdot_cmd, rows.L, rows.b, lo, hi, dt, pairs=rows.pairs)
         data.ctrl[self.actuators] = result.v
+        self._last_v = result.v.copy()
         t4 = clock()
         timings = {"kinematics": t1 - t0, "gpnn": t2 - t1, "rows": t3 - t2, "idnn": t4 - t3}
-        return TickInfo(result.v, points, rows, result.status, result.residual, rdot_cmd, timings)
+        return TickInfo(
+            result.v, points, rows, result.status, result.residual, rdot_cmd, timings, blocked
+        )
 
     def _rows(self, data, J, rdot_cmd, points: CriticalPoints, obstacle_velocities) -> EscapeRows:
         cfg = self.config

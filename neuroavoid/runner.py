@@ -168,6 +168,40 @@ class RunResult:
     obstacle_names: tuple[str, ...]
     interrupted: bool = False
 
+    @property
+    def physics_error(self) -> str | None:
+        """MuJoCo's warning that stopped the run (diverging physics), or None."""
+        return self.metrics.get("physics_error")
+
+
+# MuJoCo warnings after which the state is no longer physics (MuJoCo resets it, or it is NaN).
+_FATAL_WARNINGS = {
+    mujoco.mjtWarning.mjWARN_BADQACC: "Nan, Inf or huge value in qacc",
+    mujoco.mjtWarning.mjWARN_BADQVEL: "Nan, Inf or huge value in qvel",
+    mujoco.mjtWarning.mjWARN_BADQPOS: "Nan, Inf or huge value in qpos",
+    mujoco.mjtWarning.mjWARN_BADCTRL: "Nan, Inf or huge value in ctrl",
+}
+
+
+def _warning_counts(data: mujoco.MjData) -> dict[int, int]:
+    return {int(w): int(data.warning[int(w)].number) for w in _FATAL_WARNINGS}
+
+
+def _new_warning(data: mujoco.MjData, seen: dict[int, int], t: float) -> str | None:
+    """A description of a fatal MuJoCo warning raised since ``seen`` (updated), or None."""
+    for w, what in _FATAL_WARNINGS.items():
+        count = int(data.warning[int(w)].number)
+        if count > seen[int(w)]:
+            seen[int(w)] = count
+            dof = int(data.warning[int(w)].lastinfo)
+            return (
+                f"MuJoCo: {what} at DOF {dof}, t = {t:.4f} s; the physics diverged (MuJoCo "
+                "resets the state after this), so the run stops here and keeps the ticks "
+                "before it. Typical cause: an obstacle driven deep into the arm; a smaller "
+                "physics timestep or a slower obstacle avoids it"
+            )
+    return None
+
 
 def _progress(done: int, total: int, start: float) -> None:
     width = 30
@@ -212,6 +246,7 @@ def run(scenario: Scenario, progress: bool = False) -> RunResult:
         "objective": np.zeros(n_ticks),
         "idnn_residual": np.zeros(n_ticks),
         "infeasible": np.zeros(n_ticks, dtype=bool),
+        "blocked": np.zeros(n_ticks, dtype=bool),
         "active_rows": np.zeros(n_ticks, dtype=int),
         "tick_s": np.zeros(n_ticks),
         "physics_s": np.zeros(n_ticks),
@@ -222,6 +257,8 @@ def run(scenario: Scenario, progress: bool = False) -> RunResult:
     start = time.perf_counter()
     done = 0
     interrupted = False
+    physics_error = None
+    warned = _warning_counts(data)
     try:
         for k in range(n_ticks):
             t = k * dt
@@ -259,6 +296,7 @@ def run(scenario: Scenario, progress: bool = False) -> RunResult:
             log["objective"][k] = 0.5 * float(info.v @ info.v)
             log["idnn_residual"][k] = info.idnn_residual
             log["infeasible"][k] = info.status in ("infeasible", "unsafe")
+            log["blocked"][k] = info.blocked.size > 0
             log["active_rows"][k] = len(info.rows.b)
             c2 = time.perf_counter()
             touching, touched = 0, -1
@@ -267,6 +305,9 @@ def run(scenario: Scenario, progress: bool = False) -> RunResult:
                     poses, _ = sim.obstacle_state(t + s * h)
                     data.mocap_pos[sim.mocap_ids] = poses
                 mujoco.mj_step(model, data)
+                physics_error = _new_warning(data, warned, t + (s + 1) * h)
+                if physics_error:
+                    break
                 hits, geom = _arm_obstacle_contacts(data, arm_geoms, obstacle_geoms)
                 if hits > touching:
                     touching, touched = hits, geom
@@ -276,6 +317,10 @@ def run(scenario: Scenario, progress: bool = False) -> RunResult:
             log["contact_geom"][k] = touched
             log["tick_s"][k], log["truth_s"][k], log["physics_s"][k] = c1 - c0, c2 - c1, c3 - c2
             done = k + 1
+            if physics_error:
+                if progress:
+                    sys.stderr.write(f"\n{physics_error}\n")
+                break
             if progress and (done % 200 == 0 or done == n_ticks):
                 _progress(done, n_ticks, start)
     except KeyboardInterrupt:
@@ -286,6 +331,7 @@ def run(scenario: Scenario, progress: bool = False) -> RunResult:
     log = {key: value[:done] for key, value in log.items()}
     metrics = _metrics(scenario, log, arm, sim, contact_steps, wall, stage_s, done)
     metrics["interrupted"] = interrupted
+    metrics["physics_error"] = physics_error
     names = tuple(ob.name for ob in scenario.obstacles)
     return RunResult(scenario, log, metrics, arm.link_names, names, interrupted)
 
@@ -320,13 +366,6 @@ def _per_link_min(values: NDArray[np.float64], links) -> dict[str, float | None]
     return {name: float(values[:, i].min()) for i, name in enumerate(links)}
 
 
-def _per_link_min(values: NDArray[np.float64], links) -> dict[str, float | None]:
-    """Minimum over time and obstacles per link; None where there is nothing to measure."""
-    if values.size == 0:
-        return {name: None for name in links}
-    return {name: float(values[:, i].min()) for i, name in enumerate(links)}
-
-
 def _metrics(scenario, log, arm, sim, contact_steps, wall, stage_s, done) -> dict[str, Any]:
     links = arm.link_names
     seg, clear = log["segment_distance"], log["clearance"]
@@ -350,6 +389,7 @@ def _metrics(scenario, log, arm, sim, contact_steps, wall, stage_s, done) -> dic
         "max_joint_velocity_step_radps": float(steps.max(initial=0.0)),
         "max_gpnn_distance_error_m": float(np.nanmax(gerr)) if np.isfinite(gerr).any() else 0.0,
         "infeasible_ticks": int(log["infeasible"].sum()),
+        "blocked_ticks": int(log["blocked"].sum()),
         "wall_time_s": wall,
         "real_time_factor": sim_time / loop if loop > 0 else 0.0,
         "controller_tick_us": {

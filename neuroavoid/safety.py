@@ -9,6 +9,9 @@ Each case is classified:
   silent;
 - ``unavoidable``: contact with a geom that no avoided link covers (the PA10's base column and
   pedestal, which no joint can move away) - reported with the geom;
+- ``blocked``: contact of a link after the controller reported joints that do not follow
+  the command (held by something that is not an obstacle it knows of) - reported;
+- ``physics``: no contact, but MuJoCo's physics diverged and the run stopped - reported;
 - ``fail``: contact that the controller did not flag.  This must not happen.
 """
 
@@ -23,14 +26,14 @@ import numpy as np
 from neuroavoid.runner import run
 from neuroavoid.scenario import ObstacleSpec, Scenario, load_scenario
 
-__all__ = ["SafetyCase", "random_case", "run_case"]
+__all__ = ["SafetyCase", "classify", "random_case", "run_case"]
 
 BASE_SCENARIO = "pa10-crossing"
 
 
 class SafetyCase(NamedTuple):
     seed: int
-    outcome: str  # pass / infeasible / fail
+    outcome: str  # pass / infeasible / unavoidable / blocked / physics / fail
     reason: str
     min_clearance_m: float
     contact_steps: int
@@ -110,34 +113,58 @@ def _point_segment(p, a, b) -> float:
 
 def run_case(seed: int) -> SafetyCase:
     """Run one seeded case and classify it (module docstring)."""
+    return classify(run(random_case(seed)), seed)
+
+
+def classify(res, seed: int = -1) -> SafetyCase:
+    """Classify a finished run (module docstring): the first contact decides.
+
+    A contact of an avoided link (its clearance over the link's collision geoms is negative)
+    counts as reported only if the controller flagged it before or at that tick: problem (8)
+    infeasible, or joints *blocked* (the arm not following the command, e.g. held by an
+    obstacle touching the base).  A base contact does not excuse a later, unflagged link
+    contact.
+    """
     from neuroavoid.runner import build_simulation
 
-    res = run(random_case(seed))
     m, log = res.metrics, res.log
     clearance = float(log["clearance"].min()) if len(log["t"]) else float("nan")
     contacts, infeasible = m["contact_steps"], m["infeasible_ticks"]
-    # Contact of an avoided link: its clearance (over the link's collision geoms) is negative.
+    t = log["t"]
+    base_hits = np.flatnonzero(log["contacts"] > 0)
     link_contact = np.flatnonzero(log["clearance"].min(axis=(1, 2)) < 0)
-    if link_contact.size:
-        first = int(link_contact[0])
-        flagged = np.flatnonzero(log["infeasible"][: first + 1])
-        near = log["segment_distance"][first].min(axis=1)
-        links = [res.link_names[i] for i in np.flatnonzero(near < res.scenario.controller.d2)]
-        if flagged.size:
-            reason = (
-                f"(8) infeasible from t = {log['t'][flagged[0]]:.3f} s; contact of "
-                f"{links} from t = {log['t'][first]:.3f} s"
-            )
-            return SafetyCase(seed, "infeasible", reason, clearance, contacts, infeasible)
-        reason = f"unflagged contact of {links} at t = {log['t'][first]:.3f} s"
-        return SafetyCase(seed, "fail", reason, clearance, contacts, infeasible)
-    if contacts:
-        k = int(np.argmax(log["contacts"] > 0))
+    base_text = ""
+    if base_hits.size and (not link_contact.size or base_hits[0] < link_contact[0]):
+        k = int(base_hits[0])
         geom = int(log["contact_geom"][k])
         name = build_simulation(res.scenario).model.geom(geom).name if geom >= 0 else "?"
-        reason = (
-            f"contact of geom {name!r} at t = {log['t'][k]:.3f} s: no avoided link covers it "
+        base_text = (
+            f"contact of geom {name!r} at t = {t[k]:.3f} s: no avoided link covers it "
             "(the base cannot move out of the way)"
         )
-        return SafetyCase(seed, "unavoidable", reason, clearance, contacts, infeasible)
+    if link_contact.size:
+        first = int(link_contact[0])
+        near = log["segment_distance"][first].min(axis=1)
+        links = [res.link_names[i] for i in np.flatnonzero(near < res.scenario.controller.d2)]
+        flagged = np.flatnonzero(log["infeasible"][: first + 1])
+        blocked = np.flatnonzero(log["blocked"][: first + 1])
+        contact = f"contact of {links} from t = {t[first]:.3f} s"
+        if flagged.size:
+            reason = f"(8) infeasible from t = {t[flagged[0]]:.3f} s; {contact}"
+            return SafetyCase(seed, "infeasible", reason, clearance, contacts, infeasible)
+        if blocked.size and base_text:
+            reason = (
+                f"{base_text}; it holds the arm (joints blocked from t = "
+                f"{t[blocked[0]]:.3f} s); {contact}"
+            )
+            return SafetyCase(seed, "unavoidable", reason, clearance, contacts, infeasible)
+        if blocked.size:
+            reason = f"joints blocked from t = {t[blocked[0]]:.3f} s; {contact}"
+            return SafetyCase(seed, "blocked", reason, clearance, contacts, infeasible)
+        reason = f"unflagged {contact}"
+        return SafetyCase(seed, "fail", reason, clearance, contacts, infeasible)
+    if contacts:
+        return SafetyCase(seed, "unavoidable", base_text, clearance, contacts, infeasible)
+    if res.physics_error:
+        return SafetyCase(seed, "physics", res.physics_error, clearance, contacts, infeasible)
     return SafetyCase(seed, "pass", "", clearance, contacts, infeasible)

@@ -31,7 +31,7 @@ def main() -> None:
     print(
         f"cases {args.cases}: pass {counts['pass']}, infeasible (flagged) "
         f"{counts['infeasible']}, unavoidable (base hit) {counts['unavoidable']}, "
-        f"fail {counts['fail']}"
+        f"blocked {counts['blocked']}, physics stopped {counts['physics']}, fail {counts['fail']}"
     )
 
 

@@ -5,7 +5,14 @@ Runs ``--neuroavoid-cases N`` seeded cases (default 2; ``scripts/safety_suite.py
 
 from __future__ import annotations
 
+import dataclasses
+
+import mujoco
+import numpy as np
+
+from neuroavoid import runner
 from neuroavoid.safety import random_case, run_case
+from neuroavoid.scenario import load_scenario
 
 
 def test_random_cases_never_fail_silently(neuroavoid_cases):
@@ -13,6 +20,7 @@ def test_random_cases_never_fail_silently(neuroavoid_cases):
     the contact is with the immovable base and is reported as such."""
     outcomes = [run_case(seed) for seed in range(neuroavoid_cases)]
     silent = [c for c in outcomes if c.outcome == "fail"]
+    assert all(c.outcome != "pass" or c.contact_steps == 0 for c in outcomes)
     assert not silent, silent
     for case in outcomes:
         if case.outcome == "infeasible":
@@ -26,3 +34,34 @@ def test_random_cases_are_seeded_and_aimed_at_the_arm():
     assert random_case(4) != a
     ob = a.obstacles[0]
     assert ob.path == "line" and 0.03 <= sum(v * v for v in ob.velocity) ** 0.5 <= 0.1
+
+
+def test_a_base_contact_that_holds_the_arm_is_reported():
+    """Seed 171: the obstacle first hits the base column (no link can avoid it), which holds
+    joint 1; the upper arm is hit 0.5 s later.  The controller reports the blocked joints, and
+    the case is classified from the first contact, not passed silently."""
+    case = run_case(171)
+    assert case.outcome == "unavoidable", case
+    assert "'column' at t = 7.380 s" in case.reason
+    assert "joints blocked from t = " in case.reason
+    assert "['upper_arm']" in case.reason
+
+
+def test_diverging_physics_stops_the_run_and_keeps_the_ticks(monkeypatch):
+    """MuJoCo's NaN/Inf warnings stop the run with a message naming the time; the ticks before
+    it are kept.  (Divergence is forced by a NaN velocity at t = 0.1 s.)"""
+    real_step = mujoco.mj_step
+
+    def step(model, data):
+        if abs(data.time - 0.1) < 1e-9:
+            data.qvel[0] = np.nan
+        real_step(model, data)
+
+    monkeypatch.setattr(runner.mujoco, "mj_step", step)
+    sc = dataclasses.replace(load_scenario("pa10-crossing"), duration=0.3)
+    res = runner.run(sc)
+    assert res.physics_error is not None
+    assert "qvel" in res.physics_error and "t = 0.1010 s" in res.physics_error
+    assert len(res.log["t"]) == 101
+    assert np.isfinite(res.log["q"]).all()
+    assert res.metrics["physics_error"] == res.physics_error

@@ -41,6 +41,18 @@ def test_crossing_with_avoidance_is_safe_and_tracks(crossing_runs):
     assert min(m["min_distance_m"].values()) < cfg.d2
 
 
+def test_blocked_joints_are_reported_only_when_the_arm_is_held(crossing_runs):
+    """A link pushed by the obstacle (method none) does not follow its command: the controller
+    reports blocked joints while contacts last; the safe run never reports any."""
+    none, smooth = crossing_runs["none"], crossing_runs["smooth"]
+    assert smooth.metrics["blocked_ticks"] == 0
+    assert none.metrics["blocked_ticks"] > 0
+    blocked = np.flatnonzero(none.log["blocked"])
+    contact = np.flatnonzero(none.log["contacts"] > 0)
+    # Reported 25 ms (the default blocked_time) or more after the first contact, not before.
+    assert blocked[0] >= contact[0] + 25
+
+
 def test_hard_threshold_jumps_more_than_smooth(crossing_runs):
     """The hard-threshold baseline has a larger command step between ticks than smoothing."""
     smooth = crossing_runs["smooth"].metrics["max_joint_velocity_step_radps"]

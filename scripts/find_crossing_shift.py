@@ -37,7 +37,7 @@ def main() -> None:
     obstacle, mocap = sim.obstacle_geoms[0], sim.mocap_ids[0]
     ticks = np.arange(0, len(log["t"]), 50)
     found = []
-    grid = np.arange(-0.3, 0.61, 0.05), np.arange(-0.2, 0.61, 0.05), np.arange(0.0, 0.81, 0.05)
+    grid = np.arange(-0.3, 1.01, 0.05), np.arange(-0.2, 0.61, 0.05), np.arange(0.0, 0.81, 0.05)
     for shift in itertools.product(*grid):
         dist = np.zeros((len(ticks), len(arm.links)))
         for a, k in enumerate(ticks):

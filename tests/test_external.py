@@ -117,29 +117,33 @@ def test_bad_end_effectors():
         prepare_arm("/nonexistent/arm.xml", "ee")
 
 
-@pytest.fixture(scope="module")
-def panda_runs():
+@pytest.fixture(scope="module", params=["panda", "iiwa14"])
+def crossing_runs(request):
     from neuroavoid.runner import run
     from neuroavoid.scenario import load_scenario
 
-    _package_file("mujoco_controllers", "")
-    scenario = load_scenario("panda-crossing")
+    name = request.param
+    _package_file(THIRD_PARTY[name][0], "")
+    scenario = load_scenario(f"{name}-crossing")
     return {m: run(scenario.with_method(m)) for m in ("none", "smooth")}
 
 
-def test_panda_without_avoidance_is_hit(panda_runs):
-    """panda-crossing, method none: the tetrahedron touches the Panda (MuJoCo contacts)."""
-    m = panda_runs["none"].metrics
+def test_third_party_arm_without_avoidance_is_hit(crossing_runs):
+    """panda-crossing and iiwa14-crossing, method none: the tetrahedron touches the arm
+    (MuJoCo contacts, negative clearance to the arm's own collision geoms)."""
+    m = crossing_runs["none"].metrics
     assert m["contact_steps"] > 0
     assert min(m["min_clearance_m"].values()) <= 0.0
 
 
-def test_panda_with_avoidance_is_safe_and_tracks(panda_runs):
-    """panda-crossing, smooth: zero contacts and end-effector error below 1 mm, with the
-    obstacle inside the outer threshold of the Panda's meshes at some time."""
-    res = panda_runs["smooth"]
+def test_third_party_arm_with_avoidance_is_safe_and_tracks(crossing_runs):
+    """The same with avoidance: zero contacts and end-effector error below 1 mm along the
+    20 cm circle, with the obstacle inside the outer threshold of the arm's meshes at some
+    time, and no blocked tick (the Panda run has one infeasible tick, handled by the fallback)."""
+    res = crossing_runs["smooth"]
     m, cfg = res.metrics, res.scenario.controller
     assert m["contact_steps"] == 0
     assert m["max_position_error_m"] < 1e-3
+    assert m["blocked_ticks"] == 0
     # Avoidance was exercised: the real meshes came within the outer threshold.
     assert min(m["min_clearance_m"].values()) < cfg.d2

@@ -51,6 +51,9 @@ class ControllerConfig:
         distance: ``segment`` (the paper: d1, d2 and the threshold apply to the segment
             distance) or ``surface`` (to the segment distance minus the link's radius, for
             thick links such as those of third-party arms).
+        orientation: track the end-effector orientation too (m = 6: the rotational Jacobian
+            rows and the feedback ``omega_d + K e_o``, ``e_o`` the rotation vector from the
+            actual to the desired orientation); default off (the paper: position, m = 3).
         blocked_tolerance, blocked_time: a joint is reported *blocked* when its measured
             velocity differs from the previous command by more than ``blocked_tolerance``
             [rad/s] + 20 % of the command for ``blocked_time`` [s] in a row: something (a
@@ -77,6 +80,7 @@ class ControllerConfig:
     hard_escape_speed: float = 0.0
     distance: str = "segment"
     idnn_tol: float = field(default=1e-4)
+    orientation: bool = False
     blocked_tolerance: float = 0.05
     blocked_time: float = 0.025
 
@@ -217,6 +221,8 @@ class AvoidanceController:
         rdot_des: ArrayLike,
         obstacle_poses: list[tuple[NDArray[np.float64], NDArray[np.float64]]],
         obstacle_velocities: ArrayLike | None = None,
+        R_des: ArrayLike | None = None,
+        omega_des: ArrayLike | None = None,
     ) -> TickInfo:
         """One control period: compute the command and write it to ``data.ctrl``.
 
@@ -225,6 +231,8 @@ class AvoidanceController:
             r_des, rdot_des: desired end-effector position [m] and velocity [m/s], (3,).
             obstacle_poses: per obstacle (R (3, 3), p (3,)) of its body frame in the world.
             obstacle_velocities: per obstacle linear velocity (n_obst, 3) [m/s] (None: at rest).
+            R_des, omega_des: desired end-effector orientation (3, 3) and angular velocity (3,)
+                [rad/s], used with ``config.orientation`` (required then).
         """
         cfg = self.config
         dt = cfg.control_period
@@ -234,7 +242,7 @@ class AvoidanceController:
         arm.update(data)
         q = arm.q(data)
         r = arm.ee_position(data)
-        J = arm.ee_jacobian(data)
+        J = arm.ee_jacobian(data, rotation=cfg.orientation)
         segments = arm.segments(data)
         blocked = self._blocked(data)
         t1 = clock()
@@ -257,6 +265,13 @@ class AvoidanceController:
             points = CriticalPoints(z, z, np.zeros(0), np.zeros(0))
         t2 = clock()
         rdot_cmd = np.asarray(rdot_des, float) + cfg.feedback_gain * (np.asarray(r_des, float) - r)
+        if cfg.orientation:
+            if R_des is None or omega_des is None:
+                raise ParameterError("orientation tracking needs R_des and omega_des every tick")
+            R = data.site_xmat[arm.ee_site_id].reshape(3, 3)
+            e_o = _rotation_vector(np.asarray(R_des, float).reshape(3, 3) @ R.T)
+            w_cmd = np.asarray(omega_des, float) + cfg.feedback_gain * e_o
+            rdot_cmd = np.concatenate([rdot_cmd, w_cmd])
         rows = self._rows(data, J, rdot_cmd, points, obstacle_velocities)
         lo, hi = self.velocity_box(q)
         t3 = clock()
@@ -328,6 +343,15 @@ def _velocity_actuators(model: mujoco.MjModel, arm: ArmAdapter) -> NDArray[np.in
             )
         out.append(found[0])
     return np.array(out, dtype=np.intp)
+
+
+def _rotation_vector(R: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Axis times angle of a rotation matrix (world frame), (3,) [rad]."""
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, R.ravel())
+    vec = np.zeros(3)
+    mujoco.mju_quat2Vel(vec, quat, 1.0)
+    return vec
 
 
 def _min_norm(J: NDArray[np.float64], rdot: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -24,12 +25,12 @@ from numpy.typing import NDArray
 
 from neuroavoid.arm import ArmAdapter
 from neuroavoid.controller import AvoidanceController
-from neuroavoid.errors import NeuroavoidError
+from neuroavoid.errors import GeometryError, NeuroavoidError, UnknownNameError
 from neuroavoid.external import link_collision_geoms, moving_bodies, prepare_arm
 from neuroavoid.geometry import Polytope
+from neuroavoid.obstacles import geom_polytope
 from neuroavoid.pa10 import pa10_arm
-from neuroavoid.scenario import Scenario, obstacle_path, paper_circle
-from neuroavoid.scenes import add_mocap_polytope
+from neuroavoid.scenario import ObstacleSpec, Scenario
 
 __all__ = ["Simulation", "RunResult", "build_simulation", "run"]
 
@@ -45,21 +46,51 @@ class Simulation:
     model: mujoco.MjModel
     data: mujoco.MjData
     arm: ArmAdapter
-    obstacles: list[Polytope]  # body frames
-    mocap_ids: list[int]
+    obstacles: list[Polytope]  # geom frames
+    mocap_ids: list[int]  # -1: a static geom of the model
     obstacle_geoms: list[int]
     controller: AvoidanceController
     link_probes: list[tuple[int, float]]  # per link: geom along the segment, its radius
     link_collision: list[list[int]]  # per link: its collision geoms
+    approximation_error: list[float]  # per obstacle [m] (0: exact polytope)
+    frame_base: NDArray[np.float64]  # (n_obst, 3) start of each obstacle frame [m]
 
     def obstacle_state(self, t: float):
-        """World positions and velocities of the obstacle bodies at ``t`` [s]."""
+        """World positions and velocities of the obstacle frames (bodies) at ``t`` [s]."""
         poses, vels = [], []
-        for spec in self.scenario.obstacles:
-            off, vel = obstacle_path(spec.path, t, spec.velocity)
-            poses.append(spec.base() + off)
+        for spec, base in zip(self.scenario.obstacles, self.frame_base, strict=True):
+            pos, vel = spec.frame_state(t, base) if spec.path != "static" else (base, 0 * base)
+            poses.append(pos)
             vels.append(vel)
         return np.array(poses).reshape(-1, 3), np.array(vels).reshape(-1, 3)
+
+    def move_obstacles(self, t: float):
+        """Put the mocap obstacles where they are at ``t``; return the geoms' world poses
+        ``[(R, p)]`` (what the controller avoids), the frame positions and the velocities."""
+        frames, vels = self.obstacle_state(t)
+        poses = []
+        for j, g in enumerate(self.obstacle_geoms):
+            mocap = self.mocap_ids[j]
+            if mocap < 0:
+                poses.append((self.data.geom_xmat[g].reshape(3, 3), self.data.geom_xpos[g]))
+                continue
+            self.data.mocap_pos[mocap] = frames[j]
+            R_body, (R_geom, p_geom) = self._frame_rot[j], self._geom_local[j]
+            poses.append((R_body @ R_geom, frames[j] + R_body @ p_geom))
+        return poses, frames, vels
+
+    def __post_init__(self) -> None:
+        model = self.model
+        self._frame_rot, self._geom_local = [], []
+        for j, g in enumerate(self.obstacle_geoms):
+            R = np.zeros(9)
+            mocap = self.mocap_ids[j]
+            if mocap >= 0:
+                mujoco.mju_quat2Mat(R, self.data.mocap_quat[mocap])
+            self._frame_rot.append(R.reshape(3, 3))
+            Rg = np.zeros(9)
+            mujoco.mju_quat2Mat(Rg, model.geom_quat[g])
+            self._geom_local.append((Rg.reshape(3, 3), model.geom_pos[g].copy()))
 
 
 def build_simulation(scenario: Scenario) -> Simulation:
@@ -70,12 +101,17 @@ def build_simulation(scenario: Scenario) -> Simulation:
     gets a thin non-colliding probe capsule along its segment for the ground-truth segment
     distance, unless its own capsule already is one (PA10).
     """
-    path = scenario.model_path
-    if not path.exists():
-        raise NeuroavoidError(f"model file {str(path)!r} of scenario {scenario.name!r} not found")
     if scenario.preset not in PRESETS:
         raise NeuroavoidError(f"unknown arm preset {scenario.preset!r}; choose one of {PRESETS}")
-    spec = mujoco.MjSpec.from_file(str(path))
+    if isinstance(scenario.model, mujoco.MjSpec):
+        spec = scenario.model.copy()  # the user's spec is not modified
+    else:
+        path = scenario.model_path
+        if not path.exists():
+            raise NeuroavoidError(
+                f"model file {str(path)!r} of scenario {scenario.name!r} not found"
+            )
+        spec = mujoco.MjSpec.from_file(str(path))
     prepared = None
     if scenario.preset == "auto":
         if not scenario.ee:
@@ -99,12 +135,12 @@ def build_simulation(scenario: Scenario) -> Simulation:
                 mass=0,
             )
     spec.option.timestep = scenario.timestep
-    local = []
     for ob in scenario.obstacles:
-        local.append(add_mocap_polytope(spec, ob.name, ob.vertices, ob.base()))
+        _add_obstacle(spec, ob)
         if not scenario.obstacle_collides:
-            geom = spec.geom(f"{ob.name}_geom")
-            geom.contype, geom.conaffinity = 0, 0
+            geom = spec.geom(ob.geom if ob.shape == "geom" else f"{ob.name}_geom")
+            if geom is not None:
+                geom.contype, geom.conaffinity = 0, 0
     model = spec.compile()
     data = mujoco.MjData(model)
     if scenario.keyframe:
@@ -128,15 +164,102 @@ def build_simulation(scenario: Scenario) -> Simulation:
                 f"initial_q has {q.size} values but the arm has {arm.n} joints {arm.joint_names}"
             )
         data.qpos[arm.qpos_adr] = q
-    mocap = [int(model.body(ob.name).mocapid[0]) for ob in scenario.obstacles]
-    geoms = [int(model.geom(f"{ob.name}_geom").id) for ob in scenario.obstacles]
+    mujoco.mj_kinematics(model, data)
+    geoms, mocap, local, errors, bases = [], [], [], [], []
+    arm_bodies = set(moving_bodies(model, arm.joint_ids))
+    for ob in scenario.obstacles:
+        g = _obstacle_geom(model, ob)
+        body = int(model.geom_bodyid[g])
+        m = int(model.body_mocapid[body])
+        if m < 0:
+            _check_static(model, ob, g, body, arm_bodies)
+            bases.append(data.geom_xpos[g].copy())  # a static geom: its own position
+        else:
+            base = ob.base() if ob.shape != "geom" else model.body_pos[body] + ob.shift
+            bases.append(np.asarray(base, float))
+        poly = geom_polytope(model, g, ob.max_error)
+        geoms.append(g)
+        mocap.append(m)
+        local.append(poly.polytope)
+        errors.append(poly.error)
     _check_reach(scenario, model, data, arm)
     controller = AvoidanceController(arm, local, scenario.controller)
-    sim = Simulation(scenario, model, data, arm, local, mocap, geoms, controller, probes, collision)
-    poses, _ = sim.obstacle_state(0.0)
-    data.mocap_pos[mocap] = poses
+    sim = Simulation(
+        scenario, model, data, arm, local, mocap, geoms, controller, probes, collision,
+        errors, np.array(bases).reshape(-1, 3),
+    )  # fmt: skip
+    sim.move_obstacles(0.0)
     mujoco.mj_forward(model, data)
+    _check_start_apart(sim)
     return sim
+
+
+def _add_obstacle(spec: mujoco.MjSpec, ob: ObstacleSpec) -> None:
+    """Add the obstacle's mocap body and geom (``geom`` obstacles: already in the model)."""
+    if ob.shape == "geom":
+        return
+    body = spec.worldbody.add_body(
+        name=ob.name, mocap=True, pos=list(map(float, ob.base())), quat=list(map(float, ob.quat))
+    )
+    kw: dict[str, Any] = {}
+    if ob.shape == "hull":
+        poly = Polytope.from_vertices(ob.vertices)
+        spec.add_mesh(name=f"{ob.name}_mesh", uservert=np.asarray(poly.vertices).ravel().tolist())
+        kw = {"type": mujoco.mjtGeom.mjGEOM_MESH, "meshname": f"{ob.name}_mesh"}
+    elif ob.shape == "mesh":
+        if not Path(ob.mesh).exists():
+            raise NeuroavoidError(f"obstacle {ob.name!r}: mesh file {ob.mesh!r} does not exist")
+        spec.add_mesh(name=f"{ob.name}_mesh", file=str(Path(ob.mesh).resolve()))
+        kw = {"type": mujoco.mjtGeom.mjGEOM_MESH, "meshname": f"{ob.name}_mesh"}
+    else:
+        gtype = getattr(mujoco.mjtGeom, f"mjGEOM_{ob.shape.upper()}")
+        kw = {"type": gtype, "size": [*ob.size, *[0.0] * (3 - len(ob.size))]}
+    body.add_geom(name=f"{ob.name}_geom", contype=1, conaffinity=2, rgba=[0.9, 0.4, 0.1, 0.8], **kw)
+
+
+def _obstacle_geom(model: mujoco.MjModel, ob: ObstacleSpec) -> int:
+    name = ob.geom if ob.shape == "geom" else f"{ob.name}_geom"
+    g = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
+    if g < 0:
+        names = [model.geom(i).name for i in range(model.ngeom) if model.geom(i).name]
+        raise UnknownNameError(f"obstacle {ob.name!r}: geom", name, names)
+    return int(g)
+
+
+def _check_static(model, ob: ObstacleSpec, geom: int, body: int, arm_bodies: set[int]) -> None:
+    """A geom obstacle that is not on a mocap body must be static (no joint up to the world)."""
+    what = f"obstacle {ob.name!r}: geom {ob.geom!r} on body {model.body(body).name!r}"
+    if body in arm_bodies:
+        raise GeometryError(f"{what} is part of the arm; an obstacle must be outside the arm")
+    b = body
+    while b > 0:
+        if model.body_jntnum[b] > 0:
+            raise GeometryError(
+                f"{what} is moved by joints; obstacles are static geoms or mocap bodies "
+                "(make the body mocap, or weld it)"
+            )
+        b = int(model.body_parentid[b])
+    if ob.path != "static":
+        raise GeometryError(
+            f"{what} is static in the model, so it cannot follow path {ob.path!r}; make the body "
+            'mocap="true" or use path = "static"'
+        )
+
+
+def _check_start_apart(sim: Simulation) -> None:
+    """Refuse obstacles that start inside a link (the escape direction is undefined there)."""
+    model, data = sim.model, sim.data
+    for j, og in enumerate(sim.obstacle_geoms):
+        for i, geoms in enumerate(sim.link_collision):
+            for g in geoms:
+                d = mujoco.mj_geomDistance(model, data, og, g, 0.01, None)
+                if d < 0:
+                    raise GeometryError(
+                        f"obstacle {sim.scenario.obstacles[j].name!r} starts inside link "
+                        f"{sim.arm.link_names[i]!r} (geom {model.geom(g).name!r}, penetration "
+                        f"{-d * 1e3:.1f} mm at t = 0); move it (origin/shift) so that it starts "
+                        "outside the arm"
+                    )
 
 
 def _check_reach(scenario: Scenario, model, data, arm: ArmAdapter) -> None:
@@ -145,15 +268,21 @@ def _check_reach(scenario: Scenario, model, data, arm: ArmAdapter) -> None:
     mujoco.mj_kinematics(model, data)
     seg = arm.segments(data)
     base, reach = seg[0, 0], float(np.sum(np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1)))
-    r0 = data.site_xpos[arm.ee_site_id].copy()
+    reference = scenario.reference(data.site_xpos[arm.ee_site_id])
     for t in np.linspace(0.0, scenario.duration, 201):
-        pos, _ = paper_circle(t, r0, scenario.radius)
+        pos = np.asarray(reference(t)[0], dtype=float)
+        if pos.shape != (3,) or not np.all(np.isfinite(pos)):
+            raise NeuroavoidError(
+                f"the end-effector task of scenario {scenario.name!r} gives position {pos!r} at "
+                f"t = {t:.2f} s; it must be 3 finite numbers [m]"
+            )
         if np.linalg.norm(pos - base) > reach:
             raise NeuroavoidError(
                 f"the end-effector path of scenario {scenario.name!r} leaves the arm's reach at "
                 f"t = {t:.2f} s: point {np.round(pos, 3).tolist()} is "
                 f"{np.linalg.norm(pos - base):.3f} m from {arm.links[0].start!r}, reach "
-                f"{reach:.3f} m; use a smaller task radius (now {scenario.radius} m)"
+                f"{reach:.3f} m; use a smaller task radius (now {scenario.radius} m) or points "
+                "closer to the arm"
             )
 
 
@@ -224,7 +353,8 @@ def run(scenario: Scenario, progress: bool = False) -> RunResult:
     n_ticks = int(round(scenario.duration / dt))
     p, n_obst, n = len(arm.links), len(sim.obstacles), arm.n
     arm.update(data)
-    r0 = arm.ee_position(data)
+    reference = scenario.reference(arm.ee_position(data))
+    R0 = data.site_xmat[arm.ee_site_id].reshape(3, 3).copy()
     arm_geoms = np.array(sorted(_arm_geoms(model, arm)), dtype=np.intp)
     obstacle_geoms = np.array(sim.obstacle_geoms, dtype=np.intp)
     log = {
@@ -236,6 +366,7 @@ def run(scenario: Scenario, progress: bool = False) -> RunResult:
         "r": np.zeros((n_ticks, 3)),
         "rdot_des": np.zeros((n_ticks, 3)),
         "rdot": np.zeros((n_ticks, 3)),
+        "orientation_error": np.zeros(n_ticks),
         "obstacle_pos": np.zeros((n_ticks, n_obst, 3)),
         "gpnn_distance": np.full((n_ticks, p, n_obst), np.nan),
         "gpnn_residual": np.full((n_ticks, p, n_obst), np.nan),
@@ -262,11 +393,12 @@ def run(scenario: Scenario, progress: bool = False) -> RunResult:
     try:
         for k in range(n_ticks):
             t = k * dt
-            poses, vels = sim.obstacle_state(t)
-            data.mocap_pos[sim.mocap_ids] = poses
-            r_des, rdot_des = paper_circle(t, r0, scenario.radius)
+            poses, frames, vels = sim.move_obstacles(t)
+            ref = reference(t)
+            r_des, rdot_des = ref[0], ref[1]
+            R_des, w_des = (ref[2], ref[3]) if len(ref) == 4 else (R0, np.zeros(3))
             c0 = time.perf_counter()
-            info = ctrl.tick(data, r_des, rdot_des, [(np.eye(3), x) for x in poses], vels)
+            info = ctrl.tick(data, r_des, rdot_des, poses, vels, R_des, w_des)
             c1 = time.perf_counter()
             for key in stage_s:
                 stage_s[key] += info.timings[key]
@@ -280,7 +412,10 @@ def run(scenario: Scenario, progress: bool = False) -> RunResult:
             log["r_des"][k], log["rdot_des"][k] = r_des, rdot_des
             log["r"][k] = arm.ee_position(data)
             log["rdot"][k] = J @ qdot
-            log["obstacle_pos"][k] = poses
+            log["orientation_error"][k] = _angle(
+                R_des, data.site_xmat[arm.ee_site_id].reshape(3, 3)
+            )
+            log["obstacle_pos"][k] = frames
             if ctrl.n_pairs:
                 log["gpnn_distance"][k] = info.points.distance.reshape(p, n_obst)
                 log["gpnn_residual"][k] = info.points.residual.reshape(p, n_obst)
@@ -302,8 +437,7 @@ def run(scenario: Scenario, progress: bool = False) -> RunResult:
             touching, touched = 0, -1
             for s in range(substeps):
                 if s:
-                    poses, _ = sim.obstacle_state(t + s * h)
-                    data.mocap_pos[sim.mocap_ids] = poses
+                    sim.move_obstacles(t + s * h)
                 mujoco.mj_step(model, data)
                 physics_error = _new_warning(data, warned, t + (s + 1) * h)
                 if physics_error:
@@ -334,6 +468,12 @@ def run(scenario: Scenario, progress: bool = False) -> RunResult:
     metrics["physics_error"] = physics_error
     names = tuple(ob.name for ob in scenario.obstacles)
     return RunResult(scenario, log, metrics, arm.link_names, names, interrupted)
+
+
+def _angle(Ra: NDArray[np.float64], Rb: NDArray[np.float64]) -> float:
+    """Rotation angle [rad] between two orientations."""
+    c = (np.trace(np.asarray(Ra).T @ Rb) - 1) / 2
+    return float(np.arccos(np.clip(c, -1.0, 1.0)))
 
 
 def _arm_geoms(model: mujoco.MjModel, arm: ArmAdapter) -> set[int]:
@@ -386,9 +526,13 @@ def _metrics(scenario, log, arm, sim, contact_steps, wall, stage_s, done) -> dic
         "max_position_error_m": float(pos_err.max(initial=0.0)),
         "rms_position_error_m": float(np.sqrt(np.mean(pos_err**2))) if done else 0.0,
         "max_velocity_error_mps": float(vel_err.max(initial=0.0)),
+        "max_orientation_error_rad": float(log["orientation_error"].max(initial=0.0)),
         "max_joint_velocity_step_radps": float(steps.max(initial=0.0)),
         "max_gpnn_distance_error_m": float(np.nanmax(gerr)) if np.isfinite(gerr).any() else 0.0,
         "infeasible_ticks": int(log["infeasible"].sum()),
+        "obstacle_approximation_error_m": dict(
+            zip((ob.name for ob in scenario.obstacles), sim.approximation_error, strict=True)
+        ),
         "blocked_ticks": int(log["blocked"].sum()),
         "wall_time_s": wall,
         "real_time_factor": sim_time / loop if loop > 0 else 0.0,

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import dataclasses
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from neuroavoid.controller import ControllerConfig
 from neuroavoid.errors import NeuroavoidError, ParameterError
@@ -23,12 +24,16 @@ __all__ = [
     "load_scenario",
     "paper_circle",
     "obstacle_path",
+    "OBSTACLE_SHAPES",
 ]
 
 #: Folder of the bundled scenarios.
 SCENARIO_DIR = MODEL_DIR.parent / "scenarios"
-PATHS = ("paper-half-circle", "static", "line")
-TASKS = ("paper-circle",)
+PATHS = ("paper-half-circle", "static", "line", "callback")
+#: Obstacle shapes: vertex hull, mesh file, a geom of the model, MuJoCo primitives.
+OBSTACLE_SHAPES = ("hull", "mesh", "geom", "box", "sphere", "capsule", "cylinder", "ellipsoid")
+_PRIMITIVE_SIZES = {"box": 3, "sphere": 1, "capsule": 2, "cylinder": 2, "ellipsoid": 3}
+TASKS = ("paper-circle", "points", "callback")
 
 
 def paper_circle(t: float, r0: NDArray[np.float64], radius: float = 0.2):
@@ -66,30 +71,90 @@ def obstacle_path(kind: str, t: float, velocity=(0.0, 0.0, 0.0)):
 
 @dataclass(frozen=True)
 class ObstacleSpec:
-    """A convex obstacle: vertices in the scenario frame, the frame's origin and a path."""
+    """A convex obstacle: its shape, where it starts and how it moves.
+
+    Attributes:
+        name: the obstacle's name (its mocap body and geom are ``name`` and ``name_geom``).
+        shape: ``hull`` (convex hull of ``vertices``), ``mesh`` (the convex hull of the mesh
+            file ``mesh``; a non-convex mesh gives a warning), ``geom`` (the geom ``geom``
+            already in the model: static, or moved when its body is a mocap body), or a
+            MuJoCo primitive ``box``, ``sphere``, ``capsule``, ``cylinder``, ``ellipsoid``
+            with MuJoCo's ``size`` (curved ones are avoided as a circumscribed polytope whose
+            error is at most ``max_error`` [m]; the ground truth uses the exact shape).
+        vertices: ``hull`` only: points in the obstacle frame [m].
+        origin, shift: the obstacle frame's start position is ``origin + shift`` (for a
+            ``geom`` obstacle: its body's position in the model + ``shift``).
+        quat: orientation of the obstacle frame (w, x, y, z); not for ``geom``.
+        path: ``paper-half-circle``, ``static``, ``line`` (constant ``velocity`` [m/s]) or
+            ``callback`` (Python API: ``motion(t)`` returns the frame's world position [m] and
+            velocity [m/s]).
+    """
 
     name: str
-    vertices: tuple[tuple[float, float, float], ...]
+    vertices: tuple[tuple[float, float, float], ...] = ()
     origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
     shift: tuple[float, float, float] = (0.0, 0.0, 0.0)
     path: str = "paper-half-circle"
     velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    shape: str = "hull"
+    size: tuple[float, ...] = ()
+    mesh: str = ""
+    geom: str = ""
+    quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    max_error: float = 0.005
+    motion: Callable[[float], tuple[ArrayLike, ArrayLike]] | None = field(
+        default=None, compare=False
+    )
 
     def __post_init__(self) -> None:
-        verts = np.asarray(self.vertices, dtype=float)
-        if verts.ndim != 2 or verts.shape[1] != 3 or len(verts) < 4:
+        where = f"obstacle {self.name!r}"
+        if self.shape not in OBSTACLE_SHAPES:
             raise ParameterError(
-                f"obstacle {self.name!r}: vertices must be a list of >= 4 [x, y, z] points, "
-                f"got shape {verts.shape}"
+                f"{where}: unknown shape {self.shape!r}; choose one of {OBSTACLE_SHAPES}"
             )
+        if self.shape == "hull":
+            verts = np.asarray(self.vertices, dtype=float)
+            if verts.ndim != 2 or verts.shape[1] != 3 or len(verts) < 4:
+                raise ParameterError(
+                    f"{where}: vertices must be a list of >= 4 [x, y, z] points, "
+                    f"got shape {verts.shape}"
+                )
+        elif self.shape in _PRIMITIVE_SIZES:
+            size = np.asarray(self.size, dtype=float).ravel()
+            want = _PRIMITIVE_SIZES[self.shape]
+            if size.size != want or not np.all(np.isfinite(size)) or np.any(size <= 0):
+                raise ParameterError(
+                    f"{where}: a {self.shape} needs size = {want} positive numbers [m] "
+                    f"(MuJoCo's geom size), got {list(self.size)}"
+                )
+        elif self.shape == "mesh" and not self.mesh:
+            raise ParameterError(f'{where}: shape "mesh" needs mesh = "<file.stl or .obj>"')
+        elif self.shape == "geom" and not self.geom:
+            raise ParameterError(f'{where}: shape "geom" needs geom = "<geom name in the model>"')
         if self.path not in PATHS:
+            raise ParameterError(f"{where}: unknown path {self.path!r}; choose one of {PATHS}")
+        if (self.path == "callback") != (self.motion is not None):
             raise ParameterError(
-                f"obstacle {self.name!r}: unknown path {self.path!r}; choose one of {PATHS}"
+                f"{where}: path 'callback' and motion=<callable> go together "
+                f"(got path {self.path!r}, motion {self.motion!r})"
             )
+        q = np.asarray(self.quat, dtype=float)
+        if q.shape != (4,) or not np.all(np.isfinite(q)) or np.linalg.norm(q) < 1e-9:
+            raise ParameterError(f"{where}: quat must be 4 finite numbers (w, x, y, z), got {q}")
+        if not (np.isfinite(self.max_error) and self.max_error > 0):
+            raise ParameterError(f"{where}: max_error must be > 0 m, got {self.max_error}")
 
     def base(self) -> NDArray[np.float64]:
         """World position of the scenario frame's origin plus the shift, (3,) [m]."""
         return np.asarray(self.origin, float) + np.asarray(self.shift, float)
+
+    def frame_state(self, t: float, base: ArrayLike | None = None):
+        """World position [m] and velocity [m/s] of the obstacle frame at ``t`` [s]."""
+        if self.motion is not None:
+            pos, vel = self.motion(t)
+            return np.asarray(pos, float).reshape(3), np.asarray(vel, float).reshape(3)
+        off, vel = obstacle_path(self.path, t, self.velocity)
+        return (self.base() if base is None else np.asarray(base, float)) + off, vel
 
 
 @dataclass(frozen=True)
@@ -98,7 +163,7 @@ class Scenario:
 
     name: str
     description: str = ""
-    model: str = "pa10/scene.xml"
+    model: Any = "pa10/scene.xml"  # MJCF path (see model_path) or a mujoco.MjSpec
     preset: str = "pa10"
     keyframe: str = "home"
     ee: str = ""
@@ -111,12 +176,20 @@ class Scenario:
     timestep: float = 1e-3
     obstacle_collides: bool = True
     source: str = ""
+    points: tuple[tuple[float, float, float, float], ...] = ()
+    trajectory: Callable[[float], tuple] | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.duration) and self.duration > 0):
             raise ParameterError(f"duration must be > 0 s, got {self.duration}")
         if self.task not in TASKS:
             raise ParameterError(f"unknown task {self.task!r}; choose one of {TASKS}")
+        if (self.task == "callback") != (self.trajectory is not None):
+            raise ParameterError(
+                f"task 'callback' and trajectory=<callable> go together (got task {self.task!r})"
+            )
+        if self.task == "points":
+            _check_points(self.points, self.duration)
         if not (np.isfinite(self.timestep) and self.timestep > 0):
             raise ParameterError(f"physics timestep must be > 0 s, got {self.timestep}")
         period = self.controller.control_period
@@ -152,9 +225,52 @@ class Scenario:
                 return local
         return MODEL_DIR / path
 
+    def reference(self, r0: ArrayLike) -> Callable[[float], tuple]:
+        """The end-effector task as ``t -> (position, velocity)`` [m, m/s], or
+        ``(position, velocity, R, omega)`` when the task gives an orientation.
+
+        ``paper-circle``: the paper's circle from the start ``r0``; ``points``: a clamped cubic
+        spline (at rest at both ends) through ``[t, dx, dy, dz]`` offsets from ``r0``;
+        ``callback``: the user's ``trajectory(t)`` in world coordinates.
+        """
+        r0 = np.asarray(r0, dtype=float).copy()
+        if self.task == "callback":
+            return self.trajectory  # type: ignore[return-value]
+        if self.task == "points":
+            from scipy.interpolate import CubicSpline
+
+            pts = np.asarray(self.points, dtype=float)
+            spline = CubicSpline(pts[:, 0], pts[:, 1:], bc_type="clamped")
+            deriv = spline.derivative()
+            return lambda t: (r0 + spline(t), deriv(t))
+        return lambda t: paper_circle(t, r0, self.radius)
+
     def with_method(self, method: str) -> Scenario:
         return dataclasses.replace(
             self, controller=dataclasses.replace(self.controller, method=method)
+        )
+
+
+def _check_points(points, duration: float) -> None:
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 4 or len(pts) < 2 or not np.all(np.isfinite(pts)):
+        raise ParameterError(
+            "task points must be >= 2 rows [t, dx, dy, dz] of finite numbers (offsets [m] from "
+            f"the end effector's start), got shape {pts.shape}"
+        )
+    if pts[0, 0] != 0 or np.any(np.diff(pts[:, 0]) <= 0):
+        raise ParameterError(
+            f"task point times must start at 0 and increase, got {pts[:, 0].tolist()}"
+        )
+    if np.linalg.norm(pts[0, 1:]) > 1e-9:
+        raise ParameterError(
+            f"the first task point is the start: its offset must be [0, 0, 0], got "
+            f"{pts[0, 1:].tolist()}"
+        )
+    if pts[-1, 0] < duration - 1e-9:
+        raise ParameterError(
+            f"task points end at t = {pts[-1, 0]:g} s but the scenario lasts {duration:g} s; add "
+            "a last point or shorten duration"
         )
 
 
@@ -190,7 +306,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     arm = raw.get("arm", {})
     _check_keys(arm, {"model", "preset", "keyframe", "ee", "initial_q"}, f"{path} [arm]")
     task = raw.get("task", {})
-    _check_keys(task, {"kind", "radius"}, f"{path} [task]")
+    _check_keys(task, {"kind", "radius", "points"}, f"{path} [task]")
     physics = raw.get("physics", {})
     _check_keys(physics, {"timestep", "obstacle_collides"}, f"{path} [physics]")
     ctrl_fields = {f.name for f in dataclasses.fields(ControllerConfig)}
@@ -198,16 +314,26 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     _check_keys(ctrl, ctrl_fields, f"{path} [controller]")
     obstacles = []
     for i, ob in enumerate(raw.get("obstacles", [])):
-        keys = {"name", "vertices", "origin", "shift", "path", "velocity"}
+        keys = {"name", "vertices", "origin", "shift", "path", "velocity", "shape", "size"}
+        keys |= {"mesh", "geom", "quat", "max_error"}
         _check_keys(ob, keys, f"{path} [[obstacles]]")
+        mesh = ob.get("mesh", "")
+        if mesh and not Path(mesh).is_absolute():
+            mesh = str(path.parent / mesh)
         obstacles.append(
             ObstacleSpec(
                 name=ob.get("name", f"obstacle{i}"),
-                vertices=tuple(tuple(map(float, v)) for v in ob["vertices"]),
+                vertices=tuple(tuple(map(float, v)) for v in ob.get("vertices", ())),
                 origin=tuple(map(float, ob.get("origin", (0, 0, 0)))),
                 shift=tuple(map(float, ob.get("shift", (0, 0, 0)))),
                 path=ob.get("path", "paper-half-circle"),
                 velocity=tuple(map(float, ob.get("velocity", (0, 0, 0)))),
+                shape=ob.get("shape", "hull"),
+                size=tuple(map(float, ob.get("size", ()))),
+                mesh=mesh,
+                geom=ob.get("geom", ""),
+                quat=tuple(map(float, ob.get("quat", (1, 0, 0, 0)))),
+                max_error=float(ob.get("max_error", 0.005)),
             )
         )
     return Scenario(
@@ -221,6 +347,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         duration=float(raw.get("duration", 10.0)),
         task=task.get("kind", "paper-circle"),
         radius=float(task.get("radius", 0.2)),
+        points=tuple(tuple(map(float, p)) for p in task.get("points", ())),
         obstacles=tuple(obstacles),
         controller=ControllerConfig(**ctrl),
         timestep=float(physics.get("timestep", 1e-3)),

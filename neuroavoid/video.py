@@ -62,7 +62,9 @@ def render_video(
         for f in range(n_frames):
             k = min(int(round(f / fps / dt)), len(t) - 1)
             data.qpos[sim.arm.qpos_adr] = log["q"][k]
-            data.mocap_pos[sim.mocap_ids] = log["obstacle_pos"][k]
+            for j, m in enumerate(sim.mocap_ids):
+                if m >= 0:
+                    data.mocap_pos[m] = log["obstacle_pos"][k, j]
             mujoco.mj_kinematics(model, data)
             renderer.update_scene(data, camera=cam)
             scene = renderer.scene

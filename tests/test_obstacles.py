@@ -1,0 +1,185 @@
+"""Obstacle shapes (primitives through circumscribed polytopes, meshes, geoms of the user's
+model, callbacks) and their errors, against MuJoCo's exact geometry."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import pytest
+
+from neuroavoid import GeometryError, ParameterError, UnknownNameError
+from neuroavoid.obstacles import NonConvexMeshWarning, shape_polytope
+from neuroavoid.pa10 import SCENE_XML
+from neuroavoid.runner import build_simulation, run
+from neuroavoid.scenario import ObstacleSpec, Scenario, load_scenario
+
+PRIMITIVES = [
+    ("sphere", (0.05,)),
+    ("ellipsoid", (0.06, 0.04, 0.03)),
+    ("capsule", (0.03, 0.06)),
+    ("cylinder", (0.04, 0.05)),
+    ("box", (0.03, 0.04, 0.05)),
+]
+
+
+@pytest.mark.parametrize(("kind", "size"), PRIMITIVES)
+def test_primitive_polytope_contains_the_shape_within_the_stated_error(kind, size):
+    """From 300 random probe points (5-30 cm away), the distance to the circumscribed polytope
+    is never larger than MuJoCo's exact distance to the shape and at most the stated error
+    smaller; the error respects the requested bound."""
+    approx = shape_polytope(kind, size, max_error=0.004)
+    assert approx.error <= 0.004
+    assert (approx.error == 0) == (kind == "box")
+    spec = mujoco.MjSpec()
+    gtype = getattr(mujoco.mjtGeom, f"mjGEOM_{kind.upper()}")
+    spec.worldbody.add_geom(name="exact", type=gtype, size=[*size, *[0] * (3 - len(size))])
+    spec.add_mesh(name="poly", uservert=approx.polytope.vertices.ravel().tolist())
+    spec.worldbody.add_geom(name="poly", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="poly")
+    probe = spec.worldbody.add_body(name="probe", mocap=True)
+    probe.add_geom(name="probe", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[1e-4, 0, 0])
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(1)
+    gaps = []
+    for _ in range(300):
+        u = rng.normal(size=3)
+        data.mocap_pos[0] = u / np.linalg.norm(u) * rng.uniform(0.1, 0.3)
+        mujoco.mj_kinematics(model, data)
+        exact = mujoco.mj_geomDistance(model, data, 0, 2, 1.0, None)
+        poly = mujoco.mj_geomDistance(model, data, 1, 2, 1.0, None)
+        gaps.append(exact - poly)
+    gaps = np.array(gaps)
+    assert gaps.min() >= -2e-6  # the polytope contains the shape
+    assert gaps.max() <= approx.error + 2e-6
+    if kind != "box":
+        assert gaps.max() > 0.2 * approx.error  # the stated error is not a loose guess
+
+
+def test_bad_primitive_sizes_are_refused():
+    with pytest.raises(ParameterError, match="a sphere needs size = 1 positive"):
+        ObstacleSpec("ball", shape="sphere", size=(0.1, 0.2))
+    with pytest.raises(ParameterError, match="a box needs size = 3 positive"):
+        ObstacleSpec("b", shape="box", size=(0.1, -0.2, 0.1))
+    with pytest.raises(ParameterError, match="unknown shape 'torus'"):
+        ObstacleSpec("t", shape="torus", size=(0.1, 0.02))
+    with pytest.raises(ParameterError, match="path 'callback' and motion=<callable> go together"):
+        ObstacleSpec("c", shape="sphere", size=(0.1,), path="callback")
+    with pytest.raises(GeometryError, match="max_error must be a positive length"):
+        shape_polytope("sphere", (0.05,), max_error=0.0)
+
+
+def _pa10(obstacles, duration=0.3, model=None) -> Scenario:
+    sc = dataclasses.replace(load_scenario("pa10-crossing"), duration=duration)
+    sc = dataclasses.replace(sc, obstacles=tuple(obstacles))
+    return sc if model is None else dataclasses.replace(sc, model=model)
+
+
+def _dented_cube_obj(path) -> None:
+    """A 10 cm cube whose top face is pushed 7.5 cm in at its centre (non-convex), as OBJ."""
+    h = 0.05
+    corners = [[x, y, z] for x in (-h, h) for y in (-h, h) for z in (-h, h)]
+    verts = np.array([*corners, [0, 0, 2 * h]])
+    from scipy.spatial import ConvexHull
+
+    faces = []
+    centre = verts.mean(axis=0)
+    for f in ConvexHull(verts).simplices:
+        a, b, c = verts[f]
+        if np.dot(np.cross(b - a, c - a), a - centre) < 0:
+            f = f[[0, 2, 1]]
+        faces.append(f)
+    verts[8] = [0, 0, -0.5 * h]  # the apex pushed into the cube: a dent
+    lines = [f"v {x} {y} {z}" for x, y, z in verts] + [
+        f"f {a + 1} {b + 1} {c + 1}" for a, b, c in faces
+    ]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_non_convex_mesh_obstacle_warns_and_uses_its_hull(tmp_path):
+    mesh = tmp_path / "dented.obj"
+    _dented_cube_obj(mesh)
+    ob = ObstacleSpec(
+        "dented", shape="mesh", mesh=str(mesh), origin=(-0.6, -0.4, 0.5), path="static"
+    )
+    with pytest.warns(NonConvexMeshWarning, match="mesh 'dented_mesh' is not convex.*convex hull"):
+        sim = build_simulation(_pa10([ob]))
+    # The controller's polytope is the hull: the dent's apex is not a vertex of it.
+    assert sim.obstacles[0].n_facets == 6  # the cube
+    assert np.ptp(sim.obstacles[0].vertices[:, 2]) == pytest.approx(0.1, abs=1e-6)
+
+
+def test_obstacle_starting_inside_a_link_is_refused():
+    """A ball placed on the forearm at t = 0: a clear error naming the obstacle and the link."""
+    sim = build_simulation(_pa10([]))
+    seg = sim.arm.segments(sim.data)[1]
+    centre = tuple(0.5 * (seg[0] + seg[1]))
+    ob = ObstacleSpec("ball", shape="sphere", size=(0.05,), origin=centre, path="static")
+    with pytest.raises(GeometryError, match="obstacle 'ball' starts inside link 'forearm'"):
+        build_simulation(_pa10([ob]))
+
+
+def test_geom_of_the_users_model_as_obstacle():
+    """A static box and a mocap sphere that are already in the user's spec, selected by name:
+    the controller's distance equals MuJoCo's; the mocap one follows its path; the user's spec
+    is not modified."""
+    spec = mujoco.MjSpec.from_file(str(SCENE_XML))
+    spec.worldbody.add_geom(
+        name="shelf", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.1, 0.05, 0.02], pos=[-0.15, -0.2, 0.8]
+    )
+    body = spec.worldbody.add_body(name="drone", mocap=True, pos=[-0.15, 0.35, 0.8])
+    body.add_geom(name="drone_geom", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.04, 0, 0])
+    n_before = len(spec.geoms)
+    obstacles = [
+        ObstacleSpec("shelf", shape="geom", geom="shelf", path="static"),
+        ObstacleSpec("drone", shape="geom", geom="drone_geom", path="line", velocity=(0, -0.1, 0)),
+    ]
+    res = run(_pa10(obstacles, duration=0.5, model=spec))
+    assert len(spec.geoms) == n_before
+    log = res.log
+    np.testing.assert_allclose(log["obstacle_pos"][:, 0], [[-0.15, -0.2, 0.8]] * len(log["t"]))
+    np.testing.assert_allclose(log["obstacle_pos"][:, 1, 1], 0.35 - 0.1 * log["t"], atol=1e-12)
+    err = res.metrics["obstacle_approximation_error_m"]
+    assert err["shelf"] == 0.0 and 0 < err["drone"] <= 0.005
+    gap = log["segment_distance"] - log["gpnn_distance"]
+    near = log["segment_distance"] < 0.3  # where the GPNN's tracking matters
+    assert near[:, :, 0].any() and near[:, :, 1].any()
+    # The box is exact: the GPNN's tracking error only (the 1 mm of the scenario issue).
+    assert np.abs(gap[:, :, 0][near[:, :, 0]]).max() < 1e-3
+    # The sphere's polytope is bigger: the GPNN distance is smaller, by at most its error.
+    drone = gap[:, :, 1][near[:, :, 1]]
+    assert -1e-3 < drone.min() and drone.max() < err["drone"] + 1e-3
+    assert np.median(drone) > 0
+
+
+def test_geom_obstacle_errors_name_the_fix():
+    spec = mujoco.MjSpec.from_file(str(SCENE_XML))
+    spec.worldbody.add_geom(
+        name="post", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.05] * 3, pos=[-0.6, 0, 0.3]
+    )
+    with pytest.raises(UnknownNameError, match="'pillar'"):
+        build_simulation(
+            _pa10([ObstacleSpec("p", shape="geom", geom="pillar", path="static")], model=spec)
+        )
+    with pytest.raises(GeometryError, match="static in the model, so it cannot follow path 'line'"):
+        build_simulation(
+            _pa10([ObstacleSpec("p", shape="geom", geom="post", path="line")], model=spec)
+        )
+    with pytest.raises(GeometryError, match="is part of the arm"):
+        build_simulation(_pa10([ObstacleSpec("p", shape="geom", geom="forearm", path="static")]))
+    with pytest.raises(GeometryError, match="type mjGEOM_PLANE"):
+        build_simulation(_pa10([ObstacleSpec("p", shape="geom", geom="floor", path="static")]))
+
+
+def test_callback_motion_drives_the_obstacle():
+    """A user callback gives the obstacle's world position and velocity; the log follows it."""
+
+    def motion(t):
+        return (-0.6 + 0.05 * t, -0.4, 0.5 + 0.02 * np.sin(t)), (0.05, 0.0, 0.02 * np.cos(t))
+
+    ob = ObstacleSpec("bee", shape="capsule", size=(0.02, 0.04), path="callback", motion=motion)
+    res = run(_pa10([ob], duration=0.4))
+    t = res.log["t"]
+    np.testing.assert_allclose(res.log["obstacle_pos"][:, 0, 0], -0.6 + 0.05 * t, atol=1e-12)
+    np.testing.assert_allclose(res.log["obstacle_pos"][:, 0, 2], 0.5 + 0.02 * np.sin(t), atol=1e-12)

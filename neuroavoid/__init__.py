@@ -12,13 +12,26 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from neuroavoid.arm import ArmAdapter, LinkSpec
+from neuroavoid.controller import AvoidanceController, ControllerConfig
 from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError, UnknownNameError
+from neuroavoid.external import prepare_arm
+from neuroavoid.runner import RunResult, build_simulation, run
+from neuroavoid.scenario import ObstacleSpec, Scenario, load_scenario
 
 __version__ = "0.1.0"
 
 __all__ = [
     "ArmAdapter",
     "LinkSpec",
+    "AvoidanceController",
+    "ControllerConfig",
+    "ObstacleSpec",
+    "Scenario",
+    "RunResult",
+    "build_simulation",
+    "load_scenario",
+    "prepare_arm",
+    "run",
     "NeuroavoidError",
     "UnknownNameError",
     "GeometryError",

@@ -143,11 +143,14 @@ def build_simulation(scenario: Scenario) -> Simulation:
                 geom.contype, geom.conaffinity = 0, 0
     model = spec.compile()
     data = mujoco.MjData(model)
-    if scenario.keyframe:
-        key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, scenario.keyframe)
+    keyframe = scenario.keyframe
+    if keyframe is None:
+        keyframe = "home" if scenario.preset == "pa10" else ""
+    if keyframe:
+        key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, keyframe)
         if key < 0:
             names = [model.key(i).name for i in range(model.nkey)]
-            raise NeuroavoidError(f"keyframe {scenario.keyframe!r} not in the model; have {names}")
+            raise NeuroavoidError(f"keyframe {keyframe!r} not in the model; have {names}")
         mujoco.mj_resetDataKeyframe(model, data, key)
     if prepared is None:
         arm = pa10_arm(model)

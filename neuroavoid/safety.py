@@ -125,6 +125,13 @@ def classify(res, seed: int = -1) -> SafetyCase:
     obstacle touching the base).  A base contact does not excuse a later, unflagged link
     contact.
     """
+    case = _classify(res, seed)
+    if res.physics_error and case.outcome != "physics":
+        case = case._replace(reason=f"{case.reason}; then {res.physics_error.split(';')[0]}")
+    return case  # a physics error after a contact is added to the reason
+
+
+def _classify(res, seed: int = -1) -> SafetyCase:
     from neuroavoid.runner import build_simulation
 
     m, log = res.metrics, res.log

@@ -165,7 +165,7 @@ class Scenario:
     description: str = ""
     model: Any = "pa10/scene.xml"  # MJCF path (see model_path) or a mujoco.MjSpec
     preset: str = "pa10"
-    keyframe: str = "home"
+    keyframe: str | None = None  # None: "home" for the PA10 preset, none for "auto"
     ee: str = ""
     initial_q: tuple[float, ...] = ()
     duration: float = 10.0

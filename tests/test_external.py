@@ -105,6 +105,40 @@ def test_third_party_velocity_servos_track(name):
     assert worst < 0.02, worst
 
 
+@pytest.mark.parametrize("drive", ["none", "motor", "position"])
+def test_arms_with_torque_position_or_no_actuators_get_velocity_servos(drive):
+    """The PA10 rewritten with no actuators, torque motors or position servos: prepare_arm
+    adds or converts one velocity servo per joint, says so, and constant commands are tracked
+    within 2 %."""
+    spec = mujoco.MjSpec.from_file(str(SCENE_XML))
+    for act in list(spec.actuators):
+        if drive == "none":
+            spec.delete(act)
+        elif drive == "motor":
+            act.set_to_motor()
+        else:
+            act.set_to_position(kp=1000.0)
+    prepared = prepare_arm(spec, "ee")
+    word = "velocity servo added" if drive == "none" else "converted to a velocity servo"
+    assert sum(word in line for line in prepared.changes) == 7
+    model = prepared.spec.compile()
+    assert model.nu == 7
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    arm = prepared.adapter(model)
+    command = 0.2 * np.array([1, -1, 1, -1, 1, -1, 1])
+    order = [
+        next(a for a in range(model.nu) if model.actuator_trnid[a, 0] == j) for j in arm.joint_ids
+    ]
+    data.ctrl[order] = command
+    worst = 0.0
+    while data.time < 0.6:
+        mujoco.mj_step(model, data)
+        if data.time > 0.2:
+            worst = max(worst, float(np.max(np.abs(arm.qdot(data) - command) / 0.2)))
+    assert worst < 0.02, worst
+
+
 def test_bad_end_effectors():
     """A wrong end-effector name lists the valid names; a world site has no joints above it."""
     with pytest.raises(UnknownNameError, match="'tool'.*Available"):

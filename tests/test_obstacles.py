@@ -183,3 +183,33 @@ def test_callback_motion_drives_the_obstacle():
     t = res.log["t"]
     np.testing.assert_allclose(res.log["obstacle_pos"][:, 0, 0], -0.6 + 0.05 * t, atol=1e-12)
     np.testing.assert_allclose(res.log["obstacle_pos"][:, 0, 2], 0.5 + 0.02 * np.sin(t), atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def three_runs():
+    sc = load_scenario("pa10-three")
+    runs = {m: run(sc.with_method(m)) for m in ("none", "smooth")}
+    runs["replay"] = run(dataclasses.replace(sc.with_method("none"), obstacle_collides=False))
+    return runs
+
+
+def test_three_obstacles_of_different_shapes_at_once(three_runs):
+    """pa10-three: a sphere, a cylinder and a box moving at once.  Each one's path crosses the
+    arm (replayed without collisions, each penetrates a link); without avoidance the arm is
+    hit; with it there is no contact, tracking stays within 1 mm, and the sphere and the box
+    came inside d2 (the avoidance acted on them; having moved round the sphere, the arm passes
+    the cylinder 106 mm away, beyond d2)."""
+    replay, none, smooth = three_runs["replay"], three_runs["none"], three_runs["smooth"]
+    assert (replay.log["clearance"].min(axis=(0, 1)) < 0).all()
+    assert none.metrics["contact_steps"] > 0
+    m = smooth.metrics
+    assert m["contact_steps"] == 0
+    assert (smooth.log["clearance"] >= 0).all()
+    assert m["max_position_error_m"] < 1e-3
+    d1, d2 = smooth.scenario.controller.d1, smooth.scenario.controller.d2
+    closest = smooth.log["segment_distance"].min(axis=(0, 1))
+    assert (closest >= d1 - 0.005).all()
+    assert (closest < d2).sum() >= 2
+    assert set(m["obstacle_approximation_error_m"]) == {"ball", "can", "brick"}
+    assert m["obstacle_approximation_error_m"]["brick"] == 0.0
+    assert 0 < m["obstacle_approximation_error_m"]["ball"] <= 0.005

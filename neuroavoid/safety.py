@@ -40,12 +40,12 @@ class SafetyCase(NamedTuple):
     infeasible_ticks: int
 
 
-@lru_cache(maxsize=1)
-def _nominal_motion():
+@lru_cache(maxsize=4)
+def _nominal_motion(base_name: str = BASE_SCENARIO):
     """Link segments over the circle task without obstacles (the arm the obstacles aim at)."""
     from neuroavoid.runner import build_simulation
 
-    base = load_scenario(BASE_SCENARIO)
+    base = load_scenario(base_name)
     sc = dataclasses.replace(base.with_method("none"), obstacles=())
     res = run(sc)
     sim = build_simulation(sc)
@@ -75,13 +75,14 @@ def _shape(rng: np.random.Generator) -> np.ndarray:
     return pts / np.abs(pts).max() * size
 
 
-def random_case(seed: int) -> Scenario:
-    """A seeded scenario: the crossing scenario's arm and settings, one random obstacle whose
-    straight path passes through a point of a random link at a random time (2-8 s), at
-    0.03-0.1 m/s, starting at least 0.15 m from every link."""
+def random_case(seed: int, base_name: str = BASE_SCENARIO) -> Scenario:
+    """A seeded scenario: the arm and settings of the crossing scenario ``base_name`` (the
+    PA10's by default; ``panda-crossing``, ``iiwa14-crossing`` for the plug-in arms), one
+    random obstacle whose straight path passes through a point of a random link at a random
+    time (2-8 s), at 0.03-0.1 m/s, starting at least 0.15 m from every link."""
     rng = np.random.default_rng(seed)
-    times, segs = _nominal_motion()
-    base = load_scenario(BASE_SCENARIO)
+    times, segs = _nominal_motion(base_name)
+    base = load_scenario(base_name)
     verts = _shape(rng)
     while True:
         k = int(rng.integers(np.searchsorted(times, 2.0), np.searchsorted(times, 8.0)))
@@ -103,7 +104,8 @@ def random_case(seed: int) -> Scenario:
         path="line",
         velocity=tuple(direction * speed),
     )
-    return dataclasses.replace(base, name=f"random-{seed}", obstacles=(ob,))
+    prefix = "random" if base_name == BASE_SCENARIO else f"random-{base.name}"
+    return dataclasses.replace(base, name=f"{prefix}-{seed}", obstacles=(ob,))
 
 
 def _point_segment(p, a, b) -> float:
@@ -111,9 +113,9 @@ def _point_segment(p, a, b) -> float:
     return float(np.linalg.norm(p - (a + t * (b - a))))
 
 
-def run_case(seed: int) -> SafetyCase:
+def run_case(seed: int, base_name: str = BASE_SCENARIO) -> SafetyCase:
     """Run one seeded case and classify it (module docstring)."""
-    return classify(run(random_case(seed)), seed)
+    return classify(run(random_case(seed, base_name)), seed)
 
 
 def classify(res, seed: int = -1) -> SafetyCase:

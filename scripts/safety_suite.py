@@ -1,6 +1,9 @@
 """Randomised safety suite: pass / infeasible / fail counts over seeded random cases.
 
-    python scripts/safety_suite.py [--cases 200] [--first-seed 0]
+    python scripts/safety_suite.py [--cases 200] [--first-seed 0] [--arm pa10-crossing]
+
+``--arm`` names the crossing scenario whose arm and settings the cases use: ``pa10-crossing``
+(default), ``panda-crossing`` or ``iiwa14-crossing`` (the plug-in arms).
 
 See neuroavoid/safety.py for the cases and the classification.
 """
@@ -17,10 +20,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=20)
     parser.add_argument("--first-seed", type=int, default=0)
+    parser.add_argument("--arm", default="pa10-crossing", help="base crossing scenario")
     args = parser.parse_args()
     counts: Counter[str] = Counter()
     for seed in range(args.first_seed, args.first_seed + args.cases):
-        case = run_case(seed)
+        case = run_case(seed, args.arm)
         counts[case.outcome] += 1
         print(
             f"seed {seed:4d}  {case.outcome:<10} clearance {case.min_clearance_m * 1e3:7.1f} mm  "

@@ -9,6 +9,7 @@ import dataclasses
 
 import mujoco
 import numpy as np
+import pytest
 
 from neuroavoid import runner
 from neuroavoid.safety import random_case, run_case
@@ -25,6 +26,20 @@ def test_random_cases_never_fail_silently(neuroavoid_cases):
     for case in outcomes:
         if case.outcome == "infeasible":
             assert "infeasible from t =" in case.reason
+
+
+@pytest.mark.parametrize("arm", ["panda-crossing", "iiwa14-crossing"])
+def test_random_cases_on_the_plug_in_arms(arm, neuroavoid_cases):
+    """The same suite on the Panda and the iiwa14 (half of ``--neuroavoid-cases``, at least 1):
+    never a silent contact."""
+    import importlib.util
+
+    package = {"panda-crossing": "mujoco_controllers", "iiwa14-crossing": "robotblockset"}[arm]
+    if importlib.util.find_spec(package) is None:
+        pytest.skip(f"{package} not installed (make test installs it)")
+    outcomes = [run_case(seed, arm) for seed in range(max(1, neuroavoid_cases // 2))]
+    assert all(c.outcome != "fail" for c in outcomes), outcomes
+    assert all(c.outcome != "pass" or c.contact_steps == 0 for c in outcomes)
 
 
 def test_random_cases_are_seeded_and_aimed_at_the_arm():

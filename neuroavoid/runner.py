@@ -13,6 +13,7 @@ runs a contact is a failure.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from dataclasses import dataclass
@@ -315,24 +316,28 @@ _FATAL_WARNINGS = {
 }
 
 
-def _warning_counts(data: mujoco.MjData) -> dict[int, int]:
-    return {int(w): int(data.warning[int(w)].number) for w in _FATAL_WARNINGS}
+_FATAL_INDEX = np.array([int(w) for w in _FATAL_WARNINGS], dtype=np.intp)
 
 
-def _new_warning(data: mujoco.MjData, seen: dict[int, int], t: float) -> str | None:
+def _warning_counts(data: mujoco.MjData) -> NDArray[np.int64]:
+    return np.array(data.warning.number)[_FATAL_INDEX]
+
+
+def _new_warning(data: mujoco.MjData, seen: NDArray[np.int64], t: float) -> str | None:
     """A description of a fatal MuJoCo warning raised since ``seen`` (updated), or None."""
-    for w, what in _FATAL_WARNINGS.items():
-        count = int(data.warning[int(w)].number)
-        if count > seen[int(w)]:
-            seen[int(w)] = count
-            dof = int(data.warning[int(w)].lastinfo)
-            return (
-                f"MuJoCo: {what} at DOF {dof}, t = {t:.4f} s; the physics diverged (MuJoCo "
-                "resets the state after this), so the run stops here and keeps the ticks "
-                "before it. Typical cause: an obstacle driven deep into the arm; a smaller "
-                "physics timestep or a slower obstacle avoids it"
-            )
-    return None
+    now = np.array(data.warning.number)[_FATAL_INDEX]
+    if not (now > seen).any():
+        return None
+    k = int(np.argmax(now > seen))
+    seen[:] = now
+    w, what = list(_FATAL_WARNINGS.items())[k]
+    dof = int(data.warning[int(w)].lastinfo)
+    return (
+        f"MuJoCo: {what} at DOF {dof}, t = {t:.4f} s; the physics diverged (MuJoCo "
+        "resets the state after this), so the run stops here and keeps the ticks "
+        "before it. Typical cause: an obstacle driven deep into the arm; a smaller "
+        "physics timestep or a slower obstacle avoids it"
+    )
 
 
 def _progress(done: int, total: int, start: float) -> None:
@@ -475,8 +480,8 @@ def run(scenario: Scenario, progress: bool = False) -> RunResult:
 
 def _angle(Ra: NDArray[np.float64], Rb: NDArray[np.float64]) -> float:
     """Rotation angle [rad] between two orientations."""
-    c = (np.trace(np.asarray(Ra).T @ Rb) - 1) / 2
-    return float(np.arccos(np.clip(c, -1.0, 1.0)))
+    c = (float(np.vdot(Ra, Rb)) - 1.0) / 2.0  # trace(Ra^T Rb) = sum of elementwise products
+    return math.acos(max(-1.0, min(1.0, c)))
 
 
 def _arm_geoms(model: mujoco.MjModel, arm: ArmAdapter) -> set[int]:

@@ -2,13 +2,13 @@
 
 :func:`prepare_arm` reads a user's arm (a file path or an ``MjSpec``; the files are never
 edited), walks from the end effector back to the root to find the arm's 1-dof joints, puts one
-link segment between consecutive distinct joint anchors (and on to the end effector), estimates
-each link's capsule radius from its collision geoms, and rewrites a *copy* of the spec for
-velocity control: every arm joint gets a velocity servo (existing actuators on those joints are
-converted in place, so position- and torque-driven arms work, and arms without actuators get
-new ones), gravity compensation on the moving bodies, the ``implicitfast`` integrator.  It
-returns the rewritten spec (add obstacles to it, then compile), the link specs, and a list of
-what it changed.
+link segment between consecutive distinct joint anchors (and on to the end effector), gives
+each link the radius of a capsule that contains its collision geoms, and rewrites a *copy* of
+the spec for velocity control: every arm joint gets a velocity servo (existing actuators on
+those joints are converted in place, so position- and torque-driven arms work, and arms without
+actuators get new ones), gravity compensation on the moving bodies, the ``implicitfast``
+integrator.  It returns the rewritten spec (add obstacles to it, then compile), the link specs,
+and a list of what it changed.
 """
 
 from __future__ import annotations
@@ -38,7 +38,8 @@ class PreparedArm:
         spec: the rewritten copy of the user's spec (add obstacles, then ``spec.compile()``).
         joints: arm joint names, root to end effector.
         ee_site: end-effector site name (added at the body origin if a body was named).
-        links: derived (or given) link segments with radius estimates.
+        links: derived (or given) link segments; derived radii give capsules that contain the
+            links' collision geoms.
         velocity_limits: (n,) [rad/s], the servos' ``ctrlrange``.
         changes: what was changed relative to the user's model, one line each.
     """
@@ -215,22 +216,39 @@ def link_collision_geoms(model: mujoco.MjModel, body: int) -> list[int]:
 
 
 def _radius_estimate(model, data, geoms: list[int], a, b) -> float:
-    """Median distance from the segment of the surface points of ``geoms`` (mesh vertices; for
-    primitives the centre +- the first size along each axis).  An estimate of the link's
-    thickness, not a bound."""
-    dists = []
+    """Radius of the capsule around the segment ``a b`` that contains the collision geoms
+    (their convex hulls): the largest distance from the segment of mesh vertices and box
+    corners, and of sphere, capsule and ellipsoid centres plus their radius (bounding spheres
+    and capsules).  The distance to a segment is convex, so its maximum over a convex shape is
+    at a vertex: the capsule covers the link, and the controller's surface distance is never
+    larger than the real one."""
+    d = b - a
+
+    def dist(pts):
+        t = np.clip((pts - a) @ d / (d @ d), 0, 1)
+        return np.linalg.norm(pts - (a + t[:, None] * d), axis=1)
+
+    best = 0.0
+    G = mujoco.mjtGeom
     for g in geoms:
         R, x = data.geom_xmat[g].reshape(3, 3), data.geom_xpos[g]
-        if int(model.geom_type[g]) == int(mujoco.mjtGeom.mjGEOM_MESH):
+        gtype, size = int(model.geom_type[g]), model.geom_size[g]
+        if gtype == int(G.mjGEOM_MESH):
             mesh = int(model.geom_dataid[g])
             start, count = int(model.mesh_vertadr[mesh]), int(model.mesh_vertnum[mesh])
-            pts = model.mesh_vert[start : start + count] @ R.T + x
-        else:
-            pts = x[None] + model.geom_size[g, 0] * np.vstack([R.T, -R.T])
-        d = b - a
-        t = np.clip((pts - a) @ d / (d @ d), 0, 1)
-        dists.extend(np.linalg.norm(pts - (a + t[:, None] * d), axis=1))
-    return float(np.median(dists)) if dists else 0.0
+            r = dist(model.mesh_vert[start : start + count].astype(float) @ R.T + x).max()
+        elif gtype == int(G.mjGEOM_BOX):
+            corners = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)])
+            r = dist((corners * size) @ R.T + x).max()
+        elif gtype in (int(G.mjGEOM_CAPSULE), int(G.mjGEOM_CYLINDER)):
+            ends = x[None] + np.outer([-size[1], size[1]], R[:, 2])  # a capsule contains both
+            r = dist(ends).max() + size[0]
+        elif gtype == int(G.mjGEOM_ELLIPSOID):
+            r = dist(x[None])[0] + size.max()
+        else:  # sphere (planes and height fields are not link geoms)
+            r = dist(x[None])[0] + size[0]
+        best = max(best, float(r))
+    return best
 
 
 def _velocity_servos(spec, model, joints, limits, kv, changes) -> NDArray[np.float64]:

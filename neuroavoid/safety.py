@@ -54,7 +54,10 @@ def _nominal_motion(base_name: str = BASE_SCENARIO):
         sim.data.qpos[sim.arm.qpos_adr] = q
         sim.arm.update(sim.data)
         segs.append(sim.arm.segments(sim.data))
-    return res.log["t"][::100], np.array(segs)
+    # Start margins per link: 0.15 m from the segment, plus the link's radius when the
+    # thresholds apply to the surface distance (thick third-party links).
+    margin = 0.15 + sim.arm.radii * (base.controller.distance == "surface")
+    return res.log["t"][::100], np.array(segs), margin
 
 
 def _shape(rng: np.random.Generator) -> np.ndarray:
@@ -81,7 +84,7 @@ def random_case(seed: int, base_name: str = BASE_SCENARIO) -> Scenario:
     random obstacle whose straight path passes through a point of a random link at a random
     time (2-8 s), at 0.03-0.1 m/s, starting at least 0.15 m from every link."""
     rng = np.random.default_rng(seed)
-    times, segs = _nominal_motion(base_name)
+    times, segs, margin = _nominal_motion(base_name)
     base = load_scenario(base_name)
     verts = _shape(rng)
     while True:
@@ -93,9 +96,10 @@ def random_case(seed: int, base_name: str = BASE_SCENARIO) -> Scenario:
         direction /= np.linalg.norm(direction)
         speed = rng.uniform(0.03, 0.1)
         start = target - direction * speed * times[k]
-        points = segs[0].reshape(-1, 2, 3)
-        d0 = min(_point_segment(start, a, b) for a, b in points)
-        if d0 > 0.15 and start[2] > 0.05:
+        apart = all(
+            _point_segment(start, a, b) > m for (a, b), m in zip(segs[0], margin, strict=True)
+        )
+        if apart and start[2] > 0.05:
             break
     ob = ObstacleSpec(
         name="random",
@@ -153,8 +157,8 @@ def _classify(res, seed: int = -1) -> SafetyCase:
         )
     if link_contact.size:
         first = int(link_contact[0])
-        near = log["segment_distance"][first].min(axis=1)
-        links = [res.link_names[i] for i in np.flatnonzero(near < res.scenario.controller.d2)]
+        touching = log["clearance"][first].min(axis=1) < 0
+        links = [res.link_names[i] for i in np.flatnonzero(touching)]
         flagged = np.flatnonzero(log["infeasible"][: first + 1])
         blocked = np.flatnonzero(log["blocked"][: first + 1])
         contact = f"contact of {links} from t = {t[first]:.3f} s"

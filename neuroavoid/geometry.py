@@ -121,25 +121,33 @@ class Polytope:
         return local.transformed(np.eye(3) if rot is None else rot, pos)
 
     @classmethod
-    def from_geom(cls, model: mujoco.MjModel, data: mujoco.MjData, geom: int) -> Polytope:
-        """A MuJoCo ``box`` or ``mesh`` geom at its current world pose (``data.geom_x*``).
+    def from_geom_frame(cls, model: mujoco.MjModel, geom: int) -> Polytope:
+        """A MuJoCo ``box`` or ``mesh`` geom (a mesh: its convex hull) in the geom's own frame.
 
         Raises:
             GeometryError: the geom is of another type.
         """
         gtype = int(model.geom_type[geom])
         if gtype == int(mujoco.mjtGeom.mjGEOM_BOX):
-            local = cls.box(model.geom_size[geom])
-        elif gtype == int(mujoco.mjtGeom.mjGEOM_MESH):
+            return cls.box(model.geom_size[geom])
+        if gtype == int(mujoco.mjtGeom.mjGEOM_MESH):
             mesh = int(model.geom_dataid[geom])
             start, count = int(model.mesh_vertadr[mesh]), int(model.mesh_vertnum[mesh])
-            local = cls.from_vertices(model.mesh_vert[start : start + count])
-        else:
-            name = model.geom(geom).name or f"#{geom}"
-            raise GeometryError(
-                f"geom {name!r} has type {mujoco.mjtGeom(gtype).name}; only box and mesh geoms "
-                "are polytopes"
-            )
+            return cls.from_vertices(model.mesh_vert[start : start + count].astype(float))
+        name = model.geom(geom).name or f"#{geom}"
+        raise GeometryError(
+            f"geom {name!r} has type {mujoco.mjtGeom(gtype).name}; only box and mesh geoms "
+            "are polytopes"
+        )
+
+    @classmethod
+    def from_geom(cls, model: mujoco.MjModel, data: mujoco.MjData, geom: int) -> Polytope:
+        """A MuJoCo ``box`` or ``mesh`` geom at its current world pose (``data.geom_x*``).
+
+        Raises:
+            GeometryError: the geom is of another type.
+        """
+        local = cls.from_geom_frame(model, geom)
         return local.transformed(data.geom_xmat[geom].reshape(3, 3), data.geom_xpos[geom])
 
     def transformed(self, rot: ArrayLike, pos: ArrayLike) -> Polytope:

@@ -28,6 +28,7 @@ from neuroavoid.geometry import Polytope
 
 __all__ = [
     "SHAPES",
+    "SHAPE_SIZES",
     "NonConvexMeshWarning",
     "ShapePolytope",
     "shape_polytope",
@@ -36,7 +37,8 @@ __all__ = [
 ]
 
 SHAPES = ("box", "sphere", "capsule", "cylinder", "ellipsoid")
-_SIZES = {"box": 3, "sphere": 1, "capsule": 2, "cylinder": 2, "ellipsoid": 3}
+#: Number of MuJoCo ``size`` values of each primitive.
+SHAPE_SIZES = {"box": 3, "sphere": 1, "capsule": 2, "cylinder": 2, "ellipsoid": 3}
 _MAX_DIRECTIONS = 4096
 
 
@@ -86,9 +88,9 @@ def shape_polytope(kind: str, size, max_error: float = 0.003) -> ShapePolytope:
     if kind not in SHAPES:
         raise GeometryError(f"unknown obstacle shape {kind!r}; choose one of {SHAPES}")
     s = np.asarray(size, dtype=float).ravel()
-    if s.size != _SIZES[kind]:
+    if s.size != SHAPE_SIZES[kind]:
         raise GeometryError(
-            f"a {kind} needs {_SIZES[kind]} size values (MuJoCo's geom size), got {s.tolist()}"
+            f"a {kind} needs {SHAPE_SIZES[kind]} size values (MuJoCo's geom size), got {s.tolist()}"
         )
     if not np.all(np.isfinite(s)) or np.any(s <= 0):
         raise GeometryError(f"{kind} sizes must be positive numbers [m], got {s.tolist()}")
@@ -129,11 +131,8 @@ def geom_polytope(model: mujoco.MjModel, geom: int, max_error: float = 0.003) ->
     gtype = mujoco.mjtGeom(int(model.geom_type[geom]))
     name = model.geom(geom).name or f"#{geom}"
     if gtype == mujoco.mjtGeom.mjGEOM_MESH:
-        mesh = int(model.geom_dataid[geom])
-        start, count = int(model.mesh_vertadr[mesh]), int(model.mesh_vertnum[mesh])
-        verts = model.mesh_vert[start : start + count].astype(float)
-        check_convex_mesh(model, mesh, f"geom {name!r}")
-        return ShapePolytope(Polytope.from_vertices(verts), 0.0)
+        check_convex_mesh(model, int(model.geom_dataid[geom]), f"geom {name!r}")
+        return ShapePolytope(Polytope.from_geom_frame(model, geom), 0.0)
     kinds = {
         mujoco.mjtGeom.mjGEOM_BOX: "box",
         mujoco.mjtGeom.mjGEOM_SPHERE: "sphere",
@@ -147,7 +146,7 @@ def geom_polytope(model: mujoco.MjModel, geom: int, max_error: float = 0.003) ->
             f"(box, mesh, {', '.join(SHAPES[1:])})"
         )
     kind = kinds[gtype]
-    return shape_polytope(kind, model.geom_size[geom][: _SIZES[kind]], max_error)
+    return shape_polytope(kind, model.geom_size[geom][: SHAPE_SIZES[kind]], max_error)
 
 
 def check_convex_mesh(model: mujoco.MjModel, mesh: int, what: str) -> float:

@@ -32,6 +32,7 @@ from neuroavoid.geometry import Polytope
 from neuroavoid.obstacles import geom_polytope
 from neuroavoid.pa10 import pa10_arm
 from neuroavoid.scenario import ObstacleSpec, Scenario
+from neuroavoid.scenes import OBSTACLE_GEOM, add_mocap_polytope
 
 __all__ = ["Simulation", "RunResult", "build_simulation", "run"]
 
@@ -60,7 +61,7 @@ class Simulation:
         """World positions and velocities of the obstacle frames (bodies) at ``t`` [s]."""
         poses, vels = [], []
         for spec, base in zip(self.scenario.obstacles, self.frame_base, strict=True):
-            pos, vel = spec.frame_state(t, base) if spec.path != "static" else (base, 0 * base)
+            pos, vel = spec.frame_state(t, base)
             poses.append(pos)
             vels.append(vel)
         return np.array(poses).reshape(-1, 3), np.array(vels).reshape(-1, 3)
@@ -202,15 +203,14 @@ def _add_obstacle(spec: mujoco.MjSpec, ob: ObstacleSpec) -> None:
     """Add the obstacle's mocap body and geom (``geom`` obstacles: already in the model)."""
     if ob.shape == "geom":
         return
+    if ob.shape == "hull":
+        add_mocap_polytope(spec, ob.name, ob.vertices, ob.base(), ob.quat)
+        return
     body = spec.worldbody.add_body(
         name=ob.name, mocap=True, pos=list(map(float, ob.base())), quat=list(map(float, ob.quat))
     )
-    kw: dict[str, Any] = {}
-    if ob.shape == "hull":
-        poly = Polytope.from_vertices(ob.vertices)
-        spec.add_mesh(name=f"{ob.name}_mesh", uservert=np.asarray(poly.vertices).ravel().tolist())
-        kw = {"type": mujoco.mjtGeom.mjGEOM_MESH, "meshname": f"{ob.name}_mesh"}
-    elif ob.shape == "mesh":
+    kw: dict[str, Any]
+    if ob.shape == "mesh":
         if not Path(ob.mesh).exists():
             raise NeuroavoidError(f"obstacle {ob.name!r}: mesh file {ob.mesh!r} does not exist")
         spec.add_mesh(name=f"{ob.name}_mesh", file=str(Path(ob.mesh).resolve()))
@@ -218,7 +218,7 @@ def _add_obstacle(spec: mujoco.MjSpec, ob: ObstacleSpec) -> None:
     else:
         gtype = getattr(mujoco.mjtGeom, f"mjGEOM_{ob.shape.upper()}")
         kw = {"type": gtype, "size": [*ob.size, *[0.0] * (3 - len(ob.size))]}
-    body.add_geom(name=f"{ob.name}_geom", contype=1, conaffinity=2, rgba=[0.9, 0.4, 0.1, 0.8], **kw)
+    body.add_geom(name=f"{ob.name}_geom", **OBSTACLE_GEOM, **kw)
 
 
 def _obstacle_geom(model: mujoco.MjModel, ob: ObstacleSpec) -> int:

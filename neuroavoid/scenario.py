@@ -14,6 +14,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from neuroavoid.controller import ControllerConfig
 from neuroavoid.errors import NeuroavoidError, ParameterError
+from neuroavoid.obstacles import SHAPE_SIZES
 from neuroavoid.pa10 import MODEL_DIR
 
 __all__ = [
@@ -32,7 +33,7 @@ SCENARIO_DIR = MODEL_DIR.parent / "scenarios"
 PATHS = ("paper-half-circle", "static", "line", "callback")
 #: Obstacle shapes: vertex hull, mesh file, a geom of the model, MuJoCo primitives.
 OBSTACLE_SHAPES = ("hull", "mesh", "geom", "box", "sphere", "capsule", "cylinder", "ellipsoid")
-_PRIMITIVE_SIZES = {"box": 3, "sphere": 1, "capsule": 2, "cylinder": 2, "ellipsoid": 3}
+
 TASKS = ("paper-circle", "points", "callback")
 
 
@@ -119,9 +120,9 @@ class ObstacleSpec:
                     f"{where}: vertices must be a list of >= 4 [x, y, z] points, "
                     f"got shape {verts.shape}"
                 )
-        elif self.shape in _PRIMITIVE_SIZES:
+        elif self.shape in SHAPE_SIZES:
             size = np.asarray(self.size, dtype=float).ravel()
-            want = _PRIMITIVE_SIZES[self.shape]
+            want = SHAPE_SIZES[self.shape]
             if size.size != want or not np.all(np.isfinite(size)) or np.any(size <= 0):
                 raise ParameterError(
                     f"{where}: a {self.shape} needs size = {want} positive numbers [m] "

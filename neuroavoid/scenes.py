@@ -12,6 +12,7 @@ from neuroavoid.geometry import Polytope
 from neuroavoid.pa10 import SCENE_XML
 
 __all__ = [
+    "OBSTACLE_GEOM",
     "PAPER_TETRAHEDRON",
     "paper_obstacle_offset",
     "add_mocap_polytope",
@@ -30,24 +31,33 @@ def paper_obstacle_offset(t: float) -> NDArray[np.float64]:
     return np.array([-0.3 * np.sin(w), -0.3 + 0.3 * np.cos(w), 0.0])
 
 
+#: Collision and look of obstacle geoms: they collide with the arm (contype 1, conaffinity 2,
+#: like the floor).
+OBSTACLE_GEOM = {"contype": 1, "conaffinity": 2, "rgba": [0.9, 0.4, 0.1, 0.8]}
+
+
 def add_mocap_polytope(
-    spec: mujoco.MjSpec, name: str, vertices: ArrayLike, pos: ArrayLike = (0, 0, 0)
+    spec: mujoco.MjSpec,
+    name: str,
+    vertices: ArrayLike,
+    pos: ArrayLike = (0, 0, 0),
+    quat: ArrayLike = (1, 0, 0, 0),
 ) -> Polytope:
     """Add a mocap body ``name`` holding the convex hull of ``vertices`` (body frame) as a mesh.
 
-    The geom collides with the arm (contype 1, conaffinity 2, like the floor).  Returns the
-    polytope in the body frame; move it with ``Polytope.transformed(R, data.mocap_pos[...])``.
+    The geom's collision and look are :data:`OBSTACLE_GEOM`.  Returns the polytope in the body
+    frame; move it with ``Polytope.transformed(R, data.mocap_pos[...])``.
     """
     poly = Polytope.from_vertices(vertices)
     spec.add_mesh(name=f"{name}_mesh", uservert=np.asarray(poly.vertices).ravel().tolist())
-    body = spec.worldbody.add_body(name=name, mocap=True, pos=list(map(float, pos)))
+    body = spec.worldbody.add_body(
+        name=name, mocap=True, pos=list(map(float, pos)), quat=list(map(float, quat))
+    )
     body.add_geom(
         name=f"{name}_geom",
         type=mujoco.mjtGeom.mjGEOM_MESH,
         meshname=f"{name}_mesh",
-        contype=1,
-        conaffinity=2,
-        rgba=[0.9, 0.4, 0.1, 0.8],
+        **OBSTACLE_GEOM,
     )
     return poly
 

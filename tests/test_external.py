@@ -87,6 +87,17 @@ def test_third_party_chain_matches_the_kinematic_tree(name):
     assert any("velocity servo" in line for line in prepared.changes)
 
 
+def _worst_relative_tracking_error(model, data, arm, command) -> float:
+    """Largest |qdot - command| / |command| over 0.2-0.6 s of a constant command (|0.2| rad/s)
+    already written to ``data.ctrl``."""
+    worst = 0.0
+    while data.time < 0.6:
+        mujoco.mj_step(model, data)
+        if data.time > 0.2:
+            worst = max(worst, float(np.max(np.abs(arm.qdot(data) - command) / 0.2)))
+    return worst
+
+
 @pytest.mark.parametrize("name", sorted(THIRD_PARTY))
 def test_third_party_velocity_servos_track(name):
     """After the rewrite, a constant joint-velocity command is tracked within 2 %."""
@@ -99,11 +110,7 @@ def test_third_party_velocity_servos_track(name):
     command = 0.2 * np.array([1, -1, 1, -1, 1, -1, 1])
     act = [model.actuator(a).id for a in range(model.nu)]
     data.ctrl[act] = command
-    worst = 0.0
-    while data.time < 0.6:
-        mujoco.mj_step(model, data)
-        if data.time > 0.2:
-            worst = max(worst, float(np.max(np.abs(arm.qdot(data) - command) / 0.2)))
+    worst = _worst_relative_tracking_error(model, data, arm, command)
     assert worst < 0.02, worst
 
 
@@ -133,11 +140,7 @@ def test_arms_with_torque_position_or_no_actuators_get_velocity_servos(drive):
         next(a for a in range(model.nu) if model.actuator_trnid[a, 0] == j) for j in arm.joint_ids
     ]
     data.ctrl[order] = command
-    worst = 0.0
-    while data.time < 0.6:
-        mujoco.mj_step(model, data)
-        if data.time > 0.2:
-            worst = max(worst, float(np.max(np.abs(arm.qdot(data) - command) / 0.2)))
+    worst = _worst_relative_tracking_error(model, data, arm, command)
     assert worst < 0.02, worst
 
 

@@ -1,8 +1,8 @@
 /* Inner loops of the two networks: explicit Euler steps of GPNN (10) and IDNN (11).
  *
- * These are the same arithmetic as the numpy reference loops in gpnn.py and idnn.py, written
- * out for small dense problems so that one control tick (100-200 Euler steps) costs
- * microseconds instead of milliseconds.  Arrays arrive as C-contiguous float64 buffers; the
+ * The steps themselves live in _nets.h (shared with the fused loop); this module loops them over
+ * the pairs or batch entries of one call.  Written out for small dense problems, one control
+ * tick (100-200 Euler steps) costs microseconds instead of milliseconds.  Arrays arrive as C-contiguous float64 buffers; the
  * Python wrappers check shapes and dtypes.  The tests compare both implementations.
  */
 #define PY_SSIZE_T_CLEAN
@@ -10,9 +10,7 @@
 #include <math.h>
 #include <stdlib.h>
 
-static double clip(double x, double lo, double hi) {
-    return x < lo ? lo : (x > hi ? hi : x);
-}
+#include "_nets.h"
 
 /* gpnn_euler(w, nu, K, w_lo, w_hi, pi_lo, pi_hi, c, P, k, n_steps)
  * w (P,6), nu (P,k), K (P,k,6), w_lo/w_hi (P,6), pi_lo/pi_hi (P,k), c (P,) = h/eps. */
@@ -35,46 +33,9 @@ static PyObject *gpnn_euler(PyObject *self, PyObject *args) {
         return PyErr_NoMemory();
     }
     Py_BEGIN_ALLOW_THREADS
-    for (Py_ssize_t p = 0; p < P; p++) {
-        double *wp = w + 6 * p, *np_ = nu + k * p;
-        const double *Kp = K + 6 * k * p;
-        const double *wlp = wl + 6 * p, *whp = wh + 6 * p, *plp = pl + k * p, *php = ph + k * p;
-        double cp = c[p];
-        for (Py_ssize_t s = 0; s < n_steps; s++) {
-            double ktn[6] = {0, 0, 0, 0, 0, 0}, rw[6], du[6];
-            for (Py_ssize_t i = 0; i < k; i++) {
-                const double *row = Kp + 6 * i;
-                double acc = 0.0;
-                for (int j = 0; j < 6; j++) {
-                    acc += row[j] * wp[j];
-                    ktn[j] += row[j] * np_[i];
-                }
-                kw[i] = acc;
-            }
-            for (int j = 0; j < 3; j++) {
-                double d = wp[j] - wp[j + 3]; /* (Q w)_j = x - x~, (Q w)_{j+3} = x~ - x */
-                rw[j] = clip(wp[j] - d + ktn[j], wlp[j], whp[j]) - wp[j];
-                rw[j + 3] = clip(wp[j + 3] + d + ktn[j + 3], wlp[j + 3], whp[j + 3]) - wp[j + 3];
-            }
-            for (Py_ssize_t i = 0; i < k; i++) rn[i] = clip(kw[i] - np_[i], plp[i], php[i]) - kw[i];
-            /* (M + N)^T = [[Q + I, K^T], [-K, I]] */
-            for (int j = 0; j < 3; j++) {
-                double d = rw[j] - rw[j + 3];
-                du[j] = d + rw[j];
-                du[j + 3] = -d + rw[j + 3];
-            }
-            for (Py_ssize_t i = 0; i < k; i++) {
-                const double *row = Kp + 6 * i;
-                double kr = 0.0;
-                for (int j = 0; j < 6; j++) {
-                    du[j] += row[j] * rn[i];
-                    kr += row[j] * rw[j];
-                }
-                np_[i] += cp * (rn[i] - kr);
-            }
-            for (int j = 0; j < 6; j++) wp[j] += cp * du[j];
-        }
-    }
+    for (Py_ssize_t p = 0; p < P; p++)
+        gpnn_steps(w + 6 * p, nu + k * p, K + 6 * k * p, wl + 6 * p, wh + 6 * p, pl + k * p,
+                   ph + k * p, c[p], k, n_steps, kw, rn);
     Py_END_ALLOW_THREADS
     free(kw);
     free(rn);
@@ -106,33 +67,9 @@ static PyObject *idnn_euler(PyObject *self, PyObject *args) {
         return PyErr_NoMemory();
     }
     Py_BEGIN_ALLOW_THREADS
-    for (Py_ssize_t q = 0; q < B; q++) {
-        double *r = rho + p * q, *s = sig + m * q;
-        const double *Lq = L + p * n * q, *bq = bv + p * q, *Jq = J + m * n * q, *rq = rd + m * q;
-        const double *loq = lo + n * q, *hiq = hi + n * q;
-        double cq = c[q];
-        for (Py_ssize_t it = 0; it < n_steps; it++) {
-            for (Py_ssize_t j = 0; j < n; j++) {
-                double u = 0.0;
-                for (Py_ssize_t i = 0; i < p; i++) u -= Lq[i * n + j] * r[i];
-                for (Py_ssize_t i = 0; i < m; i++) u += Jq[i * n + j] * s[i];
-                v[j] = clip(u, loq[j], hiq[j]);
-            }
-            for (Py_ssize_t i = 0; i < p; i++) {
-                double lv = 0.0;
-                for (Py_ssize_t j = 0; j < n; j++) lv += Lq[i * n + j] * v[j];
-                double a = r[i] + lv - bq[i];
-                dr[i] = r[i] - (a > 0.0 ? a : 0.0);
-            }
-            for (Py_ssize_t i = 0; i < m; i++) {
-                double jv = 0.0;
-                for (Py_ssize_t j = 0; j < n; j++) jv += Jq[i * n + j] * v[j];
-                ds[i] = jv - rq[i];
-            }
-            for (Py_ssize_t i = 0; i < p; i++) r[i] -= cq * dr[i];
-            for (Py_ssize_t i = 0; i < m; i++) s[i] -= cq * ds[i];
-        }
-    }
+    for (Py_ssize_t q = 0; q < B; q++)
+        idnn_steps(rho + p * q, sig + m * q, L + p * n * q, bv + p * q, J + m * n * q, rd + m * q,
+                   lo + n * q, hi + n * q, c[q], p, m, n, n_steps, v, dr, ds);
     Py_END_ALLOW_THREADS
     free(v); free(dr); free(ds);
     PyBuffer_Release(&brho); PyBuffer_Release(&bsig); PyBuffer_Release(&bL);

@@ -125,6 +125,11 @@ class ArmAdapter:
     def link_names(self) -> tuple[str, ...]:
         return tuple(spec.name for spec in self.links)
 
+    @property
+    def segment_ends(self) -> tuple[tuple[tuple[str, int], tuple[str, int]], ...]:
+        """Per link, where its two ends are read: ``("site" | "body", id)`` each."""
+        return tuple((a, b) for a, b in self._ends)
+
     # -- construction helpers -------------------------------------------------------------------
 
     def _endpoint(self, name: str) -> tuple[str, int]:

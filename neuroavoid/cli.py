@@ -116,7 +116,8 @@ def _summary(metrics: dict, out: Path) -> None:
         print(f"STOPPED             {metrics['physics_error']}")
     print(
         f"controller tick     mean {tick['mean']:.0f} us, p50 {tick['p50']:.0f} us, "
-        f"p99 {tick['p99']:.0f} us;  real-time factor {metrics['real_time_factor']:.2f}"
+        f"p99 {tick['p99']:.0f} us;  real-time factor {metrics['real_time_factor']:.2f} "
+        f"({metrics.get('loop', 'python')} loop)"
     )
     print(f"outputs             {out}/ (metrics.json, log.npz, figures/, video.mp4)")
 

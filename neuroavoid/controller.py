@@ -214,6 +214,28 @@ class AvoidanceController:
             lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
         return lo, hi
 
+    def _set_gpnn_problem(self, segments, obstacle_poses) -> None:
+        """This tick's problems (1); the first time, run the network to its equilibrium."""
+        if len(obstacle_poses) != len(self.obstacles):
+            raise ParameterError(
+                f"got {len(obstacle_poses)} obstacle poses for {len(self.obstacles)} obstacles"
+            )
+        pairs = zip(self.obstacles, obstacle_poses, strict=True)
+        world = [p.transformed(R, pos) for p, (R, pos) in pairs]
+        A, e = pad_polytopes([world[j] for j in self.pair_obstacle], self.n_facets)
+        first = not self.gpnn.started
+        self.gpnn.set_problem(A, e, segments[self.pair_link], self._a_norms)
+        if first:
+            # The network starts at its equilibrium for the initial scene.
+            self.gpnn.converge(tol=1e-10, max_steps=200_000)
+
+    def prime(self, data: mujoco.MjData, obstacle_poses) -> None:
+        """Put the GPNN at its equilibrium for the current state, as the first tick does
+        (used by the fused loop, which then keeps the networks' state itself)."""
+        if self.gpnn is not None:
+            self.arm.update(data)
+            self._set_gpnn_problem(self.arm.segments(data), obstacle_poses)
+
     def tick(
         self,
         data: mujoco.MjData,
@@ -247,18 +269,7 @@ class AvoidanceController:
         blocked = self._blocked(data)
         t1 = clock()
         if self.gpnn is not None:
-            if len(obstacle_poses) != len(self.obstacles):
-                raise ParameterError(
-                    f"got {len(obstacle_poses)} obstacle poses for {len(self.obstacles)} obstacles"
-                )
-            pairs = zip(self.obstacles, obstacle_poses, strict=True)
-            world = [p.transformed(R, pos) for p, (R, pos) in pairs]
-            A, e = pad_polytopes([world[j] for j in self.pair_obstacle], self.n_facets)
-            first = not self.gpnn.started
-            self.gpnn.set_problem(A, e, segments[self.pair_link], self._a_norms)
-            if first:
-                # The network starts at its equilibrium for the initial scene.
-                self.gpnn.converge(tol=1e-10, max_steps=200_000)
+            self._set_gpnn_problem(segments, obstacle_poses)
             points = self.gpnn.advance(dt)
         else:
             z = np.zeros((0, 3))

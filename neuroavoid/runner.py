@@ -24,6 +24,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from neuroavoid import fastloop
 from neuroavoid.arm import ArmAdapter
 from neuroavoid.controller import AvoidanceController
 from neuroavoid.errors import GeometryError, NeuroavoidError, UnknownNameError
@@ -195,7 +196,8 @@ def build_simulation(scenario: Scenario) -> Simulation:
     )  # fmt: skip
     sim.move_obstacles(0.0)
     mujoco.mj_forward(model, data)
-    _check_start_apart(sim)
+    if scenario.obstacle_collides:  # a non-colliding obstacle is a probe: it may start anywhere
+        _check_start_apart(sim)
     return sim
 
 
@@ -351,14 +353,24 @@ def _progress(done: int, total: int, start: float) -> None:
     sys.stderr.flush()
 
 
-def run(scenario: Scenario, progress: bool = False) -> RunResult:
-    """Run a scenario to its end (or to Ctrl-C, keeping what was done)."""
+LOOPS = ("auto", "c", "python")
+
+
+def run(scenario: Scenario, progress: bool = False, loop: str = "auto") -> RunResult:
+    """Run a scenario to its end (or to Ctrl-C, keeping what was done).
+
+    ``loop``: ``"c"`` the fused loop (``neuroavoid.fastloop``), ``"python"`` the Python loop
+    (the reference), ``"auto"`` the fused loop where it is available.  Both compute the same.
+    """
+    if loop not in LOOPS:
+        raise NeuroavoidError(f"unknown loop {loop!r}; choose one of {LOOPS}")
+    reason = fastloop.unavailable()
+    if loop == "c" and reason is not None:
+        raise NeuroavoidError(f"the fused loop is unavailable: {reason}")
     sim = build_simulation(scenario)
-    model, data, arm, ctrl = sim.model, sim.data, sim.arm, sim.controller
+    model, data, arm = sim.model, sim.data, sim.arm
     cfg = scenario.controller
-    dt, h = cfg.control_period, scenario.timestep
-    substeps = int(round(dt / h))
-    n_ticks = int(round(scenario.duration / dt))
+    n_ticks = int(round(scenario.duration / cfg.control_period))
     p, n_obst, n = len(arm.links), len(sim.obstacles), arm.n
     arm.update(data)
     reference = scenario.reference(arm.ee_position(data))
@@ -380,17 +392,68 @@ def run(scenario: Scenario, progress: bool = False) -> RunResult:
         "gpnn_residual": np.full((n_ticks, p, n_obst), np.nan),
         "segment_distance": np.zeros((n_ticks, p, n_obst)),
         "clearance": np.zeros((n_ticks, p, n_obst)),
-        "contacts": np.zeros(n_ticks, dtype=int),
-        "contact_geom": np.full(n_ticks, -1, dtype=int),
+        "contacts": np.zeros(n_ticks, dtype=np.int64),
+        "contact_geom": np.full(n_ticks, -1, dtype=np.int64),
         "objective": np.zeros(n_ticks),
         "idnn_residual": np.zeros(n_ticks),
         "infeasible": np.zeros(n_ticks, dtype=bool),
         "blocked": np.zeros(n_ticks, dtype=bool),
-        "active_rows": np.zeros(n_ticks, dtype=int),
+        "active_rows": np.zeros(n_ticks, dtype=np.int64),
         "tick_s": np.zeros(n_ticks),
         "physics_s": np.zeros(n_ticks),
         "truth_s": np.zeros(n_ticks),
     }
+    use_c = loop != "python" and reason is None
+    body = _fused_loop if use_c else _python_loop
+    start = time.perf_counter()
+    done, contact_steps, stage_s, physics_error, interrupted = body(
+        sim, log, reference, R0, arm_geoms, obstacle_geoms, progress
+    )
+    wall = time.perf_counter() - start
+    log = {key: value[:done] for key, value in log.items()}
+    metrics = _metrics(scenario, log, arm, sim, contact_steps, wall, stage_s, done)
+    metrics["interrupted"] = interrupted
+    metrics["physics_error"] = physics_error
+    metrics["loop"] = "c" if use_c else "python"
+    names = tuple(ob.name for ob in scenario.obstacles)
+    return RunResult(scenario, log, metrics, arm.link_names, names, interrupted)
+
+
+_CHUNK = 200  # ticks per call of the fused loop (progress and Ctrl-C between calls)
+
+
+def _fused_loop(sim, log, reference, R0, arm_geoms, obstacle_geoms, progress):
+    """The ticks in C (``neuroavoid.fastloop``): same results as :func:`_python_loop`."""
+    start = time.perf_counter()
+    n_ticks = len(log["t"])
+    fused = fastloop.FusedLoop(
+        sim, log, reference, R0, arm_geoms, obstacle_geoms, _warning_counts(sim.data)
+    )
+    physics_error, interrupted = None, False
+    try:
+        for k0 in range(0, n_ticks, _CHUNK):
+            physics_error = fused.run(k0, min(n_ticks, k0 + _CHUNK))
+            if physics_error:
+                if progress:
+                    sys.stderr.write(f"\n{physics_error}\n")
+                break
+            if progress:
+                _progress(fused.done, n_ticks, start)
+    except KeyboardInterrupt:
+        interrupted = True
+        if progress:
+            sys.stderr.write(f"\ninterrupted: keeping the first {fused.done} ticks\n")
+    return fused.done, fused.contact_steps, fused.stage_seconds(), physics_error, interrupted
+
+
+def _python_loop(sim, log, reference, R0, arm_geoms, obstacle_geoms, progress):
+    """The ticks in Python: the reference implementation of the loop."""
+    model, data, arm, ctrl = sim.model, sim.data, sim.arm, sim.controller
+    scenario = sim.scenario
+    dt, h = scenario.controller.control_period, scenario.timestep
+    substeps = int(round(dt / h))
+    n_ticks = len(log["t"])
+    p, n_obst = len(arm.links), len(sim.obstacles)
     stage_s = {"kinematics": 0.0, "gpnn": 0.0, "rows": 0.0, "idnn": 0.0}
     contact_steps = 0
     start = time.perf_counter()
@@ -432,7 +495,7 @@ def run(scenario: Scenario, progress: bool = False) -> RunResult:
                     d = mujoco.mj_geomDistance(model, data, og, probe, 10.0, None)
                     log["segment_distance"][k, i, j] = max(0.0, d + radius)
                     log["clearance"][k, i, j] = min(
-                        (mujoco.mj_geomDistance(model, data, og, g, 10.0, None)
+                        (d if g == probe else mujoco.mj_geomDistance(model, data, og, g, 10.0, None)
                          for g in sim.link_collision[i]),
                         default=np.inf,
                     )  # fmt: skip
@@ -469,19 +532,15 @@ def run(scenario: Scenario, progress: bool = False) -> RunResult:
         interrupted = True
         if progress:
             sys.stderr.write(f"\ninterrupted: keeping the first {done} ticks\n")
-    wall = time.perf_counter() - start
-    log = {key: value[:done] for key, value in log.items()}
-    metrics = _metrics(scenario, log, arm, sim, contact_steps, wall, stage_s, done)
-    metrics["interrupted"] = interrupted
-    metrics["physics_error"] = physics_error
-    names = tuple(ob.name for ob in scenario.obstacles)
-    return RunResult(scenario, log, metrics, arm.link_names, names, interrupted)
+    return done, contact_steps, stage_s, physics_error, interrupted
 
 
 def _angle(Ra: NDArray[np.float64], Rb: NDArray[np.float64]) -> float:
-    """Rotation angle [rad] between two orientations."""
-    c = (float(np.vdot(Ra, Rb)) - 1.0) / 2.0  # trace(Ra^T Rb) = sum of elementwise products
-    return math.acos(max(-1.0, min(1.0, c)))
+    """Rotation angle [rad] between two orientations: ``atan2(sin, cos)`` of ``M = Ra^T Rb``
+    (well conditioned near 0, unlike ``acos`` of the trace)."""
+    M = np.asarray(Ra).T @ np.asarray(Rb)
+    sin2 = math.hypot(M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1])
+    return math.atan2(sin2, float(np.trace(M)) - 1.0)
 
 
 def _arm_geoms(model: mujoco.MjModel, arm: ArmAdapter) -> set[int]:

@@ -91,21 +91,38 @@ class JointVelocitySolver:
         residual = float(_worst(net.residuals()))
         status = "ok"
         if residual > self.tol:
-            saved = (net.rho.copy(), net.sigma.copy())
-            v_conv, converged = net.converge(
-                tol=1e-10, max_steps=self.check_steps, chunk=100, max_iterations=40
-            )
-            if converged[0]:
-                v, status = v_conv[0], "lagging"
-            else:
-                net.rho, net.sigma = saved
-                net.sigma[:] = 0.0
-                v_ref = np.clip(np.linalg.pinv(J) @ np.asarray(rdot, float), lower, upper)
-                v = safe_fallback(v_ref, L, b, lower, upper)
-                unsafe = len(b) and float(np.max(L @ v - b)) > 1e-6
-                status = "unsafe" if unsafe else "infeasible"
+            v, status = self._recover(J, rdot, L, b, lower, upper)
         self._rho = {int(i): float(r) for i, r in zip(ids, net.rho[0], strict=True)}
         return TickResult(v, residual, status)
+
+    def _recover(self, J, rdot, L, b, lower, upper) -> tuple[NDArray[np.float64], str]:
+        """The tick's slow path (the network's residual is above ``tol``): the convergence
+        re-check, else the safe fallback; leaves the network state as the next tick needs it."""
+        net = self.net
+        saved = (net.rho.copy(), net.sigma.copy())
+        v_conv, converged = net.converge(
+            tol=1e-10, max_steps=self.check_steps, chunk=100, max_iterations=40
+        )
+        if converged[0]:
+            return v_conv[0], "lagging"
+        net.rho, net.sigma = saved
+        net.sigma[:] = 0.0
+        v_ref = np.clip(np.linalg.pinv(J) @ np.asarray(rdot, float), lower, upper)
+        v = safe_fallback(v_ref, L, b, lower, upper)
+        unsafe = len(b) and float(np.max(L @ v - b)) > 1e-6
+        return v, "unsafe" if unsafe else "infeasible"
+
+    def resolve(self, J, rdot, L, b, lower, upper, rho, sigma) -> tuple[NDArray[np.float64], str]:
+        """The slow path for a network state kept elsewhere (the fused loop, neuroavoid/_loop.c):
+        ``rho`` (p,) and ``sigma`` (m,) are read and updated in place."""
+        net = self.net
+        net.set_problem(J, rdot, L, b, lower, upper)
+        net.rho = np.array(rho, dtype=float).reshape(1, -1)
+        net.sigma = np.array(sigma, dtype=float).reshape(1, -1)
+        v, status = self._recover(J, rdot, L, b, lower, upper)
+        rho[:] = net.rho[0]
+        sigma[:] = net.sigma[0]
+        return v, status
 
 
 def _worst(res: KKTResiduals) -> float:

@@ -1,45 +1,79 @@
-"""Real-time factor and per-tick breakdown of a scenario run (no video).
+"""Real-time factor and per-tick breakdown of a scenario run (no video), both loops.
 
-    python scripts/bench.py [pa10-paper] [--duration 10]
+    python scripts/bench.py [pa10-paper] [--duration 10] [--repeat 2] [--loop both|c|python]
 
-The breakdown is measured inside the run: kinematics (mj_kinematics + mj_comPos, J_e, segments),
-GPNN (polytope transforms, problem set-up, Euler steps), escape rows (point Jacobians, b),
-IDNN (set-up, Euler steps, residual check), ground truth and logging (mj_geomDistance per pair
-and the log arrays), physics (mj_step and the contact scan).  The real-time factor is simulated
-time over the loop's wall time.  Run with NEUROAVOID_KERNELS=numpy to time the numpy loops.
+Runs the fused C loop and the Python loop (the reference) alternately on the same machine and
+prints, per loop, the breakdown measured inside the run: kinematics (mj_kinematics and the
+Jacobians, segments, blocked-joint check), GPNN (problem set-up and Euler steps), escape rows
+(point Jacobians, b, velocity box), IDNN (Euler steps, residual check, slow path), ground truth
+and logging (mj_geomDistance per pair and the log), physics (mj_step and the contact scan).
+
+Two real-time factors: "loop" is simulated time over the summed per-tick wall time (what the
+metrics report); "end to end" is simulated time over the wall time of the whole loop call,
+including the fused loop's tabulation of the inputs and the Python chunk overhead.  The
+controller tick's p99 includes the IDNN's slow-path ticks (convergence re-check, fallback).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import statistics
 
-from neuroavoid._backend import kernels
+from neuroavoid import fastloop
 from neuroavoid.runner import run
 from neuroavoid.scenario import load_scenario
+
+
+def _one(sc, loop: str) -> dict:
+    m = run(sc, loop=loop).metrics
+    return {
+        "stages": m["stage_us_per_tick"],
+        "rtf": m["real_time_factor"],
+        "end_to_end": m["duration_s"] / m["wall_time_s"],
+        "tick": m["controller_tick_us"],
+    }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("scenario", nargs="?", default="pa10-paper")
     parser.add_argument("--duration", type=float, default=10.0, help="[s]")
+    parser.add_argument("--repeat", type=int, default=2, help="runs per loop, alternating")
+    parser.add_argument("--loop", choices=("both", "c", "python"), default="both")
     args = parser.parse_args()
     sc = dataclasses.replace(load_scenario(args.scenario), duration=args.duration)
-    res = run(sc)
-    m = res.metrics
-    stages = m["stage_us_per_tick"]
-    total = sum(stages.values())
-    print(f"scenario {sc.name}, {m['duration_s']:.1f} s simulated, kernels: "
-          f"{'C' if kernels() else 'numpy'}")  # fmt: skip
-    print(f"{'stage':<14} {'us/tick':>9} {'share':>7}")
-    for name, us in stages.items():
-        print(f"{name:<14} {us:>9.1f} {us / total * 100:>6.1f}%")
-    print(f"{'total':<14} {total:>9.1f}")
-    tick = m["controller_tick_us"]
-    print(
-        f"controller tick: mean {tick['mean']:.0f} us, p50 {tick['p50']:.0f}, p99 {tick['p99']:.0f}"
-    )
-    print(f"real-time factor: {m['real_time_factor']:.2f} (simulated time / loop wall time)")
+    loops = ["c", "python"] if args.loop == "both" else [args.loop]
+    if "c" in loops and fastloop.unavailable():
+        print(f"fused loop unavailable: {fastloop.unavailable()}")
+        loops.remove("c")
+    runs: dict[str, list[dict]] = {loop: [] for loop in loops}
+    for _ in range(args.repeat):
+        for loop in loops:
+            runs[loop].append(_one(sc, loop))
+    print(f"scenario {sc.name}, {args.duration:.1f} s simulated, {args.repeat} runs per loop "
+          "(medians)")  # fmt: skip
+    header = f"{'stage (us/tick)':<18}" + "".join(f"{loop:>10}" for loop in loops)
+    print(header)
+    stages = list(runs[loops[0]][0]["stages"])
+    med = {
+        loop: {s: statistics.median(r["stages"][s] for r in rs) for s in stages}
+        for loop, rs in runs.items()
+    }
+    for s in stages:
+        print(f"{s:<18}" + "".join(f"{med[loop][s]:>10.1f}" for loop in loops))
+    print(f"{'total':<18}" + "".join(f"{sum(med[loop].values()):>10.1f}" for loop in loops))
+    for key, label in (("p50", "tick p50 (us)"), ("p99", "tick p99 (us)")):
+        values = [statistics.median(r["tick"][key] for r in runs[loop]) for loop in loops]
+        print(f"{label:<18}" + "".join(f"{v:>10.0f}" for v in values))
+    for key, label in (("rtf", "real-time factor"), ("end_to_end", "end to end")):
+        values = [statistics.median(r[key] for r in runs[loop]) for loop in loops]
+        print(f"{label:<18}" + "".join(f"{v:>9.2f}x" for v in values))
+    if len(loops) == 2:
+        ratio = statistics.median(r["rtf"] for r in runs["c"]) / statistics.median(
+            r["rtf"] for r in runs["python"]
+        )
+        print(f"fused / Python loop: {ratio:.1f}x faster (same machine, same run)")
 
 
 if __name__ == "__main__":

@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from neuroavoid import NeuroavoidError, ParameterError
+from neuroavoid import NeuroavoidError, ParameterError, fastloop
 from neuroavoid.cli import main
 from neuroavoid.controller import ControllerConfig
 from neuroavoid.runner import build_simulation, run
@@ -120,8 +120,17 @@ def test_cli_reports_errors_without_a_traceback(capsys):
     assert "unknown scenario 'pa11'" in capsys.readouterr().err
 
 
+def _interrupted_cli_run(tmp_path) -> np.lib.npyio.NpzFile:
+    out = tmp_path / "out"
+    code = main(["run", "pa10-crossing", "--out", str(out), "--no-video", "--quiet"])
+    assert code == 130
+    assert (out / "metrics.json").exists() and (out / "figures" / "fig4_min_distance.png").exists()
+    return np.load(out / "log.npz")
+
+
 def test_ctrl_c_keeps_what_was_computed(tmp_path, monkeypatch):
-    """An interrupted run (KeyboardInterrupt mid-loop) still writes log, metrics and figures."""
+    """An interrupted run (KeyboardInterrupt mid-loop) still writes log, metrics and figures
+    (Python loop: the interrupt arrives inside a physics step)."""
     real_step = mujoco.mj_step
     calls = {"n": 0}
 
@@ -131,12 +140,26 @@ def test_ctrl_c_keeps_what_was_computed(tmp_path, monkeypatch):
             raise KeyboardInterrupt
         real_step(model, data)
 
+    monkeypatch.setenv("NEUROAVOID_LOOP", "python")
     monkeypatch.setattr(mujoco, "mj_step", step)
-    out = tmp_path / "out"
-    code = main(["run", "pa10-crossing", "--out", str(out), "--no-video", "--quiet"])
-    assert code == 130
-    log = np.load(out / "log.npz")
+    log = _interrupted_cli_run(tmp_path)
     assert 250 <= len(log["t"]) < 300
-    assert (out / "metrics.json").exists() and (out / "figures" / "fig4_min_distance.png").exists()
     result = run(dataclasses.replace(load_scenario("pa10-crossing"), duration=0.01))
     assert not result.interrupted
+
+
+@pytest.mark.skipif(fastloop.unavailable() is not None, reason="no fused loop")
+def test_ctrl_c_in_the_fused_loop_keeps_the_ticks_done(tmp_path, monkeypatch):
+    """The fused loop runs chunks of ticks in C; Python sees Ctrl-C when a chunk returns, and
+    every tick done so far is kept."""
+    real = fastloop.FusedLoop.run
+
+    def chunk(self, k0, k1):
+        out = real(self, k0, k1)
+        if k1 >= 600:
+            raise KeyboardInterrupt
+        return out
+
+    monkeypatch.setattr(fastloop.FusedLoop, "run", chunk)
+    log = _interrupted_cli_run(tmp_path)
+    assert len(log["t"]) == 600 and np.all(np.diff(log["t"]) > 0)

@@ -74,7 +74,7 @@ def test_diverging_physics_stops_the_run_and_keeps_the_ticks(monkeypatch):
 
     monkeypatch.setattr(runner.mujoco, "mj_step", step)
     sc = dataclasses.replace(load_scenario("pa10-crossing"), duration=0.3)
-    res = runner.run(sc)
+    res = runner.run(sc, loop="python")  # the patched mj_step is the Python loop's
     assert res.physics_error is not None
     assert "qvel" in res.physics_error and "t = 0.1010 s" in res.physics_error
     assert len(res.log["t"]) == 101

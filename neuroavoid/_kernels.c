@@ -35,7 +35,7 @@ static PyObject *gpnn_euler(PyObject *self, PyObject *args) {
     Py_BEGIN_ALLOW_THREADS
     for (Py_ssize_t p = 0; p < P; p++)
         gpnn_steps(w + 6 * p, nu + k * p, K + 6 * k * p, wl + 6 * p, wh + 6 * p, pl + k * p,
-                   ph + k * p, c[p], k, n_steps, kw, rn);
+                   ph + k * p, c[p], k, k - 2, n_steps, kw, rn);
     Py_END_ALLOW_THREADS
     free(kw);
     free(rn);

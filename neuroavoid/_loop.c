@@ -47,7 +47,8 @@ typedef int (*na_resolve_fn)(long long p, const double *J, const double *rdot, c
     P(long long, end_id) P(unsigned char, link_mask) P(double, radii) P(double, vel_limits)    \
     P(double, q_range) P(unsigned char, q_limited)                                             \
     P(long long, pair_link) P(long long, pair_obst) P(double, a_norms)                         \
-    P(double, A_world) P(double, e_base) P(long long, mocap_id) P(long long, obst_geom)        \
+    P(double, A_world) P(double, e_base) P(long long, n_facets) P(long long, mocap_id)       \
+    P(long long, obst_geom)                                                                    \
     P(double, frames) P(double, vels) P(double, r_des) P(double, rdot_des) P(double, R_des)    \
     P(double, w_des)                                                                           \
     P(long long, probe_geom) P(double, probe_radius) P(long long, coll_start)                  \
@@ -228,7 +229,6 @@ static int gpnn_tick(na_ctx *c, na_work *w, const double *frame, long long tick)
             w->e_world[q * j + i] = e;
         }
     }
-    double h_min = INFINITY;
     for (long long p = 0; p < P; p++) {
         long long link = c->pair_link[p], ob = c->pair_obst[p];
         const double *p1 = w->seg + 6 * link, *p2 = p1 + 3;
@@ -277,18 +277,17 @@ static int gpnn_tick(na_ctx *c, na_work *w, const double *frame, long long tick)
             w->wl[6 * p + 3 + j] = fmin(p1[j], p2[j]);
             w->wh[6 * p + 3 + j] = fmax(p1[j], p2[j]);
         }
+        /* Each pair its own stable step (gpnn.GPNN.advance). */
         double bound = 3.0 + fmax(c->a_norms[p], 1.0);
-        h_min = fmin(h_min, 1.5 * c->step_scale / (bound * bound));
-    }
-    long long n_steps = (long long)ceil(c->dt / (h_min * c->eps_gpnn) - 1e-9);
-    double cstep = n_steps ? c->dt / (double)n_steps / c->eps_gpnn : 0.0;
-    for (long long p = 0; p < P; p++) {
+        double h = 1.5 * c->step_scale / (bound * bound) * c->eps_gpnn;
+        long long n_steps = (long long)ceil(c->dt / h - 1e-9);
+        double cstep = n_steps ? c->dt / (double)n_steps / c->eps_gpnn : 0.0;
         double *gw = c->gw + 6 * p, *gnu = c->gnu + k * p;
-        const double *K = w->K + 6 * k * p;
+        long long nf = c->n_facets[ob];
         gpnn_steps(gw, gnu, K, w->wl + 6 * p, w->wh + 6 * p, w->pl + k * p, w->ph + k * p, cstep,
-                   k, n_steps, w->kw, w->rn);
+                   k, nf, n_steps, w->kw, w->rn);
         double res = gpnn_residual(gw, gnu, K, w->wl + 6 * p, w->wh + 6 * p, w->pl + k * p,
-                                   w->ph + k * p, k);
+                                   w->ph + k * p, k, nf);
         double dd = 0.0;
         for (int j = 0; j < 3; j++) {
             w->O[3 * p + j] = gw[j];

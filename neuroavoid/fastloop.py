@@ -230,6 +230,7 @@ class FusedLoop:
         c.q_limited = arr(ctrl.q_limited, u8)
         c.pair_link, c.pair_obst = arr(ctrl.pair_link, i64), arr(ctrl.pair_obstacle, i64)
         c.a_norms, c.A_world, c.e_base = arr(ctrl._a_norms), arr(A_world), arr(e_base)
+        c.n_facets = arr([poly.n_facets for poly in sim.obstacles] or [0], i64)
         c.mocap_id, c.obst_geom = arr(sim.mocap_ids, i64), arr(sim.obstacle_geoms, i64)
         c.frames, c.vels = arr(frames), arr(vels)
         c.r_des, c.rdot_des, c.R_des, c.w_des = arr(r_des), arr(rdot_des), arr(R_des), arr(w_des)

@@ -20,7 +20,8 @@ direction), so ``G`` and the network's dual state change continuously while the 
 
 The bracket is the KKT residual of (1): it vanishes exactly when ``w = P_W(w - Q w + K^T nu)`` and
 ``K w = P_Pi(K w - nu)``.  **Integrator:** explicit Euler with the fixed step
-``h = 1.5 * step_scale * eps / L^2``, ``L = 3 + max(||A||_2, 1)`` a bound on ``||M + N||_2``.  The
+``h = 1.5 * step_scale * eps / L^2`` per pair (shortened so that whole steps fill a tracking
+interval), ``L = 3 + max(||A||_2, 1)`` a bound on ``||M + N||_2``.  The
 flow is piecewise linear with spectral radius at most ``L^2``, so the step stays inside Euler's
 stability region for every pair (measured: the largest eigenvalue is about ``L^2 / 2``; steps 4x
 larger than this default still converge, 8x diverge).
@@ -267,11 +268,20 @@ class GPNN:
         self._require_problem()
         if not duration >= 0:
             raise ParameterError(f"duration must be >= 0, got {duration}")
-        h_min = float(self._h_over_eps.min()) * self.eps
-        n_steps = int(np.ceil(duration / h_min - 1e-9))
-        if n_steps:
-            c = np.full(self.P, duration / n_steps / self.eps)
-            _euler(self.w, self.nu, *self._arrays(slice(None)), c, n_steps)
+        # Each pair its own stable step (pairs are independent; a many-faceted obstacle's
+        # small step does not slow the others down).
+        counts = np.ceil(duration / (self._h_over_eps * self.eps) - 1e-9).astype(int)
+        for n_steps in np.unique(counts):
+            if n_steps == 0:
+                continue
+            idx = np.flatnonzero(counts == n_steps)
+            whole = len(idx) == self.P
+            sel = slice(None) if whole else idx
+            w, nu = (self.w, self.nu) if whole else (self.w[idx], self.nu[idx])
+            c = np.full(len(idx), duration / n_steps / self.eps)
+            _euler(w, nu, *self._arrays(sel), c, int(n_steps))
+            if not whole:
+                self.w[idx], self.nu[idx] = w, nu
         self.network_time += duration
         return self.output()
 

@@ -170,7 +170,7 @@ class AvoidanceController:
             self.gpnn = GPNN(len(self.pair_link), self.n_facets, eps=self.config.eps_gpnn)
         # ||A||_2 is invariant under rigid motion: computed once per obstacle.
         norms = np.array([np.linalg.norm(p.A, ord=2) for p in self.obstacles])
-        self._a_norms = norms[self.pair_obstacle] if n_obst else np.zeros(0)
+        self.a_norms = norms[self.pair_obstacle] if n_obst else np.zeros(0)
         self.solver = JointVelocitySolver(eps=self.config.eps_idnn, tol=self.config.idnn_tol)
         self._last_v: NDArray[np.float64] | None = None
         self._off_ticks = np.zeros(arm.n, dtype=int)
@@ -224,7 +224,7 @@ class AvoidanceController:
         world = [p.transformed(R, pos) for p, (R, pos) in pairs]
         A, e = pad_polytopes([world[j] for j in self.pair_obstacle], self.n_facets)
         first = not self.gpnn.started
-        self.gpnn.set_problem(A, e, segments[self.pair_link], self._a_norms)
+        self.gpnn.set_problem(A, e, segments[self.pair_link], self.a_norms)
         if first:
             # The network starts at its equilibrium for the initial scene.
             self.gpnn.converge(tol=1e-10, max_steps=200_000)

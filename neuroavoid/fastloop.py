@@ -22,6 +22,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from neuroavoid.divergence import FATAL_INDEX, new_warning
 from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError
 
 __all__ = ["unavailable", "FusedLoop", "STATUSES"]
@@ -36,7 +37,7 @@ _RESOLVE = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_longlong, *[ctypes.POINTER(ct
 
 
 def _load():
-    """(library, context structure type) or (None, reason)."""
+    """The library and its context structure type; or None and why not."""
     spec = importlib.util.find_spec("neuroavoid._loop")
     if spec is None or spec.origin is None:
         return None, "neuroavoid._loop was not built (no C compiler or MuJoCo headers at install)"
@@ -60,14 +61,10 @@ def _load():
         return None, "neuroavoid._loop's context layout does not match (rebuild the package)"
     lib.na_run.restype = ctypes.c_longlong
     lib.na_run.argtypes = [ctypes.POINTER(context), ctypes.c_longlong, ctypes.c_longlong]
-    return lib, context
+    return (lib, context), None
 
 
-_LIB, _CONTEXT = None, None
-_REASON: str | None = None
-_LIB, _CONTEXT = _load()
-if _LIB is None:
-    _REASON, _CONTEXT = _CONTEXT, None
+_LOADED, _REASON = _load()
 
 
 def _libmujoco() -> ctypes.CDLL:
@@ -119,8 +116,9 @@ class FusedLoop:
     """
 
     def __init__(self, sim, log, reference, R0, arm_geoms, obstacle_geoms, warned) -> None:
-        if _LIB is None or _CONTEXT is None:
+        if _LOADED is None:
             raise NeuroavoidError(f"the fused loop is unavailable: {_REASON}")
+        self._lib, context = _LOADED
         model, data, arm, ctrl = sim.model, sim.data, sim.arm, sim.controller
         sc, cfg = sim.scenario, sim.controller.config
         if arm.n > _MAX_JOINTS:
@@ -166,7 +164,7 @@ class FusedLoop:
         k = q + 2
         self._gw = gpnn.w if gpnn is not None else np.zeros((0, 6))
         self._gnu = gpnn.nu if gpnn is not None else np.zeros((0, k))
-        normal = gpnn._normal if gpnn is not None else None
+        normal = gpnn.normal if gpnn is not None else None
         self._normal = np.ascontiguousarray(normal if normal is not None else np.zeros((0, 3)))
         m_task = 6 if cfg.orientation else 3
         self.rho_pair, self.rho_present = np.zeros(n_pairs), np.zeros(n_pairs, dtype=np.uint8)
@@ -197,7 +195,7 @@ class FusedLoop:
         for key, dtype in (("contacts", np.int64), ("infeasible", np.bool_)):
             if log[key].dtype != dtype:
                 raise ParameterError(f"log[{key!r}] must be {dtype}, got {log[key].dtype}")
-        c = self.context = _CONTEXT()
+        c = self.context = context()
         c.m, c.d = model._address, data._address
         c.fn_kinematics, c.fn_step = fn("mj_kinematics"), fn("mj_step")
         c.fn_geom_distance = fn("mj_geomDistance")
@@ -229,7 +227,7 @@ class FusedLoop:
         c.vel_limits, c.q_range = arr(ctrl.velocity_limits), arr(ctrl.q_range)
         c.q_limited = arr(ctrl.q_limited, u8)
         c.pair_link, c.pair_obst = arr(ctrl.pair_link, i64), arr(ctrl.pair_obstacle, i64)
-        c.a_norms, c.A_world, c.e_base = arr(ctrl._a_norms), arr(A_world), arr(e_base)
+        c.a_norms, c.A_world, c.e_base = arr(ctrl.a_norms), arr(A_world), arr(e_base)
         c.n_facets = arr([poly.n_facets for poly in sim.obstacles] or [0], i64)
         c.mocap_id, c.obst_geom = arr(sim.mocap_ids, i64), arr(sim.obstacle_geoms, i64)
         c.frames, c.vels = arr(frames), arr(vels)
@@ -238,9 +236,7 @@ class FusedLoop:
         c.probe_radius = arr([r for _, r in sim.link_probes])
         c.coll_start, c.coll_geom = arr(coll_start, i64), arr(coll_geom or [0], i64)
         c.geom_class = arr(geom_class, u8)
-        from neuroavoid.runner import _FATAL_INDEX
-
-        c.fatal_warning, c.warning_seen = arr(_FATAL_INDEX, i64), arr(warned, i64)
+        c.fatal_warning, c.warning_seen = arr(FATAL_INDEX, i64), arr(warned, i64)
         for name, a in (("gw", self._gw), ("gnu", self._gnu), ("normal", self._normal),
                         ("rho_pair", self.rho_pair), ("rho_present", self.rho_present),
                         ("sigma", self.sigma), ("last_v", self.last_v),
@@ -300,15 +296,13 @@ class FusedLoop:
         Raises the error the Python loop would raise for bad geometry, NaNs, a failing slow
         path or a MuJoCo error; the ticks before it stay logged (:attr:`done`).
         """
-        code = int(_LIB.na_run(ctypes.byref(self.context), k0, k1))
+        code = int(self._lib.na_run(ctypes.byref(self.context), k0, k1))
         if code == _OK:
             return None
         c = self.context
         t = c.done * c.dt
         if code == _PHYSICS:
-            from neuroavoid.runner import _new_warning
-
-            return _new_warning(self.sim.data, self._warned.copy(), c.error_time)
+            return new_warning(self.sim.data, self._warned.copy(), c.error_time)
         if code == _SEGMENT:
             name = self.sim.arm.link_names[c.error_index]
             raise GeometryError(

@@ -239,6 +239,11 @@ class GPNN:
             self.nu[:] = 0.0
             self.started = True
 
+    @property
+    def normal(self) -> NDArray[np.float64] | None:
+        """The carried first plane normal per pair, (P, 3) (None before the first problem)."""
+        return self._normal
+
     def reset(self) -> None:
         """Forget the carried state (next :meth:`set_problem` cold-starts)."""
         self.started = False

@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 from neuroavoid import fastloop
 from neuroavoid.arm import ArmAdapter
 from neuroavoid.controller import AvoidanceController
+from neuroavoid.divergence import new_warning, warning_counts
 from neuroavoid.errors import GeometryError, NeuroavoidError, UnknownNameError
 from neuroavoid.external import link_collision_geoms, moving_bodies, prepare_arm
 from neuroavoid.geometry import Polytope
@@ -309,39 +310,6 @@ class RunResult:
         return self.metrics.get("physics_error")
 
 
-# MuJoCo warnings after which the state is no longer physics (MuJoCo resets it, or it is NaN).
-_FATAL_WARNINGS = {
-    mujoco.mjtWarning.mjWARN_BADQACC: "Nan, Inf or huge value in qacc",
-    mujoco.mjtWarning.mjWARN_BADQVEL: "Nan, Inf or huge value in qvel",
-    mujoco.mjtWarning.mjWARN_BADQPOS: "Nan, Inf or huge value in qpos",
-    mujoco.mjtWarning.mjWARN_BADCTRL: "Nan, Inf or huge value in ctrl",
-}
-
-
-_FATAL_INDEX = np.array([int(w) for w in _FATAL_WARNINGS], dtype=np.intp)
-
-
-def _warning_counts(data: mujoco.MjData) -> NDArray[np.int64]:
-    return np.array(data.warning.number)[_FATAL_INDEX]
-
-
-def _new_warning(data: mujoco.MjData, seen: NDArray[np.int64], t: float) -> str | None:
-    """A description of a fatal MuJoCo warning raised since ``seen`` (updated), or None."""
-    now = np.array(data.warning.number)[_FATAL_INDEX]
-    if not (now > seen).any():
-        return None
-    k = int(np.argmax(now > seen))
-    seen[:] = now
-    w, what = list(_FATAL_WARNINGS.items())[k]
-    dof = int(data.warning[int(w)].lastinfo)
-    return (
-        f"MuJoCo: {what} at DOF {dof}, t = {t:.4f} s; the physics diverged (MuJoCo "
-        "resets the state after this), so the run stops here and keeps the ticks "
-        "before it. Typical cause: an obstacle driven deep into the arm; a smaller "
-        "physics timestep or a slower obstacle avoids it"
-    )
-
-
 def _progress(done: int, total: int, start: float) -> None:
     width = 30
     frac = done / total
@@ -427,7 +395,7 @@ def _fused_loop(sim, log, reference, R0, arm_geoms, obstacle_geoms, progress):
     start = time.perf_counter()
     n_ticks = len(log["t"])
     fused = fastloop.FusedLoop(
-        sim, log, reference, R0, arm_geoms, obstacle_geoms, _warning_counts(sim.data)
+        sim, log, reference, R0, arm_geoms, obstacle_geoms, warning_counts(sim.data)
     )
     physics_error, interrupted = None, False
     try:
@@ -460,7 +428,7 @@ def _python_loop(sim, log, reference, R0, arm_geoms, obstacle_geoms, progress):
     done = 0
     interrupted = False
     physics_error = None
-    warned = _warning_counts(data)
+    warned = warning_counts(data)
     try:
         for k in range(n_ticks):
             t = k * dt
@@ -510,7 +478,7 @@ def _python_loop(sim, log, reference, R0, arm_geoms, obstacle_geoms, progress):
                 if s:
                     sim.move_obstacles(t + s * h)
                 mujoco.mj_step(model, data)
-                physics_error = _new_warning(data, warned, t + (s + 1) * h)
+                physics_error = new_warning(data, warned, t + (s + 1) * h)
                 if physics_error:
                     break
                 hits, geom = _arm_obstacle_contacts(data, arm_geoms, obstacle_geoms)

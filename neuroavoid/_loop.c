@@ -9,8 +9,8 @@
  *    are constant and only the offsets move: e = e_base + A p(t);
  *  - desired end-effector states and obstacle positions are tabulated in Python beforehand
  *    (they depend on time only);
- *  - the IDNN's rare slow path (residual above tol: the convergence re-check and the safe
- *    fallback) calls back into Python (JointVelocitySolver.resolve), so there is one copy of it.
+ *  - the IDNN's slow path (residual above tol: the convergence re-check and the safe fallback,
+ *    a few percent of the ticks) is the C version in _nets.h of velocity.py / idnn.py's.
  *
  * MuJoCo is reached through function pointers taken from the loaded libmujoco by ctypes, and its
  * structs through the headers of the same MuJoCo version (neuroavoid/fastloop.py checks the
@@ -26,16 +26,11 @@
 
 #include "_nets.h"
 
-typedef int (*na_resolve_fn)(long long p, const double *J, const double *rdot, const double *L,
-                             const double *b, const double *lo, const double *hi, double *rho,
-                             double *sigma, double *v);
-
 /* The context, listed once: P(type, name) a pointer, I(name) an int64, D(name) a double.
  * neuroavoid/fastloop.py builds the matching ctypes structure from na_ctx_fields(). */
 #define NA_FIELDS(P, I, D)                                                                     \
     P(const mjModel, m) P(mjData, d) P(void, fn_kinematics) P(void, fn_step)                   \
     P(void, fn_geom_distance) P(void, fn_mat2quat) P(void, fn_quat2vel) P(void, user_error)    \
-    P(void, resolve)                                                                           \
     I(n) I(n_links) I(n_obst) I(n_pairs) I(q) I(m_task) I(n_ticks) I(substeps)                 \
     I(method) I(reading) I(normalise) I(obstacle_velocity) I(joint_limits) I(surface)          \
     I(orientation)                                                                             \
@@ -89,9 +84,8 @@ enum {
     NA_PHYSICS = 1,     /* a fatal MuJoCo warning: stop, keep the ticks */
     NA_SEGMENT = 2,     /* a link segment of zero length (error_index: link) */
     NA_NONFINITE = 3,   /* NaN / Inf in the segments, obstacle offsets or the IDNN problem */
-    NA_CALLBACK = 4,    /* the Python slow path raised */
-    NA_MUJOCO = 5,      /* mju_error inside MuJoCo (message) */
-    NA_NOMEM = 6,
+    NA_MUJOCO = 4,      /* mju_error inside MuJoCo (message) */
+    NA_NOMEM = 5,
 };
 
 enum { METHOD_SMOOTH = 0, METHOD_HARD = 1, METHOD_NONE = 2 };
@@ -417,9 +411,9 @@ static int idnn_tick(na_ctx *c, na_work *w, long long rows, const double *rdot, 
     *residual = worst;
     *status = 0;
     if (worst > c->idnn_tol) {
-        int st = ((na_resolve_fn)c->resolve)(rows, w->J, rdot, w->L, w->b, w->lo, w->hi, w->rho,
-                                             c->sigma, w->v);
-        if (st < 0) return NA_CALLBACK;
+        na_qp qp = {w->L, w->b, w->J, rdot, w->lo, w->hi, rows, m, n};
+        int st = na_recover(&qp, w->rho, c->sigma, w->v);
+        if (st < 0) return NA_NOMEM;
         *status = st;
     }
     for (long long p = 0; p < c->n_pairs; p++) c->rho_present[p] = 0;

@@ -111,6 +111,7 @@ def _summary(metrics: dict, out: Path) -> None:
     print(f"max command step    {metrics['max_joint_velocity_step_radps']:.4f} rad/s per tick")
     print(f"GPNN distance error max {metrics['max_gpnn_distance_error_m'] * 1e3:.4f} mm")
     print(f"infeasible ticks    {metrics['infeasible_ticks']}")
+    print(f"lagging ticks       {metrics['lagging_ticks']}  (IDNN re-converged after the tick)")
     print(f"blocked ticks       {metrics['blocked_ticks']}  (arm not following the command)")
     if metrics.get("physics_error"):
         print(f"STOPPED             {metrics['physics_error']}")
@@ -167,6 +168,7 @@ def _compare(args: argparse.Namespace) -> int:
         ("max position error [mm]", lambda m: m["max_position_error_m"] * 1e3, "{:.3f}"),
         ("max command step [rad/s]", lambda m: m["max_joint_velocity_step_radps"], "{:.4f}"),
         ("infeasible ticks", lambda m: m["infeasible_ticks"], "{:d}"),
+        ("lagging ticks", lambda m: m["lagging_ticks"], "{:d}"),
         ("blocked ticks", lambda m: m["blocked_ticks"], "{:d}"),
         ("real-time factor", lambda m: m["real_time_factor"], "{:.2f}"),
     ]

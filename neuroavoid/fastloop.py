@@ -7,8 +7,7 @@ then takes the Python loop.  ``NEUROAVOID_LOOP=python`` (or ``NEUROAVOID_KERNELS
 the Python loop.  What the C code needs from Python is tabulated before the run: the desired
 end-effector states per tick and the obstacle positions per physics step (both depend on time
 only), the obstacles' world normals (constant: rigid obstacles with a fixed orientation) and the
-arm's joint tree.  The networks' state lives in arrays shared with the C code; the IDNN's slow
-path calls back into :meth:`neuroavoid.velocity.JointVelocitySolver.resolve`.
+arm's joint tree.  The networks' state lives in arrays shared with the C code.
 """
 
 from __future__ import annotations
@@ -25,15 +24,12 @@ from numpy.typing import NDArray
 from neuroavoid.divergence import FATAL_INDEX, new_warning
 from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError
 
-__all__ = ["unavailable", "FusedLoop", "STATUSES"]
+__all__ = ["unavailable", "FusedLoop"]
 
-STATUSES = ("ok", "lagging", "infeasible", "unsafe")
 _METHODS = ("smooth", "hard-threshold", "none")
 _READINGS = ("self", "measured", "nominal")
 _MAX_JOINTS = 16  # the C code's fixed scratch for a reference velocity
-_OK, _PHYSICS, _SEGMENT, _NONFINITE, _CALLBACK, _MUJOCO, _NOMEM = range(7)
-
-_RESOLVE = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_longlong, *[ctypes.POINTER(ctypes.c_double)] * 9)
+_OK, _PHYSICS, _SEGMENT, _NONFINITE, _MUJOCO, _NOMEM = range(6)  # _loop.c's codes
 
 
 def _load():
@@ -187,10 +183,6 @@ class FusedLoop:
         def fn(name: str) -> int:
             return ctypes.cast(getattr(lib, name), ctypes.c_void_p).value
 
-        self._solver = ctrl.solver
-        self._callback_error: BaseException | None = None
-        self._resolve = _RESOLVE(self._on_slow_path)
-        self._n, self._m = n, m_task
         self._message = ctypes.create_string_buffer(512)
         for key, dtype in (("contacts", np.int64), ("infeasible", np.bool_)):
             if log[key].dtype != dtype:
@@ -201,7 +193,6 @@ class FusedLoop:
         c.fn_geom_distance = fn("mj_geomDistance")
         c.fn_mat2quat, c.fn_quat2vel = fn("mju_mat2Quat"), fn("mju_quat2Vel")
         c.user_error = ctypes.addressof(ctypes.c_void_p.in_dll(lib, "mju_user_error"))
-        c.resolve = ctypes.cast(self._resolve, ctypes.c_void_p).value
         c.n, c.n_links, c.n_obst, c.n_pairs, c.q = n, len(arm.links), n_obst, n_pairs, q
         c.m_task, c.n_ticks, c.substeps = m_task, n_ticks, substeps
         c.method, c.reading = _METHODS.index(cfg.method), _READINGS.index(cfg.reading)
@@ -270,31 +261,11 @@ class FusedLoop:
             "idnn": c.stage_idnn,
         }
 
-    def _on_slow_path(self, p, J, rdot, L, b, lo, hi, rho, sigma, v) -> int:
-        try:
-            n, m = self._n, self._m
-
-            def view(ptr, *shape):
-                if int(np.prod(shape)) == 0:
-                    return np.zeros(shape)
-                return np.ctypeslib.as_array(ptr, shape=shape)
-
-            rho_a, sigma_a = view(rho, p), view(sigma, m)
-            v_new, status = self._solver.resolve(
-                view(J, m, n).copy(), view(rdot, m).copy(), view(L, p, n).copy(),
-                view(b, p).copy(), view(lo, n).copy(), view(hi, n).copy(), rho_a, sigma_a,
-            )  # fmt: skip
-            view(v, n)[:] = v_new
-            return STATUSES.index(status)
-        except BaseException as exc:  # handed to the caller after the C loop returns
-            self._callback_error = exc
-            return -1
-
     def run(self, k0: int, k1: int) -> str | None:
         """Run ticks ``[k0, k1)``; returns the physics-error message that stopped it, or None.
 
-        Raises the error the Python loop would raise for bad geometry, NaNs, a failing slow
-        path or a MuJoCo error; the ticks before it stay logged (:attr:`done`).
+        Raises the error the Python loop would raise for bad geometry, NaNs or a MuJoCo error;
+        the ticks before it stay logged (:attr:`done`).
         """
         code = int(self._lib.na_run(ctypes.byref(self.context), k0, k1))
         if code == _OK:
@@ -314,8 +285,6 @@ class FusedLoop:
                 f"NaN or infinite values in the controller's inputs at t = {t:.4f} s (link "
                 "segments, obstacle half-spaces or the joint-velocity problem)"
             )
-        if code == _CALLBACK and self._callback_error is not None:
-            raise self._callback_error
         if code == _MUJOCO:
             raise NeuroavoidError(f"MuJoCo error at t = {t:.4f} s: {self._message.value.decode()}")
         if code == _NOMEM:

@@ -565,6 +565,11 @@ def _metrics(scenario, log, arm, sim, contact_steps, wall, stage_s, done) -> dic
         "max_joint_velocity_step_radps": float(steps.max(initial=0.0)),
         "max_gpnn_distance_error_m": float(np.nanmax(gerr)) if np.isfinite(gerr).any() else 0.0,
         "infeasible_ticks": int(log["infeasible"].sum()),
+        # The network alone did not reach tol within the tick; the re-check converged and its
+        # solution was used (the IDNN's dual dynamics too slow for this problem at this eps).
+        "lagging_ticks": int(
+            np.sum((log["idnn_residual"] > scenario.controller.idnn_tol) & ~log["infeasible"])
+        ),
         "obstacle_approximation_error_m": dict(
             zip((ob.name for ob in scenario.obstacles), sim.approximation_error, strict=True)
         ),

@@ -97,7 +97,8 @@ class JointVelocitySolver:
 
     def _recover(self, J, rdot, L, b, lower, upper) -> tuple[NDArray[np.float64], str]:
         """The tick's slow path (the network's residual is above ``tol``): the convergence
-        re-check, else the safe fallback; leaves the network state as the next tick needs it."""
+        re-check, else the safe fallback; leaves the network state as the next tick needs it.
+        (``neuroavoid/_nets.h`` has the same in C for the fused loop.)"""
         net = self.net
         saved = (net.rho.copy(), net.sigma.copy())
         v_conv, converged = net.converge(
@@ -111,18 +112,6 @@ class JointVelocitySolver:
         v = safe_fallback(v_ref, L, b, lower, upper)
         unsafe = len(b) and float(np.max(L @ v - b)) > 1e-6
         return v, "unsafe" if unsafe else "infeasible"
-
-    def resolve(self, J, rdot, L, b, lower, upper, rho, sigma) -> tuple[NDArray[np.float64], str]:
-        """The slow path for a network state kept elsewhere (the fused loop, neuroavoid/_loop.c):
-        ``rho`` (p,) and ``sigma`` (m,) are read and updated in place."""
-        net = self.net
-        net.set_problem(J, rdot, L, b, lower, upper)
-        net.rho = np.array(rho, dtype=float).reshape(1, -1)
-        net.sigma = np.array(sigma, dtype=float).reshape(1, -1)
-        v, status = self._recover(J, rdot, L, b, lower, upper)
-        rho[:] = net.rho[0]
-        sigma[:] = net.sigma[0]
-        return v, status
 
 
 def _worst(res: KKTResiduals) -> float:

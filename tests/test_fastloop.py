@@ -3,8 +3,8 @@
 The Python loop (``runner._python_loop`` with ``AvoidanceController.tick``) is the reference;
 each case below exercises a part of the C code: escape rows and their smoothing, the hard
 threshold, contacts, the orientation task, the other readings and switches, substeps, several
-obstacles of other shapes, a plug-in arm with body endpoints, the IDNN's slow path (fallback
-through the Python callback), a physics divergence, and bad input.
+obstacles of other shapes, a plug-in arm with body endpoints, the IDNN's slow path (convergence
+re-check and safe fallback, both in C), a physics divergence, and bad input.
 """
 
 from __future__ import annotations
@@ -48,7 +48,13 @@ def _assert_same(python, fused):
             assert np.array_equal(a, b), (key, np.flatnonzero(a != b)[:5])
         else:
             np.testing.assert_allclose(b, a, rtol=1e-12, atol=ATOL, err_msg=key)
-    for key in ("contact_steps", "infeasible_ticks", "blocked_ticks", "duration_s"):
+    for key in (
+        "contact_steps",
+        "infeasible_ticks",
+        "lagging_ticks",
+        "blocked_ticks",
+        "duration_s",
+    ):
         assert python.metrics[key] == fused.metrics[key], key
 
 
@@ -118,9 +124,9 @@ def test_plug_in_arm():
 
 
 @needs_loop
-def test_slow_path_through_the_callback():
+def test_slow_path_fallback():
     """A task far too fast for the joint speed limits: infeasible ticks, each one resolved by
-    the Python fallback called from the C loop."""
+    the safe fallback (C in the fused loop, Python in the reference)."""
     sc = dataclasses.replace(
         load_scenario("pa10-crossing"),
         duration=0.3,

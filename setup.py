@@ -26,6 +26,7 @@ extensions = [
         ["neuroavoid/_kernels.c"],
         depends=["neuroavoid/_nets.h"],
         extra_compile_args=["-O3"],
+        libraries=["m"],
         optional=True,
     )
 ]
@@ -37,6 +38,7 @@ if _mujoco_include():
             depends=["neuroavoid/_nets.h"],
             include_dirs=_mujoco_include(),
             extra_compile_args=["-O3"],
+            libraries=["m"],
             optional=True,
         )
     )

@@ -18,6 +18,7 @@
  */
 #include <math.h>
 #include <setjmp.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
@@ -100,13 +101,25 @@ static double now(void) {
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-/* mju_error inside the loop jumps back here instead of ending the process. */
-static jmp_buf *na_jump;
-static char na_error_text[512];
+/* mju_error inside the loop jumps back to na_run instead of ending the process.  The hook is
+ * installed once and stays: outside a fused loop (na_jump unset in this thread) it hands the
+ * error to the handler that was there before (the Python bindings'), so runs in several threads
+ * and MuJoCo errors elsewhere behave as without it. */
+static _Thread_local jmp_buf *na_jump;
+static _Thread_local char na_error_text[512];
+static void (*na_previous)(const char *);
 static void na_on_error(const char *msg) {
-    strncpy(na_error_text, msg, sizeof(na_error_text) - 1);
-    na_error_text[sizeof(na_error_text) - 1] = 0;
-    longjmp(*na_jump, 1);
+    if (na_jump) {
+        strncpy(na_error_text, msg, sizeof(na_error_text) - 1);
+        na_error_text[sizeof(na_error_text) - 1] = 0;
+        longjmp(*na_jump, 1);
+    }
+    if (na_previous) {
+        na_previous(msg);
+        return;
+    }
+    fprintf(stderr, "MuJoCo error: %s\n", msg); /* MuJoCo's own default: report and exit */
+    exit(EXIT_FAILURE);
 }
 
 typedef struct {
@@ -588,24 +601,26 @@ long long na_run(na_ctx *c, long long k0, long long k1) {
     na_work w;
     void *buf = na_alloc_all(c, &w);
     if (!buf) return c->error = NA_NOMEM;
-    void (**user_error)(const char *) = (void (**)(const char *))c->user_error;
-    void (*saved)(const char *) = *user_error;
+    void (**hook)(const char *) = (void (**)(const char *))c->user_error;
+    if (*hook != na_on_error) {
+        na_previous = *hook;
+        *hook = na_on_error;
+    }
     jmp_buf here;
-    na_jump = &here;
     int result = NA_OK;
     if (setjmp(here)) {
         result = NA_MUJOCO;
         strncpy(c->message, na_error_text, (size_t)c->message_size - 1);
         c->message[c->message_size - 1] = 0;
     } else {
-        *user_error = na_on_error;
+        na_jump = &here;
         for (long long k = k0; k < k1; k++) {
             result = run_tick(c, &w, k);
             if (result == NA_OK || result == NA_PHYSICS) c->done = k + 1;
             if (result) break;
         }
     }
-    *user_error = saved;
+    na_jump = NULL;
     free(buf);
     free(w.row_pair);
     c->error = result;

@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["FATAL_WARNINGS", "FATAL_INDEX", "warning_counts", "new_warning"]
+__all__ = ["FATAL_WARNINGS", "FATAL_INDEX", "warning_counts", "new_warning", "mujoco_error"]
 
 # MuJoCo warnings after which the state is no longer physics (MuJoCo resets it, or it is NaN).
 FATAL_WARNINGS = {
@@ -39,4 +39,12 @@ def new_warning(data: mujoco.MjData, seen: NDArray[np.int64], t: float) -> str |
         "resets the state after this), so the run stops here and keeps the ticks "
         "before it. Typical cause: an obstacle driven deep into the arm; a smaller "
         "physics timestep or a slower obstacle avoids it"
+    )
+
+
+def mujoco_error(t: float, message: str) -> str:
+    """The stop message for an error MuJoCo raised (``mju_error``) during the tick at ``t``."""
+    text = " ".join(str(message).split())
+    return (
+        f"MuJoCo error at t = {t:.4f} s: {text}; the run stops here and keeps the ticks before it"
     )

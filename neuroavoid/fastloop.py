@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from neuroavoid.divergence import FATAL_INDEX, new_warning
+from neuroavoid.divergence import FATAL_INDEX, mujoco_error, new_warning
 from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError
 
 __all__ = ["unavailable", "FusedLoop"]
@@ -262,10 +262,11 @@ class FusedLoop:
         }
 
     def run(self, k0: int, k1: int) -> str | None:
-        """Run ticks ``[k0, k1)``; returns the physics-error message that stopped it, or None.
+        """Run ticks ``[k0, k1)``; returns the message that stopped it (diverging physics, an
+        error inside MuJoCo), or None.
 
-        Raises the error the Python loop would raise for bad geometry, NaNs or a MuJoCo error;
-        the ticks before it stay logged (:attr:`done`).
+        Raises the error the Python loop would raise for bad geometry or NaNs; the ticks before
+        it stay logged (:attr:`done`).
         """
         code = int(self._lib.na_run(ctypes.byref(self.context), k0, k1))
         if code == _OK:
@@ -286,7 +287,7 @@ class FusedLoop:
                 "segments, obstacle half-spaces or the joint-velocity problem)"
             )
         if code == _MUJOCO:
-            raise NeuroavoidError(f"MuJoCo error at t = {t:.4f} s: {self._message.value.decode()}")
+            return mujoco_error(t, self._message.value.decode())
         if code == _NOMEM:
             raise MemoryError("the fused loop could not allocate its work arrays")
         raise NeuroavoidError(f"the fused loop stopped with code {code}")

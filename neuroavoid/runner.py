@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from neuroavoid import fastloop
 from neuroavoid.arm import ArmAdapter
 from neuroavoid.controller import AvoidanceController
-from neuroavoid.divergence import new_warning, warning_counts
+from neuroavoid.divergence import mujoco_error, new_warning, warning_counts
 from neuroavoid.errors import GeometryError, NeuroavoidError, UnknownNameError
 from neuroavoid.external import link_collision_geoms, moving_bodies, prepare_arm
 from neuroavoid.geometry import Polytope
@@ -500,6 +500,10 @@ def _python_loop(sim, log, reference, R0, arm_geoms, obstacle_geoms, progress):
         interrupted = True
         if progress:
             sys.stderr.write(f"\ninterrupted: keeping the first {done} ticks\n")
+    except mujoco.FatalError as exc:  # mju_error in a MuJoCo call: stop, keep the ticks done
+        physics_error = mujoco_error(done * dt, str(exc))
+        if progress:
+            sys.stderr.write(f"\n{physics_error}\n")
     return done, contact_steps, stage_s, physics_error, interrupted
 
 

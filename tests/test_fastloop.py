@@ -157,6 +157,20 @@ def test_physics_error_stops_both_loops_alike():
 
 
 @needs_loop
+def test_mujoco_error_stops_both_loops_alike():
+    """An error inside MuJoCo (here its stack overflows when the first contact needs more
+    memory than the model allows) stops the run at that tick and keeps the ticks before it."""
+    sc = load_scenario("pa10-crossing").with_method("none")
+    spec = mujoco.MjSpec.from_file(str(sc.model_path))
+    spec.memory = 17_500  # [bytes] enough until the obstacle touches the arm at 3.681 s
+    python, fused = _both(dataclasses.replace(sc, model=spec, duration=4.0))
+    assert fused.physics_error == python.physics_error
+    assert fused.physics_error.startswith("MuJoCo error at t = 3.6810 s: mj_stackAlloc")
+    assert len(fused.log["t"]) == 3681
+    _assert_same(python, fused)
+
+
+@needs_loop
 def test_nan_obstacle_path_is_refused_with_the_time():
     def motion(t):
         pos = np.array([0.6, 0.3, 0.5]) if t < 0.05 else np.full(3, np.nan)

@@ -105,7 +105,8 @@ class FusedLoop:
     Args:
         sim: the simulation (``neuroavoid.runner.build_simulation``), at its start state.
         log: the runner's per-tick log arrays (written in place).
-        reference: the end-effector task ``t -> (r, rdot[, R, omega])``.
+        reference: the end-effector task per tick, ``Scenario.reference_table``'s
+            ``(r, rdot, R or None, omega or None)``.
         R0: the end-effector orientation kept when the task gives none.
         arm_geoms, obstacle_geoms: geoms whose contacts count as arm-obstacle contacts.
         warned: MuJoCo's fatal warning counts at the start.
@@ -132,21 +133,12 @@ class FusedLoop:
 
         # Inputs that depend on time only, tabulated.
         times = np.arange(n_ticks)[:, None] * dt + np.arange(substeps)[None, :] * h
-        frames = np.array([sim.obstacle_state(t)[0] for t in times.ravel()]).reshape(
-            n_ticks * substeps, n_obst, 3
-        )
-        vels = np.array([sim.obstacle_state(k * dt)[1] for k in range(n_ticks)]).reshape(
-            n_ticks, n_obst, 3
-        )
-        r_des, rdot_des = np.zeros((n_ticks, 3)), np.zeros((n_ticks, 3))
-        R_des, w_des = np.zeros((n_ticks, 9)), np.zeros((n_ticks, 3))
-        for k in range(n_ticks):
-            ref = reference(k * dt)
-            r_des[k], rdot_des[k] = ref[0], ref[1]
-            if len(ref) == 4:
-                R_des[k], w_des[k] = np.asarray(ref[2], float).ravel(), ref[3]
-            else:
-                R_des[k] = R0.ravel()
+        frames, _ = sim.obstacle_table(times.ravel())
+        frames = frames.reshape(n_ticks * substeps, n_obst, 3)
+        vels = sim.obstacle_table(np.arange(n_ticks) * dt)[1]
+        r_des, rdot_des, R_table, w_table = reference
+        R_des = np.broadcast_to(R0.ravel(), (n_ticks, 9)) if R_table is None else R_table
+        w_des = np.zeros((n_ticks, 3)) if w_table is None else w_table
         # Obstacles: world normals (constant) and offsets e = e_base + A frame.
         poses, frames0, _ = sim.move_obstacles(0.0)
         q = ctrl.n_facets

@@ -22,7 +22,7 @@ from typing import Any
 
 import mujoco
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from neuroavoid import fastloop
 from neuroavoid.arm import ArmAdapter
@@ -67,6 +67,17 @@ class Simulation:
             poses.append(pos)
             vels.append(vel)
         return np.array(poses).reshape(-1, 3), np.array(vels).reshape(-1, 3)
+
+    def obstacle_table(self, times: ArrayLike):
+        """:meth:`obstacle_state` at many times: positions and velocities, (N, n_obst, 3)."""
+        times = np.asarray(times, dtype=float).reshape(-1)
+        pos = np.zeros((len(times), len(self.obstacle_geoms), 3))
+        vel = np.zeros_like(pos)
+        for j, (spec, base) in enumerate(
+            zip(self.scenario.obstacles, self.frame_base, strict=True)
+        ):
+            pos[:, j], vel[:, j] = spec.frame_table(times, base)
+        return pos, vel
 
     def move_obstacles(self, t: float):
         """Put the mocap obstacles where they are at ``t``; return the geoms' world poses
@@ -392,10 +403,13 @@ _CHUNK = 200  # ticks per call of the fused loop (progress and Ctrl-C between ca
 
 def _fused_loop(sim, log, reference, R0, arm_geoms, obstacle_geoms, progress):
     """The ticks in C (``neuroavoid.fastloop``): same results as :func:`_python_loop`."""
+    del reference  # the fused loop tabulates the task itself, from the same start
     start = time.perf_counter()
     n_ticks = len(log["t"])
+    times = np.arange(n_ticks) * sim.scenario.controller.control_period
+    table = sim.scenario.reference_table(sim.arm.ee_position(sim.data), times)
     fused = fastloop.FusedLoop(
-        sim, log, reference, R0, arm_geoms, obstacle_geoms, warning_counts(sim.data)
+        sim, log, table, R0, arm_geoms, obstacle_geoms, warning_counts(sim.data)
     )
     physics_error, interrupted = None, False
     try:

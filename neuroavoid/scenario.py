@@ -37,36 +37,40 @@ OBSTACLE_SHAPES = ("hull", "mesh", "geom", "box", "sphere", "capsule", "cylinder
 TASKS = ("paper-circle", "points", "callback")
 
 
-def paper_circle(t: float, r0: NDArray[np.float64], radius: float = 0.2):
+def paper_circle(t, r0: NDArray[np.float64], radius: float = 0.2):
     """The paper's end-effector circle: position and velocity at ``t`` [s] from start ``r0``.
 
     ``x = x0 - R + R cos(phi)``, ``y = y0 + R sin(phi) cos(pi/6)``,
     ``z = z0 + R sin(phi) sin(pi/6)`` with ``phi = 2 pi sin^2(pi t / 20)``: one full circle in
-    10 s, at rest at both ends.
+    10 s, at rest at both ends.  ``t`` may be an array of times: results (..., 3).
     """
     s, c = np.sin(np.pi * t / 20), np.cos(np.pi * t / 20)
     phi = 2 * np.pi * s**2
-    dphi = 2 * np.pi * 2 * s * c * np.pi / 20
+    dphi = np.asarray(2 * np.pi * 2 * s * c * np.pi / 20)
     a, b = np.cos(np.pi / 6), np.sin(np.pi / 6)
-    pos = r0 + radius * np.array([np.cos(phi) - 1.0, np.sin(phi) * a, np.sin(phi) * b])
-    vel = radius * dphi * np.array([-np.sin(phi), np.cos(phi) * a, np.cos(phi) * b])
+    pos = r0 + radius * np.stack([np.cos(phi) - 1.0, np.sin(phi) * a, np.sin(phi) * b], axis=-1)
+    vel = (radius * dphi)[..., None] * np.stack(
+        [-np.sin(phi), np.cos(phi) * a, np.cos(phi) * b], axis=-1
+    )
     return pos, vel
 
 
-def obstacle_path(kind: str, t: float, velocity=(0.0, 0.0, 0.0)):
-    """Offset [m] and velocity [m/s] of an obstacle path at ``t`` [s].
+def obstacle_path(kind: str, t, velocity=(0.0, 0.0, 0.0)):
+    """Offset [m] and velocity [m/s] of an obstacle path at ``t`` [s] (a time or an array of
+    times: results (..., 3)).
 
     ``paper-half-circle``: the paper's 0.3 m half circle in 10 s; ``static``; ``line``: constant
     ``velocity`` [m/s].
     """
+    t = np.asarray(t, dtype=float)
     if kind == "static":
-        return np.zeros(3), np.zeros(3)
+        return np.zeros(t.shape + (3,)), np.zeros(t.shape + (3,))
     if kind == "line":
         v = np.asarray(velocity, dtype=float)
-        return v * t, v.copy()
+        return v * t[..., None], np.broadcast_to(v, t.shape + (3,)).copy()
     w = np.pi * t / 10.0
-    pos = np.array([-0.3 * np.sin(w), -0.3 + 0.3 * np.cos(w), 0.0])
-    vel = 0.3 * np.pi / 10.0 * np.array([-np.cos(w), -np.sin(w), 0.0])
+    pos = np.stack([-0.3 * np.sin(w), -0.3 + 0.3 * np.cos(w), np.zeros_like(w)], axis=-1)
+    vel = 0.3 * np.pi / 10.0 * np.stack([-np.cos(w), -np.sin(w), np.zeros_like(w)], axis=-1)
     return pos, vel
 
 
@@ -157,6 +161,15 @@ class ObstacleSpec:
         off, vel = obstacle_path(self.path, t, self.velocity)
         return (self.base() if base is None else np.asarray(base, float)) + off, vel
 
+    def frame_table(self, times: ArrayLike, base: ArrayLike | None = None):
+        """:meth:`frame_state` at many times: positions and velocities, (N, 3) each."""
+        times = np.asarray(times, dtype=float).reshape(-1)
+        if self.motion is None:
+            return self.frame_state(times, base)
+        states = [self.frame_state(float(t), base) for t in times]
+        pos = np.array([p for p, _ in states]).reshape(len(times), 3)
+        return pos, np.array([v for _, v in states]).reshape(len(times), 3)
+
 
 @dataclass(frozen=True)
 class Scenario:
@@ -245,6 +258,23 @@ class Scenario:
             deriv = spline.derivative()
             return lambda t: (r0 + spline(t), deriv(t))
         return lambda t: paper_circle(t, r0, self.radius)
+
+    def reference_table(self, r0: ArrayLike, times: ArrayLike):
+        """:meth:`reference` at many times: ``(positions, velocities, R or None, omega or
+        None)`` with a leading axis N (the built-in tasks in one call, a callback per time)."""
+        times = np.asarray(times, dtype=float).reshape(-1)
+        reference = self.reference(r0)
+        if self.task != "callback":
+            pos, vel = reference(times)
+            return np.asarray(pos, float), np.asarray(vel, float), None, None
+        values = [reference(float(t)) for t in times]
+        pos = np.array([v[0] for v in values], dtype=float).reshape(len(times), 3)
+        vel = np.array([v[1] for v in values], dtype=float).reshape(len(times), 3)
+        if values and len(values[0]) == 4:
+            R = np.array([np.asarray(v[2], float).ravel() for v in values]).reshape(-1, 3, 3)
+            omega = np.array([v[3] for v in values], dtype=float).reshape(len(times), 3)
+            return pos, vel, R, omega
+        return pos, vel, None, None
 
     def with_method(self, method: str) -> Scenario:
         return dataclasses.replace(

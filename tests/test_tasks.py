@@ -99,3 +99,50 @@ def test_bad_trajectories_are_refused():
     far = ((0, 0, 0, 0), (5, 3.0, 0, 0), (10, 0, 0, 0))
     with pytest.raises(NeuroavoidError, match="leaves the arm's reach"):
         run(dataclasses.replace(sc, task="points", points=far))
+
+
+def _orientation_task(t):
+    c, s = np.cos(0.1 * t), np.sin(0.1 * t)
+    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return np.array([0.5, 0.1 * t, 0.6]), np.array([0.0, 0.1, 0.0]), R, np.array([0, 0, 0.1])
+
+
+@pytest.mark.parametrize("task", ["paper-circle", "points", "callback"])
+def test_reference_table_is_the_reference_at_each_time(task):
+    """The fused loop tabulates the task in one call: the same values as per-time calls."""
+    sc = load_scenario("pa10-crossing")
+    if task == "points":
+        points = ((0, 0, 0, 0), (2, 0.1, 0, 0.05), (10, 0, 0, 0))
+        sc = dataclasses.replace(sc, task="points", points=points)
+    elif task == "callback":
+        sc = dataclasses.replace(sc, task="callback", trajectory=_orientation_task)
+    r0 = np.array([0.4, 0.2, 0.7])
+    times = np.linspace(0.0, 2.0, 37)
+    table = sc.reference_table(r0, times)
+    ref = sc.reference(r0)
+    for k, t in enumerate(times):
+        one = ref(t)
+        np.testing.assert_allclose(table[0][k], one[0], rtol=0, atol=1e-15)
+        np.testing.assert_allclose(table[1][k], one[1], rtol=0, atol=1e-15)
+        if task == "callback":
+            np.testing.assert_array_equal(table[2][k], one[2])
+            np.testing.assert_array_equal(table[3][k], one[3])
+    assert (table[2] is None) == (task != "callback")
+
+
+@pytest.mark.parametrize("path", ["paper-half-circle", "line", "static", "callback"])
+def test_obstacle_frame_table_is_the_state_at_each_time(path):
+    ob = load_scenario("pa10-crossing").obstacles[0]
+
+    def motion(t):
+        return np.array([0.1 * t, 0.0, 0.5]), np.array([0.1, 0.0, 0.0])
+
+    ob = dataclasses.replace(
+        ob, path=path, velocity=(0.1, -0.2, 0.05), motion=motion if path == "callback" else None
+    )
+    times = np.linspace(0.0, 10.0, 41)
+    pos, vel = ob.frame_table(times)
+    for k, t in enumerate(times):
+        p, v = ob.frame_state(t)
+        np.testing.assert_allclose(pos[k], p, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(vel[k], v, rtol=0, atol=1e-15)

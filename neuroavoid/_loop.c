@@ -27,6 +27,10 @@
 
 #include "_nets.h"
 
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
 /* The context, listed once: P(type, name) a pointer, I(name) an int64, D(name) a double.
  * neuroavoid/fastloop.py builds the matching ctypes structure from na_ctx_fields(). */
 #define NA_FIELDS(P, I, D)                                                                     \

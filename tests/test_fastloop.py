@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import shutil
+import threading
 
 import mujoco
 import numpy as np
@@ -216,3 +217,26 @@ def test_fused_loop_is_built_where_a_compiler_is():
         pytest.skip("no C compiler: the Python loop is the expected one")
     reason = fastloop.unavailable()
     assert reason is None or reason.startswith("disabled by"), reason
+
+
+@needs_loop
+def test_runs_in_threads_match_runs_one_after_the_other():
+    """The fused loop releases the GIL and keeps no shared state: two runs in two threads give
+    the logs of the same runs made one after the other, bit for bit."""
+    scenarios = [_crossing(3.3), dataclasses.replace(load_scenario("panda-crossing"), duration=1.0)]
+    alone = [run(sc) for sc in scenarios]
+    together: list = [None, None]
+
+    def work(i):
+        together[i] = run(scenarios[i])
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    for one, other in zip(alone, together, strict=True):
+        assert other is not None and other.metrics["loop"] == "c"
+        for key, value in one.log.items():
+            if key not in TIMINGS:
+                assert np.array_equal(value, other.log[key], equal_nan=True), key

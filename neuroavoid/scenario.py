@@ -92,7 +92,8 @@ class ObstacleSpec:
         quat: orientation of the obstacle frame (w, x, y, z); not for ``geom``.
         path: ``paper-half-circle``, ``static``, ``line`` (constant ``velocity`` [m/s]) or
             ``callback`` (Python API: ``motion(t)`` returns the frame's world position [m] and
-            velocity [m/s]).
+            velocity [m/s]; a function of time only: the fused loop tabulates it before the
+            run).
     """
 
     name: str
@@ -191,6 +192,8 @@ class Scenario:
     obstacle_collides: bool = True
     source: str = ""
     points: tuple[tuple[float, float, float, float], ...] = ()
+    # task = "callback": t -> (r, rdot[, R, omega]), a function of time only (tabulated before
+    # the run by the fused loop).
     trajectory: Callable[[float], tuple] | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:

@@ -2,8 +2,9 @@
  *
  * The steps themselves live in _nets.h (shared with the fused loop); this module loops them over
  * the pairs or batch entries of one call.  Written out for small dense problems, one control
- * tick (100-200 Euler steps) costs microseconds instead of milliseconds.  Arrays arrive as C-contiguous float64 buffers; the
- * Python wrappers check shapes and dtypes.  The tests compare both implementations.
+ * tick (100-200 Euler steps) costs microseconds instead of milliseconds.  Arrays arrive as
+ * C-contiguous float64 buffers; the Python wrappers check shapes and dtypes.  The tests compare
+ * both implementations.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -23,10 +24,8 @@ static PyObject *gpnn_euler(PyObject *self, PyObject *args) {
     double *w = bw.buf, *nu = bnu.buf;
     const double *K = bK.buf, *wl = bwl.buf, *wh = bwh.buf, *pl = bpl.buf, *ph = bph.buf;
     const double *c = bc.buf;
-    double *kw = malloc(sizeof(double) * (size_t)k), *rn = malloc(sizeof(double) * (size_t)k);
-    if (!kw || !rn) {
-        free(kw);
-        free(rn);
+    double *rn = malloc(sizeof(double) * (size_t)k);
+    if (!rn) {
         PyBuffer_Release(&bw); PyBuffer_Release(&bnu); PyBuffer_Release(&bK);
         PyBuffer_Release(&bwl); PyBuffer_Release(&bwh); PyBuffer_Release(&bpl);
         PyBuffer_Release(&bph); PyBuffer_Release(&bc);
@@ -35,9 +34,8 @@ static PyObject *gpnn_euler(PyObject *self, PyObject *args) {
     Py_BEGIN_ALLOW_THREADS
     for (Py_ssize_t p = 0; p < P; p++)
         gpnn_steps(w + 6 * p, nu + k * p, K + 6 * k * p, wl + 6 * p, wh + 6 * p, pl + k * p,
-                   ph + k * p, c[p], k, k - 2, n_steps, kw, rn);
+                   ph + k * p, c[p], k, k - 2, n_steps, rn);
     Py_END_ALLOW_THREADS
-    free(kw);
     free(rn);
     PyBuffer_Release(&bw); PyBuffer_Release(&bnu); PyBuffer_Release(&bK);
     PyBuffer_Release(&bwl); PyBuffer_Release(&bwh); PyBuffer_Release(&bpl);

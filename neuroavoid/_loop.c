@@ -127,14 +127,14 @@ static void na_on_error(const char *msg) {
 }
 
 typedef struct {
-    double *K, *wl, *wh, *pl, *ph, *kw, *rn, *e_world, *O, *C, *dist;
+    double *K, *wl, *wh, *pl, *ph, *rn, *e_world, *O, *C, *dist;
     double *L, *b, *Jc, *rho, *lo, *hi, *v, *dr, *ds, *seg, *J, *qd, *q;
     long long *row_pair;
 } na_work;
 
 static void *na_alloc_all(na_ctx *c, na_work *w) {
     long long P = c->n_pairs, k = c->q + 2, n = c->n, m = c->m_task;
-    size_t nd = (size_t)(P * k * 6 + 2 * P * 6 + 2 * P * k + 2 * k + c->n_obst * c->q +
+    size_t nd = (size_t)(P * k * 6 + 2 * P * 6 + 2 * P * k + k + c->n_obst * c->q +
                          2 * P * 3 + P + P * n + P + 3 * n + P + 2 * n + n + P + m +
                          c->n_links * 6 + m * n + 2 * n + 8);
     double *buf = calloc(nd, sizeof(double));
@@ -147,15 +147,19 @@ static void *na_alloc_all(na_ctx *c, na_work *w) {
     double *x = buf;
 #define TAKE(ptr, count) (ptr = x, x += (count))
     TAKE(w->K, P * k * 6); TAKE(w->wl, P * 6); TAKE(w->wh, P * 6); TAKE(w->pl, P * k);
-    TAKE(w->ph, P * k); TAKE(w->kw, k); TAKE(w->rn, k); TAKE(w->e_world, c->n_obst * c->q);
+    TAKE(w->ph, P * k); TAKE(w->rn, k); TAKE(w->e_world, c->n_obst * c->q);
     TAKE(w->O, P * 3); TAKE(w->C, P * 3); TAKE(w->dist, P); TAKE(w->L, P * n); TAKE(w->b, P);
     TAKE(w->Jc, 3 * n); TAKE(w->rho, P); TAKE(w->lo, n); TAKE(w->hi, n); TAKE(w->v, n);
     TAKE(w->dr, P); TAKE(w->ds, m); TAKE(w->seg, c->n_links * 6); TAKE(w->J, m * n);
     TAKE(w->qd, n); TAKE(w->q, n);
 #undef TAKE
     w->row_pair = ibuf;
-    /* Bounds that never change: x unbounded, the facet rows one-sided. */
+    /* What never changes: the facet rows of K (world normals; the rest of K is 0 but for the
+     * segment planes), x unbounded, the facet rows one-sided. */
     for (long long p = 0; p < P; p++) {
+        const double *A = c->A_world + 3 * c->q * c->pair_obst[p];
+        for (long long i = 0; i < c->q; i++)
+            for (int j = 0; j < 3; j++) w->K[6 * k * p + 6 * i + j] = A[3 * i + j];
         for (int j = 0; j < 3; j++) {
             w->wl[6 * p + j] = -INFINITY;
             w->wh[6 * p + j] = INFINITY;
@@ -191,39 +195,20 @@ static void point_jacobian(const na_ctx *c, const unsigned char *mask, const dou
 
 /* J^T (J J^T + 1e-12 I)^-1 y for an m x n J (m <= 6): controller._min_norm. */
 static void min_norm(const double *J, const double *y, long long m, long long n, double *out) {
-    double A[6][7];
+    double A[36], x[6];
     for (long long a = 0; a < m; a++) {
         for (long long b = 0; b < m; b++) {
             double s = a == b ? 1e-12 : 0.0;
             for (long long j = 0; j < n; j++) s += J[a * n + j] * J[b * n + j];
-            A[a][b] = s;
+            A[a * m + b] = s;
         }
-        A[a][m] = y[a];
+        x[a] = y[a];
     }
-    for (long long col = 0; col < m; col++) { /* Gaussian elimination, partial pivoting */
-        long long piv = col;
-        for (long long r = col + 1; r < m; r++)
-            if (fabs(A[r][col]) > fabs(A[piv][col])) piv = r;
-        for (long long j = 0; j <= m; j++) {
-            double t = A[col][j];
-            A[col][j] = A[piv][j];
-            A[piv][j] = t;
-        }
-        for (long long r = col + 1; r < m; r++) {
-            double f = A[r][col] / A[col][col];
-            for (long long j = col; j <= m; j++) A[r][j] -= f * A[col][j];
-        }
-    }
-    double x[6];
-    for (long long r = m - 1; r >= 0; r--) {
-        double s = A[r][m];
-        for (long long j = r + 1; j < m; j++) s -= A[r][j] * x[j];
-        x[r] = s / A[r][r];
-    }
+    int solved = na_solve(A, x, m); /* singular only with NaN entries: NaN out, refused later */
     for (long long j = 0; j < n; j++) {
         double s = 0.0;
         for (long long a = 0; a < m; a++) s += J[a * n + j] * x[a];
-        out[j] = s;
+        out[j] = solved ? s : NAN;
     }
 }
 
@@ -269,14 +254,9 @@ static int gpnn_tick(na_ctx *c, na_work *w, const double *frame, long long tick)
         }
         double n2[3] = {u[1] * n1[2] - u[2] * n1[1], u[2] * n1[0] - u[0] * n1[2],
                         u[0] * n1[1] - u[1] * n1[0]};
-        double *K = w->K + 6 * k * p;
-        const double *A = c->A_world + 3 * q * ob;
-        for (long long i = 0; i < q; i++) {
-            for (int j = 0; j < 3; j++) K[6 * i + j] = A[3 * i + j], K[6 * i + 3 + j] = 0.0;
-            w->ph[k * p + i] = w->e_world[q * ob + i];
-        }
+        double *K = w->K + 6 * k * p; /* facet rows: set once (na_alloc_all) */
+        for (long long i = 0; i < q; i++) w->ph[k * p + i] = w->e_world[q * ob + i];
         for (int j = 0; j < 3; j++) {
-            K[6 * q + j] = K[6 * (q + 1) + j] = 0.0;
             K[6 * q + 3 + j] = n1[j];
             K[6 * (q + 1) + 3 + j] = n2[j];
         }
@@ -296,9 +276,9 @@ static int gpnn_tick(na_ctx *c, na_work *w, const double *frame, long long tick)
         double *gw = c->gw + 6 * p, *gnu = c->gnu + k * p;
         long long nf = c->n_facets[ob];
         gpnn_steps(gw, gnu, K, w->wl + 6 * p, w->wh + 6 * p, w->pl + k * p, w->ph + k * p, cstep,
-                   k, nf, n_steps, w->kw, w->rn);
+                   k, nf, n_steps, w->rn);
         double res = gpnn_residual(gw, gnu, K, w->wl + 6 * p, w->wh + 6 * p, w->pl + k * p,
-                                   w->ph + k * p, k, nf);
+                                   w->ph + k * p, k, nf, w->rn);
         double dd = 0.0;
         for (int j = 0; j < 3; j++) {
             w->O[3 * p + j] = gw[j];

@@ -2,9 +2,9 @@
  * kernels (_kernels.c, called per network from Python) and the fused loop (_loop.c).
  *
  * GPNN (10) for one (link, obstacle) pair: state w (6), nu (k); K (k x 6) row-major, box
- * [wl, wh] (6), [pl, ph] (k); c = h / eps.  Scratch kw, rn: k doubles each.  Rows nf .. k-3
- * are padding (K row 0, bound 1: inert, their nu stays 0) and are skipped: the obstacle's nf
- * facets are rows 0 .. nf-1, the segment's two planes rows k-2 and k-1.
+ * [wl, wh] (6), [pl, ph] (k); c = h / eps.  Rows nf .. k-3 are padding (K row 0, bound 1:
+ * inert, their nu stays 0) and are skipped: the obstacle's nf facets are rows 0 .. nf-1, the
+ * segment's two planes rows k-2 and k-1.
  * IDNN (11) for one problem: rho (p), sigma (m); L (p x n), b (p), J (m x n), rdot (m), box
  * [lo, hi] (n); c = h / eps.  Scratch v (n), dr (p), ds (m).
  * These are the same arithmetic as the numpy reference loops in gpnn.py and idnn.py.
@@ -15,6 +15,14 @@
 #include <math.h>
 #include <stddef.h>
 
+/* gpnn_parts is called inside the Euler loop: inlined there it is as fast as written out (a
+ * call per step cost the GPNN 35 %, measured with scripts/bench.py). */
+#if defined(__GNUC__) || defined(__clang__)
+#define NA_ALWAYS_INLINE static inline __attribute__((always_inline))
+#else
+#define NA_ALWAYS_INLINE static inline
+#endif
+
 /* Rows of K that act: 0 .. nf-1, then k-2, k-1. */
 #define NA_ROWS(i, k, nf) for (ptrdiff_t i = 0; i < (k); i = (i + 1 == (nf) ? (k) - 2 : i + 1))
 
@@ -22,26 +30,36 @@ static inline double na_clip(double x, double lo, double hi) {
     return x < lo ? lo : (x > hi ? hi : x);
 }
 
+/* The bracket of (10), P_{W x Pi}((N - M) u) - N u (the KKT residual of (1)): its w part rw (6)
+ * and its nu part rn (k; only the acting rows are written). */
+NA_ALWAYS_INLINE void gpnn_parts(const double *w, const double *nu, const double *K,
+                                  const double *wl, const double *wh, const double *pl,
+                                  const double *ph, ptrdiff_t k, ptrdiff_t nf, double *rw,
+                                  double *rn) {
+    double ktn[6] = {0, 0, 0, 0, 0, 0};
+    NA_ROWS(i, k, nf) {
+        const double *row = K + 6 * i;
+        double kw = 0.0;
+        for (int j = 0; j < 6; j++) {
+            kw += row[j] * w[j];
+            ktn[j] += row[j] * nu[i];
+        }
+        rn[i] = na_clip(kw - nu[i], pl[i], ph[i]) - kw;
+    }
+    for (int j = 0; j < 3; j++) {
+        double d = w[j] - w[j + 3]; /* (Q w)_j = x - x~, (Q w)_{j+3} = x~ - x */
+        rw[j] = na_clip(w[j] - d + ktn[j], wl[j], wh[j]) - w[j];
+        rw[j + 3] = na_clip(w[j + 3] + d + ktn[j + 3], wl[j + 3], wh[j + 3]) - w[j + 3];
+    }
+}
+
+/* Scratch rn: k doubles. */
 static void gpnn_steps(double *w, double *nu, const double *K, const double *wl,
                        const double *wh, const double *pl, const double *ph, double c,
-                       ptrdiff_t k, ptrdiff_t nf, ptrdiff_t n_steps, double *kw, double *rn) {
+                       ptrdiff_t k, ptrdiff_t nf, ptrdiff_t n_steps, double *rn) {
     for (ptrdiff_t s = 0; s < n_steps; s++) {
-        double ktn[6] = {0, 0, 0, 0, 0, 0}, rw[6], du[6];
-        NA_ROWS(i, k, nf) {
-            const double *row = K + 6 * i;
-            double acc = 0.0;
-            for (int j = 0; j < 6; j++) {
-                acc += row[j] * w[j];
-                ktn[j] += row[j] * nu[i];
-            }
-            kw[i] = acc;
-        }
-        for (int j = 0; j < 3; j++) {
-            double d = w[j] - w[j + 3]; /* (Q w)_j = x - x~, (Q w)_{j+3} = x~ - x */
-            rw[j] = na_clip(w[j] - d + ktn[j], wl[j], wh[j]) - w[j];
-            rw[j + 3] = na_clip(w[j + 3] + d + ktn[j + 3], wl[j + 3], wh[j + 3]) - w[j + 3];
-        }
-        NA_ROWS(i, k, nf) rn[i] = na_clip(kw[i] - nu[i], pl[i], ph[i]) - kw[i];
+        double rw[6], du[6];
+        gpnn_parts(w, nu, K, wl, wh, pl, ph, k, nf, rw, rn);
         /* (M + N)^T = [[Q + I, K^T], [-K, I]] */
         for (int j = 0; j < 3; j++) {
             double d = rw[j] - rw[j + 3];
@@ -61,26 +79,14 @@ static void gpnn_steps(double *w, double *nu, const double *K, const double *wl,
     }
 }
 
-/* KKT residual of (1), inf-norm of P_{W x Pi}((N - M) u) - N u. */
+/* KKT residual of (1): inf-norm of gpnn_parts.  Scratch rn: k doubles. */
 static double gpnn_residual(const double *w, const double *nu, const double *K, const double *wl,
                             const double *wh, const double *pl, const double *ph, ptrdiff_t k,
-                            ptrdiff_t nf) {
-    double ktn[6] = {0, 0, 0, 0, 0, 0}, worst = 0.0;
-    NA_ROWS(i, k, nf) {
-        const double *row = K + 6 * i;
-        double kw = 0.0;
-        for (int j = 0; j < 6; j++) {
-            kw += row[j] * w[j];
-            ktn[j] += row[j] * nu[i];
-        }
-        worst = fmax(worst, fabs(na_clip(kw - nu[i], pl[i], ph[i]) - kw));
-    }
-    for (int j = 0; j < 3; j++) {
-        double d = w[j] - w[j + 3];
-        worst = fmax(worst, fabs(na_clip(w[j] - d + ktn[j], wl[j], wh[j]) - w[j]));
-        worst = fmax(worst, fabs(na_clip(w[j + 3] + d + ktn[j + 3], wl[j + 3], wh[j + 3]) -
-                                 w[j + 3]));
-    }
+                            ptrdiff_t nf, double *rn) {
+    double rw[6], worst = 0.0;
+    gpnn_parts(w, nu, K, wl, wh, pl, ph, k, nf, rw, rn);
+    for (int j = 0; j < 6; j++) worst = fmax(worst, fabs(rw[j]));
+    NA_ROWS(i, k, nf) worst = fmax(worst, fabs(rn[i]));
     return worst;
 }
 

@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 
 from neuroavoid.divergence import FATAL_INDEX, mujoco_error, new_warning
 from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError
+from neuroavoid.external import moving_bodies
 
 __all__ = ["unavailable", "FusedLoop"]
 
@@ -85,20 +86,6 @@ def _address(array: NDArray) -> int:
     return array.ctypes.data
 
 
-def _ancestors(model: mujoco.MjModel, body: int) -> set[int]:
-    out = {body}
-    while body > 0:
-        body = int(model.body_parentid[body])
-        out.add(body)
-    return out
-
-
-def _moves(model: mujoco.MjModel, joint_ids, body: int) -> NDArray[np.uint8]:
-    """Per arm joint: 1 if it moves ``body``."""
-    chain = _ancestors(model, body)
-    return np.array([int(model.jnt_bodyid[j]) in chain for j in joint_ids], dtype=np.uint8)
-
-
 class FusedLoop:
     """One run of the fused loop over a built simulation.
 
@@ -133,9 +120,8 @@ class FusedLoop:
 
         # Inputs that depend on time only, tabulated.
         times = np.arange(n_ticks)[:, None] * dt + np.arange(substeps)[None, :] * h
-        frames, _ = sim.obstacle_table(times.ravel())
-        frames = frames.reshape(n_ticks * substeps, n_obst, 3)
-        vels = sim.obstacle_table(np.arange(n_ticks) * dt)[1]
+        frames, vels = sim.obstacle_table(times.ravel())  # per physics step
+        vels = vels.reshape(n_ticks, substeps, n_obst, 3)[:, 0]  # per tick (its first step)
         r_des, rdot_des, R_table, w_table = reference
         R_des = np.broadcast_to(R0.ravel(), (n_ticks, 9)) if R_table is None else R_table
         w_des = np.zeros((n_ticks, 3)) if w_table is None else w_table
@@ -161,8 +147,10 @@ class FusedLoop:
         ends = arm.segment_ends
         end_kind = [[int(kind == "body") for kind, _ in e] for e in ends]
         end_id = [[idx for _, idx in e] for e in ends]
-        link_mask = np.array([_moves(model, arm.joint_ids, int(b)) for b in arm.link_body_ids])
-        ee_mask = _moves(model, arm.joint_ids, int(model.site_bodyid[arm.ee_site_id]))
+        moved = [set(moving_bodies(model, [j])) for j in arm.joint_ids]
+        link_mask = [[int(b) in bodies for bodies in moved] for b in arm.link_body_ids]
+        ee_body = int(model.site_bodyid[arm.ee_site_id])
+        ee_mask = [ee_body in bodies for bodies in moved]
         slide = model.jnt_type[arm.joint_ids] == int(mujoco.mjtJoint.mjJNT_SLIDE)
         coll_start = np.cumsum([0] + [len(g) for g in sim.link_collision])
         coll_geom = [g for geoms in sim.link_collision for g in geoms]

@@ -61,12 +61,8 @@ class Simulation:
 
     def obstacle_state(self, t: float):
         """World positions and velocities of the obstacle frames (bodies) at ``t`` [s]."""
-        poses, vels = [], []
-        for spec, base in zip(self.scenario.obstacles, self.frame_base, strict=True):
-            pos, vel = spec.frame_state(t, base)
-            poses.append(pos)
-            vels.append(vel)
-        return np.array(poses).reshape(-1, 3), np.array(vels).reshape(-1, 3)
+        pos, vel = self.obstacle_table([t])
+        return pos[0], vel[0]
 
     def obstacle_table(self, times: ArrayLike):
         """:meth:`obstacle_state` at many times: positions and velocities, (N, n_obst, 3)."""
@@ -352,7 +348,7 @@ def run(scenario: Scenario, progress: bool = False, loop: str = "auto") -> RunRe
     n_ticks = int(round(scenario.duration / cfg.control_period))
     p, n_obst, n = len(arm.links), len(sim.obstacles), arm.n
     arm.update(data)
-    reference = scenario.reference(arm.ee_position(data))
+    r0 = arm.ee_position(data)  # the task starts here
     R0 = data.site_xmat[arm.ee_site_id].reshape(3, 3).copy()
     arm_geoms = np.array(sorted(_arm_geoms(model, arm)), dtype=np.intp)
     obstacle_geoms = np.array(sim.obstacle_geoms, dtype=np.intp)
@@ -386,7 +382,7 @@ def run(scenario: Scenario, progress: bool = False, loop: str = "auto") -> RunRe
     body = _fused_loop if use_c else _python_loop
     start = time.perf_counter()
     done, contact_steps, stage_s, physics_error, interrupted = body(
-        sim, log, reference, R0, arm_geoms, obstacle_geoms, progress
+        sim, log, r0, R0, arm_geoms, obstacle_geoms, progress
     )
     wall = time.perf_counter() - start
     log = {key: value[:done] for key, value in log.items()}
@@ -401,13 +397,12 @@ def run(scenario: Scenario, progress: bool = False, loop: str = "auto") -> RunRe
 _CHUNK = 200  # ticks per call of the fused loop (progress and Ctrl-C between calls)
 
 
-def _fused_loop(sim, log, reference, R0, arm_geoms, obstacle_geoms, progress):
+def _fused_loop(sim, log, r0, R0, arm_geoms, obstacle_geoms, progress):
     """The ticks in C (``neuroavoid.fastloop``): same results as :func:`_python_loop`."""
-    del reference  # the fused loop tabulates the task itself, from the same start
     start = time.perf_counter()
     n_ticks = len(log["t"])
     times = np.arange(n_ticks) * sim.scenario.controller.control_period
-    table = sim.scenario.reference_table(sim.arm.ee_position(sim.data), times)
+    table = sim.scenario.reference_table(r0, times)
     fused = fastloop.FusedLoop(
         sim, log, table, R0, arm_geoms, obstacle_geoms, warning_counts(sim.data)
     )
@@ -428,10 +423,11 @@ def _fused_loop(sim, log, reference, R0, arm_geoms, obstacle_geoms, progress):
     return fused.done, fused.contact_steps, fused.stage_seconds(), physics_error, interrupted
 
 
-def _python_loop(sim, log, reference, R0, arm_geoms, obstacle_geoms, progress):
+def _python_loop(sim, log, r0, R0, arm_geoms, obstacle_geoms, progress):
     """The ticks in Python: the reference implementation of the loop."""
     model, data, arm, ctrl = sim.model, sim.data, sim.arm, sim.controller
     scenario = sim.scenario
+    reference = scenario.reference(r0)
     dt, h = scenario.controller.control_period, scenario.timestep
     substeps = int(round(dt / h))
     n_ticks = len(log["t"])

@@ -1,46 +1,40 @@
-"""Build hook for the optional C code (the package falls back to numpy and Python without it).
+"""Build hook for the compiled core ``neuroavoid._core`` (``neuroavoid/_core.c``).
 
-- ``neuroavoid._kernels``: the networks' Euler steps (needs only a C compiler);
-- ``neuroavoid._loop``: the fused run loop (see neuroavoid/_loop.c); it also needs the MuJoCo
-  headers, taken from the mujoco package of the build environment.  At run time
-  ``neuroavoid.fastloop`` uses it only with the MuJoCo version it was built against.
+The core is a required part of the package: it is the controller.  It needs only a C compiler
+(no MuJoCo headers: it reads views of MjData fields that Python binds), so one build works with
+every MuJoCo release that ``pyproject.toml`` accepts.  It is loaded with ctypes, not imported.
 """
 
-from pathlib import Path
+import shutil
+import sysconfig
 
 from setuptools import Extension, setup
+from setuptools.command.build_ext import build_ext
 
 
-def _mujoco_include() -> list[str]:
-    try:
-        import mujoco
-    except ImportError:
+class BuildCore(build_ext):
+    def run(self) -> None:
+        compiler = (sysconfig.get_config_var("CC") or "cc").split()[0]
+        if shutil.which(compiler) is None and shutil.which("cc") is None:
+            raise SystemExit(
+                "neuroavoid needs a C compiler to build its compiled core (neuroavoid/_core.c); "
+                f"none found (looked for {compiler!r} and 'cc'). Install one, e.g. "
+                "'apt-get install gcc' on Debian/Ubuntu, and reinstall."
+            )
+        super().run()
+
+    def get_export_symbols(self, ext):  # a ctypes library: no PyInit_ function
         return []
-    include = Path(mujoco.__file__).parent / "include"
-    return [str(include)] if (include / "mujoco" / "mujoco.h").exists() else []
 
 
-extensions = [
-    Extension(
-        "neuroavoid._kernels",
-        ["neuroavoid/_kernels.c"],
-        depends=["neuroavoid/_nets.h"],
-        extra_compile_args=["-O3"],
-        libraries=["m"],
-        optional=True,
-    )
-]
-if _mujoco_include():
-    extensions.append(
+setup(
+    ext_modules=[
         Extension(
-            "neuroavoid._loop",
-            ["neuroavoid/_loop.c"],
-            depends=["neuroavoid/_nets.h"],
-            include_dirs=_mujoco_include(),
-            extra_compile_args=["-O3"],
+            "neuroavoid._core",
+            ["neuroavoid/_core.c"],
+            extra_compile_args=["-O3", "-fexceptions", "-fvisibility=hidden"],
             libraries=["m"],
-            optional=True,
         )
-    )
-
-setup(ext_modules=extensions)
+    ],
+    cmdclass={"build_ext": BuildCore},
+)

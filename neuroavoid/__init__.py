@@ -12,7 +12,8 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from neuroavoid.arm import ArmAdapter, LinkSpec
-from neuroavoid.controller import AvoidanceController, ControllerConfig
+from neuroavoid.config import ControllerConfig
+from neuroavoid.controller import Controller, StepResult
 from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError, UnknownNameError
 from neuroavoid.external import prepare_arm
 from neuroavoid.runner import RunResult, build_simulation, run
@@ -23,7 +24,8 @@ __version__ = "0.1.0"
 __all__ = [
     "ArmAdapter",
     "LinkSpec",
-    "AvoidanceController",
+    "Controller",
+    "StepResult",
     "ControllerConfig",
     "ObstacleSpec",
     "Scenario",

@@ -1,24 +1,42 @@
-"""Choice between the C kernels (built at install when a compiler is there) and numpy loops.
+"""Batched Euler steps of the two networks in C (``neuroavoid/_core.c``) for the numpy-facing
+networks of ``neuroavoid.gpnn`` and ``neuroavoid.idnn`` (verification, scripts).
 
-Set ``NEUROAVOID_KERNELS=numpy`` to force the numpy reference loops.
+Set ``NEUROAVOID_KERNELS=numpy`` to run their numpy reference loops instead.
 """
 
 from __future__ import annotations
 
+import ctypes
 import os
-from types import ModuleType
+from types import SimpleNamespace
 
-_kernels: ModuleType | None
-try:
-    from neuroavoid import _kernels
-except ImportError:  # built without a C compiler: numpy loops only
-    _kernels = None
+import numpy as np
+
+from neuroavoid import core
 
 __all__ = ["kernels"]
 
+_P, _L = ctypes.c_void_p, ctypes.c_longlong
+_idnn = core.LIB.na_k_idnn_euler
+_idnn.restype, _idnn.argtypes = _L, [*[_P] * 9, _L, _L, _L, _L, _L]
 
-def kernels() -> ModuleType | None:
-    """The C kernel module, or None when absent or disabled by ``NEUROAVOID_KERNELS=numpy``."""
+
+def _gpnn_euler(w, nu, K, wl, wh, pl, ph, c, P, k, n_steps) -> None:
+    core.gpnn_steps(w, nu, K, wl, wh, pl, ph, c, k - 2, n_steps)
+
+
+def _idnn_euler(rho, sigma, L, b, J, rdot, lo, hi, c, B, p, m, n, n_steps) -> None:
+    arrays = [np.ascontiguousarray(a, dtype=np.float64) for a in (L, b, J, rdot, lo, hi, c)]
+    if _idnn(core.address(rho), core.address(sigma), *map(core.address, arrays), B, p, m, n,
+             n_steps) < 0:  # fmt: skip
+        raise MemoryError("IDNN Euler steps: out of memory")
+
+
+_KERNELS = SimpleNamespace(gpnn_euler=_gpnn_euler, idnn_euler=_idnn_euler)
+
+
+def kernels() -> SimpleNamespace | None:
+    """The C steps, or None when disabled by ``NEUROAVOID_KERNELS=numpy``."""
     if os.environ.get("NEUROAVOID_KERNELS", "c") == "numpy":
         return None
-    return _kernels
+    return _KERNELS

@@ -27,8 +27,9 @@ class LinkSpec:
 
     Attributes:
         name: label used in logs and errors.
-        start: site or body name at the first end (a body stands for its origin).
-        end: site or body name at the second end.
+        start: site or body name at the first end (a body stands for its origin), or
+            ``(body name, (x, y, z))``: a point fixed in that body's frame [m].
+        end: the second end, in the same forms.
         radius: capsule radius around the segment, in [m]; clearance = distance - radius.
         body: body the segment is rigidly fixed to, whose Jacobian moves its points; defaults to
             the body of ``start``.
@@ -36,8 +37,8 @@ class LinkSpec:
     """
 
     name: str
-    start: str
-    end: str
+    start: str | tuple[str, tuple[float, float, float]]
+    end: str | tuple[str, tuple[float, float, float]]
     radius: float = 0.0
     body: str | None = None
     geom: str | None = None
@@ -60,7 +61,7 @@ class ArmAdapter:
     Args:
         model: the MuJoCo model.
         joints: names of the arm's 1-dof joints (hinge or slide), in chain order; n = len(joints).
-        ee_site: name of the end-effector site.
+        ee_site: name of the end-effector site (or of a body: its origin and frame).
         links: the link segments checked against obstacles.
 
     Raises:
@@ -92,7 +93,15 @@ class ArmAdapter:
         self.qpos_adr = model.jnt_qposadr[self.joint_ids].copy()
         self.dof_adr = model.jnt_dofadr[self.joint_ids].copy()
         self.ee_site = ee_site
-        self.ee_site_id = _lookup(model, mujoco.mjtObj.mjOBJ_SITE, "site", model.nsite, ee_site)
+        sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, ee_site)
+        bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, ee_site)
+        if sid < 0 and bid < 0:
+            valid = _names(model, mujoco.mjtObj.mjOBJ_SITE, model.nsite)
+            valid += _names(model, mujoco.mjtObj.mjOBJ_BODY, model.nbody)
+            raise UnknownNameError("end-effector site or body", ee_site, valid)
+        #: The end-effector site, or -1 when the end effector is a body's frame.
+        self.ee_site_id = int(sid)
+        self.ee_body_id = int(model.site_bodyid[sid]) if sid >= 0 else int(bid)
         self.links = tuple(links)
         self._ends = [(self._endpoint(spec.start), self._endpoint(spec.end)) for spec in links]
         self.link_body_ids = np.array(
@@ -126,13 +135,46 @@ class ArmAdapter:
         return tuple(spec.name for spec in self.links)
 
     @property
-    def segment_ends(self) -> tuple[tuple[tuple[str, int], tuple[str, int]], ...]:
-        """Per link, where its two ends are read: ``("site" | "body", id)`` each."""
+    def segment_ends(self) -> tuple[tuple[tuple, tuple], ...]:
+        """Per link, where its two ends are read: ``("site" | "body", id)`` or
+        ``("point", body id, offset)`` each."""
         return tuple((a, b) for a, b in self._ends)
+
+    def end_frames(self) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
+        """Every segment end as a body and an offset in its frame: (p, 2) ids, (p, 2, 3) [m]."""
+        bodies = np.zeros((len(self._ends), 2), dtype=np.intp)
+        offsets = np.zeros((len(self._ends), 2, 3))
+        for i, ends in enumerate(self._ends):
+            for j, end in enumerate(ends):
+                if end[0] == "site":
+                    bodies[i, j] = self.model.site_bodyid[end[1]]
+                    offsets[i, j] = self.model.site_pos[end[1]]
+                elif end[0] == "body":
+                    bodies[i, j] = end[1]
+                else:
+                    bodies[i, j], offsets[i, j] = end[1], end[2]
+        return bodies, offsets
+
+    def ee_frame(self) -> tuple[int, NDArray[np.float64], NDArray[np.float64]]:
+        """The end effector as a body, an offset (3,) and a rotation (3, 3) in its frame."""
+        if self.ee_site_id < 0:
+            return self.ee_body_id, np.zeros(3), np.eye(3)
+        R = np.zeros(9)
+        mujoco.mju_quat2Mat(R, self.model.site_quat[self.ee_site_id])
+        return self.ee_body_id, self.model.site_pos[self.ee_site_id].copy(), R.reshape(3, 3)
 
     # -- construction helpers -------------------------------------------------------------------
 
-    def _endpoint(self, name: str) -> tuple[str, int]:
+    def _endpoint(self, name) -> tuple:
+        if not isinstance(name, str):
+            body, offset = name
+            bid = _lookup(self.model, mujoco.mjtObj.mjOBJ_BODY, "body", self.model.nbody, body)
+            off = np.asarray(offset, dtype=float)
+            if off.shape != (3,) or not np.all(np.isfinite(off)):
+                raise GeometryError(
+                    f"link end offset in body {body!r} must be 3 finite numbers [m], got {offset!r}"
+                )
+            return ("point", int(bid), off)
         sid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, name)
         if sid >= 0:
             return ("site", int(sid))
@@ -144,9 +186,8 @@ class ArmAdapter:
         )
         raise UnknownNameError("site or body", name, valid)
 
-    def _endpoint_body(self, end: tuple[str, int]) -> int:
-        kind, idx = end
-        return int(self.model.site_bodyid[idx]) if kind == "site" else idx
+    def _endpoint_body(self, end: tuple) -> int:
+        return int(self.model.site_bodyid[end[1]]) if end[0] == "site" else int(end[1])
 
     def _check_link_lengths(self) -> None:
         data = mujoco.MjData(self.model)
@@ -181,13 +222,18 @@ class ArmAdapter:
 
     def ee_position(self, data: mujoco.MjData) -> NDArray[np.float64]:
         """End-effector site position in the world frame, shape (3,), in [m]."""
+        if self.ee_site_id < 0:
+            return data.xpos[self.ee_body_id].copy()
         return data.site_xpos[self.ee_site_id].copy()
 
     def ee_jacobian(self, data: mujoco.MjData, rotation: bool = False) -> NDArray[np.float64]:
         """End-effector Jacobian: shape (3, n), or (6, n) with the rotational rows below."""
         jacp = np.zeros((3, self.model.nv))
         jacr = np.zeros((3, self.model.nv)) if rotation else None
-        mujoco.mj_jacSite(self.model, data, jacp, jacr, self.ee_site_id)
+        if self.ee_site_id < 0:
+            mujoco.mj_jacBody(self.model, data, jacp, jacr, self.ee_body_id)
+        else:
+            mujoco.mj_jacSite(self.model, data, jacp, jacr, self.ee_site_id)
         if jacr is None:
             return jacp[:, self.dof_adr]
         return np.vstack([jacp[:, self.dof_adr], jacr[:, self.dof_adr]])
@@ -196,8 +242,13 @@ class ArmAdapter:
         """Link segment endpoints in the world frame, shape (p, 2, 3), in [m]."""
         out = np.empty((len(self._ends), 2, 3))
         for i, ends in enumerate(self._ends):
-            for j, (kind, idx) in enumerate(ends):
-                out[i, j] = data.site_xpos[idx] if kind == "site" else data.xpos[idx]
+            for j, end in enumerate(ends):
+                if end[0] == "site":
+                    out[i, j] = data.site_xpos[end[1]]
+                elif end[0] == "body":
+                    out[i, j] = data.xpos[end[1]]
+                else:
+                    out[i, j] = data.xpos[end[1]] + data.xmat[end[1]].reshape(3, 3) @ end[2]
         return out
 
     def point_jacobian(

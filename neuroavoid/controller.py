@@ -1,370 +1,496 @@
-"""The obstacle-avoiding velocity controller: arm adapter + GPNN + escape rows + IDNN.
+"""The obstacle-avoiding velocity controller as a component for any loop.
 
-One :meth:`AvoidanceController.tick` per control period: kinematics, critical points (GPNN,
-tracking mode), escape rows (smooth (5)-(8), hard threshold of reference [3], or none), joint
-velocities (IDNN, tracking mode), and the command written to the velocity actuators.
+::
+
+    ctrl = neuroavoid.Controller(model, ee="attachment_site", obstacles=["ball", "box_geom"])
+    while running:
+        out = ctrl.step(data, target_pos, target_vel)
+        ctrl.apply(data, out)                   # data.ctrl[ctrl.actuators] = out.qdot
+        mujoco.mj_step(model, data)
+
+Each :meth:`Controller.step` runs the compiled tick (``neuroavoid/_core.c``): kinematics from
+the arm's joint axes and anchors, the obstacles' poses read from ``MjData`` (their velocities
+from the poses' change between ticks, or given), the GPNN's critical points, the escape rows,
+the velocity box and the IDNN, with the networks' states carried from tick to tick.  ``run()``
+calls the same tick through MuJoCo's control callback.
 """
 
 from __future__ import annotations
 
-import time
-from dataclasses import dataclass, field
-from typing import NamedTuple
+import ctypes
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from neuroavoid.arm import ArmAdapter
-from neuroavoid.constraints import READINGS, EscapeRows, escape_rows, hard_threshold_rows
-from neuroavoid.errors import NeuroavoidError, ParameterError
-from neuroavoid.geometry import Polytope, pad_polytopes
-from neuroavoid.gpnn import GPNN, CriticalPoints
-from neuroavoid.smoothing import check_thresholds
-from neuroavoid.velocity import JointVelocitySolver
+from neuroavoid import core
+from neuroavoid.arm import ArmAdapter, LinkSpec
+from neuroavoid.config import METHODS, READINGS, ControllerConfig
+from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError, UnknownNameError
+from neuroavoid.external import chain_joints, derive_links, moving_bodies
+from neuroavoid.geometry import Polytope
+from neuroavoid.obstacles import geom_polytope
 
-__all__ = ["METHODS", "ControllerConfig", "TickInfo", "AvoidanceController"]
+__all__ = ["Controller", "StepResult", "ObstacleFrame", "ControllerConfig"]
 
-METHODS = ("smooth", "hard-threshold", "none")
+_C = core.CONSTANTS
+_MAX_JOINTS = _C["MAX_JOINTS"]
+# Pointers set per MjData (bind) or per tick.
+_BOUND = {"qpos", "qvel", "xpos", "xmat", "xanchor", "xaxis", "geom_xpos", "geom_xmat", "ctrl"}
 
 
 @dataclass(frozen=True)
-class ControllerConfig:
-    """Controller parameters, with the paper's values as defaults where it gives them.
+class ObstacleFrame:
+    """A convex obstacle: a polytope in the frame of a geom or body of the model."""
+
+    name: str
+    kind: str  # "geom" or "body"
+    id: int
+    polytope: Polytope
+    approximation_error: float = 0.0  # [m] circumscribed polytope of a curved geom
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """What one tick computed.
 
     Attributes:
-        method: ``smooth`` (the paper), ``hard-threshold`` (reference [3]) or ``none``.
-        d1, d2: inner and outer safety thresholds [m] (paper: 0.05, 0.10).
-        eps_gpnn, eps_idnn: network time scales [s] (paper: 1e-4).
-        control_period: [s] (1 ms).
-        reading: how ``b_hat`` is read: ``nominal`` (default, chosen by measurement),
-            ``measured`` or ``self`` (see ``neuroavoid.constraints``).
-        normalise: divide escape rows by |OC| (same QP, faster dual dynamics).
-        obstacle_velocity: bound the approach speed relative to the moving obstacle.
-        joint_limits: fold joint position limits into the velocity box,
-            ``h = min(qdot_max, k (a q_max - q))``, ``l = max(qdot_min, k (a q_min - q))``.
-        joint_limit_gain: ``k`` [1/s].  joint_limit_margin: ``a``.
-        feedback_gain: ``K`` [1/s] of the task-space feedback ``rdot_d + K (r_d - r)``
-            (0 = the paper's open-loop ``rdot_d``).
-        hard_threshold: distance below which the hard-threshold rows act [m].
-        hard_escape_speed: ``c`` of reference [3] (normalised rows: [m/s]).
-        distance: ``segment`` (the paper: d1, d2 and the threshold apply to the segment
-            distance) or ``surface`` (to the segment distance minus the link's radius, for
-            thick links such as those of third-party arms).
-        orientation: track the end-effector orientation too (m = 6: the rotational Jacobian
-            rows and the feedback ``omega_d + K e_o``, ``e_o`` the rotation vector from the
-            actual to the desired orientation); default off (the paper: position, m = 3).
-        blocked_tolerance, blocked_time: a joint is reported *blocked* when its measured
-            velocity differs from the previous command by more than ``blocked_tolerance``
-            [rad/s] + 20 % of the command for ``blocked_time`` [s] in a row: something (a
-            contact, a joint stop) holds the arm, and the avoidance it computes is not what
-            happens.  The velocity servos follow a command within a few ms (measured: at
-            most 12 ms of larger deviations after a contact or a hard-threshold step), so
-            the default 25 ms does not fire on servo lag.
+        qdot: the joint velocity command, (n,) [rad/s].
+        status: ``ok``, ``lagging`` (the network alone missed the tolerance; its converged
+            re-check was used), ``infeasible`` (the safe fallback: escape rows and box kept,
+            tracking given up) or ``unsafe`` (not even the escape rows could be kept).
+        residual: the IDNN's largest KKT residual of problem (8) after the tick.
+        distance: GPNN segment distance per (link, obstacle) pair, (pairs,) [m].
+        obstacle_point, link_point: the critical points O and C per pair, (pairs, 3) [m].
+        active_rows: escape rows in this tick's problem.
+        blocked: a joint has not followed the command for ``config.blocked_time``.
     """
 
-    method: str = "smooth"
-    d1: float = 0.05
-    d2: float = 0.10
-    eps_gpnn: float = 1e-4
-    eps_idnn: float = 1e-4
-    control_period: float = 1e-3
-    reading: str = "nominal"
-    normalise: bool = True
-    obstacle_velocity: bool = True
-    joint_limits: bool = True
-    joint_limit_gain: float = 1.0
-    joint_limit_margin: float = 0.99
-    feedback_gain: float = 20.0
-    hard_threshold: float = 0.10
-    hard_escape_speed: float = 0.0
-    distance: str = "segment"
-    idnn_tol: float = field(default=1e-4)
-    orientation: bool = False
-    blocked_tolerance: float = 0.05
-    blocked_time: float = 0.025
-
-    def __post_init__(self) -> None:
-        if self.method not in METHODS:
-            raise ParameterError(f"unknown method {self.method!r}; choose one of {METHODS}")
-        if self.distance not in ("segment", "surface"):
-            raise ParameterError(
-                f"unknown distance {self.distance!r}; choose 'segment' or 'surface'"
-            )
-        if self.reading not in READINGS:
-            raise ParameterError(f"unknown reading {self.reading!r}; choose one of {READINGS}")
-        check_thresholds(self.d1, self.d2)
-        for name in ("eps_gpnn", "eps_idnn", "control_period"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ParameterError(f"{name} must be a positive number of seconds, got {value}")
-        if not 0 < self.joint_limit_margin <= 1:
-            raise ParameterError(
-                f"joint_limit_margin must be in (0, 1], got {self.joint_limit_margin}"
-            )
-        if not (self.blocked_tolerance > 0 and self.blocked_time > 0):
-            raise ParameterError(
-                f"blocked_tolerance [rad/s] and blocked_time [s] must be > 0, got "
-                f"{self.blocked_tolerance}, {self.blocked_time}"
-            )
-        if self.joint_limit_gain <= 0 or self.feedback_gain < 0:
-            raise ParameterError(
-                f"joint_limit_gain must be > 0 and feedback_gain >= 0, got "
-                f"{self.joint_limit_gain}, {self.feedback_gain}"
-            )
+    qdot: NDArray[np.float64]
+    status: str
+    residual: float
+    distance: NDArray[np.float64]
+    obstacle_point: NDArray[np.float64]
+    link_point: NDArray[np.float64]
+    active_rows: int
+    blocked: bool
 
 
-class TickInfo(NamedTuple):
-    """What one tick computed (for logs)."""
-
-    v: NDArray[np.float64]  # (n,) command [rad/s]
-    points: CriticalPoints  # GPNN output per pair
-    rows: EscapeRows
-    status: str  # ok / lagging / infeasible
-    idnn_residual: float
-    rdot_cmd: NDArray[np.float64]  # (3,) task velocity given to the IDNN [m/s]
-    timings: dict[str, float]  # seconds per stage
-    blocked: NDArray[np.intp]  # arm joints that have not followed the command (see config)
-
-
-class AvoidanceController:
-    """Velocity controller for one arm and a set of convex obstacles.
-
-    Args:
-        arm: the arm adapter.
-        obstacles: the obstacles as polytopes in their own body frames.
-        config: controller parameters.
-        velocity_limits: (n,) joint speed limits [rad/s]; default: the ``ctrlrange`` of the
-            velocity actuators on the arm's joints.
-
-    Pairs are (link, obstacle), link-major: pair ``i * n_obstacles + j``.
-    """
-
-    def __init__(
-        self,
-        arm: ArmAdapter,
-        obstacles: list[Polytope],
-        config: ControllerConfig | None = None,
-        velocity_limits: ArrayLike | None = None,
-    ) -> None:
-        self.arm = arm
-        self.config = config or ControllerConfig()
-        self.obstacles = list(obstacles)
-        model = arm.model
-        self.actuators = _velocity_actuators(model, arm)
-        if velocity_limits is None:
-            velocity_limits = model.actuator_ctrlrange[self.actuators, 1]
-        self.velocity_limits = np.asarray(velocity_limits, dtype=float)
-        if self.velocity_limits.shape != (arm.n,) or np.any(self.velocity_limits <= 0):
-            raise ParameterError(
-                f"velocity limits must be {arm.n} positive numbers, got {self.velocity_limits}"
-            )
-        self.q_range = model.jnt_range[arm.joint_ids].copy()
-        self.q_limited = model.jnt_limited[arm.joint_ids].astype(bool)
-        n_links, n_obst = len(arm.links), len(self.obstacles)
-        self.pair_link = np.repeat(np.arange(n_links), n_obst)
-        self.pair_obstacle = np.tile(np.arange(n_obst), n_links)
-        self.n_facets = max((p.n_facets for p in self.obstacles), default=4)
-        self.gpnn: GPNN | None = None
-        if n_obst:
-            self.gpnn = GPNN(len(self.pair_link), self.n_facets, eps=self.config.eps_gpnn)
-        # ||A||_2 is invariant under rigid motion: computed once per obstacle.
-        norms = np.array([np.linalg.norm(p.A, ord=2) for p in self.obstacles])
-        self.a_norms = norms[self.pair_obstacle] if n_obst else np.zeros(0)
-        self.solver = JointVelocitySolver(eps=self.config.eps_idnn, tol=self.config.idnn_tol)
-        self._last_v: NDArray[np.float64] | None = None
-        self._off_ticks = np.zeros(arm.n, dtype=int)
-
-    @property
-    def n_pairs(self) -> int:
-        return len(self.pair_link)
-
-    def reset(self) -> None:
-        if self.gpnn is not None:
-            self.gpnn.reset()
-        self.solver.reset()
-        self._last_v = None
-        self._off_ticks[:] = 0
-
-    def _blocked(self, data: mujoco.MjData) -> NDArray[np.intp]:
-        """Joints whose measured velocity has not followed the last command for
-        ``blocked_time`` (see :class:`ControllerConfig`)."""
-        if self._last_v is None:
-            return np.zeros(0, dtype=np.intp)
-        cfg = self.config
-        off = np.abs(self.arm.qdot(data) - self._last_v) > (
-            cfg.blocked_tolerance + 0.2 * np.abs(self._last_v)
-        )
-        self._off_ticks = np.where(off, self._off_ticks + 1, 0)
-        return np.flatnonzero(self._off_ticks * cfg.control_period >= cfg.blocked_time - 1e-12)
-
-    def velocity_box(self, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
-        """Joint velocity box ``[l, h]`` with the joint limits folded in (when enabled)."""
-        lo, hi = -self.velocity_limits.copy(), self.velocity_limits.copy()
-        if self.config.joint_limits:
-            k, a = self.config.joint_limit_gain, self.config.joint_limit_margin
-            qmin, qmax = self.q_range[:, 0], self.q_range[:, 1]
-            lim = self.q_limited
-            hi[lim] = np.minimum(hi[lim], k * (a * qmax[lim] - q[lim]))
-            lo[lim] = np.maximum(lo[lim], k * (a * qmin[lim] - q[lim]))
-            # Outside a*range (possible at start): allow motion back inside only.
-            bad = lo > hi
-            hi[bad] = np.maximum(hi[bad], 0.0)
-            lo[bad] = np.minimum(lo[bad], 0.0)
-            lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
-        return lo, hi
-
-    def _set_gpnn_problem(self, segments, obstacle_poses) -> None:
-        """This tick's problems (1); the first time, run the network to its equilibrium."""
-        if len(obstacle_poses) != len(self.obstacles):
-            raise ParameterError(
-                f"got {len(obstacle_poses)} obstacle poses for {len(self.obstacles)} obstacles"
-            )
-        pairs = zip(self.obstacles, obstacle_poses, strict=True)
-        world = [p.transformed(R, pos) for p, (R, pos) in pairs]
-        A, e = pad_polytopes([world[j] for j in self.pair_obstacle], self.n_facets)
-        first = not self.gpnn.started
-        self.gpnn.set_problem(A, e, segments[self.pair_link], self.a_norms)
-        if first:
-            # The network starts at its equilibrium for the initial scene.
-            self.gpnn.converge(tol=1e-10, max_steps=200_000)
-
-    def prime(self, data: mujoco.MjData, obstacle_poses) -> None:
-        """Put the GPNN at its equilibrium for the current state, as the first tick does
-        (used by the fused loop, which then keeps the networks' state itself)."""
-        if self.gpnn is not None:
-            self.arm.update(data)
-            self._set_gpnn_problem(self.arm.segments(data), obstacle_poses)
-
-    def tick(
-        self,
-        data: mujoco.MjData,
-        r_des: ArrayLike,
-        rdot_des: ArrayLike,
-        obstacle_poses: list[tuple[NDArray[np.float64], NDArray[np.float64]]],
-        obstacle_velocities: ArrayLike | None = None,
-        R_des: ArrayLike | None = None,
-        omega_des: ArrayLike | None = None,
-    ) -> TickInfo:
-        """One control period: compute the command and write it to ``data.ctrl``.
-
-        Args:
-            data: MuJoCo data at the current state.
-            r_des, rdot_des: desired end-effector position [m] and velocity [m/s], (3,).
-            obstacle_poses: per obstacle (R (3, 3), p (3,)) of its body frame in the world.
-            obstacle_velocities: per obstacle linear velocity (n_obst, 3) [m/s] (None: at rest).
-            R_des, omega_des: desired end-effector orientation (3, 3) and angular velocity (3,)
-                [rad/s], used with ``config.orientation`` (required then).
-        """
-        cfg = self.config
-        dt = cfg.control_period
-        clock = time.perf_counter
-        t0 = clock()
-        arm = self.arm
-        arm.update(data)
-        q = arm.q(data)
-        r = arm.ee_position(data)
-        J = arm.ee_jacobian(data, rotation=cfg.orientation)
-        segments = arm.segments(data)
-        blocked = self._blocked(data)
-        t1 = clock()
-        if self.gpnn is not None:
-            self._set_gpnn_problem(segments, obstacle_poses)
-            points = self.gpnn.advance(dt)
-        else:
-            z = np.zeros((0, 3))
-            points = CriticalPoints(z, z, np.zeros(0), np.zeros(0))
-        t2 = clock()
-        rdot_cmd = np.asarray(rdot_des, float) + cfg.feedback_gain * (np.asarray(r_des, float) - r)
-        if cfg.orientation:
-            if R_des is None or omega_des is None:
-                raise ParameterError("orientation tracking needs R_des and omega_des every tick")
-            R = data.site_xmat[arm.ee_site_id].reshape(3, 3)
-            e_o = _rotation_vector(np.asarray(R_des, float).reshape(3, 3) @ R.T)
-            w_cmd = np.asarray(omega_des, float) + cfg.feedback_gain * e_o
-            rdot_cmd = np.concatenate([rdot_cmd, w_cmd])
-        rows = self._rows(data, J, rdot_cmd, points, obstacle_velocities)
-        lo, hi = self.velocity_box(q)
-        t3 = clock()
-        result = self.solver.step(J, rdot_cmd, rows.L, rows.b, lo, hi, dt, pairs=rows.pairs)
-        data.ctrl[self.actuators] = result.v
-        self._last_v = result.v.copy()
-        t4 = clock()
-        timings = {"kinematics": t1 - t0, "gpnn": t2 - t1, "rows": t3 - t2, "idnn": t4 - t3}
-        return TickInfo(
-            result.v, points, rows, result.status, result.residual, rdot_cmd, timings, blocked
-        )
-
-    def _rows(self, data, J, rdot_cmd, points: CriticalPoints, obstacle_velocities) -> EscapeRows:
-        cfg = self.config
-        n = self.arm.n
-        if cfg.method == "none" or self.n_pairs == 0:
-            empty = np.zeros(0, dtype=np.intp)
-            return EscapeRows(np.zeros((0, n)), np.zeros(0), empty, empty)
-        # Jacobians only for pairs that can produce a row.
-        # Per-pair radius that turns segment distances into surface distances (0: the paper).
-        radius = self.arm.radii[self.pair_link] * (cfg.distance == "surface")
-        gap = points.distance - radius
-        near = np.flatnonzero(gap < (cfg.d2 if cfg.method == "smooth" else cfg.hard_threshold))
-        Jc = self.arm.point_jacobians(data, self.pair_link[near], points.critical_point[near])
-        O, C = points.obstacle_point[near], points.critical_point[near]
-        if cfg.method == "hard-threshold":
-            threshold = cfg.hard_threshold + radius[near]
-            rows = hard_threshold_rows(O, C, Jc, threshold, cfg.hard_escape_speed, cfg.normalise)
-        else:
-            if cfg.reading == "measured":
-                ref = self.arm.qdot(data)
-            elif cfg.reading == "nominal":
-                ref = _min_norm(J, rdot_cmd)
-            else:
-                ref = None
-            v_obst = None
-            if cfg.obstacle_velocity and obstacle_velocities is not None:
-                v_obst = np.asarray(obstacle_velocities, float)[self.pair_obstacle[near]]
-            rows = escape_rows(
-                O,
-                C,
-                Jc,
-                cfg.d1,
-                cfg.d2,
-                cfg.reading,
-                ref,
-                cfg.normalise,
-                v_obst,
-                True,
-                radius[near],
-            )
-        return EscapeRows(rows.L, rows.b, near[rows.pairs], near[rows.contact])
-
-
-def _velocity_actuators(model: mujoco.MjModel, arm: ArmAdapter) -> NDArray[np.intp]:
-    """The velocity actuator driving each arm joint, in joint order."""
+def _velocity_actuators(model: mujoco.MjModel, joint_ids) -> NDArray[np.intp] | None:
+    """The velocity actuator of each joint, in joint order, or None if a joint has none."""
     out = []
-    for name, jid in zip(arm.joint_names, arm.joint_ids, strict=True):
+    for jid in joint_ids:
         found = [
             a
             for a in range(model.nu)
             if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT
             and model.actuator_trnid[a, 0] == jid
+            and model.actuator_biastype[a] == mujoco.mjtBias.mjBIAS_AFFINE
+            and model.actuator_biasprm[a, 1] == 0
+            and model.actuator_biasprm[a, 2] < 0
+            and model.actuator_gainprm[a, 0] == -model.actuator_biasprm[a, 2]
         ]
         if not found:
-            raise NeuroavoidError(
-                f"joint {name!r} has no actuator; the controller writes joint velocities to "
-                "velocity actuators (add <velocity joint=...> to the model)"
-            )
+            return None
         out.append(found[0])
     return np.array(out, dtype=np.intp)
 
 
-def _rotation_vector(R: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Axis times angle of a rotation matrix (world frame), (3,) [rad]."""
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, R.ravel())
-    vec = np.zeros(3)
-    mujoco.mju_quat2Vel(vec, quat, 1.0)
-    return vec
+def resolve_obstacles(model: mujoco.MjModel, obstacles, max_error: float) -> list[ObstacleFrame]:
+    """Obstacles given as geom names, body names (each of its geoms) or ``(body, vertices)``."""
+    out: list[ObstacleFrame] = []
+    for item in obstacles:
+        if isinstance(item, ObstacleFrame):
+            out.append(item)
+            continue
+        if isinstance(item, tuple) and len(item) == 2:
+            body, vertices = item
+            bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, str(body))
+            if bid < 0:
+                names = [model.body(i).name for i in range(model.nbody)]
+                raise UnknownNameError("obstacle body", str(body), names)
+            out.append(ObstacleFrame(str(body), "body", int(bid), Polytope.from_vertices(vertices)))
+            continue
+        if not isinstance(item, str):
+            raise ParameterError(
+                f"an obstacle is a geom or body name or (body, vertices); got {item!r}"
+            )
+        g = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, item)
+        if g >= 0:
+            shape = geom_polytope(model, int(g), max_error)
+            out.append(ObstacleFrame(item, "geom", int(g), shape.polytope, shape.error))
+            continue
+        b = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, item)
+        if b < 0:
+            names = [model.geom(i).name for i in range(model.ngeom) if model.geom(i).name]
+            names += [model.body(i).name for i in range(model.nbody) if model.body(i).name]
+            raise UnknownNameError("obstacle geom or body", item, names)
+        geoms = [i for i in range(model.ngeom) if int(model.geom_bodyid[i]) == b]
+        if not geoms:
+            raise GeometryError(f"obstacle body {item!r} has no geoms; give a geom or vertices")
+        for i in geoms:
+            shape = geom_polytope(model, i, max_error)
+            label = f"{item}/{model.geom(i).name or i}"
+            out.append(ObstacleFrame(label, "geom", i, shape.polytope, shape.error))
+    return out
 
 
-def _min_norm(J: NDArray[np.float64], rdot: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``J^+ rdot`` through the m x m normal equations (cheaper than an SVD), damped by 1e-12."""
-    return J.T @ np.linalg.solve(J @ J.T + 1e-12 * np.eye(len(J)), rdot)
+class Controller:
+    """Obstacle-avoiding joint-velocity controller for an arm of a compiled MuJoCo model.
+
+    Args:
+        model: the user's compiled ``MjModel`` (it is not copied or edited).
+        ee: end-effector site or body name.
+        obstacles: geom names, body names (every geom of the body) or ``(body, vertices)``
+            (a convex hull of points fixed in the body's frame); geoms of mocap bodies, free
+            bodies, bodies moved by other joints and static geoms all work.  Curved geoms
+            (spheres, capsules, cylinders, ellipsoids) become circumscribed polytopes within
+            ``max_error`` [m].
+        config: controller parameters (all checked when the config is built).
+        joints: the arm's hinge/slide joints (default: the chain from the root to ``ee``).
+        links: link segments (default: derived between the joint anchors, with capsule radii
+            that contain each link's collision geoms).
+        velocity_limits: (n,) [rad/s] (default: the ``ctrlrange`` of the velocity actuators).
+        actuators: the velocity actuators written by :meth:`apply`, one per joint; default:
+            found on the joints (velocity servos: ``<velocity joint=.../>``).  Without any,
+            ``step`` still computes ``qdot`` for the user's own servo (or add velocity servos
+            with :func:`neuroavoid.prepare_arm`).
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        ee: str,
+        obstacles: Sequence[Any] = (),
+        config: ControllerConfig | None = None,
+        *,
+        joints: Sequence[str] | None = None,
+        links: Sequence[LinkSpec] | None = None,
+        velocity_limits: ArrayLike | None = None,
+        actuators: Sequence[int | str] | None = None,
+        max_error: float = 0.003,
+    ) -> None:
+        if not isinstance(model, mujoco.MjModel):
+            raise ParameterError(f"model must be a compiled mujoco.MjModel, got {type(model)}")
+        if joints is None or links is None:
+            ee_body, ee_point = _ee_point(model, ee)
+            if joints is None:
+                ids = chain_joints(model, ee_body)
+                if not ids:
+                    raise NeuroavoidError(
+                        f"no hinge or slide joints between the root and the end effector {ee!r}"
+                    )
+                joints = [model.joint(j).name for j in ids]
+            if links is None:
+                data = mujoco.MjData(model)
+                mujoco.mj_kinematics(model, data)
+                ids = [model.joint(j).id for j in joints]
+                links = derive_links(model, data, ids, ee_point)
+        arm = ArmAdapter(model, list(joints), ee, list(links))
+        frames = resolve_obstacles(model, obstacles, max_error)
+        self._setup(arm, frames, config or ControllerConfig(), velocity_limits, actuators)
+
+    @classmethod
+    def for_arm(
+        cls,
+        arm: ArmAdapter,
+        obstacles: Sequence[ObstacleFrame],
+        config: ControllerConfig,
+        velocity_limits: ArrayLike | None = None,
+        write_ctrl: bool = False,
+    ) -> Controller:
+        """A controller on an existing arm adapter and resolved obstacles (``run()``)."""
+        self = cls.__new__(cls)
+        self._setup(arm, list(obstacles), config, velocity_limits, None)
+        self._write_ctrl = write_ctrl
+        return self
+
+    # -- construction ----------------------------------------------------------------------
+
+    def _setup(self, arm: ArmAdapter, frames, config, velocity_limits, actuators) -> None:
+        if not isinstance(config, ControllerConfig):
+            raise ParameterError(f"config must be a ControllerConfig, got {type(config)}")
+        model = arm.model
+        self.model, self.arm, self.config = model, arm, config
+        self.obstacles: list[ObstacleFrame] = list(frames)
+        n = arm.n
+        if n > _MAX_JOINTS:
+            raise ParameterError(f"the controller takes at most {_MAX_JOINTS} joints, got {n}")
+        if actuators is None:
+            self.actuators = _velocity_actuators(model, arm.joint_ids)
+        else:
+            self.actuators = np.array(
+                [
+                    a if isinstance(a, int | np.integer) else model.actuator(a).id
+                    for a in actuators
+                ],
+                dtype=np.intp,
+            )
+            if self.actuators.shape != (n,):
+                raise ParameterError(f"give one actuator per joint ({n}), got {actuators!r}")
+        if velocity_limits is None:
+            if self.actuators is None or not np.all(model.actuator_ctrllimited[self.actuators]):
+                raise ParameterError(
+                    "no velocity limits: the arm's joints have no velocity actuators with a "
+                    "ctrlrange; pass velocity_limits=[...] [rad/s], one per joint "
+                    f"{list(arm.joint_names)}"
+                )
+            velocity_limits = model.actuator_ctrlrange[self.actuators, 1]
+        self.velocity_limits = np.asarray(velocity_limits, dtype=float)
+        if (
+            self.velocity_limits.shape != (n,)
+            or not np.all(np.isfinite(self.velocity_limits))
+            or np.any(self.velocity_limits <= 0)
+        ):
+            raise ParameterError(
+                f"velocity limits must be {n} positive numbers [rad/s], got "
+                f"{self.velocity_limits.tolist()}"
+            )
+        self._write_ctrl = False
+        n_links, n_obst = len(arm.links), len(self.obstacles)
+        self.pair_link = np.repeat(np.arange(n_links), n_obst)
+        self.pair_obstacle = np.tile(np.arange(n_obst), n_links)
+        P = len(self.pair_link)
+        q = max((f.polytope.n_facets for f in self.obstacles), default=4)
+        k = q + 2
+        m_task = 6 if config.orientation else 3
+        self._arrays: dict[str, NDArray[Any]] = {}
+        c = self._ctx = core.Ctrl()
+
+        def put(name: str, values, dtype=np.float64) -> NDArray[Any]:
+            a = np.ascontiguousarray(values, dtype=dtype)
+            if a.size == 0:
+                a = np.zeros(1, dtype=dtype)  # a valid pointer for empty tables
+            self._arrays[name] = a
+            setattr(c, name, core.address(a))
+            return a
+
+        def zeros(name: str, *shape, dtype=np.float64) -> NDArray[Any]:
+            return put(name, np.zeros(shape, dtype=dtype), dtype)
+
+        i64, u8 = np.int64, np.uint8
+        c.n, c.n_links, c.n_obst, c.n_pairs, c.q, c.m_task = n, n_links, n_obst, P, q, m_task
+        c.method = _C[f"METHOD_{('SMOOTH', 'HARD', 'NONE')[METHODS.index(config.method)]}"]
+        c.reading = _C[f"READ_{READINGS[READINGS.index(config.reading)].upper()}"]
+        c.normalise, c.obstacle_velocity = int(config.normalise), int(config.obstacle_velocity)
+        c.joint_limits, c.orientation = int(config.joint_limits), int(config.orientation)
+        c.surface = int(config.distance == "surface")
+        c.d1, c.d2, c.eps_gpnn, c.eps_idnn = config.d1, config.d2, config.eps_gpnn, config.eps_idnn
+        c.step_scale, c.dt, c.feedback_gain = 1.0, config.control_period, config.feedback_gain
+        c.hard_threshold, c.hard_escape_speed = config.hard_threshold, config.hard_escape_speed
+        c.idnn_tol, c.jl_gain, c.jl_margin = (
+            config.idnn_tol,
+            config.joint_limit_gain,
+            config.joint_limit_margin,
+        )
+        c.blocked_tolerance, c.blocked_time = config.blocked_tolerance, config.blocked_time
+        c.prime_tol, c.prime_steps = 1e-10, 200_000
+        put("qpos_adr", arm.qpos_adr, i64)
+        put("dof_adr", arm.dof_adr, i64)
+        put("jnt_id", arm.joint_ids, i64)
+        slide = model.jnt_type[arm.joint_ids] == int(mujoco.mjtJoint.mjJNT_SLIDE)
+        put("jnt_slide", slide, i64)
+        ee_body, ee_off, ee_rot = arm.ee_frame()
+        c.ee_body = ee_body
+        put("ee_off", ee_off)
+        put("ee_rot", ee_rot)
+        moved = [set(moving_bodies(model, [j])) for j in arm.joint_ids]
+        put("ee_mask", [ee_body in bodies for bodies in moved], u8)
+        end_body, end_off = arm.end_frames()
+        put("end_body", end_body, i64)
+        put("end_off", end_off)
+        link_mask = [[int(b) in bodies for bodies in moved] for b in arm.link_body_ids]
+        put("link_mask", link_mask, u8)
+        put("radii", arm.radii)
+        put("vel_limits", self.velocity_limits)
+        self.q_range = model.jnt_range[arm.joint_ids].copy()
+        self.q_limited = model.jnt_limited[arm.joint_ids].astype(bool)
+        put("q_range", self.q_range)
+        put("q_limited", self.q_limited, u8)
+        put("pair_link", self.pair_link, i64)
+        put("pair_obst", self.pair_obstacle, i64)
+        norms = np.array([np.linalg.norm(f.polytope.A, ord=2) for f in self.obstacles])
+        put("a_norms", norms[self.pair_obstacle] if n_obst else [])
+        put("actuator", self.actuators if self.actuators is not None else np.zeros(n), i64)
+        A_local, e_local = np.zeros((n_obst, q, 3)), np.ones((n_obst, q))
+        for j, f in enumerate(self.obstacles):
+            A_local[j, : f.polytope.n_facets] = f.polytope.A
+            e_local[j, : f.polytope.n_facets] = f.polytope.e
+        put("obst_kind", [_C["FRAME_GEOM"] if f.kind == "geom" else 0 for f in frames], i64)
+        put("obst_id", [f.id for f in self.obstacles], i64)
+        put("A_local", A_local)
+        put("e_local", e_local)
+        put("n_facets", [f.polytope.n_facets for f in self.obstacles], i64)
+        self._target = zeros("target", 18)
+        self._vel_in = zeros("vel_in", max(n_obst, 1), 3)
+        for name, shape in (
+            ("gw", (P, 6)), ("gnu", (P, k)), ("normal", (P, 3)), ("rho_pair", (P,)),
+            ("sigma", (m_task,)), ("last_v", (n,)), ("prev_pos", (n_obst, 3)),
+            ("prev_mat", (n_obst, 9)), ("qdot", (n,)), ("O", (P, 3)), ("C", (P, 3)),
+            ("dist", (P,)), ("gpnn_res", (P,)), ("L", (P, n)), ("b", (P,)), ("lo", (n,)),
+            ("hi", (n,)), ("J", (m_task, n)), ("rdot_cmd", (m_task,)), ("r", (3,)),
+            ("R", (9,)), ("qd", (n,)), ("q_now", (n,)), ("seg", (n_links, 6)),
+            ("frame_pos", (n_obst, 3)), ("frame_vel", (n_obst, 6)), ("point_vel", (P, 3)),
+            ("K", (P, k, 6)), ("wl", (P, 6)), ("wh", (P, 6)), ("pl", (P, k)), ("ph", (P, k)),
+            ("rn", (k,)), ("A_world", (n_obst, q, 3)), ("e_world", (n_obst, q)),
+            ("frame_rot", (n_obst, 9)), ("Jc", (3, n)), ("rho", (P,)), ("dr", (P,)),
+            ("ds", (m_task,)), ("v", (n,)),
+        ):  # fmt: skip
+            zeros(name, *shape)
+        zeros("rho_present", P, dtype=u8)
+        zeros("off_ticks", n, dtype=i64)
+        zeros("row_pair", P, dtype=i64)
+        c.target, c.vel_in = core.address(self._target), core.address(self._vel_in)
+        unset = [
+            name
+            for name, kind in core.Ctrl._fields_
+            if kind is ctypes.c_void_p and not getattr(c, name) and name not in _BOUND
+        ]
+        if unset:
+            raise NeuroavoidError(f"internal: the compiled context has no arrays for {unset}")
+        self._ptr = ctypes.addressof(c)
+        self._data: mujoco.MjData | None = None
+        self._views: list[NDArray[Any]] = []
+
+    # -- per tick -------------------------------------------------------------------------
+
+    @property
+    def n_pairs(self) -> int:
+        return len(self.pair_link)
+
+    @property
+    def context(self) -> Any:
+        """The compiled tick's context (``neuroavoid.core.Ctrl``)."""
+        return self._ctx
+
+    def array(self, name: str) -> NDArray[Any]:
+        """An array of the compiled context (state, outputs) by name, e.g. ``"L"``, ``"b"``."""
+        return self._arrays[name]
+
+    def reset(self) -> None:
+        """Forget the networks' state and the obstacle history (the next step cold-starts)."""
+        c = self._ctx
+        c.started = c.has_last_v = c.has_prev = 0
+        for name in ("rho_present", "sigma", "off_ticks", "rho_pair", "last_v"):
+            self._arrays[name][:] = 0
+
+    def bind(self, data: mujoco.MjData) -> None:
+        """Point the compiled tick at ``data``'s fields (``step`` does this when data changes)."""
+        if not isinstance(data, mujoco.MjData):
+            raise ParameterError(f"step needs a mujoco.MjData, got {type(data).__name__}")
+        if data.model is not self.model:
+            raise ParameterError(
+                "step was given the MjData of another model; make it with "
+                "mujoco.MjData(model) of the model this controller was built for"
+            )
+        c = self._ctx
+        views = [data.qpos, data.qvel, data.xpos, data.xmat, data.xanchor, data.xaxis,
+                 data.geom_xpos, data.geom_xmat, data.ctrl]  # fmt: skip
+        for name, view in zip(
+            ("qpos", "qvel", "xpos", "xmat", "xanchor", "xaxis", "geom_xpos", "geom_xmat"),
+            views,
+            strict=False,
+        ):
+            setattr(c, name, core.address(view) if view.size else None)
+        write = self._write_ctrl and self.actuators is not None and data.ctrl.size
+        c.ctrl = core.address(data.ctrl) if write else None
+        self._views, self._data = views, data
+
+    def step(
+        self,
+        data: mujoco.MjData,
+        target_pos: ArrayLike,
+        target_vel: ArrayLike | None = None,
+        target_rot: ArrayLike | None = None,
+        target_angvel: ArrayLike | None = None,
+        obstacle_vel: ArrayLike | None = None,
+        kinematics: bool = True,
+    ) -> StepResult:
+        """One control tick at ``data``'s current state.
+
+        Args:
+            data: the simulation's ``MjData`` (of this controller's model).
+            target_pos, target_vel: desired end-effector position [m] and velocity [m/s].
+            target_rot, target_angvel: desired orientation (3x3) and angular velocity [rad/s]
+                (used with ``config.orientation``; the angular velocity defaults to 0).
+            obstacle_vel: (n_obstacles, 3) linear velocities [m/s]; default: from the change of
+                each obstacle's pose since the previous step (linear and angular).
+            kinematics: run ``mj_kinematics`` first (set False if ``data``'s kinematics are
+                current, e.g. right after ``mj_forward``).
+        """
+        if data is not self._data:
+            self.bind(data)
+        if kinematics:
+            mujoco.mj_kinematics(self.model, data)
+        t = self._target
+        try:
+            t[0:3] = target_pos
+            t[3:6] = 0.0 if target_vel is None else target_vel
+            if self.config.orientation:
+                if target_rot is None:
+                    raise ParameterError("orientation tracking needs target_rot (3x3) each step")
+                t[6:15] = np.asarray(target_rot, dtype=float).reshape(9)
+                t[15:18] = 0.0 if target_angvel is None else target_angvel
+            c = self._ctx
+            if obstacle_vel is None:
+                c.vel_given = 0
+            else:
+                self._vel_in[: len(self.obstacles)] = obstacle_vel
+                c.vel_given = 1
+        except ValueError as exc:
+            raise ParameterError(
+                f"step targets: {exc}; give target_pos and target_vel as 3 numbers, "
+                f"target_rot as 3x3, obstacle_vel as ({len(self.obstacles)}, 3)"
+            ) from None
+        c.time = data.time
+        code = core.LIB.na_tick(self._ptr)
+        if code:
+            raise self.error(code, data.time)
+        a = self._arrays
+        return StepResult(
+            a["qdot"].copy(), core.STATUSES[c.status], c.idnn_residual, a["dist"].copy(),
+            a["O"].copy(), a["C"].copy(), int(c.rows), bool(c.blocked),
+        )  # fmt: skip
+
+    def apply(self, data: mujoco.MjData, out: StepResult) -> None:
+        """Write the command to the velocity actuators."""
+        if self.actuators is None:
+            raise NeuroavoidError(
+                "the arm's joints have no velocity actuators to write; use out.qdot for your "
+                "own servo, or add velocity servos with neuroavoid.prepare_arm"
+            )
+        data.ctrl[self.actuators] = out.qdot
+
+    def error(self, code: int, t: float) -> Exception:
+        """The exception for an error code of the compiled tick."""
+        if code == _C["ERR_SEGMENT"]:
+            name = self.arm.link_names[self._ctx.error_index]
+            return GeometryError(
+                f"link {name!r} has zero length at t = {t:.4f} s; a link segment needs two "
+                "distinct end points"
+            )
+        if code == _C["ERR_NONFINITE"]:
+            return GeometryError(
+                f"NaN or infinite values in the controller's inputs at t = {t:.4f} s (link "
+                "segments, obstacle half-spaces, the targets or the joint-velocity problem)"
+            )
+        if code == _C["ERR_NOMEM"]:
+            return MemoryError("the compiled tick could not allocate its work arrays")
+        return NeuroavoidError(f"the compiled tick stopped with code {code}")
+
+
+def _ee_point(model: mujoco.MjModel, ee: str) -> tuple[int, NDArray[np.float64]]:
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, ee)
+    if sid >= 0:
+        return int(model.site_bodyid[sid]), data.site_xpos[sid].copy()
+    bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, ee)
+    if bid < 0:
+        names = [model.site(i).name for i in range(model.nsite)]
+        names += [model.body(i).name for i in range(model.nbody)]
+        raise UnknownNameError("end-effector site or body", ee, names)
+    return int(bid), data.xpos[bid].copy()

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from neuroavoid.arm import ArmAdapter, LinkSpec
 from neuroavoid.errors import NeuroavoidError, UnknownNameError
 
-__all__ = ["PreparedArm", "prepare_arm"]
+__all__ = ["PreparedArm", "prepare_arm", "chain_joints", "derive_links", "moving_bodies"]
 
 _MIN_LINK = 0.02  # [m] joint anchors closer than this are one point of the chain
 _DEFAULT_SPEED = 2.0  # [rad/s] or [m/s] when the model gives no velocity limit
@@ -101,7 +101,7 @@ def prepare_arm(
         spec.body(ee).add_site(name=ee_site, pos=[0, 0, 0], size=[0.01, 0, 0])
         changes.append(f"added site {ee_site!r} at the origin of body {ee!r}")
 
-    chain = _chain_joints(model, ee_body)
+    chain = chain_joints(model, ee_body)
     if joints is None:
         if not chain:
             raise NeuroavoidError(
@@ -133,7 +133,7 @@ def prepare_arm(
     return PreparedArm(spec, tuple(joints), ee_site, tuple(links), limits, tuple(changes))
 
 
-def _chain_joints(model: mujoco.MjModel, body: int) -> list[int]:
+def chain_joints(model: mujoco.MjModel, body: int) -> list[int]:
     """1-dof joints from the root down to ``body``."""
     found: list[int] = []
     while body > 0:
@@ -161,8 +161,9 @@ def moving_bodies(model: mujoco.MjModel, joint_ids) -> list[int]:
     return out
 
 
-def _derive_links(spec, model, data, joint_ids, ee_point, changes) -> list[LinkSpec]:
-    """Segments between consecutive distinct joint anchors and on to the end effector.
+def derive_links(model, data, joint_ids, ee_point) -> list[LinkSpec]:
+    """Segments between consecutive distinct joint anchors and on to the end effector, as
+    points fixed in the owning body (``(body, offset)`` ends).
 
     Anchors closer than 2 cm are one point (e.g. a shoulder with two intersecting axes); the
     segment from point k to point k + 1 is rigid in the body of the last joint at point k (no
@@ -180,21 +181,28 @@ def _derive_links(spec, model, data, joint_ids, ee_point, changes) -> list[LinkS
     links = []
     for k in range(len(merged) - 1):
         (a, owner), (b_pt, _) = merged[k], merged[k + 1]
-        name = f"link{k + 1}"
         body_name = model.body(owner).name
         if not body_name:
             raise NeuroavoidError(
                 f"body #{owner} on the arm's chain has no name; name it in the MJCF"
             )
         R, x = data.xmat[owner].reshape(3, 3), data.xpos[owner]
-        for end, p in (("start", a), ("end", b_pt)):
-            spec.body(body_name).add_site(
-                name=f"neuroavoid_{name}_{end}", pos=(R.T @ (p - x)).tolist(), size=[0.005, 0, 0]
-            )
+        ends = [(body_name, tuple((R.T @ (p - x)).tolist())) for p in (a, b_pt)]
         radius = _radius_estimate(model, data, link_collision_geoms(model, owner), a, b_pt)
-        links.append(
-            LinkSpec(name, f"neuroavoid_{name}_start", f"neuroavoid_{name}_end", radius, body_name)
-        )
+        links.append(LinkSpec(f"link{k + 1}", ends[0], ends[1], radius, body_name))
+    return links
+
+
+def _derive_links(spec, model, data, joint_ids, ee_point, changes) -> list[LinkSpec]:
+    """:func:`derive_links`, with a site added to the spec at each segment end."""
+    links = []
+    for link in derive_links(model, data, joint_ids, ee_point):
+        names = []
+        for end, (body, offset) in (("start", link.start), ("end", link.end)):
+            name = f"neuroavoid_{link.name}_{end}"
+            spec.body(body).add_site(name=name, pos=list(offset), size=[0.005, 0, 0])
+            names.append(name)
+        links.append(LinkSpec(link.name, names[0], names[1], link.radius, link.body))
     changes.append(
         f"added {2 * len(links)} sites at the ends of {len(links)} derived link segments"
     )

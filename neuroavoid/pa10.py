@@ -6,6 +6,7 @@ use MuJoCo: the tests use it as the oracle for the MJCF model.
 
 from __future__ import annotations
 
+import importlib.util
 from pathlib import Path
 
 import mujoco
@@ -41,8 +42,31 @@ VELOCITY_LIMITS = np.array([1.0, 1.0, 2.0, 2.0, 2 * np.pi, 2 * np.pi, 2 * np.pi]
 #: Initial joint angles of the paper's scenario, in [rad].
 THETA0 = np.array([0.0, -np.pi / 4, 0.0, np.pi / 2, 0.0, -np.pi / 4, 0.0])
 
+
+def _bundled_dir(name: str) -> Path:
+    """Folder of the bundled data ``name`` (``"models"`` or ``"scenarios"``).
+
+    The repository keeps them in its top-level ``models/`` and ``scenarios/``; the build maps them
+    into the package as the data-only packages (no ``__init__.py``) ``neuroavoid.models`` and
+    ``neuroavoid.scenarios`` (see pyproject.toml).  A wheel or ``pip install .`` puts them inside
+    the installed package, where the import system finds them.  A checkout used without an
+    install, and an editable install (setuptools' editable finder does not resolve a data-only
+    package inside a regular one), import ``neuroavoid`` from the repository: then the folder
+    next to the package, at the repository's top level.
+    """
+    try:
+        spec = importlib.util.find_spec(f"neuroavoid.{name}")
+    except ImportError:
+        spec = None
+    locations = spec.submodule_search_locations if spec is not None else None
+    for location in locations or ():
+        if Path(location).is_dir():
+            return Path(location).resolve()
+    return Path(__file__).resolve().parent.parent / name
+
+
 #: Folder of the bundled MJCF models.
-MODEL_DIR = Path(__file__).resolve().parent.parent / "models"
+MODEL_DIR = _bundled_dir("models")
 
 
 def dh_frames(theta: ArrayLike) -> NDArray[np.float64]:

@@ -1,10 +1,12 @@
-"""The MuJoCo loop of a scenario: controller at the control rate, ground truth, log, metrics.
+"""A scenario's run: the scene (:func:`build_simulation`), the loop (:mod:`neuroavoid.loop`),
+the metrics (a function of the log).
 
 Physics: the mocap obstacles are moved before every physics step; the controller runs every
-``control_period`` and writes the velocity actuators.  Ground truth after each tick: per
-(link, obstacle) the surface clearance from ``mj_geomDistance`` against the link's capsule, and
-the segment distance (clearance + capsule radius, the quantity the paper and the GPNN measure);
-after every physics step, the arm-obstacle contacts in ``data.contact``.
+``control_period`` and writes the velocity actuators.  Ground truth at each tick: per
+(link, obstacle) the surface clearance from ``mj_geomDistance`` against the link's collision
+geoms, and the segment distance (against a thin probe capsule along the segment: the quantity
+the paper and the GPNN measure); at every physics step, the arm-obstacle contacts: geom pairs
+at negative distance, whatever the model's collision filtering.
 
 Contacts are kept in every run (what really happens: a mocap obstacle cannot be pushed, so it
 pushes the arm, and a colliding run without avoidance leaves the kinematic path).  In avoidance
@@ -24,10 +26,9 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from neuroavoid import fastloop
+from neuroavoid import loop as _loop
 from neuroavoid.arm import ArmAdapter
-from neuroavoid.controller import AvoidanceController
-from neuroavoid.divergence import mujoco_error, new_warning, warning_counts
+from neuroavoid.controller import Controller, ObstacleFrame
 from neuroavoid.errors import GeometryError, NeuroavoidError, UnknownNameError
 from neuroavoid.external import link_collision_geoms, moving_bodies, prepare_arm
 from neuroavoid.geometry import Polytope
@@ -53,7 +54,7 @@ class Simulation:
     obstacles: list[Polytope]  # geom frames
     mocap_ids: list[int]  # -1: a static geom of the model
     obstacle_geoms: list[int]
-    controller: AvoidanceController
+    controller: Controller
     link_probes: list[tuple[int, float]]  # per link: geom along the segment, its radius
     link_collision: list[list[int]]  # per link: its collision geoms
     approximation_error: list[float]  # per obstacle [m] (0: exact polytope)
@@ -74,35 +75,6 @@ class Simulation:
         ):
             pos[:, j], vel[:, j] = spec.frame_table(times, base)
         return pos, vel
-
-    def move_obstacles(self, t: float):
-        """Put the mocap obstacles where they are at ``t``; return the geoms' world poses
-        ``[(R, p)]`` (what the controller avoids), the frame positions and the velocities."""
-        frames, vels = self.obstacle_state(t)
-        poses = []
-        for j, g in enumerate(self.obstacle_geoms):
-            mocap = self.mocap_ids[j]
-            if mocap < 0:
-                poses.append((self.data.geom_xmat[g].reshape(3, 3), self.data.geom_xpos[g]))
-                continue
-            self.data.mocap_pos[mocap] = frames[j]
-            R_body, (R_geom, p_geom) = self._frame_rot[j], self._geom_local[j]
-            poses.append((R_body @ R_geom, frames[j] + R_body @ p_geom))
-        return poses, frames, vels
-
-    def __post_init__(self) -> None:
-        model = self.model
-        self._frame_rot, self._geom_local = [], []
-        for j, g in enumerate(self.obstacle_geoms):
-            R = np.zeros(9)
-            mocap = self.mocap_ids[j]
-            if mocap >= 0:
-                mujoco.mju_quat2Mat(R, self.data.mocap_quat[mocap])
-            self._frame_rot.append(R.reshape(3, 3))
-            Rg = np.zeros(9)
-            mujoco.mju_quat2Mat(Rg, model.geom_quat[g])
-            self._geom_local.append((Rg.reshape(3, 3), model.geom_pos[g].copy()))
-
 
 def build_simulation(scenario: Scenario) -> Simulation:
     """Compile the scene with the scenario's obstacles as mocap bodies and build the controller.
@@ -197,12 +169,19 @@ def build_simulation(scenario: Scenario) -> Simulation:
         local.append(poly.polytope)
         errors.append(poly.error)
     _check_reach(scenario, model, data, arm)
-    controller = AvoidanceController(arm, local, scenario.controller)
+    frames = [
+        ObstacleFrame(ob.name, "geom", g, poly, err)
+        for ob, g, poly, err in zip(scenario.obstacles, geoms, local, errors, strict=True)
+    ]
+    controller = Controller.for_arm(arm, frames, scenario.controller, write_ctrl=True)
     sim = Simulation(
         scenario, model, data, arm, local, mocap, geoms, controller, probes, collision,
         errors, np.array(bases).reshape(-1, 3),
     )  # fmt: skip
-    sim.move_obstacles(0.0)
+    frames0, _ = sim.obstacle_state(0.0)
+    for j, mocap_id in enumerate(mocap):
+        if mocap_id >= 0:
+            data.mocap_pos[mocap_id] = frames0[j]
     mujoco.mj_forward(model, data)
     if scenario.obstacle_collides:  # a non-colliding obstacle is a probe: it may start anywhere
         _check_start_apart(sim)
@@ -310,6 +289,7 @@ class RunResult:
     link_names: tuple[str, ...]
     obstacle_names: tuple[str, ...]
     interrupted: bool = False
+    simulation: Simulation | None = None  # the compiled scene (video and artifacts reuse it)
 
     @property
     def physics_error(self) -> str | None:
@@ -317,204 +297,58 @@ class RunResult:
         return self.metrics.get("physics_error")
 
 
-def _progress(done: int, total: int, start: float) -> None:
-    width = 30
-    frac = done / total
-    bar = "#" * int(frac * width)
-    elapsed = time.perf_counter() - start
-    sys.stderr.write(f"\r[{bar:<{width}}] {frac * 100:5.1f}%  {elapsed:6.1f} s")
-    if done == total:
-        sys.stderr.write("\n")
-    sys.stderr.flush()
+LOGS = ("default", "full")
 
 
-LOOPS = ("auto", "c", "python")
-
-
-def run(scenario: Scenario, progress: bool = False, loop: str = "auto") -> RunResult:
+def run(scenario: Scenario, progress: bool = False, log: str = "default") -> RunResult:
     """Run a scenario to its end (or to Ctrl-C, keeping what was done).
 
-    ``loop``: ``"c"`` the fused loop (``neuroavoid.fastloop``), ``"python"`` the Python loop
-    (the reference), ``"auto"`` the fused loop where it is available.  Both compute the same.
+    ``log="full"`` adds, per tick, what an outsider needs to rebuild and re-solve problem (8):
+    J_e, the commanded task velocity, L, b (NaN-padded), the rows' pair ids (-1 padded), the
+    velocity box, O and C per pair and the obstacle points' velocities.
     """
-    if loop not in LOOPS:
-        raise NeuroavoidError(f"unknown loop {loop!r}; choose one of {LOOPS}")
-    reason = fastloop.unavailable()
-    if loop == "c" and reason is not None:
-        raise NeuroavoidError(f"the fused loop is unavailable: {reason}")
+    if log not in LOGS:
+        raise NeuroavoidError(f"unknown log {log!r}; choose one of {LOGS}")
     sim = build_simulation(scenario)
     model, data, arm = sim.model, sim.data, sim.arm
     cfg = scenario.controller
     n_ticks = int(round(scenario.duration / cfg.control_period))
-    p, n_obst, n = len(arm.links), len(sim.obstacles), arm.n
-    arm.update(data)
+    mujoco.mj_kinematics(model, data)
     r0 = arm.ee_position(data)  # the task starts here
     R0 = data.site_xmat[arm.ee_site_id].reshape(3, 3).copy()
-    arm_geoms = np.array(sorted(_arm_geoms(model, arm)), dtype=np.intp)
-    obstacle_geoms = np.array(sim.obstacle_geoms, dtype=np.intp)
-    log = {
-        "t": np.zeros(n_ticks),
-        "q": np.zeros((n_ticks, n)),
-        "qdot_cmd": np.zeros((n_ticks, n)),
-        "qdot": np.zeros((n_ticks, n)),
-        "r_des": np.zeros((n_ticks, 3)),
-        "r": np.zeros((n_ticks, 3)),
-        "rdot_des": np.zeros((n_ticks, 3)),
-        "rdot": np.zeros((n_ticks, 3)),
-        "orientation_error": np.zeros(n_ticks),
-        "obstacle_pos": np.zeros((n_ticks, n_obst, 3)),
-        "gpnn_distance": np.full((n_ticks, p, n_obst), np.nan),
-        "gpnn_residual": np.full((n_ticks, p, n_obst), np.nan),
-        "segment_distance": np.zeros((n_ticks, p, n_obst)),
-        "clearance": np.zeros((n_ticks, p, n_obst)),
-        "contacts": np.zeros(n_ticks, dtype=np.int64),
-        "contact_geom": np.full(n_ticks, -1, dtype=np.int64),
-        "objective": np.zeros(n_ticks),
-        "idnn_residual": np.zeros(n_ticks),
-        "infeasible": np.zeros(n_ticks, dtype=bool),
-        "blocked": np.zeros(n_ticks, dtype=bool),
-        "active_rows": np.zeros(n_ticks, dtype=np.int64),
-        "tick_s": np.zeros(n_ticks),
-        "physics_s": np.zeros(n_ticks),
-        "truth_s": np.zeros(n_ticks),
-    }
-    use_c = loop != "python" and reason is None
-    body = _fused_loop if use_c else _python_loop
+    m_task = 6 if cfg.orientation else 3
+    logs = _loop.new_log(n_ticks, arm.n, len(arm.links), len(sim.obstacles), m_task, log == "full")
+    dt, h = cfg.control_period, scenario.timestep
+    substeps = int(round(dt / h))
+    table = _loop.task_table(scenario.reference_table(r0, np.arange(n_ticks) * dt), R0, n_ticks)
+    frames, vels = sim.obstacle_table(np.arange(n_ticks * substeps + 1) * h)
+    vels = vels[: n_ticks * substeps : substeps]
+    bar = _loop.progress_bar(n_ticks) if progress else None
     start = time.perf_counter()
-    done, contact_steps, stage_s, physics_error, interrupted = body(
-        sim, log, r0, R0, arm_geoms, obstacle_geoms, progress
+    done, contact_steps, stage_s, physics_error, interrupted = _loop.run_loop(
+        sim, logs, table, frames, vels, bar
     )
     wall = time.perf_counter() - start
-    log = {key: value[:done] for key, value in log.items()}
-    metrics = _metrics(scenario, log, arm, sim, contact_steps, wall, stage_s, done)
+    if progress and physics_error:
+        sys.stderr.write(f"\n{physics_error}\n")
+    if progress and interrupted:
+        sys.stderr.write(f"\ninterrupted: keeping the first {done} ticks\n")
+    result = finish(sim, logs, done, contact_steps, stage_s, wall, physics_error, interrupted)
+    result.metrics["loop"] = "compiled"
+    return result
+
+
+def finish(sim, logs, done, contact_steps, stage_s, wall, physics_error, interrupted):
+    """The :class:`RunResult` of a loop's log (any loop: the metrics are a function of it)."""
+    scenario, arm = sim.scenario, sim.arm
+    logs = {key: value[:done] for key, value in logs.items()}
+    logs["infeasible"] = logs["status"] >= 2
+    logs["blocked"] = logs["blocked"].astype(bool)
+    metrics = _metrics(scenario, logs, arm, sim, contact_steps, wall, stage_s, done)
     metrics["interrupted"] = interrupted
     metrics["physics_error"] = physics_error
-    metrics["loop"] = "c" if use_c else "python"
     names = tuple(ob.name for ob in scenario.obstacles)
-    return RunResult(scenario, log, metrics, arm.link_names, names, interrupted)
-
-
-_CHUNK = 200  # ticks per call of the fused loop (progress and Ctrl-C between calls)
-
-
-def _fused_loop(sim, log, r0, R0, arm_geoms, obstacle_geoms, progress):
-    """The ticks in C (``neuroavoid.fastloop``): same results as :func:`_python_loop`."""
-    start = time.perf_counter()
-    n_ticks = len(log["t"])
-    times = np.arange(n_ticks) * sim.scenario.controller.control_period
-    table = sim.scenario.reference_table(r0, times)
-    fused = fastloop.FusedLoop(
-        sim, log, table, R0, arm_geoms, obstacle_geoms, warning_counts(sim.data)
-    )
-    physics_error, interrupted = None, False
-    try:
-        for k0 in range(0, n_ticks, _CHUNK):
-            physics_error = fused.run(k0, min(n_ticks, k0 + _CHUNK))
-            if physics_error:
-                if progress:
-                    sys.stderr.write(f"\n{physics_error}\n")
-                break
-            if progress:
-                _progress(fused.done, n_ticks, start)
-    except KeyboardInterrupt:
-        interrupted = True
-        if progress:
-            sys.stderr.write(f"\ninterrupted: keeping the first {fused.done} ticks\n")
-    return fused.done, fused.contact_steps, fused.stage_seconds(), physics_error, interrupted
-
-
-def _python_loop(sim, log, r0, R0, arm_geoms, obstacle_geoms, progress):
-    """The ticks in Python: the reference implementation of the loop."""
-    model, data, arm, ctrl = sim.model, sim.data, sim.arm, sim.controller
-    scenario = sim.scenario
-    reference = scenario.reference(r0)
-    dt, h = scenario.controller.control_period, scenario.timestep
-    substeps = int(round(dt / h))
-    n_ticks = len(log["t"])
-    p, n_obst = len(arm.links), len(sim.obstacles)
-    stage_s = {"kinematics": 0.0, "gpnn": 0.0, "rows": 0.0, "idnn": 0.0}
-    contact_steps = 0
-    start = time.perf_counter()
-    done = 0
-    interrupted = False
-    physics_error = None
-    warned = warning_counts(data)
-    try:
-        for k in range(n_ticks):
-            t = k * dt
-            poses, frames, vels = sim.move_obstacles(t)
-            ref = reference(t)
-            r_des, rdot_des = ref[0], ref[1]
-            R_des, w_des = (ref[2], ref[3]) if len(ref) == 4 else (R0, np.zeros(3))
-            c0 = time.perf_counter()
-            info = ctrl.tick(data, r_des, rdot_des, poses, vels, R_des, w_des)
-            c1 = time.perf_counter()
-            for key in stage_s:
-                stage_s[key] += info.timings[key]
-            # Ground truth at the state the controller saw (kinematics are current).
-            qdot = arm.qdot(data)
-            J = arm.ee_jacobian(data)
-            log["t"][k] = t
-            log["q"][k] = arm.q(data)
-            log["qdot_cmd"][k] = info.v
-            log["qdot"][k] = qdot
-            log["r_des"][k], log["rdot_des"][k] = r_des, rdot_des
-            log["r"][k] = arm.ee_position(data)
-            log["rdot"][k] = J @ qdot
-            log["orientation_error"][k] = _angle(
-                R_des, data.site_xmat[arm.ee_site_id].reshape(3, 3)
-            )
-            log["obstacle_pos"][k] = frames
-            if ctrl.n_pairs:
-                log["gpnn_distance"][k] = info.points.distance.reshape(p, n_obst)
-                log["gpnn_residual"][k] = info.points.residual.reshape(p, n_obst)
-            for i, (probe, radius) in enumerate(sim.link_probes):
-                for j, og in enumerate(sim.obstacle_geoms):
-                    d = mujoco.mj_geomDistance(model, data, og, probe, 10.0, None)
-                    log["segment_distance"][k, i, j] = max(0.0, d + radius)
-                    log["clearance"][k, i, j] = min(
-                        (d if g == probe else mujoco.mj_geomDistance(model, data, og, g, 10.0, None)
-                         for g in sim.link_collision[i]),
-                        default=np.inf,
-                    )  # fmt: skip
-            log["objective"][k] = 0.5 * float(info.v @ info.v)
-            log["idnn_residual"][k] = info.idnn_residual
-            log["infeasible"][k] = info.status in ("infeasible", "unsafe")
-            log["blocked"][k] = info.blocked.size > 0
-            log["active_rows"][k] = len(info.rows.b)
-            c2 = time.perf_counter()
-            touching, touched = 0, -1
-            for s in range(substeps):
-                if s:
-                    sim.move_obstacles(t + s * h)
-                mujoco.mj_step(model, data)
-                physics_error = new_warning(data, warned, t + (s + 1) * h)
-                if physics_error:
-                    break
-                hits, geom = _arm_obstacle_contacts(data, arm_geoms, obstacle_geoms)
-                if hits > touching:
-                    touching, touched = hits, geom
-                contact_steps += hits > 0
-            c3 = time.perf_counter()
-            log["contacts"][k] = touching
-            log["contact_geom"][k] = touched
-            log["tick_s"][k], log["truth_s"][k], log["physics_s"][k] = c1 - c0, c2 - c1, c3 - c2
-            done = k + 1
-            if physics_error:
-                if progress:
-                    sys.stderr.write(f"\n{physics_error}\n")
-                break
-            if progress and (done % 200 == 0 or done == n_ticks):
-                _progress(done, n_ticks, start)
-    except KeyboardInterrupt:
-        interrupted = True
-        if progress:
-            sys.stderr.write(f"\ninterrupted: keeping the first {done} ticks\n")
-    except mujoco.FatalError as exc:  # mju_error in a MuJoCo call: stop, keep the ticks done
-        physics_error = mujoco_error(done * dt, str(exc))
-        if progress:
-            sys.stderr.write(f"\n{physics_error}\n")
-    return done, contact_steps, stage_s, physics_error, interrupted
+    return RunResult(scenario, logs, metrics, arm.link_names, names, interrupted, sim)
 
 
 def _angle(Ra: NDArray[np.float64], Rb: NDArray[np.float64]) -> float:
@@ -523,29 +357,6 @@ def _angle(Ra: NDArray[np.float64], Rb: NDArray[np.float64]) -> float:
     M = np.asarray(Ra).T @ np.asarray(Rb)
     sin2 = math.hypot(M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1])
     return math.atan2(sin2, float(np.trace(M)) - 1.0)
-
-
-def _arm_geoms(model: mujoco.MjModel, arm: ArmAdapter) -> set[int]:
-    """Geoms of the bodies the arm's joints move."""
-    moving = set(moving_bodies(model, arm.joint_ids))
-    return {g for g in range(model.ngeom) if int(model.geom_bodyid[g]) in moving}
-
-
-def _arm_obstacle_contacts(
-    data: mujoco.MjData, arm_geoms: NDArray[np.intp], obstacle_geoms: NDArray[np.intp]
-) -> tuple[int, int]:
-    """Penetrating contacts between an arm geom and an obstacle geom: (count, first arm geom)."""
-    if data.ncon == 0:
-        return 0, -1
-    geom = data.contact.geom[: data.ncon]
-    dist = data.contact.dist[: data.ncon]
-    a_in_obst = np.isin(geom[:, 0], obstacle_geoms) & np.isin(geom[:, 1], arm_geoms)
-    b_in_obst = np.isin(geom[:, 1], obstacle_geoms) & np.isin(geom[:, 0], arm_geoms)
-    hits = (a_in_obst | b_in_obst) & (dist < 0)
-    if not hits.any():
-        return 0, -1
-    first = int(np.argmax(hits))
-    return int(hits.sum()), int(geom[first, 1] if a_in_obst[first] else geom[first, 0])
 
 
 def _per_link_min(values: NDArray[np.float64], links) -> dict[str, float | None]:

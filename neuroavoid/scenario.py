@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 from neuroavoid.controller import ControllerConfig
 from neuroavoid.errors import NeuroavoidError, ParameterError
 from neuroavoid.obstacles import SHAPE_SIZES
-from neuroavoid.pa10 import MODEL_DIR
+from neuroavoid.pa10 import MODEL_DIR, _bundled_dir
 
 __all__ = [
     "SCENARIO_DIR",
@@ -28,8 +28,9 @@ __all__ = [
     "OBSTACLE_SHAPES",
 ]
 
-#: Folder of the bundled scenarios.
-SCENARIO_DIR = MODEL_DIR.parent / "scenarios"
+#: Folder of the bundled scenarios (inside the installed package, or the repository's top-level
+#: ``scenarios/`` in a checkout or editable install).
+SCENARIO_DIR = _bundled_dir("scenarios")
 PATHS = ("paper-half-circle", "static", "line", "callback")
 #: Obstacle shapes: vertex hull, mesh file, a geom of the model, MuJoCo primitives.
 OBSTACLE_SHAPES = ("hull", "mesh", "geom", "box", "sphere", "capsule", "cylinder", "ellipsoid")
@@ -325,8 +326,9 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         path = SCENARIO_DIR / f"{name_or_path}.toml"
         if not path.exists():
             names = [p.stem for p in list_scenarios()]
+            bundled = names or f"none found in {str(SCENARIO_DIR)!r}"
             raise NeuroavoidError(
-                f"unknown scenario {str(name_or_path)!r}; bundled scenarios: {names} "
+                f"unknown scenario {str(name_or_path)!r}; bundled scenarios: {bundled} "
                 "(or give the path of a .toml file)"
             )
     if not path.exists():

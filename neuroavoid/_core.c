@@ -1,0 +1,1253 @@
+/* The controller's one implementation: every piece of a control tick, in C.
+ *
+ * A tick (na_tick) reads the arm's and the obstacles' state from arrays that Python binds once:
+ * views of MjData fields (qpos, qvel, xpos, xmat, xanchor, xaxis, geom_xpos, geom_xmat, ctrl).
+ * It reads no MuJoCo struct and calls no MuJoCo function, so it does not depend on the MuJoCo
+ * version.  Controller.step (a user's own loop) and run() (neuroavoid.sim.loop, through MuJoCo's
+ * control callback na_control) both call it.
+ *
+ * The only MuJoCo symbols used anywhere in this file are, in na_control (run()'s ground truth):
+ * mj_geomDistance(const mjModel*, const mjData*, int, int, mjtNum, mjtNum*), through a function
+ * pointer that Python looks up in the library the bindings loaded, and the signature of
+ * mjcb_control, void (*)(const mjModel*, mjData*); mjModel and mjData are opaque here.
+ *
+ * Per concept (segment planes, GPNN steps and residual, smoothing, escape rows, velocity box,
+ * minimum-norm velocity, IDNN steps, slow path, rotation vector) there is one function; the
+ * na_k_* wrappers export them for the tests, which compare each with its numpy reference
+ * (neuroavoid/reference/).  Parameter checks live in Python (ControllerConfig): this code trusts
+ * its configuration.
+ */
+#include <math.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
+#if defined(_WIN32)
+#define NA_EXPORT __declspec(dllexport)
+#else
+#define NA_EXPORT __attribute__((visibility("default")))
+#endif
+
+#if defined(__GNUC__) || defined(__clang__)
+#define NA_INLINE static inline __attribute__((always_inline))
+#else
+#define NA_INLINE static inline
+#endif
+
+/* ---- constants and enums: the single source (neuroavoid.nets.core reads them) ---- */
+#define NA_CONSTANTS(X)                                                                        \
+    X(METHOD_SMOOTH, 0) X(METHOD_HARD, 1) X(METHOD_NONE, 2)                                  \
+    X(READ_SELF, 0) X(READ_MEASURED, 1) X(READ_NOMINAL, 2)                                   \
+    X(STATUS_OK, 0) X(STATUS_LAGGING, 1) X(STATUS_INFEASIBLE, 2) X(STATUS_UNSAFE, 3)          \
+    X(ERR_OK, 0) X(ERR_SEGMENT, 2) X(ERR_NONFINITE, 3) X(ERR_NOMEM, 5)                        \
+    X(FRAME_BODY, 0) X(FRAME_GEOM, 1) X(MAX_JOINTS, 16) X(MAX_TASK, 6)
+#define NA_ENUM(name, value) NA_##name = value,
+enum { NA_CONSTANTS(NA_ENUM) NA_CONSTANTS_END };
+#define NA_ENUM_TEXT(name, value) #name "=" #value " "
+NA_EXPORT const char *na_constants(void) { return NA_CONSTANTS(NA_ENUM_TEXT); }
+
+#define NA_CONTACT 1e-9     /* [m] below this |OC| a pair has no direction */
+#define NA_MIN_SEGMENT 1e-9 /* [m] shortest link segment */
+NA_EXPORT double na_contact_distance(void) { return NA_CONTACT; }
+
+static double now(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static inline double na_clip(double x, double lo, double hi) {
+    return x < lo ? lo : (x > hi ? hi : x);
+}
+
+/* ======================================================================================
+ * GPNN (10) for one (link, obstacle) pair.  State w (6), nu (k); K (k x 6) row-major, box
+ * [wl, wh] (6), [pl, ph] (k); c = h / eps.  Rows nf .. k-3 are padding (inert); the obstacle's
+ * nf facets are rows 0 .. nf-1, the segment's two planes rows k-2 and k-1.
+ * ====================================================================================== */
+#define NA_ROWS(i, k, nf) for (ptrdiff_t i = 0; i < (k); i = (i + 1 == (nf) ? (k) - 2 : i + 1))
+
+/* The bracket of (10), P_{W x Pi}((N - M) u) - N u (the KKT residual of (1)). */
+NA_INLINE void gpnn_parts(const double *w, const double *nu, const double *K, const double *wl,
+                          const double *wh, const double *pl, const double *ph, ptrdiff_t k,
+                          ptrdiff_t nf, double *rw, double *rn) {
+    double ktn[6] = {0, 0, 0, 0, 0, 0};
+    NA_ROWS(i, k, nf) {
+        const double *row = K + 6 * i;
+        double kw = 0.0;
+        for (int j = 0; j < 6; j++) {
+            kw += row[j] * w[j];
+            ktn[j] += row[j] * nu[i];
+        }
+        rn[i] = na_clip(kw - nu[i], pl[i], ph[i]) - kw;
+    }
+    for (int j = 0; j < 3; j++) {
+        double d = w[j] - w[j + 3]; /* (Q w)_j = x - x~, (Q w)_{j+3} = x~ - x */
+        rw[j] = na_clip(w[j] - d + ktn[j], wl[j], wh[j]) - w[j];
+        rw[j + 3] = na_clip(w[j + 3] + d + ktn[j + 3], wl[j + 3], wh[j + 3]) - w[j + 3];
+    }
+}
+
+static void gpnn_steps(double *w, double *nu, const double *K, const double *wl, const double *wh,
+                       const double *pl, const double *ph, double c, ptrdiff_t k, ptrdiff_t nf,
+                       ptrdiff_t n_steps, double *rn) {
+    for (ptrdiff_t s = 0; s < n_steps; s++) {
+        double rw[6], du[6];
+        gpnn_parts(w, nu, K, wl, wh, pl, ph, k, nf, rw, rn);
+        for (int j = 0; j < 3; j++) { /* (M + N)^T = [[Q + I, K^T], [-K, I]] */
+            double d = rw[j] - rw[j + 3];
+            du[j] = d + rw[j];
+            du[j + 3] = -d + rw[j + 3];
+        }
+        NA_ROWS(i, k, nf) {
+            const double *row = K + 6 * i;
+            double kr = 0.0;
+            for (int j = 0; j < 6; j++) {
+                du[j] += row[j] * rn[i];
+                kr += row[j] * rw[j];
+            }
+            nu[i] += c * (rn[i] - kr);
+        }
+        for (int j = 0; j < 6; j++) w[j] += c * du[j];
+    }
+}
+
+static double gpnn_residual(const double *w, const double *nu, const double *K, const double *wl,
+                            const double *wh, const double *pl, const double *ph, ptrdiff_t k,
+                            ptrdiff_t nf, double *rn) {
+    double rw[6], worst = 0.0;
+    gpnn_parts(w, nu, K, wl, wh, pl, ph, k, nf, rw, rn);
+    for (int j = 0; j < 6; j++) worst = fmax(worst, fabs(rw[j]));
+    NA_ROWS(i, k, nf) worst = fmax(worst, fabs(rn[i]));
+    return worst;
+}
+
+/* Two orthonormal planes through segment p1 p2: normals n1 (carried in place: re-orthogonalised
+ * against the direction, or a fresh axis when absent or parallel) and n2; offsets d (2).
+ * Returns ERR_OK, ERR_NONFINITE or ERR_SEGMENT. */
+static int segment_planes(const double *p1, const double *p2, double *n1, int have_normal,
+                          double *n2, double *d) {
+    double u[3] = {p2[0] - p1[0], p2[1] - p1[1], p2[2] - p1[2]};
+    double len = sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+    if (!isfinite(len)) return NA_ERR_NONFINITE;
+    if (len < NA_MIN_SEGMENT) return NA_ERR_SEGMENT;
+    for (int j = 0; j < 3; j++) u[j] /= len;
+    for (int attempt = have_normal ? 0 : 1; attempt < 3; attempt++) {
+        if (attempt > 0) { /* a fresh axis: the one least aligned with the link */
+            int axis = 0;
+            for (int j = 1; j < 3; j++)
+                if (fabs(u[j]) < fabs(u[axis])) axis = j;
+            n1[0] = n1[1] = n1[2] = 0.0;
+            n1[axis] = 1.0;
+        }
+        double dot = n1[0] * u[0] + n1[1] * u[1] + n1[2] * u[2];
+        for (int j = 0; j < 3; j++) n1[j] -= dot * u[j];
+        double nn = sqrt(n1[0] * n1[0] + n1[1] * n1[1] + n1[2] * n1[2]);
+        if (nn >= 1e-6) {
+            for (int j = 0; j < 3; j++) n1[j] /= nn;
+            break;
+        }
+    }
+    n2[0] = u[1] * n1[2] - u[2] * n1[1];
+    n2[1] = u[2] * n1[0] - u[0] * n1[2];
+    n2[2] = u[0] * n1[1] - u[1] * n1[0];
+    d[0] = n1[0] * p1[0] + n1[1] * p1[1] + n1[2] * p1[2];
+    d[1] = n2[0] * p1[0] + n2[1] * p1[1] + n2[2] * p1[2];
+    return NA_ERR_OK;
+}
+
+/* Each pair its own stable Euler step: h / eps = 1.5 s / (3 + max(||A||, 1))^2. */
+static double gpnn_h_over_eps(double a_norm, double step_scale) {
+    double bound = 3.0 + fmax(a_norm, 1.0);
+    return 1.5 * step_scale / (bound * bound);
+}
+
+/* ======================================================================================
+ * Smoothing (5) and escape rows (6)-(7)
+ * ====================================================================================== */
+static double smooth_s(double d, double d1, double d2) {
+    double x = na_clip((d - d1) / (d2 - d1), 0.0, 1.0);
+    double s = sin(0.5 * M_PI * x);
+    return s * s;
+}
+
+/* One escape row for a pair: row (n) = (O - C)^T Jc (Jc: 3 x n), bound *b.  gap: the distance
+ * the thresholds apply to (segment distance minus the radius for surface distances); ref: the
+ * reference velocity (reading measured / nominal; unused for self); vo: the obstacle point's
+ * velocity (NULL: not used).  Returns 1 when the pair gives a row, 0 when it gives none. */
+static int escape_row(const double *O, const double *C, const double *Jc, ptrdiff_t n,
+                      int method, int reading, int normalise, double d1, double d2,
+                      double hard_threshold, double hard_speed, double radius,
+                      const double *ref, const double *vo, double *row, double *b_out) {
+    double oc[3] = {C[0] - O[0], C[1] - O[1], C[2] - O[2]};
+    double dist = sqrt(oc[0] * oc[0] + oc[1] * oc[1] + oc[2] * oc[2]), b;
+    if (dist < NA_CONTACT) return 0;
+    for (ptrdiff_t j = 0; j < n; j++)
+        row[j] = -(oc[0] * Jc[j] + oc[1] * Jc[n + j] + oc[2] * Jc[2 * n + j]);
+    if (method == NA_METHOD_HARD) {
+        if (!(dist < hard_threshold + radius)) return 0;
+        b = -hard_speed;
+    } else {
+        double g = fmax(dist - radius, 0.0);
+        if (!(g < d2)) return 0;
+        double s = smooth_s(g, d1, d2), obst = 0.0;
+        if (vo) obst = oc[0] * vo[0] + oc[1] * vo[1] + oc[2] * vo[2];
+        if (reading == NA_READ_SELF) {
+            b = s < 1.0 ? 0.0 : INFINITY;
+        } else {
+            double approach = obst;
+            for (ptrdiff_t j = 0; j < n; j++) approach += row[j] * ref[j];
+            b = s * fmax(0.0, approach);
+        }
+        b -= obst;
+        if (!isfinite(b)) return 0;
+    }
+    double scale = normalise ? 1.0 / fmax(dist, NA_CONTACT) : 1.0;
+    for (ptrdiff_t j = 0; j < n; j++) row[j] *= scale;
+    *b_out = b * scale;
+    return 1;
+}
+
+/* Joint velocity box with the joint limits folded in. */
+static void velocity_box(ptrdiff_t n, const double *q, const double *vel_limits,
+                         const double *q_range, const unsigned char *q_limited, int joint_limits,
+                         double k, double a, double *lo, double *hi) {
+    for (ptrdiff_t i = 0; i < n; i++) {
+        double l = -vel_limits[i], h = vel_limits[i];
+        if (joint_limits) {
+            if (q_limited[i]) {
+                h = fmin(h, k * (a * q_range[2 * i + 1] - q[i]));
+                l = fmax(l, k * (a * q_range[2 * i] - q[i]));
+            }
+            if (l > h) { /* outside a * range: motion back inside only */
+                h = fmax(h, 0.0);
+                l = fmin(l, 0.0);
+            }
+            double x = fmin(l, h), y = fmax(l, h);
+            l = x, h = y;
+        }
+        lo[i] = l, hi[i] = h;
+    }
+}
+
+/* ======================================================================================
+ * Small dense linear algebra
+ * ====================================================================================== */
+static void na_jacobi(double *A, double *V, ptrdiff_t s, double *eig) {
+    for (ptrdiff_t i = 0; i < s; i++)
+        for (ptrdiff_t j = 0; j < s; j++) V[i * s + j] = i == j;
+    for (int sweep = 0; sweep < 60; sweep++) {
+        double off = 0.0, diag = 0.0;
+        for (ptrdiff_t i = 0; i < s; i++) {
+            diag += A[i * s + i] * A[i * s + i];
+            for (ptrdiff_t j = i + 1; j < s; j++) off += A[i * s + j] * A[i * s + j];
+        }
+        if (off <= 1e-32 * diag || off == 0.0) break;
+        for (ptrdiff_t a = 0; a < s; a++)
+            for (ptrdiff_t b = a + 1; b < s; b++) {
+                double apq = A[a * s + b];
+                if (apq == 0.0) continue;
+                double theta = (A[b * s + b] - A[a * s + a]) / (2.0 * apq);
+                double t = (theta >= 0 ? 1.0 : -1.0) / (fabs(theta) + sqrt(theta * theta + 1.0));
+                double cs = 1.0 / sqrt(t * t + 1.0), sn = t * cs;
+                for (ptrdiff_t k = 0; k < s; k++) {
+                    double x = A[k * s + a], y = A[k * s + b];
+                    A[k * s + a] = cs * x - sn * y;
+                    A[k * s + b] = sn * x + cs * y;
+                }
+                for (ptrdiff_t k = 0; k < s; k++) {
+                    double x = A[a * s + k], y = A[b * s + k];
+                    A[a * s + k] = cs * x - sn * y;
+                    A[b * s + k] = sn * x + cs * y;
+                }
+                for (ptrdiff_t k = 0; k < s; k++) {
+                    double x = V[k * s + a], y = V[k * s + b];
+                    V[k * s + a] = cs * x - sn * y;
+                    V[k * s + b] = sn * x + cs * y;
+                }
+            }
+    }
+    for (ptrdiff_t i = 0; i < s; i++) eig[i] = A[i * s + i];
+}
+
+/* Solve M x = r in place (partial pivoting); returns 0 if M is singular. */
+static int na_solve(double *M, double *r, ptrdiff_t s) {
+    for (ptrdiff_t col = 0; col < s; col++) {
+        ptrdiff_t piv = col;
+        for (ptrdiff_t i = col + 1; i < s; i++)
+            if (fabs(M[i * s + col]) > fabs(M[piv * s + col])) piv = i;
+        if (M[piv * s + col] == 0.0) return 0;
+        if (piv != col) {
+            for (ptrdiff_t j = 0; j < s; j++) {
+                double t = M[col * s + j];
+                M[col * s + j] = M[piv * s + j];
+                M[piv * s + j] = t;
+            }
+            double t = r[col];
+            r[col] = r[piv];
+            r[piv] = t;
+        }
+        for (ptrdiff_t i = col + 1; i < s; i++) {
+            double f = M[i * s + col] / M[col * s + col];
+            if (f == 0.0) continue;
+            for (ptrdiff_t j = col; j < s; j++) M[i * s + j] -= f * M[col * s + j];
+            r[i] -= f * r[col];
+        }
+    }
+    for (ptrdiff_t i = s - 1; i >= 0; i--) {
+        double t = r[i];
+        for (ptrdiff_t j = i + 1; j < s; j++) t -= M[i * s + j] * r[j];
+        r[i] = t / M[i * s + i];
+    }
+    return 1;
+}
+
+/* J^T (J J^T + 1e-12 I)^-1 y for an m x n J (m <= 6): the minimum-norm velocity. */
+static void min_norm(const double *J, const double *y, ptrdiff_t m, ptrdiff_t n, double *out) {
+    double A[36], x[6];
+    for (ptrdiff_t a = 0; a < m; a++) {
+        for (ptrdiff_t b = 0; b < m; b++) {
+            double s = a == b ? 1e-12 : 0.0;
+            for (ptrdiff_t j = 0; j < n; j++) s += J[a * n + j] * J[b * n + j];
+            A[a * m + b] = s;
+        }
+        x[a] = y[a];
+    }
+    int solved = na_solve(A, x, m); /* singular only with NaN entries: NaN out, refused later */
+    for (ptrdiff_t j = 0; j < n; j++) {
+        double s = 0.0;
+        for (ptrdiff_t a = 0; a < m; a++) s += J[a * n + j] * x[a];
+        out[j] = solved ? s : NAN;
+    }
+}
+
+/* ||[L; J]||_2^2: the largest eigenvalue of L^T L + J^T J (n x n). */
+static double na_spectral_sq(const double *L, const double *J, ptrdiff_t p, ptrdiff_t m,
+                             ptrdiff_t n) {
+    double A[16 * 16], V[16 * 16], eig[16], top = 0.0;
+    for (ptrdiff_t a = 0; a < n; a++)
+        for (ptrdiff_t b = 0; b < n; b++) {
+            double s = 0.0;
+            for (ptrdiff_t i = 0; i < p; i++) s += L[i * n + a] * L[i * n + b];
+            for (ptrdiff_t i = 0; i < m; i++) s += J[i * n + a] * J[i * n + b];
+            A[a * n + b] = s;
+        }
+    na_jacobi(A, V, n, eig);
+    for (ptrdiff_t i = 0; i < n; i++) top = fmax(top, eig[i]);
+    return top;
+}
+
+/* J^+ y with numpy.linalg.pinv's cut-off (singular values below max(m, n) eps s_max are 0). */
+static void na_pinv_apply(const double *J, const double *y, ptrdiff_t m, ptrdiff_t n,
+                          double *out) {
+    double A[36], U[36], eig[6], top = 0.0, x[6];
+    for (ptrdiff_t a = 0; a < m; a++)
+        for (ptrdiff_t b = 0; b < m; b++) {
+            double s = 0.0;
+            for (ptrdiff_t j = 0; j < n; j++) s += J[a * n + j] * J[b * n + j];
+            A[a * m + b] = s;
+        }
+    na_jacobi(A, U, m, eig);
+    for (ptrdiff_t i = 0; i < m; i++) top = fmax(top, sqrt(fmax(eig[i], 0.0)));
+    double cut = (double)(m > n ? m : n) * 2.220446049250313e-16 * top;
+    for (ptrdiff_t i = 0; i < m; i++) {
+        double sv = sqrt(fmax(eig[i], 0.0)), uy = 0.0;
+        for (ptrdiff_t a = 0; a < m; a++) uy += U[a * m + i] * y[a];
+        x[i] = sv > cut ? uy / eig[i] : 0.0;
+    }
+    for (ptrdiff_t j = 0; j < n; j++) {
+        double s = 0.0;
+        for (ptrdiff_t a = 0; a < m; a++) {
+            double ux = 0.0;
+            for (ptrdiff_t i = 0; i < m; i++) ux += U[a * m + i] * x[i];
+            s += J[a * n + j] * ux;
+        }
+        out[j] = s;
+    }
+}
+
+/* Rotation vector (axis times angle, [rad]) of a rotation matrix: MuJoCo's mju_mat2Quat then
+ * mju_quat2Vel(., ., 1), written out. */
+static void rotation_vector(const double *mat, double *out) {
+    double q[4];
+    if (mat[0] + mat[4] + mat[8] > 0) {
+        q[0] = 0.5 * sqrt(1 + mat[0] + mat[4] + mat[8]);
+        q[1] = 0.25 * (mat[7] - mat[5]) / q[0];
+        q[2] = 0.25 * (mat[2] - mat[6]) / q[0];
+        q[3] = 0.25 * (mat[3] - mat[1]) / q[0];
+    } else if (mat[0] > mat[4] && mat[0] > mat[8]) {
+        q[1] = 0.5 * sqrt(1 + mat[0] - mat[4] - mat[8]);
+        q[0] = 0.25 * (mat[7] - mat[5]) / q[1];
+        q[2] = 0.25 * (mat[1] + mat[3]) / q[1];
+        q[3] = 0.25 * (mat[2] + mat[6]) / q[1];
+    } else if (mat[4] > mat[8]) {
+        q[2] = 0.5 * sqrt(1 - mat[0] + mat[4] - mat[8]);
+        q[0] = 0.25 * (mat[2] - mat[6]) / q[2];
+        q[1] = 0.25 * (mat[1] + mat[3]) / q[2];
+        q[3] = 0.25 * (mat[5] + mat[7]) / q[2];
+    } else {
+        q[3] = 0.5 * sqrt(1 - mat[0] - mat[4] + mat[8]);
+        q[0] = 0.25 * (mat[3] - mat[1]) / q[3];
+        q[1] = 0.25 * (mat[2] + mat[6]) / q[3];
+        q[2] = 0.25 * (mat[5] + mat[7]) / q[3];
+    }
+    double qn = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+    for (int i = 0; i < 4; i++) q[i] /= qn;
+    double s = sqrt(q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+    if (s < 1e-15) {
+        out[0] = out[1] = out[2] = 0.0;
+        return;
+    }
+    double angle = 2.0 * atan2(s, q[0]);
+    if (angle > M_PI) angle -= 2.0 * M_PI;
+    for (int i = 0; i < 3; i++) out[i] = q[i + 1] / s * angle;
+}
+
+/* ======================================================================================
+ * IDNN (11) for one problem: rho (p), sigma (m); L (p x n), b (p), J (m x n), rdot (m),
+ * box [lo, hi] (n); c = h / eps.
+ * ====================================================================================== */
+typedef struct {
+    const double *L, *b, *J, *rdot, *lo, *hi;
+    ptrdiff_t p, m, n;
+} na_qp;
+
+static void idnn_output(const double *r, const double *s, const double *L, const double *J,
+                        const double *lo, const double *hi, ptrdiff_t p, ptrdiff_t m, ptrdiff_t n,
+                        double *v) {
+    for (ptrdiff_t j = 0; j < n; j++) {
+        double u = 0.0;
+        for (ptrdiff_t i = 0; i < p; i++) u -= L[i * n + j] * r[i];
+        for (ptrdiff_t i = 0; i < m; i++) u += J[i * n + j] * s[i];
+        v[j] = na_clip(u, lo[j], hi[j]);
+    }
+}
+
+static void idnn_steps(double *r, double *s, const double *L, const double *b, const double *J,
+                       const double *rd, const double *lo, const double *hi, double c,
+                       ptrdiff_t p, ptrdiff_t m, ptrdiff_t n, ptrdiff_t n_steps, double *v,
+                       double *dr, double *ds) {
+    for (ptrdiff_t it = 0; it < n_steps; it++) {
+        idnn_output(r, s, L, J, lo, hi, p, m, n, v);
+        for (ptrdiff_t i = 0; i < p; i++) {
+            double lv = 0.0;
+            for (ptrdiff_t j = 0; j < n; j++) lv += L[i * n + j] * v[j];
+            double a = r[i] + lv - b[i];
+            dr[i] = r[i] - (a > 0.0 ? a : 0.0);
+        }
+        for (ptrdiff_t i = 0; i < m; i++) {
+            double jv = 0.0;
+            for (ptrdiff_t j = 0; j < n; j++) jv += J[i * n + j] * v[j];
+            ds[i] = jv - rd[i];
+        }
+        for (ptrdiff_t i = 0; i < p; i++) r[i] -= c * dr[i];
+        for (ptrdiff_t i = 0; i < m; i++) s[i] -= c * ds[i];
+    }
+}
+
+/* Largest KKT residual of (8) at v with multipliers rho: equality, inequality, dual sign,
+ * complementarity, box. */
+static double kkt_residual(const na_qp *q, const double *rho, const double *v) {
+    double worst = 0.0;
+    for (ptrdiff_t i = 0; i < q->m; i++) {
+        double s = -q->rdot[i];
+        for (ptrdiff_t j = 0; j < q->n; j++) s += q->J[i * q->n + j] * v[j];
+        worst = fmax(worst, fabs(s));
+    }
+    for (ptrdiff_t i = 0; i < q->p; i++) {
+        double s = -q->b[i];
+        for (ptrdiff_t j = 0; j < q->n; j++) s += q->L[i * q->n + j] * v[j];
+        worst = fmax(worst, fmax(0.0, s));
+        worst = fmax(worst, fmax(0.0, -rho[i]));
+        worst = fmax(worst, fabs(rho[i] * s));
+    }
+    for (ptrdiff_t j = 0; j < q->n; j++)
+        worst = fmax(worst, fmax(fmax(q->lo[j] - v[j], v[j] - q->hi[j]), 0.0));
+    return worst;
+}
+
+/* The network residual of (11): 2-norm (inf_norm = 0) or inf-norm. */
+static double na_net_residual(const na_qp *q, const double *rho, const double *sigma, double *v,
+                              int inf_norm) {
+    idnn_output(rho, sigma, q->L, q->J, q->lo, q->hi, q->p, q->m, q->n, v);
+    double acc = 0.0;
+    for (ptrdiff_t i = 0; i < q->p; i++) {
+        double lv = 0.0;
+        for (ptrdiff_t j = 0; j < q->n; j++) lv += q->L[i * q->n + j] * v[j];
+        double r = rho[i] - fmax(0.0, rho[i] + lv - q->b[i]);
+        acc = inf_norm ? fmax(acc, fabs(r)) : acc + r * r;
+    }
+    for (ptrdiff_t i = 0; i < q->m; i++) {
+        double jv = -q->rdot[i];
+        for (ptrdiff_t j = 0; j < q->n; j++) jv += q->J[i * q->n + j] * v[j];
+        acc = inf_norm ? fmax(acc, fabs(jv)) : acc + jv * jv;
+    }
+    return inf_norm ? acc : sqrt(acc);
+}
+
+/* Converge the network (linearly implicit steps on its current linear piece, explicit steps
+ * past kinks).  Returns 1 converged, 0 not, -1 out of memory. */
+static int na_converge(const na_qp *q, double *rho, double *sigma, double tol, ptrdiff_t chunk,
+                       int iterations) {
+    ptrdiff_t p = q->p, m = q->m, n = q->n, s = p + m;
+    size_t need = (size_t)(3 * n + 2 * p + 4 * s + 2 * s * s + 4);
+    double *buf = (double *)calloc(need, sizeof(double));
+    if (!buf) return -1;
+    double *v = buf, *u = v + n, *fr = u + n, *act = fr + n, *dr = act + p, *f = dr + p;
+    double *old = f + s, *step = old + s, *ds = step + s, *jac = ds + s, *M = jac + s * s;
+    double spec = na_spectral_sq(q->L, q->J, p, m, n);
+    double h_spec = 1.0 / fmax(1.0, spec), h = 1e2;
+    double res = na_net_residual(q, rho, sigma, v, 0);
+    for (int it = 0; it < iterations; it++) {
+        if (!(res > tol)) break;
+        if (h < 1e-3) {
+            idnn_steps(rho, sigma, q->L, q->b, q->J, q->rdot, q->lo, q->hi, h_spec, p, m, n,
+                       chunk, v, dr, ds);
+            res = na_net_residual(q, rho, sigma, v, 0);
+            h = 1.0;
+        }
+        for (ptrdiff_t j = 0; j < n; j++) {
+            double x = 0.0;
+            for (ptrdiff_t i = 0; i < p; i++) x -= q->L[i * n + j] * rho[i];
+            for (ptrdiff_t i = 0; i < m; i++) x += q->J[i * n + j] * sigma[i];
+            u[j] = x;
+            v[j] = na_clip(x, q->lo[j], q->hi[j]);
+            fr[j] = (x > q->lo[j]) && (x < q->hi[j]);
+        }
+        for (ptrdiff_t i = 0; i < p; i++) {
+            double a = rho[i] - q->b[i];
+            for (ptrdiff_t j = 0; j < n; j++) a += q->L[i * n + j] * v[j];
+            act[i] = a > 0.0;
+            f[i] = -rho[i] + act[i] * a;
+        }
+        for (ptrdiff_t i = 0; i < m; i++) {
+            double jv = -q->rdot[i];
+            for (ptrdiff_t j = 0; j < n; j++) jv += q->J[i * n + j] * v[j];
+            f[p + i] = -jv;
+        }
+        for (ptrdiff_t a = 0; a < s; a++) {
+            const double *ra = a < p ? q->L + a * n : q->J + (a - p) * n;
+            for (ptrdiff_t b = 0; b < s; b++) {
+                const double *rb = b < p ? q->L + b * n : q->J + (b - p) * n;
+                double dot = 0.0;
+                for (ptrdiff_t j = 0; j < n; j++) dot += ra[j] * fr[j] * rb[j];
+                double val;
+                if (a < p && b < p)
+                    val = -(a == b) + act[a] * ((a == b) - dot);
+                else if (a < p)
+                    val = act[a] * dot;
+                else if (b < p)
+                    val = dot;
+                else
+                    val = -dot;
+                jac[a * s + b] = val;
+            }
+        }
+        for (ptrdiff_t a = 0; a < s; a++) {
+            for (ptrdiff_t b = 0; b < s; b++) M[a * s + b] = (a == b) - h * jac[a * s + b];
+            step[a] = h * f[a];
+        }
+        for (ptrdiff_t i = 0; i < p; i++) old[i] = rho[i];
+        for (ptrdiff_t i = 0; i < m; i++) old[p + i] = sigma[i];
+        if (!na_solve(M, step, s)) {
+            h *= 0.5;
+            continue;
+        }
+        for (ptrdiff_t i = 0; i < p; i++) rho[i] += step[i];
+        for (ptrdiff_t i = 0; i < m; i++) sigma[i] += step[p + i];
+        double fresh = na_net_residual(q, rho, sigma, v, 0);
+        if (fresh < res) {
+            res = fresh;
+            h *= 4.0;
+        } else {
+            for (ptrdiff_t i = 0; i < p; i++) rho[i] = old[i];
+            for (ptrdiff_t i = 0; i < m; i++) sigma[i] = old[p + i];
+            h *= 0.5;
+        }
+    }
+    int ok = na_net_residual(q, rho, sigma, v, 1) <= tol;
+    free(buf);
+    return ok;
+}
+
+/* The velocity of {L v <= b, lo <= v <= hi} closest to v_ref.  Returns 0, or -1 out of memory. */
+static int na_safe_fallback(const double *v_ref, const double *L, const double *b,
+                            const double *lo, const double *hi, ptrdiff_t p, ptrdiff_t n,
+                            double *v) {
+    double *buf = (double *)calloc((size_t)(2 * p + 2 * n + 1), sizeof(double));
+    if (!buf) return -1;
+    double *bs = buf, *rho = bs + p, *los = rho + p, *his = los + n;
+    for (ptrdiff_t i = 0; i < p; i++) {
+        double lv = 0.0;
+        for (ptrdiff_t j = 0; j < n; j++) lv += L[i * n + j] * v_ref[j];
+        bs[i] = b[i] - lv;
+    }
+    for (ptrdiff_t j = 0; j < n; j++) los[j] = lo[j] - v_ref[j], his[j] = hi[j] - v_ref[j];
+    na_qp q = {L, bs, NULL, NULL, los, his, p, 0, n};
+    int st = na_converge(&q, rho, NULL, 1e-10, 200, 200);
+    if (st >= 0) {
+        idnn_output(rho, NULL, L, NULL, los, his, p, 0, n, v);
+        for (ptrdiff_t j = 0; j < n; j++) v[j] = na_clip(v_ref[j] + v[j], lo[j], hi[j]);
+    }
+    free(buf);
+    return st < 0 ? -1 : 0;
+}
+
+/* The slow path of a tick whose residual is above tol: convergence re-check (lagging), else
+ * the safe fallback (infeasible / unsafe).  Returns the status, or -1 out of memory. */
+static int na_recover(const na_qp *q, double *rho, double *sigma, double *v) {
+    ptrdiff_t p = q->p, m = q->m, n = q->n;
+    double *keep = (double *)malloc(sizeof(double) * (size_t)(p + m + 1));
+    if (!keep) return -1;
+    for (ptrdiff_t i = 0; i < p; i++) keep[i] = rho[i];
+    for (ptrdiff_t i = 0; i < m; i++) keep[p + i] = sigma[i];
+    int conv = na_converge(q, rho, sigma, 1e-10, 100, 40), status;
+    if (conv < 0)
+        status = -1;
+    else if (conv) {
+        idnn_output(rho, sigma, q->L, q->J, q->lo, q->hi, p, m, n, v);
+        status = NA_STATUS_LAGGING;
+    } else {
+        for (ptrdiff_t i = 0; i < p; i++) rho[i] = keep[i];
+        for (ptrdiff_t i = 0; i < m; i++) sigma[i] = 0.0;
+        double v_ref[NA_MAX_JOINTS];
+        na_pinv_apply(q->J, q->rdot, m, n, v_ref);
+        for (ptrdiff_t j = 0; j < n; j++) v_ref[j] = na_clip(v_ref[j], q->lo[j], q->hi[j]);
+        status = na_safe_fallback(v_ref, q->L, q->b, q->lo, q->hi, p, n, v) < 0
+                     ? -1
+                     : NA_STATUS_INFEASIBLE;
+        if (status == NA_STATUS_INFEASIBLE && p) {
+            double worst = -INFINITY;
+            for (ptrdiff_t i = 0; i < p; i++) {
+                double lv = -q->b[i];
+                for (ptrdiff_t j = 0; j < n; j++) lv += q->L[i * n + j] * v[j];
+                worst = fmax(worst, lv);
+            }
+            if (worst > 1e-6) status = NA_STATUS_UNSAFE;
+        }
+    }
+    free(keep);
+    return status;
+}
+
+/* ======================================================================================
+ * The controller context: configuration, the arm, the obstacles, bound MjData views, state,
+ * inputs and outputs.  Listed once: P(type, name) a pointer, I(name) an int64, D(name) a
+ * double.  neuroavoid.nets.core builds the matching ctypes structure from na_ctrl_fields().
+ * ====================================================================================== */
+#define NA_CTRL_FIELDS(P, I, D)                                                                \
+    /* configuration */                                                                        \
+    I(n) I(n_links) I(n_obst) I(n_pairs) I(q) I(m_task) I(method) I(reading) I(normalise)      \
+    I(obstacle_velocity) I(joint_limits) I(surface) I(orientation)                             \
+    D(d1) D(d2) D(eps_gpnn) D(eps_idnn) D(step_scale) D(dt) D(feedback_gain)                   \
+    D(hard_threshold) D(hard_escape_speed) D(idnn_tol) D(jl_gain) D(jl_margin)                 \
+    D(blocked_tolerance) D(blocked_time) D(prime_tol) I(prime_steps)                           \
+    /* the arm */                                                                              \
+    P(long long, qpos_adr) P(long long, dof_adr) P(long long, jnt_id) P(long long, jnt_slide)  \
+    I(ee_body) P(double, ee_off) P(double, ee_rot) P(unsigned char, ee_mask)                   \
+    P(long long, end_body) P(double, end_off) P(unsigned char, link_mask) P(double, radii)     \
+    P(double, vel_limits) P(double, q_range) P(unsigned char, q_limited)                       \
+    P(long long, pair_link) P(long long, pair_obst) P(double, a_norms) P(long long, actuator)  \
+    /* the obstacles: polytopes in their frames (body or geom) */                              \
+    P(long long, obst_kind) P(long long, obst_id) P(double, A_local) P(double, e_local)        \
+    P(long long, n_facets)                                                                     \
+    /* views of MjData fields (bound per MjData) */                                            \
+    P(double, qpos) P(double, qvel) P(double, xpos) P(double, xmat) P(double, xanchor)         \
+    P(double, xaxis) P(double, geom_xpos) P(double, geom_xmat) P(double, ctrl)                 \
+    /* inputs of a tick */                                                                     \
+    D(time) P(double, target) I(vel_given) P(double, vel_in)                                   \
+    /* state */                                                                                \
+    I(started) P(double, gw) P(double, gnu) P(double, normal) P(double, rho_pair)              \
+    P(unsigned char, rho_present) P(double, sigma) P(double, last_v) P(long long, off_ticks)   \
+    I(has_last_v) I(has_prev) D(prev_time) P(double, prev_pos) P(double, prev_mat)             \
+    /* outputs */                                                                              \
+    P(double, qdot) I(status) D(idnn_residual) P(double, O) P(double, C) P(double, dist)       \
+    P(double, gpnn_res) I(rows) P(double, L) P(double, b) P(long long, row_pair) P(double, lo) \
+    P(double, hi) P(double, J) P(double, rdot_cmd) P(double, r) P(double, R) P(double, qd)     \
+    P(double, q_now) P(double, seg) P(double, frame_pos) P(double, frame_vel)                  \
+    P(double, point_vel) I(blocked) I(error_index)                                             \
+    D(stage_kinematics) D(stage_gpnn) D(stage_rows) D(stage_idnn)                              \
+    /* work */                                                                                 \
+    P(double, K) P(double, wl) P(double, wh) P(double, pl) P(double, ph) P(double, rn)         \
+    P(double, A_world) P(double, e_world) P(double, frame_rot) P(double, Jc) P(double, rho)    \
+    P(double, dr) P(double, ds) P(double, v)
+
+#define NA_PTR(type, name) type *name;
+#define NA_INT(name) long long name;
+#define NA_DBL(name) double name;
+typedef struct {
+    NA_CTRL_FIELDS(NA_PTR, NA_INT, NA_DBL)
+} na_ctrl;
+
+#define NA_PTR_NAME(type, name) #name ":p "
+#define NA_INT_NAME(name) #name ":i "
+#define NA_DBL_NAME(name) #name ":d "
+NA_EXPORT const char *na_ctrl_fields(void) {
+    return NA_CTRL_FIELDS(NA_PTR_NAME, NA_INT_NAME, NA_DBL_NAME);
+}
+NA_EXPORT long long na_ctrl_size(void) { return (long long)sizeof(na_ctrl); }
+
+/* World point of a body-fixed offset. */
+static void body_point(const na_ctrl *c, long long body, const double *off, double *out) {
+    const double *x = c->xpos + 3 * body, *R = c->xmat + 9 * body;
+    for (int i = 0; i < 3; i++)
+        out[i] = x[i] + R[3 * i] * off[0] + R[3 * i + 1] * off[1] + R[3 * i + 2] * off[2];
+}
+
+/* Translational (and rotational) Jacobian of a world point moved by the joints in mask, built
+ * from joint axes and anchors (hinge: axis x (p - anchor), slide: axis): (3 or 6) x n. */
+static void point_jacobian(const na_ctrl *c, const unsigned char *mask, const double *pt,
+                           double *out, int rot) {
+    long long n = c->n;
+    for (long long i = 0; i < n; i++) {
+        double col[6] = {0, 0, 0, 0, 0, 0};
+        if (mask[i]) {
+            const double *ax = c->xaxis + 3 * c->jnt_id[i];
+            if (c->jnt_slide[i]) {
+                col[0] = ax[0], col[1] = ax[1], col[2] = ax[2];
+            } else {
+                const double *an = c->xanchor + 3 * c->jnt_id[i];
+                double r0 = pt[0] - an[0], r1 = pt[1] - an[1], r2 = pt[2] - an[2];
+                col[0] = ax[1] * r2 - ax[2] * r1;
+                col[1] = ax[2] * r0 - ax[0] * r2;
+                col[2] = ax[0] * r1 - ax[1] * r0;
+                col[3] = ax[0], col[4] = ax[1], col[5] = ax[2];
+            }
+        }
+        for (int r = 0; r < (rot ? 6 : 3); r++) out[r * n + i] = col[r];
+    }
+}
+
+/* Obstacles: world half-spaces from each frame's pose, and the frames' velocities (given, or
+ * finite differences of the poses between ticks: linear, and angular from the rotation). */
+static int obstacles_tick(na_ctrl *c) {
+    long long q = c->q;
+    double dt = c->has_prev ? c->time - c->prev_time : 0.0;
+    for (long long j = 0; j < c->n_obst; j++) {
+        long long id = c->obst_id[j];
+        const double *pos = c->obst_kind[j] == NA_FRAME_GEOM ? c->geom_xpos + 3 * id
+                                                             : c->xpos + 3 * id;
+        const double *R = c->obst_kind[j] == NA_FRAME_GEOM ? c->geom_xmat + 9 * id
+                                                           : c->xmat + 9 * id;
+        for (int i = 0; i < 3; i++) c->frame_pos[3 * j + i] = pos[i];
+        memcpy(c->frame_rot + 9 * j, R, 9 * sizeof(double));
+        for (long long i = 0; i < c->n_facets[j]; i++) {
+            const double *a = c->A_local + 3 * (q * j + i);
+            double *aw = c->A_world + 3 * (q * j + i), e = c->e_local[q * j + i];
+            for (int r = 0; r < 3; r++) {
+                aw[r] = R[3 * r] * a[0] + R[3 * r + 1] * a[1] + R[3 * r + 2] * a[2];
+                e += aw[r] * pos[r];
+            }
+            if (!isfinite(e) || !isfinite(aw[0] + aw[1] + aw[2])) return NA_ERR_NONFINITE;
+            c->e_world[q * j + i] = e;
+        }
+        double *fv = c->frame_vel + 6 * j;
+        if (c->vel_given) {
+            for (int i = 0; i < 3; i++) fv[i] = c->vel_in[3 * j + i], fv[3 + i] = 0.0;
+        } else if (c->has_prev && dt > 0) {
+            const double *pp = c->prev_pos + 3 * j, *pm = c->prev_mat + 9 * j;
+            double D[9]; /* R prev^T: the rotation over the interval, in the world */
+            for (int a = 0; a < 3; a++)
+                for (int b = 0; b < 3; b++)
+                    D[3 * a + b] = R[3 * a] * pm[3 * b] + R[3 * a + 1] * pm[3 * b + 1] +
+                                   R[3 * a + 2] * pm[3 * b + 2];
+            double w[3];
+            rotation_vector(D, w);
+            for (int i = 0; i < 3; i++) fv[i] = (pos[i] - pp[i]) / dt, fv[3 + i] = w[i] / dt;
+        } else {
+            for (int i = 0; i < 6; i++) fv[i] = 0.0;
+        }
+        memcpy(c->prev_pos + 3 * j, pos, 3 * sizeof(double));
+        memcpy(c->prev_mat + 9 * j, R, 9 * sizeof(double));
+    }
+    c->prev_time = c->time;
+    c->has_prev = 1;
+    return NA_ERR_OK;
+}
+
+/* GPNN problem (1) of pair p for this tick. */
+static int gpnn_problem(na_ctrl *c, long long p) {
+    long long q = c->q, k = q + 2, link = c->pair_link[p], ob = c->pair_obst[p];
+    const double *p1 = c->seg + 6 * link, *p2 = p1 + 3;
+    double *K = c->K + 6 * k * p, n2[3], d[2];
+    int have = c->started != 0;
+    int err = segment_planes(p1, p2, c->normal + 3 * p, have, n2, d);
+    if (err) {
+        c->error_index = link;
+        return err;
+    }
+    for (long long i = 0; i < q; i++) {
+        int real = i < c->n_facets[ob];
+        for (int j = 0; j < 3; j++) K[6 * i + j] = real ? c->A_world[3 * (q * ob + i) + j] : 0.0;
+        c->ph[k * p + i] = real ? c->e_world[q * ob + i] : 1.0;
+        c->pl[k * p + i] = -INFINITY;
+    }
+    for (int j = 0; j < 3; j++) {
+        K[6 * q + 3 + j] = c->normal[3 * p + j];
+        K[6 * (q + 1) + 3 + j] = n2[j];
+        c->wl[6 * p + j] = -INFINITY;
+        c->wh[6 * p + j] = INFINITY;
+        c->wl[6 * p + 3 + j] = fmin(p1[j], p2[j]);
+        c->wh[6 * p + 3 + j] = fmax(p1[j], p2[j]);
+    }
+    c->pl[k * p + q] = c->ph[k * p + q] = d[0];
+    c->pl[k * p + q + 1] = c->ph[k * p + q + 1] = d[1];
+    return NA_ERR_OK;
+}
+
+static int gpnn_tick(na_ctrl *c) {
+    long long P = c->n_pairs, k = c->q + 2;
+    for (long long p = 0; p < P; p++) {
+        int err = gpnn_problem(c, p);
+        if (err) return err;
+    }
+    if (!c->started) { /* cold start, then the network runs to its equilibrium */
+        for (long long p = 0; p < P; p++) {
+            const double *s = c->seg + 6 * c->pair_link[p];
+            for (int j = 0; j < 3; j++) {
+                c->gw[6 * p + j] = c->gw[6 * p + 3 + j] = 0.5 * (s[j] + s[3 + j]);
+            }
+            for (long long i = 0; i < k; i++) c->gnu[k * p + i] = 0.0;
+        }
+        for (long long p = 0; p < P; p++) {
+            long long nf = c->n_facets[c->pair_obst[p]];
+            double h = gpnn_h_over_eps(c->a_norms[p], c->step_scale);
+            for (long long steps = 0; steps < c->prime_steps; steps += 500) {
+                double res = gpnn_residual(c->gw + 6 * p, c->gnu + k * p, c->K + 6 * k * p,
+                                           c->wl + 6 * p, c->wh + 6 * p, c->pl + k * p,
+                                           c->ph + k * p, k, nf, c->rn);
+                if (!(res > c->prime_tol)) break;
+                gpnn_steps(c->gw + 6 * p, c->gnu + k * p, c->K + 6 * k * p, c->wl + 6 * p,
+                           c->wh + 6 * p, c->pl + k * p, c->ph + k * p, h, k, nf, 500, c->rn);
+            }
+        }
+        c->started = 1;
+    }
+    for (long long p = 0; p < P; p++) {
+        long long nf = c->n_facets[c->pair_obst[p]];
+        double h = gpnn_h_over_eps(c->a_norms[p], c->step_scale) * c->eps_gpnn;
+        long long n_steps = (long long)ceil(c->dt / h - 1e-9);
+        double cstep = n_steps ? c->dt / (double)n_steps / c->eps_gpnn : 0.0;
+        double *gw = c->gw + 6 * p, *gnu = c->gnu + k * p;
+        const double *K = c->K + 6 * k * p, *wl = c->wl + 6 * p, *wh = c->wh + 6 * p;
+        const double *pl = c->pl + k * p, *ph = c->ph + k * p;
+        gpnn_steps(gw, gnu, K, wl, wh, pl, ph, cstep, k, nf, n_steps, c->rn);
+        c->gpnn_res[p] = gpnn_residual(gw, gnu, K, wl, wh, pl, ph, k, nf, c->rn);
+        double dd = 0.0;
+        for (int j = 0; j < 3; j++) {
+            c->O[3 * p + j] = gw[j];
+            c->C[3 * p + j] = gw[3 + j];
+            dd += (gw[3 + j] - gw[j]) * (gw[3 + j] - gw[j]);
+        }
+        c->dist[p] = sqrt(dd);
+    }
+    return NA_ERR_OK;
+}
+
+static long long rows_tick(na_ctrl *c) {
+    long long n = c->n, rows = 0;
+    if (c->method == NA_METHOD_NONE || c->n_pairs == 0) return 0;
+    double ref[NA_MAX_JOINTS];
+    if (c->reading == NA_READ_MEASURED)
+        memcpy(ref, c->qd, sizeof(double) * (size_t)n);
+    else if (c->reading == NA_READ_NOMINAL)
+        min_norm(c->J, c->rdot_cmd, c->m_task, n, ref);
+    for (long long p = 0; p < c->n_pairs; p++) {
+        long long link = c->pair_link[p], ob = c->pair_obst[p];
+        double radius = c->surface ? c->radii[link] : 0.0;
+        const double *O = c->O + 3 * p, *fv = c->frame_vel + 6 * ob, *fp = c->frame_pos + 3 * ob;
+        double *pv = c->point_vel + 3 * p, rel[3] = {O[0] - fp[0], O[1] - fp[1], O[2] - fp[2]};
+        pv[0] = fv[0] + fv[4] * rel[2] - fv[5] * rel[1]; /* v + w x (O - frame) */
+        pv[1] = fv[1] + fv[5] * rel[0] - fv[3] * rel[2];
+        pv[2] = fv[2] + fv[3] * rel[1] - fv[4] * rel[0];
+        double gap = c->dist[p] - radius;
+        if (!(gap < (c->method == NA_METHOD_SMOOTH ? c->d2 : c->hard_threshold))) continue;
+        point_jacobian(c, c->link_mask + n * link, c->C + 3 * p, c->Jc, 0);
+        if (escape_row(O, c->C + 3 * p, c->Jc, n, (int)c->method, (int)c->reading,
+                       (int)c->normalise, c->d1, c->d2, c->hard_threshold, c->hard_escape_speed,
+                       radius, ref, c->obstacle_velocity ? pv : NULL, c->L + n * rows,
+                       c->b + rows)) {
+            c->row_pair[rows] = p;
+            rows++;
+        }
+    }
+    return rows;
+}
+
+static int idnn_tick(na_ctrl *c) {
+    long long n = c->n, m = c->m_task, rows = c->rows;
+    double norm2 = 0.0;
+    for (long long i = 0; i < rows * n; i++) norm2 += c->L[i] * c->L[i];
+    for (long long i = 0; i < m * n; i++) norm2 += c->J[i] * c->J[i];
+    for (long long i = 0; i < rows; i++)
+        if (!isfinite(c->b[i])) return NA_ERR_NONFINITE;
+    if (!isfinite(norm2)) return NA_ERR_NONFINITE;
+    for (long long i = 0; i < m; i++)
+        if (!isfinite(c->rdot_cmd[i])) return NA_ERR_NONFINITE;
+    for (long long i = 0; i < rows; i++) {
+        long long p = c->row_pair[i];
+        c->rho[i] = c->rho_present[p] ? c->rho_pair[p] : 0.0;
+    }
+    double h = 1.0 / fmax(1.0, norm2);
+    long long n_steps = (long long)ceil(c->dt / (h * c->eps_idnn) - 1e-9);
+    double cstep = n_steps ? c->dt / (double)n_steps / c->eps_idnn : 0.0;
+    idnn_steps(c->rho, c->sigma, c->L, c->b, c->J, c->rdot_cmd, c->lo, c->hi, cstep, rows, m, n,
+               n_steps, c->v, c->dr, c->ds);
+    idnn_output(c->rho, c->sigma, c->L, c->J, c->lo, c->hi, rows, m, n, c->v);
+    na_qp qp = {c->L, c->b, c->J, c->rdot_cmd, c->lo, c->hi, rows, m, n};
+    c->idnn_residual = kkt_residual(&qp, c->rho, c->v);
+    c->status = NA_STATUS_OK;
+    if (c->idnn_residual > c->idnn_tol) {
+        int st = na_recover(&qp, c->rho, c->sigma, c->v);
+        if (st < 0) return NA_ERR_NOMEM;
+        c->status = st;
+    }
+    for (long long p = 0; p < c->n_pairs; p++) c->rho_present[p] = 0;
+    for (long long i = 0; i < rows; i++) {
+        c->rho_pair[c->row_pair[i]] = c->rho[i];
+        c->rho_present[c->row_pair[i]] = 1;
+    }
+    return NA_ERR_OK;
+}
+
+/* One control tick on the bound views (kinematics must be current).  Returns an error code. */
+NA_EXPORT long long na_tick(na_ctrl *c) {
+    long long n = c->n;
+    double c0 = now();
+    for (long long i = 0; i < n; i++) {
+        c->q_now[i] = c->qpos[c->qpos_adr[i]];
+        c->qd[i] = c->qvel[c->dof_adr[i]];
+    }
+    body_point(c, c->ee_body, c->ee_off, c->r);
+    const double *Rb = c->xmat + 9 * c->ee_body;
+    for (int a = 0; a < 3; a++)
+        for (int b = 0; b < 3; b++)
+            c->R[3 * a + b] = Rb[3 * a] * c->ee_rot[b] + Rb[3 * a + 1] * c->ee_rot[3 + b] +
+                              Rb[3 * a + 2] * c->ee_rot[6 + b];
+    point_jacobian(c, c->ee_mask, c->r, c->J, (int)c->orientation);
+    for (long long l = 0; l < c->n_links; l++)
+        for (int e = 0; e < 2; e++)
+            body_point(c, c->end_body[2 * l + e], c->end_off + 6 * l + 3 * e,
+                       c->seg + 6 * l + 3 * e);
+    c->blocked = 0;
+    if (c->has_last_v) {
+        for (long long i = 0; i < n; i++) {
+            double lv = c->last_v[i];
+            int off = fabs(c->qd[i] - lv) > c->blocked_tolerance + 0.2 * fabs(lv);
+            c->off_ticks[i] = off ? c->off_ticks[i] + 1 : 0;
+            if ((double)c->off_ticks[i] * c->dt >= c->blocked_time - 1e-12) c->blocked = 1;
+        }
+    }
+    int err = obstacles_tick(c);
+    if (err) return err;
+    double c1 = now();
+    if (c->n_pairs) {
+        err = gpnn_tick(c);
+        if (err) return err;
+    }
+    double c2 = now();
+    const double *t = c->target; /* r (3), rdot (3), R (9), omega (3) */
+    for (int j = 0; j < 3; j++) c->rdot_cmd[j] = t[3 + j] + c->feedback_gain * (t[j] - c->r[j]);
+    if (c->orientation) {
+        double E[9], e_o[3]; /* R_des R^T */
+        for (int a = 0; a < 3; a++)
+            for (int b = 0; b < 3; b++)
+                E[3 * a + b] = t[6 + 3 * a] * c->R[3 * b] + t[6 + 3 * a + 1] * c->R[3 * b + 1] +
+                               t[6 + 3 * a + 2] * c->R[3 * b + 2];
+        rotation_vector(E, e_o);
+        for (int j = 0; j < 3; j++) c->rdot_cmd[3 + j] = t[15 + j] + c->feedback_gain * e_o[j];
+    }
+    c->rows = rows_tick(c);
+    velocity_box(n, c->q_now, c->vel_limits, c->q_range, c->q_limited, (int)c->joint_limits,
+                 c->jl_gain, c->jl_margin, c->lo, c->hi);
+    double c3 = now();
+    err = idnn_tick(c);
+    if (err) return err;
+    memcpy(c->qdot, c->v, sizeof(double) * (size_t)n);
+    if (c->ctrl)
+        for (long long i = 0; i < n; i++) c->ctrl[c->actuator[i]] = c->v[i];
+    memcpy(c->last_v, c->v, sizeof(double) * (size_t)n);
+    c->has_last_v = 1;
+    double c4 = now();
+    c->stage_kinematics += c1 - c0;
+    c->stage_gpnn += c2 - c1;
+    c->stage_rows += c3 - c2;
+    c->stage_idnn += c4 - c3;
+    return NA_ERR_OK;
+}
+
+/* ======================================================================================
+ * run()'s loop: MuJoCo's control callback runs the tick, the ground truth and the log at every
+ * physics step (the tick at every substeps-th).  The run context is bound per thread.
+ * ====================================================================================== */
+typedef double (*na_geom_distance_fn)(const void *m, const void *d, int g1, int g2,
+                                      double distmax, double *fromto);
+
+#define NA_RUN_FIELDS(P, I, D)                                                                 \
+    P(na_ctrl, ctrl) P(void, fn_geom_distance) I(substeps) I(n_ticks) I(step) I(done)          \
+    I(stop) I(error) D(error_time) D(timestep) P(double, mocap_pos) P(long long, mocap_id)     \
+    P(double, frames) P(double, vels) P(double, task) P(int, warn_number)                \
+    I(warn_stride) P(long long, fatal_warning) P(long long, warning_seen)                      \
+    P(long long, probe_geom) P(double, probe_radius) P(long long, coll_start)                  \
+    P(long long, coll_geom) P(long long, arm_geom) I(n_arm_geoms) P(long long, obst_geom)      \
+    I(contact_steps) I(touching) I(touched) D(last_exit) I(full)                               \
+    P(double, log_t) P(double, log_q) P(double, log_qdot_cmd) P(double, log_qdot)              \
+    P(double, log_r_des) P(double, log_r) P(double, log_rdot_des) P(double, log_rdot)          \
+    P(double, log_orientation_error) P(double, log_obstacle_pos)                               \
+    P(double, log_gpnn_distance) P(double, log_gpnn_residual) P(double, log_segment_distance)  \
+    P(double, log_clearance) P(long long, log_contacts) P(long long, log_contact_geom)         \
+    P(double, log_objective) P(double, log_idnn_residual) P(long long, log_status)             \
+    P(unsigned char, log_blocked) P(long long, log_active_rows) P(double, log_tick_s)          \
+    P(double, log_physics_s) P(double, log_truth_s)                                            \
+    P(double, log_J) P(double, log_rdot_cmd) P(double, log_L) P(double, log_b)                 \
+    P(long long, log_row_pair) P(double, log_lo) P(double, log_hi) P(double, log_O)            \
+    P(double, log_C) P(double, log_point_vel)
+
+typedef struct {
+    NA_RUN_FIELDS(NA_PTR, NA_INT, NA_DBL)
+} na_run;
+
+NA_EXPORT const char *na_run_fields(void) {
+    return NA_RUN_FIELDS(NA_PTR_NAME, NA_INT_NAME, NA_DBL_NAME);
+}
+NA_EXPORT long long na_run_size(void) { return (long long)sizeof(na_run); }
+
+static _Thread_local na_run *na_current;
+NA_EXPORT void na_bind(na_run *r) { na_current = r; }
+
+enum { NA_STOP_NONE = 0, NA_STOP_WARNING = 1, NA_STOP_ERROR = 2, NA_STOP_DONE = 3 };
+
+/* Arm-obstacle contacts at the current state, from distances (whatever the collision
+ * filtering): penetrating (arm geom, obstacle geom) pairs. */
+static void contacts_now(na_run *r, const void *m, const void *d, long long *hits,
+                         long long *first) {
+    na_geom_distance_fn dist = (na_geom_distance_fn)r->fn_geom_distance;
+    na_ctrl *c = r->ctrl;
+    *hits = 0, *first = -1;
+    for (long long g = 0; g < r->n_arm_geoms; g++)
+        for (long long j = 0; j < c->n_obst; j++)
+            if (dist(m, d, (int)r->obst_geom[j], (int)r->arm_geom[g], 0.0, NULL) < 0) {
+                if (*first < 0) *first = r->arm_geom[g];
+                (*hits)++;
+            }
+}
+
+static void truth_and_log(na_run *r, const void *m, const void *d, long long k) {
+    na_ctrl *c = r->ctrl;
+    na_geom_distance_fn dist = (na_geom_distance_fn)r->fn_geom_distance;
+    long long n = c->n, no = c->n_obst, P = c->n_pairs, nl = c->n_links, mt = c->m_task;
+    const double *task = r->task + 18 * k;
+    r->log_t[k] = (double)k * c->dt;
+    double objective = 0.0;
+    for (long long i = 0; i < n; i++) {
+        r->log_q[n * k + i] = c->q_now[i];
+        r->log_qdot_cmd[n * k + i] = c->qdot[i];
+        r->log_qdot[n * k + i] = c->qd[i];
+        objective += c->qdot[i] * c->qdot[i];
+    }
+    for (int j = 0; j < 3; j++) {
+        r->log_r_des[3 * k + j] = task[j];
+        r->log_rdot_des[3 * k + j] = task[3 + j];
+        r->log_r[3 * k + j] = c->r[j];
+        double s = 0.0;
+        for (long long i = 0; i < n; i++) s += c->J[j * n + i] * c->qd[i];
+        r->log_rdot[3 * k + j] = s;
+    }
+    const double *Rd = task + 6, *R = c->R;
+    double M[9]; /* Rd^T R; the angle as atan2(sin, cos) */
+    for (int a = 0; a < 3; a++)
+        for (int b = 0; b < 3; b++)
+            M[3 * a + b] = Rd[a] * R[b] + Rd[3 + a] * R[3 + b] + Rd[6 + a] * R[6 + b];
+    double s0 = M[7] - M[5], s1 = M[2] - M[6], s2 = M[3] - M[1];
+    r->log_orientation_error[k] =
+        atan2(sqrt(s0 * s0 + s1 * s1 + s2 * s2), M[0] + M[4] + M[8] - 1.0);
+    memcpy(r->log_obstacle_pos + 3 * no * k, c->frame_pos, sizeof(double) * (size_t)(3 * no));
+    for (long long p = 0; p < P; p++) {
+        r->log_gpnn_distance[P * k + p] = c->dist[p];
+        r->log_gpnn_residual[P * k + p] = c->gpnn_res[p];
+    }
+    for (long long l = 0; l < nl; l++)
+        for (long long j = 0; j < no; j++) {
+            int og = (int)r->obst_geom[j], probe = (int)r->probe_geom[l];
+            double dp = dist(m, d, og, probe, 10.0, NULL), clear = INFINITY;
+            for (long long g = r->coll_start[l]; g < r->coll_start[l + 1]; g++) {
+                int cg = (int)r->coll_geom[g];
+                clear = fmin(clear, cg == probe ? dp : dist(m, d, og, cg, 10.0, NULL));
+            }
+            r->log_segment_distance[no * nl * k + no * l + j] = fmax(0.0, dp + r->probe_radius[l]);
+            r->log_clearance[no * nl * k + no * l + j] = clear;
+        }
+    r->log_objective[k] = 0.5 * objective;
+    r->log_idnn_residual[k] = c->idnn_residual;
+    r->log_status[k] = c->status;
+    r->log_blocked[k] = (unsigned char)c->blocked;
+    r->log_active_rows[k] = c->rows;
+    if (r->full) {
+        memcpy(r->log_J + mt * n * k, c->J, sizeof(double) * (size_t)(mt * n));
+        memcpy(r->log_rdot_cmd + mt * k, c->rdot_cmd, sizeof(double) * (size_t)mt);
+        memcpy(r->log_lo + n * k, c->lo, sizeof(double) * (size_t)n);
+        memcpy(r->log_hi + n * k, c->hi, sizeof(double) * (size_t)n);
+        memcpy(r->log_O + 3 * P * k, c->O, sizeof(double) * (size_t)(3 * P));
+        memcpy(r->log_C + 3 * P * k, c->C, sizeof(double) * (size_t)(3 * P));
+        memcpy(r->log_point_vel + 3 * P * k, c->point_vel, sizeof(double) * (size_t)(3 * P));
+        for (long long i = 0; i < P; i++) {
+            int here = i < c->rows;
+            for (long long j = 0; j < n; j++)
+                r->log_L[(P * k + i) * n + j] = here ? c->L[i * n + j] : 0.0;
+            r->log_b[P * k + i] = here ? c->b[i] : NAN;
+            r->log_row_pair[P * k + i] = here ? c->row_pair[i] : -1;
+        }
+    }
+}
+
+/* mjcb_control: called by mj_step after the kinematics of the current state. */
+NA_EXPORT void na_control(const void *m, void *d) {
+    na_run *r = na_current;
+    if (!r || r->stop) return;
+    double entry = now();
+    long long S = r->substeps, j = r->step, k = j / S;
+    if (j > 0) r->log_physics_s[(j - 1) / S] += entry - r->last_exit;
+    for (int i = 0; i < 4; i++) {
+        long long count = r->warn_number[r->warn_stride * r->fatal_warning[i]];
+        if (count > r->warning_seen[i]) {
+            r->error_time = (double)j * r->timestep;
+            r->error = i;
+            r->stop = NA_STOP_WARNING;
+            return;
+        }
+    }
+    if (k >= r->n_ticks) {
+        r->stop = NA_STOP_DONE;
+        return;
+    }
+    na_ctrl *c = r->ctrl;
+    if (j % S == 0) {
+        c->time = (double)k * c->dt;
+        memcpy(c->target, r->task + 18 * k, 18 * sizeof(double));
+        c->vel_in = r->vels + 3 * c->n_obst * k;
+        double t0 = now();
+        long long err = na_tick(c);
+        if (err) {
+            r->error = err;
+            r->stop = NA_STOP_ERROR;
+            return;
+        }
+        double t1 = now();
+        truth_and_log(r, m, d, k);
+        r->log_tick_s[k] = t1 - t0;
+        r->log_truth_s[k] = now() - t1;
+        r->touching = 0, r->touched = -1;
+        r->done = k + 1;
+    }
+    long long hits, first;
+    contacts_now(r, m, d, &hits, &first);
+    if (hits > r->touching) r->touching = hits, r->touched = first;
+    r->contact_steps += hits > 0;
+    r->log_contacts[k] = r->touching;
+    r->log_contact_geom[k] = r->touched;
+    /* The obstacles' poses for the next physics step. */
+    const double *f = r->frames + 3 * c->n_obst * (j + 1);
+    for (long long o = 0; o < c->n_obst; o++)
+        if (r->mocap_id[o] >= 0) memcpy(r->mocap_pos + 3 * r->mocap_id[o], f + 3 * o, 24);
+    r->step = j + 1;
+    r->last_exit = now();
+}
+
+/* ======================================================================================
+ * Kernels for the tests: each concept on its own, against its numpy reference.
+ * ====================================================================================== */
+NA_EXPORT void na_k_gpnn_steps(double *w, double *nu, const double *K, const double *wl,
+                               const double *wh, const double *pl, const double *ph,
+                               const double *c, long long P, long long k, long long nf,
+                               long long n_steps, double *res) {
+    double *rn = (double *)malloc(sizeof(double) * (size_t)k);
+    if (!rn) return;
+    for (long long p = 0; p < P; p++) {
+        gpnn_steps(w + 6 * p, nu + k * p, K + 6 * k * p, wl + 6 * p, wh + 6 * p, pl + k * p,
+                   ph + k * p, c[p], k, nf, n_steps, rn);
+        res[p] = gpnn_residual(w + 6 * p, nu + k * p, K + 6 * k * p, wl + 6 * p, wh + 6 * p,
+                               pl + k * p, ph + k * p, k, nf, rn);
+    }
+    free(rn);
+}
+
+NA_EXPORT long long na_k_segment_planes(const double *p1, const double *p2, double *n1,
+                                        long long have_normal, double *n2, double *d) {
+    return segment_planes(p1, p2, n1, (int)have_normal, n2, d);
+}
+
+NA_EXPORT void na_k_smoothing(const double *d, long long count, double d1, double d2,
+                              double *out) {
+    for (long long i = 0; i < count; i++) out[i] = smooth_s(d[i], d1, d2);
+}
+
+NA_EXPORT long long na_k_escape_row(const double *O, const double *C, const double *Jc,
+                                    long long n, long long method, long long reading,
+                                    long long normalise, double d1, double d2, double hard_th,
+                                    double hard_speed, double radius, const double *ref,
+                                    const double *vo, double *row, double *b) {
+    return escape_row(O, C, Jc, n, (int)method, (int)reading, (int)normalise, d1, d2, hard_th,
+                      hard_speed, radius, ref, vo, row, b);
+}
+
+NA_EXPORT void na_k_velocity_box(long long n, const double *q, const double *vel_limits,
+                                 const double *q_range, const unsigned char *q_limited,
+                                 long long joint_limits, double k, double a, double *lo,
+                                 double *hi) {
+    velocity_box(n, q, vel_limits, q_range, q_limited, (int)joint_limits, k, a, lo, hi);
+}
+
+NA_EXPORT void na_k_min_norm(const double *J, const double *y, long long m, long long n,
+                             double *out) {
+    min_norm(J, y, m, n, out);
+}
+
+NA_EXPORT void na_k_rotation_vector(const double *mat, double *out) { rotation_vector(mat, out); }
+
+NA_EXPORT void na_k_idnn_steps(double *rho, double *sigma, const double *L, const double *b,
+                               const double *J, const double *rdot, const double *lo,
+                               const double *hi, double c, long long p, long long m, long long n,
+                               long long n_steps, double *v) {
+    double dr[256], ds[8];
+    if (p > 256 || m > 6) return;
+    idnn_steps(rho, sigma, L, b, J, rdot, lo, hi, c, p, m, n, n_steps, v, dr, ds);
+    idnn_output(rho, sigma, L, J, lo, hi, p, m, n, v);
+}
+
+NA_EXPORT double na_k_kkt_residual(const double *L, const double *b, const double *J,
+                                   const double *rdot, const double *lo, const double *hi,
+                                   long long p, long long m, long long n, const double *rho,
+                                   const double *v) {
+    na_qp q = {L, b, J, rdot, lo, hi, p, m, n};
+    return kkt_residual(&q, rho, v);
+}
+
+NA_EXPORT long long na_k_recover(const double *L, const double *b, const double *J,
+                                 const double *rdot, const double *lo, const double *hi,
+                                 long long p, long long m, long long n, double *rho,
+                                 double *sigma, double *v) {
+    na_qp q = {L, b, J, rdot, lo, hi, p, m, n};
+    return na_recover(&q, rho, sigma, v);
+}
+
+/* Batched Euler steps of the IDNN (B problems of the same shape), for the numpy-facing
+ * networks of neuroavoid.idnn (verification and scripts). */
+NA_EXPORT long long na_k_idnn_euler(double *rho, double *sig, const double *L, const double *bv,
+                                    const double *J, const double *rd, const double *lo,
+                                    const double *hi, const double *c, long long B, long long p,
+                                    long long m, long long n, long long n_steps) {
+    double *buf = (double *)malloc(sizeof(double) * (size_t)(n + p + m + 3));
+    if (!buf) return -1;
+    double *v = buf, *dr = v + n + 1, *ds = dr + p + 1;
+    for (long long q = 0; q < B; q++)
+        idnn_steps(rho + p * q, sig + m * q, L + p * n * q, bv + p * q, J + m * n * q, rd + m * q,
+                   lo + n * q, hi + n * q, c[q], p, m, n, n_steps, v, dr, ds);
+    free(buf);
+    return 0;
+}

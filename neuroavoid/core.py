@@ -1,0 +1,241 @@
+"""The compiled core (``neuroavoid/_core.c``): its library, its structures and its constants.
+
+The core is a required part of the package (built at install; a C compiler is needed).  It is
+loaded with ctypes and reads no MuJoCo struct: the controller's context points into views of
+``MjData`` fields that :class:`neuroavoid.Controller` binds.  The one MuJoCo function it calls,
+in run()'s ground truth, is ``mj_geomDistance``, looked up in the library that MuJoCo's Python
+bindings loaded (:func:`mujoco_function`).
+
+:data:`CONSTANTS` (methods, readings, statuses, error codes, limits) is read from the library,
+so Python and C share one definition.  :data:`kernels` exposes each concept's C function for the
+tests, which compare it with its numpy reference.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib.util
+from types import SimpleNamespace
+from typing import Any
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from neuroavoid.errors import NeuroavoidError
+
+__all__ = ["LIB", "CONSTANTS", "Ctrl", "Run", "STATUSES", "address", "mujoco_function", "kernels"]
+
+
+def _load() -> ctypes.CDLL:
+    spec = importlib.util.find_spec("neuroavoid._core")
+    if spec is None or spec.origin is None:
+        raise NeuroavoidError(
+            "the compiled core neuroavoid._core is missing: the package was installed without "
+            "building its C code. Reinstall it where a C compiler is found (pip install .; on "
+            "Debian/Ubuntu: apt-get install gcc)"
+        )
+    return ctypes.CDLL(spec.origin)
+
+
+LIB = _load()
+LIB.na_constants.restype = ctypes.c_char_p
+CONSTANTS: dict[str, int] = {
+    name: int(value)
+    for name, value in (item.split("=") for item in LIB.na_constants().decode().split())
+}
+LIB.na_contact_distance.restype = ctypes.c_double
+CONTACT_DISTANCE = float(LIB.na_contact_distance())
+STATUSES = ("ok", "lagging", "infeasible", "unsafe")
+assert [CONSTANTS[f"STATUS_{s.upper()}"] for s in STATUSES] == [0, 1, 2, 3]
+
+_KINDS = {"p": ctypes.c_void_p, "i": ctypes.c_longlong, "d": ctypes.c_double}
+
+
+def _structure(name: str, fields_fn: str, size_fn: str) -> type[ctypes.Structure]:
+    getattr(LIB, fields_fn).restype = ctypes.c_char_p
+    getattr(LIB, size_fn).restype = ctypes.c_longlong
+    text = getattr(LIB, fields_fn)().decode()
+    fields = [(f, _KINDS[k]) for f, k in (item.split(":") for item in text.split())]
+    cls = type(name, (ctypes.Structure,), {"_fields_": fields})
+    if ctypes.sizeof(cls) != getattr(LIB, size_fn)():
+        raise NeuroavoidError(f"neuroavoid._core's {name} layout does not match; reinstall")
+    return cls
+
+
+Ctrl = _structure("Ctrl", "na_ctrl_fields", "na_ctrl_size")
+Run = _structure("Run", "na_run_fields", "na_run_size")
+
+LIB.na_tick.restype = ctypes.c_longlong
+LIB.na_tick.argtypes = [ctypes.c_void_p]
+LIB.na_bind.restype = None
+LIB.na_bind.argtypes = [ctypes.c_void_p]
+CONTROL_CALLBACK = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
+#: MuJoCo's control callback of run() (``mujoco.set_mjcb_control`` takes it as a C pointer).
+na_control = CONTROL_CALLBACK(("na_control", LIB))
+
+
+def address(array: NDArray[Any]) -> int:
+    """The data pointer of a C-contiguous array (refused otherwise)."""
+    if not array.flags.c_contiguous:
+        raise NeuroavoidError("internal: an array handed to the core is not contiguous")
+    return int(array.ctypes.data)
+
+
+def mujoco_function(name: str) -> int:
+    """Address of a MuJoCo C function, looked up through the bindings' own extension module
+    (its dependency is the libmujoco the process runs)."""
+    lib = ctypes.CDLL(mujoco._functions.__file__)
+    try:
+        return int(ctypes.cast(getattr(lib, name), ctypes.c_void_p).value or 0)
+    except AttributeError as exc:
+        raise NeuroavoidError(
+            f"MuJoCo {mujoco.__version__} does not export {name}; neuroavoid needs it"
+        ) from exc
+
+
+# ---- kernels for the tests ----------------------------------------------------------------
+
+_D = ctypes.c_double
+_L = ctypes.c_longlong
+_P = ctypes.c_void_p
+
+
+def _f64(a) -> NDArray[np.float64]:
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def _proto(name: str, restype, *argtypes):
+    fn = getattr(LIB, name)
+    fn.restype, fn.argtypes = restype, list(argtypes)
+    return fn
+
+
+_gpnn_steps = _proto("na_k_gpnn_steps", None, *[_P] * 8, _L, _L, _L, _L, _P)
+_segment_planes = _proto("na_k_segment_planes", _L, _P, _P, _P, _L, _P, _P)
+_smoothing = _proto("na_k_smoothing", None, _P, _L, _D, _D, _P)
+_escape_row = _proto(
+    "na_k_escape_row", _L, _P, _P, _P, _L, _L, _L, _L, _D, _D, _D, _D, _D, _P, _P, _P, _P
+)
+_velocity_box = _proto("na_k_velocity_box", None, _L, _P, _P, _P, _P, _L, _D, _D, _P, _P)
+_min_norm = _proto("na_k_min_norm", None, _P, _P, _L, _L, _P)
+_rotation_vector = _proto("na_k_rotation_vector", None, _P, _P)
+_idnn_steps = _proto("na_k_idnn_steps", None, *[_P] * 8, _D, _L, _L, _L, _L, _P)
+_kkt = _proto("na_k_kkt_residual", _D, *[_P] * 6, _L, _L, _L, _P, _P)
+_recover = _proto("na_k_recover", _L, *[_P] * 6, _L, _L, _L, _P, _P, _P)
+
+
+def _ptr(a: NDArray[Any] | None) -> int | None:
+    return None if a is None else address(a)
+
+
+def gpnn_steps(w, nu, K, wl, wh, pl, ph, c, n_facets, n_steps):
+    """Euler steps of P pairs in place; returns the residual per pair (P,)."""
+    P, k = nu.shape
+    res = np.zeros(P)
+    args = [_f64(x) for x in (K, wl, wh, pl, ph, c)]
+    _gpnn_steps(address(w), address(nu), *map(address, args), P, k, n_facets, n_steps,
+                address(res))  # fmt: skip
+    return res
+
+
+def segment_planes(p1, p2, normal=None):
+    """(code, n1, n2, d): the two planes through a segment (carrying ``normal`` if given)."""
+    n1 = np.zeros(3) if normal is None else _f64(normal).copy()
+    n2, d = np.zeros(3), np.zeros(2)
+    code = _segment_planes(
+        address(_f64(p1)), address(_f64(p2)), address(n1), normal is not None, address(n2),
+        address(d),
+    )  # fmt: skip
+    return int(code), n1, n2, d
+
+
+def smoothing(d, d1, d2):
+    d = _f64(d).ravel()
+    out = np.zeros_like(d)
+    _smoothing(address(d), len(d), d1, d2, address(out))
+    return out
+
+
+def escape_row(O, C, Jc, method, reading, normalise, d1, d2, hard_th, hard_speed, radius,
+               ref=None, vo=None):  # fmt: skip
+    """(row or None, b) for one pair."""
+    Jc = _f64(Jc)
+    n = Jc.shape[1]
+    row, b = np.zeros(n), np.zeros(1)
+    ref_a = _f64(ref) if ref is not None else np.zeros(n)
+    vo_a = _f64(vo) if vo is not None else None
+    kept = _escape_row(
+        address(_f64(O)), address(_f64(C)), address(Jc), n, method, reading, int(normalise),
+        d1, d2, hard_th, hard_speed, radius, address(ref_a), _ptr(vo_a), address(row),
+        address(b),
+    )  # fmt: skip
+    return (row, float(b[0])) if kept else (None, float("nan"))
+
+
+def velocity_box(q, vel_limits, q_range, q_limited, joint_limits, k, a):
+    q = _f64(q)
+    n = len(q)
+    lo, hi = np.zeros(n), np.zeros(n)
+    lim = np.ascontiguousarray(q_limited, dtype=np.uint8)
+    _velocity_box(n, address(q), address(_f64(vel_limits)), address(_f64(q_range)),
+                  address(lim), int(joint_limits), k, a, address(lo), address(hi))  # fmt: skip
+    return lo, hi
+
+
+def min_norm(J, y):
+    J = _f64(J)
+    out = np.zeros(J.shape[1])
+    _min_norm(address(J), address(_f64(y)), J.shape[0], J.shape[1], address(out))
+    return out
+
+
+def rotation_vector(R):
+    out = np.zeros(3)
+    _rotation_vector(address(_f64(R).reshape(9)), address(out))
+    return out
+
+
+def idnn_steps(rho, sigma, L, b, J, rdot, lo, hi, c, n_steps):
+    """Euler steps in place; returns the output v."""
+    J, L = _f64(J), _f64(L).reshape(-1, np.shape(J)[1])
+    v = np.zeros(J.shape[1])
+    _idnn_steps(address(rho), address(sigma), address(L), address(_f64(b)), address(J),
+                address(_f64(rdot)), address(_f64(lo)), address(_f64(hi)), c, L.shape[0],
+                J.shape[0], J.shape[1], n_steps, address(v))  # fmt: skip
+    return v
+
+
+def kkt_residual(L, b, J, rdot, lo, hi, rho, v):
+    J, L = _f64(J), _f64(L).reshape(-1, np.shape(J)[1])
+    return float(
+        _kkt(address(L), address(_f64(b)), address(J), address(_f64(rdot)), address(_f64(lo)),
+             address(_f64(hi)), L.shape[0], J.shape[0], J.shape[1], address(_f64(rho)),
+             address(_f64(v)))  # fmt: skip
+    )
+
+
+def recover(L, b, J, rdot, lo, hi, rho, sigma):
+    """The slow path; returns (status name, v); rho and sigma updated in place."""
+    J, L = _f64(J), _f64(L).reshape(-1, np.shape(J)[1])
+    v = np.zeros(J.shape[1])
+    st = _recover(address(L), address(_f64(b)), address(J), address(_f64(rdot)),
+                  address(_f64(lo)), address(_f64(hi)), L.shape[0], J.shape[0], J.shape[1],
+                  address(rho), address(sigma), address(v))  # fmt: skip
+    if st < 0:
+        raise MemoryError("the core's slow path could not allocate its work arrays")
+    return STATUSES[int(st)], v
+
+
+kernels = SimpleNamespace(
+    gpnn_steps=gpnn_steps,
+    segment_planes=segment_planes,
+    smoothing=smoothing,
+    escape_row=escape_row,
+    velocity_box=velocity_box,
+    min_norm=min_norm,
+    rotation_vector=rotation_vector,
+    idnn_steps=idnn_steps,
+    kkt_residual=kkt_residual,
+    recover=recover,
+)

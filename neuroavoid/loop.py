@@ -1,0 +1,261 @@
+"""run()'s loop: physics steps in Python, the controller tick, ground truth and log in C.
+
+``mj_step`` is called from Python; inside it, after the kinematics of the current state,
+MuJoCo calls its control callback, which is ``neuroavoid/_core.c``'s ``na_control``: every
+``substeps``-th physics step the controller tick (the same ``na_tick`` that
+:meth:`neuroavoid.Controller.step` runs), the ground truth at the state the controller saw
+(``mj_geomDistance`` per link and obstacle), the log; at every physics step the arm-obstacle
+contacts (penetrating geom pairs, from distances, whatever the model's collision filtering)
+and the obstacles' poses for the next step.  MuJoCo's fatal warnings stop the run and keep the
+ticks before them; so does an error inside MuJoCo.
+
+The control callback is global in MuJoCo; it is installed for the duration of a run (runs in
+several threads share it: each thread's run is bound to its own context) and the previous one
+is restored afterwards.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from neuroavoid import core
+from neuroavoid.divergence import FATAL_INDEX, mujoco_error, new_warning, warning_counts
+
+__all__ = ["LOG_FULL_KEYS", "new_log", "control_callback", "run_loop", "task_table"]
+
+#: Per-tick arrays that ``log="full"`` adds: what an outsider needs to rebuild problem (8).
+LOG_FULL_KEYS = ("J", "rdot_cmd", "L", "b", "row_pair", "lo", "hi", "O", "C", "point_vel")
+
+_lock = threading.Lock()
+_users = 0
+_previous: Any = None
+
+
+@contextmanager
+def control_callback(callback: Any) -> Iterator[None]:
+    """Install MuJoCo's control callback for a run; restore the previous one after the last
+    concurrent run ends."""
+    global _users, _previous
+    with _lock:
+        current = mujoco.get_mjcb_control()
+        if _users and current is not callback:
+            raise RuntimeError("another run with a different control callback is in progress")
+        if _users == 0:
+            _previous = current
+            mujoco.set_mjcb_control(callback)
+        _users += 1
+    try:
+        yield
+    finally:
+        with _lock:
+            _users -= 1
+            if _users == 0:
+                mujoco.set_mjcb_control(_previous)
+                _previous = None
+
+
+def new_log(n_ticks: int, n: int, p: int, n_obst: int, m_task: int, full: bool):
+    """The per-tick log arrays every loop fills."""
+    P = p * n_obst
+    log: dict[str, NDArray[Any]] = {
+        "t": np.zeros(n_ticks),
+        "q": np.zeros((n_ticks, n)),
+        "qdot_cmd": np.zeros((n_ticks, n)),
+        "qdot": np.zeros((n_ticks, n)),
+        "r_des": np.zeros((n_ticks, 3)),
+        "r": np.zeros((n_ticks, 3)),
+        "rdot_des": np.zeros((n_ticks, 3)),
+        "rdot": np.zeros((n_ticks, 3)),
+        "orientation_error": np.zeros(n_ticks),
+        "obstacle_pos": np.zeros((n_ticks, n_obst, 3)),
+        "gpnn_distance": np.full((n_ticks, p, n_obst), np.nan),
+        "gpnn_residual": np.full((n_ticks, p, n_obst), np.nan),
+        "segment_distance": np.zeros((n_ticks, p, n_obst)),
+        "clearance": np.zeros((n_ticks, p, n_obst)),
+        "contacts": np.zeros(n_ticks, dtype=np.int64),
+        "contact_geom": np.full(n_ticks, -1, dtype=np.int64),
+        "objective": np.zeros(n_ticks),
+        "idnn_residual": np.zeros(n_ticks),
+        "status": np.zeros(n_ticks, dtype=np.int64),
+        "blocked": np.zeros(n_ticks, dtype=np.uint8),
+        "active_rows": np.zeros(n_ticks, dtype=np.int64),
+        "tick_s": np.zeros(n_ticks),
+        "physics_s": np.zeros(n_ticks),
+        "truth_s": np.zeros(n_ticks),
+    }
+    if full:
+        log |= {
+            "J": np.zeros((n_ticks, m_task, n)),
+            "rdot_cmd": np.zeros((n_ticks, m_task)),
+            "L": np.zeros((n_ticks, P, n)),
+            "b": np.full((n_ticks, P), np.nan),
+            "row_pair": np.full((n_ticks, P), -1, dtype=np.int64),
+            "lo": np.zeros((n_ticks, n)),
+            "hi": np.zeros((n_ticks, n)),
+            "O": np.zeros((n_ticks, P, 3)),
+            "C": np.zeros((n_ticks, P, 3)),
+            "point_vel": np.zeros((n_ticks, P, 3)),
+        }
+    return log
+
+
+def task_table(reference, R0: NDArray[np.float64], n_ticks: int) -> NDArray[np.float64]:
+    """Per tick: r (3), rdot (3), R (9), omega (3) of the task (``Scenario.reference_table``)."""
+    r_des, rdot_des, R_table, w_table = reference
+    table = np.zeros((n_ticks, 18))
+    table[:, 0:3], table[:, 3:6] = r_des, rdot_des
+    table[:, 6:15] = R0.ravel() if R_table is None else np.asarray(R_table).reshape(-1, 9)
+    if w_table is not None:
+        table[:, 15:18] = w_table
+    return table
+
+
+def _truth_geoms(sim) -> dict[str, Any]:
+    """Probe and collision geoms per link, and every colliding geom the arm moves."""
+    from neuroavoid.external import moving_bodies
+
+    model = sim.model
+    moving = set(moving_bodies(model, sim.arm.joint_ids))
+    arm_geoms = [
+        g
+        for g in range(model.ngeom)
+        if int(model.geom_bodyid[g]) in moving
+        and (model.geom_contype[g] or model.geom_conaffinity[g])
+        and g not in sim.obstacle_geoms
+    ]
+    coll = [g for geoms in sim.link_collision for g in geoms]
+    return {
+        "probe_geom": np.array([g for g, _ in sim.link_probes], dtype=np.int64),
+        "probe_radius": np.array([r for _, r in sim.link_probes]),
+        "coll_start": np.cumsum([0] + [len(g) for g in sim.link_collision]).astype(np.int64),
+        "coll_geom": np.array(coll or [0], dtype=np.int64),
+        "arm_geom": np.array(arm_geoms or [0], dtype=np.int64),
+        "n_arm_geoms": len(arm_geoms),
+    }
+
+
+def run_loop(sim, log, table, frames, vels, progress: Callable[[int], None] | None):
+    """Run the scenario's ticks with the compiled callback.
+
+    Args:
+        sim: the built simulation (its controller writes the velocity actuators).
+        log: :func:`new_log`'s arrays (filled in place).
+        table: :func:`task_table` (n_ticks, 18).
+        frames: obstacle frame positions per physics step, (n_steps + 1, n_obst, 3).
+        vels: obstacle frame velocities per tick, (n_ticks, n_obst, 3).
+        progress: called with the ticks done, every 200 ticks.
+
+    Returns:
+        (ticks done, contact steps, seconds per stage, physics error or None, interrupted)
+    """
+    model, data, ctrl = sim.model, sim.data, sim.controller
+    n_ticks = len(log["t"])
+    substeps = int(round(ctrl.config.control_period / model.opt.timestep))
+    keep: list[NDArray[Any]] = []
+    r = core.Run()
+
+    def put(name: str, values, dtype=np.float64) -> None:
+        a = np.ascontiguousarray(values, dtype=dtype)
+        if a.size == 0:
+            a = np.zeros(1, dtype=dtype)
+        keep.append(a)
+        setattr(r, name, core.address(a))
+
+    ctrl.bind(data)
+    r.ctrl = ctypes.addressof(ctrl.context)
+    r.fn_geom_distance = core.mujoco_function("mj_geomDistance")
+    r.substeps, r.n_ticks, r.timestep = substeps, n_ticks, model.opt.timestep
+    r.mocap_pos = core.address(data.mocap_pos) if data.mocap_pos.size else None
+    put("mocap_id", sim.mocap_ids, np.int64)
+    put("frames", frames)
+    put("vels", vels)
+    put("task", table)
+    warn = data.warning.number
+    r.warn_number, r.warn_stride = warn.ctypes.data, warn.strides[0] // warn.itemsize
+    seen = warning_counts(data)
+    put("fatal_warning", FATAL_INDEX, np.int64)
+    put("warning_seen", seen, np.int64)
+    for name, value in _truth_geoms(sim).items():
+        if isinstance(value, int):
+            setattr(r, name, value)
+        else:
+            put(name, value, value.dtype)
+    put("obst_geom", sim.obstacle_geoms, np.int64)
+    r.full = int("J" in log)
+    for key, value in log.items():
+        if hasattr(r, f"log_{key}"):
+            setattr(r, f"log_{key}", core.address(value))
+    if len(sim.mocap_ids):
+        ids = np.asarray(sim.mocap_ids)
+        data.mocap_pos[ids[ids >= 0]] = frames[0][ids >= 0]
+    physics_error, interrupted = None, False
+    core.LIB.na_bind(ctypes.addressof(r))
+    try:
+        with control_callback(core.na_control):
+            physics_error, interrupted = _drive(model, data, n_ticks * substeps, substeps, r,
+                                                progress)  # fmt: skip
+    finally:
+        core.LIB.na_bind(None)
+    if r.stop == 1:  # a fatal warning
+        physics_error = new_warning(data, seen.copy(), r.error_time)
+    elif r.stop == 2:
+        raise ctrl.error(int(r.error), r.done * ctrl.config.control_period)
+    elif physics_error is None and r.done == n_ticks:
+        physics_error = new_warning(data, seen.copy(), n_ticks * ctrl.config.control_period)
+    c = ctrl.context
+    stage_s = {
+        "kinematics": c.stage_kinematics,
+        "gpnn": c.stage_gpnn,
+        "rows": c.stage_rows,
+        "idnn": c.stage_idnn,
+    }
+    return int(r.done), int(r.contact_steps), stage_s, physics_error, interrupted
+
+
+def _drive(model, data, n_steps: int, substeps: int, state, progress):
+    """``mj_step`` until ``n_steps`` or the callback's state says stop.  Returns (MuJoCo error
+    message or None, interrupted)."""
+    next_report = 200 * substeps
+    try:
+        for j in range(n_steps):
+            mujoco.mj_step(model, data)
+            if state.stop:
+                break
+            if progress is not None and j + 1 >= next_report:
+                progress(int(state.done))
+                next_report += 200 * substeps
+    except KeyboardInterrupt:
+        return None, True
+    except mujoco.FatalError as exc:  # mju_error inside MuJoCo: stop, keep the ticks done
+        period = model.opt.timestep * substeps
+        return mujoco_error(int(state.done) * period, str(exc)), False
+    if progress is not None:
+        progress(int(state.done))
+    return None, False
+
+
+def progress_bar(total: int) -> Callable[[int], None]:
+    """A progress bar on stderr for ``total`` ticks."""
+    start = time.perf_counter()
+
+    def show(done: int) -> None:
+        width = 30
+        frac = done / max(total, 1)
+        elapsed = time.perf_counter() - start
+        bar = "#" * int(frac * width)
+        sys.stderr.write(f"\r[{bar:<{width}}] {frac * 100:5.1f}%  {elapsed:6.1f} s")
+        if done >= total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+    return show

@@ -1,0 +1,284 @@
+"""The numpy reference of a control tick, for the tests only: arm adapter + GPNN + escape rows
++ IDNN composed of the per-concept numpy references (``neuroavoid.gpnn``, ``constraints``,
+``velocity``).  The package runs the compiled tick (``neuroavoid/_core.c``); the tests compare
+the two.
+
+One :meth:`AvoidanceController.tick` per control period: kinematics, critical points (GPNN,
+tracking mode), escape rows (smooth (5)-(8), hard threshold of reference [3], or none), joint
+velocities (IDNN, tracking mode), and the command written to the velocity actuators.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import NamedTuple
+
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from neuroavoid.arm import ArmAdapter
+from neuroavoid.config import ControllerConfig
+from neuroavoid.constraints import EscapeRows, escape_rows, hard_threshold_rows
+from neuroavoid.errors import NeuroavoidError, ParameterError
+from neuroavoid.geometry import Polytope, pad_polytopes
+from neuroavoid.gpnn import GPNN, CriticalPoints
+from neuroavoid.velocity import JointVelocitySolver
+
+__all__ = ["TickInfo", "AvoidanceController"]
+
+
+class TickInfo(NamedTuple):
+    """What one tick computed (for logs)."""
+
+    v: NDArray[np.float64]  # (n,) command [rad/s]
+    points: CriticalPoints  # GPNN output per pair
+    rows: EscapeRows
+    status: str  # ok / lagging / infeasible
+    idnn_residual: float
+    rdot_cmd: NDArray[np.float64]  # (3,) task velocity given to the IDNN [m/s]
+    timings: dict[str, float]  # seconds per stage
+    blocked: NDArray[np.intp]  # arm joints that have not followed the command (see config)
+
+
+class AvoidanceController:
+    """Velocity controller for one arm and a set of convex obstacles.
+
+    Args:
+        arm: the arm adapter.
+        obstacles: the obstacles as polytopes in their own body frames.
+        config: controller parameters.
+        velocity_limits: (n,) joint speed limits [rad/s]; default: the ``ctrlrange`` of the
+            velocity actuators on the arm's joints.
+
+    Pairs are (link, obstacle), link-major: pair ``i * n_obstacles + j``.
+    """
+
+    def __init__(
+        self,
+        arm: ArmAdapter,
+        obstacles: list[Polytope],
+        config: ControllerConfig | None = None,
+        velocity_limits: ArrayLike | None = None,
+    ) -> None:
+        self.arm = arm
+        self.config = config or ControllerConfig()
+        self.obstacles = list(obstacles)
+        model = arm.model
+        self.actuators = _velocity_actuators(model, arm)
+        if velocity_limits is None:
+            velocity_limits = model.actuator_ctrlrange[self.actuators, 1]
+        self.velocity_limits = np.asarray(velocity_limits, dtype=float)
+        if self.velocity_limits.shape != (arm.n,) or np.any(self.velocity_limits <= 0):
+            raise ParameterError(
+                f"velocity limits must be {arm.n} positive numbers, got {self.velocity_limits}"
+            )
+        self.q_range = model.jnt_range[arm.joint_ids].copy()
+        self.q_limited = model.jnt_limited[arm.joint_ids].astype(bool)
+        n_links, n_obst = len(arm.links), len(self.obstacles)
+        self.pair_link = np.repeat(np.arange(n_links), n_obst)
+        self.pair_obstacle = np.tile(np.arange(n_obst), n_links)
+        self.n_facets = max((p.n_facets for p in self.obstacles), default=4)
+        self.gpnn: GPNN | None = None
+        if n_obst:
+            self.gpnn = GPNN(len(self.pair_link), self.n_facets, eps=self.config.eps_gpnn)
+        # ||A||_2 is invariant under rigid motion: computed once per obstacle.
+        norms = np.array([np.linalg.norm(p.A, ord=2) for p in self.obstacles])
+        self.a_norms = norms[self.pair_obstacle] if n_obst else np.zeros(0)
+        self.solver = JointVelocitySolver(eps=self.config.eps_idnn, tol=self.config.idnn_tol)
+        self._last_v: NDArray[np.float64] | None = None
+        self._off_ticks = np.zeros(arm.n, dtype=int)
+
+    @property
+    def n_pairs(self) -> int:
+        return len(self.pair_link)
+
+    def reset(self) -> None:
+        if self.gpnn is not None:
+            self.gpnn.reset()
+        self.solver.reset()
+        self._last_v = None
+        self._off_ticks[:] = 0
+
+    def _blocked(self, data: mujoco.MjData) -> NDArray[np.intp]:
+        """Joints whose measured velocity has not followed the last command for
+        ``blocked_time`` (see :class:`ControllerConfig`)."""
+        if self._last_v is None:
+            return np.zeros(0, dtype=np.intp)
+        cfg = self.config
+        off = np.abs(self.arm.qdot(data) - self._last_v) > (
+            cfg.blocked_tolerance + 0.2 * np.abs(self._last_v)
+        )
+        self._off_ticks = np.where(off, self._off_ticks + 1, 0)
+        return np.flatnonzero(self._off_ticks * cfg.control_period >= cfg.blocked_time - 1e-12)
+
+    def velocity_box(self, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+        """Joint velocity box ``[l, h]`` with the joint limits folded in (when enabled)."""
+        lo, hi = -self.velocity_limits.copy(), self.velocity_limits.copy()
+        if self.config.joint_limits:
+            k, a = self.config.joint_limit_gain, self.config.joint_limit_margin
+            qmin, qmax = self.q_range[:, 0], self.q_range[:, 1]
+            lim = self.q_limited
+            hi[lim] = np.minimum(hi[lim], k * (a * qmax[lim] - q[lim]))
+            lo[lim] = np.maximum(lo[lim], k * (a * qmin[lim] - q[lim]))
+            # Outside a*range (possible at start): allow motion back inside only.
+            bad = lo > hi
+            hi[bad] = np.maximum(hi[bad], 0.0)
+            lo[bad] = np.minimum(lo[bad], 0.0)
+            lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
+        return lo, hi
+
+    def _set_gpnn_problem(self, segments, obstacle_poses) -> None:
+        """This tick's problems (1); the first time, run the network to its equilibrium."""
+        if len(obstacle_poses) != len(self.obstacles):
+            raise ParameterError(
+                f"got {len(obstacle_poses)} obstacle poses for {len(self.obstacles)} obstacles"
+            )
+        pairs = zip(self.obstacles, obstacle_poses, strict=True)
+        world = [p.transformed(R, pos) for p, (R, pos) in pairs]
+        A, e = pad_polytopes([world[j] for j in self.pair_obstacle], self.n_facets)
+        first = not self.gpnn.started
+        self.gpnn.set_problem(A, e, segments[self.pair_link], self.a_norms)
+        if first:
+            # The network starts at its equilibrium for the initial scene.
+            self.gpnn.converge(tol=1e-10, max_steps=200_000)
+
+    def prime(self, data: mujoco.MjData, obstacle_poses) -> None:
+        """Put the GPNN at its equilibrium for the current state, as the first tick does
+        (used by the fused loop, which then keeps the networks' state itself)."""
+        if self.gpnn is not None:
+            self.arm.update(data)
+            self._set_gpnn_problem(self.arm.segments(data), obstacle_poses)
+
+    def tick(
+        self,
+        data: mujoco.MjData,
+        r_des: ArrayLike,
+        rdot_des: ArrayLike,
+        obstacle_poses: list[tuple[NDArray[np.float64], NDArray[np.float64]]],
+        obstacle_velocities: ArrayLike | None = None,
+        R_des: ArrayLike | None = None,
+        omega_des: ArrayLike | None = None,
+    ) -> TickInfo:
+        """One control period: compute the command and write it to ``data.ctrl``.
+
+        Args:
+            data: MuJoCo data at the current state.
+            r_des, rdot_des: desired end-effector position [m] and velocity [m/s], (3,).
+            obstacle_poses: per obstacle (R (3, 3), p (3,)) of its body frame in the world.
+            obstacle_velocities: per obstacle linear velocity (n_obst, 3) [m/s] (None: at rest).
+            R_des, omega_des: desired end-effector orientation (3, 3) and angular velocity (3,)
+                [rad/s], used with ``config.orientation`` (required then).
+        """
+        cfg = self.config
+        dt = cfg.control_period
+        clock = time.perf_counter
+        t0 = clock()
+        arm = self.arm
+        arm.update(data)
+        q = arm.q(data)
+        r = arm.ee_position(data)
+        J = arm.ee_jacobian(data, rotation=cfg.orientation)
+        segments = arm.segments(data)
+        blocked = self._blocked(data)
+        t1 = clock()
+        if self.gpnn is not None:
+            self._set_gpnn_problem(segments, obstacle_poses)
+            points = self.gpnn.advance(dt)
+        else:
+            z = np.zeros((0, 3))
+            points = CriticalPoints(z, z, np.zeros(0), np.zeros(0))
+        t2 = clock()
+        rdot_cmd = np.asarray(rdot_des, float) + cfg.feedback_gain * (np.asarray(r_des, float) - r)
+        if cfg.orientation:
+            if R_des is None or omega_des is None:
+                raise ParameterError("orientation tracking needs R_des and omega_des every tick")
+            R = data.site_xmat[arm.ee_site_id].reshape(3, 3)
+            e_o = _rotation_vector(np.asarray(R_des, float).reshape(3, 3) @ R.T)
+            w_cmd = np.asarray(omega_des, float) + cfg.feedback_gain * e_o
+            rdot_cmd = np.concatenate([rdot_cmd, w_cmd])
+        rows = self._rows(data, J, rdot_cmd, points, obstacle_velocities)
+        lo, hi = self.velocity_box(q)
+        t3 = clock()
+        result = self.solver.step(J, rdot_cmd, rows.L, rows.b, lo, hi, dt, pairs=rows.pairs)
+        data.ctrl[self.actuators] = result.v
+        self._last_v = result.v.copy()
+        t4 = clock()
+        timings = {"kinematics": t1 - t0, "gpnn": t2 - t1, "rows": t3 - t2, "idnn": t4 - t3}
+        return TickInfo(
+            result.v, points, rows, result.status, result.residual, rdot_cmd, timings, blocked
+        )
+
+    def _rows(self, data, J, rdot_cmd, points: CriticalPoints, obstacle_velocities) -> EscapeRows:
+        cfg = self.config
+        n = self.arm.n
+        if cfg.method == "none" or self.n_pairs == 0:
+            empty = np.zeros(0, dtype=np.intp)
+            return EscapeRows(np.zeros((0, n)), np.zeros(0), empty, empty)
+        # Jacobians only for pairs that can produce a row.
+        # Per-pair radius that turns segment distances into surface distances (0: the paper).
+        radius = self.arm.radii[self.pair_link] * (cfg.distance == "surface")
+        gap = points.distance - radius
+        near = np.flatnonzero(gap < (cfg.d2 if cfg.method == "smooth" else cfg.hard_threshold))
+        Jc = self.arm.point_jacobians(data, self.pair_link[near], points.critical_point[near])
+        O, C = points.obstacle_point[near], points.critical_point[near]
+        if cfg.method == "hard-threshold":
+            threshold = cfg.hard_threshold + radius[near]
+            rows = hard_threshold_rows(O, C, Jc, threshold, cfg.hard_escape_speed, cfg.normalise)
+        else:
+            if cfg.reading == "measured":
+                ref = self.arm.qdot(data)
+            elif cfg.reading == "nominal":
+                ref = _min_norm(J, rdot_cmd)
+            else:
+                ref = None
+            v_obst = None
+            if cfg.obstacle_velocity and obstacle_velocities is not None:
+                v_obst = np.asarray(obstacle_velocities, float)[self.pair_obstacle[near]]
+            rows = escape_rows(
+                O,
+                C,
+                Jc,
+                cfg.d1,
+                cfg.d2,
+                cfg.reading,
+                ref,
+                cfg.normalise,
+                v_obst,
+                True,
+                radius[near],
+            )
+        return EscapeRows(rows.L, rows.b, near[rows.pairs], near[rows.contact])
+
+
+def _velocity_actuators(model: mujoco.MjModel, arm: ArmAdapter) -> NDArray[np.intp]:
+    """The velocity actuator driving each arm joint, in joint order."""
+    out = []
+    for name, jid in zip(arm.joint_names, arm.joint_ids, strict=True):
+        found = [
+            a
+            for a in range(model.nu)
+            if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT
+            and model.actuator_trnid[a, 0] == jid
+        ]
+        if not found:
+            raise NeuroavoidError(
+                f"joint {name!r} has no actuator; the controller writes joint velocities to "
+                "velocity actuators (add <velocity joint=...> to the model)"
+            )
+        out.append(found[0])
+    return np.array(out, dtype=np.intp)
+
+
+def _rotation_vector(R: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Axis times angle of a rotation matrix (world frame), (3,) [rad]."""
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, R.ravel())
+    vec = np.zeros(3)
+    mujoco.mju_quat2Vel(vec, quat, 1.0)
+    return vec
+
+
+def _min_norm(J: NDArray[np.float64], rdot: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``J^+ rdot`` through the m x m normal equations (cheaper than an SVD), damped by 1e-12."""
+    return J.T @ np.linalg.solve(J @ J.T + 1e-12 * np.eye(len(J)), rdot)

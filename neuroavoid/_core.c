@@ -210,7 +210,9 @@ static int escape_row(const double *O, const double *C, const double *Jc, ptrdif
     }
     double scale = normalise ? 1.0 / fmax(dist, NA_CONTACT) : 1.0;
     for (ptrdiff_t j = 0; j < n; j++) row[j] *= scale;
-    *b_out = b * scale;
+    /* The hard threshold's c is a speed of the row as it stands: [m/s] when normalised,
+     * [m^2/s] when not; the smooth bound scales with its row. */
+    *b_out = method == NA_METHOD_HARD ? b : b * scale;
     return 1;
 }
 
@@ -1067,7 +1069,8 @@ static void truth_and_log(na_run *r, const void *m, const void *d, long long k) 
     double s0 = M[7] - M[5], s1 = M[2] - M[6], s2 = M[3] - M[1];
     r->log_orientation_error[k] =
         atan2(sqrt(s0 * s0 + s1 * s1 + s2 * s2), M[0] + M[4] + M[8] - 1.0);
-    memcpy(r->log_obstacle_pos + 3 * no * k, c->frame_pos, sizeof(double) * (size_t)(3 * no));
+    memcpy(r->log_obstacle_pos + 3 * no * k, r->frames + 3 * no * (k * r->substeps),
+           sizeof(double) * (size_t)(3 * no));
     for (long long p = 0; p < P; p++) {
         r->log_gpnn_distance[P * k + p] = c->dist[p];
         r->log_gpnn_residual[P * k + p] = c->gpnn_res[p];

@@ -26,6 +26,9 @@ def _info(args: argparse.Namespace) -> int:
         mujoco.mj_resetDataKeyframe(model, data, 0)
     arm = pa10_arm(model)
     arm.update(data)
+    from neuroavoid import core
+
+    print(f"mujoco     {mujoco.__version__}; compiled core {core.LIB._name}")
     print(f"model      {args.model}")
     print(
         f"joints     {model.njnt}, actuators {model.nu}, timestep {model.opt.timestep * 1e3:g} ms"
@@ -80,7 +83,7 @@ def _save_run(result, out: Path, video: bool) -> dict:
     if video and len(result.log["t"]):
         from neuroavoid.video import render_video
 
-        sim = build_simulation(result.scenario)
+        sim = result.simulation or build_simulation(result.scenario)
         render_video(sim, result.log, out / "video.mp4", still=out / "figures" / "still.png")
     return result.metrics
 
@@ -118,7 +121,7 @@ def _summary(metrics: dict, out: Path) -> None:
     print(
         f"controller tick     mean {tick['mean']:.0f} us, p50 {tick['p50']:.0f} us, "
         f"p99 {tick['p99']:.0f} us;  real-time factor {metrics['real_time_factor']:.2f} "
-        f"({metrics.get('loop', 'python')} loop)"
+        f"({metrics.get('loop', 'compiled')} tick)"
     )
     print(f"outputs             {out}/ (metrics.json, log.npz, figures/, video.mp4)")
 
@@ -132,7 +135,7 @@ def _run(args: argparse.Namespace) -> int:
         scenario = scenario.with_method(args.method)
     out = Path(args.out)
     _prepare_out(out, args.force)
-    result = run(scenario, progress=not args.quiet)
+    result = run(scenario, progress=not args.quiet, log=args.log)
     metrics = _save_run(result, out, video=not args.no_video)
     _summary(metrics, out)
     if result.physics_error:
@@ -201,6 +204,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.add_argument("--out", required=True, help="output folder")
         if name == "run":
             p.add_argument("--method", choices=METHODS, help="override the scenario's method")
+            p.add_argument(
+                "--log",
+                choices=("default", "full"),
+                default="default",
+                help="full: also log J_e, the task velocity, L, b, the box, O, C, pair ids and "
+                "obstacle velocities per tick (enough to rebuild and re-solve problem (8))",
+            )
         p.add_argument("--no-video", action="store_true", help="skip the MP4")
         p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
         p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -93,10 +93,12 @@ class ControllerConfig:
             elif not math.isfinite(value):
                 raise ParameterError(f"{f.name} must be finite, got {value}")
         check_thresholds(self.d1, self.d2)
-        for name in ("eps_gpnn", "eps_idnn", "control_period", "idnn_tol"):
+        for name in ("eps_gpnn", "eps_idnn", "control_period"):
             value = getattr(self, name)
             if not value > 0:
-                raise ParameterError(f"{name} must be > 0, got {value}")
+                raise ParameterError(f"{name} must be a positive number of seconds, got {value}")
+        if not self.idnn_tol > 0:
+            raise ParameterError(f"idnn_tol must be > 0, got {self.idnn_tol}")
         if not 0 < self.joint_limit_margin <= 1:
             raise ParameterError(
                 f"joint_limit_margin must be in (0, 1], got {self.joint_limit_margin}"

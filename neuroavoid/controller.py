@@ -20,7 +20,7 @@ from __future__ import annotations
 import ctypes
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
@@ -53,8 +53,7 @@ class ObstacleFrame:
     approximation_error: float = 0.0  # [m] circumscribed polytope of a curved geom
 
 
-@dataclass(frozen=True)
-class StepResult:
+class StepResult(NamedTuple):
     """What one tick computed.
 
     Attributes:
@@ -223,10 +222,7 @@ class Controller:
             self.actuators = _velocity_actuators(model, arm.joint_ids)
         else:
             self.actuators = np.array(
-                [
-                    a if isinstance(a, int | np.integer) else model.actuator(a).id
-                    for a in actuators
-                ],
+                [a if isinstance(a, int | np.integer) else model.actuator(a).id for a in actuators],
                 dtype=np.intp,
             )
             if self.actuators.shape != (n,):

@@ -209,9 +209,19 @@ def idnn_steps(rho, sigma, L, b, J, rdot, lo, hi, c, n_steps):
 def kkt_residual(L, b, J, rdot, lo, hi, rho, v):
     J, L = _f64(J), _f64(L).reshape(-1, np.shape(J)[1])
     return float(
-        _kkt(address(L), address(_f64(b)), address(J), address(_f64(rdot)), address(_f64(lo)),
-             address(_f64(hi)), L.shape[0], J.shape[0], J.shape[1], address(_f64(rho)),
-             address(_f64(v)))  # fmt: skip
+        _kkt(
+            address(L),
+            address(_f64(b)),
+            address(J),
+            address(_f64(rdot)),
+            address(_f64(lo)),
+            address(_f64(hi)),
+            L.shape[0],
+            J.shape[0],
+            J.shape[1],
+            address(_f64(rho)),
+            address(_f64(v)),
+        )  # fmt: skip
     )
 
 

@@ -199,6 +199,8 @@ def run_loop(sim, log, table, frames, vels, progress: Callable[[int], None] | No
         ids = np.asarray(sim.mocap_ids)
         data.mocap_pos[ids[ids >= 0]] = frames[0][ids >= 0]
     physics_error, interrupted = None, False
+    c = ctrl.context
+    c.vel_given = 1  # the scripted paths' exact velocities (per tick, from the table)
     core.LIB.na_bind(ctypes.addressof(r))
     try:
         with control_callback(core.na_control):
@@ -206,13 +208,13 @@ def run_loop(sim, log, table, frames, vels, progress: Callable[[int], None] | No
                                                 progress)  # fmt: skip
     finally:
         core.LIB.na_bind(None)
+        c.vel_given, c.vel_in = 0, core.address(ctrl.array("vel_in"))
     if r.stop == 1:  # a fatal warning
         physics_error = new_warning(data, seen.copy(), r.error_time)
     elif r.stop == 2:
         raise ctrl.error(int(r.error), r.done * ctrl.config.control_period)
     elif physics_error is None and r.done == n_ticks:
         physics_error = new_warning(data, seen.copy(), n_ticks * ctrl.config.control_period)
-    c = ctrl.context
     stage_s = {
         "kinematics": c.stage_kinematics,
         "gpnn": c.stage_gpnn,

@@ -76,6 +76,7 @@ class Simulation:
             pos[:, j], vel[:, j] = spec.frame_table(times, base)
         return pos, vel
 
+
 def build_simulation(scenario: Scenario) -> Simulation:
     """Compile the scene with the scenario's obstacles as mocap bodies and build the controller.
 

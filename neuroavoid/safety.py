@@ -150,7 +150,8 @@ def _classify(res, seed: int = -1) -> SafetyCase:
     if base_hits.size and (not link_contact.size or base_hits[0] < link_contact[0]):
         k = int(base_hits[0])
         geom = int(log["contact_geom"][k])
-        name = build_simulation(res.scenario).model.geom(geom).name if geom >= 0 else "?"
+        sim = res.simulation or build_simulation(res.scenario)
+        name = sim.model.geom(geom).name if geom >= 0 else "?"
         base_text = (
             f"contact of geom {name!r} at t = {t[k]:.3f} s: no avoided link covers it "
             "(the base cannot move out of the way)"

@@ -36,7 +36,8 @@ def write_artifacts(result: RunResult, artifacts: str | Path | None = None) -> P
         from neuroavoid.runner import build_simulation
         from neuroavoid.video import render_video
 
-        render_video(build_simulation(result.scenario), result.log, folder / "video.mp4")
+        sim = result.simulation or build_simulation(result.scenario)
+        render_video(sim, result.log, folder / "video.mp4")
     except NeuroavoidError as exc:  # no GL context: figures are still there
         (folder / "video-not-rendered.txt").write_text(str(exc) + "\n")
     return folder

@@ -1,16 +1,17 @@
-"""Real-time factor and per-tick breakdown of a scenario run (no video), both loops.
+"""Real-time factor and per-tick breakdown of a scenario run (no video): run() with the
+compiled tick, and the same loop with the numpy reference tick (``tests/reference_loop.py``).
 
-    python scripts/bench.py [pa10-paper] [--duration 10] [--repeat 2] [--loop both|c|python]
+    python scripts/bench.py [pa10-paper] [--duration 10] [--repeat 2] [--loop both|compiled]
 
-Runs the fused C loop and the Python loop (the reference) alternately on the same machine and
-prints, per loop, the breakdown measured inside the run: kinematics (mj_kinematics and the
+Runs both alternately on the same machine and prints, per loop, the breakdown measured inside
+the run: kinematics (mj_kinematics and the
 Jacobians, segments, blocked-joint check), GPNN (problem set-up and Euler steps), escape rows
 (point Jacobians, b, velocity box), IDNN (Euler steps, residual check, slow path), ground truth
 and logging (mj_geomDistance per pair and the log), physics (mj_step and the contact scan).
 
 Two real-time factors: "loop" is simulated time over the summed per-tick wall time (what the
-metrics report); "end to end" is simulated time over the wall time of the whole loop call,
-including the fused loop's tabulation of the inputs and the Python chunk overhead.  The
+metrics report); "end to end" is simulated time over the wall time of the whole run() call,
+including tabulating the inputs and the Python loop around ``mj_step``.  The
 controller tick's p99 includes the IDNN's slow-path ticks (convergence re-check, fallback).
 """
 
@@ -19,14 +20,22 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import statistics
+import sys
+from pathlib import Path
 
-from neuroavoid import fastloop
 from neuroavoid.runner import run
 from neuroavoid.scenario import load_scenario
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+
 
 def _one(sc, loop: str) -> dict:
-    m = run(sc, loop=loop).metrics
+    if loop == "reference":
+        from reference_loop import reference_run
+
+        m = reference_run(sc).metrics
+    else:
+        m = run(sc).metrics
     return {
         "stages": m["stage_us_per_tick"],
         "rtf": m["real_time_factor"],
@@ -40,13 +49,10 @@ def main() -> None:
     parser.add_argument("scenario", nargs="?", default="pa10-paper")
     parser.add_argument("--duration", type=float, default=10.0, help="[s]")
     parser.add_argument("--repeat", type=int, default=2, help="runs per loop, alternating")
-    parser.add_argument("--loop", choices=("both", "c", "python"), default="both")
+    parser.add_argument("--loop", choices=("both", "compiled", "reference"), default="both")
     args = parser.parse_args()
     sc = dataclasses.replace(load_scenario(args.scenario), duration=args.duration)
-    loops = ["c", "python"] if args.loop == "both" else [args.loop]
-    if "c" in loops and fastloop.unavailable():
-        print(f"fused loop unavailable: {fastloop.unavailable()}")
-        loops.remove("c")
+    loops = ["compiled", "reference"] if args.loop == "both" else [args.loop]
     runs: dict[str, list[dict]] = {loop: [] for loop in loops}
     for _ in range(args.repeat):
         for loop in loops:
@@ -70,10 +76,10 @@ def main() -> None:
         values = [statistics.median(r[key] for r in runs[loop]) for loop in loops]
         print(f"{label:<18}" + "".join(f"{v:>9.2f}x" for v in values))
     if len(loops) == 2:
-        ratio = statistics.median(r["rtf"] for r in runs["c"]) / statistics.median(
-            r["rtf"] for r in runs["python"]
+        ratio = statistics.median(r["rtf"] for r in runs["compiled"]) / statistics.median(
+            r["rtf"] for r in runs["reference"]
         )
-        print(f"fused / Python loop: {ratio:.1f}x faster (same machine, same run)")
+        print(f"compiled / reference tick: {ratio:.1f}x faster (same machine, same run)")
 
 
 if __name__ == "__main__":

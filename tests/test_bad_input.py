@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from neuroavoid import NeuroavoidError, ParameterError, fastloop
+from neuroavoid import NeuroavoidError, ParameterError
 from neuroavoid.cli import main
 from neuroavoid.controller import ControllerConfig
 from neuroavoid.runner import build_simulation, run
@@ -114,6 +114,34 @@ def test_controller_parameters_are_checked():
         ControllerConfig(joint_limit_margin=1.5)
 
 
+@pytest.mark.parametrize(
+    ("options", "match"),
+    [
+        ({"hard_escape_speed": -0.5}, "hard_escape_speed .* must be >= 0"),
+        ({"hard_threshold": -1.0}, "hard_threshold must be a positive"),
+        ({"hard_threshold": 0.0}, "hard_threshold must be a positive"),
+        ({"idnn_tol": 0.0}, "idnn_tol must be > 0"),
+        ({"feedback_gain": -1.0}, "feedback_gain >= 0"),
+        ({"normalise": "no"}, "normalise must be true or false, got 'no'"),
+        ({"obstacle_velocity": 1}, "obstacle_velocity must be true or false"),
+        ({"d1": "0.05"}, "d1 must be a number, got '0.05'"),
+        ({"control_period": float("nan")}, "control_period must be finite"),
+        ({"eps_gpnn": 0.0}, "eps_gpnn must be a positive number of seconds"),
+        ({"method": "fast"}, "unknown method 'fast'"),
+        ({"reading": "guess"}, "unknown reading 'guess'"),
+        ({"distance": "mesh"}, "unknown distance 'mesh'"),
+        ({"blocked_time": 0.0}, "blocked_time"),
+    ],
+)
+def test_every_invalid_parameter_is_refused_at_construction(options, match, pa10_model):
+    """The config refuses it, so no loop (run(), Controller.step) can run with it."""
+    with pytest.raises(ParameterError, match=match):
+        ControllerConfig(**options)
+    sc = load_scenario("pa10-crossing")
+    with pytest.raises(ParameterError, match=match):
+        dataclasses.replace(sc, controller=dataclasses.replace(sc.controller, **options))
+
+
 def test_cli_reports_errors_without_a_traceback(capsys):
     """The CLI prints the message and exits with 2."""
     assert main(["run", "pa11", "--out", "/tmp/never-written"]) == 2
@@ -130,7 +158,7 @@ def _interrupted_cli_run(tmp_path) -> np.lib.npyio.NpzFile:
 
 def test_ctrl_c_keeps_what_was_computed(tmp_path, monkeypatch):
     """An interrupted run (KeyboardInterrupt mid-loop) still writes log, metrics and figures
-    (Python loop: the interrupt arrives inside a physics step)."""
+    (the interrupt arrives between two physics steps of run()'s loop)."""
     real_step = mujoco.mj_step
     calls = {"n": 0}
 
@@ -140,26 +168,8 @@ def test_ctrl_c_keeps_what_was_computed(tmp_path, monkeypatch):
             raise KeyboardInterrupt
         real_step(model, data)
 
-    monkeypatch.setenv("NEUROAVOID_LOOP", "python")
     monkeypatch.setattr(mujoco, "mj_step", step)
     log = _interrupted_cli_run(tmp_path)
-    assert 250 <= len(log["t"]) < 300
+    assert len(log["t"]) == 299 and np.all(np.diff(log["t"]) > 0)
     result = run(dataclasses.replace(load_scenario("pa10-crossing"), duration=0.01))
     assert not result.interrupted
-
-
-@pytest.mark.skipif(fastloop.unavailable() is not None, reason="no fused loop")
-def test_ctrl_c_in_the_fused_loop_keeps_the_ticks_done(tmp_path, monkeypatch):
-    """The fused loop runs chunks of ticks in C; Python sees Ctrl-C when a chunk returns, and
-    every tick done so far is kept."""
-    real = fastloop.FusedLoop.run
-
-    def chunk(self, k0, k1):
-        out = real(self, k0, k1)
-        if k1 >= 600:
-            raise KeyboardInterrupt
-        return out
-
-    monkeypatch.setattr(fastloop.FusedLoop, "run", chunk)
-    log = _interrupted_cli_run(tmp_path)
-    assert len(log["t"]) == 600 and np.all(np.diff(log["t"]) > 0)

@@ -1,18 +1,28 @@
-"""The C kernels and the numpy reference loops compute the same Euler steps."""
+"""Each concept of the compiled tick against its numpy reference, on random inputs.
+
+``neuroavoid.core.kernels`` calls the same C functions that ``na_tick`` calls; the references
+are ``neuroavoid.gpnn``, ``idnn``, ``constraints``, ``smoothing``, ``velocity`` and
+``tests/reference_tick.py``.  Agreement to 1e-12 (relative) unless a case says otherwise.
+"""
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pytest
+from reference_tick import _min_norm, _rotation_vector
 
-from neuroavoid import gpnn, idnn
-from neuroavoid._backend import kernels
+from neuroavoid import constraints, gpnn, idnn
+from neuroavoid.core import CONSTANTS, kernels
+from neuroavoid.smoothing import smoothing
+from neuroavoid.velocity import JointVelocitySolver
 
-pytestmark = pytest.mark.skipif(kernels() is None, reason="C kernels not built")
+RTOL, ATOL = 1e-12, 1e-13
+READ = {"self": CONSTANTS["READ_SELF"], "measured": CONSTANTS["READ_MEASURED"],
+        "nominal": CONSTANTS["READ_NOMINAL"]}  # fmt: skip
 
 
-def test_gpnn_kernel_matches_numpy():
-    """30 GPNN Euler steps on random data: C and numpy agree to 1e-12."""
+def test_gpnn_steps_and_residual_match_numpy():
     rng = np.random.default_rng(0)
     P, k = 5, 6
     w, nu = rng.normal(size=(P, 6)), rng.normal(size=(P, k))
@@ -21,23 +31,161 @@ def test_gpnn_kernel_matches_numpy():
     pl = -np.abs(rng.normal(size=(P, k)))
     c = np.full(P, 0.01)
     w1, n1, w2, n2 = w.copy(), nu.copy(), w.copy(), nu.copy()
-    gpnn._euler(w1, n1, K, wl, -wl, pl, -pl, c, 30)
+    res = kernels.gpnn_steps(w1, n1, K, wl, -wl, pl, -pl, c, k - 2, 30)
     gpnn._euler_numpy(w2, n2, K, wl, -wl, pl, -pl, c, 30)
-    np.testing.assert_allclose(w1, w2, atol=1e-12)
-    np.testing.assert_allclose(n1, n2, atol=1e-12)
+    np.testing.assert_allclose(w1, w2, rtol=RTOL, atol=ATOL)
+    np.testing.assert_allclose(n1, n2, rtol=RTOL, atol=ATOL)
+    r_w, r_nu = gpnn._residual_parts(w2, n2, K, wl, -wl, pl, -pl)
+    ref = np.maximum(np.abs(r_w).max(axis=1), np.abs(r_nu).max(axis=1))
+    np.testing.assert_allclose(res, ref, rtol=RTOL, atol=ATOL)
 
 
-def test_idnn_kernel_matches_numpy():
-    """50 IDNN Euler steps on random data: C and numpy agree to 1e-12."""
+def test_gpnn_padding_rows_are_inert():
+    """Facet rows beyond an obstacle's own (K 0, bound 1) are skipped: same steps as without."""
+    rng = np.random.default_rng(7)
+    A = rng.normal(size=(4, 3))
+    A /= np.linalg.norm(A, axis=1, keepdims=True)
+    prob = gpnn.build_problem(A, np.ones(4), [0.0, 0.0, 0.0], [0.1, 0.2, 0.3])
+    K = np.zeros((1, 8, 6))
+    K[0, :4], K[0, 6:] = prob.K[:4], prob.K[4:]
+    pl, ph = np.full((1, 8), -np.inf), np.ones((1, 8))
+    pl[0, :4], ph[0, :4] = prob.pi_lo[:4], prob.pi_hi[:4]
+    pl[0, 6:], ph[0, 6:] = prob.pi_lo[4:], prob.pi_hi[4:]
+    w0 = rng.normal(size=(1, 6))
+    args = (prob.w_lo[None], prob.w_hi[None])
+    wa, na = w0.copy(), np.zeros((1, 8))
+    kernels.gpnn_steps(wa, na, K, *args, pl, ph, np.full(1, 0.05), 4, 200)
+    wb, nb = w0.copy(), np.zeros((1, 6))
+    kernels.gpnn_steps(wb, nb, prob.K[None], *args, prob.pi_lo[None], prob.pi_hi[None],
+                       np.full(1, 0.05), 4, 200)  # fmt: skip
+    np.testing.assert_allclose(wa, wb, rtol=RTOL, atol=ATOL)
+
+
+@pytest.mark.parametrize("carried", [False, True])
+def test_segment_planes_match_numpy(carried):
     rng = np.random.default_rng(1)
-    B, p, m, n = 4, 3, 3, 7
-    rho, sigma = rng.normal(size=(B, p)), rng.normal(size=(B, m))
-    L, b = rng.normal(size=(B, p, n)), rng.normal(size=(B, p))
-    J, rdot = rng.normal(size=(B, m, n)), rng.normal(size=(B, m))
-    lo = -np.abs(rng.normal(size=(B, n)))
-    c = np.full(B, 0.05)
-    r1, s1, r2, s2 = rho.copy(), sigma.copy(), rho.copy(), sigma.copy()
-    idnn._euler(r1, s1, L, b, J, rdot, lo, -lo, c, 50)
-    idnn._euler_numpy(r2, s2, L, b, J, rdot, lo, -lo, c, 50)
-    np.testing.assert_allclose(r1, r2, atol=1e-12)
-    np.testing.assert_allclose(s1, s2, atol=1e-12)
+    for trial in range(200):
+        p1, p2 = rng.normal(size=3), rng.normal(size=3)
+        if trial % 10 == 0:  # exactly and nearly axis-aligned links
+            p2 = p1 + np.array([0.0, 0.0, 0.4]) + (trial % 20) * 1e-7
+        normal = rng.normal(size=3) if carried else None
+        code, n1, n2, d = kernels.segment_planes(p1, p2, normal)
+        G, dref = gpnn.segment_planes(p1, p2, None if normal is None else normal[None])
+        assert code == 0
+        np.testing.assert_allclose(n1, G[0, 0], rtol=RTOL, atol=ATOL)
+        np.testing.assert_allclose(n2, G[0, 1], rtol=RTOL, atol=ATOL)
+        np.testing.assert_allclose(d, dref[0], rtol=RTOL, atol=ATOL)
+    assert kernels.segment_planes(p1, p1)[0] == CONSTANTS["ERR_SEGMENT"]
+    assert kernels.segment_planes(p1, p1 + np.nan)[0] == CONSTANTS["ERR_NONFINITE"]
+
+
+def test_smoothing_matches_numpy():
+    d = np.random.default_rng(2).uniform(0.0, 0.2, 1000)
+    np.testing.assert_allclose(kernels.smoothing(d, 0.05, 0.10), smoothing(d, 0.05, 0.10),
+                               rtol=RTOL, atol=ATOL)  # fmt: skip
+
+
+@pytest.mark.parametrize("reading", ["self", "measured", "nominal"])
+@pytest.mark.parametrize("normalise", [True, False])
+@pytest.mark.parametrize("moving", [True, False])
+def test_escape_rows_match_numpy(reading, normalise, moving):
+    rng = np.random.default_rng(3)
+    n, kept = 7, 0
+    for _ in range(300):
+        O = rng.normal(size=3) * 0.1
+        C = O + rng.normal(size=3) * rng.uniform(0.01, 0.08)
+        Jc = rng.normal(size=(3, n))
+        ref = rng.normal(size=n)
+        vo = rng.normal(size=3) * 0.2 if moving else None
+        radius = rng.uniform(0.0, 0.03)
+        row, b = kernels.escape_row(O, C, Jc, CONSTANTS["METHOD_SMOOTH"], READ[reading],
+                                    normalise, 0.03, 0.08, 0.1, 0.0, radius, ref, vo)  # fmt: skip
+        out = constraints.escape_rows(
+            O[None], C[None], Jc[None], 0.03, 0.08, reading, ref, normalise,
+            None if vo is None else vo[None], True, [radius],
+        )  # fmt: skip
+        if len(out.b) == 0:
+            assert row is None
+            continue
+        kept += 1
+        np.testing.assert_allclose(row, out.L[0], rtol=RTOL, atol=ATOL)
+        np.testing.assert_allclose(b, out.b[0], rtol=RTOL, atol=ATOL)
+    assert kept > 100
+
+
+def test_hard_threshold_rows_match_numpy():
+    rng = np.random.default_rng(4)
+    kept = 0
+    for _ in range(300):
+        O = rng.normal(size=3) * 0.1
+        C = O + rng.normal(size=3) * rng.uniform(0.01, 0.1)
+        Jc = rng.normal(size=(3, 7))
+        row, b = kernels.escape_row(O, C, Jc, CONSTANTS["METHOD_HARD"], 0, True, 0.05, 0.1,
+                                    0.08, 0.02, 0.0)  # fmt: skip
+        out = constraints.hard_threshold_rows(O[None], C[None], Jc[None], 0.08, 0.02, True)
+        assert (row is None) == (len(out.b) == 0)
+        if row is not None:
+            kept += 1
+            np.testing.assert_allclose(row, out.L[0], rtol=RTOL, atol=ATOL)
+            assert b == pytest.approx(out.b[0], rel=RTOL)
+    assert kept > 50
+
+
+def test_min_norm_and_rotation_vector_match_numpy():
+    rng = np.random.default_rng(5)
+    for m in (3, 6):
+        J, y = rng.normal(size=(m, 7)), rng.normal(size=m)
+        np.testing.assert_allclose(kernels.min_norm(J, y), _min_norm(J, y), rtol=1e-10)
+    for _ in range(200):
+        quat = rng.normal(size=4)
+        quat /= np.linalg.norm(quat)
+        R = np.zeros(9)
+        mujoco.mju_quat2Mat(R, quat)
+        np.testing.assert_allclose(kernels.rotation_vector(R), _rotation_vector(R.reshape(3, 3)),
+                                   rtol=1e-10, atol=1e-12)  # fmt: skip
+
+
+def _qp(rng, p=3, m=3, n=7):
+    return (rng.normal(size=(p, n)), rng.normal(size=p), rng.normal(size=(m, n)),
+            rng.normal(size=m), -np.abs(rng.normal(size=n)) - 0.5,
+            np.abs(rng.normal(size=n)) + 0.5)  # fmt: skip
+
+
+def test_idnn_steps_and_kkt_residual_match_numpy():
+    rng = np.random.default_rng(6)
+    L, b, J, rdot, lo, hi = _qp(rng)
+    rho, sigma = np.abs(rng.normal(size=3)), rng.normal(size=3)
+    r1, s1 = rho.copy(), sigma.copy()
+    v = kernels.idnn_steps(r1, s1, L, b, J, rdot, lo, hi, 0.02, 50)
+    r2, s2 = rho[None].copy(), sigma[None].copy()
+    idnn._euler_numpy(r2, s2, L[None], b[None], J[None], rdot[None], lo[None], hi[None],
+                      np.full(1, 0.02), 50)  # fmt: skip
+    np.testing.assert_allclose(r1, r2[0], rtol=RTOL, atol=ATOL)
+    np.testing.assert_allclose(s1, s2[0], rtol=RTOL, atol=ATOL)
+    net = idnn.IDNN()
+    net.set_problem(J, rdot, L, b, lo, hi)
+    net.rho, net.sigma = r2, s2
+    np.testing.assert_allclose(v, net.output()[0], rtol=RTOL, atol=ATOL)
+    ref = float(net.residuals().max()[0])
+    assert kernels.kkt_residual(L, b, J, rdot, lo, hi, r1, v) == pytest.approx(ref, rel=RTOL)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_slow_path_matches_numpy(seed):
+    """The convergence re-check / safe fallback: same status, command and network state."""
+    rng = np.random.default_rng(10 + seed)
+    L, b, J, rdot, lo, hi = _qp(rng, p=2 + seed % 3)
+    if seed % 2:
+        rdot = rdot * 40  # far beyond the box: infeasible, the fallback
+    rho, sigma = np.abs(rng.normal(size=len(b))), rng.normal(size=3)
+    solver = JointVelocitySolver()
+    net = solver.net
+    net.set_problem(J, rdot, L, b, lo, hi)
+    net.rho, net.sigma = rho[None].copy(), sigma[None].copy()
+    v_ref, status_ref = solver._recover(J, rdot, L, b, lo, hi)
+    r1, s1 = rho.copy(), sigma.copy()
+    status, v = kernels.recover(L, b, J, rdot, lo, hi, r1, s1)
+    assert status == status_ref
+    np.testing.assert_allclose(v, v_ref, rtol=1e-9, atol=1e-10)
+    np.testing.assert_allclose(r1, net.rho[0], rtol=1e-9, atol=1e-10)
+    np.testing.assert_allclose(s1, net.sigma[0], rtol=1e-9, atol=1e-10)

@@ -74,9 +74,11 @@ def test_diverging_physics_stops_the_run_and_keeps_the_ticks(monkeypatch):
 
     monkeypatch.setattr(runner.mujoco, "mj_step", step)
     sc = dataclasses.replace(load_scenario("pa10-crossing"), duration=0.3)
-    res = runner.run(sc, loop="python")  # the patched mj_step is the Python loop's
+    res = runner.run(sc)  # run()'s loop calls the patched mj_step
     assert res.physics_error is not None
-    assert "qvel" in res.physics_error and "t = 0.1010 s" in res.physics_error
-    assert len(res.log["t"]) == 101
+    # MuJoCo's check at the start of the step from t = 0.1 s warns before the control
+    # callback: the ticks at t < 0.1 s are kept.
+    assert "qvel" in res.physics_error and "t = 0.1000 s" in res.physics_error
+    assert len(res.log["t"]) == 100
     assert np.isfinite(res.log["q"]).all()
     assert res.metrics["physics_error"] == res.physics_error

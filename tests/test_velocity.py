@@ -42,7 +42,10 @@ def test_infeasible_tick_is_flagged_and_fallback_is_safe(pa10_data, pa10):
 def test_joint_limits_fold_into_the_velocity_box(pa10_model):
     """h = min(qdot_max, k (a q_max - q)), l = max(qdot_min, k (a q_min - q)); beyond a * q_max
     the box makes the joint move back inside."""
-    from neuroavoid.controller import AvoidanceController, ControllerConfig
+    from reference_tick import AvoidanceController
+
+    from neuroavoid import core
+    from neuroavoid.config import ControllerConfig
     from neuroavoid.pa10 import JOINT_LIMITS, pa10_arm
 
     ctrl = AvoidanceController(pa10_arm(pa10_model), [], ControllerConfig(joint_limit_gain=2.0))
@@ -50,6 +53,11 @@ def test_joint_limits_fold_into_the_velocity_box(pa10_model):
     q[1] = 0.99 * JOINT_LIMITS[1] - 0.1  # 0.1 rad inside the margin
     q[3] = 0.995 * JOINT_LIMITS[3]  # beyond a * q_max
     lo, hi = ctrl.velocity_box(q)
+    compiled = core.kernels.velocity_box(
+        q, ctrl.velocity_limits, ctrl.q_range, ctrl.q_limited, True, 2.0, 0.99
+    )
+    np.testing.assert_array_equal(compiled[0], lo)
+    np.testing.assert_array_equal(compiled[1], hi)
     assert hi[1] == pytest.approx(2.0 * 0.1) and lo[1] == -VELOCITY_LIMITS[1]
     assert hi[3] == pytest.approx(2.0 * (0.99 - 0.995) * JOINT_LIMITS[3]) and hi[3] < 0
     assert lo[3] == -VELOCITY_LIMITS[3]

@@ -1,30 +1,27 @@
-"""The fused C loop computes what the Python loop computes: the two logs of the same run agree.
+"""The compiled tick computes what the numpy reference computes: the two logs of a run agree.
 
-The Python loop (``runner._python_loop`` with ``AvoidanceController.tick``) is the reference;
-each case below exercises a part of the C code: escape rows and their smoothing, the hard
-threshold, contacts, the orientation task, the other readings and switches, substeps, several
-obstacles of other shapes, a plug-in arm with body endpoints, the IDNN's slow path (convergence
-re-check and safe fallback, both in C), a physics divergence, and bad input.
+run() drives ``mj_step`` with the compiled control callback (``neuroavoid/_core.c``); the
+reference (``tests/reference_loop.py``, ``tests/reference_tick.py``) drives the same loop with
+a Python callback composed of the per-concept numpy references.  Each case exercises a part of
+the C code: escape rows and their smoothing, the hard threshold, contacts, the orientation task,
+the other readings and switches, substeps, several obstacles of other shapes, a plug-in arm with
+body endpoints, the IDNN's slow path (convergence re-check and safe fallback), a physics
+divergence, an error inside MuJoCo, and bad input.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import shutil
 import threading
 
 import mujoco
 import numpy as np
 import pytest
+from reference_loop import reference_run
 
-from neuroavoid import fastloop
-from neuroavoid.errors import GeometryError, NeuroavoidError
+from neuroavoid.errors import GeometryError
 from neuroavoid.runner import run
 from neuroavoid.scenario import ObstacleSpec, load_scenario
-
-needs_loop = pytest.mark.skipif(
-    fastloop.unavailable() is not None, reason=f"fused loop: {fastloop.unavailable()}"
-)
 
 # Rounding differs (a Jacobian from joint axes instead of mj_jac, sums in another order); over a
 # few thousand ticks of closed-loop physics the two stay within this.
@@ -33,8 +30,8 @@ TIMINGS = ("tick_s", "physics_s", "truth_s")
 
 
 def _both(sc):
-    python, fused = run(sc, loop="python"), run(sc, loop="c")
-    assert (python.metrics["loop"], fused.metrics["loop"]) == ("python", "c")
+    python, fused = reference_run(sc), run(sc)
+    assert (python.metrics["loop"], fused.metrics["loop"]) == ("reference", "compiled")
     return python, fused
 
 
@@ -67,7 +64,6 @@ def _crossing(duration, method="smooth", **controller):
     return sc
 
 
-@needs_loop
 def test_smooth_rows_active():
     """Rows appear at 2.88 s; 3.3 s covers the approach."""
     python, fused = _both(_crossing(3.3))
@@ -75,21 +71,26 @@ def test_smooth_rows_active():
     _assert_same(python, fused)
 
 
-@needs_loop
 def test_hard_threshold_with_contacts():
     python, fused = _both(_crossing(4.3, "hard-threshold"))
     assert python.metrics["contact_steps"] > 0
     _assert_same(python, fused)
 
 
-@needs_loop
+def test_hard_threshold_with_an_escape_speed():
+    """c > 0 (its units are the row's: m/s for normalised rows; a past C loop scaled it by
+    1/|OC| where the reference did not)."""
+    python, fused = _both(_crossing(3.3, "hard-threshold", hard_escape_speed=0.02))
+    assert python.log["active_rows"].max() > 0
+    _assert_same(python, fused)
+
+
 def test_no_avoidance_with_contacts():
     python, fused = _both(_crossing(3.9, "none"))
     assert python.metrics["contact_steps"] > 0 and python.log["contact_geom"].max() >= 0
     _assert_same(python, fused)
 
 
-@needs_loop
 @pytest.mark.parametrize(
     "options",
     [
@@ -107,7 +108,6 @@ def test_switches(options):
     _assert_same(python, fused)
 
 
-@needs_loop
 def test_three_obstacles_of_other_shapes():
     sc = load_scenario("pa10-three")
     python, fused = _both(dataclasses.replace(sc, duration=0.4))
@@ -115,7 +115,6 @@ def test_three_obstacles_of_other_shapes():
     _assert_same(python, fused)
 
 
-@needs_loop
 def test_plug_in_arm():
     """The Panda: extra finger dofs, link ends at bodies, covering capsules, surface distance."""
     sc = dataclasses.replace(load_scenario("panda-crossing"), duration=0.6)
@@ -124,7 +123,6 @@ def test_plug_in_arm():
     _assert_same(python, fused)
 
 
-@needs_loop
 def test_slow_path_fallback():
     """A task far too fast for the joint speed limits: infeasible ticks, each one resolved by
     the safe fallback (C in the fused loop, Python in the reference)."""
@@ -149,15 +147,16 @@ def _diverging():
     return dataclasses.replace(sc, model=spec, duration=0.3)
 
 
-@needs_loop
 def test_physics_error_stops_both_loops_alike():
     python, fused = _both(_diverging())
     assert fused.physics_error == python.physics_error
-    assert "qvel at DOF 1, t = 0.0010 s" in fused.physics_error
+    # The keyframe's qvel is bad at t = 0: MuJoCo's check at the start of the first step warns
+    # (and resets) before the control callback, so no tick is logged.
+    assert "qvel at DOF 1, t = 0.0000 s" in fused.physics_error
+    assert len(fused.log["t"]) == 0
     _assert_same(python, fused)
 
 
-@needs_loop
 def test_mujoco_error_stops_both_loops_alike():
     """An error inside MuJoCo (here its stack overflows when the first contact needs more
     memory than the model allows) stops the run at that tick and keeps the ticks before it."""
@@ -166,12 +165,12 @@ def test_mujoco_error_stops_both_loops_alike():
     spec.memory = 17_500  # [bytes] enough until the obstacle touches the arm at 3.681 s
     python, fused = _both(dataclasses.replace(sc, model=spec, duration=4.0))
     assert fused.physics_error == python.physics_error
-    assert fused.physics_error.startswith("MuJoCo error at t = 3.6810 s: mj_stackAlloc")
-    assert len(fused.log["t"]) == 3681
+    # The collision of the step from t = 3.680 s fails before that step's control callback.
+    assert fused.physics_error.startswith("MuJoCo error at t = 3.6800 s: mj_stackAlloc")
+    assert len(fused.log["t"]) == 3680
     _assert_same(python, fused)
 
 
-@needs_loop
 def test_nan_obstacle_path_is_refused_with_the_time():
     def motion(t):
         pos = np.array([0.6, 0.3, 0.5]) if t < 0.05 else np.full(3, np.nan)
@@ -181,22 +180,9 @@ def test_nan_obstacle_path_is_refused_with_the_time():
     ob = dataclasses.replace(sc.obstacles[0], path="callback", motion=motion)
     bad = dataclasses.replace(sc, obstacles=(ob,), duration=0.1)
     with pytest.raises(GeometryError, match=r"NaN or infinite .* t = 0\.0500 s"):
-        run(bad, loop="c")
+        run(bad)
 
 
-@needs_loop
-def test_loop_choice_is_checked(monkeypatch):
-    sc = _crossing(0.01)
-    with pytest.raises(NeuroavoidError, match="unknown loop 'fortran'"):
-        run(sc, loop="fortran")
-    monkeypatch.setenv("NEUROAVOID_LOOP", "python")
-    assert fastloop.unavailable() == "disabled by NEUROAVOID_LOOP=python"
-    assert run(sc).metrics["loop"] == "python"
-    with pytest.raises(NeuroavoidError, match="fused loop is unavailable: disabled"):
-        run(sc, loop="c")
-
-
-@needs_loop
 def test_static_geom_obstacle():
     """A static geom of the model as the obstacle (no mocap body to move)."""
     sc = load_scenario("pa10-crossing")
@@ -210,19 +196,9 @@ def test_static_geom_obstacle():
     _assert_same(python, fused)
 
 
-def test_fused_loop_is_built_where_a_compiler_is():
-    """Where the package could build its C code, the fused loop must be usable: a silent
-    fallback to the Python loop would hide a broken build (and a 10x slower run)."""
-    if shutil.which("cc") is None and shutil.which("gcc") is None:
-        pytest.skip("no C compiler: the Python loop is the expected one")
-    reason = fastloop.unavailable()
-    assert reason is None or reason.startswith("disabled by"), reason
-
-
-@needs_loop
 def test_runs_in_threads_match_runs_one_after_the_other():
-    """The fused loop releases the GIL and keeps no shared state: two runs in two threads give
-    the logs of the same runs made one after the other, bit for bit."""
+    """Runs in two threads share MuJoCo's control callback, each bound to its own context: they
+    give the logs of the same runs made one after the other, bit for bit."""
     scenarios = [_crossing(3.3), dataclasses.replace(load_scenario("panda-crossing"), duration=1.0)]
     alone = [run(sc) for sc in scenarios]
     together: list = [None, None]
@@ -236,7 +212,7 @@ def test_runs_in_threads_match_runs_one_after_the_other():
     for th in threads:
         th.join()
     for one, other in zip(alone, together, strict=True):
-        assert other is not None and other.metrics["loop"] == "c"
+        assert other is not None and other.metrics["loop"] == "compiled"
         for key, value in one.log.items():
             if key not in TIMINGS:
                 assert np.array_equal(value, other.log[key], equal_nan=True), key

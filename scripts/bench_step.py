@@ -1,0 +1,144 @@
+"""Per-tick cost of ``neuroavoid.Controller.step`` called from a plain Python loop, and of mink
+on the same Panda scene, in one run.
+
+    python scripts/bench_step.py [--ticks N] [--repeat R] [--no-mink]
+
+Scenes:
+- ``pa10``: the bundled PA10-7C with the paper's tetrahedron (3 link-obstacle pairs), the
+  scenario ``pa10-crossing``'s task and obstacle path; the loop steps MuJoCo's physics (velocity
+  servos).
+- ``panda-1``, ``panda-5``: the Menagerie Panda with one and five boxes near the arm
+  (``scripts/bench_mink.py``'s scene, the same compiled model for both), following its 20 cm
+  circle; both controllers' velocities are integrated kinematically (``mj_integratePos``), as
+  mink does.  neuroavoid runs with surface distances, d1 = 0.03 m, d2 = 0.08 m (mink: minimum
+  distance 0.03 m, detection distance 0.08 m).
+
+Only the controller call is timed (neuroavoid: ``step``, which includes ``mj_kinematics``;
+mink: ``solve_ik`` + ``Configuration.integrate_inplace``).  The two run alternately, ``--repeat``
+times each; the medians of the per-run p50 and p99 are printed.  mink and daqp are the optional
+``bench`` extra (``pip install -e '.[bench]'``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import neuroavoid  # noqa: E402
+from neuroavoid.scenario import load_scenario  # noqa: E402
+
+
+def _stats(times) -> tuple[float, float]:
+    us = np.asarray(times) * 1e6
+    return float(np.percentile(us, 50)), float(np.percentile(us, 99))
+
+
+def pa10_times(n_ticks: int) -> dict:
+    sc = load_scenario("pa10-crossing")
+    sim = neuroavoid.build_simulation(sc)
+    model, data = sim.model, sim.data
+    geom = model.geom(sim.obstacle_geoms[0]).name
+    ctrl = neuroavoid.Controller(model, sim.arm.ee_site, [geom], sc.controller, links=sim.arm.links)
+    mujoco.mj_kinematics(model, data)
+    r0 = data.site(sim.arm.ee_site).xpos.copy()
+    h = model.opt.timestep
+    times_t = np.arange(n_ticks) * h
+    ref = sc.reference_table(r0, times_t)
+    frames, _ = sim.obstacle_table(times_t)
+    mocap = sim.mocap_ids[0]
+    times = np.empty(n_ticks)
+    rows = 0
+    for k in range(n_ticks):
+        data.mocap_pos[mocap] = frames[k, 0]
+        tic = time.perf_counter()
+        out = ctrl.step(data, ref[0][k], ref[1][k])
+        times[k] = time.perf_counter() - tic
+        ctrl.apply(data, out)
+        mujoco.mj_step(model, data)
+        rows = max(rows, out.active_rows)
+    p50, p99 = _stats(times)
+    return {"p50_us": p50, "p99_us": p99, "pairs": ctrl.n_pairs, "max_rows": rows}
+
+
+def panda_times(n_obstacles: int, n_ticks: int, seed: int = 0) -> dict:
+    import bench_mink
+
+    model, boxes = bench_mink.build_model(n_obstacles, seed)
+    data = mujoco.MjData(model)
+    data.qpos[:7] = bench_mink.INITIAL_Q
+    mujoco.mj_kinematics(model, data)
+    r0 = data.site(bench_mink.EE_SITE).xpos.copy()
+    cfg = neuroavoid.ControllerConfig(distance="surface", d1=0.03, d2=0.08)
+    ctrl = neuroavoid.Controller(
+        model,
+        bench_mink.EE_SITE,
+        [f"{b}_geom" for b in boxes],
+        cfg,
+        velocity_limits=bench_mink.VELOCITY_LIMITS,
+    )
+    dt = bench_mink.DT
+    times = np.empty(n_ticks)
+    qvel = np.zeros(model.nv)
+    dof = ctrl.arm.dof_adr
+    worst = 0.0
+    for k in range(n_ticks):
+        t = k * dt
+        target = bench_mink.circle(t, r0)
+        vel = (bench_mink.circle(t + 1e-6, r0) - bench_mink.circle(t - 1e-6, r0)) / 2e-6
+        tic = time.perf_counter()
+        out = ctrl.step(data, target, vel)
+        times[k] = time.perf_counter() - tic
+        qvel[dof] = out.qdot
+        mujoco.mj_integratePos(model, data.qpos, qvel, dt)
+        data.time += dt
+        worst = max(worst, float(np.linalg.norm(data.site(bench_mink.EE_SITE).xpos - target)))
+    p50, p99 = _stats(times)
+    return {"p50_us": p50, "p99_us": p99, "pairs": ctrl.n_pairs, "max_position_error_m": worst}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--ticks", type=int, default=2000)
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--no-mink", action="store_true")
+    args = parser.parse_args()
+    mink_ok = not args.no_mink
+    if mink_ok:
+        try:
+            import bench_mink
+            import mink  # noqa: F401
+        except ImportError:
+            print("mink not installed (pip install -e '.[bench]'): neuroavoid only")
+            mink_ok = False
+    runs: dict[str, list[dict]] = {}
+    for _ in range(args.repeat):
+        runs.setdefault("pa10 neuroavoid", []).append(pa10_times(args.ticks))
+        for n in (1, 5):
+            runs.setdefault(f"panda-{n} neuroavoid", []).append(panda_times(n, args.ticks))
+            if mink_ok:
+                runs.setdefault(f"panda-{n} mink", []).append(
+                    bench_mink.mink_step_times(n, args.ticks)
+                )
+    print(f"{'scene / controller':<22} {'pairs':>5} {'p50 us':>8} {'p99 us':>8}")
+    medians = {}
+    for name, results in runs.items():
+        p50 = float(np.median([r["p50_us"] for r in results]))
+        p99 = float(np.median([r["p99_us"] for r in results]))
+        pairs = results[0].get("pairs", results[0].get("n_pairs"))
+        medians[name] = p50
+        print(f"{name:<22} {pairs:>5} {p50:>8.1f} {p99:>8.1f}")
+    for n in (1, 5):
+        if f"panda-{n} mink" in medians:
+            ratio = medians[f"panda-{n} neuroavoid"] / medians[f"panda-{n} mink"]
+            print(f"panda-{n}: neuroavoid p50 / mink p50 = {ratio:.2f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,119 @@
+"""neuroavoid in your own loop: the Menagerie Panda holds its hand on a mocap target while a
+ball, a free body under gravity, is thrown at its forearm.
+
+    python scripts/example_own_loop.py [--video out/own_loop.mp4] [--method smooth|none]
+
+Nothing about the ball's motion is scripted: it is released once (the keyframe's velocity) and
+MuJoCo's physics moves it; the controller reads its pose from ``MjData`` every tick and its
+velocity from the pose's change.  The loop is a plain ``mj_step`` loop::
+
+    ctrl = neuroavoid.Controller(model, "attachment_site", obstacles=["ball_geom"], config=cfg)
+    while data.time < duration:
+        out = ctrl.step(data, target_pos, target_vel)
+        ctrl.apply(data, out)
+        mujoco.mj_step(model, data)
+
+Without ``--method`` both runs are made (avoidance, then none) and their metrics printed.
+The scene (``scripts/own_loop_scene.py``) rewrites the Panda with velocity servos through
+``neuroavoid.prepare_arm`` (the Menagerie model itself has position actuators).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from own_loop_scene import build_scene  # noqa: E402
+
+import neuroavoid  # noqa: E402
+
+DURATION = 1.2  # [s]
+THROW_TIME = 0.3  # [s] from release to the aim point (the top of its arc)
+AIM = (0.42, 0.0, 0.62)  # [m] a point on the forearm's axis
+OFFSET = (0.0, 0.2, -0.5 * 9.81 * THROW_TIME**2)  # release point from AIM [m]
+
+
+def run(method: str, video: str | None = None) -> dict:
+    model, info = build_scene(True, OFFSET, THROW_TIME, AIM)
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key(info["key"]).id)
+    cfg = neuroavoid.ControllerConfig(method=method, distance="surface", d1=0.02, d2=0.06)
+    # max_error: the sphere's circumscribed polytope may be up to 2 cm larger than the ball.
+    ctrl = neuroavoid.Controller(
+        model, info["ee_site"], obstacles=["ball_geom"], config=cfg, max_error=0.02
+    )
+    ball = model.geom("ball_geom").id
+    arm_bodies = {model.body(name).id for name in info["arm_bodies"]}
+    arm_geoms = [
+        g
+        for g in range(model.ngeom)
+        if int(model.geom_bodyid[g]) in arm_bodies
+        and (model.geom_contype[g] or model.geom_conaffinity[g])
+    ]
+    renderer = frames = None
+    if video:
+        renderer, frames = mujoco.Renderer(model, 480, 640), []
+    contact_steps, worst, clearance = 0, 0.0, np.inf
+    statuses: dict[str, int] = {}
+    times = []
+    target_mocap = int(model.body_mocapid[model.body(info["target_body"]).id])
+    while data.time < DURATION - 1e-9:
+        pos, vel = info["target_path"](data.time)
+        data.mocap_pos[target_mocap] = pos
+        tic = time.perf_counter()
+        out = ctrl.step(data, pos, vel)
+        times.append(time.perf_counter() - tic)
+        ctrl.apply(data, out)
+        statuses[out.status] = statuses.get(out.status, 0) + 1
+        # Ground truth at the state the controller saw: MuJoCo's distances.
+        clearance = min(
+            clearance,
+            min(mujoco.mj_geomDistance(model, data, ball, g, 1.0, None) for g in arm_geoms),
+        )
+        worst = max(worst, float(np.linalg.norm(data.site(info["ee_site"]).xpos - pos)))
+        mujoco.mj_step(model, data)
+        pairs = data.contact.geom[: data.ncon]
+        hit = np.any(((pairs[:, 0] == ball) & np.isin(pairs[:, 1], arm_geoms))
+                     | ((pairs[:, 1] == ball) & np.isin(pairs[:, 0], arm_geoms)))  # fmt: skip
+        contact_steps += bool(hit)
+        if renderer is not None and len(frames) < data.time * 30:
+            renderer.update_scene(data)
+            frames.append(renderer.render())
+    if renderer is not None:
+        import imageio
+
+        Path(video).parent.mkdir(parents=True, exist_ok=True)
+        imageio.mimwrite(video, frames, fps=30)
+    us = np.asarray(times) * 1e6
+    return {
+        "method": method,
+        "arm_ball_contact_steps": contact_steps,
+        "min_arm_ball_distance_m": float(clearance),
+        "max_hand_error_m": worst,
+        "statuses": statuses,
+        "step_p50_us": float(np.percentile(us, 50)),
+        "step_p99_us": float(np.percentile(us, 99)),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--method", choices=("smooth", "none"))
+    parser.add_argument("--video", help="MP4 of the (first) run")
+    args = parser.parse_args()
+    methods = [args.method] if args.method else ["smooth", "none"]
+    for i, method in enumerate(methods):
+        result = run(method, args.video if i == 0 else None)
+        print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
+                       for k, v in result.items()))  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

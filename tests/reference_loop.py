@@ -1,0 +1,153 @@
+"""The numpy reference of run(): the same loop driver, with a Python control callback that runs
+the reference tick (``reference_tick.AvoidanceController``), the ground truth and the log.
+
+It mirrors ``na_control`` of ``neuroavoid/_core.c`` step for step; the tests compare the two
+logs (``tests/test_compiled.py``).  For the tests only: the package runs the compiled tick.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import mujoco
+import numpy as np
+from reference_tick import AvoidanceController
+
+from neuroavoid import loop
+from neuroavoid.divergence import FATAL_INDEX, new_warning, warning_counts
+from neuroavoid.runner import build_simulation, finish
+from neuroavoid.scenario import Scenario
+
+__all__ = ["reference_run"]
+
+
+def _angle(Ra, Rb) -> float:
+    M = np.asarray(Ra).T @ np.asarray(Rb)
+    sin2 = math.hypot(M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1])
+    return math.atan2(sin2, float(np.trace(M)) - 1.0)
+
+
+class _Callback:
+    def __init__(self, sim, log, table, frames, vels) -> None:
+        self.sim, self.log, self.table, self.frames, self.vels = sim, log, table, frames, vels
+        cfg = sim.scenario.controller
+        self.ctrl = AvoidanceController(
+            sim.arm, [f.polytope for f in sim.controller.obstacles], cfg
+        )
+        self.S = int(round(cfg.control_period / sim.model.opt.timestep))
+        self.seen = warning_counts(sim.data)
+        self.truth = loop._truth_geoms(sim)
+        self.stop = self.done = self.contact_steps = self.step = 0
+        self.error_time = 0.0
+        self.touching, self.touched = 0, -1
+        self.stage_s = {"kinematics": 0.0, "gpnn": 0.0, "rows": 0.0, "idnn": 0.0}
+
+    def __call__(self, m, d) -> None:
+        if self.stop:
+            return
+        sim, log = self.sim, self.log
+        model, data, arm = sim.model, sim.data, sim.arm
+        j = self.step
+        k = j // self.S
+        now = np.array(data.warning.number)[FATAL_INDEX]
+        if (now > self.seen).any():
+            self.error_time = j * model.opt.timestep
+            self.stop = 1
+            return
+        if j % self.S == 0:
+            task = self.table[k]
+            r_des, rdot_des, R_des, w_des = task[0:3], task[3:6], task[6:15], task[15:18]
+            poses = [
+                (data.geom_xmat[g].reshape(3, 3).copy(), data.geom_xpos[g].copy())
+                for g in sim.obstacle_geoms
+            ]
+            t0 = time.perf_counter()
+            info = self.ctrl.tick(
+                data, r_des, rdot_des, poses, self.vels[k], R_des.reshape(3, 3), w_des
+            )
+            t1 = time.perf_counter()
+            for key in self.stage_s:
+                self.stage_s[key] += info.timings[key]
+            qdot = arm.qdot(data)
+            J = arm.ee_jacobian(data)
+            p, n_obst = len(arm.links), len(sim.obstacles)
+            log["t"][k] = k * sim.scenario.controller.control_period
+            log["q"][k] = arm.q(data)
+            log["qdot_cmd"][k] = info.v
+            log["qdot"][k] = qdot
+            log["r_des"][k], log["rdot_des"][k] = r_des, rdot_des
+            log["r"][k] = arm.ee_position(data)
+            log["rdot"][k] = J @ qdot
+            R = data.site_xmat[arm.ee_site_id].reshape(3, 3)
+            log["orientation_error"][k] = _angle(R_des.reshape(3, 3), R)
+            log["obstacle_pos"][k] = self.frames[k * self.S]
+            if self.ctrl.n_pairs:
+                log["gpnn_distance"][k] = info.points.distance.reshape(p, n_obst)
+                log["gpnn_residual"][k] = info.points.residual.reshape(p, n_obst)
+            for i, (probe, radius) in enumerate(sim.link_probes):
+                for o, og in enumerate(sim.obstacle_geoms):
+                    dp = mujoco.mj_geomDistance(model, data, og, probe, 10.0, None)
+                    log["segment_distance"][k, i, o] = max(0.0, dp + radius)
+                    dist = mujoco.mj_geomDistance
+                    log["clearance"][k, i, o] = min(
+                        (dp if g == probe else dist(model, data, og, g, 10.0, None)
+                         for g in sim.link_collision[i]),
+                        default=np.inf,
+                    )  # fmt: skip
+            log["objective"][k] = 0.5 * float(info.v @ info.v)
+            log["idnn_residual"][k] = info.idnn_residual
+            log["status"][k] = ("ok", "lagging", "infeasible", "unsafe").index(info.status)
+            log["blocked"][k] = info.blocked.size > 0
+            log["active_rows"][k] = len(info.rows.b)
+            log["tick_s"][k] = t1 - t0
+            log["truth_s"][k] = time.perf_counter() - t1
+            self.touching, self.touched = 0, -1
+            self.done = k + 1
+        hits, first = 0, -1
+        for g in self.truth["arm_geom"][: self.truth["n_arm_geoms"]]:
+            for og in sim.obstacle_geoms:
+                if mujoco.mj_geomDistance(model, data, og, int(g), 0.0, None) < 0:
+                    first = int(g) if first < 0 else first
+                    hits += 1
+        if hits > self.touching:
+            self.touching, self.touched = hits, first
+        self.contact_steps += hits > 0
+        log["contacts"][k], log["contact_geom"][k] = self.touching, self.touched
+        for o, mocap in enumerate(sim.mocap_ids):
+            if mocap >= 0:
+                data.mocap_pos[mocap] = self.frames[j + 1, o]
+        self.step = j + 1
+
+
+def reference_run(scenario: Scenario):
+    """run(scenario) with the reference callback: a RunResult with the same log keys."""
+    sim = build_simulation(scenario)
+    model, data, arm = sim.model, sim.data, sim.arm
+    cfg = scenario.controller
+    n_ticks = int(round(scenario.duration / cfg.control_period))
+    mujoco.mj_kinematics(model, data)
+    r0 = arm.ee_position(data)
+    R0 = data.site_xmat[arm.ee_site_id].reshape(3, 3).copy()
+    log = loop.new_log(n_ticks, arm.n, len(arm.links), len(sim.obstacles), 3, False)
+    dt, h = cfg.control_period, scenario.timestep
+    S = int(round(dt / h))
+    table = loop.task_table(scenario.reference_table(r0, np.arange(n_ticks) * dt), R0, n_ticks)
+    frames, vels = sim.obstacle_table(np.arange(n_ticks * S + 1) * h)
+    vels = vels[: n_ticks * S : S]
+    cb = _Callback(sim, log, table, frames, vels)
+    ids = np.asarray(sim.mocap_ids, dtype=int)
+    if ids.size:
+        data.mocap_pos[ids[ids >= 0]] = frames[0][ids >= 0]
+    start = time.perf_counter()
+    with loop.control_callback(cb):
+        physics_error, interrupted = loop._drive(model, data, n_ticks * S, S, cb, None)
+    if cb.stop == 1:
+        physics_error = new_warning(data, cb.seen.copy(), cb.error_time)
+    elif physics_error is None and cb.done == n_ticks:
+        physics_error = new_warning(data, cb.seen.copy(), n_ticks * dt)
+    wall = time.perf_counter() - start
+    result = finish(sim, log, cb.done, cb.contact_steps, cb.stage_s, wall, physics_error,
+                    interrupted)  # fmt: skip
+    result.metrics["loop"] = "reference"
+    return result

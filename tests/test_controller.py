@@ -1,0 +1,180 @@
+"""neuroavoid.Controller in a user's own loop, checked from outside: against run() on the same
+scenario, against MuJoCo's distances for obstacles of every kind read from MjData, and against
+the physics for the obstacles' velocities."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import pytest
+
+import neuroavoid
+from neuroavoid.errors import ParameterError, UnknownNameError
+from neuroavoid.pa10 import EE_SITE, SCENE_XML, pa10_arm
+from neuroavoid.runner import build_simulation, run
+from neuroavoid.scenario import load_scenario
+
+BOX = [0.04, 0.05, 0.06]  # [m] half sizes
+
+
+def _scene() -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """The PA10 with a box on a free body, one on a slide joint, a static one and a mocap body
+    carrying a box (the (body, vertices) obstacle; the box geom there is its oracle)."""
+    spec = mujoco.MjSpec.from_file(str(SCENE_XML))
+    wb = spec.worldbody
+    box = {"type": mujoco.mjtGeom.mjGEOM_BOX, "size": BOX}
+    free = wb.add_body(name="free_box", pos=[0.45, 0.3, 0.9])
+    free.add_freejoint(name="free_box_joint")
+    free.add_geom(name="free_geom", contype=0, conaffinity=0, **box)
+    slider = wb.add_body(name="slider", pos=[-0.4, 0.35, 0.5])
+    slider.add_joint(name="slide", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1])
+    slider.add_geom(name="slider_geom", contype=0, conaffinity=0, **box)
+    wb.add_geom(name="pillar", pos=[0.5, -0.4, 0.4], contype=0, conaffinity=0, **box)
+    carried = wb.add_body(
+        name="carried", mocap=True, pos=[-0.3, -0.4, 0.9], quat=[0.9, 0.1, 0.3, 0.2]
+    )
+    carried.add_geom(name="carried_oracle", contype=0, conaffinity=0, group=4, **box)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+    data.qvel[model.joint("slide").dofadr[0]] = 0.3
+    mujoco.mj_forward(model, data)
+    return model, data
+
+
+def _corners() -> np.ndarray:
+    return np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)]) * BOX
+
+
+OBSTACLES = ["free_geom", "slider_geom", "pillar", ("carried", _corners())]
+ORACLE_GEOMS = ["free_geom", "slider_geom", "pillar", "carried_oracle"]
+
+
+def _controller(model, **kw):
+    links = pa10_arm(model).links
+    return neuroavoid.Controller(model, EE_SITE, OBSTACLES, links=links, **kw)
+
+
+def test_distances_of_every_obstacle_kind_match_mujoco():
+    """The first step runs the GPNN to its equilibrium: each pair's distance is MuJoCo's
+    distance to the link's capsule plus its radius (the segment distance), for a free body,
+    a body on a slide joint, a static geom and vertices carried by a mocap body."""
+    model, data = _scene()
+    ctrl = _controller(model)
+    r = data.site(EE_SITE).xpos.copy()
+    out = ctrl.step(data, r, np.zeros(3))
+    arm = ctrl.arm
+    for pair, (link, obst) in enumerate(zip(ctrl.pair_link, ctrl.pair_obstacle, strict=True)):
+        capsule = model.geom(arm.links[link].geom).id
+        oracle = model.geom(ORACLE_GEOMS[obst]).id
+        d = mujoco.mj_geomDistance(model, data, oracle, capsule, 10.0, None) + arm.radii[link]
+        assert out.distance[pair] == pytest.approx(d, abs=1e-6), (link, obst)
+
+
+def test_moving_obstacles_are_followed_with_their_velocities():
+    """Physics moves the free box (falling) and the slider; the controller reads both from
+    MjData each step, and its finite-difference velocities are the bodies' real ones."""
+    model, data = _scene()
+    ctrl = _controller(model)
+    r = data.site(EE_SITE).xpos.copy()
+    for _ in range(200):
+        out = ctrl.step(data, r, np.zeros(3))
+        ctrl.apply(data, out)
+        mujoco.mj_step(model, data)
+    out = ctrl.step(data, r, np.zeros(3))
+    frame_pos, frame_vel = ctrl.array("frame_pos"), ctrl.array("frame_vel")
+    free = model.joint("free_box_joint")
+    np.testing.assert_allclose(frame_pos[0], data.geom_xpos[model.geom("free_geom").id])
+    # A backward difference over one 1 ms step: off by g dt / 2 = 4.9 mm/s.
+    np.testing.assert_allclose(frame_vel[0, :3], data.qvel[free.dofadr[0] : free.dofadr[0] + 3],
+                               atol=6e-3)  # fmt: skip
+    assert frame_vel[0, 2] < -1.5  # it has been falling for 0.2 s
+    slide_speed = data.qvel[model.joint("slide").dofadr[0]]
+    assert frame_vel[1, 2] == pytest.approx(slide_speed, rel=1e-3)
+    np.testing.assert_allclose(frame_vel[2], 0.0)  # the pillar stands still
+    for pair, (link, obst) in enumerate(zip(ctrl.pair_link, ctrl.pair_obstacle, strict=True)):
+        capsule = model.geom(ctrl.arm.links[link].geom).id
+        oracle = model.geom(ORACLE_GEOMS[obst]).id
+        d = mujoco.mj_geomDistance(model, data, oracle, capsule, 10.0, None) + ctrl.arm.radii[link]
+        assert out.distance[pair] == pytest.approx(d, abs=2e-3)  # tracking, 1 ms per step
+
+
+def test_given_obstacle_velocities_replace_the_finite_differences():
+    model, data = _scene()
+    ctrl = _controller(model)
+    r = data.site(EE_SITE).xpos.copy()
+    given = np.arange(12.0).reshape(4, 3)
+    ctrl.step(data, r, np.zeros(3), obstacle_vel=given)
+    np.testing.assert_array_equal(ctrl.array("frame_vel")[:, :3], given)
+    with pytest.raises(ParameterError, match=r"obstacle_vel as \(4, 3\)"):
+        ctrl.step(data, r, np.zeros(3), obstacle_vel=np.zeros(2))
+
+
+def test_own_loop_equals_run():
+    """Controller.step in a plain mj_step loop (the scenario's obstacle path written to the
+    mocap body, its velocity given) reproduces run()'s log: the same compiled tick."""
+    sc = dataclasses.replace(load_scenario("pa10-crossing"), duration=3.3)
+    result = run(sc)
+    assert result.log["active_rows"].max() > 0
+    sim = build_simulation(sc)
+    model, data = sim.model, sim.data
+    geom = model.geom(sim.obstacle_geoms[0]).name
+    ctrl = neuroavoid.Controller(model, EE_SITE, [geom], sc.controller, links=sim.arm.links)
+    n = len(result.log["t"])
+    frames, vels = sim.obstacle_table(np.arange(n + 1) * sc.timestep)
+    mocap = sim.mocap_ids[0]
+    for k in range(n):
+        data.mocap_pos[mocap] = frames[k, 0]
+        out = ctrl.step(data, result.log["r_des"][k], result.log["rdot_des"][k],
+                        obstacle_vel=vels[k])  # fmt: skip
+        np.testing.assert_allclose(out.qdot, result.log["qdot_cmd"][k], rtol=1e-12, atol=1e-12)
+        ctrl.apply(data, out)
+        mujoco.mj_step(model, data)
+
+
+def test_reset_and_bad_data():
+    model, data = _scene()
+    ctrl = _controller(model)
+    r = data.site(EE_SITE).xpos.copy()
+    first = ctrl.step(data, r, np.zeros(3))
+    ctrl.reset()
+    again = ctrl.step(data, r, np.zeros(3))
+    np.testing.assert_array_equal(first.qdot, again.qdot)
+    other = mujoco.MjData(mujoco.MjModel.from_xml_path(str(SCENE_XML)))
+    with pytest.raises(ParameterError, match="MjData of another model"):
+        ctrl.step(other, r, np.zeros(3))
+    with pytest.raises(ParameterError, match="target_pos"):
+        ctrl.step(data, [0.0, 1.0], np.zeros(3))
+    with pytest.raises(UnknownNameError, match="'nowhere'"):
+        neuroavoid.Controller(model, EE_SITE, ["nowhere"])
+
+
+def test_nan_target_is_refused_with_the_time():
+    model, data = _scene()
+    ctrl = _controller(model)
+    with pytest.raises(neuroavoid.GeometryError, match=r"NaN or infinite .* t = 0\.0000 s"):
+        ctrl.step(data, [np.nan, 0.0, 0.0], np.zeros(3))
+
+
+def test_arm_without_velocity_actuators():
+    """A raw model with no actuators: the chain and links are derived, ``step`` computes qdot
+    for the user's own servo with the given limits, and ``apply`` says what is missing."""
+    spec = mujoco.MjSpec.from_file(str(SCENE_XML))
+    for act in list(spec.actuators):
+        spec.delete(act)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+    with pytest.raises(ParameterError, match="pass velocity_limits"):
+        neuroavoid.Controller(model, EE_SITE)
+    ctrl = neuroavoid.Controller(model, EE_SITE, velocity_limits=[1.0] * 7)
+    assert ctrl.actuators is None and len(ctrl.arm.links) >= 2
+    mujoco.mj_kinematics(model, data)
+    r = data.site(EE_SITE).xpos.copy()
+    out = ctrl.step(data, r, [0.01, 0.0, 0.0])
+    J = ctrl.array("J")
+    np.testing.assert_allclose(J @ out.qdot, [0.01, 0.0, 0.0], atol=1e-6)
+    with pytest.raises(neuroavoid.NeuroavoidError, match="no velocity actuators"):
+        ctrl.apply(data, out)

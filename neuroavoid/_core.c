@@ -1004,7 +1004,7 @@ typedef double (*na_geom_distance_fn)(const void *m, const void *d, int g1, int 
     P(double, log_orientation_error) P(double, log_obstacle_pos)                               \
     P(double, log_gpnn_distance) P(double, log_gpnn_residual) P(double, log_segment_distance)  \
     P(double, log_clearance) P(long long, log_contacts) P(long long, log_contact_geom)         \
-    P(double, log_objective) P(double, log_idnn_residual) P(long long, log_status)             \
+    P(long long, log_contact_steps) P(double, log_objective) P(double, log_idnn_residual) P(long long, log_status)             \
     P(unsigned char, log_blocked) P(long long, log_active_rows) P(double, log_tick_s)          \
     P(double, log_physics_s) P(double, log_truth_s)                                            \
     P(double, log_J) P(double, log_rdot_cmd) P(double, log_L) P(double, log_b)                 \
@@ -1152,6 +1152,7 @@ NA_EXPORT void na_control(const void *m, void *d) {
     contacts_now(r, m, d, &hits, &first);
     if (hits > r->touching) r->touching = hits, r->touched = first;
     r->contact_steps += hits > 0;
+    r->log_contact_steps[k] += hits > 0;
     r->log_contacts[k] = r->touching;
     r->log_contact_geom[k] = r->touched;
     /* The obstacles' poses for the next physics step. */

@@ -97,7 +97,7 @@ def _smallest(values: dict) -> float:
     return min(present) if present else float("nan")
 
 
-def _summary(metrics: dict, out: Path) -> None:
+def _summary(metrics: dict, out: Path, video: bool = True) -> None:
     dist = ", ".join(f"{k} {_mm(v)}" for k, v in metrics["min_distance_m"].items())
     clear = ", ".join(f"{k} {_mm(v)}" for k, v in metrics["min_clearance_m"].items())
     tick = metrics["controller_tick_us"]
@@ -123,7 +123,8 @@ def _summary(metrics: dict, out: Path) -> None:
         f"p99 {tick['p99']:.0f} us;  real-time factor {metrics['real_time_factor']:.2f} "
         f"({metrics.get('loop', 'compiled')} tick)"
     )
-    print(f"outputs             {out}/ (metrics.json, log.npz, figures/, video.mp4)")
+    files = "metrics.json, log.npz, figures/" + (", video.mp4" if video else "")
+    print(f"outputs             {out}/ ({files})")
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -137,7 +138,7 @@ def _run(args: argparse.Namespace) -> int:
     _prepare_out(out, args.force)
     result = run(scenario, progress=not args.quiet, log=args.log)
     metrics = _save_run(result, out, video=not args.no_video)
-    _summary(metrics, out)
+    _summary(metrics, out, video=not args.no_video)
     if result.physics_error:
         return 3
     return 130 if result.interrupted else 0

@@ -198,7 +198,13 @@ def _derive_links(spec, model, data, joint_ids, ee_point, changes) -> list[LinkS
     links = []
     for link in derive_links(model, data, joint_ids, ee_point):
         names = []
-        for end, (body, offset) in (("start", link.start), ("end", link.end)):
+        for end, point in (("start", link.start), ("end", link.end)):
+            if isinstance(point, str):
+                raise NeuroavoidError(
+                    f"internal: derived link {link.name!r} has its {end} at the named point "
+                    f"{point!r}, not a (body, offset) pair"
+                )
+            body, offset = point
             name = f"neuroavoid_{link.name}_{end}"
             spec.body(body).add_site(name=name, pos=list(offset), size=[0.005, 0, 0])
             names.append(name)

@@ -77,23 +77,24 @@ class Polytope:
         Raises:
             GeometryError: NaN, zero rows, an empty set, a set with no interior, an unbounded set.
         """
-        A = np.asarray(A, dtype=float)
-        e = np.asarray(e, dtype=float)
-        if A.ndim != 2 or A.shape[1] != 3 or e.shape != (A.shape[0],):
+        A_arr = np.asarray(A, dtype=float)
+        e_arr = np.asarray(e, dtype=float)
+        if A_arr.ndim != 2 or A_arr.shape[1] != 3 or e_arr.shape != (A_arr.shape[0],):
             raise GeometryError(
-                f"need A of shape (q, 3) and e of shape (q,); got {A.shape=} {e.shape=}"
+                f"need A of shape (q, 3) and e of shape (q,); got A.shape={A_arr.shape} "
+                f"e.shape={e_arr.shape}"
             )
-        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(e))):
+        if not (np.all(np.isfinite(A_arr)) and np.all(np.isfinite(e_arr))):
             raise GeometryError("A or e contains NaN or infinite entries")
-        norms = np.linalg.norm(A, axis=1)
+        norms = np.linalg.norm(A_arr, axis=1)
         if np.any(norms < 1e-12):
             raise GeometryError(f"rows {np.flatnonzero(norms < 1e-12).tolist()} of A are zero")
-        A, e = A / norms[:, None], e / norms
+        A_arr, e_arr = A_arr / norms[:, None], e_arr / norms
         # Chebyshev ball: max r s.t. A x + r <= e.  r <= 0 means empty or flat.
         res = linprog(
             c=[0, 0, 0, -1.0],
-            A_ub=np.hstack([A, np.ones((len(A), 1))]),
-            b_ub=e,
+            A_ub=np.hstack([A_arr, np.ones((len(A_arr), 1))]),
+            b_ub=e_arr,
             bounds=[(None, None)] * 3 + [(None, 1e6)],
         )
         if res.status != 0 or res.x[3] <= 1e-9:
@@ -102,13 +103,13 @@ class Polytope:
             for sign in (1.0, -1.0):
                 c = np.zeros(3)
                 c[axis] = -sign
-                probe = linprog(c=c, A_ub=A, b_ub=e, bounds=[(None, None)] * 3)
+                probe = linprog(c=c, A_ub=A_arr, b_ub=e_arr, bounds=[(None, None)] * 3)
                 if probe.status == 3:
                     raise GeometryError(
                         f"A x <= e is unbounded along {'+-'[sign < 0]}{'xyz'[axis]}; "
                         "an obstacle must be a bounded polyhedron"
                     )
-        return cls(A=A, e=e)
+        return cls(A=A_arr, e=e_arr)
 
     @classmethod
     def box(cls, half_sizes: ArrayLike, pos: ArrayLike = (0, 0, 0), rot: ArrayLike | None = None):

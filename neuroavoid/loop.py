@@ -31,10 +31,23 @@ from numpy.typing import NDArray
 from neuroavoid import core
 from neuroavoid.divergence import FATAL_INDEX, mujoco_error, new_warning, warning_counts
 
-__all__ = ["LOG_FULL_KEYS", "new_log", "control_callback", "run_loop", "task_table"]
+__all__ = ["LOG_KEYS", "LOG_FULL_KEYS", "new_log", "control_callback", "run_loop", "task_table"]
 
+#: Per-tick arrays of every run's log (the compiled loop's ``log_*`` fields, one each).
+LOG_KEYS = (
+    "t", "q", "qdot_cmd", "qdot", "r_des", "r", "rdot_des", "rdot", "orientation_error",
+    "obstacle_pos", "gpnn_distance", "gpnn_residual", "segment_distance", "clearance",
+    "contacts", "contact_geom", "contact_steps", "objective", "idnn_residual", "status",
+    "blocked", "active_rows", "tick_s", "physics_s", "truth_s",
+)  # fmt: skip
 #: Per-tick arrays that ``log="full"`` adds: what an outsider needs to rebuild problem (8).
 LOG_FULL_KEYS = ("J", "rdot_cmd", "L", "b", "row_pair", "lo", "hi", "O", "C", "point_vel")
+_C_LOG = {f[len("log_") :] for f, _ in core.Run._fields_ if f.startswith("log_")}
+if _C_LOG != set(LOG_KEYS) | set(LOG_FULL_KEYS):
+    raise ImportError(
+        f"neuroavoid._core's log fields {sorted(_C_LOG)} do not match neuroavoid.loop's keys; "
+        "reinstall the package"
+    )
 
 _lock = threading.Lock()
 _users = 0
@@ -84,6 +97,7 @@ def new_log(n_ticks: int, n: int, p: int, n_obst: int, m_task: int, full: bool):
         "clearance": np.zeros((n_ticks, p, n_obst)),
         "contacts": np.zeros(n_ticks, dtype=np.int64),
         "contact_geom": np.full(n_ticks, -1, dtype=np.int64),
+        "contact_steps": np.zeros(n_ticks, dtype=np.int64),
         "objective": np.zeros(n_ticks),
         "idnn_residual": np.zeros(n_ticks),
         "status": np.zeros(n_ticks, dtype=np.int64),
@@ -106,6 +120,7 @@ def new_log(n_ticks: int, n: int, p: int, n_obst: int, m_task: int, full: bool):
             "C": np.zeros((n_ticks, P, 3)),
             "point_vel": np.zeros((n_ticks, P, 3)),
         }
+    assert tuple(log) == LOG_KEYS + (LOG_FULL_KEYS if full else ())
     return log
 
 
@@ -191,10 +206,9 @@ def run_loop(sim, log, table, frames, vels, progress: Callable[[int], None] | No
         else:
             put(name, value, value.dtype)
     put("obst_geom", sim.obstacle_geoms, np.int64)
-    r.full = int("J" in log)
-    for key, value in log.items():
-        if hasattr(r, f"log_{key}"):
-            setattr(r, f"log_{key}", core.address(value))
+    r.full = int(LOG_FULL_KEYS[0] in log)
+    for key in LOG_KEYS + (LOG_FULL_KEYS if r.full else ()):
+        setattr(r, f"log_{key}", core.address(log[key]))
     if len(sim.mocap_ids):
         ids = np.asarray(sim.mocap_ids)
         data.mocap_pos[ids[ids >= 0]] = frames[0][ids >= 0]

@@ -345,10 +345,13 @@ def finish(sim, logs, done, contact_steps, stage_s, wall, physics_error, interru
     logs = {key: value[:done] for key, value in logs.items()}
     logs["infeasible"] = logs["status"] >= 2
     logs["blocked"] = logs["blocked"].astype(bool)
-    metrics = _metrics(scenario, logs, arm, sim, contact_steps, wall, stage_s, done)
+    if int(logs["contact_steps"].sum()) != contact_steps:
+        raise NeuroavoidError("internal: the loop's contact count and its log disagree")
+    names = tuple(ob.name for ob in scenario.obstacles)
+    errors = dict(zip(names, sim.approximation_error, strict=True))
+    metrics = run_metrics(scenario, logs, arm.link_names, errors, wall, stage_s)
     metrics["interrupted"] = interrupted
     metrics["physics_error"] = physics_error
-    names = tuple(ob.name for ob in scenario.obstacles)
     return RunResult(scenario, logs, metrics, arm.link_names, names, interrupted, sim)
 
 
@@ -367,8 +370,11 @@ def _per_link_min(values: NDArray[np.float64], links) -> dict[str, float | None]
     return {name: float(values[:, i].min()) for i, name in enumerate(links)}
 
 
-def _metrics(scenario, log, arm, sim, contact_steps, wall, stage_s, done) -> dict[str, Any]:
-    links = arm.link_names
+def run_metrics(scenario, log, links, approximation_error, wall, stage_s) -> dict[str, Any]:
+    """The metrics of a run: a function of its log (and the scenario, the link names, the
+    obstacles' approximation errors, the wall time and the per-stage seconds)."""
+    done = len(log["t"])
+    contact_steps = int(log["contact_steps"].sum())
     seg, clear = log["segment_distance"], log["clearance"]
     pos_err = np.linalg.norm(log["r_des"] - log["r"], axis=1)
     vel_err = np.linalg.norm(log["rdot_des"] - log["rdot"], axis=1)
@@ -396,9 +402,7 @@ def _metrics(scenario, log, arm, sim, contact_steps, wall, stage_s, done) -> dic
         "lagging_ticks": int(
             np.sum((log["idnn_residual"] > scenario.controller.idnn_tol) & ~log["infeasible"])
         ),
-        "obstacle_approximation_error_m": dict(
-            zip((ob.name for ob in scenario.obstacles), sim.approximation_error, strict=True)
-        ),
+        "obstacle_approximation_error_m": dict(approximation_error),
         "blocked_ticks": int(log["blocked"].sum()),
         "wall_time_s": wall,
         "real_time_factor": sim_time / loop if loop > 0 else 0.0,

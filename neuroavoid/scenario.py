@@ -160,6 +160,10 @@ class ObstacleSpec:
         if self.motion is not None:
             pos, vel = self.motion(t)
             return np.asarray(pos, float).reshape(3), np.asarray(vel, float).reshape(3)
+        return self._path_state(t, base)
+
+    def _path_state(self, t: float | NDArray[np.float64], base: ArrayLike | None):
+        """The built-in path's frame position and velocity at ``t`` (a time or an array)."""
         off, vel = obstacle_path(self.path, t, self.velocity)
         return (self.base() if base is None else np.asarray(base, float)) + off, vel
 
@@ -167,7 +171,7 @@ class ObstacleSpec:
         """:meth:`frame_state` at many times: positions and velocities, (N, 3) each."""
         times = np.asarray(times, dtype=float).reshape(-1)
         if self.motion is None:
-            return self.frame_state(times, base)
+            return self._path_state(times, base)
         states = [self.frame_state(float(t), base) for t in times]
         pos = np.array([p for p, _ in states]).reshape(len(times), 3)
         return pos, np.array([v for _, v in states]).reshape(len(times), 3)
@@ -251,9 +255,18 @@ class Scenario:
         spline (at rest at both ends) through ``[t, dx, dy, dz]`` offsets from ``r0``;
         ``callback``: the user's ``trajectory(t)`` in world coordinates.
         """
-        r0 = np.asarray(r0, dtype=float).copy()
         if self.task == "callback":
-            return self.trajectory  # type: ignore[return-value]
+            if self.trajectory is None:  # __post_init__ pairs task "callback" with a trajectory
+                raise ParameterError("task 'callback' and trajectory=<callable> go together")
+            return self.trajectory
+        return self._builtin_reference(r0)
+
+    def _builtin_reference(
+        self, r0: ArrayLike
+    ) -> Callable[[float | NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.float64]]]:
+        """The ``paper-circle`` or ``points`` task as ``t -> (position, velocity)``; ``t`` may be
+        an array of times (results (..., 3))."""
+        r0 = np.asarray(r0, dtype=float).copy()
         if self.task == "points":
             from scipy.interpolate import CubicSpline
 
@@ -267,10 +280,10 @@ class Scenario:
         """:meth:`reference` at many times: ``(positions, velocities, R or None, omega or
         None)`` with a leading axis N (the built-in tasks in one call, a callback per time)."""
         times = np.asarray(times, dtype=float).reshape(-1)
-        reference = self.reference(r0)
         if self.task != "callback":
-            pos, vel = reference(times)
+            pos, vel = self._builtin_reference(r0)(times)
             return np.asarray(pos, float), np.asarray(vel, float), None, None
+        reference = self.reference(r0)
         values = [reference(float(t)) for t in times]
         pos = np.array([v[0] for v in values], dtype=float).reshape(len(times), 3)
         vel = np.array([v[1] for v in values], dtype=float).reshape(len(times), 3)
@@ -319,6 +332,24 @@ def _check_keys(table: dict[str, Any], valid: set[str], where: str) -> None:
         raise NeuroavoidError(f"unknown keys {unknown} in {where}; valid keys: {sorted(valid)}")
 
 
+def _numbers(value: Any, count: int, what: str) -> tuple[float, ...]:
+    """``value`` (a TOML array) as ``count`` floats; ParameterError naming ``what`` otherwise."""
+    numbers = tuple(map(float, value))
+    if len(numbers) != count:
+        raise ParameterError(f"{what} must be {count} numbers, got {list(value)}")
+    return numbers
+
+
+def _vec3(value: Any, what: str) -> tuple[float, float, float]:
+    x, y, z = _numbers(value, 3, what)
+    return x, y, z
+
+
+def _vec4(value: Any, what: str) -> tuple[float, float, float, float]:
+    a, b, c, d = _numbers(value, 4, what)
+    return a, b, c, d
+
+
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load a bundled scenario by name (``neuroavoid list``) or a TOML file by path."""
     path = Path(name_or_path)
@@ -356,19 +387,23 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         mesh = ob.get("mesh", "")
         if mesh and not Path(mesh).is_absolute():
             mesh = str(path.parent / mesh)
+        name = ob.get("name", f"obstacle{i}")
+        where = f"{path} [[obstacles]] {name!r}:"
         obstacles.append(
             ObstacleSpec(
-                name=ob.get("name", f"obstacle{i}"),
-                vertices=tuple(tuple(map(float, v)) for v in ob.get("vertices", ())),
-                origin=tuple(map(float, ob.get("origin", (0, 0, 0)))),
-                shift=tuple(map(float, ob.get("shift", (0, 0, 0)))),
+                name=name,
+                vertices=tuple(
+                    _vec3(v, f"{where} each of vertices") for v in ob.get("vertices", ())
+                ),
+                origin=_vec3(ob.get("origin", (0, 0, 0)), f"{where} origin"),
+                shift=_vec3(ob.get("shift", (0, 0, 0)), f"{where} shift"),
                 path=ob.get("path", "paper-half-circle"),
-                velocity=tuple(map(float, ob.get("velocity", (0, 0, 0)))),
+                velocity=_vec3(ob.get("velocity", (0, 0, 0)), f"{where} velocity"),
                 shape=ob.get("shape", "hull"),
                 size=tuple(map(float, ob.get("size", ()))),
                 mesh=mesh,
                 geom=ob.get("geom", ""),
-                quat=tuple(map(float, ob.get("quat", (1, 0, 0, 0)))),
+                quat=_vec4(ob.get("quat", (1, 0, 0, 0)), f"{where} quat (w, x, y, z)"),
                 max_error=float(ob.get("max_error", 0.005)),
             )
         )
@@ -383,7 +418,10 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         duration=float(raw.get("duration", 10.0)),
         task=task.get("kind", "paper-circle"),
         radius=float(task.get("radius", 0.2)),
-        points=tuple(tuple(map(float, p)) for p in task.get("points", ())),
+        points=tuple(
+            _vec4(p, f"{path} [task]: each of points [t, dx, dy, dz]")
+            for p in task.get("points", ())
+        ),
         obstacles=tuple(obstacles),
         controller=ControllerConfig(**ctrl),
         timestep=float(physics.get("timestep", 1e-3)),

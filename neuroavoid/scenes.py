@@ -51,7 +51,10 @@ def add_mocap_polytope(
     poly = Polytope.from_vertices(vertices)
     spec.add_mesh(name=f"{name}_mesh", uservert=np.asarray(poly.vertices).ravel().tolist())
     body = spec.worldbody.add_body(
-        name=name, mocap=True, pos=list(map(float, pos)), quat=list(map(float, quat))
+        name=name,
+        mocap=True,
+        pos=np.asarray(pos, dtype=float).tolist(),
+        quat=np.asarray(quat, dtype=float).tolist(),
     )
     body.add_geom(
         name=f"{name}_geom",

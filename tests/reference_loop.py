@@ -113,6 +113,7 @@ class _Callback:
         if hits > self.touching:
             self.touching, self.touched = hits, first
         self.contact_steps += hits > 0
+        log["contact_steps"][k] += hits > 0
         log["contacts"][k], log["contact_geom"][k] = self.touching, self.touched
         for o, mocap in enumerate(sim.mocap_ids):
             if mocap >= 0:

@@ -1,0 +1,82 @@
+"""``--log full``: what an outsider needs to rebuild and re-solve problem (8) at every tick.
+
+Each logged quantity is recomputed here from MuJoCo and the paper's formulas (not from the
+controller's code): J_e with ``mj_jacSite`` at the logged joint angles, the commanded task
+velocity from the logged targets, each escape row from ``mj_jac`` at the logged critical point,
+the box from the joint limits; then (8) is solved by quadprog and compared with the command.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import quadprog
+
+from neuroavoid.cli import main
+from neuroavoid.pa10 import JOINT_LIMITS, SCENE_XML, VELOCITY_LIMITS
+from neuroavoid.scenario import load_scenario
+
+
+def test_full_log_rebuilds_problem_8(tmp_path):
+    import mujoco
+
+    from pathlib import Path
+
+    toml = Path(load_scenario("pa10-crossing").source).read_text()
+    assert "duration = 10.0" in toml
+    path = tmp_path / "short.toml"
+    path.write_text(toml.replace("duration = 10.0", "duration = 3.3"))
+    out = tmp_path / "out"
+    assert (
+        main(["run", str(path), "--out", str(out), "--no-video", "--quiet", "--log", "full"]) == 0
+    )
+    log = np.load(out / "log.npz")
+    cfg = load_scenario(str(path)).controller
+    model = mujoco.MjModel.from_xml_path(str(SCENE_XML))
+    data = mujoco.MjData(model)
+    active = np.flatnonzero(log["active_rows"] > 0)
+    assert active.size > 100
+    worst_qp, solved = 0.0, 0
+    for k in active[::10]:
+        data.qpos[:7] = log["q"][k]
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        jacp = np.zeros((3, model.nv))
+        mujoco.mj_jacSite(model, data, jacp, None, model.site("ee").id)
+        np.testing.assert_allclose(log["J"][k], jacp[:, :7], atol=1e-12)
+        r = data.site("ee").xpos
+        rdot = log["rdot_des"][k] + cfg.feedback_gain * (log["r_des"][k] - r)
+        np.testing.assert_allclose(log["rdot_cmd"][k], rdot, atol=1e-12)
+        hi = np.minimum(VELOCITY_LIMITS, 0.99 * JOINT_LIMITS - log["q"][k])
+        lo = np.maximum(-VELOCITY_LIMITS, -0.99 * JOINT_LIMITS - log["q"][k])
+        np.testing.assert_allclose(log["hi"][k], hi, atol=1e-12)
+        np.testing.assert_allclose(log["lo"][k], lo, atol=1e-12)
+        rows = int(log["active_rows"][k])
+        L, b = log["L"][k, :rows], log["b"][k, :rows]
+        assert np.all(log["row_pair"][k, rows:] == -1) and np.all(np.isnan(log["b"][k, rows:]))
+        for i, pair in enumerate(log["row_pair"][k, :rows]):
+            O, C = log["O"][k, pair], log["C"][k, pair]
+            body = model.site(["shoulder", "elbow", "wrist"][pair]).bodyid
+            jac = np.zeros((3, model.nv))
+            mujoco.mj_jac(model, data, jac, None, C, int(np.asarray(body).item()))
+            n = (C - O) / np.linalg.norm(C - O)
+            np.testing.assert_allclose(L[i], -n @ jac[:, :7], atol=1e-9)
+            d = np.linalg.norm(C - O)
+            s = np.sin(np.pi / 2 * np.clip((d - cfg.d1) / (cfg.d2 - cfg.d1), 0, 1)) ** 2
+            v_obst = n @ log["point_vel"][k, pair]
+            nominal = np.linalg.pinv(log["J"][k]) @ rdot
+            approach = -n @ jac[:, :7] @ nominal + v_obst
+            assert b[i] == pytest.approx(s * max(0.0, approach) - v_obst, abs=1e-9)
+        if log["status"][k] != 0:
+            continue
+        # (8): min |v|^2 / 2 s.t. J v = rdot, L v <= b, lo <= v <= hi (quadprog: C^T x >= b).
+        J = log["J"][k]
+        Cmat = np.vstack([J, -L, np.eye(7), -np.eye(7)]).T
+        bvec = np.concatenate([rdot, -b, lo, -hi])
+        v = quadprog.solve_qp(np.eye(7), np.zeros(7), Cmat, bvec, meq=3)[0]
+        worst_qp = max(worst_qp, float(np.abs(v - log["qdot_cmd"][k]).max()))
+        solved += 1
+    assert solved > 10
+    # Ticks accepted as ok (network residual <= tol) are close to the exact solution of (8).
+    print(f"{solved} ok ticks re-solved, worst |v - v_qp| = {worst_qp:.2e} rad/s")
+    assert worst_qp < 1e-2, worst_qp

@@ -18,9 +18,9 @@ from neuroavoid.scenario import load_scenario
 
 
 def test_full_log_rebuilds_problem_8(tmp_path):
-    import mujoco
-
     from pathlib import Path
+
+    import mujoco
 
     toml = Path(load_scenario("pa10-crossing").source).read_text()
     assert "duration = 10.0" in toml

@@ -71,20 +71,25 @@ static inline double na_clip(double x, double lo, double hi) {
  * [wl, wh] (6), [pl, ph] (k); c = h / eps.  Rows nf .. k-3 are padding (inert); the obstacle's
  * nf facets are rows 0 .. nf-1, the segment's two planes rows k-2 and k-1.
  * ====================================================================================== */
-#define NA_ROWS(i, k, nf) for (ptrdiff_t i = 0; i < (k); i = (i + 1 == (nf) ? (k) - 2 : i + 1))
+/* K is block diagonal, blockdiag(A, G) (problem (1)): the facet rows act on the obstacle point
+ * x = w[0..2] only, the segment's two plane rows on the link point x~ = w[3..5] only.  The loops
+ * below skip the zero halves (the same sums as with them: adding an exact 0 changes nothing). */
 
 /* The bracket of (10), P_{W x Pi}((N - M) u) - N u (the KKT residual of (1)). */
 NA_INLINE void gpnn_parts(const double *w, const double *nu, const double *K, const double *wl,
                           const double *wh, const double *pl, const double *ph, ptrdiff_t k,
                           ptrdiff_t nf, double *rw, double *rn) {
     double ktn[6] = {0, 0, 0, 0, 0, 0};
-    NA_ROWS(i, k, nf) {
+    for (ptrdiff_t i = 0; i < nf; i++) {
         const double *row = K + 6 * i;
-        double kw = 0.0;
-        for (int j = 0; j < 6; j++) {
-            kw += row[j] * w[j];
-            ktn[j] += row[j] * nu[i];
-        }
+        double kw = row[0] * w[0] + row[1] * w[1] + row[2] * w[2];
+        ktn[0] += row[0] * nu[i], ktn[1] += row[1] * nu[i], ktn[2] += row[2] * nu[i];
+        rn[i] = na_clip(kw - nu[i], pl[i], ph[i]) - kw;
+    }
+    for (ptrdiff_t i = k - 2; i < k; i++) {
+        const double *row = K + 6 * i;
+        double kw = row[3] * w[3] + row[4] * w[4] + row[5] * w[5];
+        ktn[3] += row[3] * nu[i], ktn[4] += row[4] * nu[i], ktn[5] += row[5] * nu[i];
         rn[i] = na_clip(kw - nu[i], pl[i], ph[i]) - kw;
     }
     for (int j = 0; j < 3; j++) {
@@ -105,13 +110,16 @@ static void gpnn_steps(double *w, double *nu, const double *K, const double *wl,
             du[j] = d + rw[j];
             du[j + 3] = -d + rw[j + 3];
         }
-        NA_ROWS(i, k, nf) {
+        for (ptrdiff_t i = 0; i < nf; i++) {
             const double *row = K + 6 * i;
-            double kr = 0.0;
-            for (int j = 0; j < 6; j++) {
-                du[j] += row[j] * rn[i];
-                kr += row[j] * rw[j];
-            }
+            du[0] += row[0] * rn[i], du[1] += row[1] * rn[i], du[2] += row[2] * rn[i];
+            double kr = row[0] * rw[0] + row[1] * rw[1] + row[2] * rw[2];
+            nu[i] += c * (rn[i] - kr);
+        }
+        for (ptrdiff_t i = k - 2; i < k; i++) {
+            const double *row = K + 6 * i;
+            du[3] += row[3] * rn[i], du[4] += row[4] * rn[i], du[5] += row[5] * rn[i];
+            double kr = row[3] * rw[3] + row[4] * rw[4] + row[5] * rw[5];
             nu[i] += c * (rn[i] - kr);
         }
         for (int j = 0; j < 6; j++) w[j] += c * du[j];
@@ -124,7 +132,8 @@ static double gpnn_residual(const double *w, const double *nu, const double *K, 
     double rw[6], worst = 0.0;
     gpnn_parts(w, nu, K, wl, wh, pl, ph, k, nf, rw, rn);
     for (int j = 0; j < 6; j++) worst = fmax(worst, fabs(rw[j]));
-    NA_ROWS(i, k, nf) worst = fmax(worst, fabs(rn[i]));
+    for (ptrdiff_t i = 0; i < nf; i++) worst = fmax(worst, fabs(rn[i]));
+    for (ptrdiff_t i = k - 2; i < k; i++) worst = fmax(worst, fabs(rn[i]));
     return worst;
 }
 
@@ -1149,7 +1158,9 @@ NA_EXPORT void na_control(const void *m, void *d) {
         r->done = k + 1;
     }
     long long hits, first;
+    double t2 = now();
     contacts_now(r, m, d, &hits, &first);
+    r->log_truth_s[k] += now() - t2; /* the contact scan is ground truth too */
     if (hits > r->touching) r->touching = hits, r->touched = first;
     r->contact_steps += hits > 0;
     r->log_contact_steps[k] += hits > 0;

@@ -250,7 +250,16 @@ class GPNN:
         self._normal = None
         self.network_time = 0.0
 
-    def _arrays(self, idx: slice | NDArray[np.intp]) -> tuple[NDArray[np.float64], ...]:
+    def _arrays(
+        self, idx: slice | NDArray[np.intp]
+    ) -> tuple[
+        NDArray[np.float64],
+        NDArray[np.float64],
+        NDArray[np.float64],
+        NDArray[np.float64],
+        NDArray[np.float64],
+    ]:
+        """``K, w_lo, w_hi, pi_lo, pi_hi`` of the pairs ``idx``."""
         return (
             self._K[idx],
             self._w_lo[idx],

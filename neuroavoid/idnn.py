@@ -129,6 +129,16 @@ class IDNN:
         norm2 = np.einsum("bpn,bpn->b", L, L) + np.einsum("bmn,bmn->b", J, J)
         self._h_over_eps = 1.0 / np.maximum(1.0, norm2)
 
+    def state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The carried ``(rho, sigma)``, (B, p) and (B, m) (the arrays, not copies).
+
+        Raises:
+            ParameterError: before the first :meth:`set_problem` (no state yet).
+        """
+        if self.rho is None or self.sigma is None:
+            raise ParameterError("call IDNN.set_problem(...) before using the network's state")
+        return self.rho, self.sigma
+
     def output(self) -> NDArray[np.float64]:
         """v = P_[l,h](-L^T rho + J^T sigma), shape (B, n)."""
         return _output(self.rho, self.sigma, self.L, self.J, self.lower, self.upper)
@@ -138,8 +148,9 @@ class IDNN:
         eq = np.abs(np.einsum("bmn,bn->bm", self.J, v) - self.rdot).max(axis=1, initial=0.0)
         slack = np.einsum("bpn,bn->bp", self.L, v) - self.b
         ineq = np.maximum(0.0, slack).max(axis=1, initial=0.0)
-        dual = np.maximum(0.0, -self.rho).max(axis=1, initial=0.0)
-        comp = np.abs(self.rho * slack).max(axis=1, initial=0.0)
+        rho, _ = self.state()
+        dual = np.maximum(0.0, -rho).max(axis=1, initial=0.0)
+        comp = np.abs(rho * slack).max(axis=1, initial=0.0)
         box = np.maximum(np.maximum(self.lower - v, v - self.upper), 0.0).max(axis=1)
         return KKTResiduals(eq, ineq, dual, comp, box)
 
@@ -189,6 +200,7 @@ class IDNN:
         if method != "implicit":
             raise ParameterError(f"unknown method {method!r}; choose 'implicit' or 'explicit'")
         B = len(self.J)
+        rho, sigma = self.state()  # updated in place below
         h_spec = self._spectral_step()
         h = np.full(B, 1e2)  # step in units of eps
         res = self._network_residual(np.arange(B), norm=2)
@@ -207,15 +219,15 @@ class IDNN:
             eye = np.eye(z.shape[1])
             rhs = (h[todo, None] * f)[..., None]
             step = np.linalg.solve(eye - h[todo, None, None] * jac, rhs)[..., 0]
-            old = (self.rho[todo].copy(), self.sigma[todo].copy())
-            p = self.rho.shape[1]
-            self.rho[todo] = z[:, :p] + step[:, :p]
-            self.sigma[todo] = z[:, p:] + step[:, p:]
+            old = (rho[todo].copy(), sigma[todo].copy())
+            p = rho.shape[1]
+            rho[todo] = z[:, :p] + step[:, :p]
+            sigma[todo] = z[:, p:] + step[:, p:]
             new = self._network_residual(todo, norm=2)
             better = new < res[todo]
             keep = todo[better]
             back = todo[~better]
-            self.rho[back], self.sigma[back] = old[0][~better], old[1][~better]
+            rho[back], sigma[back] = old[0][~better], old[1][~better]
             res[keep] = new[better]
             h[keep] *= 4.0
             h[back] *= 0.5
@@ -223,7 +235,8 @@ class IDNN:
 
     def _piece(self, idx: NDArray[np.intp]):
         """State z = (rho, sigma), flow F(z) and its Jacobian on the current linear piece."""
-        rho, sigma = self.rho[idx], self.sigma[idx]
+        rho_all, sigma_all = self.state()
+        rho, sigma = rho_all[idx], sigma_all[idx]
         L, J, b = self.L[idx], self.J[idx], self.b[idx]
         lo, hi = self.lower[idx], self.upper[idx]
         u = -np.einsum("bpn,bp->bn", L, rho) + np.einsum("bmn,bm->bn", J, sigma)
@@ -252,10 +265,13 @@ class IDNN:
         return 1.0 / np.maximum(1.0, np.linalg.norm(stacked, ord=2, axis=(1, 2)) ** 2)
 
     def _explicit_chunk(self, idx: NDArray[np.intp], n_steps: int, h_over_eps) -> None:
-        rho, sigma = self.rho[idx], self.sigma[idx]
-        args = (self.L, self.b, self.J, self.rdot, self.lower, self.upper)
-        _euler(rho, sigma, *(a[idx] for a in args), h_over_eps[idx], n_steps)
-        self.rho[idx], self.sigma[idx] = rho, sigma
+        rho_all, sigma_all = self.state()
+        rho, sigma = rho_all[idx], sigma_all[idx]
+        L, b, J, rdot = self.L[idx], self.b[idx], self.J[idx], self.rdot[idx]
+        _euler(
+            rho, sigma, L, b, J, rdot, self.lower[idx], self.upper[idx], h_over_eps[idx], n_steps
+        )
+        rho_all[idx], sigma_all[idx] = rho, sigma
 
     def _converge_explicit(self, tol: float, max_steps: int, chunk: int):
         h_spec = self._spectral_step()
@@ -272,7 +288,8 @@ class IDNN:
         return self.output(), converged
 
     def _network_residual(self, idx: NDArray[np.intp], norm: float = np.inf) -> NDArray[np.float64]:
-        rho, sigma = self.rho[idx], self.sigma[idx]
+        rho_all, sigma_all = self.state()
+        rho, sigma = rho_all[idx], sigma_all[idx]
         L, J = self.L[idx], self.J[idx]
         v = _output(rho, sigma, L, J, self.lower[idx], self.upper[idx])
         r_rho = rho - np.maximum(0.0, rho + np.einsum("bpn,bn->bp", L, v) - self.b[idx])

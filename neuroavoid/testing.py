@@ -14,7 +14,9 @@ figures and video to a folder it names (``artifacts``, or a fresh temporary fold
 from __future__ import annotations
 
 import tempfile
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -31,7 +33,10 @@ def write_artifacts(result: RunResult, artifacts: str | Path | None = None) -> P
     folder = Path(artifacts) if artifacts else Path(tempfile.mkdtemp(prefix="neuroavoid-"))
     folder.mkdir(parents=True, exist_ok=True)
     draw_figures(result, folder / "figures")
-    np.savez_compressed(folder / "log.npz", **result.log)
+    # As Mapping[str, Any]: numpy's stub checks ``**`` arrays against its ``allow_pickle: bool``
+    # keyword, which no log key is.
+    arrays: Mapping[str, Any] = result.log
+    np.savez_compressed(folder / "log.npz", **arrays)
     try:
         from neuroavoid.runner import build_simulation
         from neuroavoid.video import render_video

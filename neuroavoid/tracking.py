@@ -46,7 +46,7 @@ def gpnn_tracking_run(duration: float = 10.0, eps: float = 1e-4, dt: float = 1e-
     p = len(arm.links)
     net = GPNN(p, local.n_facets, eps=eps)
     n = int(round(duration / dt)) + 1
-    times = np.arange(n) * dt
+    times = np.arange(n, dtype=float) * dt
     g_dist, t_dist, res = np.empty((n, p)), np.empty((n, p)), np.empty((n, p))
     for i, t in enumerate(times):
         data.mocap_pos[obstacle] = shoulder + paper_obstacle_offset(t)

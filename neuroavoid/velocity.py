@@ -100,7 +100,8 @@ class JointVelocitySolver:
         re-check, else the safe fallback; leaves the network state as the next tick needs it.
         (``neuroavoid/_nets.h`` has the same in C for the fused loop.)"""
         net = self.net
-        saved = (net.rho.copy(), net.sigma.copy())
+        rho, sigma = net.state()
+        saved = (rho.copy(), sigma.copy())
         v_conv, converged = net.converge(
             tol=1e-10, max_steps=self.check_steps, chunk=100, max_iterations=40
         )

@@ -105,6 +105,7 @@ class _Callback:
             self.touching, self.touched = 0, -1
             self.done = k + 1
         hits, first = 0, -1
+        t2 = time.perf_counter()
         for g in self.truth["arm_geom"][: self.truth["n_arm_geoms"]]:
             for og in sim.obstacle_geoms:
                 if mujoco.mj_geomDistance(model, data, og, int(g), 0.0, None) < 0:
@@ -112,6 +113,7 @@ class _Callback:
                     hits += 1
         if hits > self.touching:
             self.touching, self.touched = hits, first
+        log["truth_s"][k] += time.perf_counter() - t2
         self.contact_steps += hits > 0
         log["contact_steps"][k] += hits > 0
         log["contacts"][k], log["contact_geom"][k] = self.touching, self.touched

@@ -22,6 +22,8 @@ _idnn.restype, _idnn.argtypes = _L, [*[_P] * 9, _L, _L, _L, _L, _L]
 
 
 def _gpnn_euler(w, nu, K, wl, wh, pl, ph, c, P, k, n_steps) -> None:
+    if np.any(K[:, : k - 2, 3:]) or np.any(K[:, k - 2 :, :3]):
+        raise ValueError("the GPNN's K must be blockdiag(A, G) (problem (1))")
     core.gpnn_steps(w, nu, K, wl, wh, pl, ph, c, k - 2, n_steps)
 
 

@@ -27,6 +27,8 @@ def test_gpnn_steps_and_residual_match_numpy():
     P, k = 5, 6
     w, nu = rng.normal(size=(P, 6)), rng.normal(size=(P, k))
     K = rng.normal(size=(P, k, 6))
+    K[:, : k - 2, 3:] = 0.0  # problem (1)'s K = blockdiag(A, G): facet rows act on x,
+    K[:, k - 2 :, :3] = 0.0  # the segment's two plane rows on x~ (the kernel relies on it)
     wl = -np.abs(rng.normal(size=(P, 6)))
     pl = -np.abs(rng.normal(size=(P, k)))
     c = np.full(P, 0.01)

@@ -187,7 +187,7 @@ class Controller:
                 data = mujoco.MjData(model)
                 mujoco.mj_kinematics(model, data)
                 ids = [model.joint(j).id for j in joints]
-                links = derive_links(model, data, ids, ee_point)
+                links = derive_links(model, data, ids)
         arm = ArmAdapter(model, list(joints), ee, list(links))
         frames = resolve_obstacles(model, obstacles, max_error)
         self._setup(arm, frames, config or ControllerConfig(), velocity_limits, actuators)
@@ -341,9 +341,9 @@ class Controller:
         zeros("row_pair", P, dtype=i64)
         c.target, c.vel_in = core.address(self._target), core.address(self._vel_in)
         unset = [
-            name
-            for name, kind in core.Ctrl._fields_
-            if kind is ctypes.c_void_p and not getattr(c, name) and name not in _BOUND
+            f[0]
+            for f in core.Ctrl._fields_
+            if f[1] is ctypes.c_void_p and not getattr(c, f[0]) and f[0] not in _BOUND
         ]
         if unset:
             raise NeuroavoidError(f"internal: the compiled context has no arrays for {unset}")

@@ -26,7 +26,6 @@ from neuroavoid.errors import NeuroavoidError, UnknownNameError
 
 __all__ = ["PreparedArm", "prepare_arm", "chain_joints", "derive_links", "moving_bodies"]
 
-_MIN_LINK = 0.02  # [m] joint anchors closer than this are one point of the chain
 _DEFAULT_SPEED = 2.0  # [rad/s] or [m/s] when the model gives no velocity limit
 
 
@@ -89,7 +88,6 @@ def prepare_arm(
     site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, ee)
     if site >= 0:
         ee_body, ee_site = int(model.site_bodyid[site]), ee
-        ee_point = data.site_xpos[site].copy()
     else:
         body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, ee)
         if body < 0:
@@ -97,7 +95,6 @@ def prepare_arm(
             valid += _names(model, mujoco.mjtObj.mjOBJ_BODY, model.nbody)
             raise UnknownNameError("end-effector site or body", ee, valid)
         ee_body, ee_site = int(body), f"neuroavoid_{ee}_origin"
-        ee_point = data.xpos[body].copy()
         spec.body(ee).add_site(name=ee_site, pos=[0, 0, 0], size=[0.01, 0, 0])
         changes.append(f"added site {ee_site!r} at the origin of body {ee!r}")
 
@@ -118,7 +115,7 @@ def prepare_arm(
     joint_ids = [model.joint(name).id for name in joints]
 
     if links is None:
-        links = _derive_links(spec, model, data, joint_ids, ee_point, changes)
+        links = _derive_links(spec, model, data, joint_ids, changes)
 
     limits = _velocity_servos(spec, model, joints, velocity_limits, kv, changes)
     moving = moving_bodies(model, joint_ids)
@@ -161,42 +158,40 @@ def moving_bodies(model: mujoco.MjModel, joint_ids) -> list[int]:
     return out
 
 
-def derive_links(model, data, joint_ids, ee_point) -> list[LinkSpec]:
-    """Segments between consecutive distinct joint anchors and on to the end effector, as
-    points fixed in the owning body (``(body, offset)`` ends).
+def derive_links(model, data, joint_ids) -> list[LinkSpec]:
+    """Link capsules fitted to the arm's collision geoms (:mod:`neuroavoid.capsules`): one per
+    rigid piece the joints move (or one per geom where a single one would be much larger), with
+    its ends as points fixed in the piece's body (``(body, offset)``).  ``data``: kinematics
+    current."""
+    from neuroavoid.capsules import fit_arm_capsules
 
-    Anchors closer than 2 cm are one point (e.g. a shoulder with two intersecting axes); the
-    segment from point k to point k + 1 is rigid in the body of the last joint at point k (no
-    joint lies between it and the next anchor), so that body's Jacobian moves its points.
-    """
-    merged: list[list] = []
-    for j in joint_ids:
-        p, body = data.xanchor[j].copy(), int(model.jnt_bodyid[j])
-        if merged and np.linalg.norm(p - merged[-1][0]) < _MIN_LINK:
-            merged[-1][1] = body
-        else:
-            merged.append([p, body])
-    if np.linalg.norm(ee_point - merged[-1][0]) >= _MIN_LINK:
-        merged.append([ee_point, None])
-    links = []
-    for k in range(len(merged) - 1):
-        (a, owner), (b_pt, _) = merged[k], merged[k + 1]
-        body_name = model.body(owner).name
+    fitted = fit_arm_capsules(model, data, joint_ids)
+    per_body: dict[int, int] = {}
+    for body, _ in fitted:
+        per_body[body] = per_body.get(body, 0) + 1
+    links: list[LinkSpec] = []
+    seen: dict[int, int] = {}
+    for body, cap in fitted:
+        body_name = model.body(body).name
         if not body_name:
-            raise NeuroavoidError(
-                f"body #{owner} on the arm's chain has no name; name it in the MJCF"
-            )
-        R, x = data.xmat[owner].reshape(3, 3), data.xpos[owner]
-        ends = [(body_name, tuple((R.T @ (p - x)).tolist())) for p in (a, b_pt)]
-        radius = _radius_estimate(model, data, link_collision_geoms(model, owner), a, b_pt)
-        links.append(LinkSpec(f"link{k + 1}", ends[0], ends[1], radius, body_name))
+            raise NeuroavoidError(f"body #{body} on the arm has no name; name it in the MJCF")
+        R, x = data.xmat[body].reshape(3, 3), data.xpos[body]
+        ends = [(body_name, tuple((R.T @ (p - x)).tolist())) for p in (cap.a, cap.b)]
+        k = seen[body] = seen.get(body, 0) + 1
+        name = body_name if per_body[body] == 1 else f"{body_name}_{k}"
+        links.append(LinkSpec(name, ends[0], ends[1], cap.radius, body_name))
+    if not links:
+        raise NeuroavoidError(
+            "the arm's moving bodies have no collision geoms (contype/conaffinity 0): there is "
+            "nothing to protect; give links=[LinkSpec(...)] with the capsules to avoid with"
+        )
     return links
 
 
-def _derive_links(spec, model, data, joint_ids, ee_point, changes) -> list[LinkSpec]:
+def _derive_links(spec, model, data, joint_ids, changes) -> list[LinkSpec]:
     """:func:`derive_links`, with a site added to the spec at each segment end."""
     links = []
-    for link in derive_links(model, data, joint_ids, ee_point):
+    for link in derive_links(model, data, joint_ids):
         names = []
         for end, point in (("start", link.start), ("end", link.end)):
             if isinstance(point, str):
@@ -210,7 +205,8 @@ def _derive_links(spec, model, data, joint_ids, ee_point, changes) -> list[LinkS
             names.append(name)
         links.append(LinkSpec(link.name, names[0], names[1], link.radius, link.body))
     changes.append(
-        f"added {2 * len(links)} sites at the ends of {len(links)} derived link segments"
+        f"added {2 * len(links)} sites at the ends of {len(links)} link capsules fitted to the "
+        "collision geoms"
     )
     return links
 
@@ -227,42 +223,6 @@ def link_collision_geoms(model: mujoco.MjModel, body: int) -> list[int]:
         if int(model.geom_bodyid[g]) in group
         and (model.geom_contype[g] or model.geom_conaffinity[g])
     ]
-
-
-def _radius_estimate(model, data, geoms: list[int], a, b) -> float:
-    """Radius of the capsule around the segment ``a b`` that contains the collision geoms
-    (their convex hulls): the largest distance from the segment of mesh vertices and box
-    corners, and of sphere, capsule and ellipsoid centres plus their radius (bounding spheres
-    and capsules).  The distance to a segment is convex, so its maximum over a convex shape is
-    at a vertex: the capsule covers the link, and the controller's surface distance is never
-    larger than the real one."""
-    d = b - a
-
-    def dist(pts):
-        t = np.clip((pts - a) @ d / (d @ d), 0, 1)
-        return np.linalg.norm(pts - (a + t[:, None] * d), axis=1)
-
-    best = 0.0
-    G = mujoco.mjtGeom
-    for g in geoms:
-        R, x = data.geom_xmat[g].reshape(3, 3), data.geom_xpos[g]
-        gtype, size = int(model.geom_type[g]), model.geom_size[g]
-        if gtype == int(G.mjGEOM_MESH):
-            mesh = int(model.geom_dataid[g])
-            start, count = int(model.mesh_vertadr[mesh]), int(model.mesh_vertnum[mesh])
-            r = dist(model.mesh_vert[start : start + count].astype(float) @ R.T + x).max()
-        elif gtype == int(G.mjGEOM_BOX):
-            corners = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)])
-            r = dist((corners * size) @ R.T + x).max()
-        elif gtype in (int(G.mjGEOM_CAPSULE), int(G.mjGEOM_CYLINDER)):
-            ends = x[None] + np.outer([-size[1], size[1]], R[:, 2])  # a capsule contains both
-            r = dist(ends).max() + size[0]
-        elif gtype == int(G.mjGEOM_ELLIPSOID):
-            r = dist(x[None])[0] + size.max()
-        else:  # sphere (planes and height fields are not link geoms)
-            r = dist(x[None])[0] + size[0]
-        best = max(best, float(r))
-    return best
 
 
 def _velocity_servos(spec, model, joints, limits, kv, changes) -> NDArray[np.float64]:

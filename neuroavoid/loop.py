@@ -42,7 +42,7 @@ LOG_KEYS = (
 )  # fmt: skip
 #: Per-tick arrays that ``log="full"`` adds: what an outsider needs to rebuild problem (8).
 LOG_FULL_KEYS = ("J", "rdot_cmd", "L", "b", "row_pair", "lo", "hi", "O", "C", "point_vel")
-_C_LOG = {f[len("log_") :] for f, _ in core.Run._fields_ if f.startswith("log_")}
+_C_LOG = {f[0][len("log_") :] for f in core.Run._fields_ if f[0].startswith("log_")}
 if _C_LOG != set(LOG_KEYS) | set(LOG_FULL_KEYS):
     raise ImportError(
         f"neuroavoid._core's log fields {sorted(_C_LOG)} do not match neuroavoid.loop's keys; "

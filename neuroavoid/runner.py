@@ -138,8 +138,11 @@ def build_simulation(scenario: Scenario) -> Simulation:
         mujoco.mj_resetDataKeyframe(model, data, key)
     if prepared is None:
         arm = pa10_arm(model)
-        probes = [(int(g), float(r)) for g, r in zip(arm.link_geom_ids, arm.radii, strict=True)]
-        collision = [[int(g)] for g in arm.link_geom_ids]
+        geom_ids = [g for g in arm.link_geom_ids if g is not None]
+        if len(geom_ids) != len(arm.links):  # pa10_arm names a geom for every link
+            raise NeuroavoidError("the PA10 preset needs a capsule geom for every link")
+        probes = [(g, float(r)) for g, r in zip(geom_ids, arm.radii, strict=True)]
+        collision = [[g] for g in geom_ids]
     else:
         arm = prepared.adapter(model)
         probes = [(model.geom(f"neuroavoid_{k.name}_probe").id, _PROBE_RADIUS) for k in arm.links]
@@ -257,11 +260,13 @@ def _check_start_apart(sim: Simulation) -> None:
 
 
 def _check_reach(scenario: Scenario, model, data, arm: ArmAdapter) -> None:
-    """Refuse a task whose path leaves the arm's reach (distance from the first link's start
-    larger than the summed link lengths): (8) would have no solution for most of the run."""
+    """Refuse a task whose path leaves the arm's reach (distance from the first joint's anchor
+    larger than the summed distances along the chain of joint anchors to the end effector):
+    (8) would have no solution for most of the run."""
     mujoco.mj_kinematics(model, data)
-    seg = arm.segments(data)
-    base, reach = seg[0, 0], float(np.sum(np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1)))
+    chain = np.vstack([data.xanchor[arm.joint_ids], arm.ee_position(data)[None]])
+    base, reach = chain[0], float(np.sum(np.linalg.norm(np.diff(chain, axis=0), axis=1)))
+    first_joint = arm.joint_names[0]
     reference = scenario.reference(data.site_xpos[arm.ee_site_id])
     for t in np.linspace(0.0, scenario.duration, 201):
         pos = np.asarray(reference(t)[0], dtype=float)
@@ -274,7 +279,7 @@ def _check_reach(scenario: Scenario, model, data, arm: ArmAdapter) -> None:
             raise NeuroavoidError(
                 f"the end-effector path of scenario {scenario.name!r} leaves the arm's reach at "
                 f"t = {t:.2f} s: point {np.round(pos, 3).tolist()} is "
-                f"{np.linalg.norm(pos - base):.3f} m from {arm.links[0].start!r}, reach "
+                f"{np.linalg.norm(pos - base):.3f} m from joint {first_joint!r}, reach "
                 f"{reach:.3f} m; use a smaller task radius (now {scenario.radius} m) or points "
                 "closer to the arm"
             )

@@ -76,9 +76,11 @@ static inline double na_clip(double x, double lo, double hi) {
  * below skip the zero halves (the same sums as with them: adding an exact 0 changes nothing). */
 
 /* The bracket of (10), P_{W x Pi}((N - M) u) - N u (the KKT residual of (1)). */
-NA_INLINE void gpnn_parts(const double *w, const double *nu, const double *K, const double *wl,
-                          const double *wh, const double *pl, const double *ph, ptrdiff_t k,
-                          ptrdiff_t nf, double *rw, double *rn) {
+NA_INLINE void gpnn_parts(const double *restrict w, const double *restrict nu,
+                          const double *restrict K, const double *restrict wl,
+                          const double *restrict wh, const double *restrict pl,
+                          const double *restrict ph, ptrdiff_t k, ptrdiff_t nf,
+                          double *restrict rw, double *restrict rn) {
     double ktn[6] = {0, 0, 0, 0, 0, 0};
     for (ptrdiff_t i = 0; i < nf; i++) {
         const double *row = K + 6 * i;
@@ -99,9 +101,10 @@ NA_INLINE void gpnn_parts(const double *w, const double *nu, const double *K, co
     }
 }
 
-static void gpnn_steps(double *w, double *nu, const double *K, const double *wl, const double *wh,
-                       const double *pl, const double *ph, double c, ptrdiff_t k, ptrdiff_t nf,
-                       ptrdiff_t n_steps, double *rn) {
+static void gpnn_steps(double *restrict w, double *restrict nu, const double *restrict K,
+                       const double *restrict wl, const double *restrict wh,
+                       const double *restrict pl, const double *restrict ph, double c,
+                       ptrdiff_t k, ptrdiff_t nf, ptrdiff_t n_steps, double *restrict rn) {
     for (ptrdiff_t s = 0; s < n_steps; s++) {
         double rw[6], du[6];
         gpnn_parts(w, nu, K, wl, wh, pl, ph, k, nf, rw, rn);
@@ -625,8 +628,11 @@ static int na_recover(const na_qp *q, double *rho, double *sigma, double *v) {
         idnn_output(rho, sigma, q->L, q->J, q->lo, q->hi, p, m, n, v);
         status = NA_STATUS_LAGGING;
     } else {
+        /* The network's state from before the re-check goes on: resetting sigma here would
+         * restart the dual from zero every tick, and a feasible problem held for many ticks
+         * would stay "infeasible" (lock-in). */
         for (ptrdiff_t i = 0; i < p; i++) rho[i] = keep[i];
-        for (ptrdiff_t i = 0; i < m; i++) sigma[i] = 0.0;
+        for (ptrdiff_t i = 0; i < m; i++) sigma[i] = keep[p + i];
         double v_ref[NA_MAX_JOINTS];
         na_pinv_apply(q->J, q->rdot, m, n, v_ref);
         for (ptrdiff_t j = 0; j < n; j++) v_ref[j] = na_clip(v_ref[j], q->lo[j], q->hi[j]);
@@ -891,6 +897,26 @@ static long long rows_tick(na_ctrl *c) {
     return rows;
 }
 
+/* One control period of the IDNN on problem q from its carried state (rho, sigma): Euler
+ * steps, the KKT residual, and the slow path when it is above tol.  v (n) out; scratch dr (p),
+ * ds (m).  Returns the status, or -1 out of memory. */
+static int qp_tick(const na_qp *q, double *rho, double *sigma, double dt, double eps, double tol,
+                   double *v, double *dr, double *ds, double *residual) {
+    ptrdiff_t p = q->p, m = q->m, n = q->n;
+    double norm2 = 0.0;
+    for (ptrdiff_t i = 0; i < p * n; i++) norm2 += q->L[i] * q->L[i];
+    for (ptrdiff_t i = 0; i < m * n; i++) norm2 += q->J[i] * q->J[i];
+    double h = 1.0 / fmax(1.0, norm2);
+    long long n_steps = (long long)ceil(dt / (h * eps) - 1e-9);
+    double cstep = n_steps ? dt / (double)n_steps / eps : 0.0;
+    idnn_steps(rho, sigma, q->L, q->b, q->J, q->rdot, q->lo, q->hi, cstep, p, m, n, n_steps, v,
+               dr, ds);
+    idnn_output(rho, sigma, q->L, q->J, q->lo, q->hi, p, m, n, v);
+    *residual = kkt_residual(q, rho, v);
+    if (*residual <= tol) return NA_STATUS_OK;
+    return na_recover(q, rho, sigma, v);
+}
+
 static int idnn_tick(na_ctrl *c) {
     long long n = c->n, m = c->m_task, rows = c->rows;
     double norm2 = 0.0;
@@ -905,20 +931,11 @@ static int idnn_tick(na_ctrl *c) {
         long long p = c->row_pair[i];
         c->rho[i] = c->rho_present[p] ? c->rho_pair[p] : 0.0;
     }
-    double h = 1.0 / fmax(1.0, norm2);
-    long long n_steps = (long long)ceil(c->dt / (h * c->eps_idnn) - 1e-9);
-    double cstep = n_steps ? c->dt / (double)n_steps / c->eps_idnn : 0.0;
-    idnn_steps(c->rho, c->sigma, c->L, c->b, c->J, c->rdot_cmd, c->lo, c->hi, cstep, rows, m, n,
-               n_steps, c->v, c->dr, c->ds);
-    idnn_output(c->rho, c->sigma, c->L, c->J, c->lo, c->hi, rows, m, n, c->v);
     na_qp qp = {c->L, c->b, c->J, c->rdot_cmd, c->lo, c->hi, rows, m, n};
-    c->idnn_residual = kkt_residual(&qp, c->rho, c->v);
-    c->status = NA_STATUS_OK;
-    if (c->idnn_residual > c->idnn_tol) {
-        int st = na_recover(&qp, c->rho, c->sigma, c->v);
-        if (st < 0) return NA_ERR_NOMEM;
-        c->status = st;
-    }
+    int st = qp_tick(&qp, c->rho, c->sigma, c->dt, c->eps_idnn, c->idnn_tol, c->v, c->dr, c->ds,
+                     &c->idnn_residual);
+    if (st < 0) return NA_ERR_NOMEM;
+    c->status = st;
     for (long long p = 0; p < c->n_pairs; p++) c->rho_present[p] = 0;
     for (long long i = 0; i < rows; i++) {
         c->rho_pair[c->row_pair[i]] = c->rho[i];
@@ -1265,4 +1282,16 @@ NA_EXPORT long long na_k_idnn_euler(double *rho, double *sig, const double *L, c
                    lo + n * q, hi + n * q, c[q], p, m, n, n_steps, v, dr, ds);
     free(buf);
     return 0;
+}
+
+/* One IDNN control period on a given problem (the tests hold problems for many ticks). */
+NA_EXPORT long long na_k_qp_tick(const double *L, const double *b, const double *J,
+                                 const double *rdot, const double *lo, const double *hi,
+                                 long long p, long long m, long long n, double *rho,
+                                 double *sigma, double dt, double eps, double tol, double *v,
+                                 double *residual) {
+    double dr[256], ds[8];
+    if (p > 256 || m > 6) return -2;
+    na_qp q = {L, b, J, rdot, lo, hi, p, m, n};
+    return qp_tick(&q, rho, sigma, dt, eps, tol, v, dr, ds, residual);
 }

@@ -249,3 +249,22 @@ kernels = SimpleNamespace(
     kkt_residual=kkt_residual,
     recover=recover,
 )
+
+
+_qp_tick = _proto("na_k_qp_tick", _L, *[_P] * 6, _L, _L, _L, _P, _P, _D, _D, _D, _P, _P)
+
+
+def qp_tick(L, b, J, rdot, lo, hi, rho, sigma, dt, eps, tol):
+    """One IDNN control period on problem (8) from the state (rho, sigma), updated in place:
+    (status name, v, KKT residual after the Euler steps)."""
+    J, L = _f64(J), _f64(L).reshape(-1, np.shape(J)[1])
+    v, res = np.zeros(J.shape[1]), np.zeros(1)
+    st = _qp_tick(address(L), address(_f64(b)), address(J), address(_f64(rdot)),
+                  address(_f64(lo)), address(_f64(hi)), L.shape[0], J.shape[0], J.shape[1],
+                  address(rho), address(sigma), dt, eps, tol, address(v), address(res))  # fmt: skip
+    if st < 0:
+        raise MemoryError("the core's IDNN tick could not run (out of memory or too many rows)")
+    return STATUSES[int(st)], v, float(res[0])
+
+
+kernels.qp_tick = qp_tick

@@ -238,25 +238,27 @@ def run_loop(sim, log, table, frames, vels, progress: Callable[[int], None] | No
     return int(r.done), int(r.contact_steps), stage_s, physics_error, interrupted
 
 
+_CHUNK_TICKS = 200  # ticks per mj_step call (progress and Ctrl-C between calls)
+
+
 def _drive(model, data, n_steps: int, substeps: int, state, progress):
-    """``mj_step`` until ``n_steps`` or the callback's state says stop.  Returns (MuJoCo error
+    """``mj_step`` until ``n_steps`` or the callback's state says stop, ``_CHUNK_TICKS`` ticks
+    per call (``mj_step(..., nstep)``: the steps run in MuJoCo, the callback inside each; once
+    it says stop, it leaves the remaining steps of the call alone).  Returns (MuJoCo error
     message or None, interrupted)."""
-    next_report = 200 * substeps
+    chunk = _CHUNK_TICKS * substeps
     try:
-        for j in range(n_steps):
-            mujoco.mj_step(model, data)
+        for j in range(0, n_steps, chunk):
+            mujoco.mj_step(model, data, nstep=min(chunk, n_steps - j))
             if state.stop:
                 break
-            if progress is not None and j + 1 >= next_report:
+            if progress is not None:
                 progress(int(state.done))
-                next_report += 200 * substeps
     except KeyboardInterrupt:
         return None, True
     except mujoco.FatalError as exc:  # mju_error inside MuJoCo: stop, keep the ticks done
         period = model.opt.timestep * substeps
         return mujoco_error(int(state.done) * period, str(exc)), False
-    if progress is not None:
-        progress(int(state.done))
     return None, False
 
 

@@ -158,15 +158,16 @@ def _interrupted_cli_run(tmp_path) -> np.lib.npyio.NpzFile:
 
 def test_ctrl_c_keeps_what_was_computed(tmp_path, monkeypatch):
     """An interrupted run (KeyboardInterrupt mid-loop) still writes log, metrics and figures
-    (the interrupt arrives between two physics steps of run()'s loop)."""
+    (here the interrupt arrives before the 300th physics step)."""
     real_step = mujoco.mj_step
     calls = {"n": 0}
 
-    def step(model, data):
-        calls["n"] += 1
-        if calls["n"] == 300:
-            raise KeyboardInterrupt
-        real_step(model, data)
+    def step(model, data, nstep=1):
+        for _ in range(nstep):
+            calls["n"] += 1
+            if calls["n"] == 300:
+                raise KeyboardInterrupt
+            real_step(model, data)
 
     monkeypatch.setattr(mujoco, "mj_step", step)
     log = _interrupted_cli_run(tmp_path)

@@ -67,10 +67,11 @@ def test_diverging_physics_stops_the_run_and_keeps_the_ticks(monkeypatch):
     it are kept.  (Divergence is forced by a NaN velocity at t = 0.1 s.)"""
     real_step = mujoco.mj_step
 
-    def step(model, data):
-        if abs(data.time - 0.1) < 1e-9:
-            data.qvel[0] = np.nan
-        real_step(model, data)
+    def step(model, data, nstep=1):
+        for _ in range(nstep):
+            if abs(data.time - 0.1) < 1e-9:
+                data.qvel[0] = np.nan
+            real_step(model, data)
 
     monkeypatch.setattr(runner.mujoco, "mj_step", step)
     sc = dataclasses.replace(load_scenario("pa10-crossing"), duration=0.3)

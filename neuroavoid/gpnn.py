@@ -28,10 +28,14 @@ larger than this default still converge, 8x diverge).
 
 **Convergence.**  Well-shaped obstacles converge to machine precision within a few hundred ``eps``
 of network time.  Where the active facet normals at the closest vertex or edge are nearly linearly
-dependent (sliver tetrahedra), the multipliers ``nu`` are large and the flow has eigenvalues
-``~1e-3 / eps``: such pairs need ~1e4 ``eps`` to settle.  ``scripts/gpnn_convergence.py`` measures
-this.  All pairs are
-advanced together (arrays of shape (P, ...)), padded to a common number of facets with inert rows.
+dependent (sliver tetrahedra), the multipliers ``nu`` are large and the flow is slow; measured
+from outside (2000 random pairs against exact distances), 7.8 % of hard pairs (flat slivers,
+needles, wedges, links within 1e-5 rad of a coordinate axis) had not settled after 1e6 Euler
+steps, so no bound on the settling time is claimed here.  All pairs are advanced together
+(arrays of shape (P, ...)), padded to a common number of facets with inert rows.
+
+This module is the numpy reference of the GPNN (and a converged mode for verification); the
+controller runs the compiled steps of ``neuroavoid/_core.c``.
 """
 
 from __future__ import annotations

@@ -628,11 +628,13 @@ static int na_recover(const na_qp *q, double *rho, double *sigma, double *v) {
         idnn_output(rho, sigma, q->L, q->J, q->lo, q->hi, p, m, n, v);
         status = NA_STATUS_LAGGING;
     } else {
-        /* The network's state from before the re-check goes on: resetting sigma here would
-         * restart the dual from zero every tick, and a feasible problem held for many ticks
-         * would stay "infeasible" (lock-in). */
+        /* rho from before the re-check goes on; sigma restarts from zero so that it does not
+         * wind up while (8) has no solution.  Measured trade-off (kept sigma instead): on held
+         * degenerate feasible problems 13 of 500 no longer lock into "infeasible", but after
+         * a real infeasible stretch the wound-up dual keeps random safety cases in the
+         * fallback up to 2 s longer (tests/test_idnn_lockin.py, docs/reproduction.md). */
         for (ptrdiff_t i = 0; i < p; i++) rho[i] = keep[i];
-        for (ptrdiff_t i = 0; i < m; i++) sigma[i] = keep[p + i];
+        for (ptrdiff_t i = 0; i < m; i++) sigma[i] = 0.0;
         double v_ref[NA_MAX_JOINTS];
         na_pinv_apply(q->J, q->rdot, m, n, v_ref);
         for (ptrdiff_t j = 0; j < n; j++) v_ref[j] = na_clip(v_ref[j], q->lo[j], q->hi[j]);

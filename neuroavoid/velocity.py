@@ -10,8 +10,8 @@ carried state.  The escape rows may come and go (rows are built only inside d2);
   converges, the converged output is used (the network was lagging: reported as ``lagging``);
 - if it does not, the tick is **infeasible**: the command is :func:`~neuroavoid.idnn.safe_fallback`,
   the velocity closest to the minimum-norm tracking velocity ``J^+ rdot`` that keeps every escape
-  row and the box (tracking is given up, safety is not); the network's state from before the
-  re-check is kept, so that a problem that is feasible after all is solved within a few ticks.
+  row and the box (tracking is given up, safety is not), and the equality multipliers ``sigma``
+  are reset so that they do not wind up while (8) has no solution.
 """
 
 from __future__ import annotations
@@ -98,9 +98,7 @@ class JointVelocitySolver:
     def _recover(self, J, rdot, L, b, lower, upper) -> tuple[NDArray[np.float64], str]:
         """The tick's slow path (the network's residual is above ``tol``): the convergence
         re-check, else the safe fallback; leaves the network state as the next tick needs it.
-        (``neuroavoid/_core.c``'s ``na_recover`` is the compiled one.)  The state from
-        before the re-check goes on (resetting ``sigma`` would restart the dual from zero each
-        tick and lock a feasible problem held over many ticks into "infeasible")."""
+        (``neuroavoid/_core.c``'s ``na_recover`` is the compiled one.)"""
         net = self.net
         rho, sigma = net.state()
         saved = (rho.copy(), sigma.copy())
@@ -110,6 +108,7 @@ class JointVelocitySolver:
         if converged[0]:
             return v_conv[0], "lagging"
         net.rho, net.sigma = saved
+        net.sigma[:] = 0.0
         v_ref = np.clip(np.linalg.pinv(J) @ np.asarray(rdot, float), lower, upper)
         v = safe_fallback(v_ref, L, b, lower, upper)
         unsafe = len(b) and float(np.max(L @ v - b)) > 1e-6

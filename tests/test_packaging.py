@@ -131,10 +131,12 @@ def _check_installed(python: Path, package_root: Path, work: Path) -> dict:
 
 
 def test_packaging_wheel_ships_models_and_scenarios(tmp_path: Path) -> None:
-    """`pip wheel .`: the wheel holds models/ and scenarios/ as neuroavoid/models and
-    neuroavoid/scenarios; installed into a fresh environment, its command lists and runs them."""
+    """`python -m build --wheel`: the wheel holds models/ and scenarios/ as neuroavoid/models and
+    neuroavoid/scenarios and the compiled core; installed into a fresh environment, its command
+    lists and runs them."""
     source = _copy_tree(tmp_path / "src")
-    _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-w", "dist", source], tmp_path)
+    _run([sys.executable, "-m", "build", "--wheel", "--outdir", str(tmp_path / "dist"), source],
+         tmp_path)  # fmt: skip
     (wheel,) = (tmp_path / "dist").glob("neuroavoid-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
     expected = {"neuroavoid/models/pa10/pa10.xml", "neuroavoid/models/pa10/scene.xml"}
@@ -143,6 +145,7 @@ def test_packaging_wheel_ships_models_and_scenarios(tmp_path: Path) -> None:
     expected |= {f"neuroavoid/scenarios/{f}" for f in SCENARIO_FILES}
     assert not expected - names, f"{wheel.name} lacks {sorted(expected - names)}"
     assert not [n for n in names if n.startswith(("models/", "scenarios/"))], sorted(names)
+    assert [n for n in names if n.startswith("neuroavoid/_core.") and n.endswith(".so")], names
 
     python = _fresh_venv(tmp_path / "venv")
     _pip(python, "install", "--no-deps", wheel, cwd=tmp_path)

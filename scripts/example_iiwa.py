@@ -6,9 +6,9 @@ its own scene as a static obstacle and a sphere on a user callback path.
 Uses only the public API: the user's ``MjSpec`` (never edited: neuroavoid works on a copy),
 an obstacle selected by geom name, a sphere (avoided as a circumscribed polytope whose error
 is printed), a callable obstacle path, and ``assert_collision_free``.  The dropping sphere
-pushes the forearm so that problem (8) is infeasible for a while (flagged; the fallback keeps
-the arm clear and gives up some tracking: measured 21.9 mm worst error), so tracking is printed,
-not asserted.  ``--orientation`` also holds the flange's orientation (m = 6).
+can make problem (8) infeasible for a few ticks (flagged; the fallback keeps the arm clear and
+gives up some tracking: measured 2 ticks and 0.40 mm worst error with the link capsules fitted
+to the geoms, 21.9 mm with the earlier, fatter ones), so tracking is printed, not asserted.  ``--orientation`` also holds the flange's orientation (m = 6).
 """
 
 from __future__ import annotations

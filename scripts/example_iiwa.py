@@ -8,7 +8,8 @@ an obstacle selected by geom name, a sphere (avoided as a circumscribed polytope
 is printed), a callable obstacle path, and ``assert_collision_free``.  The dropping sphere
 can make problem (8) infeasible for a few ticks (flagged; the fallback keeps the arm clear and
 gives up some tracking: measured 2 ticks and 0.40 mm worst error with the link capsules fitted
-to the geoms, 21.9 mm with the earlier, fatter ones), so tracking is printed, not asserted.  ``--orientation`` also holds the flange's orientation (m = 6).
+to the geoms, 21.9 mm with the earlier, fatter ones), so tracking is printed, not asserted.
+``--orientation`` also holds the flange's orientation (m = 6).
 """
 
 from __future__ import annotations

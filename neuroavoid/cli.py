@@ -67,7 +67,7 @@ def _prepare_out(out: Path, force: bool) -> None:
 
 def _write_json(path: Path, payload: dict) -> None:
     tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(payload, indent=2, default=float) + "\n")
+    tmp.write_text(json.dumps(payload, indent=2, default=float, allow_nan=False) + "\n")
     tmp.replace(path)
 
 
@@ -116,6 +116,11 @@ def _summary(metrics: dict, out: Path, video: bool = True) -> None:
     print(f"infeasible ticks    {metrics['infeasible_ticks']}")
     print(f"lagging ticks       {metrics['lagging_ticks']}  (IDNN re-converged after the tick)")
     print(f"blocked ticks       {metrics['blocked_ticks']}  (arm not following the command)")
+    if metrics.get("filtered_contact_geoms"):
+        print(
+            f"filtered geoms      {', '.join(metrics['filtered_contact_geoms'])}: MuJoCo's "
+            "contype/conaffinity create no contact with the obstacles (penetration counted)"
+        )
     if metrics.get("physics_error"):
         print(f"STOPPED             {metrics['physics_error']}")
     print(

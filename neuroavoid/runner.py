@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -59,6 +60,10 @@ class Simulation:
     link_collision: list[list[int]]  # per link: its collision geoms
     approximation_error: list[float]  # per obstacle [m] (0: exact polytope)
     frame_base: NDArray[np.float64]  # (n_obst, 3) start of each obstacle frame [m]
+    #: Arm geoms whose contacts with an obstacle MuJoCo's contype/conaffinity filtering would
+    #: hide (MuJoCo creates no contact, so the obstacle passes through; penetration is still
+    #: counted from distances).
+    filtered_geoms: tuple[str, ...] = ()
 
     def obstacle_state(self, t: float):
         """World positions and velocities of the obstacle frames (bodies) at ``t`` [s]."""
@@ -180,8 +185,18 @@ def build_simulation(scenario: Scenario) -> Simulation:
     controller = Controller.for_arm(arm, frames, scenario.controller, write_ctrl=True)
     sim = Simulation(
         scenario, model, data, arm, local, mocap, geoms, controller, probes, collision,
-        errors, np.array(bases).reshape(-1, 3),
+        errors, np.array(bases).reshape(-1, 3), _filtered_geoms(model, arm, geoms),
     )  # fmt: skip
+    if sim.filtered_geoms:
+        warnings.warn(
+            f"scenario {scenario.name!r}: MuJoCo's collision filtering (contype/conaffinity) "
+            f"creates no contact between the obstacles and arm geoms {list(sim.filtered_geoms)}; "
+            "the obstacle would pass through them. Penetration is still counted (from "
+            "distances); give those geoms a conaffinity that meets the obstacle's contype to "
+            "make them collide",
+            FilteredContactWarning,
+            stacklevel=2,
+        )
     frames0, _ = sim.obstacle_state(0.0)
     for j, mocap_id in enumerate(mocap):
         if mocap_id >= 0:
@@ -190,6 +205,26 @@ def build_simulation(scenario: Scenario) -> Simulation:
     if scenario.obstacle_collides:  # a non-colliding obstacle is a probe: it may start anywhere
         _check_start_apart(sim)
     return sim
+
+
+class FilteredContactWarning(UserWarning):
+    """Arm geoms whose contacts with an obstacle MuJoCo's collision filtering hides."""
+
+
+def _filtered_geoms(model: mujoco.MjModel, arm: ArmAdapter, obstacle_geoms) -> tuple[str, ...]:
+    """Colliding arm geoms that MuJoCo would never put in contact with a colliding obstacle
+    geom: ``(contype_a & conaffinity_b) | (contype_b & conaffinity_a) == 0``."""
+    ct, ca = model.geom_contype, model.geom_conaffinity
+    moving = set(moving_bodies(model, arm.joint_ids))
+    hidden = []
+    for g in range(model.ngeom):
+        if int(model.geom_bodyid[g]) not in moving or not (ct[g] or ca[g]):
+            continue
+        for og in obstacle_geoms:
+            if (ct[og] or ca[og]) and not ((ct[g] & ca[og]) or (ct[og] & ca[g])):
+                hidden.append(model.geom(g).name or f"#{g}")
+                break
+    return tuple(hidden)
 
 
 def _add_obstacle(spec: mujoco.MjSpec, ob: ObstacleSpec) -> None:
@@ -341,7 +376,34 @@ def run(scenario: Scenario, progress: bool = False, log: str = "default") -> Run
         sys.stderr.write(f"\ninterrupted: keeping the first {done} ticks\n")
     result = finish(sim, logs, done, contact_steps, stage_s, wall, physics_error, interrupted)
     result.metrics["loop"] = "compiled"
+    strict_metrics(result.metrics)
     return result
+
+
+def strict_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
+    """Make ``metrics`` strict JSON in place: every non-finite number becomes ``null`` and
+    ``metrics["null_reasons"]`` says why, by key path."""
+    reasons: dict[str, str] = {}
+
+    def clean(value, path: str):
+        if isinstance(value, dict):
+            return {k: clean(v, f"{path}.{k}" if path else str(k)) for k, v in value.items()}
+        if isinstance(value, list | tuple):
+            return [clean(v, f"{path}[{i}]") for i, v in enumerate(value)]
+        if isinstance(value, float | np.floating) and not math.isfinite(float(value)):
+            reasons[path] = (
+                "not a number: nothing was measured"
+                if math.isnan(float(value))
+                else "infinite: no geometry within range to measure it against"
+            )
+            return None
+        return value
+
+    cleaned = clean({k: v for k, v in metrics.items() if k != "null_reasons"}, "")
+    metrics.clear()
+    metrics.update(cleaned)
+    metrics["null_reasons"] = reasons
+    return metrics
 
 
 def finish(sim, logs, done, contact_steps, stage_s, wall, physics_error, interrupted):
@@ -355,6 +417,7 @@ def finish(sim, logs, done, contact_steps, stage_s, wall, physics_error, interru
     names = tuple(ob.name for ob in scenario.obstacles)
     errors = dict(zip(names, sim.approximation_error, strict=True))
     metrics = run_metrics(scenario, logs, arm.link_names, errors, wall, stage_s)
+    metrics["filtered_contact_geoms"] = list(sim.filtered_geoms)
     metrics["interrupted"] = interrupted
     metrics["physics_error"] = physics_error
     return RunResult(scenario, logs, metrics, arm.link_names, names, interrupted, sim)

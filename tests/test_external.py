@@ -256,3 +256,67 @@ d2 = 0.08
         assert (out / "figures" / name).stat().st_size > 10_000
     reader = imageio.get_reader(out / "video.mp4")
     assert sum(1 for _ in reader) == 15
+
+
+def test_collision_filtering_does_not_hide_penetration(tmp_path):
+    """An arm whose collision geoms have conaffinity 0 never meets an obstacle with
+    contype 1, conaffinity 2: MuJoCo creates no contact.  Without avoidance the obstacle passes
+    through the forearm; the run counts the penetration from distances and names the geoms."""
+    import dataclasses
+
+    from neuroavoid.runner import FilteredContactWarning, run
+    from neuroavoid.scenario import load_scenario
+
+    sc = load_scenario("pa10-crossing").with_method("none")
+    spec = mujoco.MjSpec.from_file(str(sc.model_path))
+    for geom in spec.geoms:
+        if geom.contype or geom.conaffinity:
+            geom.contype, geom.conaffinity = 1, 0
+    sc = dataclasses.replace(sc, model=spec, duration=4.5)
+    with pytest.warns(FilteredContactWarning, match="upper_arm|forearm"):
+        result = run(sc)
+    assert "forearm" in result.metrics["filtered_contact_geoms"]
+    # Our own replay: ticks with negative clearance to the forearm, from mj_geomDistance.
+    assert result.metrics["contact_steps"] > 0
+    negative = int((result.log["clearance"].min(axis=(1, 2)) < 0).sum())
+    assert negative > 0 and result.metrics["contact_steps"] >= negative
+    assert result.metrics["min_clearance_m"]["forearm"] < -0.02  # it passed right through
+
+
+def test_metrics_are_strict_json(tmp_path):
+    """metrics.json of every bundled scenario parses with NaN and Infinity refused."""
+    import json
+
+    from neuroavoid.cli import main
+    from neuroavoid.scenario import list_scenarios
+
+    def refuse(name):
+        raise ValueError(f"non-standard JSON constant {name}")
+
+    for path in list_scenarios():
+        text = Path(path).read_text()
+        assert "duration = " in text, path
+        short = tmp_path / Path(path).name
+        lines = [
+            "duration = 0.3" if line.startswith("duration = ") else line
+            for line in text.splitlines()
+        ]
+        short.write_text("\n".join(lines) + "\n")
+        out = tmp_path / f"out-{Path(path).stem}"
+        assert main(["run", str(short), "--out", str(out), "--no-video", "--quiet"]) == 0
+        metrics = json.loads((out / "metrics.json").read_text(), parse_constant=refuse)
+        assert isinstance(metrics["null_reasons"], dict)
+
+
+def test_strict_metrics_replace_non_finite_numbers_with_null_and_a_reason():
+    import json
+
+    from neuroavoid.runner import strict_metrics
+
+    metrics = {"a": float("inf"), "b": {"c": float("nan"), "d": 1.5}, "e": [np.float64("-inf")]}
+    strict_metrics(metrics)
+    text = json.dumps(metrics, allow_nan=False)  # raises on NaN / Infinity
+    assert json.loads(text)["b"] == {"c": None, "d": 1.5}
+    assert set(metrics["null_reasons"]) == {"a", "b.c", "e[0]"}
+    assert "infinite" in metrics["null_reasons"]["a"]
+    assert "not a number" in metrics["null_reasons"]["b.c"]

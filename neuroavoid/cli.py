@@ -1,4 +1,4 @@
-"""Command line: ``neuroavoid run | compare | list | info``."""
+"""Command line: ``neuroavoid run | compare | list | info | arm``."""
 
 from __future__ import annotations
 
@@ -20,19 +20,31 @@ __all__ = ["main"]
 
 
 def _info(args: argparse.Namespace) -> int:
-    model = mujoco.MjModel.from_xml_path(str(args.model))
+    from neuroavoid import core
+
+    path = Path(args.model)
+    if not path.is_file():
+        raise NeuroavoidError(f"model file {str(path)!r} not found")
+    try:
+        model = mujoco.MjModel.from_xml_path(str(path))
+    except ValueError as exc:
+        raise NeuroavoidError(f"MuJoCo could not load {str(path)!r}: {exc}") from None
     data = mujoco.MjData(model)
     if model.nkey:
         mujoco.mj_resetDataKeyframe(model, data, 0)
-    arm = pa10_arm(model)
-    arm.update(data)
-    from neuroavoid import core
-
+    mujoco.mj_kinematics(model, data)
     print(f"mujoco     {mujoco.__version__}; compiled core {core.LIB._name}")
-    print(f"model      {args.model}")
+    print(f"model      {path}")
     print(
-        f"joints     {model.njnt}, actuators {model.nu}, timestep {model.opt.timestep * 1e3:g} ms"
+        f"joints     {model.njnt}, actuators {model.nu}, bodies {model.nbody}, geoms "
+        f"{model.ngeom}, timestep {model.opt.timestep * 1e3:g} ms"
     )
+    try:
+        arm = pa10_arm(model)
+    except NeuroavoidError:
+        print("arm        (not the bundled PA10: `neuroavoid arm MODEL --ee NAME` derives one)")
+        return 0
+    arm.update(data)
     q = np.rad2deg(arm.q(data)).round(1)
     print(f"pose       {model.key(0).name if model.nkey else 'qpos0'}: q = {q} deg")
     print(f"ee         {arm.ee_position(data).round(4)} m")
@@ -43,6 +55,80 @@ def _info(args: argparse.Namespace) -> int:
             f"radius {spec.radius:.3f} m"
         )
     return 0
+
+
+def _arm(args: argparse.Namespace) -> int:
+    """The arm neuroavoid derives from a model: joints, link capsules, what each covers."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    from neuroavoid.capsules import geom_balls
+    from neuroavoid.external import link_collision_geoms, prepare_arm
+
+    prepared = prepare_arm(args.model, args.ee)
+    model = prepared.spec.compile()
+    data = mujoco.MjData(model)
+    if model.nkey:
+        mujoco.mj_resetDataKeyframe(model, data, 0)
+    mujoco.mj_kinematics(model, data)
+    arm = prepared.adapter(model)
+    print(f"model      {args.model}  (end effector {args.ee!r})")
+    print(f"joints     {', '.join(prepared.joints)}")
+    print(f"speeds     {np.round(prepared.velocity_limits, 3).tolist()} rad/s (servo ctrlrange)")
+    segments = arm.segments(data)
+    for link, seg, body in zip(arm.links, segments, arm.link_body_ids, strict=True):
+        geoms = []  # the piece's collision geoms that lie inside this capsule
+        for g in link_collision_geoms(model, int(body)):
+            centres, radii = geom_balls(model, data, g)
+            d = seg[1] - seg[0]
+            t = np.clip((centres - seg[0]) @ d / (d @ d), 0.0, 1.0)
+            dist = np.linalg.norm(centres - (seg[0] + t[:, None] * d), axis=1) + radii
+            if np.all(dist <= link.radius + 1e-9):
+                geoms.append(g)
+        pts = np.vstack([geom_balls(model, data, g)[0] for g in geoms]) if geoms else None
+        length = float(np.linalg.norm(seg[1] - seg[0]))
+        volume = np.pi * link.radius**2 * length + 4 / 3 * np.pi * link.radius**3
+        try:
+            ratio = f"{volume / ConvexHull(pts).volume:.2f}x hull" if pts is not None else "-"
+        except (QhullError, ValueError):
+            ratio = "- (flat geoms)"
+        names = ", ".join(model.geom(g).name or f"#{g}" for g in geoms)
+        print(
+            f"link       {link.name:<10} body {link.body:<12} radius {link.radius * 100:5.1f} cm  "
+            f"length {length * 100:5.1f} cm  volume {ratio}  covers {names}"
+        )
+    for line in prepared.changes:
+        print(f"changed    {line}")
+    if args.picture:
+        _arm_picture(prepared, Path(args.picture))
+        print(f"picture    {args.picture}")
+    return 0
+
+
+def _arm_picture(prepared, path: Path) -> None:
+    """The link capsules drawn over the arm (EGL, offscreen)."""
+    import imageio.v2 as imageio
+
+    spec = prepared.spec
+    for link in prepared.links:
+        a, b = spec.site(link.start).pos, spec.site(link.end).pos
+        spec.body(link.body).add_geom(
+            name=f"neuroavoid_{link.name}_capsule", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+            fromto=[*a, *b], size=[link.radius, 0, 0], contype=0, conaffinity=0,
+            rgba=[0.2, 0.6, 1.0, 0.35], group=2,
+        )  # fmt: skip
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    if model.nkey:
+        mujoco.mj_resetDataKeyframe(model, data, 0)
+    mujoco.mj_forward(model, data)
+    camera = mujoco.MjvCamera()
+    camera.lookat[:] = model.stat.center
+    camera.distance = 2.2 * model.stat.extent
+    camera.azimuth, camera.elevation = 135.0, -20.0
+    with mujoco.Renderer(model, 480, 640) as renderer:
+        renderer.update_scene(data, camera)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        imageio.imwrite(path, renderer.render())
 
 
 def _list(args: argparse.Namespace) -> int:
@@ -196,9 +282,14 @@ def _compare(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="neuroavoid", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    info = sub.add_parser("info", help="load a PA10 scene and print a summary")
+    info = sub.add_parser("info", help="load a model and print a summary")
     info.add_argument("--model", default=str(SCENE_XML), help="MJCF scene (default: bundled PA10)")
     info.set_defaults(func=_info)
+    arm = sub.add_parser("arm", help="the arm neuroavoid derives from an MJCF model")
+    arm.add_argument("model", help="MJCF file of the arm")
+    arm.add_argument("--ee", required=True, help="end-effector site or body")
+    arm.add_argument("--picture", help="PNG of the link capsules over the arm")
+    arm.set_defaults(func=_arm)
     lst = sub.add_parser("list", help="list the bundled scenarios")
     lst.set_defaults(func=_list)
     for name, func, text in (

@@ -320,3 +320,19 @@ def test_strict_metrics_replace_non_finite_numbers_with_null_and_a_reason():
     assert set(metrics["null_reasons"]) == {"a", "b.c", "e[0]"}
     assert "infinite" in metrics["null_reasons"]["a"]
     assert "not a number" in metrics["null_reasons"]["b.c"]
+
+
+def test_arm_command_lists_the_capsules_and_draws_them(tmp_path, capsys):
+    from neuroavoid.cli import main
+
+    path = _package_file(*THIRD_PARTY["panda"][:2])
+    picture = tmp_path / "capsules.png"
+    assert main(["arm", str(path), "--ee", "attachment_site", "--picture", str(picture)]) == 0
+    text = capsys.readouterr().out
+    links = [line for line in text.splitlines() if line.startswith("link ")]
+    assert len(links) == len(prepare_arm(path, "attachment_site").links)
+    assert all("covers #" in line for line in links)  # every capsule covers some geom
+    image = imageio.imread(picture)
+    assert image.shape == (480, 640, 3) and image.std() > 5  # something was drawn
+    assert main(["info", "--model", str(path)]) == 0
+    assert "not the bundled PA10" in capsys.readouterr().out

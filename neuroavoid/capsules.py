@@ -97,9 +97,9 @@ def fit_capsule(
     return best
 
 
-def rigid_pieces(model: mujoco.MjModel, joint_ids) -> dict[int, list[int]]:
+def rigid_pieces(model: mujoco.MjModel, joint_ids, exclude=()) -> dict[int, list[int]]:
     """Collision geoms of the arm per rigid piece, keyed by the piece's body (the body of a
-    joint, or a moved body's first ancestor with a joint)."""
+    joint, or a moved body's first ancestor with a joint); geoms in ``exclude`` are left out."""
     from neuroavoid.external import moving_bodies
 
     moving = set(moving_bodies(model, joint_ids))
@@ -107,6 +107,8 @@ def rigid_pieces(model: mujoco.MjModel, joint_ids) -> dict[int, list[int]]:
     for g in range(model.ngeom):
         body = int(model.geom_bodyid[g])
         if body not in moving or not (model.geom_contype[g] or model.geom_conaffinity[g]):
+            continue
+        if g in exclude:
             continue
         root = body
         while int(model.body_jntnum[root]) == 0 and int(model.body_parentid[root]) in moving:
@@ -116,12 +118,12 @@ def rigid_pieces(model: mujoco.MjModel, joint_ids) -> dict[int, list[int]]:
 
 
 def fit_arm_capsules(
-    model: mujoco.MjModel, data: mujoco.MjData, joint_ids
+    model: mujoco.MjModel, data: mujoco.MjData, joint_ids, exclude=()
 ) -> list[tuple[int, Capsule]]:
     """``(body, capsule)`` per capsule, in body order: one per rigid piece, or one per geom of a
     piece whose single capsule would be much larger (``data``: kinematics current)."""
     out: list[tuple[int, Capsule]] = []
-    for body, geoms in sorted(rigid_pieces(model, joint_ids).items()):
+    for body, geoms in sorted(rigid_pieces(model, joint_ids, exclude).items()):
         balls = [geom_balls(model, data, g) for g in geoms]
         whole = fit_capsule(np.vstack([c for c, _ in balls]), np.concatenate([r for _, r in balls]),
                             tuple(geoms))  # fmt: skip

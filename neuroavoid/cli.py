@@ -202,6 +202,11 @@ def _summary(metrics: dict, out: Path, video: bool = True) -> None:
     print(f"infeasible ticks    {metrics['infeasible_ticks']}")
     print(f"lagging ticks       {metrics['lagging_ticks']}  (IDNN re-converged after the tick)")
     print(f"blocked ticks       {metrics['blocked_ticks']}  (arm not following the command)")
+    if metrics.get("excluded_geoms"):
+        print(
+            f"excluded geoms      {', '.join(metrics['excluded_geoms'])}: left out of the link "
+            "capsules (not avoided; contacts with them still count)"
+        )
     if metrics.get("filtered_contact_geoms"):
         print(
             f"filtered geoms      {', '.join(metrics['filtered_contact_geoms'])}: MuJoCo's "

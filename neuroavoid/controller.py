@@ -153,6 +153,7 @@ class Controller:
         links: link segments (default: derived between the joint anchors, with capsule radii
             that contain each link's collision geoms).
         velocity_limits: (n,) [rad/s] (default: the ``ctrlrange`` of the velocity actuators).
+        exclude_geoms: collision geoms (names, or ``"#N"``) left out of the derived capsules.
         actuators: the velocity actuators written by :meth:`apply`, one per joint; default:
             found on the joints (velocity servos: ``<velocity joint=.../>``).  Without any,
             ``step`` still computes ``qdot`` for the user's own servo (or add velocity servos
@@ -171,6 +172,7 @@ class Controller:
         velocity_limits: ArrayLike | None = None,
         actuators: Sequence[int | str] | None = None,
         max_error: float = 0.003,
+        exclude_geoms: Sequence[str] = (),
     ) -> None:
         if not isinstance(model, mujoco.MjModel):
             raise ParameterError(f"model must be a compiled mujoco.MjModel, got {type(model)}")
@@ -187,7 +189,7 @@ class Controller:
                 data = mujoco.MjData(model)
                 mujoco.mj_kinematics(model, data)
                 ids = [model.joint(j).id for j in joints]
-                links = derive_links(model, data, ids)
+                links = derive_links(model, data, ids, exclude_geoms)
         arm = ArmAdapter(model, list(joints), ee, list(links))
         frames = resolve_obstacles(model, obstacles, max_error)
         self._setup(arm, frames, config or ControllerConfig(), velocity_limits, actuators)

@@ -66,6 +66,7 @@ def prepare_arm(
     links: Sequence[LinkSpec] | None = None,
     velocity_limits: Sequence[float] | None = None,
     kv: float = 400.0,
+    exclude_geoms: Sequence[str] = (),
 ) -> PreparedArm:
     """Derive the chain of ``ee`` (a site or body name) and rewrite the arm for velocity control.
 
@@ -115,7 +116,12 @@ def prepare_arm(
     joint_ids = [model.joint(name).id for name in joints]
 
     if links is None:
-        links = _derive_links(spec, model, data, joint_ids, changes)
+        links = _derive_links(spec, model, data, joint_ids, changes, exclude_geoms)
+        for name in exclude_geoms:
+            changes.append(f"geom {name!r} left out of the link capsules (exclude_geoms)")
+    else:
+        links = list(links)
+        changes.append(f"{len(links)} link capsules given, none derived")
 
     limits = _velocity_servos(spec, model, joints, velocity_limits, kv, changes)
     moving = moving_bodies(model, joint_ids)
@@ -158,14 +164,23 @@ def moving_bodies(model: mujoco.MjModel, joint_ids) -> list[int]:
     return out
 
 
-def derive_links(model, data, joint_ids) -> list[LinkSpec]:
+def derive_links(model, data, joint_ids, exclude_geoms=()) -> list[LinkSpec]:
     """Link capsules fitted to the arm's collision geoms (:mod:`neuroavoid.capsules`): one per
     rigid piece the joints move (or one per geom where a single one would be much larger), with
     its ends as points fixed in the piece's body (``(body, offset)``).  ``data``: kinematics
-    current."""
+    current.  ``exclude_geoms``: geom names left out of the fit."""
     from neuroavoid.capsules import fit_arm_capsules
 
-    fitted = fit_arm_capsules(model, data, joint_ids)
+    exclude = []
+    for name in exclude_geoms:  # a name, or "#N" for an unnamed geom (as `neuroavoid arm` lists)
+        g = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
+        if name.startswith("#") and name[1:].isdigit() and int(name[1:]) < model.ngeom:
+            g = int(name[1:])
+        if g < 0:
+            raise UnknownNameError("geom to exclude", name, _names(model, mujoco.mjtObj.mjOBJ_GEOM,
+                                                                   model.ngeom))  # fmt: skip
+        exclude.append(int(g))
+    fitted = fit_arm_capsules(model, data, joint_ids, exclude)
     per_body: dict[int, int] = {}
     for body, _ in fitted:
         per_body[body] = per_body.get(body, 0) + 1
@@ -188,10 +203,10 @@ def derive_links(model, data, joint_ids) -> list[LinkSpec]:
     return links
 
 
-def _derive_links(spec, model, data, joint_ids, changes) -> list[LinkSpec]:
+def _derive_links(spec, model, data, joint_ids, changes, exclude_geoms=()) -> list[LinkSpec]:
     """:func:`derive_links`, with a site added to the spec at each segment end."""
     links = []
-    for link in derive_links(model, data, joint_ids):
+    for link in derive_links(model, data, joint_ids, exclude_geoms):
         names = []
         for end, point in (("start", link.start), ("end", link.end)):
             if isinstance(point, str):

@@ -92,6 +92,11 @@ def build_simulation(scenario: Scenario) -> Simulation:
     """
     if scenario.preset not in PRESETS:
         raise NeuroavoidError(f"unknown arm preset {scenario.preset!r}; choose one of {PRESETS}")
+    if scenario.preset == "pa10" and (scenario.links or scenario.exclude_geoms):
+        raise NeuroavoidError(
+            f"scenario {scenario.name!r}: links and exclude_geoms apply to preset 'auto' (the "
+            'PA10 preset has its own capsules); set preset = "auto" and ee = "ee"'
+        )
     if isinstance(scenario.model, mujoco.MjSpec):
         spec = scenario.model.copy()  # the user's spec is not modified
     else:
@@ -108,11 +113,14 @@ def build_simulation(scenario: Scenario) -> Simulation:
                 f"scenario {scenario.name!r} uses preset 'auto' but names no end effector; "
                 'add ee = "<site or body>" to [arm]'
             )
-        prepared = prepare_arm(spec, scenario.ee)
+        prepared = prepare_arm(
+            spec,
+            scenario.ee,
+            links=list(scenario.links) or None,
+            exclude_geoms=scenario.exclude_geoms,
+        )
         spec = prepared.spec
-        for link in prepared.links:
-            a = spec.site(link.start).pos
-            b = spec.site(link.end).pos
+        for link, (a, b) in zip(prepared.links, _ends_in_body(prepared), strict=True):
             spec.body(link.body).add_geom(
                 name=f"neuroavoid_{link.name}_probe",
                 type=mujoco.mjtGeom.mjGEOM_CAPSULE,
@@ -225,6 +233,20 @@ def _filtered_geoms(model: mujoco.MjModel, arm: ArmAdapter, obstacle_geoms) -> t
                 hidden.append(model.geom(g).name or f"#{g}")
                 break
     return tuple(hidden)
+
+
+def _ends_in_body(prepared) -> list[tuple[list[float], list[float]]]:
+    """Each link's two ends in the frame of its body (for its probe geom), whatever they are
+    given as (sites or bodies anywhere, or points in a body's frame)."""
+    model = prepared.spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    arm = prepared.adapter(model)
+    out = []
+    for seg, body in zip(arm.segments(data), arm.link_body_ids, strict=True):
+        R, x = data.xmat[body].reshape(3, 3), data.xpos[body]
+        out.append(((R.T @ (seg[0] - x)).tolist(), (R.T @ (seg[1] - x)).tolist()))
+    return out
 
 
 def _add_obstacle(spec: mujoco.MjSpec, ob: ObstacleSpec) -> None:
@@ -418,6 +440,7 @@ def finish(sim, logs, done, contact_steps, stage_s, wall, physics_error, interru
     errors = dict(zip(names, sim.approximation_error, strict=True))
     metrics = run_metrics(scenario, logs, arm.link_names, errors, wall, stage_s)
     metrics["filtered_contact_geoms"] = list(sim.filtered_geoms)
+    metrics["excluded_geoms"] = list(scenario.exclude_geoms)  # left out of the link capsules
     metrics["interrupted"] = interrupted
     metrics["physics_error"] = physics_error
     return RunResult(scenario, logs, metrics, arm.link_names, names, interrupted, sim)

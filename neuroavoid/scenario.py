@@ -12,7 +12,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from neuroavoid.controller import ControllerConfig
+from neuroavoid.arm import LinkSpec
+from neuroavoid.config import ControllerConfig
 from neuroavoid.errors import NeuroavoidError, ParameterError
 from neuroavoid.obstacles import SHAPE_SIZES
 from neuroavoid.pa10 import MODEL_DIR, _bundled_dir
@@ -188,6 +189,8 @@ class Scenario:
     keyframe: str | None = None  # None: "home" for the PA10 preset, none for "auto"
     ee: str = ""
     initial_q: tuple[float, ...] = ()
+    links: tuple[LinkSpec, ...] = ()  # preset "auto": given link capsules (empty: fitted)
+    exclude_geoms: tuple[str, ...] = ()  # preset "auto": collision geoms left out of the fit
     duration: float = 10.0
     task: str = "paper-circle"
     radius: float = 0.2
@@ -326,6 +329,32 @@ def list_scenarios() -> list[Path]:
     return sorted(SCENARIO_DIR.glob("*.toml"))
 
 
+def _link(entry, where: str) -> LinkSpec:
+    """One ``[[arm.links]]`` table: name, body, start, end (site or body names, or [x, y, z]
+    points in ``body``'s frame [m]), radius [m]."""
+    if not isinstance(entry, dict):
+        raise ParameterError(f"{where}: each entry is a table (name, body, start, end, radius)")
+    _check_keys(entry, {"name", "body", "start", "end", "radius"}, where)
+    missing = [k for k in ("name", "body", "start", "end", "radius") if k not in entry]
+    if missing:
+        raise ParameterError(f"{where}: missing {missing} (name, body, start, end, radius)")
+    body = entry["body"]
+    if not isinstance(body, str):
+        raise ParameterError(f"{where} {entry['name']!r}: body must be a body name")
+
+    def end(value, key):
+        if isinstance(value, str):
+            return value
+        return (body, _vec3(value, f"{where} {entry['name']!r}: {key} (a site/body name or "
+                                   "[x, y, z] in the body's frame)"))  # fmt: skip
+
+    radius = entry["radius"]
+    if isinstance(radius, bool) or not isinstance(radius, int | float) or not radius >= 0:
+        raise ParameterError(f"{where} {entry['name']!r}: radius must be a number >= 0 [m]")
+    return LinkSpec(str(entry["name"]), end(entry["start"], "start"), end(entry["end"], "end"),
+                    float(radius), body)  # fmt: skip
+
+
 def _check_keys(table: dict[str, Any], valid: set[str], where: str) -> None:
     unknown = sorted(set(table) - valid)
     if unknown:
@@ -371,7 +400,12 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     top = {"name", "description", "duration", "arm", "task", "obstacles", "controller", "physics"}
     _check_keys(raw, top, str(path))
     arm = raw.get("arm", {})
-    _check_keys(arm, {"model", "preset", "keyframe", "ee", "initial_q"}, f"{path} [arm]")
+    arm_keys = {"model", "preset", "keyframe", "ee", "initial_q", "links", "exclude_geoms"}
+    _check_keys(arm, arm_keys, f"{path} [arm]")
+    links = tuple(_link(entry, f"{path} [[arm.links]]") for entry in arm.get("links", ()))
+    exclude = arm.get("exclude_geoms", [])
+    if not isinstance(exclude, list) or not all(isinstance(g, str) for g in exclude):
+        raise ParameterError(f"{path} [arm]: exclude_geoms must be a list of geom names")
     task = raw.get("task", {})
     _check_keys(task, {"kind", "radius", "points"}, f"{path} [task]")
     physics = raw.get("physics", {})
@@ -415,6 +449,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         keyframe=arm.get("keyframe", "home" if arm.get("preset", "pa10") == "pa10" else ""),
         ee=arm.get("ee", ""),
         initial_q=tuple(map(float, arm.get("initial_q", ()))),
+        links=links,
+        exclude_geoms=tuple(exclude),
         duration=float(raw.get("duration", 10.0)),
         task=task.get("kind", "paper-circle"),
         radius=float(task.get("radius", 0.2)),

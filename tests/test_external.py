@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from neuroavoid import NeuroavoidError, UnknownNameError
+from neuroavoid import NeuroavoidError, ParameterError, UnknownNameError
 from neuroavoid.external import prepare_arm
 from neuroavoid.pa10 import SCENE_XML, pa10_arm
 
@@ -336,3 +336,47 @@ def test_arm_command_lists_the_capsules_and_draws_them(tmp_path, capsys):
     assert image.shape == (480, 640, 3) and image.std() > 5  # something was drawn
     assert main(["info", "--model", str(path)]) == 0
     assert "not the bundled PA10" in capsys.readouterr().out
+
+
+def test_links_and_excluded_geoms_from_a_toml_scenario(tmp_path, capsys):
+    """[[arm.links]] replaces the fitted capsules (site names or points in the body's frame);
+    arm.exclude_geoms leaves a geom out of the fit and is named in the summary."""
+    from neuroavoid.cli import main
+    from neuroavoid.runner import build_simulation
+    from neuroavoid.scenario import load_scenario
+
+    text = Path(load_scenario("panda-crossing").source).read_text()
+    text = text.replace("duration = 10.0", "duration = 0.2")
+    given = text.replace(
+        "initial_q = [0.0, 0.2, 0.0, -1.6, 0.0, 1.8, 0.785]",
+        "initial_q = [0.0, 0.2, 0.0, -1.6, 0.0, 1.8, 0.785]\n"
+        '[[arm.links]]\nname = "forearm"\nbody = "link5"\nstart = [0.0, 0.0, -0.25]\n'
+        "end = [0.0, 0.0, 0.0]\nradius = 0.06\n"
+        '[[arm.links]]\nname = "wrist"\nbody = "link7"\nstart = "link7"\n'
+        "end = [0.0, 0.0, 0.1]\nradius = 0.05\n",
+    )
+    path = tmp_path / "given.toml"
+    path.write_text(given)
+    sim = build_simulation(load_scenario(str(path)))
+    assert sim.arm.link_names == ("forearm", "wrist")
+    np.testing.assert_allclose(sim.arm.radii, [0.06, 0.05])
+    seg = sim.arm.segments(sim.data)
+    R, x = sim.data.body("link5").xmat.reshape(3, 3), sim.data.body("link5").xpos
+    np.testing.assert_allclose(seg[0], [x + R @ [0, 0, -0.25], x], atol=1e-12)
+
+    model = mujoco.MjModel.from_xml_path(str(load_scenario("panda-crossing").model_path))
+    excluded = next(f"#{g}" for g in range(model.ngeom)  # unnamed: "#N" as `arm` lists them
+                    if model.body(model.geom_bodyid[g]).name == "link3"
+                    and (model.geom_contype[g] or model.geom_conaffinity[g]))  # fmt: skip
+    cut = text.replace('ee = "attachment_site"',
+                       f'ee = "attachment_site"\nexclude_geoms = ["{excluded}"]')  # fmt: skip
+    path = tmp_path / "cut.toml"
+    path.write_text(cut)
+    sim = build_simulation(load_scenario(str(path)))
+    assert "link3" not in sim.arm.link_names  # its only collision geom was left out
+    assert main(["run", str(path), "--out", str(tmp_path / "out"), "--no-video", "--quiet"]) == 0
+    assert f"excluded geoms      {excluded}" in capsys.readouterr().out
+    bad = given.replace("radius = 0.06", 'radius = "thick"')
+    path.write_text(bad)
+    with pytest.raises(ParameterError, match="radius must be a number"):
+        load_scenario(str(path))

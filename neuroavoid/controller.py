@@ -78,6 +78,33 @@ class StepResult(NamedTuple):
     blocked: bool
 
 
+class NoRedundancyWarning(UserWarning):
+    """The task takes every degree of freedom: avoiding means leaving the task."""
+
+
+def check_redundancy(n: int, config: ControllerConfig, joints) -> None:
+    """Refuse a task the arm cannot track at all (n < m); warn when nothing is left for
+    avoidance (n == m): every escape then costs tracking, and ticks near obstacles will be
+    reported infeasible."""
+    m = 6 if config.orientation else 3
+    task = "position and orientation (m = 6)" if config.orientation else "position (m = 3)"
+    if n < m:
+        raise ParameterError(
+            f"the arm has {n} joints {list(joints)} but the task is {task}: it cannot be "
+            "tracked; use a position-only task (orientation = false) or an arm with more joints"
+        )
+    if n == m and config.method != "none":
+        import warnings
+
+        warnings.warn(
+            f"the arm has {n} joints and the task is {task}: no redundancy is left, so the "
+            "controller can avoid an obstacle only by leaving the task (those ticks are reported "
+            "infeasible); use a position-only task to keep redundancy",
+            NoRedundancyWarning,
+            stacklevel=3,
+        )
+
+
 def _velocity_actuators(model: mujoco.MjModel, joint_ids) -> NDArray[np.intp] | None:
     """The velocity actuator of each joint, in joint order, or None if a joint has none."""
     out = []
@@ -248,6 +275,7 @@ class Controller:
                 f"{self.velocity_limits.tolist()}"
             )
         self._write_ctrl = False
+        check_redundancy(n, config, arm.joint_names)
         n_links, n_obst = len(arm.links), len(self.obstacles)
         self.pair_link = np.repeat(np.arange(n_links), n_obst)
         self.pair_obstacle = np.tile(np.arange(n_obst), n_links)

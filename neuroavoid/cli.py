@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -14,6 +13,7 @@ import numpy as np
 
 from neuroavoid.controller import METHODS
 from neuroavoid.errors import NeuroavoidError
+from neuroavoid.outputs import check_out, clear_previous
 from neuroavoid.pa10 import SCENE_XML, pa10_arm
 
 __all__ = ["main"]
@@ -140,30 +140,21 @@ def _list(args: argparse.Namespace) -> int:
     return 0
 
 
-def _prepare_out(out: Path, force: bool) -> None:
-    if out.exists() and any(out.iterdir()):
-        if not force:
-            raise NeuroavoidError(
-                f"output folder {str(out)!r} is not empty; pass --force to overwrite it or "
-                "choose another --out"
-            )
-        shutil.rmtree(out)
-    out.mkdir(parents=True, exist_ok=True)
-
-
 def _write_json(path: Path, payload: dict) -> None:
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(payload, indent=2, default=float, allow_nan=False) + "\n")
-    tmp.replace(path)
+    from neuroavoid.outputs import atomic_path
+
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(payload, indent=2, default=float, allow_nan=False) + "\n")
 
 
 def _save_run(result, out: Path, video: bool) -> dict:
     from neuroavoid.figures import draw_figures
+    from neuroavoid.outputs import atomic_path
     from neuroavoid.runner import build_simulation
 
-    tmp = out / "log.tmp.npz"
-    np.savez_compressed(tmp, **result.log)
-    tmp.replace(out / "log.npz")
+    out.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out / "log.npz") as tmp:
+        np.savez_compressed(tmp, **result.log)
     _write_json(out / "metrics.json", result.metrics)
     draw_figures(result, out / "figures")
     if video and len(result.log["t"]):
@@ -172,6 +163,13 @@ def _save_run(result, out: Path, video: bool) -> dict:
         sim = result.simulation or build_simulation(result.scenario)
         render_video(sim, result.log, out / "video.mp4", still=out / "figures" / "still.png")
     return result.metrics
+
+
+def _finish_out(out: Path) -> None:
+    """The manifest of everything now in ``out`` (only this run's files are there)."""
+    from neuroavoid.outputs import write_manifest
+
+    write_manifest(out, out.rglob("*"))
 
 
 def _mm(value: float | None) -> str:
@@ -231,9 +229,11 @@ def _run(args: argparse.Namespace) -> int:
     if args.method:
         scenario = scenario.with_method(args.method)
     out = Path(args.out)
-    _prepare_out(out, args.force)
+    check_out(out, args.force)  # before the run: a refused folder costs nothing
     result = run(scenario, progress=not args.quiet, log=args.log)
+    clear_previous(out)  # only what an earlier run listed in its manifest
     metrics = _save_run(result, out, video=not args.no_video)
+    _finish_out(out)
     _summary(metrics, out, video=not args.no_video)
     if result.physics_error:
         return 3
@@ -247,19 +247,19 @@ def _compare(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.scenario)
     out = Path(args.out)
-    _prepare_out(out, args.force)
+    check_out(out, args.force)
     results = {}
     for method in METHODS:
         print(f"--- {method}")
         res = run(scenario.with_method(method), progress=not args.quiet)
-        sub = out / method
-        sub.mkdir()
-        _save_run(res, sub, video=not args.no_video and method == METHODS[0])
         results[method] = res
         if res.physics_error:
             print(f"{method}: {res.physics_error}", file=sys.stderr)
         if res.interrupted:
             break
+    clear_previous(out)
+    for method, res in results.items():
+        _save_run(res, out / method, video=not args.no_video and method == METHODS[0])
     draw_comparison(results, out / "figures")
     rows = [
         ("min distance [mm]", lambda m: _smallest(m["min_distance_m"]) * 1e3, "{:.1f}"),
@@ -279,6 +279,7 @@ def _compare(args: argparse.Namespace) -> int:
     table = "\n".join(lines) + "\n"
     (out / "comparison.md").write_text(table)
     _write_json(out / "comparison.json", {k: r.metrics for k, r in results.items()})
+    _finish_out(out)
     print(table)
     print(f"outputs: {out}/ (one folder per method, figures/fig4_compare.png, comparison.md)")
     return 0

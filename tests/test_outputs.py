@@ -1,0 +1,81 @@
+"""Output folders: --force replaces only what an earlier run wrote, and nothing is lost when a
+run is refused."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from neuroavoid.cli import main
+from neuroavoid.outputs import MANIFEST
+from neuroavoid.scenario import load_scenario
+
+
+def _short_scenario(folder: Path) -> Path:
+    text = Path(load_scenario("pa10-crossing").source).read_text()
+    path = folder / "short.toml"
+    path.write_text(text.replace("duration = 10.0", "duration = 0.05"))
+    return path
+
+
+def _run(scenario: Path, out: Path, *extra: str) -> int:
+    return main(["run", str(scenario), "--out", str(out), "--no-video", "--quiet", *extra])
+
+
+def test_force_replaces_a_previous_run_and_lists_its_files(tmp_path):
+    scenario = _short_scenario(tmp_path)
+    out = tmp_path / "out"
+    assert _run(scenario, out) == 0
+    listed = json.loads((out / MANIFEST).read_text())["files"]
+    assert "metrics.json" in listed and "log.npz" in listed
+    assert any(f.startswith("figures/") for f in listed)
+    assert _run(scenario, out) == 2  # not empty, no --force
+    (out / "figures" / "fig2_paths.png").unlink(missing_ok=True)  # a file the user deleted
+    assert _run(scenario, out, "--force") == 0
+    assert sorted(json.loads((out / MANIFEST).read_text())["files"]) == sorted(listed)
+
+
+def test_force_never_deletes_files_it_did_not_write(tmp_path, monkeypatch, capsys):
+    """The scenario's own folder, the current directory, a folder with a user's file in it:
+    --force refuses, and every file is still there."""
+    scenario = _short_scenario(tmp_path)
+    (tmp_path / "notes.txt").write_text("mine")
+    before = sorted(p.name for p in tmp_path.iterdir())
+    assert _run(scenario, tmp_path, "--force") == 2
+    assert "was not written by neuroavoid" in capsys.readouterr().err
+    monkeypatch.chdir(tmp_path)
+    assert _run(scenario, Path("."), "--force") == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+    out = tmp_path / "out"
+    assert _run(scenario, out) == 0
+    (out / "my_scenario.toml").write_text("mine too")
+    assert _run(scenario, out, "--force") == 2
+    assert "holds files no neuroavoid run wrote (['my_scenario.toml'])" in capsys.readouterr().err
+    assert (out / "my_scenario.toml").read_text() == "mine too"
+
+
+def test_a_refused_scenario_leaves_the_previous_results(tmp_path):
+    scenario = _short_scenario(tmp_path)
+    out = tmp_path / "out"
+    assert _run(scenario, out) == 0
+    metrics = (out / "metrics.json").read_text()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(scenario.read_text().replace("d1 = 0.05", "d1 = 0.5"))
+    assert "d1 = 0.5" in bad.read_text()
+    assert _run(bad, out, "--force") == 2
+    assert (out / "metrics.json").read_text() == metrics
+
+
+@pytest.mark.parametrize("kind", ["file", "symlink"])
+def test_out_that_is_not_a_folder_is_refused_before_running(tmp_path, kind, capsys):
+    scenario = _short_scenario(tmp_path)
+    target = tmp_path / "target"
+    if kind == "file":
+        target.write_text("x")
+    else:
+        (tmp_path / "real").mkdir()
+        target.symlink_to(tmp_path / "real")
+    assert _run(scenario, target, "--force") == 2
+    assert ("is a file" if kind == "file" else "symbolic link") in capsys.readouterr().err

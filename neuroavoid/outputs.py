@@ -33,9 +33,7 @@ def _listed(out: Path) -> set[str] | None:
 
 
 def _contents(out: Path) -> list[str]:
-    return sorted(
-        str(p.relative_to(out)) for p in out.rglob("*") if p.is_file() or p.is_symlink()
-    )
+    return sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file() or p.is_symlink())
 
 
 def check_out(out: Path, force: bool) -> None:

@@ -106,11 +106,41 @@ def run(method: str, video: str | None = None) -> dict:
     }
 
 
+def escape_speeds() -> dict[str, float]:
+    """How fast each forearm body can move (any direction in y or z) while the hand holds its
+    position: a linear program over the null space of J_e within the servos' speed limits, at
+    the start pose."""
+    from scipy.optimize import linprog
+
+    model, info = build_scene(True, OFFSET, THROW_TIME, AIM)
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key(info["key"]).id)
+    mujoco.mj_forward(model, data)
+    prepared = info["prepared"]
+    dofs = [model.joint(j).dofadr[0] for j in prepared.joints]
+    jac = np.zeros((3, model.nv))
+    mujoco.mj_jacSite(model, data, jac, None, model.site(info["ee_site"]).id)
+    J_e = jac[:, dofs]
+    bounds = [(-v, v) for v in prepared.velocity_limits]
+    out = {}
+    for body in ("link4", "link5", "link6"):
+        b = model.body(body).id
+        mujoco.mj_jac(model, data, jac, None, data.xpos[b], b)
+        best = 0.0
+        for u in np.vstack([np.eye(3)[1:], -np.eye(3)[1:]]):
+            res = linprog(-(u @ jac[:, dofs]), A_eq=J_e, b_eq=np.zeros(3), bounds=bounds)
+            best = max(best, -res.fun)
+        out[body] = float(best)
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--method", choices=("smooth", "none"))
     parser.add_argument("--video", help="MP4 of the (first) run")
     args = parser.parse_args()
+    speeds = ", ".join(f"{b} {v:.2f} m/s" for b, v in escape_speeds().items())
+    print(f"fastest escape (y or z) with the hand held still: {speeds}")
     methods = [args.method] if args.method else ["smooth", "none"]
     for i, method in enumerate(methods):
         result = run(method, args.video if i == 0 else None)

@@ -1,4 +1,4 @@
-"""Command line: ``neuroavoid run | compare | list | info | arm``."""
+"""Command line: ``neuroavoid run | compare | list | info | arm | place``."""
 
 from __future__ import annotations
 
@@ -129,6 +129,26 @@ def _arm_picture(prepared, path: Path) -> None:
         renderer.update_scene(data, camera)
         path.parent.mkdir(parents=True, exist_ok=True)
         imageio.imwrite(path, renderer.render())
+
+
+def _place(args: argparse.Namespace) -> int:
+    """Shifts of the scenario's obstacle path that cross a link mid-task."""
+    from neuroavoid.placement import find_crossings
+    from neuroavoid.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    link = int(args.link) if args.link.isdigit() else args.link
+    window = tuple(args.window) if args.window else None
+    g = args.grid
+    grid = ((g[0], g[1]), (g[2], g[3]), (g[4], g[5]))
+    result = find_crossings(scenario, link, window, grid, step=args.step, sample=args.sample)
+    if not result.crossings:
+        print(f"no crossing found: {result.reason}")
+        return 1
+    for c in result.crossings[:10]:
+        shift = np.round(c.shift, 3).tolist()
+        print(f"shift {shift}  depth {c.depth * 1e3:.1f} mm  t = {c.time:.2f} s")
+    return 0
 
 
 def _list(args: argparse.Namespace) -> int:
@@ -296,6 +316,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     arm.add_argument("--ee", required=True, help="end-effector site or body")
     arm.add_argument("--picture", help="PNG of the link capsules over the arm")
     arm.set_defaults(func=_arm)
+    place = sub.add_parser("place", help="shifts of a scenario's obstacle that cross a link")
+    place.add_argument("scenario", help="bundled scenario name or a .toml path")
+    place.add_argument("--link", required=True, help="link name or index")
+    place.add_argument(
+        "--window",
+        type=float,
+        nargs=2,
+        metavar=("T0", "T1"),
+        help="crossing time window [s] (default 30-80 %% of the duration)",
+    )
+    place.add_argument(
+        "--grid",
+        type=float,
+        nargs=6,
+        default=[-0.5, 1.0, -0.5, 0.5, -0.3, 0.6],
+        metavar=("X0", "X1", "Y0", "Y1", "Z0", "Z1"),
+        help="shift ranges per axis [m] (default -0.5 1 -0.5 0.5 -0.3 0.6)",
+    )
+    place.add_argument("--step", type=float, default=0.05, help="grid step [m]")
+    place.add_argument("--sample", type=float, default=0.2, help="time between checks [s]")
+    place.set_defaults(func=_place)
     lst = sub.add_parser("list", help="list the bundled scenarios")
     lst.set_defaults(func=_list)
     for name, func, text in (

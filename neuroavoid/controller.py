@@ -397,7 +397,9 @@ class Controller:
         return self._arrays[name]
 
     def reset(self) -> None:
-        """Forget the networks' state and the obstacle history (the next step cold-starts)."""
+        """Forget the networks' state and the obstacle history (the next step cold-starts).
+        ``step`` does this itself when it is given another ``MjData`` or ``data.time`` goes
+        backwards (``mj_resetData``)."""
         c = self._ctx
         c.started = c.has_last_v = c.has_prev = 0
         for name in ("rho_present", "sigma", "off_ticks", "rho_pair", "last_v"):
@@ -423,6 +425,8 @@ class Controller:
             setattr(c, name, core.address(view) if view.size else None)
         write = self._write_ctrl and self.actuators is not None and data.ctrl.size
         c.ctrl = core.address(data.ctrl) if write else None
+        if self._data is not None:  # another simulation: the networks' state is not its own
+            self.reset()
         self._views, self._data = views, data
 
     def step(
@@ -443,7 +447,9 @@ class Controller:
             target_rot, target_angvel: desired orientation (3x3) and angular velocity [rad/s]
                 (used with ``config.orientation``; the angular velocity defaults to 0).
             obstacle_vel: (n_obstacles, 3) linear velocities [m/s]; default: from the change of
-                each obstacle's pose since the previous step (linear and angular).
+                each obstacle's pose since the previous step (linear and angular; this needs
+                ``data.time`` to advance between steps, as ``mj_step`` does: in a loop that
+                does not advance it, pass the velocities).
             kinematics: run ``mj_kinematics`` first (set False if ``data``'s kinematics are
                 current, e.g. right after ``mj_forward``).
         """
@@ -471,6 +477,8 @@ class Controller:
                 f"step targets: {exc}; give target_pos and target_vel as 3 numbers, "
                 f"target_rot as 3x3, obstacle_vel as ({len(self.obstacles)}, 3)"
             ) from None
+        if c.has_prev and data.time < c.prev_time:  # the simulation was reset: a new episode
+            self.reset()
         c.time = data.time
         code = core.LIB.na_tick(self._ptr)
         if code:

@@ -184,6 +184,7 @@ def velocity_box(q, vel_limits, q_range, q_limited, joint_limits, k, a):
 
 
 def min_norm(J, y):
+    _sizes(J)
     J = _f64(J)
     out = np.zeros(J.shape[1])
     _min_norm(address(J), address(_f64(y)), J.shape[0], J.shape[1], address(out))
@@ -196,8 +197,18 @@ def rotation_vector(R):
     return out
 
 
+def _sizes(J) -> None:
+    m, n = np.shape(J)
+    if n > CONSTANTS["MAX_JOINTS"] or m > CONSTANTS["MAX_TASK"]:
+        raise ValueError(
+            f"J is {m} x {n}; the core takes at most {CONSTANTS['MAX_TASK']} task rows and "
+            f"{CONSTANTS['MAX_JOINTS']} joints"
+        )
+
+
 def idnn_steps(rho, sigma, L, b, J, rdot, lo, hi, c, n_steps):
     """Euler steps in place; returns the output v."""
+    _sizes(J)
     J, L = _f64(J), _f64(L).reshape(-1, np.shape(J)[1])
     v = np.zeros(J.shape[1])
     _idnn_steps(address(rho), address(sigma), address(L), address(_f64(b)), address(J),
@@ -207,6 +218,7 @@ def idnn_steps(rho, sigma, L, b, J, rdot, lo, hi, c, n_steps):
 
 
 def kkt_residual(L, b, J, rdot, lo, hi, rho, v):
+    _sizes(J)
     J, L = _f64(J), _f64(L).reshape(-1, np.shape(J)[1])
     return float(
         _kkt(
@@ -227,6 +239,7 @@ def kkt_residual(L, b, J, rdot, lo, hi, rho, v):
 
 def recover(L, b, J, rdot, lo, hi, rho, sigma):
     """The slow path; returns (status name, v); rho and sigma updated in place."""
+    _sizes(J)
     J, L = _f64(J), _f64(L).reshape(-1, np.shape(J)[1])
     v = np.zeros(J.shape[1])
     st = _recover(address(L), address(_f64(b)), address(J), address(_f64(rdot)),
@@ -257,6 +270,7 @@ _qp_tick = _proto("na_k_qp_tick", _L, *[_P] * 6, _L, _L, _L, _P, _P, _D, _D, _D,
 def qp_tick(L, b, J, rdot, lo, hi, rho, sigma, dt, eps, tol):
     """One IDNN control period on problem (8) from the state (rho, sigma), updated in place:
     (status name, v, KKT residual after the Euler steps)."""
+    _sizes(J)
     J, L = _f64(J), _f64(L).reshape(-1, np.shape(J)[1])
     v, res = np.zeros(J.shape[1]), np.zeros(1)
     st = _qp_tick(address(L), address(_f64(b)), address(J), address(_f64(rdot)),

@@ -11,7 +11,9 @@ ticks before them; so does an error inside MuJoCo.
 
 The control callback is global in MuJoCo; it is installed for the duration of a run (runs in
 several threads share it: each thread's run is bound to its own context) and the previous one
-is restored afterwards.
+is restored afterwards.  While a run is active, a callback the user had installed does not
+run, in any thread (a warning says so); the RK4 integrator (four callbacks per step) is
+refused.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import ctypes
 import sys
 import threading
 import time
+import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -30,6 +33,7 @@ from numpy.typing import NDArray
 
 from neuroavoid import core
 from neuroavoid.divergence import FATAL_INDEX, mujoco_error, new_warning, warning_counts
+from neuroavoid.errors import NeuroavoidError
 
 __all__ = ["LOG_KEYS", "LOG_FULL_KEYS", "new_log", "control_callback", "run_loop", "task_table"]
 
@@ -64,6 +68,14 @@ def control_callback(callback: Any) -> Iterator[None]:
         if _users and current is not callback:
             raise RuntimeError("another run with a different control callback is in progress")
         if _users == 0:
+            if current is not None:
+                warnings.warn(
+                    "run() replaces MuJoCo's control callback (mjcb_control is global) for its "
+                    "duration; the one installed now does not run in any thread until it "
+                    "ends, then it is restored",
+                    RuntimeWarning,
+                    stacklevel=3,
+                )
             _previous = current
             mujoco.set_mjcb_control(callback)
         _users += 1
@@ -223,6 +235,11 @@ def run_loop(sim, log, table, frames, vels, progress: Callable[[int], None] | No
     finally:
         core.LIB.na_bind(None)
         c.vel_given, c.vel_in = 0, core.address(ctrl.array("vel_in"))
+    if r.done == 0 and r.stop == 0 and physics_error is None and not interrupted and n_ticks:
+        raise NeuroavoidError(
+            "MuJoCo never called the control callback during the run (is actuation disabled, "
+            '<flag actuation="disable"/>?); nothing was controlled or logged'
+        )
     if r.stop == 1:  # a fatal warning
         physics_error = new_warning(data, seen.copy(), r.error_time)
     elif r.stop == 2:

@@ -75,9 +75,15 @@ def clear_previous(out: Path) -> None:
     listed = _listed(out)
     if not listed:
         return
+    root = out.resolve()
     for name in sorted(listed, reverse=True):
         path = out / name
-        if path.is_file() and out in path.resolve().parents:
+        # Only plain files inside the folder itself (a listed "../x", an absolute name or a
+        # path through a symlink to elsewhere is left alone; a symlink is removed, not its target).
+        if path.is_symlink():
+            if root in path.parent.resolve().parents or path.parent.resolve() == root:
+                path.unlink()
+        elif path.is_file() and root in path.resolve().parents:
             path.unlink()
     for folder in sorted((p for p in out.rglob("*") if p.is_dir()), reverse=True):
         if not any(folder.iterdir()):

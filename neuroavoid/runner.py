@@ -139,6 +139,12 @@ def build_simulation(scenario: Scenario) -> Simulation:
             if geom is not None:
                 geom.contype, geom.conaffinity = 0, 0
     model = spec.compile()
+    if model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
+        raise NeuroavoidError(
+            f"scenario {scenario.name!r}: the model uses the RK4 integrator, whose four stages "
+            "each call MuJoCo's control callback; run() needs one call per step: use "
+            "implicitfast (prepare_arm's choice), implicit or Euler"
+        )
     data = mujoco.MjData(model)
     keyframe = scenario.keyframe
     if keyframe is None:

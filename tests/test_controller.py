@@ -178,3 +178,45 @@ def test_arm_without_velocity_actuators():
     np.testing.assert_allclose(J @ out.qdot, [0.01, 0.0, 0.0], atol=1e-6)
     with pytest.raises(neuroavoid.NeuroavoidError, match="no velocity actuators"):
         ctrl.apply(data, out)
+
+
+def test_a_reset_simulation_or_new_data_starts_a_new_episode():
+    """After mj_resetData (time goes back) or with a new MjData, the networks cold-start: the
+    first step equals a fresh controller's first step, bit for bit."""
+    model, data = _scene()
+    ctrl = _controller(model)
+    r = data.site(EE_SITE).xpos.copy()
+    first = ctrl.step(data, r, np.zeros(3))
+    for _ in range(300):
+        out = ctrl.step(data, r + [0.05, 0.0, 0.0], np.zeros(3))
+        ctrl.apply(data, out)
+        mujoco.mj_step(model, data)
+    fresh_data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, fresh_data, model.key("home").id)
+    fresh_data.qvel[model.joint("slide").dofadr[0]] = 0.3
+    mujoco.mj_forward(model, fresh_data)
+    again = ctrl.step(fresh_data, r, np.zeros(3))  # another MjData
+    np.testing.assert_array_equal(again.distance, first.distance)
+    np.testing.assert_array_equal(again.qdot, first.qdot)
+    for _ in range(50):
+        mujoco.mj_step(model, fresh_data)
+        ctrl.step(fresh_data, r, np.zeros(3))
+    mujoco.mj_resetDataKeyframe(model, fresh_data, model.key("home").id)
+    fresh_data.qvel[model.joint("slide").dofadr[0]] = 0.3
+    mujoco.mj_forward(model, fresh_data)
+    again = ctrl.step(fresh_data, r, np.zeros(3))  # time went back to 0
+    np.testing.assert_array_equal(again.distance, first.distance)
+
+
+def test_run_refuses_what_its_callback_cannot_serve():
+    """RK4 calls the control callback four times a step; with actuation disabled it is never
+    called: both are refused instead of logging a wrong or empty run."""
+    sc = load_scenario("pa10-crossing")
+    spec = mujoco.MjSpec.from_file(str(sc.model_path))
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    with pytest.raises(neuroavoid.NeuroavoidError, match="RK4"):
+        build_simulation(dataclasses.replace(sc, model=spec))
+    spec = mujoco.MjSpec.from_file(str(sc.model_path))
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_ACTUATION
+    with pytest.raises(neuroavoid.NeuroavoidError, match="never called the control callback"):
+        run(dataclasses.replace(sc, model=spec, duration=0.05))

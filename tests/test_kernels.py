@@ -191,3 +191,11 @@ def test_slow_path_matches_numpy(seed):
     np.testing.assert_allclose(v, v_ref, rtol=1e-9, atol=1e-10)
     np.testing.assert_allclose(r1, net.rho[0], rtol=1e-9, atol=1e-10)
     np.testing.assert_allclose(s1, net.sigma[0], rtol=1e-9, atol=1e-10)
+
+
+def test_kernels_refuse_sizes_beyond_the_core():
+    rng = np.random.default_rng(8)
+    L, b, J = rng.normal(size=(2, 40)), rng.normal(size=2), rng.normal(size=(3, 40))
+    with pytest.raises(ValueError, match="at most 6 task rows and 16 joints"):
+        kernels.qp_tick(L, b, J, np.zeros(3), -np.ones(40), np.ones(40), np.zeros(2),
+                        np.zeros(3), 1e-3, 1e-4, 1e-4)  # fmt: skip

@@ -79,3 +79,18 @@ def test_out_that_is_not_a_folder_is_refused_before_running(tmp_path, kind, caps
         target.symlink_to(tmp_path / "real")
     assert _run(scenario, target, "--force") == 2
     assert ("is a file" if kind == "file" else "symbolic link") in capsys.readouterr().err
+
+
+def test_force_with_a_relative_out_removes_what_the_previous_run_listed(tmp_path, monkeypatch):
+    """A relative --out (the common case): a file the previous run listed but this run does
+    not write (here a stand-in for an earlier video) is removed, not carried over."""
+    scenario = _short_scenario(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    assert _run(scenario, Path("out")) == 0
+    manifest = json.loads((tmp_path / "out" / MANIFEST).read_text())
+    (tmp_path / "out" / "video.mp4").write_text("an earlier run's video")
+    manifest["files"].append("video.mp4")
+    (tmp_path / "out" / MANIFEST).write_text(json.dumps(manifest))
+    assert _run(scenario, Path("out"), "--force") == 0
+    assert not (tmp_path / "out" / "video.mp4").exists()
+    assert "video.mp4" not in json.loads((tmp_path / "out" / MANIFEST).read_text())["files"]

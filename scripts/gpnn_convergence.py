@@ -1,0 +1,114 @@
+"""How long the GPNN takes to settle (network time in eps) against a link's tilt from a
+coordinate axis and an obstacle's shape quality, with the error against an exact solver.
+
+    python scripts/gpnn_convergence.py [--out out/gpnn_convergence.png] [--max-steps 200000]
+
+Cases (converged mode, tol 1e-10 m on the KKT residual, from a cold start):
+- a 0.4 m link tilted by 0 .. 0.1 rad from the z axis, 0.1 m beside a 0.2 m cube;
+- a tetrahedron flattened to shape quality 6V / l^3 from 1e-1 to 1e-4 (a sliver), with the link
+  above its middle.
+The exact distance comes from quadprog on problem (1) in the variables (x, t):
+min |x - (a + t (b - a))|^2 / 2 s.t. A x <= e, 0 <= t <= 1.  Prints a table and draws both
+curves.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import quadprog  # noqa: E402
+
+from neuroavoid.geometry import Polytope, pad_polytopes  # noqa: E402
+from neuroavoid.gpnn import GPNN  # noqa: E402
+
+
+def exact_distance(poly: Polytope, a, b) -> float:
+    """Segment-polytope distance by quadprog (a tiny ridge on t keeps the QP strictly convex;
+    its effect on the distance is below 1e-9 m here)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    d = b - a
+    P = np.zeros((4, 4))
+    P[:3, :3] = np.eye(3)
+    P[:3, 3] = P[3, :3] = -d
+    P[3, 3] = d @ d + 1e-12
+    q = np.concatenate([a, [-(a @ d)]])
+    C = np.vstack([np.hstack([-poly.A, np.zeros((poly.n_facets, 1))]), [[0, 0, 0, 1]],
+                   [[0, 0, 0, -1]]]).T  # fmt: skip
+    lower = np.concatenate([-poly.e, [0.0, -1.0]])
+    sol = quadprog.solve_qp(P + 1e-12 * np.eye(4), q, C, lower)[0]
+    x, t = sol[:3], sol[3]
+    return float(np.linalg.norm(x - (a + t * d)))
+
+
+def settle(poly: Polytope, a, b, max_steps: int) -> tuple[float, float, bool]:
+    """(network time to settle [eps], |distance - exact| [m], settled)."""
+    A, e = pad_polytopes([poly])
+    net = GPNN(1, A.shape[1])
+    net.set_problem(A, e, np.array([[a, b]], dtype=float))
+    points, steps = net.converge(tol=1e-10, max_steps=max_steps)
+    eps_time = steps * float(net._h_over_eps[0])
+    error = abs(float(points.distance[0]) - exact_distance(poly, a, b))
+    return eps_time, error, bool(points.residual[0] <= 1e-10)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="out/gpnn_convergence.png")
+    parser.add_argument("--max-steps", type=int, default=200_000)
+    args = parser.parse_args()
+    cube = Polytope.box([0.1, 0.1, 0.1])
+    tilts = [0.0, 1e-8, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1]
+    print(f"{'tilt [rad]':>10} {'settle [eps]':>13} {'error [m]':>10}  settled")
+    tilt_rows = []
+    for tilt in tilts:
+        a = np.array([0.2, 0.0, -0.2])
+        b = a + 0.4 * np.array([np.sin(tilt), 0.0, np.cos(tilt)])
+        row = settle(cube, a, b, args.max_steps)
+        tilt_rows.append(row)
+        print(f"{tilt:>10.0e} {row[0]:>13.1f} {row[1]:>10.1e}  {row[2]}")
+    qualities = [1e-1, 1e-2, 1e-3, 1e-4]
+    print(f"\n{'quality':>10} {'settle [eps]':>13} {'error [m]':>10}  settled")
+    sliver_rows = []
+    base = np.array([[0.0, 0.0, 0.0], [0.2, 0.0, 0.0], [0.1, 0.17, 0.0]])
+    for quality in qualities:
+        # height h of the apex for 6 V / l^3 = quality, l = 0.2 m the longest edge
+        area = 0.5 * 0.2 * 0.17
+        h = quality * 0.2**3 / (2.0 * area)
+        tetra = Polytope.from_vertices(np.vstack([base, [0.1, 0.06, h]]))
+        a, b = np.array([0.1, 0.06, h + 0.05]), np.array([0.13, 0.08, h + 0.35])
+        row = settle(tetra, a, b, args.max_steps)
+        sliver_rows.append(row)
+        print(f"{quality:>10.0e} {row[0]:>13.1f} {row[1]:>10.1e}  {row[2]}")
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4))
+    xs = [max(t, 1e-9) for t in tilts]
+    left.semilogy(xs, [r[0] for r in tilt_rows], "-", color="C0")
+    for x, r in zip(xs, tilt_rows, strict=True):
+        left.plot(x, r[0], "o", color="C0", fillstyle="full" if r[2] else "none")
+    left.set_xscale("log")
+    left.set(xlabel="tilt from the z axis [rad] (0 drawn at 1e-9)", ylabel="settling time [eps]",
+             title="0.4 m link beside a 0.2 m cube")  # fmt: skip
+    right.loglog(qualities, [r[0] for r in sliver_rows], "-", color="C1")
+    for x, r in zip(qualities, sliver_rows, strict=True):
+        right.plot(x, r[0], "o", color="C1", fillstyle="full" if r[2] else "none")
+    right.set(xlabel="tetrahedron quality 6V / l^3", ylabel="settling time [eps]",
+              title="link above a flattened tetrahedron")  # fmt: skip
+    right.invert_xaxis()
+    for ax, rows in ((left, tilt_rows), (right, sliver_rows)):
+        cap = args.max_steps
+        if not all(r[2] for r in rows):
+            ax.text(0.02, 0.95, f"open marks: not settled within {cap} steps",
+                    transform=ax.transAxes, va="top")  # fmt: skip
+    fig.tight_layout()
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.out, dpi=120)
+    print(f"\nplot: {args.out}")
+
+
+if __name__ == "__main__":
+    main()

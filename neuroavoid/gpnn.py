@@ -33,8 +33,9 @@ from outside (2000 random pairs against exact distances), 7.8 % of hard pairs (f
 needles, wedges, links within 1e-5 rad of a coordinate axis) had not settled after 1e6 Euler
 steps, so no bound on the settling time is claimed here.  ``scripts/gpnn_convergence.py``
 measures the settling time against a link's tilt from an axis and a tetrahedron's quality
-(exactly vertical: 38 ``eps``; tilted 1e-8 to 1e-4 rad: not settled in 2e5 steps).  All pairs are advanced together
-(arrays of shape (P, ...)), padded to a common number of facets with inert rows.
+(exactly vertical: 38 ``eps``; tilted 1e-8 to 1e-4 rad: not settled in 2e5 steps).  All pairs
+are advanced together (arrays of shape (P, ...)), padded to a common number of facets with inert
+rows.
 
 This module is the numpy reference of the GPNN (and a converged mode for verification); the
 controller runs the compiled steps of ``neuroavoid/_core.c``.

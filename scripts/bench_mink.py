@@ -17,12 +17,13 @@ Needs the optional benchmark packages: ``pip install mink==1.3.0 daqp qpsolvers`
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import time
 from pathlib import Path
 
 import mujoco
 import numpy as np
+
+from neuroavoid.scenario import load_scenario
 
 DT = 0.001  # [s] control period
 INITIAL_Q = (0.0, 0.2, 0.0, -1.6, 0.0, 1.8, 0.785)
@@ -39,11 +40,8 @@ PLACE_RANGE = (0.035, 0.075)
 
 
 def panda_file() -> Path:
-    found = importlib.util.find_spec("mujoco_controllers")
-    if found is None:
-        raise SystemExit("install mujoco-controllers for the Menagerie Panda model")
-    root = Path(list(found.submodule_search_locations)[0])
-    return root / "mujoco_menagerie/franka_emika_panda/panda_nohand.xml"
+    """The Menagerie Panda's MJCF, where the bundled ``panda-crossing`` scenario finds it."""
+    return load_scenario("panda-crossing").model_path
 
 
 def circle(t: float, r0: np.ndarray) -> np.ndarray:

@@ -11,10 +11,10 @@ bundled ``panda-crossing.toml``), ``neuroavoid.run``, and the assertions of
 from __future__ import annotations
 
 import argparse
-import importlib.util
 from pathlib import Path
 
 import neuroavoid
+from neuroavoid.scenario import load_scenario
 from neuroavoid.testing import assert_collision_free, assert_tracks, write_artifacts
 
 TETRAHEDRON = ((-0.4, 0.0, 0.2), (-0.3, 0.0, 0.2), (-0.35, -0.1, 0.2), (-0.35, -0.05, 0.4))
@@ -22,11 +22,8 @@ CENTROID = (-0.35, -0.0375, 0.25)
 
 
 def panda_file() -> Path:
-    found = importlib.util.find_spec("mujoco_controllers")
-    if found is None:
-        raise SystemExit("install mujoco-controllers (make setup does) for the Panda model")
-    root = Path(list(found.submodule_search_locations)[0])
-    return root / "mujoco_menagerie/franka_emika_panda/panda_nohand.xml"
+    """The Menagerie Panda's MJCF, where the bundled ``panda-crossing`` scenario finds it."""
+    return load_scenario("panda-crossing").model_path
 
 
 def main() -> None:

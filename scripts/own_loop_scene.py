@@ -15,13 +15,13 @@ contact time, link and closest approach.
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
 import neuroavoid
+from neuroavoid.scenario import load_scenario
 
 EE_SITE = "attachment_site"
 INITIAL_Q = (0.0, 0.2, 0.0, -1.6, 0.0, 1.8, 0.785)
@@ -42,11 +42,8 @@ CIRCLE_RATE = 0.25  # [rad/s]
 
 
 def panda_file() -> Path:
-    found = importlib.util.find_spec("mujoco_controllers")
-    if found is None:
-        raise SystemExit("install mujoco-controllers for the Menagerie Panda model")
-    root = Path(list(found.submodule_search_locations)[0])
-    return root / "mujoco_menagerie/franka_emika_panda/panda_nohand.xml"
+    """The Menagerie Panda's MJCF, where the bundled ``panda-crossing`` scenario finds it."""
+    return load_scenario("panda-crossing").model_path
 
 
 def ball_launch(

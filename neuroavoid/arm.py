@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from neuroavoid.errors import GeometryError, NeuroavoidError, UnknownNameError
 
-__all__ = ["LinkSpec", "ArmAdapter"]
+__all__ = ["LinkSpec", "ArmAdapter", "find_end_effector"]
 
 _MIN_LINK_LENGTH = 1e-6  # [m]
 
@@ -46,6 +46,19 @@ class LinkSpec:
 
 def _names(model: mujoco.MjModel, objtype: mujoco.mjtObj, count: int) -> list[str]:
     return [mujoco.mj_id2name(model, objtype, i) or "" for i in range(count)]
+
+
+def find_end_effector(model: mujoco.MjModel, ee: str) -> tuple[int, int]:
+    """``(site id or -1, body id)`` of an end effector named by a site or a body."""
+    sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, ee)
+    if sid >= 0:
+        return int(sid), int(model.site_bodyid[sid])
+    bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, ee)
+    if bid < 0:
+        valid = _names(model, mujoco.mjtObj.mjOBJ_SITE, model.nsite)
+        valid += _names(model, mujoco.mjtObj.mjOBJ_BODY, model.nbody)
+        raise UnknownNameError("end-effector site or body", ee, valid)
+    return -1, int(bid)
 
 
 def _lookup(model: mujoco.MjModel, objtype: mujoco.mjtObj, kind: str, count: int, name: str) -> int:
@@ -93,15 +106,8 @@ class ArmAdapter:
         self.qpos_adr = model.jnt_qposadr[self.joint_ids].copy()
         self.dof_adr = model.jnt_dofadr[self.joint_ids].copy()
         self.ee_site = ee_site
-        sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, ee_site)
-        bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, ee_site)
-        if sid < 0 and bid < 0:
-            valid = _names(model, mujoco.mjtObj.mjOBJ_SITE, model.nsite)
-            valid += _names(model, mujoco.mjtObj.mjOBJ_BODY, model.nbody)
-            raise UnknownNameError("end-effector site or body", ee_site, valid)
-        #: The end-effector site, or -1 when the end effector is a body's frame.
-        self.ee_site_id = int(sid)
-        self.ee_body_id = int(model.site_bodyid[sid]) if sid >= 0 else int(bid)
+        #: The end-effector site (-1 when the end effector is a body's frame) and its body.
+        self.ee_site_id, self.ee_body_id = find_end_effector(model, ee_site)
         self.links = tuple(links)
         self._ends = [(self._endpoint(spec.start), self._endpoint(spec.end)) for spec in links]
         self.link_body_ids = np.array(

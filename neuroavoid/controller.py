@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from neuroavoid import core
-from neuroavoid.arm import ArmAdapter, LinkSpec
+from neuroavoid.arm import ArmAdapter, LinkSpec, find_end_effector
 from neuroavoid.config import METHODS, READINGS, ControllerConfig
 from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError, UnknownNameError
 from neuroavoid.external import chain_joints, derive_links, moving_bodies
@@ -204,9 +204,8 @@ class Controller:
         if not isinstance(model, mujoco.MjModel):
             raise ParameterError(f"model must be a compiled mujoco.MjModel, got {type(model)}")
         if joints is None or links is None:
-            ee_body, ee_point = _ee_point(model, ee)
             if joints is None:
-                ids = chain_joints(model, ee_body)
+                ids = chain_joints(model, find_end_effector(model, ee)[1])
                 if not ids:
                     raise NeuroavoidError(
                         f"no hinge or slide joints between the root and the end effector {ee!r}"
@@ -514,17 +513,3 @@ class Controller:
         if code == _C["ERR_NOMEM"]:
             return MemoryError("the compiled tick could not allocate its work arrays")
         return NeuroavoidError(f"the compiled tick stopped with code {code}")
-
-
-def _ee_point(model: mujoco.MjModel, ee: str) -> tuple[int, NDArray[np.float64]]:
-    data = mujoco.MjData(model)
-    mujoco.mj_kinematics(model, data)
-    sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, ee)
-    if sid >= 0:
-        return int(model.site_bodyid[sid]), data.site_xpos[sid].copy()
-    bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, ee)
-    if bid < 0:
-        names = [model.site(i).name for i in range(model.nsite)]
-        names += [model.body(i).name for i in range(model.nbody)]
-        raise UnknownNameError("end-effector site or body", ee, names)
-    return int(bid), data.xpos[bid].copy()

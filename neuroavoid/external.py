@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from neuroavoid.arm import ArmAdapter, LinkSpec
+from neuroavoid.arm import ArmAdapter, LinkSpec, find_end_effector
 from neuroavoid.errors import NeuroavoidError, UnknownNameError
 
 __all__ = ["PreparedArm", "prepare_arm", "chain_joints", "derive_links", "moving_bodies"]
@@ -86,16 +86,10 @@ def prepare_arm(
     mujoco.mj_kinematics(model, data)
     changes: list[str] = []
 
-    site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, ee)
-    if site >= 0:
-        ee_body, ee_site = int(model.site_bodyid[site]), ee
-    else:
-        body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, ee)
-        if body < 0:
-            valid = _names(model, mujoco.mjtObj.mjOBJ_SITE, model.nsite)
-            valid += _names(model, mujoco.mjtObj.mjOBJ_BODY, model.nbody)
-            raise UnknownNameError("end-effector site or body", ee, valid)
-        ee_body, ee_site = int(body), f"neuroavoid_{ee}_origin"
+    site, ee_body = find_end_effector(model, ee)
+    ee_site = ee
+    if site < 0:
+        ee_site = f"neuroavoid_{ee}_origin"
         spec.body(ee).add_site(name=ee_site, pos=[0, 0, 0], size=[0.01, 0, 0])
         changes.append(f"added site {ee_site!r} at the origin of body {ee!r}")
 

@@ -100,17 +100,14 @@ def fit_capsule(
 def rigid_pieces(model: mujoco.MjModel, joint_ids, exclude=()) -> dict[int, list[int]]:
     """Collision geoms of the arm per rigid piece, keyed by the piece's body (the body of a
     joint, or a moved body's first ancestor with a joint); geoms in ``exclude`` are left out."""
-    from neuroavoid.external import moving_bodies
+    from neuroavoid.external import arm_collision_geoms, moving_bodies
 
     moving = set(moving_bodies(model, joint_ids))
     pieces: dict[int, list[int]] = {}
-    for g in range(model.ngeom):
-        body = int(model.geom_bodyid[g])
-        if body not in moving or not (model.geom_contype[g] or model.geom_conaffinity[g]):
-            continue
+    for g in arm_collision_geoms(model, joint_ids):
         if g in exclude:
             continue
-        root = body
+        root = int(model.geom_bodyid[g])
         while int(model.body_jntnum[root]) == 0 and int(model.body_parentid[root]) in moving:
             root = int(model.body_parentid[root])
         pieces.setdefault(root, []).append(g)

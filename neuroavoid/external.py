@@ -24,7 +24,14 @@ from numpy.typing import NDArray
 from neuroavoid.arm import ArmAdapter, LinkSpec, find_end_effector
 from neuroavoid.errors import NeuroavoidError, UnknownNameError
 
-__all__ = ["PreparedArm", "prepare_arm", "chain_joints", "derive_links", "moving_bodies"]
+__all__ = [
+    "PreparedArm",
+    "prepare_arm",
+    "chain_joints",
+    "derive_links",
+    "moving_bodies",
+    "arm_collision_geoms",
+]
 
 _DEFAULT_SPEED = 2.0  # [rad/s] or [m/s] when the model gives no velocity limit
 
@@ -218,6 +225,17 @@ def _derive_links(spec, model, data, joint_ids, changes, exclude_geoms=()) -> li
         "collision geoms"
     )
     return links
+
+
+def arm_collision_geoms(model: mujoco.MjModel, joint_ids) -> list[int]:
+    """Colliding geoms (contype or conaffinity set) of the bodies the joints move."""
+    moving = set(moving_bodies(model, joint_ids))
+    return [
+        g
+        for g in range(model.ngeom)
+        if int(model.geom_bodyid[g]) in moving
+        and (model.geom_contype[g] or model.geom_conaffinity[g])
+    ]
 
 
 def link_collision_geoms(model: mujoco.MjModel, body: int) -> list[int]:

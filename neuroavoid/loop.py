@@ -149,16 +149,10 @@ def task_table(reference, R0: NDArray[np.float64], n_ticks: int) -> NDArray[np.f
 
 def _truth_geoms(sim) -> dict[str, Any]:
     """Probe and collision geoms per link, and every colliding geom the arm moves."""
-    from neuroavoid.external import moving_bodies
+    from neuroavoid.external import arm_collision_geoms
 
-    model = sim.model
-    moving = set(moving_bodies(model, sim.arm.joint_ids))
     arm_geoms = [
-        g
-        for g in range(model.ngeom)
-        if int(model.geom_bodyid[g]) in moving
-        and (model.geom_contype[g] or model.geom_conaffinity[g])
-        and g not in sim.obstacle_geoms
+        g for g in arm_collision_geoms(sim.model, sim.arm.joint_ids) if g not in sim.obstacle_geoms
     ]
     coll = [g for geoms in sim.link_collision for g in geoms]
     return {

@@ -31,7 +31,12 @@ from neuroavoid import loop as _loop
 from neuroavoid.arm import ArmAdapter
 from neuroavoid.controller import Controller, ObstacleFrame
 from neuroavoid.errors import GeometryError, NeuroavoidError, UnknownNameError
-from neuroavoid.external import link_collision_geoms, moving_bodies, prepare_arm
+from neuroavoid.external import (
+    arm_collision_geoms,
+    link_collision_geoms,
+    moving_bodies,
+    prepare_arm,
+)
 from neuroavoid.geometry import Polytope
 from neuroavoid.obstacles import geom_polytope
 from neuroavoid.pa10 import pa10_arm
@@ -229,11 +234,8 @@ def _filtered_geoms(model: mujoco.MjModel, arm: ArmAdapter, obstacle_geoms) -> t
     """Colliding arm geoms that MuJoCo would never put in contact with a colliding obstacle
     geom: ``(contype_a & conaffinity_b) | (contype_b & conaffinity_a) == 0``."""
     ct, ca = model.geom_contype, model.geom_conaffinity
-    moving = set(moving_bodies(model, arm.joint_ids))
     hidden = []
-    for g in range(model.ngeom):
-        if int(model.geom_bodyid[g]) not in moving or not (ct[g] or ca[g]):
-            continue
+    for g in arm_collision_geoms(model, arm.joint_ids):
         for og in obstacle_geoms:
             if (ct[og] or ca[og]) and not ((ct[g] & ca[og]) or (ct[og] & ca[g])):
                 hidden.append(model.geom(g).name or f"#{g}")

@@ -1026,7 +1026,7 @@ typedef double (*na_geom_distance_fn)(const void *m, const void *d, int g1, int 
     I(warn_stride) P(long long, fatal_warning) P(long long, warning_seen)                      \
     P(long long, probe_geom) P(double, probe_radius) P(long long, coll_start)                  \
     P(long long, coll_geom) P(long long, arm_geom) I(n_arm_geoms) P(long long, obst_geom)      \
-    I(contact_steps) I(touching) I(touched) D(last_exit) I(full)                               \
+    I(touching) I(touched) D(last_exit) I(full)                                                \
     P(double, log_t) P(double, log_q) P(double, log_qdot_cmd) P(double, log_qdot)              \
     P(double, log_r_des) P(double, log_r) P(double, log_rdot_des) P(double, log_rdot)          \
     P(double, log_orientation_error) P(double, log_obstacle_pos)                               \
@@ -1181,7 +1181,6 @@ NA_EXPORT void na_control(const void *m, void *d) {
     contacts_now(r, m, d, &hits, &first);
     r->log_truth_s[k] += now() - t2; /* the contact scan is ground truth too */
     if (hits > r->touching) r->touching = hits, r->touched = first;
-    r->contact_steps += hits > 0;
     r->log_contact_steps[k] += hits > 0;
     r->log_contacts[k] = r->touching;
     r->log_contact_geom[k] = r->touched;

@@ -25,7 +25,7 @@ import time
 import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from typing import Any
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
@@ -35,7 +35,16 @@ from neuroavoid import core
 from neuroavoid.divergence import FATAL_INDEX, mujoco_error, new_warning, warning_counts
 from neuroavoid.errors import NeuroavoidError
 
-__all__ = ["LOG_KEYS", "LOG_FULL_KEYS", "new_log", "control_callback", "run_loop", "task_table"]
+__all__ = [
+    "LOG_KEYS",
+    "LOG_FULL_KEYS",
+    "Inputs",
+    "new_log",
+    "control_callback",
+    "prepare_inputs",
+    "run_loop",
+    "task_table",
+]
 
 #: Per-tick arrays of every run's log (the compiled loop's ``log_*`` fields, one each).
 LOG_KEYS = (
@@ -136,6 +145,33 @@ def new_log(n_ticks: int, n: int, p: int, n_obst: int, m_task: int, full: bool):
     return log
 
 
+class Inputs(NamedTuple):
+    """What a run's loop needs that depends on time only, tabulated before it starts."""
+
+    n_ticks: int
+    substeps: int  # physics steps per control tick
+    table: NDArray[np.float64]  # (n_ticks, 18) the task: task_table
+    frames: NDArray[np.float64]  # (n_ticks * substeps + 1, n_obst, 3) per physics step
+    vels: NDArray[np.float64]  # (n_ticks, n_obst, 3) per tick
+
+
+def prepare_inputs(sim) -> Inputs:
+    """Tabulate the task (from the end effector's start) and the obstacle paths, and put the
+    mocap obstacles where they are at t = 0."""
+    scenario, model, data, arm = sim.scenario, sim.model, sim.data, sim.arm
+    dt, h = scenario.controller.control_period, scenario.timestep
+    n_ticks, substeps = int(round(scenario.duration / dt)), int(round(dt / h))
+    mujoco.mj_kinematics(model, data)
+    r0 = arm.ee_position(data)  # the task starts here
+    R0 = data.site_xmat[arm.ee_site_id].reshape(3, 3).copy()
+    table = task_table(scenario.reference_table(r0, np.arange(n_ticks) * dt), R0, n_ticks)
+    frames, vels = sim.obstacle_table(np.arange(n_ticks * substeps + 1) * h)
+    ids = np.asarray(sim.mocap_ids, dtype=int)
+    if ids.size:
+        data.mocap_pos[ids[ids >= 0]] = frames[0][ids >= 0]
+    return Inputs(n_ticks, substeps, table, frames, vels[: n_ticks * substeps : substeps])
+
+
 def task_table(reference, R0: NDArray[np.float64], n_ticks: int) -> NDArray[np.float64]:
     """Per tick: r (3), rdot (3), R (9), omega (3) of the task (``Scenario.reference_table``)."""
     r_des, rdot_des, R_table, w_table = reference
@@ -165,23 +201,20 @@ def _truth_geoms(sim) -> dict[str, Any]:
     }
 
 
-def run_loop(sim, log, table, frames, vels, progress: Callable[[int], None] | None):
+def run_loop(sim, log, inputs: Inputs, progress: Callable[[int], None] | None):
     """Run the scenario's ticks with the compiled callback.
 
     Args:
         sim: the built simulation (its controller writes the velocity actuators).
         log: :func:`new_log`'s arrays (filled in place).
-        table: :func:`task_table` (n_ticks, 18).
-        frames: obstacle frame positions per physics step, (n_steps + 1, n_obst, 3).
-        vels: obstacle frame velocities per tick, (n_ticks, n_obst, 3).
+        inputs: :func:`prepare_inputs`.
         progress: called with the ticks done, every 200 ticks.
 
     Returns:
-        (ticks done, contact steps, seconds per stage, physics error or None, interrupted)
+        (ticks done, seconds per stage, physics error or None, interrupted)
     """
     model, data, ctrl = sim.model, sim.data, sim.controller
-    n_ticks = len(log["t"])
-    substeps = int(round(ctrl.config.control_period / model.opt.timestep))
+    n_ticks, substeps, table, frames, vels = inputs
     keep: list[NDArray[Any]] = []
     r = core.Run()
 
@@ -215,9 +248,6 @@ def run_loop(sim, log, table, frames, vels, progress: Callable[[int], None] | No
     r.full = int(LOG_FULL_KEYS[0] in log)
     for key in LOG_KEYS + (LOG_FULL_KEYS if r.full else ()):
         setattr(r, f"log_{key}", core.address(log[key]))
-    if len(sim.mocap_ids):
-        ids = np.asarray(sim.mocap_ids)
-        data.mocap_pos[ids[ids >= 0]] = frames[0][ids >= 0]
     physics_error, interrupted = None, False
     c = ctrl.context
     c.vel_given = 1  # the scripted paths' exact velocities (per tick, from the table)
@@ -246,7 +276,7 @@ def run_loop(sim, log, table, frames, vels, progress: Callable[[int], None] | No
         "rows": c.stage_rows,
         "idnn": c.stage_idnn,
     }
-    return int(r.done), int(r.contact_steps), stage_s, physics_error, interrupted
+    return int(r.done), stage_s, physics_error, interrupted
 
 
 _CHUNK_TICKS = 200  # ticks per mj_step call (progress and Ctrl-C between calls)

@@ -381,32 +381,21 @@ def run(scenario: Scenario, progress: bool = False, log: str = "default") -> Run
     if log not in LOGS:
         raise NeuroavoidError(f"unknown log {log!r}; choose one of {LOGS}")
     sim = build_simulation(scenario)
-    model, data, arm = sim.model, sim.data, sim.arm
-    cfg = scenario.controller
-    n_ticks = int(round(scenario.duration / cfg.control_period))
-    mujoco.mj_kinematics(model, data)
-    r0 = arm.ee_position(data)  # the task starts here
-    R0 = data.site_xmat[arm.ee_site_id].reshape(3, 3).copy()
+    arm, cfg = sim.arm, scenario.controller
+    inputs = _loop.prepare_inputs(sim)
+    n_ticks = inputs.n_ticks
     m_task = 6 if cfg.orientation else 3
     logs = _loop.new_log(n_ticks, arm.n, len(arm.links), len(sim.obstacles), m_task, log == "full")
-    dt, h = cfg.control_period, scenario.timestep
-    substeps = int(round(dt / h))
-    table = _loop.task_table(scenario.reference_table(r0, np.arange(n_ticks) * dt), R0, n_ticks)
-    frames, vels = sim.obstacle_table(np.arange(n_ticks * substeps + 1) * h)
-    vels = vels[: n_ticks * substeps : substeps]
     bar = _loop.progress_bar(n_ticks) if progress else None
     start = time.perf_counter()
-    done, contact_steps, stage_s, physics_error, interrupted = _loop.run_loop(
-        sim, logs, table, frames, vels, bar
-    )
+    done, stage_s, physics_error, interrupted = _loop.run_loop(sim, logs, inputs, bar)
     wall = time.perf_counter() - start
     if progress and physics_error:
         sys.stderr.write(f"\n{physics_error}\n")
     if progress and interrupted:
         sys.stderr.write(f"\ninterrupted: keeping the first {done} ticks\n")
-    result = finish(sim, logs, done, contact_steps, stage_s, wall, physics_error, interrupted)
+    result = finish(sim, logs, done, stage_s, wall, physics_error, interrupted)
     result.metrics["loop"] = "compiled"
-    strict_metrics(result.metrics)
     return result
 
 
@@ -436,14 +425,12 @@ def strict_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
     return metrics
 
 
-def finish(sim, logs, done, contact_steps, stage_s, wall, physics_error, interrupted):
+def finish(sim, logs, done, stage_s, wall, physics_error, interrupted):
     """The :class:`RunResult` of a loop's log (any loop: the metrics are a function of it)."""
     scenario, arm = sim.scenario, sim.arm
     logs = {key: value[:done] for key, value in logs.items()}
     logs["infeasible"] = logs["status"] >= 2
     logs["blocked"] = logs["blocked"].astype(bool)
-    if int(logs["contact_steps"].sum()) != contact_steps:
-        raise NeuroavoidError("internal: the loop's contact count and its log disagree")
     names = tuple(ob.name for ob in scenario.obstacles)
     errors = dict(zip(names, sim.approximation_error, strict=True))
     metrics = run_metrics(scenario, logs, arm.link_names, errors, wall, stage_s)
@@ -451,6 +438,7 @@ def finish(sim, logs, done, contact_steps, stage_s, wall, physics_error, interru
     metrics["excluded_geoms"] = list(scenario.exclude_geoms)  # left out of the link capsules
     metrics["interrupted"] = interrupted
     metrics["physics_error"] = physics_error
+    strict_metrics(metrics)
     return RunResult(scenario, logs, metrics, arm.link_names, names, interrupted, sim)
 
 

@@ -38,7 +38,7 @@ class _Callback:
         self.S = int(round(cfg.control_period / sim.model.opt.timestep))
         self.seen = warning_counts(sim.data)
         self.truth = loop._truth_geoms(sim)
-        self.stop = self.done = self.contact_steps = self.step = 0
+        self.stop = self.done = self.step = 0
         self.error_time = 0.0
         self.touching, self.touched = 0, -1
         self.stage_s = {"kinematics": 0.0, "gpnn": 0.0, "rows": 0.0, "idnn": 0.0}
@@ -114,7 +114,6 @@ class _Callback:
         if hits > self.touching:
             self.touching, self.touched = hits, first
         log["truth_s"][k] += time.perf_counter() - t2
-        self.contact_steps += hits > 0
         log["contact_steps"][k] += hits > 0
         log["contacts"][k], log["contact_geom"][k] = self.touching, self.touched
         for o, mocap in enumerate(sim.mocap_ids):
@@ -127,30 +126,20 @@ def reference_run(scenario: Scenario):
     """run(scenario) with the reference callback: a RunResult with the same log keys."""
     sim = build_simulation(scenario)
     model, data, arm = sim.model, sim.data, sim.arm
-    cfg = scenario.controller
-    n_ticks = int(round(scenario.duration / cfg.control_period))
-    mujoco.mj_kinematics(model, data)
-    r0 = arm.ee_position(data)
-    R0 = data.site_xmat[arm.ee_site_id].reshape(3, 3).copy()
+    n_ticks, S, table, frames, vels = loop.prepare_inputs(sim)
     log = loop.new_log(n_ticks, arm.n, len(arm.links), len(sim.obstacles), 3, False)
-    dt, h = cfg.control_period, scenario.timestep
-    S = int(round(dt / h))
-    table = loop.task_table(scenario.reference_table(r0, np.arange(n_ticks) * dt), R0, n_ticks)
-    frames, vels = sim.obstacle_table(np.arange(n_ticks * S + 1) * h)
-    vels = vels[: n_ticks * S : S]
     cb = _Callback(sim, log, table, frames, vels)
-    ids = np.asarray(sim.mocap_ids, dtype=int)
-    if ids.size:
-        data.mocap_pos[ids[ids >= 0]] = frames[0][ids >= 0]
     start = time.perf_counter()
     with loop.control_callback(cb):
         physics_error, interrupted = loop._drive(model, data, n_ticks * S, S, cb, None)
     if cb.stop == 1:
         physics_error = new_warning(data, cb.seen.copy(), cb.error_time)
     elif physics_error is None and cb.done == n_ticks:
-        physics_error = new_warning(data, cb.seen.copy(), n_ticks * dt)
+        physics_error = new_warning(
+            data, cb.seen.copy(), n_ticks * scenario.controller.control_period
+        )
     wall = time.perf_counter() - start
-    result = finish(sim, log, cb.done, cb.contact_steps, cb.stage_s, wall, physics_error,
+    result = finish(sim, log, cb.done, cb.stage_s, wall, physics_error,
                     interrupted)  # fmt: skip
     result.metrics["loop"] = "reference"
     return result

@@ -76,7 +76,7 @@ def _arm(args: argparse.Namespace) -> int:
     print(f"speeds     {np.round(prepared.velocity_limits, 3).tolist()} rad/s (servo ctrlrange)")
     segments = arm.segments(data)
     for link, seg, body in zip(arm.links, segments, arm.link_body_ids, strict=True):
-        geoms = []  # the piece's collision geoms that lie inside this capsule
+        geoms, inside = [], []  # the piece's collision geoms inside this capsule, their points
         for g in link_collision_geoms(model, int(body)):
             centres, radii = geom_balls(model, data, g)
             d = seg[1] - seg[0]
@@ -84,7 +84,8 @@ def _arm(args: argparse.Namespace) -> int:
             dist = np.linalg.norm(centres - (seg[0] + t[:, None] * d), axis=1) + radii
             if np.all(dist <= link.radius + 1e-9):
                 geoms.append(g)
-        pts = np.vstack([geom_balls(model, data, g)[0] for g in geoms]) if geoms else None
+                inside.append(centres)
+        pts = np.vstack(inside) if inside else None
         length = float(np.linalg.norm(seg[1] - seg[0]))
         volume = np.pi * link.radius**2 * length + 4 / 3 * np.pi * link.radius**3
         try:

@@ -18,6 +18,7 @@ calls the same tick through MuJoCo's control callback.
 from __future__ import annotations
 
 import ctypes
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -28,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from neuroavoid import core
 from neuroavoid.arm import ArmAdapter, LinkSpec, find_end_effector
-from neuroavoid.config import METHODS, READINGS, ControllerConfig
+from neuroavoid.config import METHODS, ControllerConfig
 from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError, UnknownNameError
 from neuroavoid.external import chain_joints, derive_links, moving_bodies
 from neuroavoid.geometry import Polytope
@@ -94,8 +95,6 @@ def check_redundancy(n: int, config: ControllerConfig, joints) -> None:
             "tracked; use a position-only task (orientation = false) or an arm with more joints"
         )
     if n == m and config.method != "none":
-        import warnings
-
         warnings.warn(
             f"the arm has {n} joints and the task is {task}: no redundancy is left, so the "
             "controller can avoid an obstacle only by leaving the task (those ticks are reported "
@@ -286,12 +285,7 @@ class Controller:
         c = self._ctx = core.Ctrl()
 
         def put(name: str, values, dtype=np.float64) -> NDArray[Any]:
-            a = np.ascontiguousarray(values, dtype=dtype)
-            if a.size == 0:
-                a = np.zeros(1, dtype=dtype)  # a valid pointer for empty tables
-            self._arrays[name] = a
-            setattr(c, name, core.address(a))
-            return a
+            return core.put(c, name, values, self._arrays, dtype)
 
         def zeros(name: str, *shape, dtype=np.float64) -> NDArray[Any]:
             return put(name, np.zeros(shape, dtype=dtype), dtype)
@@ -299,7 +293,7 @@ class Controller:
         i64, u8 = np.int64, np.uint8
         c.n, c.n_links, c.n_obst, c.n_pairs, c.q, c.m_task = n, n_links, n_obst, P, q, m_task
         c.method = _C[f"METHOD_{('SMOOTH', 'HARD', 'NONE')[METHODS.index(config.method)]}"]
-        c.reading = _C[f"READ_{READINGS[READINGS.index(config.reading)].upper()}"]
+        c.reading = _C[f"READ_{config.reading.upper()}"]
         c.normalise, c.obstacle_velocity = int(config.normalise), int(config.obstacle_velocity)
         c.joint_limits, c.orientation = int(config.joint_limits), int(config.orientation)
         c.surface = int(config.distance == "surface")

@@ -24,7 +24,17 @@ from numpy.typing import NDArray
 
 from neuroavoid.errors import NeuroavoidError
 
-__all__ = ["LIB", "CONSTANTS", "Ctrl", "Run", "STATUSES", "address", "mujoco_function", "kernels"]
+__all__ = [
+    "LIB",
+    "CONSTANTS",
+    "Ctrl",
+    "Run",
+    "STATUSES",
+    "address",
+    "put",
+    "mujoco_function",
+    "kernels",
+]
 
 
 def _load() -> ctypes.CDLL:
@@ -80,6 +90,20 @@ def address(array: NDArray[Any]) -> int:
     if not array.flags.c_contiguous:
         raise NeuroavoidError("internal: an array handed to the core is not contiguous")
     return int(array.ctypes.data)
+
+
+def put(struct, name: str, values, keep: list | dict, dtype=np.float64) -> NDArray[Any]:
+    """Point ``struct.name`` at a C-contiguous copy of ``values`` (a 1-element array for an
+    empty table, so the pointer is valid), kept alive in ``keep`` (a list, or a dict by name)."""
+    a = np.ascontiguousarray(values, dtype=dtype)
+    if a.size == 0:
+        a = np.zeros(1, dtype=dtype)
+    if isinstance(keep, dict):
+        keep[name] = a
+    else:
+        keep.append(a)
+    setattr(struct, name, address(a))
+    return a
 
 
 def mujoco_function(name: str) -> int:

@@ -219,11 +219,7 @@ def run_loop(sim, log, inputs: Inputs, progress: Callable[[int], None] | None):
     r = core.Run()
 
     def put(name: str, values, dtype=np.float64) -> None:
-        a = np.ascontiguousarray(values, dtype=dtype)
-        if a.size == 0:
-            a = np.zeros(1, dtype=dtype)
-        keep.append(a)
-        setattr(r, name, core.address(a))
+        core.put(r, name, values, keep, dtype)
 
     ctrl.bind(data)
     r.ctrl = ctypes.addressof(ctrl.context)

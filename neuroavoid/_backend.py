@@ -21,10 +21,8 @@ _idnn = core.LIB.na_k_idnn_euler
 _idnn.restype, _idnn.argtypes = _L, [*[_P] * 9, _L, _L, _L, _L, _L]
 
 
-def _gpnn_euler(w, nu, K, wl, wh, pl, ph, c, P, k, n_steps) -> None:
-    if np.any(K[:, : k - 2, 3:]) or np.any(K[:, k - 2 :, :3]):
-        raise ValueError("the GPNN's K must be blockdiag(A, G) (problem (1))")
-    core.gpnn_steps(w, nu, K, wl, wh, pl, ph, c, k - 2, n_steps)
+def _gpnn_euler(w, nu, A, e, u, length, c, n_steps) -> None:
+    core.gpnn_steps(w, nu, A, e, u, length, c, nu.shape[1], n_steps)
 
 
 def _idnn_euler(rho, sigma, L, b, J, rdot, lo, hi, c, B, p, m, n, n_steps) -> None:

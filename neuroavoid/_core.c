@@ -67,110 +67,104 @@ static inline double na_clip(double x, double lo, double hi) {
 }
 
 /* ======================================================================================
- * GPNN (10) for one (link, obstacle) pair.  State w (6), nu (k); K (k x 6) row-major, box
- * [wl, wh] (6), [pl, ph] (k); c = h / eps.  Rows nf .. k-3 are padding (inert); the obstacle's
- * nf facets are rows 0 .. nf-1, the segment's two planes rows k-2 and k-1.
+ * GPNN (10) for one (link, obstacle) pair, problem (1) with the link point on its segment
+ * parameter: the link point is a + s u (u the unit direction, s in [0, len]), the obstacle
+ * point is a + z (coordinates shifted to the segment start a).  Problem (1) reads
+ *     min 1/2 |z - s u|^2   s.t.  A z <= e' (= e - A a),  w = (z, s) in W = R^3 x [0, len],
+ * so Q = [[I, -u], [-u^T, 1]] (eigenvalues 0, 1, 1, 2 whatever the direction), K = A and
+ * Pi = (-inf, e'].  State w (4), nu (nf); A (nf x 3) row-major with unit rows; c = h / eps.
  * ====================================================================================== */
-/* K is block diagonal, blockdiag(A, G) (problem (1)): the facet rows act on the obstacle point
- * x = w[0..2] only, the segment's two plane rows on the link point x~ = w[3..5] only.  The loops
- * below skip the zero halves (the same sums as with them: adding an exact 0 changes nothing). */
 
 /* The bracket of (10), P_{W x Pi}((N - M) u) - N u (the KKT residual of (1)). */
 NA_INLINE void gpnn_parts(const double *restrict w, const double *restrict nu,
-                          const double *restrict K, const double *restrict wl,
-                          const double *restrict wh, const double *restrict pl,
-                          const double *restrict ph, ptrdiff_t k, ptrdiff_t nf,
+                          const double *restrict A, const double *restrict e,
+                          const double *restrict u, double len, ptrdiff_t nf,
                           double *restrict rw, double *restrict rn) {
-    double ktn[6] = {0, 0, 0, 0, 0, 0};
+    double atn[3] = {0, 0, 0};
     for (ptrdiff_t i = 0; i < nf; i++) {
-        const double *row = K + 6 * i;
+        const double *row = A + 3 * i;
         double kw = row[0] * w[0] + row[1] * w[1] + row[2] * w[2];
-        ktn[0] += row[0] * nu[i], ktn[1] += row[1] * nu[i], ktn[2] += row[2] * nu[i];
-        rn[i] = na_clip(kw - nu[i], pl[i], ph[i]) - kw;
+        atn[0] += row[0] * nu[i], atn[1] += row[1] * nu[i], atn[2] += row[2] * nu[i];
+        rn[i] = fmin(kw - nu[i], e[i]) - kw;
     }
-    for (ptrdiff_t i = k - 2; i < k; i++) {
-        const double *row = K + 6 * i;
-        double kw = row[3] * w[3] + row[4] * w[4] + row[5] * w[5];
-        ktn[3] += row[3] * nu[i], ktn[4] += row[4] * nu[i], ktn[5] += row[5] * nu[i];
-        rn[i] = na_clip(kw - nu[i], pl[i], ph[i]) - kw;
-    }
-    for (int j = 0; j < 3; j++) {
-        double d = w[j] - w[j + 3]; /* (Q w)_j = x - x~, (Q w)_{j+3} = x~ - x */
-        rw[j] = na_clip(w[j] - d + ktn[j], wl[j], wh[j]) - w[j];
-        rw[j + 3] = na_clip(w[j + 3] + d + ktn[j + 3], wl[j + 3], wh[j + 3]) - w[j + 3];
-    }
+    /* w - Q w + K^T nu: (s u + A^T nu, u . z); the z part is unbounded, s is clipped. */
+    for (int j = 0; j < 3; j++) rw[j] = w[3] * u[j] + atn[j] - w[j];
+    rw[3] = na_clip(u[0] * w[0] + u[1] * w[1] + u[2] * w[2], 0.0, len) - w[3];
 }
 
-static void gpnn_steps(double *restrict w, double *restrict nu, const double *restrict K,
-                       const double *restrict wl, const double *restrict wh,
-                       const double *restrict pl, const double *restrict ph, double c,
-                       ptrdiff_t k, ptrdiff_t nf, ptrdiff_t n_steps, double *restrict rn) {
+static void gpnn_steps(double *restrict w, double *restrict nu, const double *restrict A,
+                       const double *restrict e, const double *restrict u, double len,
+                       double c, ptrdiff_t nf, ptrdiff_t n_steps, double *restrict rn) {
     for (ptrdiff_t s = 0; s < n_steps; s++) {
-        double rw[6], du[6];
-        gpnn_parts(w, nu, K, wl, wh, pl, ph, k, nf, rw, rn);
-        for (int j = 0; j < 3; j++) { /* (M + N)^T = [[Q + I, K^T], [-K, I]] */
-            double d = rw[j] - rw[j + 3];
-            du[j] = d + rw[j];
-            du[j + 3] = -d + rw[j + 3];
-        }
+        double rw[4], du[4];
+        gpnn_parts(w, nu, A, e, u, len, nf, rw, rn);
+        /* (M + N)^T = [[Q + I, K^T], [-K, I]] */
+        double ur = u[0] * rw[0] + u[1] * rw[1] + u[2] * rw[2];
+        for (int j = 0; j < 3; j++) du[j] = 2.0 * rw[j] - u[j] * rw[3];
+        du[3] = 2.0 * rw[3] - ur;
         for (ptrdiff_t i = 0; i < nf; i++) {
-            const double *row = K + 6 * i;
+            const double *row = A + 3 * i;
             du[0] += row[0] * rn[i], du[1] += row[1] * rn[i], du[2] += row[2] * rn[i];
-            double kr = row[0] * rw[0] + row[1] * rw[1] + row[2] * rw[2];
-            nu[i] += c * (rn[i] - kr);
+            nu[i] += c * (rn[i] - (row[0] * rw[0] + row[1] * rw[1] + row[2] * rw[2]));
         }
-        for (ptrdiff_t i = k - 2; i < k; i++) {
-            const double *row = K + 6 * i;
-            du[3] += row[3] * rn[i], du[4] += row[4] * rn[i], du[5] += row[5] * rn[i];
-            double kr = row[3] * rw[3] + row[4] * rw[4] + row[5] * rw[5];
-            nu[i] += c * (rn[i] - kr);
-        }
-        for (int j = 0; j < 6; j++) w[j] += c * du[j];
+        for (int j = 0; j < 4; j++) w[j] += c * du[j];
     }
 }
 
-static double gpnn_residual(const double *w, const double *nu, const double *K, const double *wl,
-                            const double *wh, const double *pl, const double *ph, ptrdiff_t k,
-                            ptrdiff_t nf, double *rn) {
-    double rw[6], worst = 0.0;
-    gpnn_parts(w, nu, K, wl, wh, pl, ph, k, nf, rw, rn);
-    for (int j = 0; j < 6; j++) worst = fmax(worst, fabs(rw[j]));
+static double gpnn_residual(const double *w, const double *nu, const double *A, const double *e,
+                            const double *u, double len, ptrdiff_t nf, double *rn) {
+    double rw[4], worst = 0.0;
+    gpnn_parts(w, nu, A, e, u, len, nf, rw, rn);
+    for (int j = 0; j < 4; j++) worst = fmax(worst, fabs(rw[j]));
     for (ptrdiff_t i = 0; i < nf; i++) worst = fmax(worst, fabs(rn[i]));
-    for (ptrdiff_t i = k - 2; i < k; i++) worst = fmax(worst, fabs(rn[i]));
     return worst;
 }
 
-/* Two orthonormal planes through segment p1 p2: normals n1 (carried in place: re-orthogonalised
- * against the direction, or a fresh axis when absent or parallel) and n2; offsets d (2).
- * Returns ERR_OK, ERR_NONFINITE or ERR_SEGMENT. */
-static int segment_planes(const double *p1, const double *p2, double *n1, int have_normal,
-                          double *n2, double *d) {
-    double u[3] = {p2[0] - p1[0], p2[1] - p1[1], p2[2] - p1[2]};
-    double len = sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
-    if (!isfinite(len)) return NA_ERR_NONFINITE;
-    if (len < NA_MIN_SEGMENT) return NA_ERR_SEGMENT;
-    for (int j = 0; j < 3; j++) u[j] /= len;
-    for (int attempt = have_normal ? 0 : 1; attempt < 3; attempt++) {
-        if (attempt > 0) { /* a fresh axis: the one least aligned with the link */
-            int axis = 0;
-            for (int j = 1; j < 3; j++)
-                if (fabs(u[j]) < fabs(u[axis])) axis = j;
-            n1[0] = n1[1] = n1[2] = 0.0;
-            n1[axis] = 1.0;
-        }
-        double dot = n1[0] * u[0] + n1[1] * u[1] + n1[2] * u[2];
-        for (int j = 0; j < 3; j++) n1[j] -= dot * u[j];
-        double nn = sqrt(n1[0] * n1[0] + n1[1] * n1[1] + n1[2] * n1[2]);
-        if (nn >= 1e-6) {
-            for (int j = 0; j < 3; j++) n1[j] /= nn;
-            break;
-        }
+/* A lower bound on the segment-polytope distance that holds for any state: with
+ * lambda = max(-nu, 0) and g = A^T lambda, every obstacle point x has g . x <= lambda . e', so
+ * the plane normal to g separates and distance >= (min over the segment of g . y -
+ * lambda . e') / |g|.  At the network's equilibrium g = C - O and the bound is |OC|. */
+static double gpnn_bound(const double *nu, const double *A, const double *e, const double *u,
+                         double len, ptrdiff_t nf) {
+    double g[3] = {0, 0, 0}, le = 0.0;
+    for (ptrdiff_t i = 0; i < nf; i++) {
+        double lam = nu[i] < 0.0 ? -nu[i] : 0.0;
+        g[0] += A[3 * i] * lam, g[1] += A[3 * i + 1] * lam, g[2] += A[3 * i + 2] * lam;
+        le += lam * e[i];
     }
-    n2[0] = u[1] * n1[2] - u[2] * n1[1];
-    n2[1] = u[2] * n1[0] - u[0] * n1[2];
-    n2[2] = u[0] * n1[1] - u[1] * n1[0];
-    d[0] = n1[0] * p1[0] + n1[1] * p1[1] + n1[2] * p1[2];
-    d[1] = n2[0] * p1[0] + n2[1] * p1[1] + n2[2] * p1[2];
+    double gn = sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+    if (!(gn > 0.0)) return 0.0;
+    double gu = len * (g[0] * u[0] + g[1] * u[1] + g[2] * u[2]);
+    return fmax(0.0, (fmin(0.0, gu) - le) / gn);
+}
+
+/* The primal bound: along the direction g = C - O of the network's points, the obstacle's
+ * support h(g) = max over its vertices V (nv x 3, in a frame with rotation R and origin pos)
+ * of g . x; every obstacle point then has g . x <= h(g), so distance >= (min over the segment
+ * a + s u, s in [0, len], of g . y - h(g)) / |g|.  Exact when g is the true direction. */
+static double primal_bound(const double *O, const double *C, const double *a, const double *u,
+                           double len, const double *V, ptrdiff_t nv, const double *R,
+                           const double *pos) {
+    double g[3] = {C[0] - O[0], C[1] - O[1], C[2] - O[2]};
+    double gn = sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+    if (!(gn > 0.0) || nv == 0) return 0.0;
+    double gl[3], h = -INFINITY; /* R^T g */
+    for (int j = 0; j < 3; j++) gl[j] = R[j] * g[0] + R[3 + j] * g[1] + R[6 + j] * g[2];
+    for (ptrdiff_t v = 0; v < nv; v++)
+        h = fmax(h, gl[0] * V[3 * v] + gl[1] * V[3 * v + 1] + gl[2] * V[3 * v + 2]);
+    h += g[0] * pos[0] + g[1] * pos[1] + g[2] * pos[2];
+    double ga = g[0] * a[0] + g[1] * a[1] + g[2] * a[2];
+    double gu = len * (g[0] * u[0] + g[1] * u[1] + g[2] * u[2]);
+    return fmax(0.0, (ga + fmin(0.0, gu) - h) / gn);
+}
+
+/* The segment's start, unit direction and length; returns ERR_OK, ERR_NONFINITE, ERR_SEGMENT. */
+static int segment_frame(const double *p1, const double *p2, double *u, double *len) {
+    for (int j = 0; j < 3; j++) u[j] = p2[j] - p1[j];
+    *len = sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+    if (!isfinite(*len) || !isfinite(p1[0] + p1[1] + p1[2])) return NA_ERR_NONFINITE;
+    if (*len < NA_MIN_SEGMENT) return NA_ERR_SEGMENT;
+    for (int j = 0; j < 3; j++) u[j] /= *len;
     return NA_ERR_OK;
 }
 
@@ -189,12 +183,13 @@ static double smooth_s(double d, double d1, double d2) {
     return s * s;
 }
 
-/* One escape row for a pair: row (n) = (O - C)^T Jc (Jc: 3 x n), bound *b.  gap: the distance
- * the thresholds apply to (segment distance minus the radius for surface distances); ref: the
+/* One escape row for a pair: row (n) = (O - C)^T Jc (Jc: 3 x n), bound *b.  dist_used: the
+ * certified pair distance the thresholds apply to (never above |OC|; minus the radius for
+ * surface distances); the row's direction and normalisation use O - C itself.  ref: the
  * reference velocity (reading measured / nominal; unused for self); vo: the obstacle point's
  * velocity (NULL: not used).  Returns 1 when the pair gives a row, 0 when it gives none. */
-static int escape_row(const double *O, const double *C, const double *Jc, ptrdiff_t n,
-                      int method, int reading, int normalise, double d1, double d2,
+static int escape_row(const double *O, const double *C, double dist_used, const double *Jc,
+                      ptrdiff_t n, int method, int reading, int normalise, double d1, double d2,
                       double hard_threshold, double hard_speed, double radius,
                       const double *ref, const double *vo, double *row, double *b_out) {
     double oc[3] = {C[0] - O[0], C[1] - O[1], C[2] - O[2]};
@@ -203,10 +198,10 @@ static int escape_row(const double *O, const double *C, const double *Jc, ptrdif
     for (ptrdiff_t j = 0; j < n; j++)
         row[j] = -(oc[0] * Jc[j] + oc[1] * Jc[n + j] + oc[2] * Jc[2 * n + j]);
     if (method == NA_METHOD_HARD) {
-        if (!(dist < hard_threshold + radius)) return 0;
+        if (!(dist_used < hard_threshold + radius)) return 0;
         b = -hard_speed;
     } else {
-        double g = fmax(dist - radius, 0.0);
+        double g = fmax(dist_used - radius, 0.0);
         if (!(g < d2)) return 0;
         double s = smooth_s(g, d1, d2), obst = 0.0;
         if (vo) obst = oc[0] * vo[0] + oc[1] * vo[1] + oc[2] * vo[2];
@@ -675,25 +670,25 @@ static int na_recover(const na_qp *q, double *rho, double *sigma, double *v) {
     P(long long, pair_link) P(long long, pair_obst) P(double, a_norms) P(long long, actuator)  \
     /* the obstacles: polytopes in their frames (body or geom) */                              \
     P(long long, obst_kind) P(long long, obst_id) P(double, A_local) P(double, e_local)        \
-    P(long long, n_facets)                                                                     \
+    P(long long, n_facets) P(double, V_local) P(long long, n_verts) I(nv)                      \
     /* views of MjData fields (bound per MjData) */                                            \
     P(double, qpos) P(double, qvel) P(double, xpos) P(double, xmat) P(double, xanchor)         \
     P(double, xaxis) P(double, geom_xpos) P(double, geom_xmat) P(double, ctrl)                 \
     /* inputs of a tick */                                                                     \
     D(time) P(double, target) I(vel_given) P(double, vel_in)                                   \
     /* state */                                                                                \
-    I(started) P(double, gw) P(double, gnu) P(double, normal) P(double, rho_pair)              \
+    I(started) P(double, gw) P(double, gnu) P(double, rho_pair)                                \
     P(unsigned char, rho_present) P(double, sigma) P(double, last_v) P(long long, off_ticks)   \
     I(has_last_v) I(has_prev) D(prev_time) P(double, prev_pos) P(double, prev_mat)             \
     /* outputs */                                                                              \
     P(double, qdot) I(status) D(idnn_residual) P(double, O) P(double, C) P(double, dist)       \
-    P(double, gpnn_res) I(rows) P(double, L) P(double, b) P(long long, row_pair) P(double, lo) \
+    P(double, gpnn_res) P(double, gpnn_bound) I(rows) P(double, L) P(double, b) P(long long, row_pair) P(double, lo) \
     P(double, hi) P(double, J) P(double, rdot_cmd) P(double, r) P(double, R) P(double, qd)     \
     P(double, q_now) P(double, seg) P(double, frame_pos) P(double, frame_vel)                  \
     P(double, point_vel) I(blocked) I(error_index)                                             \
     D(stage_kinematics) D(stage_gpnn) D(stage_rows) D(stage_idnn)                              \
     /* work */                                                                                 \
-    P(double, K) P(double, wl) P(double, wh) P(double, pl) P(double, ph) P(double, rn)         \
+    P(double, gseg) P(double, ge) P(double, rn)                                                \
     P(double, A_world) P(double, e_world) P(double, frame_rot) P(double, Jc) P(double, rho)    \
     P(double, dr) P(double, ds) P(double, v)
 
@@ -790,82 +785,68 @@ static int obstacles_tick(na_ctrl *c) {
     return NA_ERR_OK;
 }
 
-/* GPNN problem (1) of pair p for this tick. */
+/* GPNN problem (1) of pair p for this tick: the segment frame (u, len) and the facet offsets
+ * shifted to the segment start. */
 static int gpnn_problem(na_ctrl *c, long long p) {
-    long long q = c->q, k = q + 2, link = c->pair_link[p], ob = c->pair_obst[p];
-    const double *p1 = c->seg + 6 * link, *p2 = p1 + 3;
-    double *K = c->K + 6 * k * p, n2[3], d[2];
-    int have = c->started != 0;
-    int err = segment_planes(p1, p2, c->normal + 3 * p, have, n2, d);
+    long long q = c->q, link = c->pair_link[p], ob = c->pair_obst[p];
+    const double *p1 = c->seg + 6 * link, *A = c->A_world + 3 * q * ob;
+    double *g = c->gseg + 4 * p;
+    int err = segment_frame(p1, p1 + 3, g, g + 3);
     if (err) {
         c->error_index = link;
         return err;
     }
-    for (long long i = 0; i < q; i++) {
-        int real = i < c->n_facets[ob];
-        for (int j = 0; j < 3; j++) K[6 * i + j] = real ? c->A_world[3 * (q * ob + i) + j] : 0.0;
-        c->ph[k * p + i] = real ? c->e_world[q * ob + i] : 1.0;
-        c->pl[k * p + i] = -INFINITY;
-    }
-    for (int j = 0; j < 3; j++) {
-        K[6 * q + 3 + j] = c->normal[3 * p + j];
-        K[6 * (q + 1) + 3 + j] = n2[j];
-        c->wl[6 * p + j] = -INFINITY;
-        c->wh[6 * p + j] = INFINITY;
-        c->wl[6 * p + 3 + j] = fmin(p1[j], p2[j]);
-        c->wh[6 * p + 3 + j] = fmax(p1[j], p2[j]);
-    }
-    c->pl[k * p + q] = c->ph[k * p + q] = d[0];
-    c->pl[k * p + q + 1] = c->ph[k * p + q + 1] = d[1];
+    for (long long i = 0; i < c->n_facets[ob]; i++)
+        c->ge[q * p + i] = c->e_world[q * ob + i] -
+                           (A[3 * i] * p1[0] + A[3 * i + 1] * p1[1] + A[3 * i + 2] * p1[2]);
     return NA_ERR_OK;
 }
 
 static int gpnn_tick(na_ctrl *c) {
-    long long P = c->n_pairs, k = c->q + 2;
+    long long P = c->n_pairs, q = c->q;
     for (long long p = 0; p < P; p++) {
         int err = gpnn_problem(c, p);
         if (err) return err;
     }
-    if (!c->started) { /* cold start, then the network runs to its equilibrium */
-        for (long long p = 0; p < P; p++) {
-            const double *s = c->seg + 6 * c->pair_link[p];
-            for (int j = 0; j < 3; j++) {
-                c->gw[6 * p + j] = c->gw[6 * p + 3 + j] = 0.5 * (s[j] + s[3 + j]);
-            }
-            for (long long i = 0; i < k; i++) c->gnu[k * p + i] = 0.0;
-        }
-        for (long long p = 0; p < P; p++) {
-            long long nf = c->n_facets[c->pair_obst[p]];
+    for (long long p = 0; p < P; p++) {
+        long long ob = c->pair_obst[p], nf = c->n_facets[ob];
+        const double *a = c->seg + 6 * c->pair_link[p], *A = c->A_world + 3 * q * ob;
+        const double *u = c->gseg + 4 * p, *e = c->ge + q * p;
+        double len = u[3], *gw = c->gw + 4 * p, *gnu = c->gnu + q * p, w[4];
+        if (!c->started) { /* cold start at mid-segment, then run to the equilibrium */
+            for (int j = 0; j < 3; j++) w[j] = 0.5 * len * u[j];
+            w[3] = 0.5 * len;
+            for (long long i = 0; i < nf; i++) gnu[i] = 0.0;
             double h = gpnn_h_over_eps(c->a_norms[p], c->step_scale);
             for (long long steps = 0; steps < c->prime_steps; steps += 500) {
-                double res = gpnn_residual(c->gw + 6 * p, c->gnu + k * p, c->K + 6 * k * p,
-                                           c->wl + 6 * p, c->wh + 6 * p, c->pl + k * p,
-                                           c->ph + k * p, k, nf, c->rn);
-                if (!(res > c->prime_tol)) break;
-                gpnn_steps(c->gw + 6 * p, c->gnu + k * p, c->K + 6 * k * p, c->wl + 6 * p,
-                           c->wh + 6 * p, c->pl + k * p, c->ph + k * p, h, k, nf, 500, c->rn);
+                if (!(gpnn_residual(w, gnu, A, e, u, len, nf, c->rn) > c->prime_tol)) break;
+                gpnn_steps(w, gnu, A, e, u, len, h, nf, 500, c->rn);
             }
+        } else { /* the carried state: obstacle point in the world, s along the link */
+            for (int j = 0; j < 3; j++) w[j] = gw[j] - a[j];
+            w[3] = gw[3];
         }
-        c->started = 1;
-    }
-    for (long long p = 0; p < P; p++) {
-        long long nf = c->n_facets[c->pair_obst[p]];
         double h = gpnn_h_over_eps(c->a_norms[p], c->step_scale) * c->eps_gpnn;
         long long n_steps = (long long)ceil(c->dt / h - 1e-9);
         double cstep = n_steps ? c->dt / (double)n_steps / c->eps_gpnn : 0.0;
-        double *gw = c->gw + 6 * p, *gnu = c->gnu + k * p;
-        const double *K = c->K + 6 * k * p, *wl = c->wl + 6 * p, *wh = c->wh + 6 * p;
-        const double *pl = c->pl + k * p, *ph = c->ph + k * p;
-        gpnn_steps(gw, gnu, K, wl, wh, pl, ph, cstep, k, nf, n_steps, c->rn);
-        c->gpnn_res[p] = gpnn_residual(gw, gnu, K, wl, wh, pl, ph, k, nf, c->rn);
+        gpnn_steps(w, gnu, A, e, u, len, cstep, nf, n_steps, c->rn);
+        c->gpnn_res[p] = gpnn_residual(w, gnu, A, e, u, len, nf, c->rn);
         double dd = 0.0;
         for (int j = 0; j < 3; j++) {
+            gw[j] = w[j] + a[j];
             c->O[3 * p + j] = gw[j];
-            c->C[3 * p + j] = gw[3 + j];
-            dd += (gw[3 + j] - gw[j]) * (gw[3 + j] - gw[j]);
+            c->C[3 * p + j] = a[j] + w[3] * u[j];
+            dd += (c->C[3 * p + j] - gw[j]) * (c->C[3 * p + j] - gw[j]);
         }
-        c->dist[p] = sqrt(dd);
+        gw[3] = w[3];
+        double bound = fmax(gpnn_bound(gnu, A, e, u, len, nf),
+                            primal_bound(c->O + 3 * p, c->C + 3 * p, a, u, len,
+                                         c->V_local + 3 * c->nv * ob, c->n_verts[ob],
+                                         c->frame_rot + 9 * ob, c->frame_pos + 3 * ob));
+        c->gpnn_bound[p] = bound;
+        c->dist[p] = fmin(sqrt(dd), bound); /* never more than the certified bound */
     }
+    c->started = 1;
     return NA_ERR_OK;
 }
 
@@ -888,7 +869,7 @@ static long long rows_tick(na_ctrl *c) {
         double gap = c->dist[p] - radius;
         if (!(gap < (c->method == NA_METHOD_SMOOTH ? c->d2 : c->hard_threshold))) continue;
         point_jacobian(c, c->link_mask + n * link, c->C + 3 * p, c->Jc, 0);
-        if (escape_row(O, c->C + 3 * p, c->Jc, n, (int)c->method, (int)c->reading,
+        if (escape_row(O, c->C + 3 * p, c->dist[p], c->Jc, n, (int)c->method, (int)c->reading,
                        (int)c->normalise, c->d1, c->d2, c->hard_threshold, c->hard_escape_speed,
                        radius, ref, c->obstacle_velocity ? pv : NULL, c->L + n * rows,
                        c->b + rows)) {
@@ -1030,7 +1011,8 @@ typedef double (*na_geom_distance_fn)(const void *m, const void *d, int g1, int 
     P(double, log_t) P(double, log_q) P(double, log_qdot_cmd) P(double, log_qdot)              \
     P(double, log_r_des) P(double, log_r) P(double, log_rdot_des) P(double, log_rdot)          \
     P(double, log_orientation_error) P(double, log_obstacle_pos)                               \
-    P(double, log_gpnn_distance) P(double, log_gpnn_residual) P(double, log_segment_distance)  \
+    P(double, log_gpnn_distance) P(double, log_gpnn_residual) P(double, log_gpnn_bound)       \
+    P(double, log_segment_distance)                                                            \
     P(double, log_clearance) P(long long, log_contacts) P(long long, log_contact_geom)         \
     P(long long, log_contact_steps) P(double, log_objective) P(double, log_idnn_residual) P(long long, log_status)             \
     P(unsigned char, log_blocked) P(long long, log_active_rows) P(double, log_tick_s)          \
@@ -1099,9 +1081,13 @@ static void truth_and_log(na_run *r, const void *m, const void *d, long long k) 
         atan2(sqrt(s0 * s0 + s1 * s1 + s2 * s2), M[0] + M[4] + M[8] - 1.0);
     memcpy(r->log_obstacle_pos + 3 * no * k, r->frames + 3 * no * (k * r->substeps),
            sizeof(double) * (size_t)(3 * no));
-    for (long long p = 0; p < P; p++) {
-        r->log_gpnn_distance[P * k + p] = c->dist[p];
+    for (long long p = 0; p < P; p++) { /* the network's |OC|; it acts on min(|OC|, bound) */
+        const double *O = c->O + 3 * p, *C = c->C + 3 * p;
+        r->log_gpnn_distance[P * k + p] = sqrt((C[0] - O[0]) * (C[0] - O[0]) +
+                                               (C[1] - O[1]) * (C[1] - O[1]) +
+                                               (C[2] - O[2]) * (C[2] - O[2]));
         r->log_gpnn_residual[P * k + p] = c->gpnn_res[p];
+        r->log_gpnn_bound[P * k + p] = c->gpnn_bound[p];
     }
     for (long long l = 0; l < nl; l++)
         for (long long j = 0; j < no; j++) {
@@ -1195,24 +1181,32 @@ NA_EXPORT void na_control(const void *m, void *d) {
 /* ======================================================================================
  * Kernels for the tests: each concept on its own, against its numpy reference.
  * ====================================================================================== */
-NA_EXPORT void na_k_gpnn_steps(double *w, double *nu, const double *K, const double *wl,
-                               const double *wh, const double *pl, const double *ph,
-                               const double *c, long long P, long long k, long long nf,
-                               long long n_steps, double *res) {
-    double *rn = (double *)malloc(sizeof(double) * (size_t)k);
+/* P pairs in the shifted frame: w (P x 4), nu (P x q), A (P x q x 3), e (P x q), u (P x 3),
+ * len (P), c (P); the first nf rows of each pair are real.  res, bound: (P) out. */
+NA_EXPORT void na_k_gpnn_steps(double *w, double *nu, const double *A, const double *e,
+                               const double *u, const double *len, const double *c, long long P,
+                               long long q, long long nf, long long n_steps, double *res,
+                               double *bound) {
+    double *rn = (double *)malloc(sizeof(double) * (size_t)(q + 1));
     if (!rn) return;
     for (long long p = 0; p < P; p++) {
-        gpnn_steps(w + 6 * p, nu + k * p, K + 6 * k * p, wl + 6 * p, wh + 6 * p, pl + k * p,
-                   ph + k * p, c[p], k, nf, n_steps, rn);
-        res[p] = gpnn_residual(w + 6 * p, nu + k * p, K + 6 * k * p, wl + 6 * p, wh + 6 * p,
-                               pl + k * p, ph + k * p, k, nf, rn);
+        const double *Ap = A + 3 * q * p, *ep = e + q * p, *up = u + 3 * p;
+        gpnn_steps(w + 4 * p, nu + q * p, Ap, ep, up, len[p], c[p], nf, n_steps, rn);
+        res[p] = gpnn_residual(w + 4 * p, nu + q * p, Ap, ep, up, len[p], nf, rn);
+        bound[p] = gpnn_bound(nu + q * p, Ap, ep, up, len[p], nf);
     }
     free(rn);
 }
 
-NA_EXPORT long long na_k_segment_planes(const double *p1, const double *p2, double *n1,
-                                        long long have_normal, double *n2, double *d) {
-    return segment_planes(p1, p2, n1, (int)have_normal, n2, d);
+NA_EXPORT double na_k_primal_bound(const double *O, const double *C, const double *a,
+                                  const double *u, double len, const double *V, long long nv,
+                                  const double *R, const double *pos) {
+    return primal_bound(O, C, a, u, len, V, nv, R, pos);
+}
+
+NA_EXPORT long long na_k_segment_frame(const double *p1, const double *p2, double *u,
+                                       double *len) {
+    return segment_frame(p1, p2, u, len);
 }
 
 NA_EXPORT void na_k_smoothing(const double *d, long long count, double d1, double d2,
@@ -1220,12 +1214,13 @@ NA_EXPORT void na_k_smoothing(const double *d, long long count, double d1, doubl
     for (long long i = 0; i < count; i++) out[i] = smooth_s(d[i], d1, d2);
 }
 
-NA_EXPORT long long na_k_escape_row(const double *O, const double *C, const double *Jc,
+NA_EXPORT long long na_k_escape_row(const double *O, const double *C, double dist,
+                                    const double *Jc,
                                     long long n, long long method, long long reading,
                                     long long normalise, double d1, double d2, double hard_th,
                                     double hard_speed, double radius, const double *ref,
                                     const double *vo, double *row, double *b) {
-    return escape_row(O, C, Jc, n, (int)method, (int)reading, (int)normalise, d1, d2, hard_th,
+    return escape_row(O, C, dist, Jc, n, (int)method, (int)reading, (int)normalise, d1, d2, hard_th,
                       hard_speed, radius, ref, vo, row, b);
 }
 

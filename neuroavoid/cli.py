@@ -217,7 +217,11 @@ def _summary(metrics: dict, out: Path, video: bool = True) -> None:
     )
     print(f"velocity error      max {metrics['max_velocity_error_mps'] * 1e3:.3f} mm/s")
     print(f"max command step    {metrics['max_joint_velocity_step_radps']:.4f} rad/s per tick")
-    print(f"GPNN distance error max {metrics['max_gpnn_distance_error_m'] * 1e3:.4f} mm")
+    print(
+        f"GPNN distance error max {metrics['max_gpnn_distance_error_m'] * 1e3:.4f} mm; "
+        f"certified distance: over by {metrics['max_certified_distance_excess_m'] * 1e3:.1e}"
+        f" mm, under by {metrics['max_certified_distance_deficit_m'] * 1e3:.3f} mm at worst"
+    )
     print(f"infeasible ticks    {metrics['infeasible_ticks']}")
     print(f"lagging ticks       {metrics['lagging_ticks']}  (IDNN re-converged after the tick)")
     print(f"blocked ticks       {metrics['blocked_ticks']}  (arm not following the command)")

@@ -77,6 +77,7 @@ def escape_rows(
     obstacle_velocity: ArrayLike | None = None,
     active_only: bool = True,
     offset: ArrayLike | None = None,
+    distance: ArrayLike | None = None,
 ) -> EscapeRows:
     """Build ``L, b`` of (7) with the smoothed bound of (5)-(6).
 
@@ -91,6 +92,8 @@ def escape_rows(
         active_only: keep only rows with |OC| < d2.
         offset: (p,) subtracted from |OC| before the thresholds [m]: the link radius makes
             d1, d2 surface distances instead of the paper's segment distances.
+        distance: (p,) the pair distances the thresholds apply to [m] (default |OC|): the
+            GPNN's certified distance, never above |OC|.  Rows keep the direction of O - C.
     """
     check_thresholds(d1, d2)
     if reading not in READINGS:
@@ -99,7 +102,8 @@ def escape_rows(
     n = rows.shape[1]
     contact = np.flatnonzero(dist < _CONTACT)
     keep = dist >= _CONTACT
-    gap = dist if offset is None else np.maximum(dist - np.asarray(offset, float), 0.0)
+    used = dist if distance is None else np.asarray(distance, dtype=float).reshape(dist.shape)
+    gap = used if offset is None else np.maximum(used - np.asarray(offset, float), 0.0)
     if active_only:
         keep &= gap < d2
     s = smoothing(np.where(keep, gap, d2), d1, d2)
@@ -131,10 +135,12 @@ def hard_threshold_rows(
     threshold: float | ArrayLike = 0.10,
     c: float = 0.0,
     normalise: bool = True,
+    distance: ArrayLike | None = None,
 ) -> EscapeRows:
     """Baseline of reference [3]: ``OC^T J_c qdot >= c`` only while ``|OC| < threshold``.
 
     Written as ``(O - C)^T J_c qdot <= -c``.  ``c`` [m^2/s] (or [m/s] when normalised) >= 0.
+    ``distance``: as in :func:`escape_rows`.
     """
     threshold = np.asarray(threshold, dtype=float)
     if np.any(~(threshold > 0)) or not np.all(np.isfinite(threshold)):
@@ -143,6 +149,7 @@ def hard_threshold_rows(
         raise ParameterError(f"escape speed c must be >= 0, got {c}")
     oc, dist, rows = _geometry(O, C, Jc)
     contact = np.flatnonzero(dist < _CONTACT)
-    idx = np.flatnonzero((dist >= _CONTACT) & (dist < threshold))
+    used = dist if distance is None else np.asarray(distance, dtype=float).reshape(dist.shape)
+    idx = np.flatnonzero((dist >= _CONTACT) & (used < threshold))
     scale = 1.0 / dist[idx] if normalise else np.ones(len(idx))
     return EscapeRows(rows[idx] * scale[:, None], np.full(len(idx), -c), idx, contact)

@@ -279,7 +279,6 @@ class Controller:
         self.pair_obstacle = np.tile(np.arange(n_obst), n_links)
         P = len(self.pair_link)
         q = max((f.polytope.n_facets for f in self.obstacles), default=4)
-        k = q + 2
         m_task = 6 if config.orientation else 3
         self._arrays: dict[str, NDArray[Any]] = {}
         c = self._ctx = core.Ctrl()
@@ -343,18 +342,25 @@ class Controller:
         put("A_local", A_local)
         put("e_local", e_local)
         put("n_facets", [f.polytope.n_facets for f in self.obstacles], i64)
+        verts = [f.polytope.vertex_array() for f in self.obstacles]
+        c.nv = max((len(v) for v in verts), default=1)
+        V_local = np.zeros((max(n_obst, 1), c.nv, 3))
+        for j, v in enumerate(verts):
+            V_local[j, : len(v)] = v
+        put("V_local", V_local)
+        put("n_verts", [len(v) for v in verts], i64)
         self._target = zeros("target", 18)
         self._vel_in = zeros("vel_in", max(n_obst, 1), 3)
         for name, shape in (
-            ("gw", (P, 6)), ("gnu", (P, k)), ("normal", (P, 3)), ("rho_pair", (P,)),
+            ("gw", (P, 4)), ("gnu", (P, q)), ("rho_pair", (P,)), ("gpnn_bound", (P,)),
             ("sigma", (m_task,)), ("last_v", (n,)), ("prev_pos", (n_obst, 3)),
             ("prev_mat", (n_obst, 9)), ("qdot", (n,)), ("O", (P, 3)), ("C", (P, 3)),
             ("dist", (P,)), ("gpnn_res", (P,)), ("L", (P, n)), ("b", (P,)), ("lo", (n,)),
             ("hi", (n,)), ("J", (m_task, n)), ("rdot_cmd", (m_task,)), ("r", (3,)),
             ("R", (9,)), ("qd", (n,)), ("q_now", (n,)), ("seg", (n_links, 6)),
             ("frame_pos", (n_obst, 3)), ("frame_vel", (n_obst, 6)), ("point_vel", (P, 3)),
-            ("K", (P, k, 6)), ("wl", (P, 6)), ("wh", (P, 6)), ("pl", (P, k)), ("ph", (P, k)),
-            ("rn", (k,)), ("A_world", (n_obst, q, 3)), ("e_world", (n_obst, q)),
+            ("gseg", (P, 4)), ("ge", (P, q)), ("rn", (q,)), ("A_world", (n_obst, q, 3)),
+            ("e_world", (n_obst, q)),
             ("frame_rot", (n_obst, 9)), ("Jc", (3, n)), ("rho", (P,)), ("dr", (P,)),
             ("ds", (m_task,)), ("v", (n,)),
         ):  # fmt: skip

@@ -135,11 +135,11 @@ def _proto(name: str, restype, *argtypes):
     return fn
 
 
-_gpnn_steps = _proto("na_k_gpnn_steps", None, *[_P] * 8, _L, _L, _L, _L, _P)
-_segment_planes = _proto("na_k_segment_planes", _L, _P, _P, _P, _L, _P, _P)
+_gpnn_steps = _proto("na_k_gpnn_steps", None, *[_P] * 7, _L, _L, _L, _L, _P, _P)
+_segment_frame = _proto("na_k_segment_frame", _L, _P, _P, _P, _P)
 _smoothing = _proto("na_k_smoothing", None, _P, _L, _D, _D, _P)
 _escape_row = _proto(
-    "na_k_escape_row", _L, _P, _P, _P, _L, _L, _L, _L, _D, _D, _D, _D, _D, _P, _P, _P, _P
+    "na_k_escape_row", _L, _P, _P, _D, _P, _L, _L, _L, _L, _D, _D, _D, _D, _D, _P, _P, _P, _P
 )
 _velocity_box = _proto("na_k_velocity_box", None, _L, _P, _P, _P, _P, _L, _D, _D, _P, _P)
 _min_norm = _proto("na_k_min_norm", None, _P, _P, _L, _L, _P)
@@ -153,25 +153,22 @@ def _ptr(a: NDArray[Any] | None) -> int | None:
     return None if a is None else address(a)
 
 
-def gpnn_steps(w, nu, K, wl, wh, pl, ph, c, n_facets, n_steps):
-    """Euler steps of P pairs in place; returns the residual per pair (P,)."""
-    P, k = nu.shape
-    res = np.zeros(P)
-    args = [_f64(x) for x in (K, wl, wh, pl, ph, c)]
-    _gpnn_steps(address(w), address(nu), *map(address, args), P, k, n_facets, n_steps,
-                address(res))  # fmt: skip
-    return res
+def gpnn_steps(w, nu, A, e, u, length, c, n_facets, n_steps):
+    """Euler steps of P pairs in place (shifted frame: w (P, 4) = (z, s), nu (P, q), A (P, q, 3),
+    e (P, q), u (P, 3), length (P,), c (P,)); returns (residual, lower bound) per pair."""
+    P, q = nu.shape
+    res, bound = np.zeros(P), np.zeros(P)
+    args = [_f64(x) for x in (A, e, u, length, c)]
+    _gpnn_steps(address(w), address(nu), *map(address, args), P, q, n_facets, n_steps,
+                address(res), address(bound))  # fmt: skip
+    return res, bound
 
 
-def segment_planes(p1, p2, normal=None):
-    """(code, n1, n2, d): the two planes through a segment (carrying ``normal`` if given)."""
-    n1 = np.zeros(3) if normal is None else _f64(normal).copy()
-    n2, d = np.zeros(3), np.zeros(2)
-    code = _segment_planes(
-        address(_f64(p1)), address(_f64(p2)), address(n1), normal is not None, address(n2),
-        address(d),
-    )  # fmt: skip
-    return int(code), n1, n2, d
+def segment_frame(p1, p2):
+    """(code, u, length): a segment's unit direction and length."""
+    u, length = np.zeros(3), np.zeros(1)
+    code = _segment_frame(address(_f64(p1)), address(_f64(p2)), address(u), address(length))
+    return int(code), u, float(length[0])
 
 
 def smoothing(d, d1, d2):
@@ -182,15 +179,17 @@ def smoothing(d, d1, d2):
 
 
 def escape_row(O, C, Jc, method, reading, normalise, d1, d2, hard_th, hard_speed, radius,
-               ref=None, vo=None):  # fmt: skip
-    """(row or None, b) for one pair."""
+               ref=None, vo=None, dist=None):  # fmt: skip
+    """(row or None, b) for one pair (``dist``: the certified distance, default |OC|)."""
     Jc = _f64(Jc)
     n = Jc.shape[1]
     row, b = np.zeros(n), np.zeros(1)
     ref_a = _f64(ref) if ref is not None else np.zeros(n)
     vo_a = _f64(vo) if vo is not None else None
+    if dist is None:
+        dist = float(np.linalg.norm(_f64(C) - _f64(O)))
     kept = _escape_row(
-        address(_f64(O)), address(_f64(C)), address(Jc), n, method, reading, int(normalise),
+        address(_f64(O)), address(_f64(C)), dist, address(Jc), n, method, reading, int(normalise),
         d1, d2, hard_th, hard_speed, radius, address(ref_a), _ptr(vo_a), address(row),
         address(b),
     )  # fmt: skip
@@ -276,7 +275,7 @@ def recover(L, b, J, rdot, lo, hi, rho, sigma):
 
 kernels = SimpleNamespace(
     gpnn_steps=gpnn_steps,
-    segment_planes=segment_planes,
+    segment_frame=segment_frame,
     smoothing=smoothing,
     escape_row=escape_row,
     velocity_box=velocity_box,

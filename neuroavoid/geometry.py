@@ -12,11 +12,11 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linprog
-from scipy.spatial import ConvexHull, QhullError
+from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from neuroavoid.errors import GeometryError
 
-__all__ = ["Polytope", "pad_polytopes"]
+__all__ = ["Polytope", "pad_polytopes", "pad_vertices"]
 
 # Two hull facets closer than this in (unit normal, offset [m]) are one plane.  Qhull splits a
 # face into triangles whose planes differ by rounding; with float32 vertices (MuJoCo meshes) by
@@ -159,6 +159,23 @@ class Polytope:
         verts = None if self.vertices is None else self.vertices @ R.T + t
         return Polytope(A=A, e=self.e + A @ t, vertices=verts)
 
+    def vertex_array(self) -> NDArray[np.float64]:
+        """The vertices (k, 3) [m]: as given, or computed from ``A x <= e`` (half-space
+        intersection around the Chebyshev centre)."""
+        if self.vertices is not None:
+            return np.asarray(self.vertices, dtype=float)
+        norms = np.linalg.norm(self.A, axis=1)
+        c = np.zeros(4)
+        c[3] = -1.0  # maximise the inscribed radius r: A x + r |a| <= e
+        lp = linprog(
+            c, A_ub=np.c_[self.A, norms], b_ub=self.e, bounds=[(None, None)] * 3 + [(0, None)]
+        )
+        if lp.status != 0 or lp.x[3] <= 0:
+            raise GeometryError("A x <= e has no interior: an obstacle must have a volume")
+        halfspaces = np.c_[self.A, -self.e]
+        pts = HalfspaceIntersection(halfspaces, lp.x[:3]).intersections
+        return np.unique(np.round(pts, 12), axis=0)
+
     def contains(self, point: ArrayLike, tol: float = 1e-12) -> bool:
         return bool(np.all(self.A @ np.asarray(point, dtype=float) <= self.e + tol))
 
@@ -186,3 +203,15 @@ def pad_polytopes(polytopes: list[Polytope], n_facets: int | None = None):
         A[i, : p.n_facets] = p.A
         e[i, : p.n_facets] = p.e
     return A, e
+
+
+def pad_vertices(polytopes: list[Polytope], n_vertices: int | None = None) -> NDArray[np.float64]:
+    """Stack the polytopes' vertices into (P, k, 3), padding by repeating each one's first
+    vertex (which changes no support value)."""
+    verts = [p.vertex_array() for p in polytopes]
+    k = max(len(v) for v in verts) if n_vertices is None else n_vertices
+    out = np.zeros((len(verts), k, 3))
+    for i, v in enumerate(verts):
+        out[i, : len(v)] = v
+        out[i, len(v) :] = v[0]
+    return out

@@ -1,41 +1,49 @@
 """Critical points by the general projection neural network (GPNN), problem (1), network (10).
 
-For a link segment and a convex obstacle ``A x <= e``, problem (1) is
+For a link segment ``a b`` and a convex obstacle ``A x <= e`` (unit rows), problem (1) is the
+closest pair of points.  The link point is written by its position along the segment,
+``C = a + s u`` with ``u = (b - a) / |b - a|`` and ``s in [0, |b - a|]``, and the obstacle point
+``O = a + z`` in coordinates shifted to ``a``:
 
-    minimize 1/2 w^T Q w   s.t.  K w in Pi,  w in W,      w = (x, x~) in R^6
+    minimize 1/2 w^T Q w   s.t.  K w in Pi,  w in W,      w = (z, s) in R^4
 
-with ``x`` on the obstacle, ``x~`` on the link, ``Q = [[I, -I], [-I, I]]``, ``K = blockdiag(A, G)``,
-``Pi = {(-inf, d) <= nu <= (e, d)}`` and ``W`` the box ``R^3 x [eta_lo, eta_hi]``.
+with ``Q = [[I, -u], [-u^T, 1]]``, ``K = A`` (acting on ``z``), ``Pi = (-inf, e - A a]`` and
+``W = R^3 x [0, |b - a|]``.  ``Q``'s eigenvalues are 0, 1, 1 and 2 for every direction ``u``.
 
-**Segment representation.**  The paper's ``G`` (built from ``x1 - x2``) loses rank when
-``x1 == x2``, which happens at the PA10's start pose (the hand is vertical).  Here ``G`` holds two
-orthonormal vectors perpendicular to the segment (two independent planes through it) and
-``d = G p1``; with the box ``[min(p1, p2), max(p1, p2)]`` this is exactly the segment, for every
-direction.  The first normal is carried from tick to tick (re-orthogonalised against the new
-direction), so ``G`` and the network's dual state change continuously while the link moves.
+**Why this form** (it replaces an earlier one).  The paper writes the link point ``x~`` in R^3
+with ``G x~ = d`` (the link's line) and a box: its ``G`` (built from ``x1 - x2``) loses rank for
+a vertical link, and two orthonormal planes plus the axis-aligned box ``[min(a, b), max(a, b)]``
+still make a link tilted by 1e-8..1e-4 rad from an axis a problem whose box is only
+``L * tilt`` wide: measured, such links did not settle in 2e5 Euler steps (exactly vertical: 38
+``eps``).  With the segment parameter the conditioning does not depend on the direction at all.
 
 **Network.**  With ``u = (w, nu)``, ``M = [[Q, -K^T], [0, I]]``, ``N = [[I, 0], [K, 0]]``:
 
-    eps du/dt = (M + N)^T { P_{W x Pi}((N - M) u) - N u }.
+    eps du/dt = (M + N)^T { P_{W x Pi}((N - M) u) - N u },
 
-The bracket is the KKT residual of (1): it vanishes exactly when ``w = P_W(w - Q w + K^T nu)`` and
-``K w = P_Pi(K w - nu)``.  **Integrator:** explicit Euler with the fixed step
-``h = 1.5 * step_scale * eps / L^2`` per pair (shortened so that whole steps fill a tracking
-interval), ``L = 3 + max(||A||_2, 1)`` a bound on ``||M + N||_2``.  The
-flow is piecewise linear with spectral radius at most ``L^2``, so the step stays inside Euler's
-stability region for every pair (measured: the largest eigenvalue is about ``L^2 / 2``; steps 4x
-larger than this default still converge, 8x diverge).
+the paper's form (10) unchanged.  The bracket is the KKT residual of (1): it vanishes exactly
+when ``w = P_W(w - Q w + K^T nu)`` and ``K w = P_Pi(K w - nu)``.  **Integrator:** explicit
+Euler with the fixed step ``h = 1.5 * step_scale * eps / L^2`` per pair (shortened so that
+whole steps fill a tracking interval), ``L = 3 + max(||A||_2, 1)`` a bound on ``||M + N||_2``.
+The state carried from tick to tick is the obstacle point in the world and ``s``.
 
-**Convergence.**  Well-shaped obstacles converge to machine precision within a few hundred ``eps``
-of network time.  Where the active facet normals at the closest vertex or edge are nearly linearly
-dependent (sliver tetrahedra), the multipliers ``nu`` are large and the flow is slow; measured
-from outside (2000 random pairs against exact distances), 7.8 % of hard pairs (flat slivers,
-needles, wedges, links within 1e-5 rad of a coordinate axis) had not settled after 1e6 Euler
-steps, so no bound on the settling time is claimed here.  ``scripts/gpnn_convergence.py``
-measures the settling time against a link's tilt from an axis and a tetrahedron's quality
-(exactly vertical: 38 ``eps``; tilted 1e-8 to 1e-4 rad: not settled in 2e5 steps).  All pairs
-are advanced together (arrays of shape (P, ...)), padded to a common number of facets with inert
-rows.
+**Certified distance.**  The KKT residual is not an error bound (where the active facet normals
+are nearly dependent the error can be 1e4 times the residual).  Every answer therefore carries a
+lower bound that holds for any state of the network: with ``lambda = max(-nu_A, 0)`` and
+``g = A^T lambda``, every point x of the obstacle has ``g . x <= lambda . e`` (so the plane
+normal to ``g`` separates), hence
+
+    distance >= (min over the segment of g . y - lambda . e) / |g|,
+
+equal to ``|OC|`` at the network's equilibrium (there ``g = C - O``).  The controller acts on
+``min(|OC|, bound)``: never on a distance larger than the true one (up to rounding).
+
+**Convergence.**  ``scripts/gpnn_convergence.py`` measures the network time to settle against a
+link's tilt from an axis and a tetrahedron's shape quality (table and plot), and
+``tests/test_gpnn.py`` holds a hard set of 1200 pairs (slivers, needles, wedges, near-axis
+links, ends on vertices and edges) against exact distances.  All pairs are advanced together
+(arrays of shape (P, ...)), padded to a common number of facets with inert rows (``A = 0``,
+``e = 1``).
 
 This module is the numpy reference of the GPNN (and a converged mode for verification); the
 controller runs the compiled steps of ``neuroavoid/_core.c``.
@@ -51,21 +59,22 @@ from numpy.typing import ArrayLike, NDArray
 from neuroavoid._backend import kernels
 from neuroavoid.errors import GeometryError, ParameterError
 
-__all__ = ["CriticalPointProblem", "CriticalPoints", "GPNN", "segment_planes", "build_problem"]
+__all__ = ["CriticalPointProblem", "CriticalPoints", "GPNN", "segment_frame", "build_problem"]
 
-_Q = np.block([[np.eye(3), -np.eye(3)], [-np.eye(3), np.eye(3)]])
 _MIN_SEGMENT = 1e-9  # [m]
 
 
 class CriticalPointProblem(NamedTuple):
-    """Problem (1) of one pair: ``min 1/2 w^T Q w, K w in [pi_lo, pi_hi], w in [w_lo, w_hi]``."""
+    """Problem (1) of one pair in the shifted frame: ``min 1/2 w^T Q w, K w <= pi_hi,
+    w in [w_lo, w_hi]`` with ``w = (z, s)``, ``O = a + z``, ``C = a + s u``."""
 
-    Q: NDArray[np.float64]  # (6, 6)
-    K: NDArray[np.float64]  # (q + 2, 6)
-    pi_lo: NDArray[np.float64]  # (q + 2,)
-    pi_hi: NDArray[np.float64]  # (q + 2,)
-    w_lo: NDArray[np.float64]  # (6,)
-    w_hi: NDArray[np.float64]  # (6,)
+    Q: NDArray[np.float64]  # (4, 4)
+    K: NDArray[np.float64]  # (q, 4): [A, 0]
+    pi_hi: NDArray[np.float64]  # (q,): e - A a
+    w_lo: NDArray[np.float64]  # (4,)
+    w_hi: NDArray[np.float64]  # (4,)
+    a: NDArray[np.float64]  # (3,) segment start
+    u: NDArray[np.float64]  # (3,) unit direction
 
 
 class CriticalPoints(NamedTuple):
@@ -74,25 +83,20 @@ class CriticalPoints(NamedTuple):
     Attributes:
         obstacle_point: O, shape (P, 3), in [m].
         critical_point: C, on the link segment, shape (P, 3), in [m].
-        distance: |OC|, shape (P,), in [m].
+        distance: the distance the controller uses, ``min(|OC|, bound)``, shape (P,), in [m].
         residual: KKT residual of (1), inf-norm, shape (P,), in [m].
+        bound: certified lower bound on the true segment-obstacle distance, (P,), in [m].
     """
 
     obstacle_point: NDArray[np.float64]
     critical_point: NDArray[np.float64]
     distance: NDArray[np.float64]
     residual: NDArray[np.float64]
+    bound: NDArray[np.float64]
 
 
-def segment_planes(
-    p1: ArrayLike, p2: ArrayLike, normal: ArrayLike | None = None
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Two orthonormal planes through segments: ``G`` (P, 2, 3) and ``d`` (P, 2).
-
-    Args:
-        p1, p2: segment ends, shape (P, 3) or (3,).
-        normal: previous first normals, shape (P, 3); re-orthogonalised against the new direction
-            so that ``G`` moves continuously.  ``None`` picks the axis least aligned with the link.
+def segment_frame(p1: ArrayLike, p2: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Unit directions (P, 3) and lengths (P,) of segments ``p1 p2`` ((P, 3) or (3,)).
 
     Raises:
         GeometryError: a segment of zero length or with NaN ends.
@@ -101,53 +105,28 @@ def segment_planes(
     p2 = np.atleast_2d(np.asarray(p2, dtype=float))
     delta = p2 - p1
     length = np.linalg.norm(delta, axis=1)
-    if not np.all(np.isfinite(length)):
+    if not (np.all(np.isfinite(length)) and np.all(np.isfinite(p1))):
         raise GeometryError("link segment ends contain NaN or infinite coordinates")
     if np.any(length < _MIN_SEGMENT):
         bad = np.flatnonzero(length < _MIN_SEGMENT).tolist()
         raise GeometryError(
             f"link segments {bad} have zero length; a link needs two distinct end points"
         )
-    u = delta / length[:, None]
-    if normal is None:
-        axis = np.argmin(np.abs(u), axis=1)
-        n1 = np.zeros_like(u)
-        n1[np.arange(len(u)), axis] = 1.0
-    else:
-        n1 = np.array(normal, dtype=float, copy=True).reshape(u.shape)
-    n1 -= np.sum(n1 * u, axis=1, keepdims=True) * u
-    norm = np.linalg.norm(n1, axis=1)
-    # A carried normal that became parallel to the link is replaced (rare; the state re-converges).
-    bad = norm < 1e-6
-    if np.any(bad):
-        axis = np.argmin(np.abs(u[bad]), axis=1)
-        fresh = np.zeros((int(bad.sum()), 3))
-        fresh[np.arange(len(fresh)), axis] = 1.0
-        fresh -= np.sum(fresh * u[bad], axis=1, keepdims=True) * u[bad]
-        n1[bad] = fresh
-        norm[bad] = np.linalg.norm(fresh, axis=1)
-    n1 /= norm[:, None]
-    n2 = np.cross(u, n1)
-    G = np.stack([n1, n2], axis=1)
-    d = np.einsum("pkj,pj->pk", G, p1)
-    return G, d
+    return delta / length[:, None], length
 
 
 def build_problem(A: ArrayLike, e: ArrayLike, p1: ArrayLike, p2: ArrayLike) -> CriticalPointProblem:
     """Problem (1) for obstacle ``A x <= e`` and segment ``p1 p2`` (for tests and inspection)."""
     A = np.asarray(A, dtype=float)
     e = np.asarray(e, dtype=float)
-    G, d = segment_planes(p1, p2)
-    q = A.shape[0]
-    K = np.zeros((q + 2, 6))
-    K[:q, :3] = A
-    K[q:, 3:] = G[0]
-    pi_lo = np.concatenate([np.full(q, -np.inf), d[0]])
-    pi_hi = np.concatenate([e, d[0]])
-    p1, p2 = np.asarray(p1, dtype=float), np.asarray(p2, dtype=float)
-    w_lo = np.concatenate([np.full(3, -np.inf), np.minimum(p1, p2)])
-    w_hi = np.concatenate([np.full(3, np.inf), np.maximum(p1, p2)])
-    return CriticalPointProblem(_Q.copy(), K, pi_lo, pi_hi, w_lo, w_hi)
+    a = np.asarray(p1, dtype=float)
+    u, length = segment_frame(a, p2)
+    Q = np.eye(4)
+    Q[:3, 3] = Q[3, :3] = -u[0]
+    K = np.hstack([A, np.zeros((len(A), 1))])
+    w_lo = np.array([-np.inf, -np.inf, -np.inf, 0.0])
+    w_hi = np.array([np.inf, np.inf, np.inf, length[0]])
+    return CriticalPointProblem(Q, K, e - A @ a, w_lo, w_hi, a.copy(), u[0])
 
 
 class GPNN:
@@ -175,16 +154,16 @@ class GPNN:
         self.eps = float(eps)
         self.step_scale = float(step_scale)
         self.P, self.q = int(n_pairs), int(n_facets)
-        k = self.q + 2
-        self.w = np.zeros((self.P, 6))
-        self.nu = np.zeros((self.P, k))
-        self._K = np.zeros((self.P, k, 6))
-        self._pi_lo = np.full((self.P, k), -np.inf)
-        self._pi_hi = np.zeros((self.P, k))
-        self._w_lo = np.full((self.P, 6), -np.inf)
-        self._w_hi = np.full((self.P, 6), np.inf)
-        self._normal: NDArray[np.float64] | None = None
+        self.x = np.zeros((self.P, 3))  # obstacle point, world
+        self.s = np.zeros(self.P)  # link point's position along the segment [m]
+        self.nu = np.zeros((self.P, self.q))
+        self._A = np.zeros((self.P, self.q, 3))
+        self._e = np.ones((self.P, self.q))  # shifted offsets e - A a
+        self._a = np.zeros((self.P, 3))
+        self._u = np.zeros((self.P, 3))
+        self._len = np.ones(self.P)
         self._h_over_eps = np.zeros(self.P)
+        self._vertices: NDArray[np.float64] | None = None
         self.network_time = 0.0
         self.started = False
 
@@ -194,6 +173,7 @@ class GPNN:
         e: ArrayLike,
         segments: ArrayLike,
         a_norms: ArrayLike | None = None,
+        vertices: ArrayLike | None = None,
     ) -> None:
         """Set this tick's problems.
 
@@ -203,36 +183,27 @@ class GPNN:
             segments: link segment per pair, shape (P, 2, 3).
             a_norms: ``||A||_2`` per pair, (P,), if known (it does not change when an obstacle
                 moves rigidly, so a controller computes it once).
+            vertices: each pair's obstacle vertices in the world, (P, k, 3) (padded by
+                repeating one), for the primal bound; None: the dual bound alone.
         """
         A = np.asarray(A, dtype=float)
         e = np.asarray(e, dtype=float)
         seg = np.asarray(segments, dtype=float)
-        if (
-            A.shape != (self.P, self.q, 3)
-            or e.shape != (self.P, self.q)
-            or seg.shape
-            != (
-                self.P,
-                2,
-                3,
-            )
-        ):
+        if A.shape != (self.P, self.q, 3) or e.shape != (self.P, self.q) or seg.shape != (
+            self.P, 2, 3
+        ):  # fmt: skip
             raise ParameterError(
                 f"{A.shape=}, {e.shape=}, {seg.shape=} but the GPNN has P={self.P}, q={self.q}: "
                 "expected (P, q, 3), (P, q), (P, 2, 3)"
             )
         if not (np.all(np.isfinite(A)) and np.all(np.isfinite(e))):
             raise GeometryError("obstacle half-spaces contain NaN or infinite entries")
-        G, d = segment_planes(seg[:, 0], seg[:, 1], self._normal)
-        self._normal = G[:, 0].copy()
-        q = self.q
-        self._K[:, :q, :3] = A
-        self._K[:, q:, 3:] = G
-        self._pi_hi[:, :q] = e
-        self._pi_lo[:, q:] = d
-        self._pi_hi[:, q:] = d
-        self._w_lo[:, 3:] = np.minimum(seg[:, 0], seg[:, 1])
-        self._w_hi[:, 3:] = np.maximum(seg[:, 0], seg[:, 1])
+        u, length = segment_frame(seg[:, 0], seg[:, 1])
+        self._vertices = None if vertices is None else np.asarray(vertices, dtype=float)
+        self._A[:] = A
+        self._a[:] = seg[:, 0]
+        self._u[:], self._len[:] = u, length
+        self._e[:] = e - np.einsum("pqj,pj->pq", A, seg[:, 0])
         if a_norms is None:
             norm_a = np.linalg.norm(A, ord=2, axis=(1, 2))
         else:
@@ -240,45 +211,52 @@ class GPNN:
         bound = 3.0 + np.maximum(norm_a, 1.0)
         self._h_over_eps = 1.5 * self.step_scale / bound**2
         if not self.started:
-            # Cold start: obstacle point at the mean of the facet feet, link point mid-segment.
-            self.w[:, 3:] = seg.mean(axis=1)
-            self.w[:, :3] = self.w[:, 3:]
+            # Cold start: both points mid-segment, multipliers zero.
+            self.s[:] = 0.5 * length
+            self.x[:] = seg[:, 0] + 0.5 * length[:, None] * u
             self.nu[:] = 0.0
             self.started = True
-
-    @property
-    def normal(self) -> NDArray[np.float64] | None:
-        """The carried first plane normal per pair, (P, 3) (None before the first problem)."""
-        return self._normal
 
     def reset(self) -> None:
         """Forget the carried state (next :meth:`set_problem` cold-starts)."""
         self.started = False
-        self._normal = None
         self.network_time = 0.0
 
-    def _arrays(
-        self, idx: slice | NDArray[np.intp]
-    ) -> tuple[
-        NDArray[np.float64],
-        NDArray[np.float64],
-        NDArray[np.float64],
-        NDArray[np.float64],
-        NDArray[np.float64],
-    ]:
-        """``K, w_lo, w_hi, pi_lo, pi_hi`` of the pairs ``idx``."""
-        return (
-            self._K[idx],
-            self._w_lo[idx],
-            self._w_hi[idx],
-            self._pi_lo[idx],
-            self._pi_hi[idx],
-        )
+    def _state(self, idx: slice | NDArray[np.intp]) -> NDArray[np.float64]:
+        """``w = (z, s)`` of the pairs ``idx`` in their shifted frames."""
+        return np.concatenate([self.x[idx] - self._a[idx], self.s[idx, None]], axis=1)
+
+    def _store(self, idx: slice | NDArray[np.intp], w: NDArray[np.float64], nu) -> None:
+        self.x[idx] = w[:, :3] + self._a[idx]
+        self.s[idx] = w[:, 3]
+        self.nu[idx] = nu
+
+    def _problem(self, idx: slice | NDArray[np.intp]) -> tuple[NDArray[np.float64], ...]:
+        """``A, e - A a, u, length`` of the pairs ``idx``."""
+        return self._A[idx], self._e[idx], self._u[idx], self._len[idx]
 
     def residual(self) -> NDArray[np.float64]:
         """KKT residual of (1) per pair: inf-norm of ``P_{W x Pi}((N - M) u) - N u``, shape (P,)."""
-        r_w, r_nu = _residual_parts(self.w, self.nu, *self._arrays(slice(None)))
+        r_w, r_nu = _residual_parts(self._state(slice(None)), self.nu, *self._problem(slice(None)))
         return np.maximum(np.abs(r_w).max(axis=1), np.abs(r_nu).max(axis=1))
+
+    def bound(self) -> NDArray[np.float64]:
+        """The certified lower bound on each pair's distance, (P,) [m]: the larger of the
+        dual bound (module docstring) and, with vertices, the primal one (the obstacle's
+        support along the network's direction ``C - O``)."""
+        lower = _bound(self.nu, *self._problem(slice(None)))
+        if self._vertices is None:
+            return lower
+        C = self._a + self.s[:, None] * self._u
+        g = C - self.x
+        gn = np.linalg.norm(g, axis=1)
+        support = np.max(np.einsum("pj,pkj->pk", g, self._vertices), axis=1)
+        near = np.einsum("pj,pj->p", g, self._a) + np.minimum(
+            0.0, self._len * np.einsum("pj,pj->p", g, self._u)
+        )
+        with np.errstate(divide="ignore", invalid="ignore"):
+            primal = np.where(gn > 0, np.maximum((near - support) / gn, 0.0), 0.0)
+        return np.maximum(lower, primal)
 
     def _require_problem(self) -> None:
         if not self.started:
@@ -296,13 +274,11 @@ class GPNN:
             if n_steps == 0:
                 continue
             idx = np.flatnonzero(counts == n_steps)
-            whole = len(idx) == self.P
-            sel = slice(None) if whole else idx
-            w, nu = (self.w, self.nu) if whole else (self.w[idx], self.nu[idx])
+            w, nu = self._state(idx), self.nu[idx].copy()
             c = np.full(len(idx), duration / n_steps / self.eps)
-            _euler(w, nu, *self._arrays(sel), c, int(n_steps))
-            if not whole:
-                self.w[idx], self.nu[idx] = w, nu
+            A, e, u, length = self._problem(idx)
+            _euler(w, nu, A, e, u, length, c, int(n_steps))
+            self._store(idx, w, nu)
         self.network_time += duration
         return self.output()
 
@@ -314,7 +290,8 @@ class GPNN:
 
         Returns:
             (CriticalPoints, steps): ``steps`` is the largest number of Euler steps any pair took.
-            Pairs that did not reach ``tol`` within ``max_steps`` keep their residual in the output.
+            Pairs that did not reach ``tol`` within ``max_steps`` keep their residual (and their
+            certified bound) in the output.
         """
         self._require_problem()
         steps = 0
@@ -322,49 +299,63 @@ class GPNN:
             todo = np.flatnonzero(self.residual() > tol)
             if todo.size == 0:
                 break
-            w, nu = self.w[todo], self.nu[todo]
-            _euler(w, nu, *self._arrays(todo), self._h_over_eps[todo], chunk)
-            self.w[todo], self.nu[todo] = w, nu
+            w, nu = self._state(todo), self.nu[todo].copy()
+            A, e, u, length = self._problem(todo)
+            _euler(w, nu, A, e, u, length, self._h_over_eps[todo], chunk)
+            self._store(todo, w, nu)
             steps += chunk
         return self.output(), steps
 
     def output(self) -> CriticalPoints:
-        """The network's current O, C, |OC| and residual."""
-        x, xt = self.w[:, :3].copy(), self.w[:, 3:].copy()
-        return CriticalPoints(x, xt, np.linalg.norm(xt - x, axis=1), self.residual())
+        """The network's current O, C, distance (certified), residual and bound."""
+        x = self.x.copy()
+        xt = self._a + self.s[:, None] * self._u
+        bound = self.bound()
+        dist = np.minimum(np.linalg.norm(xt - x, axis=1), bound)
+        return CriticalPoints(x, xt, dist, self.residual(), bound)
 
 
-def _residual_parts(w, nu, K, w_lo, w_hi, pi_lo, pi_hi):
-    """``P_{W x Pi}((N - M) u) - N u``, split into its w and nu parts."""
-    x, xt = w[:, :3], w[:, 3:]
-    Kw = np.einsum("pkj,pj->pk", K, w)
-    qw = np.concatenate([x - xt, xt - x], axis=1)
-    a = w - qw + np.einsum("pkj,pk->pj", K, nu)
-    r_w = np.clip(a, w_lo, w_hi) - w
-    r_nu = np.clip(Kw - nu, pi_lo, pi_hi) - Kw
-    return r_w, r_nu
+def _residual_parts(w, nu, A, e, u, length):
+    """``P_{W x Pi}((N - M) u) - N u``, split into its w and nu parts (shifted frame)."""
+    z, s = w[:, :3], w[:, 3]
+    Az = np.einsum("pqj,pj->pq", A, z)
+    r_z = s[:, None] * u + np.einsum("pqj,pq->pj", A, nu) - z
+    r_s = np.clip(np.einsum("pj,pj->p", u, z), 0.0, length) - s
+    r_nu = np.minimum(Az - nu, e) - Az
+    return np.concatenate([r_z, r_s[:, None]], axis=1), r_nu
 
 
-def _euler(w, nu, K, w_lo, w_hi, pi_lo, pi_hi, h_over_eps, n_steps):
+def _bound(nu, A, e, u, length):
+    """The dual (separating-plane) lower bound on the distance, per pair."""
+    lam = np.maximum(-nu, 0.0)
+    g = np.einsum("pqj,pq->pj", A, lam)
+    gn = np.linalg.norm(g, axis=1)
+    gu = length * np.einsum("pj,pj->p", g, u)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lb = (np.minimum(0.0, gu) - np.einsum("pq,pq->p", lam, e)) / gn
+    return np.where(gn > 0, np.maximum(lb, 0.0), 0.0)
+
+
+def _euler(w, nu, A, e, u, length, h_over_eps, n_steps):
     """``n_steps`` explicit Euler steps of (10), in place on ``w`` and ``nu`` (C or numpy)."""
     lib = kernels()
     if lib is None:
-        _euler_numpy(w, nu, K, w_lo, w_hi, pi_lo, pi_hi, h_over_eps, n_steps)
+        _euler_numpy(w, nu, A, e, u, length, h_over_eps, n_steps)
         return
-    args = [np.ascontiguousarray(a, dtype=float) for a in (K, w_lo, w_hi, pi_lo, pi_hi)]
     c = np.ascontiguousarray(h_over_eps, dtype=float)
-    P, k = nu.shape
-    lib.gpnn_euler(w, nu, *args, c, P, k, int(n_steps))
+    lib.gpnn_euler(w, nu, A, e, u, length, c, int(n_steps))
 
 
-def _euler_numpy(w, nu, K, w_lo, w_hi, pi_lo, pi_hi, h_over_eps, n_steps):
+def _euler_numpy(w, nu, A, e, u, length, h_over_eps, n_steps):
     """The numpy reference of :func:`_euler`."""
     c = h_over_eps[:, None]
     for _ in range(n_steps):
-        r_w, r_nu = _residual_parts(w, nu, K, w_lo, w_hi, pi_lo, pi_hi)
-        # (M + N)^T = [[Q + I, K^T], [-K, I]]
-        d = r_w[:, :3] - r_w[:, 3:]
-        du_w = np.concatenate([d, -d], axis=1) + r_w + np.einsum("pkj,pk->pj", K, r_nu)
-        du_nu = r_nu - np.einsum("pkj,pj->pk", K, r_w)
-        w += c * du_w
+        r_w, r_nu = _residual_parts(w, nu, A, e, u, length)
+        # (M + N)^T = [[Q + I, K^T], [-K, I]], Q = [[I, -u], [-u^T, 1]]
+        ur = np.einsum("pj,pj->p", u, r_w[:, :3])
+        du_z = 2.0 * r_w[:, :3] - u * r_w[:, 3:] + np.einsum("pqj,pq->pj", A, r_nu)
+        du_s = 2.0 * r_w[:, 3] - ur
+        du_nu = r_nu - np.einsum("pqj,pj->pq", A, r_w[:, :3])
+        w[:, :3] += c * du_z
+        w[:, 3] += c[:, 0] * du_s
         nu += c * du_nu

@@ -49,7 +49,8 @@ __all__ = [
 #: Per-tick arrays of every run's log (the compiled loop's ``log_*`` fields, one each).
 LOG_KEYS = (
     "t", "q", "qdot_cmd", "qdot", "r_des", "r", "rdot_des", "rdot", "orientation_error",
-    "obstacle_pos", "gpnn_distance", "gpnn_residual", "segment_distance", "clearance",
+    "obstacle_pos", "gpnn_distance", "gpnn_residual", "gpnn_bound", "segment_distance",
+    "clearance",
     "contacts", "contact_geom", "contact_steps", "objective", "idnn_residual", "status",
     "blocked", "active_rows", "tick_s", "physics_s", "truth_s",
 )  # fmt: skip
@@ -114,6 +115,7 @@ def new_log(n_ticks: int, n: int, p: int, n_obst: int, m_task: int, full: bool):
         "obstacle_pos": np.zeros((n_ticks, n_obst, 3)),
         "gpnn_distance": np.full((n_ticks, p, n_obst), np.nan),
         "gpnn_residual": np.full((n_ticks, p, n_obst), np.nan),
+        "gpnn_bound": np.full((n_ticks, p, n_obst), np.nan),
         "segment_distance": np.zeros((n_ticks, p, n_obst)),
         "clearance": np.zeros((n_ticks, p, n_obst)),
         "contacts": np.zeros(n_ticks, dtype=np.int64),

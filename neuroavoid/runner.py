@@ -457,6 +457,10 @@ def _per_link_min(values: NDArray[np.float64], links) -> dict[str, float | None]
     return {name: float(values[:, i].min()) for i, name in enumerate(links)}
 
 
+def _nanmax(x) -> float:
+    return float(np.nanmax(x)) if np.isfinite(x).any() else 0.0
+
+
 def run_metrics(scenario, log, links, approximation_error, wall, stage_s) -> dict[str, Any]:
     """The metrics of a run: a function of its log (and the scenario, the link names, the
     obstacles' approximation errors, the wall time and the per-stage seconds)."""
@@ -467,6 +471,8 @@ def run_metrics(scenario, log, links, approximation_error, wall, stage_s) -> dic
     vel_err = np.linalg.norm(log["rdot_des"] - log["rdot"], axis=1)
     steps = np.abs(np.diff(log["qdot_cmd"], axis=0)).max(axis=1) if done > 1 else np.zeros(1)
     gerr = np.abs(log["gpnn_distance"] - seg)
+    # The distance the controller acted on: the network's, capped by its certified bound.
+    certified = np.minimum(log["gpnn_distance"], log["gpnn_bound"]) - seg
     tick_us = log["tick_s"] * 1e6
     sim_time = done * scenario.controller.control_period
     loop = float(np.sum(log["tick_s"] + log["truth_s"] + log["physics_s"]))
@@ -483,6 +489,10 @@ def run_metrics(scenario, log, links, approximation_error, wall, stage_s) -> dic
         "max_orientation_error_rad": float(log["orientation_error"].max(initial=0.0)),
         "max_joint_velocity_step_radps": float(steps.max(initial=0.0)),
         "max_gpnn_distance_error_m": float(np.nanmax(gerr)) if np.isfinite(gerr).any() else 0.0,
+        # > 0 would be an obstacle seen farther than it is (never, up to rounding); < 0: how
+        # much closer the certified distance put it at worst (conservative).
+        "max_certified_distance_excess_m": _nanmax(certified),
+        "max_certified_distance_deficit_m": _nanmax(-certified),
         "infeasible_ticks": int(log["infeasible"].sum()),
         # The network alone did not reach tol within the tick; the re-check converged and its
         # solution was used (the IDNN's dual dynamics too slow for this problem at this eps).

@@ -24,7 +24,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import quadprog  # noqa: E402
 
-from neuroavoid.geometry import Polytope, pad_polytopes  # noqa: E402
+from neuroavoid.geometry import Polytope, pad_polytopes, pad_vertices  # noqa: E402
 from neuroavoid.gpnn import GPNN  # noqa: E402
 
 
@@ -46,15 +46,34 @@ def exact_distance(poly: Polytope, a, b) -> float:
     return float(np.linalg.norm(x - (a + t * d)))
 
 
-def settle(poly: Polytope, a, b, max_steps: int) -> tuple[float, float, bool]:
-    """(network time to settle [eps], |distance - exact| [m], settled)."""
+def settle(poly: Polytope, a, b, max_steps: int) -> tuple[float, float, float, bool]:
+    """(network time until the KKT residual is <= 1e-10 m [eps], network time until the
+    distance is within 1e-6 m of the exact one [eps], final |distance - exact| [m], settled)
+    from a cold start, in chunks of 50 Euler steps."""
     A, e = pad_polytopes([poly])
     net = GPNN(1, A.shape[1])
-    net.set_problem(A, e, np.array([[a, b]], dtype=float))
-    points, steps = net.converge(tol=1e-10, max_steps=max_steps)
-    eps_time = steps * float(net._h_over_eps[0])
-    error = abs(float(points.distance[0]) - exact_distance(poly, a, b))
-    return eps_time, error, bool(points.residual[0] <= 1e-10)
+    net.set_problem(A, e, np.array([[a, b]], dtype=float), vertices=pad_vertices([poly]))
+    exact = exact_distance(poly, a, b)
+    h = float(net._h_over_eps[0])
+    accurate_at = settled_at = None
+    steps = 0
+    while steps <= max_steps:
+        out = net.output()
+        if accurate_at is None and abs(out.distance[0] - exact) <= 1e-6:
+            accurate_at = steps * h
+        if out.residual[0] <= 1e-10:
+            settled_at = steps * h
+            break
+        net.converge(tol=1e-10, max_steps=50, chunk=50)
+        steps += 50
+    error = abs(float(net.output().distance[0]) - exact)
+    nan = float("nan")
+    return (
+        settled_at if settled_at is not None else steps * h,
+        accurate_at if accurate_at is not None else nan,
+        error,
+        settled_at is not None,
+    )
 
 
 def main() -> None:
@@ -63,17 +82,18 @@ def main() -> None:
     parser.add_argument("--max-steps", type=int, default=200_000)
     args = parser.parse_args()
     cube = Polytope.box([0.1, 0.1, 0.1])
-    tilts = [0.0, 1e-8, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1]
-    print(f"{'tilt [rad]':>10} {'settle [eps]':>13} {'error [m]':>10}  settled")
+    tilts = [0.0, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 3e-3, 1e-2, 1e-1]
+    head = f"{'settle [eps]':>13} {'1e-6 m [eps]':>13} {'error [m]':>10}  settled"
+    print(f"{'tilt [rad]':>10} {head}")
     tilt_rows = []
     for tilt in tilts:
         a = np.array([0.2, 0.0, -0.2])
         b = a + 0.4 * np.array([np.sin(tilt), 0.0, np.cos(tilt)])
         row = settle(cube, a, b, args.max_steps)
         tilt_rows.append(row)
-        print(f"{tilt:>10.0e} {row[0]:>13.1f} {row[1]:>10.1e}  {row[2]}")
-    qualities = [1e-1, 1e-2, 1e-3, 1e-4]
-    print(f"\n{'quality':>10} {'settle [eps]':>13} {'error [m]':>10}  settled")
+        print(f"{tilt:>10.0e} {row[0]:>13.1f} {row[1]:>13.1f} {row[2]:>10.1e}  {row[3]}")
+    qualities = [1e-1, 3e-2, 1e-2, 3e-3, 1e-3, 3e-4, 1e-4]
+    print(f"\n{'quality':>10} {head}")
     sliver_rows = []
     base = np.array([[0.0, 0.0, 0.0], [0.2, 0.0, 0.0], [0.1, 0.17, 0.0]])
     for quality in qualities:
@@ -84,24 +104,28 @@ def main() -> None:
         a, b = np.array([0.1, 0.06, h + 0.05]), np.array([0.13, 0.08, h + 0.35])
         row = settle(tetra, a, b, args.max_steps)
         sliver_rows.append(row)
-        print(f"{quality:>10.0e} {row[0]:>13.1f} {row[1]:>10.1e}  {row[2]}")
+        print(f"{quality:>10.0e} {row[0]:>13.1f} {row[1]:>13.1f} {row[2]:>10.1e}  {row[3]}")
     fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4))
     xs = [max(t, 1e-9) for t in tilts]
-    left.semilogy(xs, [r[0] for r in tilt_rows], "-", color="C0")
+    left.semilogy(xs, [r[0] for r in tilt_rows], "-", color="C0", label="KKT residual 1e-10 m")
+    left.semilogy(xs, [r[1] for r in tilt_rows], "--", color="C2", label="distance within 1e-6 m")
+    left.legend(loc="lower left")
     for x, r in zip(xs, tilt_rows, strict=True):
-        left.plot(x, r[0], "o", color="C0", fillstyle="full" if r[2] else "none")
+        left.plot(x, r[0], "o", color="C0", fillstyle="full" if r[3] else "none")
     left.set_xscale("log")
     left.set(xlabel="tilt from the z axis [rad] (0 drawn at 1e-9)", ylabel="settling time [eps]",
              title="0.4 m link beside a 0.2 m cube")  # fmt: skip
-    right.loglog(qualities, [r[0] for r in sliver_rows], "-", color="C1")
+    right.loglog(qualities, [r[0] for r in sliver_rows], "-", color="C1", label="KKT 1e-10 m")
+    right.loglog(qualities, [r[1] for r in sliver_rows], "--", color="C2", label="within 1e-6 m")
+    right.legend(loc="lower left")
     for x, r in zip(qualities, sliver_rows, strict=True):
-        right.plot(x, r[0], "o", color="C1", fillstyle="full" if r[2] else "none")
+        right.plot(x, r[0], "o", color="C1", fillstyle="full" if r[3] else "none")
     right.set(xlabel="tetrahedron quality 6V / l^3", ylabel="settling time [eps]",
               title="link above a flattened tetrahedron")  # fmt: skip
     right.invert_xaxis()
     for ax, rows in ((left, tilt_rows), (right, sliver_rows)):
         cap = args.max_steps
-        if not all(r[2] for r in rows):
+        if not all(r[3] for r in rows):
             ax.text(0.02, 0.95, f"open marks: not settled within {cap} steps",
                     transform=ax.transAxes, va="top")  # fmt: skip
     fig.tight_layout()

@@ -83,8 +83,10 @@ class _Callback:
             log["orientation_error"][k] = _angle(R_des.reshape(3, 3), R)
             log["obstacle_pos"][k] = self.frames[k * self.S]
             if self.ctrl.n_pairs:
-                log["gpnn_distance"][k] = info.points.distance.reshape(p, n_obst)
+                oc = info.points.critical_point - info.points.obstacle_point
+                log["gpnn_distance"][k] = np.linalg.norm(oc, axis=1).reshape(p, n_obst)
                 log["gpnn_residual"][k] = info.points.residual.reshape(p, n_obst)
+                log["gpnn_bound"][k] = info.points.bound.reshape(p, n_obst)
             for i, (probe, radius) in enumerate(sim.link_probes):
                 for o, og in enumerate(sim.obstacle_geoms):
                     dp = mujoco.mj_geomDistance(model, data, og, probe, 10.0, None)

@@ -21,7 +21,7 @@ from neuroavoid.arm import ArmAdapter
 from neuroavoid.config import ControllerConfig
 from neuroavoid.constraints import EscapeRows, escape_rows, hard_threshold_rows
 from neuroavoid.errors import NeuroavoidError, ParameterError
-from neuroavoid.geometry import Polytope, pad_polytopes
+from neuroavoid.geometry import Polytope, pad_polytopes, pad_vertices
 from neuroavoid.gpnn import GPNN, CriticalPoints
 from neuroavoid.velocity import JointVelocitySolver
 
@@ -138,7 +138,8 @@ class AvoidanceController:
         world = [p.transformed(R, pos) for p, (R, pos) in pairs]
         A, e = pad_polytopes([world[j] for j in self.pair_obstacle], self.n_facets)
         first = not self.gpnn.started
-        self.gpnn.set_problem(A, e, segments[self.pair_link], self.a_norms)
+        V = pad_vertices([world[j] for j in self.pair_obstacle])
+        self.gpnn.set_problem(A, e, segments[self.pair_link], self.a_norms, V)
         if first:
             # The network starts at its equilibrium for the initial scene.
             self.gpnn.converge(tol=1e-10, max_steps=200_000)
@@ -224,7 +225,9 @@ class AvoidanceController:
         O, C = points.obstacle_point[near], points.critical_point[near]
         if cfg.method == "hard-threshold":
             threshold = cfg.hard_threshold + radius[near]
-            rows = hard_threshold_rows(O, C, Jc, threshold, cfg.hard_escape_speed, cfg.normalise)
+            rows = hard_threshold_rows(
+                O, C, Jc, threshold, cfg.hard_escape_speed, cfg.normalise, points.distance[near]
+            )
         else:
             if cfg.reading == "measured":
                 ref = self.arm.qdot(data)
@@ -247,6 +250,7 @@ class AvoidanceController:
                 v_obst,
                 True,
                 radius[near],
+                points.distance[near],
             )
         return EscapeRows(rows.L, rows.b, near[rows.pairs], near[rows.contact])
 

@@ -61,7 +61,9 @@ def test_full_log_rebuilds_problem_8(tmp_path):
             mujoco.mj_jac(model, data, jac, None, C, int(np.asarray(body).item()))
             n = (C - O) / np.linalg.norm(C - O)
             np.testing.assert_allclose(L[i], -n @ jac[:, :7], atol=1e-9)
-            d = np.linalg.norm(C - O)
+            d = log["gpnn_distance"][k].ravel()[pair]
+            assert d == pytest.approx(np.linalg.norm(C - O), abs=1e-12)
+            d = min(d, log["gpnn_bound"][k].ravel()[pair])  # the certified distance
             s = np.sin(np.pi / 2 * np.clip((d - cfg.d1) / (cfg.d2 - cfg.d1), 0, 1)) ** 2
             v_obst = n @ log["point_vel"][k, pair]
             nominal = np.linalg.pinv(log["J"][k]) @ rdot

@@ -7,8 +7,8 @@ import pytest
 from oracles import mujoco_segment_distances
 
 from neuroavoid import GeometryError, ParameterError
-from neuroavoid.geometry import Polytope, pad_polytopes
-from neuroavoid.gpnn import GPNN, build_problem, segment_planes
+from neuroavoid.geometry import Polytope, pad_polytopes, pad_vertices
+from neuroavoid.gpnn import GPNN, build_problem, segment_frame
 
 
 def _random_rotation(rng):
@@ -134,33 +134,82 @@ def test_converged_gpnn_matches_mj_geom_distance():
         )
 
 
-def test_segment_planes_not_degenerate_for_vertical_and_axis_links():
-    """G has orthonormal rows perpendicular to the link for vertical and axis-aligned segments."""
+def test_segment_frame_for_vertical_and_axis_links():
+    """Unit directions and lengths, exactly, for vertical, axis-aligned and oblique links."""
     p1 = np.zeros((4, 3))
-    p2 = np.array([[0, 0, 1.0], [1.0, 0, 0], [0, 1.0, 0], [1.0, 1.0, 1.0]])
-    G, d = segment_planes(p1, p2)
-    for k in range(4):
-        np.testing.assert_allclose(G[k] @ G[k].T, np.eye(2), atol=1e-12)
-        np.testing.assert_allclose(G[k] @ p2[k], d[k], atol=1e-12)
-    # The paper's G would be rank-deficient for the vertical link: ours has rank 2.
-    assert np.linalg.matrix_rank(G[0]) == 2
+    p2 = np.array([[0, 0, 1.0], [2.0, 0, 0], [0, 0.5, 0], [1.0, 1.0, 1.0]])
+    u, length = segment_frame(p1, p2)
+    np.testing.assert_allclose(length, [1.0, 2.0, 0.5, np.sqrt(3)], rtol=1e-15)
+    np.testing.assert_allclose(u * length[:, None], p2, atol=1e-15)
 
 
-def test_build_problem_is_problem_one():
-    """The compact form: Q, K = blockdiag(A, G), Pi and W as in the paper, for a vertical link."""
+@pytest.mark.parametrize("tilt", [0.0, 1e-8, 1e-5, 0.3])
+def test_build_problem_is_problem_one(tilt):
+    """Q's spectrum (0, 1, 1, 2) does not depend on the link's direction; K = [A, 0]; W holds
+    exactly the segment; and the QP's optimum (quadprog) is the closest pair."""
+    import quadprog
+
     box = Polytope.box([0.1, 0.1, 0.1])
-    p1, p2 = np.array([0.3, 0, -0.2]), np.array([0.3, 0, 0.2])
+    p1 = np.array([0.3, 0, -0.2])
+    p2 = p1 + 0.4 * np.array([np.sin(tilt), 0.0, np.cos(tilt)])
     prob = build_problem(box.A, box.e, p1, p2)
-    assert prob.Q.shape == (6, 6) and prob.K.shape == (box.n_facets + 2, 6)
-    np.testing.assert_array_equal(prob.K[: box.n_facets, :3], box.A)
-    np.testing.assert_array_equal(prob.pi_lo[box.n_facets :], prob.pi_hi[box.n_facets :])
-    # Every point of the segment satisfies the G rows and the box; points off it do not.
-    for t in np.linspace(0, 1, 5):
-        x = p1 + t * (p2 - p1)
-        assert np.allclose(prob.K[box.n_facets :, 3:] @ x, prob.pi_hi[box.n_facets :])
-        assert np.all(x >= prob.w_lo[3:] - 1e-15) and np.all(x <= prob.w_hi[3:] + 1e-15)
-    off = p1 + [0.01, 0, 0]
-    assert not np.allclose(prob.K[box.n_facets :, 3:] @ off, prob.pi_hi[box.n_facets :])
+    np.testing.assert_allclose(np.linalg.eigvalsh(prob.Q), [0, 1, 1, 2], atol=1e-14)
+    np.testing.assert_array_equal(prob.K[:, :3], box.A)
+    assert np.all(prob.K[:, 3] == 0)
+    assert prob.w_lo[3] == 0 and prob.w_hi[3] == pytest.approx(0.4)
+    G = prob.Q + 1e-12 * np.eye(4)
+    C = np.vstack([-prob.K, [[0, 0, 0, 1]], [[0, 0, 0, -1]]]).T
+    lower = np.concatenate([-prob.pi_hi, [0.0, -prob.w_hi[3]]])
+    w = quadprog.solve_qp(G, np.zeros(4), C, lower)[0]
+    Opt, Cpt = prob.a + w[:3], prob.a + w[3] * prob.u
+    # Independently: the distance from a + s u to the box is convex in s; minimise it.
+    from scipy.optimize import minimize_scalar
+
+    def to_box(t):
+        y = p1 + t * (p2 - p1)
+        return np.linalg.norm(y - np.clip(y, -0.1, 0.1))
+
+    best = minimize_scalar(to_box, bounds=(0, 1), method="bounded", options={"xatol": 1e-12})
+    assert np.linalg.norm(Opt - Cpt) == pytest.approx(best.fun, abs=1e-9)
+    assert np.all(box.A @ Opt <= box.e + 1e-9)
+
+
+def test_bound_is_a_lower_bound_in_any_state_and_tight_at_equilibrium():
+    """The certified bound never exceeds the exact distance, for random network states (not
+    just converged ones), and equals |OC| once the network has settled."""
+    import quadprog
+
+    rng = np.random.default_rng(11)
+    verts, segs, kinds = _instances(200, seed=3)
+    polys = [Polytope.from_vertices(v) for v in verts]
+    exact = []
+    for poly, (a, b) in zip(polys, segs, strict=True):
+        prob = build_problem(poly.A, poly.e, a, b)
+        C = np.vstack([-prob.K, [[0, 0, 0, 1]], [[0, 0, 0, -1]]]).T
+        lower = np.concatenate([-prob.pi_hi, [0.0, -prob.w_hi[3]]])
+        w = quadprog.solve_qp(prob.Q + 1e-12 * np.eye(4), np.zeros(4), C, lower)[0]
+        exact.append(np.linalg.norm(prob.a + w[:3] - prob.a - w[3] * prob.u))
+    exact = np.array(exact)
+    A, e = pad_polytopes(polys)
+    V = pad_vertices(polys)
+    net = GPNN(len(polys), A.shape[1])
+    net.set_problem(A, e, segs, vertices=V)
+    worst = -np.inf
+    for _ in range(20):  # random states: multipliers and points anywhere
+        net.nu[:] = rng.normal(size=net.nu.shape) * rng.uniform(0, 1, (len(polys), 1))
+        net.x[:] = rng.normal(size=(len(polys), 3)) * 0.3
+        net.s[:] = rng.uniform(-0.1, 0.6, len(polys))
+        out = net.output()
+        worst = max(worst, float(np.max(out.bound - exact)))
+        assert np.all(out.distance <= out.bound + 1e-15)
+    assert worst <= 1e-9, worst  # quadprog's own accuracy here (its ridge on s): ~1e-10
+    net.reset()
+    net.set_problem(A, e, segs, vertices=V)
+    out, _ = net.converge(tol=1e-11, max_steps=400_000)
+    settled = out.residual <= 1e-11
+    assert settled.sum() > 150
+    np.testing.assert_allclose(out.bound[settled], exact[settled], atol=1e-8)
+    assert np.all(out.bound <= exact + 1e-9)
 
 
 def test_warm_state_is_carried_between_ticks():
@@ -181,9 +230,9 @@ def test_warm_state_is_carried_between_ticks():
 def test_bad_input_is_rejected():
     """Zero-length links, NaNs, bad eps and wrong shapes raise errors that name the problem."""
     with pytest.raises(GeometryError, match="zero length"):
-        segment_planes([0, 0, 0], [0, 0, 0])
+        segment_frame([0, 0, 0], [0, 0, 0])
     with pytest.raises(GeometryError, match="NaN"):
-        segment_planes([0, 0, np.nan], [0, 0, 1])
+        segment_frame([0, 0, np.nan], [0, 0, 1])
     with pytest.raises(ParameterError, match="eps"):
         GPNN(1, 6, eps=0.0)
     net = GPNN(2, 6)
@@ -191,3 +240,33 @@ def test_bad_input_is_rejected():
         net.set_problem(np.zeros((1, 6, 3)), np.ones((1, 6)), np.zeros((1, 2, 3)))
     with pytest.raises(ParameterError, match="set_problem"):
         net.advance(1e-3)
+
+
+def test_hard_pairs_never_report_more_than_the_true_distance():
+    """1200 hard pairs (tests/hard_pairs.py: flat slivers to quality 1e-4, needles, wedges,
+    links within 1e-6 rad of an axis, ends on vertices and edges) with exact distances, after
+    1e4 eps of network time from a cold start.
+
+    Every pair's reported distance (and its certified bound) is at most the exact distance
+    (measured: 1.4e-13 m over at worst).  Most pairs are also exact: measured 1086 of 1200
+    within 1e-6 m; the rest are flat slivers (48), wedges (31), needles (16) and
+    vertex/edge contacts whose multipliers grow large, reported below the truth (conservative).
+    """
+    from hard_pairs import hard_pairs
+
+    pairs = hard_pairs(1200)
+    polys = [Polytope(A=p.A, e=p.e, vertices=p.vertices) for p in pairs]
+    A, e = pad_polytopes(polys)
+    segs = np.array([[p.a, p.b] for p in pairs])
+    truth = np.array([p.distance for p in pairs])
+    net = GPNN(len(pairs), A.shape[1])
+    net.set_problem(A, e, segs, vertices=pad_vertices(polys))
+    steps = int(np.ceil(1e4 / net._h_over_eps.min()))  # >= 1e4 eps for every pair
+    out, _ = net.converge(tol=1e-10, max_steps=steps, chunk=2000)
+    over = out.distance - truth
+    assert over.max() <= 1e-9, (over.max(), pairs[int(np.argmax(over))].kind)
+    assert np.all(out.bound <= truth + 1e-9)
+    exact = np.abs(over) <= 1e-6
+    assert exact.sum() >= 1050, exact.sum()
+    kinds = np.array([p.kind for p in pairs])
+    assert np.all(exact[kinds == "plain"] | (np.abs(over[kinds == "plain"]) <= 1e-5))

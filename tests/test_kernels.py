@@ -22,63 +22,61 @@ READ = {"self": CONSTANTS["READ_SELF"], "measured": CONSTANTS["READ_MEASURED"],
         "nominal": CONSTANTS["READ_NOMINAL"]}  # fmt: skip
 
 
-def test_gpnn_steps_and_residual_match_numpy():
+def _random_gpnn(rng, P, q):
+    A = rng.normal(size=(P, q, 3))
+    A /= np.linalg.norm(A, axis=2, keepdims=True)
+    u = rng.normal(size=(P, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    return A, rng.normal(size=(P, q)), u, rng.uniform(0.05, 0.5, P)
+
+
+def test_gpnn_steps_residual_and_bound_match_numpy():
     rng = np.random.default_rng(0)
-    P, k = 5, 6
-    w, nu = rng.normal(size=(P, 6)), rng.normal(size=(P, k))
-    K = rng.normal(size=(P, k, 6))
-    K[:, : k - 2, 3:] = 0.0  # problem (1)'s K = blockdiag(A, G): facet rows act on x,
-    K[:, k - 2 :, :3] = 0.0  # the segment's two plane rows on x~ (the kernel relies on it)
-    wl = -np.abs(rng.normal(size=(P, 6)))
-    pl = -np.abs(rng.normal(size=(P, k)))
+    P, q = 5, 6
+    A, e, u, length = _random_gpnn(rng, P, q)
+    w, nu = rng.normal(size=(P, 4)), rng.normal(size=(P, q))
     c = np.full(P, 0.01)
     w1, n1, w2, n2 = w.copy(), nu.copy(), w.copy(), nu.copy()
-    res = kernels.gpnn_steps(w1, n1, K, wl, -wl, pl, -pl, c, k - 2, 30)
-    gpnn._euler_numpy(w2, n2, K, wl, -wl, pl, -pl, c, 30)
+    res, bound = kernels.gpnn_steps(w1, n1, A, e, u, length, c, q, 30)
+    gpnn._euler_numpy(w2, n2, A, e, u, length, c, 30)
     np.testing.assert_allclose(w1, w2, rtol=RTOL, atol=ATOL)
     np.testing.assert_allclose(n1, n2, rtol=RTOL, atol=ATOL)
-    r_w, r_nu = gpnn._residual_parts(w2, n2, K, wl, -wl, pl, -pl)
+    r_w, r_nu = gpnn._residual_parts(w2, n2, A, e, u, length)
     ref = np.maximum(np.abs(r_w).max(axis=1), np.abs(r_nu).max(axis=1))
     np.testing.assert_allclose(res, ref, rtol=RTOL, atol=ATOL)
+    np.testing.assert_allclose(bound, gpnn._bound(n2, A, e, u, length), rtol=RTOL, atol=ATOL)
+    assert np.any(bound > 0)  # the comparison covers non-trivial bounds
 
 
 def test_gpnn_padding_rows_are_inert():
-    """Facet rows beyond an obstacle's own (K 0, bound 1) are skipped: same steps as without."""
+    """Facet rows beyond an obstacle's own (A = 0, e = 1) change nothing: same steps as without."""
     rng = np.random.default_rng(7)
-    A = rng.normal(size=(4, 3))
-    A /= np.linalg.norm(A, axis=1, keepdims=True)
-    prob = gpnn.build_problem(A, np.ones(4), [0.0, 0.0, 0.0], [0.1, 0.2, 0.3])
-    K = np.zeros((1, 8, 6))
-    K[0, :4], K[0, 6:] = prob.K[:4], prob.K[4:]
-    pl, ph = np.full((1, 8), -np.inf), np.ones((1, 8))
-    pl[0, :4], ph[0, :4] = prob.pi_lo[:4], prob.pi_hi[:4]
-    pl[0, 6:], ph[0, 6:] = prob.pi_lo[4:], prob.pi_hi[4:]
-    w0 = rng.normal(size=(1, 6))
-    args = (prob.w_lo[None], prob.w_hi[None])
+    A, e, u, length = _random_gpnn(rng, 1, 4)
+    A8, e8 = np.zeros((1, 8, 3)), np.ones((1, 8))
+    A8[:, :4], e8[:, :4] = A, e
+    w0 = rng.normal(size=(1, 4))
     wa, na = w0.copy(), np.zeros((1, 8))
-    kernels.gpnn_steps(wa, na, K, *args, pl, ph, np.full(1, 0.05), 4, 200)
-    wb, nb = w0.copy(), np.zeros((1, 6))
-    kernels.gpnn_steps(wb, nb, prob.K[None], *args, prob.pi_lo[None], prob.pi_hi[None],
-                       np.full(1, 0.05), 4, 200)  # fmt: skip
+    ra, ba = kernels.gpnn_steps(wa, na, A8, e8, u, length, np.full(1, 0.05), 8, 200)
+    wb, nb = w0.copy(), np.zeros((1, 4))
+    rb, bb = kernels.gpnn_steps(wb, nb, A, e, u, length, np.full(1, 0.05), 4, 200)
     np.testing.assert_allclose(wa, wb, rtol=RTOL, atol=ATOL)
+    np.testing.assert_allclose([ra, ba], [rb, bb], rtol=RTOL, atol=ATOL)
+    assert np.all(na[:, 4:] == 0.0)
 
 
-@pytest.mark.parametrize("carried", [False, True])
-def test_segment_planes_match_numpy(carried):
+def test_segment_frame_matches_numpy():
     rng = np.random.default_rng(1)
     for trial in range(200):
         p1, p2 = rng.normal(size=3), rng.normal(size=3)
         if trial % 10 == 0:  # exactly and nearly axis-aligned links
             p2 = p1 + np.array([0.0, 0.0, 0.4]) + (trial % 20) * 1e-7
-        normal = rng.normal(size=3) if carried else None
-        code, n1, n2, d = kernels.segment_planes(p1, p2, normal)
-        G, dref = gpnn.segment_planes(p1, p2, None if normal is None else normal[None])
+        code, u, length = kernels.segment_frame(p1, p2)
+        uref, lref = gpnn.segment_frame(p1, p2)
         assert code == 0
-        np.testing.assert_allclose(n1, G[0, 0], rtol=RTOL, atol=ATOL)
-        np.testing.assert_allclose(n2, G[0, 1], rtol=RTOL, atol=ATOL)
-        np.testing.assert_allclose(d, dref[0], rtol=RTOL, atol=ATOL)
-    assert kernels.segment_planes(p1, p1)[0] == CONSTANTS["ERR_SEGMENT"]
-    assert kernels.segment_planes(p1, p1 + np.nan)[0] == CONSTANTS["ERR_NONFINITE"]
+        np.testing.assert_allclose(u, uref[0], rtol=RTOL, atol=ATOL)
+        assert length == pytest.approx(lref[0], rel=RTOL)
+    assert kernels.segment_frame(p1, p1)[0] == CONSTANTS["ERR_SEGMENT"]
+    assert kernels.segment_frame(p1, p1 + np.nan)[0] == CONSTANTS["ERR_NONFINITE"]
 
 
 def test_smoothing_matches_numpy():
@@ -100,11 +98,14 @@ def test_escape_rows_match_numpy(reading, normalise, moving):
         ref = rng.normal(size=n)
         vo = rng.normal(size=3) * 0.2 if moving else None
         radius = rng.uniform(0.0, 0.03)
+        # The certified distance the thresholds use: |OC| or a smaller bound.
+        dist = np.linalg.norm(C - O) * rng.choice([1.0, rng.uniform(0.3, 1.0)])
         row, b = kernels.escape_row(O, C, Jc, CONSTANTS["METHOD_SMOOTH"], READ[reading],
-                                    normalise, 0.03, 0.08, 0.1, 0.0, radius, ref, vo)  # fmt: skip
+                                    normalise, 0.03, 0.08, 0.1, 0.0, radius, ref, vo,
+                                    dist)  # fmt: skip
         out = constraints.escape_rows(
             O[None], C[None], Jc[None], 0.03, 0.08, reading, ref, normalise,
-            None if vo is None else vo[None], True, [radius],
+            None if vo is None else vo[None], True, [radius], [dist],
         )  # fmt: skip
         if len(out.b) == 0:
             assert row is None
@@ -122,9 +123,10 @@ def test_hard_threshold_rows_match_numpy():
         O = rng.normal(size=3) * 0.1
         C = O + rng.normal(size=3) * rng.uniform(0.01, 0.1)
         Jc = rng.normal(size=(3, 7))
+        dist = np.linalg.norm(C - O) * rng.choice([1.0, rng.uniform(0.3, 1.0)])
         row, b = kernels.escape_row(O, C, Jc, CONSTANTS["METHOD_HARD"], 0, True, 0.05, 0.1,
-                                    0.08, 0.02, 0.0)  # fmt: skip
-        out = constraints.hard_threshold_rows(O[None], C[None], Jc[None], 0.08, 0.02, True)
+                                    0.08, 0.02, 0.0, dist=dist)  # fmt: skip
+        out = constraints.hard_threshold_rows(O[None], C[None], Jc[None], 0.08, 0.02, True, [dist])
         assert (row is None) == (len(out.b) == 0)
         if row is not None:
             kept += 1

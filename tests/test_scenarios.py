@@ -37,6 +37,8 @@ def test_crossing_with_avoidance_is_safe_and_tracks(crossing_runs):
     assert m["contact_steps"] == 0
     assert m["max_position_error_m"] < 1e-3
     assert m["max_gpnn_distance_error_m"] < 1e-3
+    # The controller never saw the obstacle farther than it was (its certified distance).
+    assert m["max_certified_distance_excess_m"] <= 1e-9
     # The avoidance was really exercised: a link came inside the outer threshold d2.
     assert min(m["min_distance_m"].values()) < cfg.d2
 

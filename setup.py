@@ -32,6 +32,7 @@ setup(
         Extension(
             "neuroavoid._core",
             ["neuroavoid/_core.c"],
+            depends=["neuroavoid/_qp.h"],
             extra_compile_args=["-O3", "-fexceptions", "-fvisibility=hidden"],
             libraries=["m"],
         )

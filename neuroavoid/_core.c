@@ -336,22 +336,6 @@ static void min_norm(const double *J, const double *y, ptrdiff_t m, ptrdiff_t n,
     }
 }
 
-/* ||[L; J]||_2^2: the largest eigenvalue of L^T L + J^T J (n x n). */
-static double na_spectral_sq(const double *L, const double *J, ptrdiff_t p, ptrdiff_t m,
-                             ptrdiff_t n) {
-    double A[16 * 16], V[16 * 16], eig[16], top = 0.0;
-    for (ptrdiff_t a = 0; a < n; a++)
-        for (ptrdiff_t b = 0; b < n; b++) {
-            double s = 0.0;
-            for (ptrdiff_t i = 0; i < p; i++) s += L[i * n + a] * L[i * n + b];
-            for (ptrdiff_t i = 0; i < m; i++) s += J[i * n + a] * J[i * n + b];
-            A[a * n + b] = s;
-        }
-    na_jacobi(A, V, n, eig);
-    for (ptrdiff_t i = 0; i < n; i++) top = fmax(top, eig[i]);
-    return top;
-}
-
 /* J^+ y with numpy.linalg.pinv's cut-off (singular values below max(m, n) eps s_max are 0). */
 static void na_pinv_apply(const double *J, const double *y, ptrdiff_t m, ptrdiff_t n,
                           double *out) {
@@ -418,6 +402,8 @@ static void rotation_vector(const double *mat, double *out) {
     for (int i = 0; i < 3; i++) out[i] = q[i + 1] / s * angle;
 }
 
+#include "_qp.h" /* the exact dense QP (Goldfarb-Idnani): the check of every tick */
+
 /* ======================================================================================
  * IDNN (11) for one problem: rho (p), sigma (m); L (p x n), b (p), J (m x n), rdot (m),
  * box [lo, hi] (n); c = h / eps.
@@ -481,173 +467,73 @@ static double kkt_residual(const na_qp *q, const double *rho, const double *v) {
     return worst;
 }
 
-/* The network residual of (11): 2-norm (inf_norm = 0) or inf-norm. */
-static double na_net_residual(const na_qp *q, const double *rho, const double *sigma, double *v,
-                              int inf_norm) {
-    idnn_output(rho, sigma, q->L, q->J, q->lo, q->hi, q->p, q->m, q->n, v);
-    double acc = 0.0;
-    for (ptrdiff_t i = 0; i < q->p; i++) {
-        double lv = 0.0;
-        for (ptrdiff_t j = 0; j < q->n; j++) lv += q->L[i * q->n + j] * v[j];
-        double r = rho[i] - fmax(0.0, rho[i] + lv - q->b[i]);
-        acc = inf_norm ? fmax(acc, fabs(r)) : acc + r * r;
-    }
-    for (ptrdiff_t i = 0; i < q->m; i++) {
-        double jv = -q->rdot[i];
-        for (ptrdiff_t j = 0; j < q->n; j++) jv += q->J[i * q->n + j] * v[j];
-        acc = inf_norm ? fmax(acc, fabs(jv)) : acc + jv * jv;
-    }
-    return inf_norm ? acc : sqrt(acc);
+/* The exact solution of (8) that checks every tick, and what the check found. */
+typedef struct {
+    double *work;                            /* na_exact_work_size(n, m, p) doubles */
+    double *v_star, *y_eq, *y_in, *y_box;    /* (8)'s solution and multipliers: n, m, p, n */
+    double *farkas;                          /* m + p + 2n: the certificate when infeasible */
+    double error;  /* |v_network - v*|_inf [rad/s] (NAN: (8) has no solution) */
+    double margin; /* the certificate's margin (NAN unless certified infeasible) */
+    int iterations;
+} na_exact;
+
+NA_EXPORT long long na_exact_work_size(long long n, long long m, long long p) {
+    return (long long)na_qp_work_size(n, m, p) + 2 * p + 3 * n + 1;
 }
 
-/* Converge the network (linearly implicit steps on its current linear piece, explicit steps
- * past kinks).  Returns 1 converged, 0 not, -1 out of memory. */
-static int na_converge(const na_qp *q, double *rho, double *sigma, double tol, ptrdiff_t chunk,
-                       int iterations) {
-    ptrdiff_t p = q->p, m = q->m, n = q->n, s = p + m;
-    size_t need = (size_t)(3 * n + 2 * p + 4 * s + 2 * s * s + 4);
-    double *buf = (double *)calloc(need, sizeof(double));
-    if (!buf) return -1;
-    double *v = buf, *u = v + n, *fr = u + n, *act = fr + n, *dr = act + p, *f = dr + p;
-    double *old = f + s, *step = old + s, *ds = step + s, *jac = ds + s, *M = jac + s * s;
-    double spec = na_spectral_sq(q->L, q->J, p, m, n);
-    double h_spec = 1.0 / fmax(1.0, spec), h = 1e2;
-    double res = na_net_residual(q, rho, sigma, v, 0);
-    for (int it = 0; it < iterations; it++) {
-        if (!(res > tol)) break;
-        if (h < 1e-3) {
-            idnn_steps(rho, sigma, q->L, q->b, q->J, q->rdot, q->lo, q->hi, h_spec, p, m, n,
-                       chunk, v, dr, ds);
-            res = na_net_residual(q, rho, sigma, v, 0);
-            h = 1.0;
-        }
-        for (ptrdiff_t j = 0; j < n; j++) {
-            double x = 0.0;
-            for (ptrdiff_t i = 0; i < p; i++) x -= q->L[i * n + j] * rho[i];
-            for (ptrdiff_t i = 0; i < m; i++) x += q->J[i * n + j] * sigma[i];
-            u[j] = x;
-            v[j] = na_clip(x, q->lo[j], q->hi[j]);
-            fr[j] = (x > q->lo[j]) && (x < q->hi[j]);
-        }
-        for (ptrdiff_t i = 0; i < p; i++) {
-            double a = rho[i] - q->b[i];
-            for (ptrdiff_t j = 0; j < n; j++) a += q->L[i * n + j] * v[j];
-            act[i] = a > 0.0;
-            f[i] = -rho[i] + act[i] * a;
-        }
-        for (ptrdiff_t i = 0; i < m; i++) {
-            double jv = -q->rdot[i];
-            for (ptrdiff_t j = 0; j < n; j++) jv += q->J[i * n + j] * v[j];
-            f[p + i] = -jv;
-        }
-        for (ptrdiff_t a = 0; a < s; a++) {
-            const double *ra = a < p ? q->L + a * n : q->J + (a - p) * n;
-            for (ptrdiff_t b = 0; b < s; b++) {
-                const double *rb = b < p ? q->L + b * n : q->J + (b - p) * n;
-                double dot = 0.0;
-                for (ptrdiff_t j = 0; j < n; j++) dot += ra[j] * fr[j] * rb[j];
-                double val;
-                if (a < p && b < p)
-                    val = -(a == b) + act[a] * ((a == b) - dot);
-                else if (a < p)
-                    val = act[a] * dot;
-                else if (b < p)
-                    val = dot;
-                else
-                    val = -dot;
-                jac[a * s + b] = val;
-            }
-        }
-        for (ptrdiff_t a = 0; a < s; a++) {
-            for (ptrdiff_t b = 0; b < s; b++) M[a * s + b] = (a == b) - h * jac[a * s + b];
-            step[a] = h * f[a];
-        }
-        for (ptrdiff_t i = 0; i < p; i++) old[i] = rho[i];
-        for (ptrdiff_t i = 0; i < m; i++) old[p + i] = sigma[i];
-        if (!na_solve(M, step, s)) {
-            h *= 0.5;
-            continue;
-        }
-        for (ptrdiff_t i = 0; i < p; i++) rho[i] += step[i];
-        for (ptrdiff_t i = 0; i < m; i++) sigma[i] += step[p + i];
-        double fresh = na_net_residual(q, rho, sigma, v, 0);
-        if (fresh < res) {
-            res = fresh;
-            h *= 4.0;
-        } else {
-            for (ptrdiff_t i = 0; i < p; i++) rho[i] = old[i];
-            for (ptrdiff_t i = 0; i < m; i++) sigma[i] = old[p + i];
-            h *= 0.5;
-        }
-    }
-    int ok = na_net_residual(q, rho, sigma, v, 1) <= tol;
-    free(buf);
-    return ok;
-}
-
-/* The velocity of {L v <= b, lo <= v <= hi} closest to v_ref.  Returns 0, or -1 out of memory. */
-static int na_safe_fallback(const double *v_ref, const double *L, const double *b,
-                            const double *lo, const double *hi, ptrdiff_t p, ptrdiff_t n,
-                            double *v) {
-    double *buf = (double *)calloc((size_t)(2 * p + 2 * n + 1), sizeof(double));
-    if (!buf) return -1;
-    double *bs = buf, *rho = bs + p, *los = rho + p, *his = los + n;
-    for (ptrdiff_t i = 0; i < p; i++) {
-        double lv = 0.0;
-        for (ptrdiff_t j = 0; j < n; j++) lv += L[i * n + j] * v_ref[j];
-        bs[i] = b[i] - lv;
-    }
-    for (ptrdiff_t j = 0; j < n; j++) los[j] = lo[j] - v_ref[j], his[j] = hi[j] - v_ref[j];
-    na_qp q = {L, bs, NULL, NULL, los, his, p, 0, n};
-    int st = na_converge(&q, rho, NULL, 1e-10, 200, 200);
-    if (st >= 0) {
-        idnn_output(rho, NULL, L, NULL, los, his, p, 0, n, v);
-        for (ptrdiff_t j = 0; j < n; j++) v[j] = na_clip(v_ref[j] + v[j], lo[j], hi[j]);
-    }
-    free(buf);
-    return st < 0 ? -1 : 0;
-}
-
-/* The slow path of a tick whose residual is above tol: convergence re-check (lagging), else
- * the safe fallback (infeasible / unsafe).  Returns the status, or -1 out of memory. */
-static int na_recover(const na_qp *q, double *rho, double *sigma, double *v) {
+/* The check of a tick whose network output is v (n, in and out), state (rho, sigma):
+ * - (8) solved exactly, |v - v*|_inf <= tol: ok, the network's v stands;
+ * - solved, farther: lagging, v = v* and the network's state is moved to the exact
+ *   multipliers (its equilibrium, v* = P_box(-L^T rho + J^T sigma)): no progress is lost and
+ *   the next tick starts converged;
+ * - certified infeasible (a Farkas vector, margin > 0): the safe fallback, the velocity
+ *   closest to the clipped J^+ rdot that keeps every escape row and the box; sigma restarts
+ *   from zero (there is no equality multiplier to wind up towards).  If even the rows and the
+ *   box have no common point, rows that demand an escape are relaxed to "do not approach"
+ *   (b -> max(b, 0); v = 0 keeps those): unsafe.
+ * Bounded cost: a few active-set changes per row (no iteration to a tolerance).  Returns the
+ * status. */
+static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, double *v,
+                      na_exact *x) {
     ptrdiff_t p = q->p, m = q->m, n = q->n;
-    double *keep = (double *)malloc(sizeof(double) * (size_t)(p + m + 1));
-    if (!keep) return -1;
-    for (ptrdiff_t i = 0; i < p; i++) keep[i] = rho[i];
-    for (ptrdiff_t i = 0; i < m; i++) keep[p + i] = sigma[i];
-    int conv = na_converge(q, rho, sigma, 1e-10, 100, 40), status;
-    if (conv < 0)
-        status = -1;
-    else if (conv) {
-        idnn_output(rho, sigma, q->L, q->J, q->lo, q->hi, p, m, n, v);
-        status = NA_STATUS_LAGGING;
-    } else {
-        /* rho from before the re-check goes on; sigma restarts from zero so that it does not
-         * wind up while (8) has no solution.  Measured trade-off (kept sigma instead): on held
-         * degenerate feasible problems 13 of 500 no longer lock into "infeasible", but after
-         * a real infeasible stretch the wound-up dual keeps random safety cases in the
-         * fallback up to 2 s longer (tests/test_idnn_lockin.py, docs/reproduction.md). */
-        for (ptrdiff_t i = 0; i < p; i++) rho[i] = keep[i];
-        for (ptrdiff_t i = 0; i < m; i++) sigma[i] = 0.0;
-        double v_ref[NA_MAX_JOINTS];
-        na_pinv_apply(q->J, q->rdot, m, n, v_ref);
-        for (ptrdiff_t j = 0; j < n; j++) v_ref[j] = na_clip(v_ref[j], q->lo[j], q->hi[j]);
-        status = na_safe_fallback(v_ref, q->L, q->b, q->lo, q->hi, p, n, v) < 0
-                     ? -1
-                     : NA_STATUS_INFEASIBLE;
-        if (status == NA_STATUS_INFEASIBLE && p) {
-            double worst = -INFINITY;
-            for (ptrdiff_t i = 0; i < p; i++) {
-                double lv = -q->b[i];
-                for (ptrdiff_t j = 0; j < n; j++) lv += q->L[i * n + j] * v[j];
-                worst = fmax(worst, lv);
-            }
-            if (worst > 1e-6) status = NA_STATUS_UNSAFE;
-        }
+    double *qw = x->work, *scratch = qw + na_qp_work_size(n, m, p);
+    double *bs = scratch, *yfall = bs + p, *v_ref = yfall + p, *ybox = v_ref + n;
+    double *ffall = x->farkas + m + p + 2 * n, mfall;
+    int it2;
+    int st = na_qp_solve(n, m, p, q->J, q->rdot, q->L, q->b, q->lo, q->hi, NULL, x->v_star,
+                         x->y_eq, x->y_in, x->y_box, x->farkas, &x->margin, qw, &x->iterations);
+    if (st == NA_QP_SOLVED) {
+        double err = 0.0;
+        for (ptrdiff_t j = 0; j < n; j++) err = fmax(err, fabs(v[j] - x->v_star[j]));
+        x->error = err;
+        if (err <= tol) return NA_STATUS_OK;
+        memcpy(v, x->v_star, sizeof(double) * (size_t)n);
+        if (p) memcpy(rho, x->y_in, sizeof(double) * (size_t)p);
+        if (m) memcpy(sigma, x->y_eq, sizeof(double) * (size_t)m);
+        return NA_STATUS_LAGGING;
     }
-    free(keep);
-    return status;
+    x->error = NAN;
+    if (st != NA_QP_INFEASIBLE) x->margin = NAN; /* not certified (the solver's cap) */
+    for (ptrdiff_t i = 0; i < m; i++) sigma[i] = 0.0;
+    na_pinv_apply(q->J, q->rdot, m, n, v_ref);
+    for (ptrdiff_t j = 0; j < n; j++) v_ref[j] = na_clip(v_ref[j], q->lo[j], q->hi[j]);
+    int fb = na_qp_solve(n, 0, p, NULL, NULL, q->L, q->b, q->lo, q->hi, v_ref, v, NULL, yfall,
+                         ybox, ffall, &mfall, qw, &it2);
+    if (fb != NA_QP_SOLVED) {
+        for (ptrdiff_t i = 0; i < p; i++) bs[i] = fmax(q->b[i], 0.0);
+        fb = na_qp_solve(n, 0, p, NULL, NULL, q->L, bs, q->lo, q->hi, v_ref, v, NULL, yfall,
+                         ybox, ffall, &mfall, qw, &it2);
+        if (fb != NA_QP_SOLVED)
+            for (ptrdiff_t j = 0; j < n; j++) v[j] = na_clip(0.0, q->lo[j], q->hi[j]);
+    }
+    x->iterations += it2;
+    double worst = 0.0;
+    for (ptrdiff_t i = 0; i < p; i++) {
+        double lv = -q->b[i];
+        for (ptrdiff_t j = 0; j < n; j++) lv += q->L[i * n + j] * v[j];
+        worst = fmax(worst, lv);
+    }
+    return worst > 1e-6 ? NA_STATUS_UNSAFE : NA_STATUS_INFEASIBLE;
 }
 
 /* ======================================================================================
@@ -690,7 +576,9 @@ static int na_recover(const na_qp *q, double *rho, double *sigma, double *v) {
     /* work */                                                                                 \
     P(double, gseg) P(double, ge) P(double, rn)                                                \
     P(double, A_world) P(double, e_world) P(double, frame_rot) P(double, Jc) P(double, rho)    \
-    P(double, dr) P(double, ds) P(double, v)
+    P(double, dr) P(double, ds) P(double, v) P(double, qp_work) P(double, v_star)             \
+    P(double, y_eq) P(double, y_in) P(double, y_box) P(double, farkas) D(idnn_error)           \
+    D(infeasibility_margin) I(qp_iterations)
 
 #define NA_PTR(type, name) type *name;
 #define NA_INT(name) long long name;
@@ -881,10 +769,10 @@ static long long rows_tick(na_ctrl *c) {
 }
 
 /* One control period of the IDNN on problem q from its carried state (rho, sigma): Euler
- * steps, the KKT residual, and the slow path when it is above tol.  v (n) out; scratch dr (p),
- * ds (m).  Returns the status, or -1 out of memory. */
+ * steps, the KKT residual, and the exact check.  v (n) out; scratch dr (p), ds (m).  Returns
+ * the status. */
 static int qp_tick(const na_qp *q, double *rho, double *sigma, double dt, double eps, double tol,
-                   double *v, double *dr, double *ds, double *residual) {
+                   double *v, double *dr, double *ds, double *residual, na_exact *x) {
     ptrdiff_t p = q->p, m = q->m, n = q->n;
     double norm2 = 0.0;
     for (ptrdiff_t i = 0; i < p * n; i++) norm2 += q->L[i] * q->L[i];
@@ -896,8 +784,7 @@ static int qp_tick(const na_qp *q, double *rho, double *sigma, double dt, double
                dr, ds);
     idnn_output(rho, sigma, q->L, q->J, q->lo, q->hi, p, m, n, v);
     *residual = kkt_residual(q, rho, v);
-    if (*residual <= tol) return NA_STATUS_OK;
-    return na_recover(q, rho, sigma, v);
+    return idnn_check(q, rho, sigma, tol, v, x);
 }
 
 static int idnn_tick(na_ctrl *c) {
@@ -915,10 +802,12 @@ static int idnn_tick(na_ctrl *c) {
         c->rho[i] = c->rho_present[p] ? c->rho_pair[p] : 0.0;
     }
     na_qp qp = {c->L, c->b, c->J, c->rdot_cmd, c->lo, c->hi, rows, m, n};
-    int st = qp_tick(&qp, c->rho, c->sigma, c->dt, c->eps_idnn, c->idnn_tol, c->v, c->dr, c->ds,
-                     &c->idnn_residual);
-    if (st < 0) return NA_ERR_NOMEM;
-    c->status = st;
+    na_exact x = {c->qp_work, c->v_star, c->y_eq, c->y_in, c->y_box, c->farkas, 0.0, 0.0, 0};
+    c->status = qp_tick(&qp, c->rho, c->sigma, c->dt, c->eps_idnn, c->idnn_tol, c->v, c->dr,
+                        c->ds, &c->idnn_residual, &x);
+    c->idnn_error = x.error;
+    c->infeasibility_margin = x.margin;
+    c->qp_iterations = x.iterations;
     for (long long p = 0; p < c->n_pairs; p++) c->rho_present[p] = 0;
     for (long long i = 0; i < rows; i++) {
         c->rho_pair[c->row_pair[i]] = c->rho[i];
@@ -1014,7 +903,8 @@ typedef double (*na_geom_distance_fn)(const void *m, const void *d, int g1, int 
     P(double, log_gpnn_distance) P(double, log_gpnn_residual) P(double, log_gpnn_bound)       \
     P(double, log_segment_distance)                                                            \
     P(double, log_clearance) P(long long, log_contacts) P(long long, log_contact_geom)         \
-    P(long long, log_contact_steps) P(double, log_objective) P(double, log_idnn_residual) P(long long, log_status)             \
+    P(long long, log_contact_steps) P(double, log_objective) P(double, log_idnn_residual) P(double, log_idnn_error)            \
+    P(double, log_infeasibility_margin) P(long long, log_status)             \
     P(unsigned char, log_blocked) P(long long, log_active_rows) P(double, log_tick_s)          \
     P(double, log_physics_s) P(double, log_truth_s)                                            \
     P(double, log_J) P(double, log_rdot_cmd) P(double, log_L) P(double, log_b)                 \
@@ -1102,6 +992,8 @@ static void truth_and_log(na_run *r, const void *m, const void *d, long long k) 
         }
     r->log_objective[k] = 0.5 * objective;
     r->log_idnn_residual[k] = c->idnn_residual;
+    r->log_idnn_error[k] = c->idnn_error;
+    r->log_infeasibility_margin[k] = c->infeasibility_margin;
     r->log_status[k] = c->status;
     r->log_blocked[k] = (unsigned char)c->blocked;
     r->log_active_rows[k] = c->rows;
@@ -1256,12 +1148,20 @@ NA_EXPORT double na_k_kkt_residual(const double *L, const double *b, const doubl
     return kkt_residual(&q, rho, v);
 }
 
-NA_EXPORT long long na_k_recover(const double *L, const double *b, const double *J,
-                                 const double *rdot, const double *lo, const double *hi,
-                                 long long p, long long m, long long n, double *rho,
-                                 double *sigma, double *v) {
-    na_qp q = {L, b, J, rdot, lo, hi, p, m, n};
-    return na_recover(&q, rho, sigma, v);
+/* The exact QP (8) (J may be NULL with m = 0; v_ref NULL: 0) for the tests. */
+NA_EXPORT long long na_k_qp_solve(long long n, long long m, long long p, const double *J,
+                                  const double *r, const double *L, const double *b,
+                                  const double *lo, const double *hi, const double *v_ref,
+                                  double *v, double *y_eq, double *y_in, double *y_box,
+                                  double *farkas, double *margin, long long *iterations) {
+    double *work = (double *)malloc(sizeof(double) * (na_qp_work_size(n, m, p) + 1));
+    if (!work) return -1;
+    int it = 0;
+    int st = na_qp_solve(n, m, p, J, r, L, b, lo, hi, v_ref, v, y_eq, y_in, y_box, farkas,
+                         margin, work, &it);
+    *iterations = it;
+    free(work);
+    return st;
 }
 
 /* Batched Euler steps of the IDNN (B problems of the same shape), for the numpy-facing
@@ -1280,14 +1180,30 @@ NA_EXPORT long long na_k_idnn_euler(double *rho, double *sig, const double *L, c
     return 0;
 }
 
-/* One IDNN control period on a given problem (the tests hold problems for many ticks). */
+/* One IDNN control period on a given problem (the tests hold problems for many ticks).
+ * out: residual, |v - v*| error, margin, iterations (as doubles); farkas (m + p + 2n). */
 NA_EXPORT long long na_k_qp_tick(const double *L, const double *b, const double *J,
                                  const double *rdot, const double *lo, const double *hi,
                                  long long p, long long m, long long n, double *rho,
                                  double *sigma, double dt, double eps, double tol, double *v,
-                                 double *residual) {
+                                 double *out, double *farkas) {
     double dr[256], ds[8];
-    if (p > 256 || m > 6) return -2;
+    if (p > 256 || m > 6 || n > NA_MAX_JOINTS) return -2;
+    size_t work = (size_t)na_exact_work_size(n, m, p);
+    double *buf = (double *)malloc(sizeof(double) * (work + 2 * (size_t)(n + m + p) + 1));
+    double *fk = (double *)malloc(sizeof(double) * (size_t)(2 * (m + p + 2 * n) + 1));
+    if (!buf || !fk) {
+        free(buf);
+        free(fk);
+        return -1;
+    }
+    double *vs = buf + work, *ye = vs + n, *yi = ye + m, *yb = yi + p;
     na_qp q = {L, b, J, rdot, lo, hi, p, m, n};
-    return qp_tick(&q, rho, sigma, dt, eps, tol, v, dr, ds, residual);
+    na_exact x = {buf, vs, ye, yi, yb, fk, 0.0, 0.0, 0};
+    int st = qp_tick(&q, rho, sigma, dt, eps, tol, v, dr, ds, out, &x);
+    out[1] = x.error, out[2] = x.margin, out[3] = (double)x.iterations;
+    memcpy(farkas, fk, sizeof(double) * (size_t)(m + p + 2 * n));
+    free(buf);
+    free(fk);
+    return st;
 }

@@ -223,7 +223,10 @@ def _summary(metrics: dict, out: Path, video: bool = True) -> None:
         f" mm, under by {metrics['max_certified_distance_deficit_m'] * 1e3:.3f} mm at worst"
     )
     print(f"infeasible ticks    {metrics['infeasible_ticks']}")
-    print(f"lagging ticks       {metrics['lagging_ticks']}  (IDNN re-converged after the tick)")
+    print(
+        f"lagging ticks       {metrics['lagging_ticks']}  (network farther than idnn_tol "
+        f"from the exact QP: exact sent; worst {metrics['max_idnn_error_radps']:.1e} rad/s)"
+    )
     print(f"blocked ticks       {metrics['blocked_ticks']}  (arm not following the command)")
     if metrics.get("excluded_geoms"):
         print(

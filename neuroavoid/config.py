@@ -43,6 +43,10 @@ class ControllerConfig:
         orientation: track the end-effector orientation too (m = 6: the rotational Jacobian
             rows and the feedback ``omega_d + K e_o``, ``e_o`` the rotation vector from the
             actual to the desired orientation); default off (the paper: position, m = 3).
+        idnn_tol: the accepted error of a tick's command [rad/s]: every tick the network's
+            output is checked against the exact solution of (8) (a dense active-set solve);
+            within ``idnn_tol`` (inf-norm) the network's command stands (``ok``), farther the
+            exact one is sent (``lagging``) and the network restarts from its multipliers.
         blocked_tolerance, blocked_time: a joint is reported *blocked* when its measured
             velocity differs from the previous command by more than ``blocked_tolerance``
             [rad/s] + 20 % of the command for ``blocked_time`` [s] in a row: something (a
@@ -68,7 +72,7 @@ class ControllerConfig:
     hard_threshold: float = 0.10
     hard_escape_speed: float = 0.0
     distance: str = "segment"
-    idnn_tol: float = field(default=1e-4)
+    idnn_tol: float = field(default=1e-3)
     orientation: bool = False
     blocked_tolerance: float = 0.05
     blocked_time: float = 0.025
@@ -98,7 +102,9 @@ class ControllerConfig:
             if not value > 0:
                 raise ParameterError(f"{name} must be a positive number of seconds, got {value}")
         if not self.idnn_tol > 0:
-            raise ParameterError(f"idnn_tol must be > 0, got {self.idnn_tol}")
+            raise ParameterError(
+                f"idnn_tol must be > 0 [rad/s] (the accepted command error), got {self.idnn_tol}"
+            )
         if not 0 < self.joint_limit_margin <= 1:
             raise ParameterError(
                 f"joint_limit_margin must be in (0, 1], got {self.joint_limit_margin}"

@@ -59,14 +59,22 @@ class StepResult(NamedTuple):
 
     Attributes:
         qdot: the joint velocity command, (n,) [rad/s].
-        status: ``ok``, ``lagging`` (the network alone missed the tolerance; its converged
-            re-check was used), ``infeasible`` (the safe fallback: escape rows and box kept,
-            tracking given up) or ``unsafe`` (not even the escape rows could be kept).
-        residual: the IDNN's largest KKT residual of problem (8) after the tick.
-        distance: GPNN segment distance per (link, obstacle) pair, (pairs,) [m].
+        status: ``ok`` (the network's command, within ``config.idnn_tol`` of the exact
+            solution of (8)), ``lagging`` (farther: the exact solution was sent),
+            ``infeasible`` ((8) has no solution, certified by a Farkas vector: the safe
+            fallback, escape rows and box kept, tracking given up) or ``unsafe`` (not even
+            the escape rows could be kept).
+        residual: the IDNN's largest KKT residual of problem (8) after its Euler steps.
+        distance: the certified segment distance per (link, obstacle) pair the controller
+            acted on, ``min(|OC|, distance_bound)``, (pairs,) [m].
         obstacle_point, link_point: the critical points O and C per pair, (pairs, 3) [m].
         active_rows: escape rows in this tick's problem.
         blocked: a joint has not followed the command for ``config.blocked_time``.
+        distance_bound: the GPNN's certified lower bound on each pair's distance [m].
+        error: the network's distance from the exact command, inf-norm [rad/s] (NaN when
+            (8) has no solution).
+        infeasibility_margin: the Farkas certificate's margin when (8) is infeasible (NaN
+            otherwise); ``ctrl.array("farkas")`` holds the vector.
     """
 
     qdot: NDArray[np.float64]
@@ -77,6 +85,9 @@ class StepResult(NamedTuple):
     link_point: NDArray[np.float64]
     active_rows: int
     blocked: bool
+    distance_bound: NDArray[np.float64]
+    error: float
+    infeasibility_margin: float
 
 
 class NoRedundancyWarning(UserWarning):
@@ -362,7 +373,9 @@ class Controller:
             ("gseg", (P, 4)), ("ge", (P, q)), ("rn", (q,)), ("A_world", (n_obst, q, 3)),
             ("e_world", (n_obst, q)),
             ("frame_rot", (n_obst, 9)), ("Jc", (3, n)), ("rho", (P,)), ("dr", (P,)),
-            ("ds", (m_task,)), ("v", (n,)),
+            ("ds", (m_task,)), ("v", (n,)), ("qp_work", (core.exact_work_size(n, m_task, P),)),
+            ("v_star", (n,)), ("y_eq", (m_task,)), ("y_in", (max(P, 1),)), ("y_box", (n,)),
+            ("farkas", (2 * (m_task + P + 2 * n),)),
         ):  # fmt: skip
             zeros(name, *shape)
         zeros("rho_present", P, dtype=u8)
@@ -394,6 +407,17 @@ class Controller:
     def array(self, name: str) -> NDArray[Any]:
         """An array of the compiled context (state, outputs) by name, e.g. ``"L"``, ``"b"``."""
         return self._arrays[name]
+
+    def farkas(self) -> NDArray[np.float64] | None:
+        """The last tick's certificate that (8) had no solution, or None: ``y`` over the rows
+        [J (m), L (rows), v <= hi (n), -v <= -lo (n)], ``sum |y| = 1``, ``y >= 0`` on the
+        inequalities, ``J^T y_J + L^T y_L + y_hi - y_lo = 0`` and
+        ``rdot^T y_J + b^T y_L + hi^T y_hi - lo^T y_lo = -margin < 0``."""
+        c = self._ctx
+        if not np.isfinite(c.infeasibility_margin):
+            return None
+        m = 6 if self.config.orientation else 3
+        return self._arrays["farkas"][: m + int(c.rows) + 2 * self.arm.n].copy()
 
     def reset(self) -> None:
         """Forget the networks' state and the obstacle history (the next step cold-starts).
@@ -486,6 +510,7 @@ class Controller:
         return StepResult(
             a["qdot"].copy(), core.STATUSES[c.status], c.idnn_residual, a["dist"].copy(),
             a["O"].copy(), a["C"].copy(), int(c.rows), bool(c.blocked),
+            a["gpnn_bound"].copy(), c.idnn_error, c.infeasibility_margin,
         )  # fmt: skip
 
     def apply(self, data: mujoco.MjData, out: StepResult) -> None:

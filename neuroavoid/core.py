@@ -16,7 +16,7 @@ from __future__ import annotations
 import ctypes
 import importlib.util
 from types import SimpleNamespace
-from typing import Any
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
@@ -146,7 +146,9 @@ _min_norm = _proto("na_k_min_norm", None, _P, _P, _L, _L, _P)
 _rotation_vector = _proto("na_k_rotation_vector", None, _P, _P)
 _idnn_steps = _proto("na_k_idnn_steps", None, *[_P] * 8, _D, _L, _L, _L, _L, _P)
 _kkt = _proto("na_k_kkt_residual", _D, *[_P] * 6, _L, _L, _L, _P, _P)
-_recover = _proto("na_k_recover", _L, *[_P] * 6, _L, _L, _L, _P, _P, _P)
+_qp_solve = _proto("na_k_qp_solve", _L, _L, _L, _L, *[_P] * 14)
+LIB.na_exact_work_size.restype = _L
+LIB.na_exact_work_size.argtypes = [_L, _L, _L]
 
 
 def _ptr(a: NDArray[Any] | None) -> int | None:
@@ -260,17 +262,49 @@ def kkt_residual(L, b, J, rdot, lo, hi, rho, v):
     )
 
 
-def recover(L, b, J, rdot, lo, hi, rho, sigma):
-    """The slow path; returns (status name, v); rho and sigma updated in place."""
-    _sizes(J)
-    J, L = _f64(J), _f64(L).reshape(-1, np.shape(J)[1])
-    v = np.zeros(J.shape[1])
-    st = _recover(address(L), address(_f64(b)), address(J), address(_f64(rdot)),
-                  address(_f64(lo)), address(_f64(hi)), L.shape[0], J.shape[0], J.shape[1],
-                  address(rho), address(sigma), address(v))  # fmt: skip
+class ExactQP(NamedTuple):
+    """The exact solution of (8) (``status`` "solved", "infeasible" or "maxiter"): ``v`` and
+    the multipliers with ``v = v_ref - L^T y_in + J^T y_eq - y_box``; when infeasible, the
+    Farkas vector over [J rows, L rows, v <= hi, -v <= -lo] and its margin."""
+
+    status: str
+    v: NDArray[np.float64]
+    y_eq: NDArray[np.float64]
+    y_in: NDArray[np.float64]
+    y_box: NDArray[np.float64]
+    farkas: NDArray[np.float64]
+    margin: float
+    iterations: int
+
+
+QP_STATUSES = ("solved", "infeasible", "maxiter")
+
+
+def qp_solve(J, r, L, b, lo, hi, v_ref=None) -> ExactQP:
+    """The core's exact QP: ``min 1/2 |v - v_ref|^2, J v = r, L v <= b, lo <= v <= hi``."""
+    lo = _f64(lo)
+    n = len(lo)
+    J = _f64(np.zeros((0, n)) if J is None else J).reshape(-1, n)
+    L = _f64(L).reshape(-1, n)
+    m, p = J.shape[0], L.shape[0]
+    if n > CONSTANTS["MAX_JOINTS"] or m > CONSTANTS["MAX_TASK"]:
+        raise ValueError(f"J is {m} x {n}: beyond the core's sizes")
+    r = _f64(np.zeros(0) if r is None else r)
+    v, ye, yi, yb = np.zeros(n), np.zeros(max(m, 1)), np.zeros(max(p, 1)), np.zeros(n)
+    fk, margin, its = np.zeros(m + p + 2 * n), np.zeros(1), np.zeros(1, dtype=np.int64)
+    ref = None if v_ref is None else _f64(v_ref)
+    st = _qp_solve(n, m, p, address(J), address(r), address(L), address(_f64(b)), address(lo),
+                   address(_f64(hi)), _ptr(ref), address(v), address(ye), address(yi),
+                   address(yb), address(fk), address(margin), address(its))  # fmt: skip
     if st < 0:
-        raise MemoryError("the core's slow path could not allocate its work arrays")
-    return STATUSES[int(st)], v
+        raise MemoryError("the core's exact QP could not allocate its work array")
+    return ExactQP(QP_STATUSES[int(st)], v, ye[:m], yi[:p], yb, fk, float(margin[0]),
+                   int(its[0]))  # fmt: skip
+
+
+def exact_work_size(n: int, m: int, p: int) -> int:
+    """Doubles of scratch the core's per-tick exact check needs."""
+    return int(LIB.na_exact_work_size(n, m, p))
 
 
 kernels = SimpleNamespace(
@@ -283,25 +317,39 @@ kernels = SimpleNamespace(
     rotation_vector=rotation_vector,
     idnn_steps=idnn_steps,
     kkt_residual=kkt_residual,
-    recover=recover,
+    qp_solve=qp_solve,
 )
 
 
-_qp_tick = _proto("na_k_qp_tick", _L, *[_P] * 6, _L, _L, _L, _P, _P, _D, _D, _D, _P, _P)
+_qp_tick = _proto("na_k_qp_tick", _L, *[_P] * 6, _L, _L, _L, _P, _P, _D, _D, _D, _P, _P, _P)
 
 
-def qp_tick(L, b, J, rdot, lo, hi, rho, sigma, dt, eps, tol):
-    """One IDNN control period on problem (8) from the state (rho, sigma), updated in place:
-    (status name, v, KKT residual after the Euler steps)."""
+class QPTick(NamedTuple):
+    """One IDNN control period on a held problem (kernels.qp_tick)."""
+
+    status: str
+    v: NDArray[np.float64]
+    residual: float  # the network's KKT residual after its Euler steps
+    error: float  # |v_network - v*|_inf [rad/s] (NaN: (8) has no solution)
+    margin: float  # the Farkas margin when infeasible (NaN otherwise)
+    iterations: int  # active-set changes of the exact check
+    farkas: NDArray[np.float64]
+
+
+def qp_tick(L, b, J, rdot, lo, hi, rho, sigma, dt, eps, tol) -> QPTick:
+    """One IDNN control period on problem (8) from the state (rho, sigma), updated in place."""
     _sizes(J)
     J, L = _f64(J), _f64(L).reshape(-1, np.shape(J)[1])
-    v, res = np.zeros(J.shape[1]), np.zeros(1)
+    m, n = J.shape
+    p = L.shape[0]
+    v, out, fk = np.zeros(n), np.zeros(4), np.zeros(m + p + 2 * n)
     st = _qp_tick(address(L), address(_f64(b)), address(J), address(_f64(rdot)),
-                  address(_f64(lo)), address(_f64(hi)), L.shape[0], J.shape[0], J.shape[1],
-                  address(rho), address(sigma), dt, eps, tol, address(v), address(res))  # fmt: skip
+                  address(_f64(lo)), address(_f64(hi)), p, m, n, address(rho), address(sigma),
+                  dt, eps, tol, address(v), address(out), address(fk))  # fmt: skip
     if st < 0:
         raise MemoryError("the core's IDNN tick could not run (out of memory or too many rows)")
-    return STATUSES[int(st)], v, float(res[0])
+    return QPTick(STATUSES[int(st)], v, float(out[0]), float(out[1]), float(out[2]),
+                  int(out[3]), fk)  # fmt: skip
 
 
 kernels.qp_tick = qp_tick

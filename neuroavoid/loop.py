@@ -51,7 +51,8 @@ LOG_KEYS = (
     "t", "q", "qdot_cmd", "qdot", "r_des", "r", "rdot_des", "rdot", "orientation_error",
     "obstacle_pos", "gpnn_distance", "gpnn_residual", "gpnn_bound", "segment_distance",
     "clearance",
-    "contacts", "contact_geom", "contact_steps", "objective", "idnn_residual", "status",
+    "contacts", "contact_geom", "contact_steps", "objective", "idnn_residual", "idnn_error",
+    "infeasibility_margin", "status",
     "blocked", "active_rows", "tick_s", "physics_s", "truth_s",
 )  # fmt: skip
 #: Per-tick arrays that ``log="full"`` adds: what an outsider needs to rebuild problem (8).
@@ -123,6 +124,8 @@ def new_log(n_ticks: int, n: int, p: int, n_obst: int, m_task: int, full: bool):
         "contact_steps": np.zeros(n_ticks, dtype=np.int64),
         "objective": np.zeros(n_ticks),
         "idnn_residual": np.zeros(n_ticks),
+        "idnn_error": np.full(n_ticks, np.nan),
+        "infeasibility_margin": np.full(n_ticks, np.nan),
         "status": np.zeros(n_ticks, dtype=np.int64),
         "blocked": np.zeros(n_ticks, dtype=np.uint8),
         "active_rows": np.zeros(n_ticks, dtype=np.int64),

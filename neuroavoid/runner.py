@@ -494,11 +494,10 @@ def run_metrics(scenario, log, links, approximation_error, wall, stage_s) -> dic
         "max_certified_distance_excess_m": _nanmax(certified),
         "max_certified_distance_deficit_m": _nanmax(-certified),
         "infeasible_ticks": int(log["infeasible"].sum()),
-        # The network alone did not reach tol within the tick; the re-check converged and its
-        # solution was used (the IDNN's dual dynamics too slow for this problem at this eps).
-        "lagging_ticks": int(
-            np.sum((log["idnn_residual"] > scenario.controller.idnn_tol) & ~log["infeasible"])
-        ),
+        # The network's command was more than idnn_tol [rad/s] from the exact solution of (8):
+        # the exact one was sent (the IDNN's dual dynamics too slow for this problem at eps).
+        "lagging_ticks": int(np.sum(log["status"] == 1)),
+        "max_idnn_error_radps": _nanmax(log["idnn_error"]),
         "obstacle_approximation_error_m": dict(approximation_error),
         "blocked_ticks": int(log["blocked"].sum()),
         "wall_time_s": wall,

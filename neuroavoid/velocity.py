@@ -1,17 +1,19 @@
-"""Joint velocities at the control rate: the IDNN in tracking mode, with infeasibility handling.
+"""Joint velocities at the control rate: the IDNN in tracking mode, checked every tick.
 
 Each tick, :meth:`JointVelocitySolver.step` advances the IDNN over one control period from its
 carried state.  The escape rows may come and go (rows are built only inside d2); their multipliers
-``rho`` are carried by pair id.  After the tick:
+``rho`` are carried by pair id.  Then the tick is checked against the exact solution ``v*`` of (8)
+(a dense active-set solve, :func:`neuroavoid.core.qp_solve`):
 
-- if the network's KKT residuals are small (``<= tol``), its output is the command;
-- otherwise the solver checks whether (8) is solvable at all by running the network to
-  convergence from its current state (linearly implicit integrator, bounded budget).  If it
-  converges, the converged output is used (the network was lagging: reported as ``lagging``);
-- if it does not, the tick is **infeasible**: the command is :func:`~neuroavoid.idnn.safe_fallback`,
-  the velocity closest to the minimum-norm tracking velocity ``J^+ rdot`` that keeps every escape
-  row and the box (tracking is given up, safety is not), and the equality multipliers ``sigma``
-  are reset so that they do not wind up while (8) has no solution.
+- ``|v - v*|_inf <= tol`` [rad/s]: **ok**, the network's output is the command;
+- farther: **lagging**, ``v*`` is the command and the network's state moves to the exact
+  multipliers (its equilibrium), so nothing it had is lost and the next tick starts settled;
+- (8) has no solution (a Farkas certificate with positive margin): **infeasible**, the command is
+  the velocity closest to the clipped ``J^+ rdot`` that keeps every escape row and the box
+  (tracking is given up, safety is not), and ``sigma`` restarts from zero; if not even the rows
+  and the box meet, rows that ask for an escape are relaxed to "do not approach": **unsafe**.
+
+This is the numpy reference of ``idnn_check`` and ``qp_tick`` in ``neuroavoid/_core.c``.
 """
 
 from __future__ import annotations
@@ -21,8 +23,9 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from neuroavoid.core import qp_solve
 from neuroavoid.errors import ParameterError
-from neuroavoid.idnn import IDNN, KKTResiduals, safe_fallback
+from neuroavoid.idnn import IDNN
 
 __all__ = ["TickResult", "JointVelocitySolver"]
 
@@ -32,32 +35,32 @@ class TickResult(NamedTuple):
 
     Attributes:
         v: the joint velocity command, (n,) [rad/s].
-        residual: the network's largest KKT residual after the tick (before any fallback).
-        status: ``"ok"``, ``"lagging"`` (converged on re-check), ``"infeasible"`` (fallback
-            applied, escape rows and box kept) or ``"unsafe"`` (no velocity keeps every escape
-            row inside the box: the fallback's best point, violating a row).
+        residual: the network's largest KKT residual after its Euler steps.
+        status: ``"ok"``, ``"lagging"``, ``"infeasible"`` or ``"unsafe"`` (module docstring).
+        error: ``|v_network - v*|_inf`` [rad/s] (NaN when (8) has no solution).
+        margin: the Farkas margin when (8) is infeasible (NaN otherwise).
     """
 
     v: NDArray[np.float64]
     residual: float
     status: str
+    error: float = float("nan")
+    margin: float = float("nan")
 
 
 class JointVelocitySolver:
-    """IDNN (11) stepped at the control rate.
+    """IDNN (11) stepped at the control rate, checked against the exact solution.
 
     Args:
         eps: network time scale [s] (paper: 1e-4).
-        tol: KKT residual below which the tracked output is accepted.
-        check_steps: budget of the convergence re-check.
+        tol: accepted command error [rad/s].
     """
 
-    def __init__(self, eps: float = 1e-4, tol: float = 1e-4, check_steps: int = 1000) -> None:
+    def __init__(self, eps: float = 1e-4, tol: float = 1e-4) -> None:
         if not tol > 0:
             raise ParameterError(f"tol must be > 0, got {tol}")
         self.net = IDNN(eps=eps)
         self.tol = float(tol)
-        self.check_steps = int(check_steps)
         self._rho: dict[int, float] = {}
 
     def reset(self) -> None:
@@ -88,32 +91,31 @@ class JointVelocitySolver:
         if sigma is not None:
             net.sigma = sigma
         v = net.advance(dt)[0]
-        residual = float(_worst(net.residuals()))
-        status = "ok"
-        if residual > self.tol:
-            v, status = self._recover(J, rdot, L, b, lower, upper)
+        residual = float(net.residuals().max()[0])
+        out = self._check(J, np.asarray(rdot, float), L, b, np.asarray(lower, float),
+                          np.asarray(upper, float), v, residual)  # fmt: skip
         self._rho = {int(i): float(r) for i, r in zip(ids, net.rho[0], strict=True)}
-        return TickResult(v, residual, status)
+        return out
 
-    def _recover(self, J, rdot, L, b, lower, upper) -> tuple[NDArray[np.float64], str]:
-        """The tick's slow path (the network's residual is above ``tol``): the convergence
-        re-check, else the safe fallback; leaves the network state as the next tick needs it.
-        (``neuroavoid/_core.c``'s ``na_recover`` is the compiled one.)"""
+    def _check(self, J, rdot, L, b, lower, upper, v, residual) -> TickResult:
+        """The exact check (module docstring); leaves the network state as the next tick
+        needs it."""
         net = self.net
-        rho, sigma = net.state()
-        saved = (rho.copy(), sigma.copy())
-        v_conv, converged = net.converge(
-            tol=1e-10, max_steps=self.check_steps, chunk=100, max_iterations=40
-        )
-        if converged[0]:
-            return v_conv[0], "lagging"
-        net.rho, net.sigma = saved
+        exact = qp_solve(J, rdot, L, b, lower, upper)
+        if exact.status == "solved":
+            error = float(np.max(np.abs(v - exact.v)))
+            if error <= self.tol:
+                return TickResult(v, residual, "ok", error)
+            net.rho = exact.y_in[None].copy()
+            net.sigma = exact.y_eq[None].copy()
+            return TickResult(exact.v.copy(), residual, "lagging", error)
+        margin = exact.margin if exact.status == "infeasible" else float("nan")
+        assert net.sigma is not None
         net.sigma[:] = 0.0
-        v_ref = np.clip(np.linalg.pinv(J) @ np.asarray(rdot, float), lower, upper)
-        v = safe_fallback(v_ref, L, b, lower, upper)
+        v_ref = np.clip(np.linalg.pinv(J) @ rdot, lower, upper)
+        fallback = qp_solve(None, None, L, b, lower, upper, v_ref)
+        if fallback.status != "solved":
+            fallback = qp_solve(None, None, L, np.maximum(b, 0.0), lower, upper, v_ref)
+        v = fallback.v if fallback.status == "solved" else np.clip(0.0, lower, upper)
         unsafe = len(b) and float(np.max(L @ v - b)) > 1e-6
-        return v, "unsafe" if unsafe else "infeasible"
-
-
-def _worst(res: KKTResiduals) -> float:
-    return float(res.max()[0])
+        return TickResult(v, residual, "unsafe" if unsafe else "infeasible", float("nan"), margin)

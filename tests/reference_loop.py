@@ -99,6 +99,8 @@ class _Callback:
                     )  # fmt: skip
             log["objective"][k] = 0.5 * float(info.v @ info.v)
             log["idnn_residual"][k] = info.idnn_residual
+            log["idnn_error"][k] = info.idnn_error
+            log["infeasibility_margin"][k] = info.infeasibility_margin
             log["status"][k] = ("ok", "lagging", "infeasible", "unsafe").index(info.status)
             log["blocked"][k] = info.blocked.size > 0
             log["active_rows"][k] = len(info.rows.b)

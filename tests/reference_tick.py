@@ -39,6 +39,8 @@ class TickInfo(NamedTuple):
     rdot_cmd: NDArray[np.float64]  # (3,) task velocity given to the IDNN [m/s]
     timings: dict[str, float]  # seconds per stage
     blocked: NDArray[np.intp]  # arm joints that have not followed the command (see config)
+    idnn_error: float  # |v_network - v*|_inf [rad/s]
+    infeasibility_margin: float
 
 
 class AvoidanceController:
@@ -207,8 +209,9 @@ class AvoidanceController:
         t4 = clock()
         timings = {"kinematics": t1 - t0, "gpnn": t2 - t1, "rows": t3 - t2, "idnn": t4 - t3}
         return TickInfo(
-            result.v, points, rows, result.status, result.residual, rdot_cmd, timings, blocked
-        )
+            result.v, points, rows, result.status, result.residual, rdot_cmd, timings, blocked,
+            result.error, result.margin,
+        )  # fmt: skip
 
     def _rows(self, data, J, rdot_cmd, points: CriticalPoints, obstacle_velocities) -> EscapeRows:
         cfg = self.config

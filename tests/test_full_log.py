@@ -69,7 +69,7 @@ def test_full_log_rebuilds_problem_8(tmp_path):
             nominal = np.linalg.pinv(log["J"][k]) @ rdot
             approach = -n @ jac[:, :7] @ nominal + v_obst
             assert b[i] == pytest.approx(s * max(0.0, approach) - v_obst, abs=1e-9)
-        if log["status"][k] != 0:
+        if log["status"][k] > 1:  # ok (the network's command) or lagging (the exact one)
             continue
         # (8): min |v|^2 / 2 s.t. J v = rdot, L v <= b, lo <= v <= hi (quadprog: C^T x >= b).
         J = log["J"][k]
@@ -79,6 +79,6 @@ def test_full_log_rebuilds_problem_8(tmp_path):
         worst_qp = max(worst_qp, float(np.abs(v - log["qdot_cmd"][k]).max()))
         solved += 1
     assert solved > 10
-    # Ticks accepted as ok (network residual <= tol) are close to the exact solution of (8).
-    print(f"{solved} ok ticks re-solved, worst |v - v_qp| = {worst_qp:.2e} rad/s")
-    assert worst_qp < 1e-2, worst_qp
+    # Every command is within the stated tolerance [rad/s] of the exact solution of (8).
+    print(f"{solved} ticks re-solved, worst |v - v_qp| = {worst_qp:.2e} rad/s")
+    assert worst_qp <= cfg.idnn_tol + 1e-9, worst_qp

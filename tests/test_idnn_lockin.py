@@ -1,68 +1,169 @@
-"""The per-tick IDNN on feasible problems held over many ticks.
+"""The per-tick IDNN on problems held over many ticks: no lock-in, exact answers, certificates.
 
-1000 random feasible instances of (8) (a known feasible velocity in the inner half of the box,
-normalised escape rows 0-5 cm/s from active there, well-conditioned task Jacobians) are each
-held for 50 control ticks from a cold start, as a controller sees a slowly changing problem:
-each is accepted (``ok`` or ``lagging``) from tick 25 on and ends within 1e-6 rad/s of
-quadprog's exact solution.
+1200 random feasible instances of (8) are each held for 50 control ticks from a cold start, as
+a controller sees a slowly changing problem:
 
-Not covered here, and still open: degenerate instances (up to 12 rows all active at a feasible
-point at 99 % of the box) where the slow path's re-check does not converge: 35 of 500 such
-instances still report "infeasible" after tick 25 (24 of them also when sigma is kept after a
-failed re-check instead of restarting from zero; keeping it frees 13 but lets the dual wind up
-during real infeasible stretches: measured in docs/reproduction.md).
+- 400 plain ones (a known feasible velocity in the inner half of the box, normalised escape
+  rows 0-5 cm/s from active there, well-conditioned task Jacobians);
+- 400 degenerate ones (up to 12 rows all active at a feasible point at 99 % of the box, with
+  duplicated and nearly parallel rows): before the exact check, 35 of 500 such instances
+  locked into "infeasible" for good;
+- 400 with an ill-conditioned task Jacobian (smallest singular value 1e-3 .. 1e-6).
+
+Each must be accepted (``ok`` or ``lagging``) on every tick from tick 25 on and end within
+1e-6 rad/s of quadprog's exact solution.  300 infeasible instances must be declared infeasible
+with a Farkas certificate that numpy verifies from its definition, and the fallback must keep
+every escape row where the rows and the box have a common point (scipy's HiGHS decides).
 """
 
 from __future__ import annotations
 
 import numpy as np
 import quadprog
+from scipy.optimize import linprog
 
 from neuroavoid.core import kernels
 
+N, M = 7, 3
+LIM = np.array([1.0, 1.0, 2.0, 2.0, 6.28, 6.28, 6.28])
 
-def _instance(rng):
-    n, m = 7, 3
-    p = int(rng.integers(1, 7))
+
+def _jacobian(rng, smallest=None):
     while True:
-        J = rng.normal(size=(m, n)) * 0.5
+        J = rng.normal(size=(M, N)) * 0.5
         if np.linalg.cond(J) < 30:
             break
-    lim = np.array([1.0, 1.0, 2.0, 2.0, 6.28, 6.28, 6.28])
-    lo, hi = -lim, lim
-    v0 = rng.uniform(0.5 * lo, 0.5 * hi)
-    L = rng.normal(size=(p, n))
-    L *= rng.uniform(0.2, 0.8, (p, 1)) / np.linalg.norm(L, axis=1, keepdims=True)
-    b = L @ v0 + rng.uniform(0.0, 0.05, p)
+    if smallest is not None:
+        U, s, Vt = np.linalg.svd(J, full_matrices=False)
+        s[-1] = smallest
+        J = U @ np.diag(s) @ Vt
+    return J
+
+
+def _rows(rng, p):
+    L = rng.normal(size=(p, N))
+    return L * rng.uniform(0.2, 0.8, (p, 1)) / np.linalg.norm(L, axis=1, keepdims=True)
+
+
+def _instance(rng, kind):
+    lo, hi = -LIM, LIM
+    if kind == "plain":
+        J, p = _jacobian(rng), int(rng.integers(1, 7))
+        v0 = rng.uniform(0.5 * lo, 0.5 * hi)
+        L = _rows(rng, p)
+        b = L @ v0 + rng.uniform(0.0, 0.05, p)
+    elif kind == "degenerate":
+        J, p = _jacobian(rng), int(rng.integers(4, 13))
+        v0 = rng.uniform(lo, hi)
+        pinned = rng.uniform(size=N) < 0.5  # on the 99 % face of the box
+        v0[pinned] = 0.99 * np.where(rng.uniform(size=N) < 0.5, lo, hi)[pinned]
+        L = _rows(rng, p)
+        L[1] = L[0]  # a duplicated row
+        L[2] = L[0] + 1e-6 * rng.normal(size=N)  # a nearly parallel one
+        b = L @ v0  # every row active at v0
+    else:
+        J = _jacobian(rng, smallest=10.0 ** rng.uniform(-6, -3))
+        p = int(rng.integers(1, 7))
+        v0 = rng.uniform(0.5 * lo, 0.5 * hi)
+        L = _rows(rng, p)
+        b = L @ v0 + rng.uniform(0.0, 0.05, p)
     return L, b, J, J @ v0, lo, hi
 
 
 def _exact(L, b, J, rdot, lo, hi):
-    n = J.shape[1]
-    C = np.vstack([J, -L, np.eye(n), -np.eye(n)]).T
-    return quadprog.solve_qp(np.eye(n), np.zeros(n), C, np.concatenate([rdot, -b, lo, -hi]),
-                             meq=len(rdot))[0]  # fmt: skip
+    """quadprog's solution.  It refuses some degenerate instances (duplicated rows all active
+    at the solution) as "inconsistent"; for those, the same problem without exact duplicates,
+    and if need be with the rows relaxed by 1e-12 (which moves v* by far less than 1e-6)."""
+    for relax in (0.0, 1e-12):
+        keep = np.unique(np.c_[L, b], axis=0, return_index=True)[1] if relax else np.arange(len(b))
+        C = np.vstack([J, -L[keep], np.eye(N), -np.eye(N)]).T
+        rhs = np.concatenate([rdot, -b[keep] - relax, lo, -hi])
+        try:
+            return quadprog.solve_qp(np.eye(N), np.zeros(N), C, rhs, meq=len(rdot))[0]
+        except ValueError:
+            continue
+    raise AssertionError("quadprog could not solve a feasible instance")
 
 
 def _held(L, b, J, rdot, lo, hi, ticks=50):
-    rho, sigma = np.zeros(len(b)), np.zeros(3)
+    rho, sigma = np.zeros(len(b)), np.zeros(M)
     out = []
     for _ in range(ticks):
-        status, v, _ = kernels.qp_tick(L, b, J, rdot, lo, hi, rho, sigma, 1e-3, 1e-4, 1e-4)
-        out.append(status)
-    return out, v
+        tick = kernels.qp_tick(L, b, J, rdot, lo, hi, rho, sigma, 1e-3, 1e-4, 1e-4)
+        out.append(tick)
+    return out
 
 
 def test_no_lock_in_on_held_feasible_problems():
     rng = np.random.default_rng(2026)
-    late, far = [], []
-    for case in range(1000):
-        L, b, J, rdot, lo, hi = _instance(rng)
-        statuses, v = _held(L, b, J, rdot, lo, hi)
-        accepted = [s in ("ok", "lagging") for s in statuses]
-        if not all(accepted[25:]):
-            late.append(case)
-        if np.abs(v - _exact(L, b, J, rdot, lo, hi)).max() >= 1e-6:
-            far.append(case)
-    assert late == [], f"{len(late)} instances not accepted from tick 25 on: {late[:10]}"
+    late, far, lagging = [], [], 0
+    for case in range(1200):
+        kind = ("plain", "degenerate", "ill-conditioned")[case % 3]
+        L, b, J, rdot, lo, hi = _instance(rng, kind)
+        ticks = _held(L, b, J, rdot, lo, hi)
+        if not all(t.status in ("ok", "lagging") for t in ticks[25:]):
+            late.append((case, kind, [t.status for t in ticks[-3:]]))
+        lagging += sum(t.status == "lagging" for t in ticks)
+        if np.abs(ticks[-1].v - _exact(L, b, J, rdot, lo, hi)).max() >= 1e-6:
+            far.append((case, kind))
+        # Every ok tick is within the tolerance of the exact command; lagging ones send it.
+        for t in ticks:
+            assert t.status == "lagging" or t.error <= 1e-4
+    assert late == [], f"{len(late)} instances not accepted from tick 25 on: {late[:5]}"
     assert far == [], f"{len(far)} instances end >= 1e-6 rad/s from the exact QP: {far[:10]}"
+    assert lagging > 0  # the check was exercised, not only ok ticks
+
+
+def _infeasible(rng, kind):
+    J = _jacobian(rng)
+    lo, hi = -LIM, LIM
+    if kind == "beyond the box":
+        L = _rows(rng, int(rng.integers(0, 5)))
+        b = np.abs(rng.normal(size=len(L))) * 0.05
+        rdot = J @ rng.uniform(lo, hi) * 40
+    elif kind == "rows against the task":
+        v0 = rng.uniform(0.3 * lo, 0.3 * hi)
+        rdot = J @ v0
+        w = np.linalg.lstsq(J, rdot, rcond=None)[0]  # rows that cut off the whole task plane
+        L = np.vstack([_rows(rng, 2), -(w / np.linalg.norm(w))[None] * 0.5])
+        b = np.concatenate([L[:2] @ v0 + 0.05, [-0.5 * np.linalg.norm(w) - 0.1]])
+    else:  # two escape rows that contradict each other (unsafe: no safe velocity either)
+        row = _rows(rng, 1)[0]
+        L = np.vstack([row, -row, _rows(rng, 1)])
+        b = np.array([-0.2, -0.2, 0.05])
+        rdot = J @ rng.uniform(0.3 * lo, 0.3 * hi)
+    return L, b, J, rdot, lo, hi
+
+
+def test_infeasible_ticks_carry_a_verified_farkas_certificate():
+    rng = np.random.default_rng(7)
+    kinds = ("beyond the box", "rows against the task", "contradicting rows")
+    for case in range(300):
+        kind = kinds[case % 3]
+        L, b, J, rdot, lo, hi = _infeasible(rng, kind)
+        p = len(b)
+        # Independent: HiGHS finds no point of J v = rdot, L v <= b, lo <= v <= hi.
+        lp = linprog(np.zeros(N), A_ub=L if p else None, b_ub=b if p else None, A_eq=J,
+                     b_eq=rdot, bounds=list(zip(lo, hi, strict=True)))  # fmt: skip
+        assert lp.status == 2, (case, kind, lp.message)
+        tick = kernels.qp_tick(L, b, J, rdot, lo, hi, np.zeros(p), np.zeros(M), 1e-3, 1e-4,
+                               1e-4)  # fmt: skip
+        assert tick.status in ("infeasible", "unsafe"), (case, kind, tick.status)
+        y = tick.farkas
+        yJ, yL, yh, yl = y[:M], y[M : M + p], y[M + p : M + p + N], y[M + p + N :]
+        assert tick.margin > 0 and np.isclose(np.abs(y).sum(), 1.0)
+        assert np.all(yL >= 0) and np.all(yh >= 0) and np.all(yl >= 0)
+        combo = J.T @ yJ + L.T @ yL + yh - yl
+        assert np.abs(combo).max() < 1e-9, (case, kind, combo)
+        value = rdot @ yJ + b @ yL + hi @ yh - lo @ yl
+        assert value < 0 and np.isclose(value, -tick.margin, rtol=1e-9, atol=1e-15)
+        # The fallback keeps every escape row and the box whenever they have a common point.
+        safe = linprog(np.zeros(N), A_ub=L if p else None, b_ub=b if p else None,
+                       bounds=list(zip(lo, hi, strict=True)))  # fmt: skip
+        inside = np.all(tick.v >= lo - 1e-12) and np.all(tick.v <= hi + 1e-12)
+        assert inside
+        if safe.status == 0:
+            assert tick.status == "infeasible"
+            assert p == 0 or np.max(L @ tick.v - b) <= 1e-9
+        else:
+            assert tick.status == "unsafe"

@@ -174,25 +174,29 @@ def test_idnn_steps_and_kkt_residual_match_numpy():
     assert kernels.kkt_residual(L, b, J, rdot, lo, hi, r1, v) == pytest.approx(ref, rel=RTOL)
 
 
-@pytest.mark.parametrize("seed", range(6))
-def test_slow_path_matches_numpy(seed):
-    """The convergence re-check / safe fallback: same status, command and network state."""
+@pytest.mark.parametrize("seed", range(8))
+def test_checked_tick_matches_numpy(seed):
+    """Euler steps + the exact check (ok / lagging / infeasible, the fallback, the state it
+    leaves) over 4 held ticks: the compiled tick and velocity.JointVelocitySolver agree."""
     rng = np.random.default_rng(10 + seed)
     L, b, J, rdot, lo, hi = _qp(rng, p=2 + seed % 3)
     if seed % 2:
         rdot = rdot * 40  # far beyond the box: infeasible, the fallback
-    rho, sigma = np.abs(rng.normal(size=len(b))), rng.normal(size=3)
     solver = JointVelocitySolver()
-    net = solver.net
-    net.set_problem(J, rdot, L, b, lo, hi)
-    net.rho, net.sigma = rho[None].copy(), sigma[None].copy()
-    v_ref, status_ref = solver._recover(J, rdot, L, b, lo, hi)
-    r1, s1 = rho.copy(), sigma.copy()
-    status, v = kernels.recover(L, b, J, rdot, lo, hi, r1, s1)
-    assert status == status_ref
-    np.testing.assert_allclose(v, v_ref, rtol=1e-9, atol=1e-10)
-    np.testing.assert_allclose(r1, net.rho[0], rtol=1e-9, atol=1e-10)
-    np.testing.assert_allclose(s1, net.sigma[0], rtol=1e-9, atol=1e-10)
+    r1, s1 = np.zeros(len(b)), np.zeros(3)
+    statuses = set()
+    for _ in range(4):
+        ref = solver.step(J, rdot, L, b, lo, hi, 1e-3)
+        out = kernels.qp_tick(L, b, J, rdot, lo, hi, r1, s1, 1e-3, 1e-4, 1e-4)
+        assert out.status == ref.status
+        statuses.add(out.status)
+        np.testing.assert_allclose(out.v, ref.v, rtol=1e-9, atol=1e-10)
+        np.testing.assert_allclose(r1, solver.net.rho[0], rtol=1e-9, atol=1e-10)
+        np.testing.assert_allclose(s1, solver.net.sigma[0], rtol=1e-9, atol=1e-10)
+        assert out.residual == pytest.approx(ref.residual, rel=1e-9, abs=1e-12)
+        np.testing.assert_allclose([out.error, out.margin], [ref.error, ref.margin], rtol=1e-9,
+                                   atol=1e-12)  # fmt: skip
+    assert statuses <= ({"infeasible"} if seed % 2 else {"ok", "lagging"})
 
 
 def test_kernels_refuse_sizes_beyond_the_core():

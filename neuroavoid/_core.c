@@ -911,7 +911,7 @@ typedef double (*na_geom_distance_fn)(const void *m, const void *d, int g1, int 
     P(double, log_physics_s) P(double, log_truth_s)                                            \
     P(double, log_J) P(double, log_rdot_cmd) P(double, log_L) P(double, log_b)                 \
     P(long long, log_row_pair) P(double, log_lo) P(double, log_hi) P(double, log_O)            \
-    P(double, log_C) P(double, log_point_vel)
+    P(double, log_C) P(double, log_point_vel) P(double, log_farkas)
 
 typedef struct {
     NA_RUN_FIELDS(NA_PTR, NA_INT, NA_DBL)
@@ -1007,6 +1007,15 @@ static void truth_and_log(na_run *r, const void *m, const void *d, long long k) 
         memcpy(r->log_O + 3 * P * k, c->O, sizeof(double) * (size_t)(3 * P));
         memcpy(r->log_C + 3 * P * k, c->C, sizeof(double) * (size_t)(3 * P));
         memcpy(r->log_point_vel + 3 * P * k, c->point_vel, sizeof(double) * (size_t)(3 * P));
+        /* The Farkas vector of an infeasible tick over [J (mt), L (P, zero beyond the tick's
+         * rows), v <= hi (n), -v <= -lo (n)]; NaN on other ticks. */
+        double *fk = r->log_farkas + (mt + P + 2 * n) * k;
+        int cert = isfinite(c->infeasibility_margin);
+        long long rows = c->rows;
+        for (long long i = 0; i < mt + P + 2 * n; i++) {
+            long long src = i < mt + rows ? i : (i < mt + P ? -1 : i - P + rows);
+            fk[i] = !cert ? NAN : (src < 0 ? 0.0 : c->farkas[src]);
+        }
         for (long long i = 0; i < P; i++) {
             int here = i < c->rows;
             for (long long j = 0; j < n; j++)

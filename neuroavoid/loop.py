@@ -56,7 +56,9 @@ LOG_KEYS = (
     "blocked", "active_rows", "tick_s", "physics_s", "truth_s",
 )  # fmt: skip
 #: Per-tick arrays that ``log="full"`` adds: what an outsider needs to rebuild problem (8).
-LOG_FULL_KEYS = ("J", "rdot_cmd", "L", "b", "row_pair", "lo", "hi", "O", "C", "point_vel")
+LOG_FULL_KEYS = (
+    "J", "rdot_cmd", "L", "b", "row_pair", "lo", "hi", "O", "C", "point_vel", "farkas",
+)  # fmt: skip
 _C_LOG = {f[0][len("log_") :] for f in core.Run._fields_ if f[0].startswith("log_")}
 if _C_LOG != set(LOG_KEYS) | set(LOG_FULL_KEYS):
     raise ImportError(
@@ -145,6 +147,7 @@ def new_log(n_ticks: int, n: int, p: int, n_obst: int, m_task: int, full: bool):
             "O": np.zeros((n_ticks, P, 3)),
             "C": np.zeros((n_ticks, P, 3)),
             "point_vel": np.zeros((n_ticks, P, 3)),
+            "farkas": np.full((n_ticks, m_task + P + 2 * n), np.nan),
         }
     assert tuple(log) == LOG_KEYS + (LOG_FULL_KEYS if full else ())
     return log

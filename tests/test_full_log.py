@@ -82,3 +82,30 @@ def test_full_log_rebuilds_problem_8(tmp_path):
     # Every command is within the stated tolerance [rad/s] of the exact solution of (8).
     print(f"{solved} ticks re-solved, worst |v - v_qp| = {worst_qp:.2e} rad/s")
     assert worst_qp <= cfg.idnn_tol + 1e-9, worst_qp
+
+
+def test_full_log_infeasible_ticks_carry_their_certificate():
+    """Random safety case 2 (an obstacle driven at the PA10's upper arm) has ticks where (8)
+    has no solution; the full log's Farkas vector proves it from the logged problem alone:
+    y >= 0 on the inequalities, J^T y_J + L^T y_L + y_hi - y_lo = 0 and
+    rdot^T y_J + b^T y_L + hi^T y_hi - lo^T y_lo < 0."""
+    from neuroavoid.runner import run
+    from neuroavoid.safety import random_case
+
+    log = run(random_case(2), log="full").log
+    bad = np.flatnonzero(log["status"] >= 2)
+    assert bad.size > 10
+    assert np.all(np.isnan(log["farkas"][log["status"] < 2]))
+    m, n = log["J"].shape[1:]
+    P = log["L"].shape[1]
+    for k in bad:
+        y = log["farkas"][k]
+        yJ, yL, yh, yl = y[:m], y[m : m + P], y[m + P : m + P + n], y[m + P + n :]
+        rows = int(log["active_rows"][k])
+        assert np.all(yL[rows:] == 0)
+        L, b = log["L"][k, :rows], log["b"][k, :rows]
+        assert np.all(yL >= 0) and np.all(yh >= 0) and np.all(yl >= 0)
+        combo = log["J"][k].T @ yJ + L.T @ yL[:rows] + yh - yl
+        assert np.abs(combo).max() < 1e-9, (k, combo)
+        value = log["rdot_cmd"][k] @ yJ + b @ yL[:rows] + log["hi"][k] @ yh - log["lo"][k] @ yl
+        assert value < 0 and value == pytest.approx(-log["infeasibility_margin"][k], rel=1e-9)

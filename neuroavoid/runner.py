@@ -376,7 +376,8 @@ def run(scenario: Scenario, progress: bool = False, log: str = "default") -> Run
 
     ``log="full"`` adds, per tick, what an outsider needs to rebuild and re-solve problem (8):
     J_e, the commanded task velocity, L, b (NaN-padded), the rows' pair ids (-1 padded), the
-    velocity box, O and C per pair and the obstacle points' velocities.
+    velocity box, O and C per pair, the obstacle points' velocities and, on infeasible ticks,
+    the Farkas vector that proves (8) has no solution.
     """
     if log not in LOGS:
         raise NeuroavoidError(f"unknown log {log!r}; choose one of {LOGS}")

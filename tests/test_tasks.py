@@ -37,9 +37,11 @@ def test_orientation_tracking_holds_the_start_orientation(circle_runs):
 
 def test_orientation_tracking_with_the_crossing_obstacle():
     """pa10-crossing with m = 6 leaves one redundant joint: still no contact; the ticks where
-    (8) has no solution are flagged, not hidden."""
+    (8) has no solution are flagged, not hidden.  Measured: none is (every tick's problem is
+    solved exactly or by the network within 1e-3 rad/s), and the position stays within 1 mm."""
     res = run(_with(load_scenario("pa10-crossing"), orientation=True))
     m = res.metrics
+    assert m["infeasible_ticks"] == 0 and m["max_position_error_m"] < 1e-3
     assert m["contact_steps"] == 0
     assert min(m["min_distance_m"].values()) >= res.scenario.controller.d1 - 0.005
     big = np.linalg.norm(res.log["r_des"] - res.log["r"], axis=1) > 1e-3

@@ -559,6 +559,7 @@ static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, do
     /* the obstacles: polytopes in their frames (body or geom) */                              \
     P(long long, obst_kind) P(long long, obst_id) P(double, A_local) P(double, e_local)        \
     P(long long, n_facets) P(double, V_local) P(long long, n_verts) I(nv)                      \
+    P(double, ball_local) D(cull_distance)                                                     \
     /* views of MjData fields (bound per MjData) */                                            \
     P(double, qpos) P(double, qvel) P(double, xpos) P(double, xmat) P(double, xanchor)         \
     P(double, xaxis) P(double, geom_xpos) P(double, geom_xmat) P(double, ctrl)                 \
@@ -570,7 +571,7 @@ static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, do
     I(has_last_v) I(has_prev) D(prev_time) P(double, prev_pos) P(double, prev_mat)             \
     /* outputs */                                                                              \
     P(double, qdot) I(status) D(idnn_residual) P(double, O) P(double, C) P(double, dist)       \
-    P(double, gpnn_res) P(double, gpnn_bound) I(rows) P(double, L) P(double, b) P(long long, row_pair) P(double, lo) \
+    P(double, gpnn_res) P(double, gpnn_bound) P(unsigned char, culled) I(rows) P(double, L) P(double, b) P(long long, row_pair) P(double, lo) \
     P(double, hi) P(double, J) P(double, rdot_cmd) P(double, r) P(double, R) P(double, qd)     \
     P(double, q_now) P(double, seg) P(double, frame_pos) P(double, frame_vel)                  \
     P(double, point_vel) I(blocked) I(error_index)                                             \
@@ -692,6 +693,21 @@ static int gpnn_problem(na_ctrl *c, long long p) {
     return NA_ERR_OK;
 }
 
+/* Broad phase: a lower bound on pair p's distance from the obstacle's bounding ball (centre
+ * and radius in its frame, ball_local: 4 per obstacle) and the segment a + s u. */
+static double ball_bound(const na_ctrl *c, long long p, const double *a, const double *u,
+                         double len) {
+    long long ob = c->pair_obst[p];
+    const double *b = c->ball_local + 4 * ob, *R = c->frame_rot + 9 * ob;
+    const double *pos = c->frame_pos + 3 * ob;
+    double x[3], t = 0.0, dd = 0.0;
+    for (int i = 0; i < 3; i++)
+        x[i] = pos[i] + R[3 * i] * b[0] + R[3 * i + 1] * b[1] + R[3 * i + 2] * b[2] - a[i];
+    t = na_clip(x[0] * u[0] + x[1] * u[1] + x[2] * u[2], 0.0, len);
+    for (int i = 0; i < 3; i++) dd += (x[i] - t * u[i]) * (x[i] - t * u[i]);
+    return fmax(0.0, sqrt(dd) - b[3]);
+}
+
 static int gpnn_tick(na_ctrl *c) {
     long long P = c->n_pairs, q = c->q;
     for (long long p = 0; p < P; p++) {
@@ -703,6 +719,20 @@ static int gpnn_tick(na_ctrl *c) {
         const double *a = c->seg + 6 * c->pair_link[p], *A = c->A_world + 3 * q * ob;
         const double *u = c->gseg + 4 * p, *e = c->ge + q * p;
         double len = u[3], *gw = c->gw + 4 * p, *gnu = c->gnu + q * p, w[4];
+        c->culled[p] = 0;
+        if (c->started) { /* far beyond the thresholds: the network pauses, the ball bound */
+            double lb = ball_bound(c, p, a, u, len);
+            if (lb - (c->surface ? c->radii[c->pair_link[p]] : 0.0) > c->cull_distance) {
+                c->culled[p] = 1;
+                c->dist[p] = c->gpnn_bound[p] = lb;
+                c->gpnn_res[p] = NAN;
+                for (int j = 0; j < 3; j++) { /* the paused state's points */
+                    c->O[3 * p + j] = gw[j];
+                    c->C[3 * p + j] = a[j] + gw[3] * u[j];
+                }
+                continue;
+            }
+        }
         if (!c->started) { /* cold start at mid-segment, then run to the equilibrium */
             for (int j = 0; j < 3; j++) w[j] = 0.5 * len * u[j];
             w[3] = 0.5 * len;
@@ -975,9 +1005,9 @@ static void truth_and_log(na_run *r, const void *m, const void *d, long long k) 
            sizeof(double) * (size_t)(3 * no));
     for (long long p = 0; p < P; p++) { /* the network's |OC|; it acts on min(|OC|, bound) */
         const double *O = c->O + 3 * p, *C = c->C + 3 * p;
-        r->log_gpnn_distance[P * k + p] = sqrt((C[0] - O[0]) * (C[0] - O[0]) +
-                                               (C[1] - O[1]) * (C[1] - O[1]) +
-                                               (C[2] - O[2]) * (C[2] - O[2]));
+        double oc = sqrt((C[0] - O[0]) * (C[0] - O[0]) + (C[1] - O[1]) * (C[1] - O[1]) +
+                         (C[2] - O[2]) * (C[2] - O[2]));
+        r->log_gpnn_distance[P * k + p] = c->culled[p] ? NAN : oc; /* culled: not run */
         r->log_gpnn_residual[P * k + p] = c->gpnn_res[p];
         r->log_gpnn_bound[P * k + p] = c->gpnn_bound[p];
     }

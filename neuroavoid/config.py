@@ -13,7 +13,7 @@ __all__ = ["METHODS", "READINGS", "DISTANCES", "ControllerConfig"]
 METHODS = ("smooth", "hard-threshold", "none")
 READINGS = ("self", "measured", "nominal")
 DISTANCES = ("segment", "surface")
-_BOOLS = ("normalise", "obstacle_velocity", "joint_limits", "orientation")
+_BOOLS = ("normalise", "obstacle_velocity", "joint_limits", "orientation", "broad_phase")
 _TEXT = {"method": METHODS, "reading": READINGS, "distance": DISTANCES}
 
 
@@ -47,6 +47,11 @@ class ControllerConfig:
             output is checked against the exact solution of (8) (a dense active-set solve);
             within ``idnn_tol`` (inf-norm) the network's command stands (``ok``), farther the
             exact one is sent (``lagging``) and the network restarts from its multipliers.
+        broad_phase: a pair whose distance is certainly more than its threshold (d2, or the
+            hard threshold) plus ``broad_phase_margin`` [m] (a bound from the obstacle's
+            bounding ball) does not run its GPNN that tick: it cannot give an escape row, and
+            its reported distance is that bound (never above the true one).  The network
+            resumes from its paused state when the pair comes nearer.
         blocked_tolerance, blocked_time: a joint is reported *blocked* when its measured
             velocity differs from the previous command by more than ``blocked_tolerance``
             [rad/s] + 20 % of the command for ``blocked_time`` [s] in a row: something (a
@@ -76,6 +81,8 @@ class ControllerConfig:
     orientation: bool = False
     blocked_tolerance: float = 0.05
     blocked_time: float = 0.025
+    broad_phase: bool = True
+    broad_phase_margin: float = 0.05
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -118,6 +125,10 @@ class ControllerConfig:
             raise ParameterError(
                 f"joint_limit_gain must be > 0 and feedback_gain >= 0, got "
                 f"{self.joint_limit_gain}, {self.feedback_gain}"
+            )
+        if not self.broad_phase_margin >= 0:
+            raise ParameterError(
+                f"broad_phase_margin must be >= 0 [m], got {self.broad_phase_margin}"
             )
         if not self.hard_threshold > 0:
             raise ParameterError(

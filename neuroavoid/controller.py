@@ -359,6 +359,13 @@ class Controller:
         for j, v in enumerate(verts):
             V_local[j, : len(v)] = v
         put("V_local", V_local)
+        balls = np.zeros((max(n_obst, 1), 4))  # bounding ball per obstacle: centre, radius
+        for j, v in enumerate(verts):
+            centre = 0.5 * (v.min(axis=0) + v.max(axis=0))
+            balls[j] = [*centre, np.linalg.norm(v - centre, axis=1).max()]
+        put("ball_local", balls)
+        reach = config.hard_threshold if config.method == "hard-threshold" else config.d2
+        c.cull_distance = reach + config.broad_phase_margin if config.broad_phase else np.inf
         put("n_verts", [len(v) for v in verts], i64)
         self._target = zeros("target", 18)
         self._vel_in = zeros("vel_in", max(n_obst, 1), 3)
@@ -379,6 +386,7 @@ class Controller:
         ):  # fmt: skip
             zeros(name, *shape)
         zeros("rho_present", P, dtype=u8)
+        zeros("culled", P, dtype=u8)
         zeros("off_ticks", n, dtype=i64)
         zeros("row_pair", P, dtype=i64)
         c.target, c.vel_in = core.address(self._target), core.address(self._vel_in)

@@ -262,14 +262,17 @@ class GPNN:
         if not self.started:
             raise ParameterError("call GPNN.set_problem(...) before advancing the network")
 
-    def advance(self, duration: float) -> CriticalPoints:
-        """Tracking mode: integrate the network over ``duration`` seconds of network time."""
+    def advance(self, duration: float, active: ArrayLike | None = None) -> CriticalPoints:
+        """Tracking mode: integrate the network over ``duration`` seconds of network time
+        (only the pairs where ``active``, (P,) bool, is true; the others keep their state)."""
         self._require_problem()
         if not duration >= 0:
             raise ParameterError(f"duration must be >= 0, got {duration}")
         # Each pair its own stable step (pairs are independent; a many-faceted obstacle's
         # small step does not slow the others down).
         counts = np.ceil(duration / (self._h_over_eps * self.eps) - 1e-9).astype(int)
+        if active is not None:
+            counts[~np.asarray(active, dtype=bool)] = 0
         for n_steps in np.unique(counts):
             if n_steps == 0:
                 continue

@@ -434,7 +434,7 @@ def finish(sim, logs, done, stage_s, wall, physics_error, interrupted):
     logs["blocked"] = logs["blocked"].astype(bool)
     names = tuple(ob.name for ob in scenario.obstacles)
     errors = dict(zip(names, sim.approximation_error, strict=True))
-    metrics = run_metrics(scenario, logs, arm.link_names, errors, wall, stage_s)
+    metrics = run_metrics(scenario, logs, arm.link_names, errors, wall, stage_s, arm.radii)
     metrics["filtered_contact_geoms"] = list(sim.filtered_geoms)
     metrics["excluded_geoms"] = list(scenario.exclude_geoms)  # left out of the link capsules
     metrics["interrupted"] = interrupted
@@ -462,16 +462,28 @@ def _nanmax(x) -> float:
     return float(np.nanmax(x)) if np.isfinite(x).any() else 0.0
 
 
-def run_metrics(scenario, log, links, approximation_error, wall, stage_s) -> dict[str, Any]:
+def run_metrics(
+    scenario, log, links, approximation_error, wall, stage_s, radii=None
+) -> dict[str, Any]:
     """The metrics of a run: a function of its log (and the scenario, the link names, the
-    obstacles' approximation errors, the wall time and the per-stage seconds)."""
+    obstacles' approximation errors, the wall time, the per-stage seconds and the links'
+    capsule radii)."""
     done = len(log["t"])
     contact_steps = int(log["contact_steps"].sum())
     seg, clear = log["segment_distance"], log["clearance"]
     pos_err = np.linalg.norm(log["r_des"] - log["r"], axis=1)
     vel_err = np.linalg.norm(log["rdot_des"] - log["rdot"], axis=1)
     steps = np.abs(np.diff(log["qdot_cmd"], axis=0)).max(axis=1) if done > 1 else np.zeros(1)
-    gerr = np.abs(log["gpnn_distance"] - seg)
+    # The GPNN's error where its distance can act: pairs within their threshold plus the
+    # broad phase's margin (farther, a pair's network may be paused and just resuming).
+    cfg = scenario.controller
+    reach = (cfg.hard_threshold if cfg.method == "hard-threshold" else cfg.d2) + (
+        cfg.broad_phase_margin
+    )
+    if cfg.distance == "surface" and radii is not None and len(radii):
+        reach = reach + np.asarray(radii, dtype=float)[None, :, None]
+    near = seg < reach
+    gerr = np.where(near, np.abs(log["gpnn_distance"] - seg), np.nan)
     # The distance the controller acted on: the network's, capped by its certified bound.
     certified = np.minimum(log["gpnn_distance"], log["gpnn_bound"]) - seg
     tick_us = log["tick_s"] * 1e6

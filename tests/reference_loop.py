@@ -84,7 +84,9 @@ class _Callback:
             log["obstacle_pos"][k] = self.frames[k * self.S]
             if self.ctrl.n_pairs:
                 oc = info.points.critical_point - info.points.obstacle_point
-                log["gpnn_distance"][k] = np.linalg.norm(oc, axis=1).reshape(p, n_obst)
+                dist = np.linalg.norm(oc, axis=1)
+                dist[np.isnan(info.points.residual)] = np.nan  # paused by the broad phase
+                log["gpnn_distance"][k] = dist.reshape(p, n_obst)
                 log["gpnn_residual"][k] = info.points.residual.reshape(p, n_obst)
                 log["gpnn_bound"][k] = info.points.bound.reshape(p, n_obst)
             for i, (probe, radius) in enumerate(sim.link_probes):

@@ -146,6 +146,27 @@ class AvoidanceController:
             # The network starts at its equilibrium for the initial scene.
             self.gpnn.converge(tol=1e-10, max_steps=200_000)
 
+    def _broad_phase(self, segments, obstacle_poses, started: bool):
+        """Pairs certainly beyond their threshold plus the margin (from each obstacle's
+        bounding ball), and that ball bound per pair."""
+        cfg = self.config
+        P = len(self.pair_link)
+        ball = np.zeros(P)
+        if not (started and cfg.broad_phase):
+            return np.zeros(P, dtype=bool), ball
+        for i, (link, ob) in enumerate(zip(self.pair_link, self.pair_obstacle, strict=True)):
+            v = self.obstacles[ob].vertex_array()
+            centre = 0.5 * (v.min(axis=0) + v.max(axis=0))
+            radius = np.linalg.norm(v - centre, axis=1).max()
+            R, pos = obstacle_poses[ob]
+            x = np.asarray(R) @ centre + pos
+            a, b = segments[link]
+            t = np.clip((x - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
+            ball[i] = max(0.0, np.linalg.norm(x - a - t * (b - a)) - radius)
+        reach = cfg.hard_threshold if cfg.method == "hard-threshold" else cfg.d2
+        surface = self.arm.radii[self.pair_link] * (cfg.distance == "surface")
+        return ball - surface > reach + cfg.broad_phase_margin, ball
+
     def prime(self, data: mujoco.MjData, obstacle_poses) -> None:
         """Put the GPNN at its equilibrium for the current state, as the first tick does
         (used by the fused loop, which then keeps the networks' state itself)."""
@@ -186,8 +207,16 @@ class AvoidanceController:
         blocked = self._blocked(data)
         t1 = clock()
         if self.gpnn is not None:
+            started = self.gpnn.started
             self._set_gpnn_problem(segments, obstacle_poses)
-            points = self.gpnn.advance(dt)
+            culled, ball = self._broad_phase(segments, obstacle_poses, started)
+            points = self.gpnn.advance(dt, active=~culled)
+            if culled.any():  # paused pairs: the ball bound, no residual
+                dist, bound = points.distance.copy(), points.bound.copy()
+                residual = points.residual.copy()
+                dist[culled] = bound[culled] = ball[culled]
+                residual[culled] = np.nan
+                points = points._replace(distance=dist, bound=bound, residual=residual)
         else:
             z = np.zeros((0, 3))
             points = CriticalPoints(z, z, np.zeros(0), np.zeros(0))

@@ -77,7 +77,8 @@ def test_moving_obstacles_are_followed_with_their_velocities():
     """Physics moves the free box (falling) and the slider; the controller reads both from
     MjData each step, and its finite-difference velocities are the bodies' real ones."""
     model, data = _scene()
-    ctrl = _controller(model)
+    # Every pair runs its network (the broad phase would pause these far pairs).
+    ctrl = _controller(model, config=neuroavoid.ControllerConfig(broad_phase=False))
     r = data.site(EE_SITE).xpos.copy()
     for _ in range(200):
         out = ctrl.step(data, r, np.zeros(3))
@@ -99,6 +100,37 @@ def test_moving_obstacles_are_followed_with_their_velocities():
         oracle = model.geom(ORACLE_GEOMS[obst]).id
         d = mujoco.mj_geomDistance(model, data, oracle, capsule, 10.0, None) + ctrl.arm.radii[link]
         assert out.distance[pair] == pytest.approx(d, abs=2e-3)  # tracking, 1 ms per step
+
+
+def test_broad_phase_pauses_far_pairs_with_a_certified_distance():
+    """In the same scene with the broad phase on, pairs farther than d2 + margin (bounding
+    balls) pause their network; their distance is a bound, never above MuJoCo's, and the
+    command equals the one without the broad phase (far pairs give no escape row)."""
+    model, data = _scene()
+    data_off = mujoco.MjData(model)
+    mujoco.mj_copyData(data_off, model, data)
+    on = _controller(model)
+    off = _controller(model, config=neuroavoid.ControllerConfig(broad_phase=False))
+    r = data.site(EE_SITE).xpos.copy()
+    paused = 0
+    for _ in range(100):
+        a, b = on.step(data, r, np.zeros(3)), off.step(data_off, r, np.zeros(3))
+        np.testing.assert_allclose(a.qdot, b.qdot, atol=1e-12)
+        culled = on.array("culled").astype(bool)
+        paused += int(culled.sum())
+        for pair in np.flatnonzero(culled):
+            link, obst = on.pair_link[pair], on.pair_obstacle[pair]
+            capsule = model.geom(on.arm.links[link].geom).id
+            oracle = model.geom(ORACLE_GEOMS[obst]).id
+            d = mujoco.mj_geomDistance(model, data, oracle, capsule, 10.0, None)
+            d += on.arm.radii[link]
+            assert a.distance[pair] <= d + 1e-9
+            assert a.distance[pair] > on.config.d2 + on.config.broad_phase_margin
+        on.apply(data, a)
+        off.apply(data_off, b)
+        mujoco.mj_step(model, data)
+        mujoco.mj_step(model, data_off)
+    assert paused > 100  # the broad phase acted
 
 
 def test_given_obstacle_velocities_replace_the_finite_differences():

@@ -135,7 +135,10 @@ def test_geom_of_the_users_model_as_obstacle():
         ObstacleSpec("shelf", shape="geom", geom="shelf", path="static"),
         ObstacleSpec("drone", shape="geom", geom="drone_geom", path="line", velocity=(0, -0.1, 0)),
     ]
-    res = run(_pa10(obstacles, duration=0.5, model=spec))
+    sc = _pa10(obstacles, duration=0.5, model=spec)
+    # Every pair runs its network (the broad phase would pause these pairs beyond 0.15 m).
+    sc = dataclasses.replace(sc, controller=dataclasses.replace(sc.controller, broad_phase=False))
+    res = run(sc)
     assert len(spec.geoms) == n_before
     log = res.log
     np.testing.assert_allclose(log["obstacle_pos"][:, 0], [[-0.15, -0.2, 0.8]] * len(log["t"]))

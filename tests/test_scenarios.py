@@ -22,6 +22,20 @@ def crossing_runs():
     return {m: run(scenario.with_method(m)) for m in ("none", "smooth", "hard-threshold")}
 
 
+def test_broad_phase_pauses_only_pairs_beyond_reach(crossing_runs):
+    """pa10-crossing, smooth: pairs pause their network (NaN network distance in the log) only
+    where MuJoCo's segment distance is beyond d2 + margin, and some do (the hand for most of
+    the run)."""
+    res = crossing_runs["smooth"]
+    log, cfg = res.log, res.scenario.controller
+    paused = np.isnan(log["gpnn_distance"])
+    assert paused.sum() > 1000
+    reach = cfg.d2 + cfg.broad_phase_margin
+    assert np.all(log["segment_distance"][paused] > reach)
+    # A paused pair reports its bound: never above the truth.
+    assert np.all(log["gpnn_bound"][paused] <= log["segment_distance"][paused] + 1e-9)
+
+
 def test_crossing_without_avoidance_hits_the_arm(crossing_runs):
     """pa10-crossing, method none: a link touches the obstacle (clearance <= 0, contacts)."""
     m = crossing_runs["none"].metrics

@@ -27,10 +27,13 @@ enum { NA_QP_SOLVED = 0, NA_QP_INFEASIBLE = 1, NA_QP_MAXITER = 2 };
  * outside their span is below NA_QP_TOL_DEP times 1 + sum_k |r_k| (n_p = N r + z), the size
  * of the rounding in that component. */
 #ifndef NA_QP_TOL_FEAS
-#define NA_QP_TOL_FEAS 1e-11
+#define NA_QP_TOL_FEAS 1e-12
 #endif
 #ifndef NA_QP_TOL_DEP
 #define NA_QP_TOL_DEP 1e-14
+#endif
+#ifndef NA_QP_TOL_RAY
+#define NA_QP_TOL_RAY 1e-11
 #endif
 
 typedef struct {
@@ -39,8 +42,7 @@ typedef struct {
     double *Q, *R;        /* n x n, column-major; R(i, j) = R[j * n + i] */
     double *d, *rr, *u;   /* Q^T n_p; r = R^{-1} d_1; multipliers of the active rows */
     double *act;          /* active row indices */
-    double *w, *flag;     /* 1 / |J_k|, 1 / |L_i|; per row: 0 free, 1 active, 2 redundant,
-                             3 skipped */
+    double *w, *flag;     /* 1 / |J_k|, 1 / |L_i|; per row 0 free 1 active 2 off 3 skipped */
 } na_qpx;
 
 static size_t na_qp_work_size(ptrdiff_t n, ptrdiff_t m, ptrdiff_t p) {
@@ -190,7 +192,7 @@ static void na_qpx_refine(na_qpx *S, double *v) {
 /* Farkas ray for row i (sign sg) that is a combination n_i = N r of the active rows and cannot
  * be reached: lambda_i = sg, lambda_k = -sg r_k gives sum lambda n = 0 and sum lambda c =
  * -sg s_i = |s_i| > 0.  The ray is kept only if its value from the data agrees with that and
- * exceeds its own rounding, NA_QP_TOL_FEAS sum |lambda_k| (|v| + |c_k|), so that a near
+ * exceeds its own rounding, NA_QP_TOL_RAY sum |lambda_k| (|v| + |c_k|), so that a near
  * dependence of an ill-conditioned active set is not taken for a proof.  It is written for the
  * unscaled rows in the <= form (f = -w lambda on J rows, w lambda elsewhere) with sum |f| = 1,
  * and the margin -(r.f_J + b.f_L + hi.f_hi - lo.f_lo) is returned; otherwise f = 0 and NAN. */
@@ -208,7 +210,7 @@ static double na_qpx_farkas(const na_qpx *S, ptrdiff_t i, double sg, double viol
         mg += lam * c;
         err += fabs(lam) * (xn + fabs(c));
     }
-    if (!(mg >= 0.5 * viol && mg > NA_QP_TOL_FEAS * err)) {
+    if (!(mg >= 0.5 * viol && mg > NA_QP_TOL_RAY * err)) {
         memset(f, 0, (size_t)tot * sizeof(double));
         return NAN;
     }
@@ -220,6 +222,14 @@ static double na_qpx_farkas(const na_qpx *S, ptrdiff_t i, double sg, double viol
     return mg / sum;
 }
 
+/* Solves the QP above; J is m x n and L is p x n, row-major; v_ref may be NULL (0), lo / hi
+ * may be NULL or hold -INFINITY / INFINITY (no bound).  work: na_qp_work_size doubles.
+ * SOLVED: v, y_eq (m), y_in (p) >= 0, y_box (n; > 0 at hi, < 0 at lo) with
+ *   v = v_ref - L^T y_in + J^T y_eq - y_box, *margin = NAN, farkas untouched or 0.
+ * INFEASIBLE: farkas (m + p + 2n, order [J, L, v <= hi, -v <= -lo], sum |f| = 1, >= 0 but on
+ *   J) with J^T f_J + L^T f_L + f_hi - f_lo = 0 and *margin = -(r.f_J + b.f_L + hi.f_hi -
+ *   lo.f_lo) > 0; v is the last iterate.  MAXITER: the iteration cap (or a numerical
+ *   breakdown); v is the last iterate.  *iterations: active-set changes. */
 static int na_qp_solve(ptrdiff_t n, ptrdiff_t m, ptrdiff_t p, const double *J, const double *r,
                        const double *L, const double *b, const double *lo, const double *hi,
                        const double *v_ref, double *v, double *y_eq, double *y_in,
@@ -263,10 +273,10 @@ static int na_qp_solve(ptrdiff_t n, ptrdiff_t m, ptrdiff_t p, const double *J, c
         it++;
     }
 
-    /* Inequalities: add the most violated row p.  Moving along
-     * (z, -r, +1) in (v, u, u_p) raises s_p; a full step t2 = -s_p / |z|^2 makes p active, a
-     * partial step t1 = min u_k / r_k (r_k > 0) first zeroes an active multiplier, which is
-     * dropped.  With z = 0 and no such k, e_p - sum r_k e_k is a Farkas ray. */
+    /* Inequalities: add the most violated row p.  Moving along (z, -r, +1) in (v, u, u_p)
+     * raises s_p; a full step t2 = -s_p / |z|^2 makes p active, a partial step t1 =
+     * min u_k / r_k (r_k > 0) first zeroes an active multiplier, which is dropped.  With z = 0
+     * and no such k, e_p - sum r_k e_k is a Farkas ray. */
     while (st == NA_QP_SOLVED) {
         double best = 0.0, xn = sqrt(na_qpx_dot(v, v, n)), up = 0.0; /* up: u_p so far */
         ip = -1;

@@ -222,7 +222,7 @@ def _summary(metrics: dict, out: Path, video: bool = True) -> None:
         f"certified distance: over by {metrics['max_certified_distance_excess_m'] * 1e3:.1e}"
         f" mm, under by {metrics['max_certified_distance_deficit_m'] * 1e3:.3f} mm at worst"
     )
-    print(f"infeasible ticks    {metrics['infeasible_ticks']}")
+    print(f"infeasible ticks    {metrics['infeasible_ticks']}  (unsafe {metrics['unsafe_ticks']})")
     print(
         f"lagging ticks       {metrics['lagging_ticks']}  (network farther than idnn_tol "
         f"from the exact QP: exact sent; worst {metrics['max_idnn_error_radps']:.1e} rad/s)"

@@ -506,7 +506,10 @@ def run_metrics(
         # much closer the certified distance put it at worst (conservative).
         "max_certified_distance_excess_m": _nanmax(certified),
         "max_certified_distance_deficit_m": _nanmax(-certified),
-        "infeasible_ticks": int(log["infeasible"].sum()),
+        # (8) had no solution: the safe fallback kept every escape row (infeasible) or could
+        # not (unsafe: even the rows and the box had no common point).
+        "infeasible_ticks": int(np.sum(log["status"] == 2)),
+        "unsafe_ticks": int(np.sum(log["status"] == 3)),
         # The network's command was more than idnn_tol [rad/s] from the exact solution of (8):
         # the exact one was sent (the IDNN's dual dynamics too slow for this problem at eps).
         "lagging_ticks": int(np.sum(log["status"] == 1)),

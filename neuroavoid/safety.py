@@ -4,15 +4,19 @@ the PA10's links while it follows the paper's circle.
 Each case is classified:
 
 - ``pass``: no arm-obstacle contact;
-- ``infeasible``: contact, and the controller flagged problem (8) infeasible before or while it
-  happened (the reason: the first infeasible tick and the link rows then active) - reported, not
-  silent;
+- ``infeasible``: contact, and the controller flagged problem (8) infeasible within
+  ``FLAG_WINDOW_S`` before it (or while it happened), its fallback keeping every escape row -
+  reported, not silent;
+- ``unsafe``: the same, but in that window the fallback could not keep every escape row (no
+  velocity satisfied them all inside the box) - reported;
 - ``unavoidable``: contact with a geom that no avoided link covers (the PA10's base column and
   pedestal, which no joint can move away) - reported with the geom;
 - ``blocked``: contact of a link after the controller reported joints that do not follow
   the command (held by something that is not an obstacle it knows of) - reported;
 - ``physics``: no contact, but MuJoCo's physics diverged and the run stopped - reported;
-- ``fail``: contact that the controller did not flag.  This must not happen.
+- ``fail``: contact that the controller did not flag within the window.  This must not happen.
+
+A flag long before the contact does not excuse it: only ticks in the window count.
 """
 
 from __future__ import annotations
@@ -29,11 +33,13 @@ from neuroavoid.scenario import ObstacleSpec, Scenario, load_scenario
 __all__ = ["SafetyCase", "classify", "random_case", "run_case"]
 
 BASE_SCENARIO = "pa10-crossing"
+#: A contact counts as reported only if (8) was flagged in this window before it [s].
+FLAG_WINDOW_S = 2.0
 
 
 class SafetyCase(NamedTuple):
     seed: int
-    outcome: str  # pass / infeasible / unavoidable / blocked / physics / fail
+    outcome: str  # pass / infeasible / unsafe / unavoidable / blocked / physics / fail
     reason: str
     min_clearance_m: float
     contact_steps: int
@@ -126,10 +132,10 @@ def classify(res, seed: int = -1) -> SafetyCase:
     """Classify a finished run (module docstring): the first contact decides.
 
     A contact of an avoided link (its clearance over the link's collision geoms is negative)
-    counts as reported only if the controller flagged it before or at that tick: problem (8)
-    infeasible, or joints *blocked* (the arm not following the command, e.g. held by an
-    obstacle touching the base).  A base contact does not excuse a later, unflagged link
-    contact.
+    counts as reported only if the controller flagged it within ``FLAG_WINDOW_S`` before or at
+    that tick: problem (8) infeasible (or unsafe), or joints *blocked* (the arm not following
+    the command, e.g. held by an obstacle touching the base).  A base contact does not excuse a
+    later, unflagged link contact.
     """
     case = _classify(res, seed)
     if res.physics_error and case.outcome != "physics":
@@ -142,7 +148,7 @@ def _classify(res, seed: int = -1) -> SafetyCase:
 
     m, log = res.metrics, res.log
     clearance = float(log["clearance"].min()) if len(log["t"]) else float("nan")
-    contacts, infeasible = m["contact_steps"], m["infeasible_ticks"]
+    contacts, infeasible = m["contact_steps"], m["infeasible_ticks"] + m["unsafe_ticks"]
     t = log["t"]
     base_hits = np.flatnonzero(log["contacts"] > 0)
     link_contact = np.flatnonzero(log["clearance"].min(axis=(1, 2)) < 0)
@@ -160,12 +166,17 @@ def _classify(res, seed: int = -1) -> SafetyCase:
         first = int(link_contact[0])
         touching = log["clearance"][first].min(axis=1) < 0
         links = [res.link_names[i] for i in np.flatnonzero(touching)]
-        flagged = np.flatnonzero(log["infeasible"][: first + 1])
-        blocked = np.flatnonzero(log["blocked"][: first + 1])
+        dt = res.scenario.controller.control_period
+        start = max(0, first - int(round(FLAG_WINDOW_S / dt)))
+        window = slice(start, first + 1)
+        status = log["status"][window]
+        flagged = start + np.flatnonzero(status >= 2)
+        blocked = start + np.flatnonzero(log["blocked"][window])
         contact = f"contact of {links} from t = {t[first]:.3f} s"
         if flagged.size:
-            reason = f"(8) infeasible from t = {t[flagged[0]]:.3f} s; {contact}"
-            return SafetyCase(seed, "infeasible", reason, clearance, contacts, infeasible)
+            kind = "unsafe" if np.any(status == 3) else "infeasible"
+            reason = f"(8) {kind} from t = {t[flagged[0]]:.3f} s; {contact}"
+            return SafetyCase(seed, kind, reason, clearance, contacts, infeasible)
         if blocked.size and base_text:
             reason = (
                 f"{base_text}; it holds the arm (joints blocked from t = "

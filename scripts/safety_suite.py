@@ -34,7 +34,8 @@ def main() -> None:
         )
     print(
         f"cases {args.cases}: pass {counts['pass']}, infeasible (flagged) "
-        f"{counts['infeasible']}, unavoidable (base hit) {counts['unavoidable']}, "
+        f"{counts['infeasible']}, unsafe (flagged) {counts['unsafe']}, "
+        f"unavoidable (base hit) {counts['unavoidable']}, "
         f"blocked {counts['blocked']}, physics stopped {counts['physics']}, fail {counts['fail']}"
     )
 

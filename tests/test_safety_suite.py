@@ -12,20 +12,63 @@ import numpy as np
 import pytest
 
 from neuroavoid import runner
-from neuroavoid.safety import random_case, run_case
+from neuroavoid.safety import FLAG_WINDOW_S, classify, random_case, run_case
 from neuroavoid.scenario import load_scenario
 
 
+def _unflagged_link_contacts(res) -> list[int]:
+    """From the log, independently of the classifier: ticks where an avoided link's clearance
+    (MuJoCo's distance to its collision geoms) is negative and neither (8) was flagged
+    (status infeasible/unsafe) nor joints blocked within FLAG_WINDOW_S before, up to the first
+    contact of any kind (a base contact is judged by its geom, below)."""
+    log = res.log
+    window = int(round(FLAG_WINDOW_S / res.scenario.controller.control_period))
+    touching = np.flatnonzero(log["clearance"].min(axis=(1, 2)) < 0)
+    bad = []
+    for k in touching[:1]:  # the first contact decides
+        lo = max(0, k - window)
+        if not (np.any(log["status"][lo : k + 1] >= 2) or np.any(log["blocked"][lo : k + 1])):
+            bad.append(int(k))
+    return bad
+
+
 def test_random_cases_never_fail_silently(neuroavoid_cases):
-    """Every case has zero contacts, or the controller flagged (8) infeasible with a reason, or
-    the contact is with the immovable base and is reported as such."""
-    outcomes = [run_case(seed) for seed in range(neuroavoid_cases)]
-    silent = [c for c in outcomes if c.outcome == "fail"]
-    assert all(c.outcome != "pass" or c.contact_steps == 0 for c in outcomes)
-    assert not silent, silent
+    """Every case's first link contact (from the logged clearances) is preceded by a flag
+    within the window, or the classifier calls it a failure; and no case fails."""
+    for seed in range(neuroavoid_cases):
+        res = runner.run(random_case(seed))
+        case = classify(res, seed)
+        assert (case.outcome == "fail") == bool(_unflagged_link_contacts(res)) or (
+            case.outcome == "unavoidable"
+        ), case
+        assert case.outcome != "fail", case
+
+
+def test_a_controller_without_avoidance_fails_the_suite():
+    """The suite can fail: the same random cases with the escape rows off (method none) give
+    unflagged contacts, which the classifier reports as failures."""
+    outcomes = [classify(runner.run(random_case(seed).with_method("none")), seed)
+                for seed in (0, 3, 4)]  # fmt: skip
+    assert any(case.outcome == "fail" for case in outcomes), outcomes
     for case in outcomes:
-        if case.outcome == "infeasible":
-            assert "infeasible from t =" in case.reason
+        if case.outcome == "fail":
+            assert case.contact_steps > 0 and "unflagged contact" in case.reason
+
+
+def test_an_old_flag_does_not_excuse_a_contact():
+    """A flag more than FLAG_WINDOW_S before the contact does not count: the classifier looks
+    at the window only (a log edited to move the flags 3 s earlier is a failure)."""
+    res = runner.run(random_case(1))  # measured: flagged at 4.29 s, contact at 5.29 s
+    case = classify(res, 1)
+    assert case.outcome in ("infeasible", "unsafe"), case
+    first = int(np.flatnonzero(res.log["clearance"].min(axis=(1, 2)) < 0)[0])
+    dt = res.scenario.controller.control_period
+    early = first - int(round(3.0 / dt))
+    status = np.zeros_like(res.log["status"])
+    status[max(early - 10, 0) : max(early, 1)] = 2
+    quiet = np.zeros_like(res.log["blocked"])
+    edited = dataclasses.replace(res, log={**res.log, "status": status, "blocked": quiet})
+    assert classify(edited, 1).outcome == "fail"
 
 
 @pytest.mark.parametrize("arm", ["panda-crossing", "iiwa14-crossing"])
@@ -55,11 +98,19 @@ def test_a_base_contact_that_holds_the_arm_is_reported():
     """Seed 171: the obstacle first hits the base column (no link can avoid it), which holds
     joint 1; the upper arm is hit 0.5 s later.  The controller reports the blocked joints, and
     the case is classified from the first contact, not passed silently."""
-    case = run_case(171)
+    res = runner.run(random_case(171))
+    case = classify(res, 171)
     assert case.outcome == "unavoidable", case
-    assert "'column' at t = 7.380 s" in case.reason
+    log = res.log
+    # From the log: the first contact is with a geom of no avoided link (the column) ...
+    first_any = int(np.flatnonzero(log["contacts"] > 0)[0])
+    geom = res.simulation.model.geom(int(log["contact_geom"][first_any])).name
+    assert geom == "column"
+    # ... before any link's clearance goes negative, and joints are blocked in between.
+    first_link = int(np.flatnonzero(log["clearance"].min(axis=(1, 2)) < 0)[0])
+    assert first_any < first_link
+    assert np.any(log["blocked"][first_any : first_link + 1])
     assert "joints blocked from t = " in case.reason
-    assert "['upper_arm']" in case.reason
 
 
 def test_diverging_physics_stops_the_run_and_keeps_the_ticks(monkeypatch):

@@ -16,6 +16,7 @@ runs a contact is a failure.
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 import warnings
@@ -30,7 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 from neuroavoid import loop as _loop
 from neuroavoid.arm import ArmAdapter
 from neuroavoid.controller import Controller, ObstacleFrame
-from neuroavoid.errors import GeometryError, NeuroavoidError, UnknownNameError
+from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError, UnknownNameError
 from neuroavoid.external import (
     arm_collision_geoms,
     link_collision_geoms,
@@ -177,6 +178,13 @@ def build_simulation(scenario: Scenario) -> Simulation:
             raise NeuroavoidError(
                 f"initial_q has {q.size} values but the arm has {arm.n} joints {arm.joint_names}"
             )
+        for i, j in enumerate(arm.joint_ids):
+            lo, hi = model.jnt_range[j]
+            if model.jnt_limited[j] and not lo <= q[i] <= hi:
+                raise ParameterError(
+                    f"initial_q[{i}] = {q[i]:g} for joint {arm.joint_names[i]!r} is outside "
+                    f"its range [{lo:g}, {hi:g}]; give a value inside it"
+                )
         data.qpos[arm.qpos_adr] = q
     mujoco.mj_kinematics(model, data)
     geoms, mocap, local, errors, bases = [], [], [], [], []
@@ -371,6 +379,35 @@ class RunResult:
 LOGS = ("default", "full")
 
 
+#: The most memory a run's log and tabulated inputs may take [bytes] (a run holds every
+#: tick's log in memory; NEUROAVOID_MAX_RUN_BYTES overrides).
+MAX_RUN_BYTES = 4 * 2**30
+
+
+def check_memory(sim: Simulation, log: str = "default") -> int:
+    """The bytes a run of ``sim`` will hold (its log and its tabulated inputs), refused above
+    :data:`MAX_RUN_BYTES` before anything is allocated.  Returns the estimate."""
+    sc, cfg = sim.scenario, sim.scenario.controller
+    n_ticks = int(round(sc.duration / cfg.control_period))
+    substeps = int(round(cfg.control_period / sim.model.opt.timestep))
+    m_task = 6 if cfg.orientation else 3
+    one = _loop.new_log(1, sim.arm.n, len(sim.arm.links), len(sim.obstacles), m_task,
+                        log == "full")  # fmt: skip
+    per_tick = sum(a.nbytes for a in one.values()) + 8 * 18  # the log and the task table
+    per_tick += 8 * 6 * len(sim.obstacles) * substeps  # obstacle poses and velocities
+    total = per_tick * n_ticks
+    limit = int(os.environ.get("NEUROAVOID_MAX_RUN_BYTES", MAX_RUN_BYTES))
+    if total > limit:
+        raise ParameterError(
+            f"scenario {sc.name!r}: duration = {sc.duration:g} s is {n_ticks} ticks, whose log "
+            f"and inputs need about {total / 2**30:.1f} GiB, above the {limit / 2**30:.1f} GiB "
+            f"limit; shorten duration (at most about {limit / per_tick * cfg.control_period:.0f}"
+            " s here), use the default log instead of --log full, or raise "
+            "NEUROAVOID_MAX_RUN_BYTES"
+        )
+    return total
+
+
 def run(scenario: Scenario, progress: bool = False, log: str = "default") -> RunResult:
     """Run a scenario to its end (or to Ctrl-C, keeping what was done).
 
@@ -383,6 +420,7 @@ def run(scenario: Scenario, progress: bool = False, log: str = "default") -> Run
         raise NeuroavoidError(f"unknown log {log!r}; choose one of {LOGS}")
     sim = build_simulation(scenario)
     arm, cfg = sim.arm, scenario.controller
+    check_memory(sim, log)
     inputs = _loop.prepare_inputs(sim)
     n_ticks = inputs.n_ticks
     m_task = 6 if cfg.orientation else 3

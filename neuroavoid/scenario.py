@@ -207,6 +207,12 @@ class Scenario:
     def __post_init__(self) -> None:
         if not (np.isfinite(self.duration) and self.duration > 0):
             raise ParameterError(f"duration must be > 0 s, got {self.duration}")
+        if self.duration < self.controller.control_period:
+            raise ParameterError(
+                f"duration = {self.duration:g} s is shorter than one control period "
+                f"({self.controller.control_period:g} s): the run would have no tick; give a "
+                "longer duration"
+            )
         if self.task not in TASKS:
             raise ParameterError(f"unknown task {self.task!r}; choose one of {TASKS}")
         if (self.task == "callback") != (self.trajectory is not None):

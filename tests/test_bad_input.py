@@ -174,3 +174,41 @@ def test_ctrl_c_keeps_what_was_computed(tmp_path, monkeypatch):
     assert len(log["t"]) == 299 and np.all(np.diff(log["t"]) > 0)
     result = run(dataclasses.replace(load_scenario("pa10-crossing"), duration=0.01))
     assert not result.interrupted
+
+
+def test_duration_below_one_control_period_is_refused(tmp_path, crossing_text, capsys):
+    """duration = 1e-6 would run no tick and exit 0: refused, naming the period."""
+    path = _write(tmp_path, crossing_text.replace("duration = 10.0", "duration = 1e-6"))
+    assert main(["run", str(path), "--no-video", "--quiet", "--out", str(tmp_path / "o")]) == 2
+    assert "shorter than one control period (0.001 s)" in capsys.readouterr().err
+
+
+def test_a_run_too_big_for_memory_is_refused_before_anything_is_allocated(tmp_path):
+    """duration = 1e5 s (1e8 ticks) would tabulate tens of GB: refused up front with the
+    estimate and the largest duration that fits, fast and without allocating."""
+    import resource
+    import time
+
+    sc = dataclasses.replace(load_scenario("pa10-crossing"), duration=1e5)
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    t0 = time.perf_counter()
+    with pytest.raises(ParameterError, match=r"need about \d+\.\d GiB, above the 4\.0 GiB limit"):
+        run(sc)
+    assert time.perf_counter() - t0 < 30
+    grown_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before
+    assert grown_kib < 500_000  # peak RSS grew by < 0.5 GB
+    # Within the limit the same check passes and returns its estimate.
+    from neuroavoid.runner import check_memory
+
+    small = build_simulation(dataclasses.replace(sc, duration=10.0))
+    assert 0 < check_memory(small) < 100 * 2**20
+
+
+def test_initial_q_outside_the_joint_range_is_refused():
+    sc = load_scenario("iiwa14-crossing")
+    if sc.model_path is None or not sc.model_path.exists():
+        pytest.skip("robotblockset not installed (make test installs it)")
+    q = list(sc.initial_q)
+    q[1] = 3.0  # the iiwa's joint 2 stops at +-2.09 rad
+    with pytest.raises(ParameterError, match=r"initial_q\[1\] = 3 for joint .* outside its range"):
+        build_simulation(dataclasses.replace(sc, initial_q=tuple(q)))

@@ -480,7 +480,7 @@ typedef struct {
 } na_exact;
 
 NA_EXPORT long long na_exact_work_size(long long n, long long m, long long p) {
-    return (long long)na_qp_work_size(n, m, p) + 2 * p + 3 * n + 1;
+    return (long long)na_qp_work_size(n, m, p) + 2 * p + 4 * n + 1;
 }
 
 /* The check of a tick whose network output is v (n, in and out), state (rho, sigma):
@@ -491,8 +491,8 @@ NA_EXPORT long long na_exact_work_size(long long n, long long m, long long p) {
  * - certified infeasible (a Farkas vector, margin > 0): the safe fallback, the velocity
  *   closest to the clipped J^+ rdot that keeps every escape row and the box; sigma restarts
  *   from zero (there is no equality multiplier to wind up towards).  If even the rows and the
- *   box have no common point, rows that demand an escape are relaxed to "do not approach"
- *   (b -> max(b, 0); v = 0 keeps those): unsafe.
+ *   box have no common point, every row is relaxed by the least uniform amount that leaves
+ *   a velocity (b -> b + t, by bisection): unsafe.
  * Bounded cost: a few active-set changes per row (no iteration to a tolerance).  Returns the
  * status. */
 static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, double *v,
@@ -522,11 +522,24 @@ static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, do
     int fb = na_qp_solve(n, 0, p, NULL, NULL, q->L, q->b, q->lo, q->hi, v_ref, v, NULL, yfall,
                          ybox, ffall, &mfall, qw, &it2);
     if (fb != NA_QP_SOLVED) {
-        for (ptrdiff_t i = 0; i < p; i++) bs[i] = fmax(q->b[i], 0.0);
-        fb = na_qp_solve(n, 0, p, NULL, NULL, q->L, bs, q->lo, q->hi, v_ref, v, NULL, yfall,
-                         ybox, ffall, &mfall, qw, &it2);
-        if (fb != NA_QP_SOLVED)
-            for (ptrdiff_t j = 0; j < n; j++) v[j] = na_clip(0.0, q->lo[j], q->hi[j]);
+        /* Unsafe: the rows are relaxed by the least uniform amount t that leaves a velocity
+         * (bisection; t = max(-b) always does: v = 0 is in the box), then the projection. */
+        double t_lo = 0.0, t_hi = 0.0;
+        for (ptrdiff_t i = 0; i < p; i++) t_hi = fmax(t_hi, -q->b[i]);
+        for (ptrdiff_t j = 0; j < n; j++) v[j] = na_clip(0.0, q->lo[j], q->hi[j]);
+        for (int k = 0; k < 30 && t_hi - t_lo > 1e-9 * (1.0 + t_hi); k++) {
+            double t = 0.5 * (t_lo + t_hi);
+            for (ptrdiff_t i = 0; i < p; i++) bs[i] = q->b[i] + t;
+            if (na_qp_solve(n, 0, p, NULL, NULL, q->L, bs, q->lo, q->hi, v_ref, ybox + n, NULL,
+                            yfall, ybox, ffall, &mfall, qw, &it2) == NA_QP_SOLVED)
+                t_hi = t;
+            else
+                t_lo = t;
+        }
+        for (ptrdiff_t i = 0; i < p; i++) bs[i] = q->b[i] + t_hi;
+        if (na_qp_solve(n, 0, p, NULL, NULL, q->L, bs, q->lo, q->hi, v_ref, ybox + n, NULL,
+                        yfall, ybox, ffall, &mfall, qw, &it2) == NA_QP_SOLVED)
+            memcpy(v, ybox + n, sizeof(double) * (size_t)n);
     }
     x->iterations += it2;
     double worst = 0.0;

@@ -330,6 +330,19 @@ static int na_qp_solve(ptrdiff_t n, ptrdiff_t m, ptrdiff_t p, const double *J, c
         }
     }
 
+    /* The answer is checked against every row before it is called solved: a row skipped as
+     * implied, or a full step along a nearly dependent direction (an escape row almost in the
+     * span of J's rows: huge steps), must not let a violated row through.  The tolerance
+     * (1e-6, relative) is far above the residuals of ill-conditioned but correct answers. */
+    if (st == NA_QP_SOLVED) {
+        double xn = sqrt(na_qpx_dot(v, v, n));
+        for (ptrdiff_t i = 0; i < tot && st == NA_QP_SOLVED; i++) {
+            if (i >= m + p && i < m + p + n && (!hi || !isfinite(hi[i - m - p]))) continue;
+            if (i >= m + p + n && (!lo || !isfinite(lo[i - m - p - n]))) continue;
+            double sl = na_qpx_slack(&S, i, v), tol = 1e-6 * (xn + fabs(na_qpx_rhs(&S, i)) + 1.0);
+            if (!isfinite(sl) || (i < m ? fabs(sl) > tol : sl < -tol)) st = NA_QP_MAXITER;
+        }
+    }
     *iterations = (int)it;
     if (m) memset(y_eq, 0, (size_t)m * sizeof(double));
     if (p) memset(y_in, 0, (size_t)p * sizeof(double));

@@ -11,7 +11,8 @@ carried state.  The escape rows may come and go (rows are built only inside d2);
 - (8) has no solution (a Farkas certificate with positive margin): **infeasible**, the command is
   the velocity closest to the clipped ``J^+ rdot`` that keeps every escape row and the box
   (tracking is given up, safety is not), and ``sigma`` restarts from zero; if not even the rows
-  and the box meet, rows that ask for an escape are relaxed to "do not approach": **unsafe**.
+  and the box meet, every row is relaxed by the least uniform amount that leaves a velocity
+  (bisection): **unsafe**.
 
 This is the numpy reference of ``idnn_check`` and ``qp_tick`` in ``neuroavoid/_core.c``.
 """
@@ -114,8 +115,21 @@ class JointVelocitySolver:
         net.sigma[:] = 0.0
         v_ref = np.clip(np.linalg.pinv(J) @ rdot, lower, upper)
         fallback = qp_solve(None, None, L, b, lower, upper, v_ref)
-        if fallback.status != "solved":
-            fallback = qp_solve(None, None, L, np.maximum(b, 0.0), lower, upper, v_ref)
-        v = fallback.v if fallback.status == "solved" else np.clip(0.0, lower, upper)
+        if fallback.status == "solved":
+            v = fallback.v
+        else:  # the least uniform relaxation of the rows that leaves a velocity (bisection)
+            v = np.clip(0.0, lower, upper)
+            t_lo, t_hi = 0.0, max(0.0, float(np.max(-b)))
+            for _ in range(30):
+                if not t_hi - t_lo > 1e-9 * (1.0 + t_hi):
+                    break
+                t = 0.5 * (t_lo + t_hi)
+                if qp_solve(None, None, L, b + t, lower, upper, v_ref).status == "solved":
+                    t_hi = t
+                else:
+                    t_lo = t
+            relaxed = qp_solve(None, None, L, b + t_hi, lower, upper, v_ref)
+            if relaxed.status == "solved":
+                v = relaxed.v
         unsafe = len(b) and float(np.max(L @ v - b)) > 1e-6
         return TickResult(v, residual, "unsafe" if unsafe else "infeasible", float("nan"), margin)

@@ -11,9 +11,11 @@ a controller sees a slowly changing problem:
 - 400 with an ill-conditioned task Jacobian (smallest singular value 1e-3 .. 1e-6).
 
 Each must be accepted (``ok`` or ``lagging``) on every tick from tick 25 on and end within
-1e-6 rad/s of quadprog's exact solution.  300 infeasible instances must be declared infeasible
-with a Farkas certificate that numpy verifies from its definition, and the fallback must keep
-every escape row where the rows and the box have a common point (scipy's HiGHS decides).
+1e-6 rad/s of quadprog's exact solution.  400 infeasible instances must be declared infeasible
+(with a command inside the box), with a Farkas certificate that numpy verifies from its
+definition (for an escape row nearly in the span of J's rows the solver may decline to
+certify), and the fallback must keep every escape row where the rows and the box have a
+common point (scipy's HiGHS decides).
 """
 
 from __future__ import annotations
@@ -127,6 +129,14 @@ def _infeasible(rng, kind):
         w = np.linalg.lstsq(J, rdot, rcond=None)[0]  # rows that cut off the whole task plane
         L = np.vstack([_rows(rng, 2), -(w / np.linalg.norm(w))[None] * 0.5])
         b = np.concatenate([L[:2] @ v0 + 0.05, [-0.5 * np.linalg.norm(w) - 0.1]])
+    elif kind == "row in the task's span":  # the hand's row: nearly a combination of J's rows
+        v0 = rng.uniform(0.3 * lo, 0.3 * hi)
+        rdot = J @ v0
+        w = rng.normal(size=M)
+        row = w @ J + 1e-11 * rng.normal(size=N)
+        scale = 0.5 / np.linalg.norm(row)
+        L = np.vstack([_rows(rng, 1), row * scale])
+        b = np.array([L[0] @ v0 + 0.05, (w @ rdot) * scale - 1e-6])  # asks w.rdot < itself
     else:  # two escape rows that contradict each other (unsafe: no safe velocity either)
         row = _rows(rng, 1)[0]
         L = np.vstack([row, -row, _rows(rng, 1)])
@@ -137,9 +147,10 @@ def _infeasible(rng, kind):
 
 def test_infeasible_ticks_carry_a_verified_farkas_certificate():
     rng = np.random.default_rng(7)
-    kinds = ("beyond the box", "rows against the task", "contradicting rows")
-    for case in range(300):
-        kind = kinds[case % 3]
+    kinds = ("beyond the box", "rows against the task", "row in the task's span",
+             "contradicting rows")  # fmt: skip
+    for case in range(400):
+        kind = kinds[case % 4]
         L, b, J, rdot, lo, hi = _infeasible(rng, kind)
         p = len(b)
         # Independent: HiGHS finds no point of J v = rdot, L v <= b, lo <= v <= hi.
@@ -149,6 +160,12 @@ def test_infeasible_ticks_carry_a_verified_farkas_certificate():
         tick = kernels.qp_tick(L, b, J, rdot, lo, hi, np.zeros(p), np.zeros(M), 1e-3, 1e-4,
                                1e-4)  # fmt: skip
         assert tick.status in ("infeasible", "unsafe"), (case, kind, tick.status)
+        # Whatever the certificate, the command stays in the box (a solver breakdown on a
+        # nearly dependent row once sent 1e8 rad/s here).
+        assert np.all(np.isfinite(tick.v))
+        assert np.all((lo - 1e-12 <= tick.v) & (tick.v <= hi + 1e-12))
+        if kind == "row in the task's span" and not tick.margin > 0:
+            continue  # not certified (the solver's check refused its own answer): fallback
         y = tick.farkas
         yJ, yL, yh, yl = y[:M], y[M : M + p], y[M + p : M + p + N], y[M + p + N :]
         assert tick.margin > 0 and np.isclose(np.abs(y).sum(), 1.0)

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from neuroavoid import runner
+from neuroavoid.pa10 import VELOCITY_LIMITS
 from neuroavoid.safety import FLAG_WINDOW_S, classify, random_case, run_case
 from neuroavoid.scenario import load_scenario
 
@@ -42,6 +43,9 @@ def test_random_cases_never_fail_silently(neuroavoid_cases):
             case.outcome == "unavoidable"
         ), case
         assert case.outcome != "fail", case
+        # Every command inside the PA10's velocity limits (an exact-QP breakdown once sent
+        # 1e8 rad/s in such cases).
+        assert np.all(np.abs(res.log["qdot_cmd"]) <= VELOCITY_LIMITS + 1e-9)
 
 
 def test_a_controller_without_avoidance_fails_the_suite():

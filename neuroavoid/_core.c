@@ -509,7 +509,7 @@ static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, do
         for (ptrdiff_t j = 0; j < n; j++) err = fmax(err, fabs(v[j] - x->v_star[j]));
         x->error = err;
         if (err <= tol) return NA_STATUS_OK;
-        memcpy(v, x->v_star, sizeof(double) * (size_t)n);
+        for (ptrdiff_t j = 0; j < n; j++) v[j] = na_clip(x->v_star[j], q->lo[j], q->hi[j]);
         if (p) memcpy(rho, x->y_in, sizeof(double) * (size_t)p);
         if (m) memcpy(sigma, x->y_eq, sizeof(double) * (size_t)m);
         return NA_STATUS_LAGGING;
@@ -542,6 +542,7 @@ static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, do
             memcpy(v, ybox + n, sizeof(double) * (size_t)n);
     }
     x->iterations += it2;
+    for (ptrdiff_t j = 0; j < n; j++) v[j] = na_clip(v[j], q->lo[j], q->hi[j]); /* rounding */
     double worst = 0.0;
     for (ptrdiff_t i = 0; i < p; i++) {
         double lv = -q->b[i];

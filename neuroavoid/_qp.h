@@ -335,7 +335,9 @@ static int na_qp_solve(ptrdiff_t n, ptrdiff_t m, ptrdiff_t p, const double *J, c
      * span of J's rows: huge steps), must not let a violated row through.  The tolerance
      * (1e-6, relative) is far above the residuals of ill-conditioned but correct answers. */
     if (st == NA_QP_SOLVED) {
-        double xn = sqrt(na_qpx_dot(v, v, n));
+        double xn = 0.0; /* max |v_j|: |v|^2 itself can overflow on a runaway answer */
+        for (ptrdiff_t j = 0; j < n; j++) xn = fmax(xn, fabs(v[j]));
+        if (!isfinite(xn)) st = NA_QP_MAXITER;
         for (ptrdiff_t i = 0; i < tot && st == NA_QP_SOLVED; i++) {
             if (i >= m + p && i < m + p + n && (!hi || !isfinite(hi[i - m - p]))) continue;
             if (i >= m + p + n && (!lo || !isfinite(lo[i - m - p - n]))) continue;

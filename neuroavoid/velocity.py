@@ -109,7 +109,7 @@ class JointVelocitySolver:
                 return TickResult(v, residual, "ok", error)
             net.rho = exact.y_in[None].copy()
             net.sigma = exact.y_eq[None].copy()
-            return TickResult(exact.v.copy(), residual, "lagging", error)
+            return TickResult(np.clip(exact.v, lower, upper), residual, "lagging", error)
         margin = exact.margin if exact.status == "infeasible" else float("nan")
         assert net.sigma is not None
         net.sigma[:] = 0.0
@@ -131,5 +131,6 @@ class JointVelocitySolver:
             relaxed = qp_solve(None, None, L, b + t_hi, lower, upper, v_ref)
             if relaxed.status == "solved":
                 v = relaxed.v
+        v = np.clip(v, lower, upper)  # rounding: the box is the servos' limit
         unsafe = len(b) and float(np.max(L @ v - b)) > 1e-6
         return TickResult(v, residual, "unsafe" if unsafe else "infeasible", float("nan"), margin)

@@ -11,7 +11,7 @@ a controller sees a slowly changing problem:
 - 400 with an ill-conditioned task Jacobian (smallest singular value 1e-3 .. 1e-6).
 
 Each must be accepted (``ok`` or ``lagging``) on every tick from tick 25 on and end within
-1e-6 rad/s of quadprog's exact solution.  400 infeasible instances must be declared infeasible
+1e-6 rad/s of quadprog's exact solution.  500 infeasible instances must be declared infeasible
 (with a command inside the box), with a Farkas certificate that numpy verifies from its
 definition (for an escape row nearly in the span of J's rows the solver may decline to
 certify), and the fallback must keep every escape row where the rows and the box have a
@@ -137,6 +137,11 @@ def _infeasible(rng, kind):
         scale = 0.5 / np.linalg.norm(row)
         L = np.vstack([_rows(rng, 1), row * scale])
         b = np.array([L[0] @ v0 + 0.05, (w @ rdot) * scale - 1e-6])  # asks w.rdot < itself
+    elif kind == "vanishing row":  # a link point the joints can hardly move, asked to escape
+        v0 = rng.uniform(0.3 * lo, 0.3 * hi)
+        rdot = J @ v0
+        L = np.vstack([_rows(rng, 1), _rows(rng, 1) * 10.0 ** rng.uniform(-200, -100)])
+        b = np.array([L[0] @ v0 + 0.05, -0.01])
     else:  # two escape rows that contradict each other (unsafe: no safe velocity either)
         row = _rows(rng, 1)[0]
         L = np.vstack([row, -row, _rows(rng, 1)])
@@ -148,9 +153,9 @@ def _infeasible(rng, kind):
 def test_infeasible_ticks_carry_a_verified_farkas_certificate():
     rng = np.random.default_rng(7)
     kinds = ("beyond the box", "rows against the task", "row in the task's span",
-             "contradicting rows")  # fmt: skip
-    for case in range(400):
-        kind = kinds[case % 4]
+             "vanishing row", "contradicting rows")  # fmt: skip
+    for case in range(500):
+        kind = kinds[case % 5]
         L, b, J, rdot, lo, hi = _infeasible(rng, kind)
         p = len(b)
         # Independent: HiGHS finds no point of J v = rdot, L v <= b, lo <= v <= hi.
@@ -164,7 +169,7 @@ def test_infeasible_ticks_carry_a_verified_farkas_certificate():
         # nearly dependent row once sent 1e8 rad/s here).
         assert np.all(np.isfinite(tick.v))
         assert np.all((lo - 1e-12 <= tick.v) & (tick.v <= hi + 1e-12))
-        if kind == "row in the task's span" and not tick.margin > 0:
+        if kind in ("row in the task's span", "vanishing row") and not tick.margin > 0:
             continue  # not certified (the solver's check refused its own answer): fallback
         y = tick.farkas
         yJ, yL, yh, yl = y[:M], y[M : M + p], y[M + p : M + p + N], y[M + p + N :]

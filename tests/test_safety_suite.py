@@ -62,8 +62,8 @@ def test_a_controller_without_avoidance_fails_the_suite():
 def test_an_old_flag_does_not_excuse_a_contact():
     """A flag more than FLAG_WINDOW_S before the contact does not count: the classifier looks
     at the window only (a log edited to move the flags 3 s earlier is a failure)."""
-    res = runner.run(random_case(1))  # measured: flagged at 4.29 s, contact at 5.29 s
-    case = classify(res, 1)
+    res = runner.run(random_case(11))  # measured: flagged at 1.81 s, contact at 2.64 s
+    case = classify(res, 11)
     assert case.outcome in ("infeasible", "unsafe"), case
     first = int(np.flatnonzero(res.log["clearance"].min(axis=(1, 2)) < 0)[0])
     dt = res.scenario.controller.control_period
@@ -72,7 +72,7 @@ def test_an_old_flag_does_not_excuse_a_contact():
     status[max(early - 10, 0) : max(early, 1)] = 2
     quiet = np.zeros_like(res.log["blocked"])
     edited = dataclasses.replace(res, log={**res.log, "status": status, "blocked": quiet})
-    assert classify(edited, 1).outcome == "fail"
+    assert classify(edited, 11).outcome == "fail"
 
 
 @pytest.mark.parametrize("arm", ["panda-crossing", "iiwa14-crossing"])

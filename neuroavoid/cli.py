@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import signal
 import sys
-from collections.abc import Sequence
+import threading
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import mujoco
@@ -174,15 +177,24 @@ def _save_run(result, out: Path, video: bool) -> dict:
     from neuroavoid.runner import build_simulation
 
     out.mkdir(parents=True, exist_ok=True)
-    with atomic_path(out / "log.npz") as tmp:
-        np.savez_compressed(tmp, **result.log)
-    _write_json(out / "metrics.json", result.metrics)
-    draw_figures(result, out / "figures")
+    with _signals_deferred():  # a signal now waits until the log and figures are written
+        with atomic_path(out / "log.npz") as tmp:
+            np.savez_compressed(tmp, **result.log)
+        draw_figures(result, out / "figures")
     if video and len(result.log["t"]):
         from neuroavoid.video import render_video
 
         sim = result.simulation or build_simulation(result.scenario)
-        render_video(sim, result.log, out / "video.mp4", still=out / "figures" / "still.png")
+        try:
+            render_video(sim, result.log, out / "video.mp4", still=out / "figures" / "still.png")
+        except KeyboardInterrupt:  # Ctrl-C or SIGTERM while rendering: no video, the rest kept
+            if not _SIGNALS:
+                _SIGNALS.append(int(signal.SIGINT))
+            result.metrics["video"] = "interrupted"
+            print("neuroavoid: video interrupted; log, metrics and figures kept",
+                  file=sys.stderr)  # fmt: skip
+    with _signals_deferred():  # metrics.json last: its presence means the outputs are complete
+        _write_json(out / "metrics.json", result.metrics)
     return result.metrics
 
 
@@ -249,6 +261,43 @@ def _summary(metrics: dict, out: Path, video: bool = True) -> None:
     print(f"outputs             {out}/ ({files})")
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, handled like Ctrl-C: the run stops between chunks and keeps its ticks."""
+
+
+_SIGNALS: list[int] = []  # signals received during this command
+
+
+def _on_terminate(signum, frame) -> None:
+    _SIGNALS.append(signum)
+    raise Terminated()
+
+
+@contextlib.contextmanager
+def _signals_deferred() -> Iterator[None]:
+    """While outputs are written, SIGINT and SIGTERM are recorded, not raised: the save
+    finishes (each file is written to a temporary name and renamed), then the command exits
+    with the signal's code."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    for sig in previous:
+        signal.signal(sig, lambda signum, frame: _SIGNALS.append(signum))
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _exit_code(interrupted: bool) -> int:
+    """130 after Ctrl-C, 143 after SIGTERM (128 + the signal), 0 otherwise."""
+    if signal.SIGTERM in _SIGNALS:
+        return 128 + int(signal.SIGTERM)
+    return 128 + int(signal.SIGINT) if interrupted or _SIGNALS else 0
+
+
 def _run(args: argparse.Namespace) -> int:
     from neuroavoid.runner import run
     from neuroavoid.scenario import load_scenario
@@ -259,17 +308,19 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     check_out(out, args.force)  # before the run: a refused folder costs nothing
     result = run(scenario, progress=not args.quiet, log=args.log)
-    clear_previous(out)  # only what an earlier run listed in its manifest
-    metrics = _save_run(result, out, video=not args.no_video)
-    _finish_out(out)
-    _summary(metrics, out, video=not args.no_video)
+    video = not args.no_video and not result.interrupted
+    with _signals_deferred():
+        clear_previous(out)  # only what an earlier run listed in its manifest
+    metrics = _save_run(result, out, video=video)
+    with _signals_deferred():
+        _finish_out(out)
+    _summary(metrics, out, video=video and metrics.get("video") != "interrupted")
     if result.physics_error:
         return 3
-    return 130 if result.interrupted else 0
+    return _exit_code(result.interrupted)
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from neuroavoid.figures import draw_comparison
     from neuroavoid.runner import run
     from neuroavoid.scenario import load_scenario
 
@@ -285,7 +336,17 @@ def _compare(args: argparse.Namespace) -> int:
             print(f"{method}: {res.physics_error}", file=sys.stderr)
         if res.interrupted:
             break
-    clear_previous(out)
+    missing = [m for m in METHODS if m not in results or results[m].interrupted]
+    if missing:
+        print(f"interrupted: {', '.join(missing)} did not run to the end", file=sys.stderr)
+    return _write_comparison(args, out, results, missing)
+
+
+def _write_comparison(args, out: Path, results, missing) -> int:
+    from neuroavoid.figures import draw_comparison
+
+    with _signals_deferred():
+        clear_previous(out)
     for method, res in results.items():
         _save_run(res, out / method, video=not args.no_video and method == METHODS[0])
     draw_comparison(results, out / "figures")
@@ -304,13 +365,16 @@ def _compare(args: argparse.Namespace) -> int:
     for label, get, fmt in rows:
         cells = [fmt.format(get(r.metrics)) for r in results.values()]
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    if missing:
+        lines.append("")
+        lines.append(f"Interrupted: {', '.join(missing)} did not run to the end.")
     table = "\n".join(lines) + "\n"
     (out / "comparison.md").write_text(table)
     _write_json(out / "comparison.json", {k: r.metrics for k, r in results.items()})
     _finish_out(out)
     print(table)
     print(f"outputs: {out}/ (one folder per method, figures/fig4_compare.png, comparison.md)")
-    return 0
+    return _exit_code(bool(missing))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -368,11 +432,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.add_argument("--quiet", action="store_true", help="no progress bar")
         p.set_defaults(func=func)
     args = parser.parse_args(argv)
+    _SIGNALS.clear()
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _on_terminate) if main_thread else None
     try:
         return int(args.func(args))
     except NeuroavoidError as exc:
         print(f"neuroavoid: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # during setup, before the run's own loop could keep ticks
+        print("neuroavoid: interrupted before the run started; nothing was written",
+              file=sys.stderr)  # fmt: skip
+        return _exit_code(True)
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -84,8 +84,12 @@ def render_video(
             writer.append_data(frame)
             if still is not None and f == n_frames // 2:
                 imageio.imwrite(still, frame)
-    finally:
+    except BaseException:  # an error or Ctrl-C while rendering: no partial file is left
         writer.close()
         renderer.close()
+        tmp.unlink(missing_ok=True)
+        raise
+    writer.close()
+    renderer.close()
     tmp.replace(path)
     return n_frames

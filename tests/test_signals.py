@@ -1,0 +1,61 @@
+"""Stopping a run: SIGTERM is handled like Ctrl-C (the ticks so far are kept, exit 143), and a
+signal while the outputs are written waits until they are complete."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from neuroavoid import cli
+from neuroavoid.scenario import load_scenario
+
+
+def _long_scenario(tmp_path, duration=400.0):
+    text = open(load_scenario("pa10-crossing").source).read()
+    path = tmp_path / "long.toml"
+    path.write_text(text.replace("duration = 10.0", f"duration = {duration}"))
+    return path
+
+
+def test_sigterm_keeps_the_ticks_done_and_exits_143(tmp_path):
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "neuroavoid.cli", "run", str(_long_scenario(tmp_path)),
+           "--no-video", "--quiet", "--out", str(out)]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(6.0)  # import, setup and a few seconds of simulation
+    assert proc.poll() is None, proc.communicate()
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 143, (stdout, stderr)
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["interrupted"] is True
+    log = np.load(out / "log.npz")
+    done = len(log["t"])
+    assert 0 < done < 400_000  # the ticks before the signal, not the whole run
+    assert np.all(np.isfinite(log["q"]))
+    assert (out / ".neuroavoid-run.json").exists()
+
+
+def test_a_signal_while_saving_waits_until_the_files_are_written(tmp_path):
+    """Inside the save, SIGINT and SIGTERM are recorded, not raised; the command then exits
+    with the signal's code."""
+    cli._SIGNALS.clear()
+    target = tmp_path / "f.txt"
+    with cli._signals_deferred():
+        os.kill(os.getpid(), signal.SIGINT)
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.05)
+        target.write_text("complete")  # reached: neither signal interrupted the save
+    assert target.read_text() == "complete"
+    assert cli._SIGNALS == [signal.SIGINT, signal.SIGTERM]
+    assert cli._exit_code(False) == 143
+    cli._SIGNALS.clear()
+    assert cli._exit_code(False) == 0 and cli._exit_code(True) == 130
+    # The handlers are back: Ctrl-C raises again outside the save.
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

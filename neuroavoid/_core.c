@@ -941,6 +941,7 @@ typedef double (*na_geom_distance_fn)(const void *m, const void *d, int g1, int 
     P(double, frames) P(double, vels) P(double, task) P(int, warn_number)                \
     I(warn_stride) P(long long, fatal_warning) P(long long, warning_seen)                      \
     P(long long, probe_geom) P(double, probe_radius) P(long long, coll_start)                  \
+    P(double, swept_prev) D(swept_min_step) P(long long, log_swept_steps)                      \
     P(long long, coll_geom) P(long long, arm_geom) I(n_arm_geoms) P(long long, obst_geom)      \
     I(touching) I(touched) D(last_exit) I(full)                                                \
     P(double, log_t) P(double, log_q) P(double, log_qdot_cmd) P(double, log_qdot)              \
@@ -971,19 +972,42 @@ NA_EXPORT void na_bind(na_run *r) { na_current = r; }
 
 enum { NA_STOP_NONE = 0, NA_STOP_WARNING = 1, NA_STOP_ERROR = 2, NA_STOP_DONE = 3 };
 
-/* Arm-obstacle contacts at the current state, from distances (whatever the collision
- * filtering): penetrating (arm geom, obstacle geom) pairs. */
-static void contacts_now(na_run *r, const void *m, const void *d, long long *hits,
-                         long long *first) {
+/* Arm-obstacle contacts at the current state (physics step j), from distances (whatever the
+ * collision filtering): penetrating (arm geom, obstacle geom) pairs.  Between two samples a
+ * fast obstacle could pass through a geom unseen: an obstacle translated by D over a step has
+ * distance >= (d_prev + d_now - |D|) / 2 to a geom all along (the distance is convex and
+ * |D|-Lipschitz along the translation), so where d_prev + d_now < |D| a contact between the
+ * samples cannot be excluded: *swept counts those pairs (obstacles moving more than
+ * swept_min_step per step only; the arm's own motion over one step is neglected). */
+static void contacts_now(na_run *r, const void *m, const void *d, long long j, long long *hits,
+                         long long *first, long long *swept) {
     na_geom_distance_fn dist = (na_geom_distance_fn)r->fn_geom_distance;
     na_ctrl *c = r->ctrl;
-    *hits = 0, *first = -1;
-    for (long long g = 0; g < r->n_arm_geoms; g++)
-        for (long long j = 0; j < c->n_obst; j++)
-            if (dist(m, d, (int)r->obst_geom[j], (int)r->arm_geom[g], 0.0, NULL) < 0) {
+    long long no = c->n_obst;
+    *hits = 0, *first = -1, *swept = 0;
+    for (long long o = 0; o < no; o++) {
+        const double *now = r->frames + 3 * no * j + 3 * o;
+        double din = 0.0, dout = 0.0;
+        for (int i = 0; i < 3; i++) {
+            double a = j > 0 ? now[i] - now[i - 3 * no] : 0.0, b = now[i + 3 * no] - now[i];
+            din += a * a, dout += b * b;
+        }
+        din = sqrt(din), dout = sqrt(dout);
+        double reach = fmax(din, dout);
+        int fast = reach > r->swept_min_step;
+        for (long long g = 0; g < r->n_arm_geoms; g++) {
+            double dd = dist(m, d, (int)r->obst_geom[o], (int)r->arm_geom[g], fast ? reach : 0.0,
+                             NULL);
+            double *prev = r->swept_prev + no * g + o;
+            if (dd < 0) {
                 if (*first < 0) *first = r->arm_geom[g];
                 (*hits)++;
+            } else if (fast && j > 0 && din > r->swept_min_step && *prev + dd < din) {
+                (*swept)++;
             }
+            *prev = fast ? fmax(dd, 0.0) : INFINITY; /* not fast: far enough for the next step */
+        }
+    }
 }
 
 static void truth_and_log(na_run *r, const void *m, const void *d, long long k) {
@@ -1109,12 +1133,13 @@ NA_EXPORT void na_control(const void *m, void *d) {
         r->touching = 0, r->touched = -1;
         r->done = k + 1;
     }
-    long long hits, first;
+    long long hits, first, swept;
     double t2 = now();
-    contacts_now(r, m, d, &hits, &first);
+    contacts_now(r, m, d, j, &hits, &first, &swept);
     r->log_truth_s[k] += now() - t2; /* the contact scan is ground truth too */
     if (hits > r->touching) r->touching = hits, r->touched = first;
     r->log_contact_steps[k] += hits > 0;
+    r->log_swept_steps[k] += swept > 0 && hits == 0;
     r->log_contacts[k] = r->touching;
     r->log_contact_geom[k] = r->touched;
     /* The obstacles' poses for the next physics step. */

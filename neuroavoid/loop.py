@@ -50,10 +50,9 @@ __all__ = [
 LOG_KEYS = (
     "t", "q", "qdot_cmd", "qdot", "r_des", "r", "rdot_des", "rdot", "orientation_error",
     "obstacle_pos", "gpnn_distance", "gpnn_residual", "gpnn_bound", "segment_distance",
-    "clearance",
-    "contacts", "contact_geom", "contact_steps", "objective", "idnn_residual", "idnn_error",
-    "infeasibility_margin", "status",
-    "blocked", "active_rows", "tick_s", "physics_s", "truth_s",
+    "clearance", "contacts", "contact_geom", "contact_steps", "swept_steps", "objective",
+    "idnn_residual", "idnn_error", "infeasibility_margin", "status", "blocked", "active_rows",
+    "tick_s", "physics_s", "truth_s",
 )  # fmt: skip
 #: Per-tick arrays that ``log="full"`` adds: what an outsider needs to rebuild problem (8).
 LOG_FULL_KEYS = (
@@ -124,6 +123,7 @@ def new_log(n_ticks: int, n: int, p: int, n_obst: int, m_task: int, full: bool):
         "contacts": np.zeros(n_ticks, dtype=np.int64),
         "contact_geom": np.full(n_ticks, -1, dtype=np.int64),
         "contact_steps": np.zeros(n_ticks, dtype=np.int64),
+        "swept_steps": np.zeros(n_ticks, dtype=np.int64),
         "objective": np.zeros(n_ticks),
         "idnn_residual": np.zeros(n_ticks),
         "idnn_error": np.full(n_ticks, np.nan),
@@ -249,6 +249,11 @@ def run_loop(sim, log, inputs: Inputs, progress: Callable[[int], None] | None):
         else:
             put(name, value, value.dtype)
     put("obst_geom", sim.obstacle_geoms, np.int64)
+    # The swept check between samples (na_control): each (arm geom, obstacle) pair's previous
+    # distance, for obstacles moving more than 1 mm per physics step.
+    n_arm = max(int(r.n_arm_geoms), 1)
+    put("swept_prev", np.full((n_arm, max(len(sim.obstacle_geoms), 1)), np.inf))
+    r.swept_min_step = 1e-3
     r.full = int(LOG_FULL_KEYS[0] in log)
     for key in LOG_KEYS + (LOG_FULL_KEYS if r.full else ()):
         setattr(r, f"log_{key}", core.address(log[key]))

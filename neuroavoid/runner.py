@@ -534,6 +534,9 @@ def run_metrics(
         "min_distance_m": _per_link_min(seg, links),
         "min_clearance_m": _per_link_min(clear, links),
         "contact_steps": int(contact_steps),
+        # Physics steps where an obstacle moved so far that a contact between two samples
+        # cannot be excluded (no contact seen at either): a tunnelling obstacle.
+        "swept_contact_steps": int(log["swept_steps"].sum()),
         "max_position_error_m": float(pos_err.max(initial=0.0)),
         "rms_position_error_m": float(np.sqrt(np.mean(pos_err**2))) if done else 0.0,
         "max_velocity_error_mps": float(vel_err.max(initial=0.0)),

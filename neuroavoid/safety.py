@@ -151,7 +151,10 @@ def _classify(res, seed: int = -1) -> SafetyCase:
     contacts, infeasible = m["contact_steps"], m["infeasible_ticks"] + m["unsafe_ticks"]
     t = log["t"]
     base_hits = np.flatnonzero(log["contacts"] > 0)
-    link_contact = np.flatnonzero(log["clearance"].min(axis=(1, 2)) < 0)
+    # A contact: a negative clearance, or a step where an obstacle moved so fast that one
+    # between the samples cannot be excluded (a tunnelling obstacle).
+    swept = log["swept_steps"] > 0 if "swept_steps" in log else np.zeros(len(t), dtype=bool)
+    link_contact = np.flatnonzero((log["clearance"].min(axis=(1, 2)) < 0) | swept)
     base_text = ""
     if base_hits.size and (not link_contact.size or base_hits[0] < link_contact[0]):
         k = int(base_hits[0])
@@ -165,7 +168,7 @@ def _classify(res, seed: int = -1) -> SafetyCase:
     if link_contact.size:
         first = int(link_contact[0])
         touching = log["clearance"][first].min(axis=1) < 0
-        links = [res.link_names[i] for i in np.flatnonzero(touching)]
+        links = [res.link_names[i] for i in np.flatnonzero(touching)] or ["(between samples)"]
         dt = res.scenario.controller.control_period
         start = max(0, first - int(round(FLAG_WINDOW_S / dt)))
         window = slice(start, first + 1)

@@ -60,6 +60,15 @@ def assert_collision_free(
     clear = result.log["clearance"]  # (T, links, obstacles)
     t = result.log["t"]
     bad = clear < clearance
+    swept = int(result.metrics.get("swept_contact_steps", 0))
+    if swept and not (bad.any() or result.metrics["contact_steps"]):
+        k = int(np.argmax(result.log["swept_steps"] > 0))
+        message = (
+            f"{result.scenario.name}: an obstacle moved so fast that a contact between two "
+            f"physics steps cannot be excluded ({swept} steps, first at t = "
+            f"{result.log['t'][k]:.3f} s): it may have passed through the arm unseen"
+        )
+        _fail(result, message, artifacts)
     if bad.any() or result.metrics["contact_steps"]:
         if bad.any():
             k, i, j = np.argwhere(bad)[0]

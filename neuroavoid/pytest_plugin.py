@@ -4,8 +4,9 @@ Fixtures:
     ``neuroavoid_run``: ``neuroavoid_run(scenario, method=None, **overrides)`` runs a bundled
         scenario name or a TOML path (``overrides``: Scenario fields such as ``duration``) and
         returns the :class:`~neuroavoid.runner.RunResult`.
-    ``neuroavoid_artifacts``: a folder for figures and videos of failing runs (under
-        ``--neuroavoid-artifacts`` if given, else pytest's tmp_path).
+    ``neuroavoid_artifacts``: a folder for figures and logs of failing runs (under
+        ``--neuroavoid-artifacts`` if given, else pytest's tmp_path; videos too with
+        ``--neuroavoid-video``).
     ``neuroavoid_cases``: the number of randomised cases (``--neuroavoid-cases``, default 2).
 """
 
@@ -33,6 +34,16 @@ def pytest_addoption(parser: pytest.Parser) -> None:
         default=None,
         help="folder for figures and videos of failing neuroavoid runs",
     )
+    group.addoption(
+        "--neuroavoid-video",
+        action="store_true",
+        help="also render a video of each failing run (slow: about a minute each)",
+    )
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    if config.getoption("--neuroavoid-video", default=False):
+        os.environ["NEUROAVOID_ARTIFACT_VIDEO"] = "1"  # neuroavoid.testing.VIDEO_ENV
 
 
 @pytest.fixture

@@ -8,11 +8,13 @@
     assert_smooth(result, max_step=0.05)
 
 A failing assertion says when, which link, which obstacle and the distance, and writes the run's
-figures and video to a folder it names (``artifacts``, or a fresh temporary folder).
+figures and log to a folder it names (``artifacts``, or a fresh temporary folder), and a video
+when asked (``--neuroavoid-video``, or ``NEUROAVOID_ARTIFACT_VIDEO=1``).
 """
 
 from __future__ import annotations
 
+import os
 import tempfile
 from collections.abc import Mapping
 from pathlib import Path
@@ -25,8 +27,16 @@ from neuroavoid.runner import RunResult
 __all__ = ["assert_collision_free", "assert_tracks", "assert_smooth", "write_artifacts"]
 
 
-def write_artifacts(result: RunResult, artifacts: str | Path | None = None) -> Path:
-    """Write figures (and the video, when rendering works) of ``result``; returns the folder."""
+#: Render a video with the artifacts of a failing assertion (pytest: ``--neuroavoid-video``;
+#: or set NEUROAVOID_ARTIFACT_VIDEO=1).  Off by default: a video takes a minute, figures a second.
+VIDEO_ENV = "NEUROAVOID_ARTIFACT_VIDEO"
+
+
+def write_artifacts(
+    result: RunResult, artifacts: str | Path | None = None, video: bool | None = None
+) -> Path:
+    """Write figures and the log of ``result`` (and the video when ``video``, default: the
+    ``NEUROAVOID_ARTIFACT_VIDEO`` environment variable); returns the folder."""
     from neuroavoid.errors import NeuroavoidError
     from neuroavoid.figures import draw_figures
 
@@ -37,6 +47,10 @@ def write_artifacts(result: RunResult, artifacts: str | Path | None = None) -> P
     # keyword, which no log key is.
     arrays: Mapping[str, Any] = result.log
     np.savez_compressed(folder / "log.npz", **arrays)
+    if video is None:
+        video = os.environ.get(VIDEO_ENV, "") not in ("", "0")
+    if not video:
+        return folder
     try:
         from neuroavoid.runner import build_simulation
         from neuroavoid.video import render_video
@@ -50,7 +64,7 @@ def write_artifacts(result: RunResult, artifacts: str | Path | None = None) -> P
 
 def _fail(result: RunResult, message: str, artifacts) -> None:
     folder = write_artifacts(result, artifacts)
-    raise AssertionError(f"{message}\n  figures and video of this run: {folder}")
+    raise AssertionError(f"{message}\n  figures and log of this run: {folder}")
 
 
 def assert_collision_free(

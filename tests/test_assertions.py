@@ -19,7 +19,16 @@ def test_run_without_avoidance_fails_collision_free(neuroavoid_run, tmp_path):
     assert re.search(r"obstacle 'tetrahedron' at t = \d+\.\d{3} s", message)
     assert str(tmp_path / "art") in message
     assert (tmp_path / "art" / "figures" / "fig4_min_distance.png").exists()
+    assert not (tmp_path / "art" / "video.mp4").exists()  # videos only when asked
     with pytest.raises(AssertionError, match="end-effector error"):
         assert_tracks(result, position_tol=1e-3, artifacts=tmp_path / "art")
     with pytest.raises(AssertionError, match=r"joint \d command jumps"):
         assert_smooth(result, max_step=1e-4, artifacts=tmp_path / "art")
+
+
+def test_artifacts_render_a_video_when_asked(neuroavoid_run, tmp_path):
+    from neuroavoid.testing import write_artifacts
+
+    result = neuroavoid_run("pa10-crossing", method="none", duration=0.2)
+    folder = write_artifacts(result, tmp_path / "art", video=True)
+    assert (folder / "video.mp4").exists() or (folder / "video-not-rendered.txt").exists()

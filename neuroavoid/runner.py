@@ -335,8 +335,13 @@ def _check_start_apart(sim: Simulation) -> None:
 def _check_reach(scenario: Scenario, model, data, arm: ArmAdapter) -> None:
     """Refuse a task whose path leaves the arm's reach (distance from the first joint's anchor
     larger than the summed distances along the chain of joint anchors to the end effector):
-    (8) would have no solution for most of the run."""
+    (8) would have no solution for most of the run; or goes below a ground plane."""
     mujoco.mj_kinematics(model, data)
+    planes = [
+        (model.geom(g).name or f"#{g}", data.geom_xpos[g].copy(), data.geom_xmat[g][[2, 5, 8]])
+        for g in range(model.ngeom)
+        if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE
+    ]
     chain = np.vstack([data.xanchor[arm.joint_ids], arm.ee_position(data)[None]])
     base, reach = chain[0], float(np.sum(np.linalg.norm(np.diff(chain, axis=0), axis=1)))
     first_joint = arm.joint_names[0]
@@ -356,6 +361,14 @@ def _check_reach(scenario: Scenario, model, data, arm: ArmAdapter) -> None:
                 f"{reach:.3f} m; use a smaller task radius (now {scenario.radius} m) or points "
                 "closer to the arm"
             )
+        for name, origin, normal in planes:
+            below = float((origin - pos) @ normal)
+            if below > 0:
+                raise ParameterError(
+                    f"the end-effector path of scenario {scenario.name!r} goes {below * 1e3:.1f}"
+                    f" mm below the ground plane {name!r} at t = {t:.2f} s: point "
+                    f"{np.round(pos, 3).tolist()}; raise or shrink the task"
+                )
 
 
 @dataclass

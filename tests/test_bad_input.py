@@ -212,3 +212,11 @@ def test_initial_q_outside_the_joint_range_is_refused():
     q[1] = 3.0  # the iiwa's joint 2 stops at +-2.09 rad
     with pytest.raises(ParameterError, match=r"initial_q\[1\] = 3 for joint .* outside its range"):
         build_simulation(dataclasses.replace(sc, initial_q=tuple(q)))
+
+
+def test_a_task_below_the_ground_plane_is_refused(tmp_path):
+    """A sampled path that dips 1.5 m down from the PA10's hand goes through the floor."""
+    points = ((0, 0, 0, 0), (5, 0, 0, -1.5), (10, 0, 0, 0))
+    sc = dataclasses.replace(load_scenario("pa10-paper"), task="points", points=points)
+    with pytest.raises(ParameterError, match="below the ground plane"):
+        run(sc)

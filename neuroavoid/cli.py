@@ -16,7 +16,7 @@ import numpy as np
 
 from neuroavoid.controller import METHODS
 from neuroavoid.errors import NeuroavoidError
-from neuroavoid.outputs import check_out, clear_previous
+from neuroavoid.outputs import check_out, clear_previous, locked
 from neuroavoid.pa10 import SCENE_XML, pa10_arm
 
 __all__ = ["main"]
@@ -299,7 +299,6 @@ def _exit_code(interrupted: bool) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from neuroavoid.runner import run
     from neuroavoid.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
@@ -307,6 +306,14 @@ def _run(args: argparse.Namespace) -> int:
         scenario = scenario.with_method(args.method)
     out = Path(args.out)
     check_out(out, args.force)  # before the run: a refused folder costs nothing
+    with locked(out):  # one command at a time writes there
+        check_out(out, args.force)
+        return _run_locked(args, scenario, out)
+
+
+def _run_locked(args: argparse.Namespace, scenario, out: Path) -> int:
+    from neuroavoid.runner import run
+
     result = run(scenario, progress=not args.quiet, log=args.log)
     video = not args.no_video and not result.interrupted
     with _signals_deferred():
@@ -321,12 +328,19 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from neuroavoid.runner import run
     from neuroavoid.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     out = Path(args.out)
     check_out(out, args.force)
+    with locked(out):
+        check_out(out, args.force)
+        return _compare_locked(args, scenario, out)
+
+
+def _compare_locked(args: argparse.Namespace, scenario, out: Path) -> int:
+    from neuroavoid.runner import run
+
     results = {}
     for method in METHODS:
         print(f"--- {method}")

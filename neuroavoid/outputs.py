@@ -8,17 +8,60 @@ that is refused, leaves the previous results as they were).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import tempfile
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from neuroavoid.errors import NeuroavoidError
 
-__all__ = ["MANIFEST", "check_out", "clear_previous", "write_manifest", "atomic_path"]
+try:
+    import fcntl
+except ImportError:  # not POSIX: no lock (the other checks still apply)
+    fcntl = None  # type: ignore[assignment]
+
+__all__ = ["MANIFEST", "LOCK", "check_out", "clear_previous", "locked", "write_manifest",
+           "atomic_path"]  # fmt: skip
 
 MANIFEST = ".neuroavoid-run.json"
+#: Held (flock) by the command writing into a folder; released when it ends, however it ends.
+LOCK = ".neuroavoid-lock"
+
+
+@contextlib.contextmanager
+def locked(out: Path) -> Iterator[None]:
+    """Hold the output folder for one command: a second command writing there at the same time
+    is refused (instead of mixing its files with the first's).  The folder is created if
+    needed (and removed again if the command leaves it empty)."""
+    out = Path(out)
+    created = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    if fcntl is None:
+        yield
+        return
+    path = out / LOCK
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+        os.close(fd)
+        raise NeuroavoidError(
+            f"output folder {str(out)!r} is in use by another neuroavoid command (pid "
+            f"{holder}); wait for it to finish or choose another --out"
+        ) from None
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, str(os.getpid()).encode(), 0)
+    try:
+        yield
+    finally:
+        path.unlink(missing_ok=True)
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        os.close(fd)
+        if created and out.is_dir() and not any(out.iterdir()):
+            out.rmdir()
 
 
 def _listed(out: Path) -> set[str] | None:
@@ -33,7 +76,11 @@ def _listed(out: Path) -> set[str] | None:
 
 
 def _contents(out: Path) -> list[str]:
-    return sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file() or p.is_symlink())
+    return sorted(
+        str(p.relative_to(out))
+        for p in out.rglob("*")
+        if (p.is_file() or p.is_symlink()) and p.name != LOCK
+    )
 
 
 def check_out(out: Path, force: bool) -> None:
@@ -93,7 +140,9 @@ def clear_previous(out: Path) -> None:
 
 def write_manifest(out: Path, files: Iterable[Path]) -> None:
     """List the run's files (relative to ``out``) in the manifest."""
-    names = sorted({str(Path(f).relative_to(out)) for f in files if Path(f).is_file()})
+    names = sorted(
+        {str(Path(f).relative_to(out)) for f in files if Path(f).is_file() and Path(f).name != LOCK}
+    )
     with atomic_path(out / MANIFEST) as tmp:
         tmp.write_text(json.dumps({"files": names}, indent=1) + "\n")
 

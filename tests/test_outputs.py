@@ -94,3 +94,23 @@ def test_force_with_a_relative_out_removes_what_the_previous_run_listed(tmp_path
     assert _run(scenario, Path("out"), "--force") == 0
     assert not (tmp_path / "out" / "video.mp4").exists()
     assert "video.mp4" not in json.loads((tmp_path / "out" / MANIFEST).read_text())["files"]
+
+
+def test_a_second_command_into_the_same_folder_is_refused_while_the_first_runs(tmp_path, capsys):
+    """Two runs into one folder would mix their files: while one command holds the folder
+    (the lock is held for its whole run), another is refused, and nothing of the first's is
+    touched; once it is done, the folder is free again and the lock file is gone."""
+    import os
+
+    from neuroavoid.outputs import LOCK, locked
+
+    out = tmp_path / "out"
+    args = ["run", "pa10-crossing", "--no-video", "--quiet", "--out", str(out)]
+    with locked(out):  # as a first command would, for its whole run (before it writes)
+        assert main(args) == 2
+        err = capsys.readouterr().err
+        assert "in use by another neuroavoid command" in err and str(os.getpid()) in err
+        assert sorted(p.name for p in out.iterdir()) == [LOCK]  # the second wrote nothing
+    assert not out.exists()  # the lock's holder created the folder and left it empty
+    assert main(args) == 0  # free again
+    assert not (out / LOCK).exists() and (out / "metrics.json").exists()

@@ -84,15 +84,34 @@ def _shape(rng: np.random.Generator) -> np.ndarray:
     return pts / np.abs(pts).max() * size
 
 
-def random_case(seed: int, base_name: str = BASE_SCENARIO) -> Scenario:
+SHAPES = ("polytopes", "curved")
+
+
+def random_case(seed: int, base_name: str = BASE_SCENARIO, shapes: str = "polytopes") -> Scenario:
     """A seeded scenario: the arm and settings of the crossing scenario ``base_name`` (the
     PA10's by default; ``panda-crossing``, ``iiwa14-crossing`` for the plug-in arms), one
     random obstacle whose straight path passes through a point of a random link at a random
-    time (2-8 s), at 0.03-0.1 m/s, starting at least 0.15 m from every link."""
+    time (2-8 s), at 0.03-0.1 m/s, starting at least 0.15 m from every link.
+
+    ``shapes``: ``polytopes`` (a tetrahedron, box or hull) or ``curved`` (a sphere of radius
+    3-6 cm or a capsule of radius 2-4 cm and half length 3-8 cm, randomly oriented: avoided
+    as circumscribed polytopes, checked against the exact shapes)."""
+    if shapes not in SHAPES:
+        raise ValueError(f"unknown shapes {shapes!r}; choose one of {SHAPES}")
     rng = np.random.default_rng(seed)
     times, segs, margin = _nominal_motion(base_name)
     base = load_scenario(base_name)
     verts = _shape(rng)
+    curved: dict = {}
+    if shapes == "curved":
+        shape_rng = np.random.default_rng([seed, 1])  # the path stays that of the same seed
+        if shape_rng.uniform() < 0.5:
+            curved = {"shape": "sphere", "size": (float(shape_rng.uniform(0.03, 0.06)),)}
+        else:
+            radius, half = shape_rng.uniform(0.02, 0.04), shape_rng.uniform(0.03, 0.08)
+            q = shape_rng.normal(size=4)
+            curved = {"shape": "capsule", "size": (float(radius), float(half)),
+                      "quat": tuple(float(x) for x in q / np.linalg.norm(q))}  # fmt: skip
     while True:
         k = int(rng.integers(np.searchsorted(times, 2.0), np.searchsorted(times, 8.0)))
         link = int(rng.integers(0, segs.shape[1]))
@@ -109,10 +128,11 @@ def random_case(seed: int, base_name: str = BASE_SCENARIO) -> Scenario:
             break
     ob = ObstacleSpec(
         name="random",
-        vertices=tuple(map(tuple, verts)),
+        vertices=() if curved else tuple(map(tuple, verts)),
         origin=tuple(start),
         path="line",
         velocity=tuple(direction * speed),
+        **curved,
     )
     prefix = "random" if base_name == BASE_SCENARIO else f"random-{base.name}"
     return dataclasses.replace(base, name=f"{prefix}-{seed}", obstacles=(ob,))
@@ -123,9 +143,9 @@ def _point_segment(p, a, b) -> float:
     return float(np.linalg.norm(p - (a + t * (b - a))))
 
 
-def run_case(seed: int, base_name: str = BASE_SCENARIO) -> SafetyCase:
+def run_case(seed: int, base_name: str = BASE_SCENARIO, shapes: str = "polytopes") -> SafetyCase:
     """Run one seeded case and classify it (module docstring)."""
-    return classify(run(random_case(seed, base_name)), seed)
+    return classify(run(random_case(seed, base_name, shapes)), seed)
 
 
 def classify(res, seed: int = -1) -> SafetyCase:

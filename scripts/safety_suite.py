@@ -1,6 +1,7 @@
 """Randomised safety suite: pass / infeasible / fail counts over seeded random cases.
 
     python scripts/safety_suite.py [--cases 200] [--first-seed 0] [--arm pa10-crossing]
+                                   [--shapes polytopes|curved]
 
 ``--arm`` names the crossing scenario whose arm and settings the cases use: ``pa10-crossing``
 (default), ``panda-crossing`` or ``iiwa14-crossing`` (the plug-in arms).
@@ -21,10 +22,12 @@ def main() -> None:
     parser.add_argument("--cases", type=int, default=20)
     parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--arm", default="pa10-crossing", help="base crossing scenario")
+    parser.add_argument("--shapes", default="polytopes", choices=("polytopes", "curved"),
+                        help="random polytopes, or spheres and capsules")  # fmt: skip
     args = parser.parse_args()
     counts: Counter[str] = Counter()
     for seed in range(args.first_seed, args.first_seed + args.cases):
-        case = run_case(seed, args.arm)
+        case = run_case(seed, args.arm, args.shapes)
         counts[case.outcome] += 1
         print(
             f"seed {seed:4d}  {case.outcome:<10} clearance {case.min_clearance_m * 1e3:7.1f} mm  "

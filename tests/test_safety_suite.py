@@ -48,6 +48,20 @@ def test_random_cases_never_fail_silently(neuroavoid_cases):
         assert np.all(np.abs(res.log["qdot_cmd"]) <= VELOCITY_LIMITS + 1e-9)
 
 
+def test_random_spheres_and_capsules_never_fail_silently(neuroavoid_cases):
+    """The same cases with a sphere or a capsule (avoided as a circumscribed polytope, judged
+    against the exact shape by MuJoCo): every first contact flagged in the window, or base."""
+    for seed in range(neuroavoid_cases):
+        sc = random_case(seed, shapes="curved")
+        assert sc.obstacles[0].shape in ("sphere", "capsule")
+        res = runner.run(sc)
+        case = classify(res, seed)
+        assert case.outcome != "fail", case
+        assert (case.outcome == "fail") == bool(_unflagged_link_contacts(res)) or (
+            case.outcome == "unavoidable"
+        ), case
+
+
 def test_a_controller_without_avoidance_fails_the_suite():
     """The suite can fail: the same random cases with the escape rows off (method none) give
     unflagged contacts, which the classifier reports as failures."""

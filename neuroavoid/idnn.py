@@ -16,10 +16,10 @@ row's ``rho`` decays to 0 in one step.  States are batched: arrays carry a leadi
 (B = 1 for a controller).
 
 **Infeasibility.**  When (8) has no solution the network does not settle: ``sigma`` drifts without
-bound while the primal residual stays up.  :meth:`IDNN.converge` reports such instances; the
-fallback :func:`safe_fallback` keeps the escape rows and the box and drops tracking: it returns the
-point of ``{L v <= b, l <= v <= h}`` closest to a reference velocity (by the same kind of network
-without the equality), which exists whenever ``v = 0`` is safe (``b >= 0``, ``l <= 0 <= h``).
+bound while the primal residual stays up.  :meth:`IDNN.converge` reports such instances.  The
+controller does not rely on that: every tick is checked against the exact solution of (8), which
+also proves infeasibility, and its safe fallback is an exact projection
+(``neuroavoid.velocity``, ``neuroavoid/_core.c``'s ``idnn_check``).
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 from neuroavoid._backend import kernels
 from neuroavoid.errors import ParameterError
 
-__all__ = ["KKTResiduals", "IDNN", "safe_fallback"]
+__all__ = ["KKTResiduals", "IDNN"]
 
 
 class KKTResiduals(NamedTuple):
@@ -323,31 +323,3 @@ def _euler_numpy(rho, sigma, L, b, J, rdot, lower, upper, h_over_eps, n_steps):
         d_sigma = np.einsum("bmn,bn->bm", J, v) - rdot
         rho -= c * d_rho
         sigma -= c * d_sigma
-
-
-def safe_fallback(
-    v_ref: ArrayLike,
-    L: ArrayLike,
-    b: ArrayLike,
-    lower: ArrayLike,
-    upper: ArrayLike,
-    tol: float = 1e-10,
-) -> NDArray[np.float64]:
-    """The safe velocity closest to ``v_ref``: ``min 1/2 |v - v_ref|^2, L v <= b, l <= v <= h``.
-
-    With ``w = v - v_ref`` this is the IDNN's problem without the equality (``min 1/2 |w|^2``,
-    ``L w <= b - L v_ref``, ``l - v_ref <= w <= h - v_ref``), run to convergence.  Used when (8)
-    is infeasible: it keeps the escape rows and the box and gives up exact tracking.  If the safe
-    set is empty the result is the network's best point; callers check ``L v <= b`` themselves.
-    """
-    v_ref = np.asarray(v_ref, dtype=float)
-    n = v_ref.size
-    L = np.asarray(L, dtype=float).reshape(-1, n)
-    b = np.asarray(b, dtype=float).reshape(-1)
-    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
-    if np.any(lower > upper):
-        raise ParameterError(f"velocity box is empty: l={lower} > h={upper}")
-    net = IDNN(eps=1.0)  # converged mode: the time scale does not matter
-    net.set_problem(np.zeros((0, n)), np.zeros(0), L, b - L @ v_ref, lower - v_ref, upper - v_ref)
-    w, _ = net.converge(tol=tol, max_steps=20_000, chunk=200, max_iterations=200)
-    return np.clip(v_ref + w[0], lower, upper)

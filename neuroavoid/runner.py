@@ -555,7 +555,7 @@ def run_metrics(
         "max_velocity_error_mps": float(vel_err.max(initial=0.0)),
         "max_orientation_error_rad": float(log["orientation_error"].max(initial=0.0)),
         "max_joint_velocity_step_radps": float(steps.max(initial=0.0)),
-        "max_gpnn_distance_error_m": float(np.nanmax(gerr)) if np.isfinite(gerr).any() else 0.0,
+        "max_gpnn_distance_error_m": _nanmax(gerr),
         # > 0 would be an obstacle seen farther than it is (never, up to rounding); < 0: how
         # much closer the certified distance put it at worst (conservative).
         "max_certified_distance_excess_m": _nanmax(certified),

@@ -173,8 +173,9 @@ def _classify(res, seed: int = -1) -> SafetyCase:
     base_hits = np.flatnonzero(log["contacts"] > 0)
     # A contact: a negative clearance, or a step where an obstacle moved so fast that one
     # between the samples cannot be excluded (a tunnelling obstacle).
-    swept = log["swept_steps"] > 0 if "swept_steps" in log else np.zeros(len(t), dtype=bool)
-    link_contact = np.flatnonzero((log["clearance"].min(axis=(1, 2)) < 0) | swept)
+    link_contact = np.flatnonzero(
+        (log["clearance"].min(axis=(1, 2)) < 0) | (log["swept_steps"] > 0)
+    )
     base_text = ""
     if base_hits.size and (not link_contact.size or base_hits[0] < link_contact[0]):
         k = int(base_hits[0])

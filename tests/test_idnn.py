@@ -9,7 +9,8 @@ import quadprog
 
 from neuroavoid import ParameterError
 from neuroavoid.constraints import escape_rows, hard_threshold_rows
-from neuroavoid.idnn import IDNN, safe_fallback
+from neuroavoid.core import qp_solve
+from neuroavoid.idnn import IDNN
 from neuroavoid.pa10 import JOINT_LIMITS, VELOCITY_LIMITS
 from neuroavoid.smoothing import smoothing, smoothing_derivative
 
@@ -120,7 +121,10 @@ def test_infeasible_instances_are_reported_and_fallback_is_safe(pa10_data, pa10)
         net.set_problem(J, rdot, L, b, lo, hi)
         _, converged = net.converge(tol=1e-10, max_steps=20_000)
         assert not converged[0]
-        v = safe_fallback(np.linalg.pinv(J) @ rdot, L, b, lo, hi)
+        # The controller's fallback: the exact projection of J^+ rdot onto the rows and box.
+        fallback = qp_solve(None, None, L, b, lo, hi, np.linalg.pinv(J) @ rdot)
+        assert fallback.status == "solved"
+        v = fallback.v
         assert np.all(L @ v <= b + 1e-9) and np.all((v >= lo) & (v <= hi))
 
 

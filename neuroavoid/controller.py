@@ -74,7 +74,7 @@ class StepResult(NamedTuple):
         error: the network's distance from the exact command, inf-norm [rad/s] (NaN when
             (8) has no solution).
         infeasibility_margin: the Farkas certificate's margin when (8) is infeasible (NaN
-            otherwise); ``ctrl.array("farkas")`` holds the vector.
+            otherwise); :meth:`Controller.farkas` gives the vector.
     """
 
     qdot: NDArray[np.float64]

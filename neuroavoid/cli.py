@@ -8,6 +8,7 @@ import json
 import signal
 import sys
 import threading
+import warnings
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
@@ -164,6 +165,31 @@ def _list(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check(args: argparse.Namespace) -> int:
+    """Validate a scenario as ``run`` would (the schema, the model, names, joint ranges, reach,
+    memory) without running it."""
+    from neuroavoid.schema import describe
+
+    if args.schema:
+        print(describe())
+        return 0
+    if not args.scenario:
+        raise NeuroavoidError("check needs a scenario (a bundled name or a .toml path)")
+    from neuroavoid.runner import build_simulation, check_memory
+    from neuroavoid.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    sim = build_simulation(scenario)
+    need = check_memory(sim)
+    arm, cfg = sim.arm, scenario.controller
+    ticks = int(round(scenario.duration / cfg.control_period))
+    print(f"scenario {scenario.name!r} is valid")
+    print(f"  arm         {arm.n} joints, links {[k.name for k in arm.links]}")
+    print(f"  obstacles   {[ob.name for ob in scenario.obstacles]}")
+    print(f"  run         {scenario.duration:g} s, {ticks} ticks, log about {need / 2**20:.0f} MiB")
+    return 0
+
+
 def _write_json(path: Path, payload: dict) -> None:
     from neuroavoid.outputs import atomic_path
 
@@ -266,6 +292,11 @@ class Terminated(KeyboardInterrupt):
 
 
 _SIGNALS: list[int] = []  # signals received during this command
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Warnings as one line each, like the errors (no source file and line)."""
+    print(f"neuroavoid: warning: {message} [{category.__name__}]", file=file or sys.stderr)
 
 
 def _on_terminate(signum, frame) -> None:
@@ -423,6 +454,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     place.add_argument("--step", type=float, default=0.05, help="grid step [m]")
     place.add_argument("--sample", type=float, default=0.2, help="time between checks [s]")
     place.set_defaults(func=_place)
+    chk = sub.add_parser("check", help="validate a scenario without running it")
+    chk.add_argument("scenario", nargs="?", help="bundled scenario name or a .toml path")
+    chk.add_argument("--schema", action="store_true", help="print the scenario file's schema")
+    chk.set_defaults(func=_check)
     lst = sub.add_parser("list", help="list the bundled scenarios")
     lst.set_defaults(func=_list)
     for name, func, text in (
@@ -447,6 +482,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.set_defaults(func=func)
     args = parser.parse_args(argv)
     _SIGNALS.clear()
+    shown, warnings.showwarning = warnings.showwarning, _show_warning
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _on_terminate) if main_thread else None
     try:
@@ -459,6 +495,7 @@ def main(argv: Sequence[str] | None = None) -> int:
               file=sys.stderr)  # fmt: skip
         return _exit_code(True)
     finally:
+        warnings.showwarning = shown
         if main_thread:
             signal.signal(signal.SIGTERM, previous)
 

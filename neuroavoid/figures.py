@@ -59,13 +59,15 @@ def draw_figures(result, out_dir: Path) -> list[Path]:
     ax.legend(fontsize=7, ncol=4)
     _save(fig, paths[1])
 
-    seg = log["segment_distance"].min(axis=2)
-    n_links = seg.shape[1]
+    n_links = log["segment_distance"].shape[1]
+    # no obstacles: no distance to draw (inf); culled pairs are NaN in the GPNN's column
+    seg = np.fmin.reduce(log["segment_distance"], axis=2, initial=np.inf)
     fig, axes = plt.subplots(n_links, 1, figsize=(7, 2.2 * n_links), sharex=True)
     for i, ax in enumerate(np.atleast_1d(axes)):
         ax.plot(t, seg[:, i], "C0", label="ground truth (mj_geomDistance + radius)")
         if np.isfinite(log["gpnn_distance"]).any():
-            ax.plot(t, np.nanmin(log["gpnn_distance"][:, i], axis=1), "C1--", lw=1, label="GPNN")
+            gpnn = np.fmin.reduce(log["gpnn_distance"][:, i], axis=1)
+            ax.plot(t, gpnn, "C1--", lw=1, label="GPNN")
         ax.axhline(cfg.d1, color="r", lw=0.8, ls=":", label="d1")
         ax.axhline(cfg.d2, color="g", lw=0.8, ls=":", label="d2")
         ax.set_ylabel(f"{result.link_names[i]} [m]")

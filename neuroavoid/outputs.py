@@ -85,13 +85,19 @@ def _contents(out: Path) -> list[str]:
 
 def check_out(out: Path, force: bool) -> None:
     """Refuse an output folder that a run could not or must not write, before the run."""
+    try:
+        out.lstat()
+    except FileNotFoundError:
+        pass
+    except OSError as exc:  # e.g. a name too long for the file system
+        raise NeuroavoidError(
+            f"--out {_short(out)} cannot be used: {exc.strerror or exc}; choose another folder"
+        ) from exc
     if out.is_symlink():
         raise NeuroavoidError(f"--out {str(out)!r} is a symbolic link; give a real folder")
     if out.exists() and not out.is_dir():
         raise NeuroavoidError(f"--out {str(out)!r} is a file, not a folder; choose a folder")
-    existing = out if out.exists() else next((p for p in out.parents if p.exists()), Path("."))
-    if not os.access(existing, os.W_OK | os.X_OK):
-        raise NeuroavoidError(f"--out {str(out)!r}: {str(existing)!r} is not writable")
+    _probe_writable(out)
     if not out.exists():
         return
     contents = _contents(out)
@@ -115,6 +121,34 @@ def check_out(out: Path, force: bool) -> None:
             f"{' ...' if len(foreign) > 3 else ''}); --force would not remove them, and the "
             "new outputs would mix with them: move them or choose another --out"
         )
+
+
+def _short(out: Path) -> str:
+    text = str(out)
+    return repr(text) if len(text) <= 100 else repr(text[:100]) + "..."
+
+
+def _probe_writable(out: Path) -> None:
+    """Create ``out`` (and missing parents) and a file in it, then remove what was made: a
+    folder that cannot be written (read-only, a name too long, not a folder) is refused now,
+    not after the simulation."""
+    created: list[Path] = []
+    try:
+        for folder in [*reversed(out.parents), out]:
+            if not folder.exists():
+                folder.mkdir()
+                created.append(folder)
+        fd, name = tempfile.mkstemp(dir=out, prefix=".neuroavoid-probe-")
+        os.close(fd)
+        os.unlink(name)
+    except OSError as exc:
+        raise NeuroavoidError(
+            f"--out {_short(out)} cannot be written: {exc.strerror or exc}; choose another folder"
+        ) from exc
+    finally:
+        for folder in reversed(created):
+            with contextlib.suppress(OSError):
+                folder.rmdir()
 
 
 def clear_previous(out: Path) -> None:

@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from neuroavoid import loop as _loop
+from neuroavoid import schema
 from neuroavoid.arm import ArmAdapter
 from neuroavoid.controller import Controller, ObstacleFrame
 from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError, UnknownNameError
@@ -46,7 +47,7 @@ from neuroavoid.scenes import OBSTACLE_GEOM, add_mocap_polytope
 
 __all__ = ["Simulation", "RunResult", "build_simulation", "run"]
 
-PRESETS = ("pa10", "auto")
+PRESETS = schema.PRESETS
 _PROBE_RADIUS = 1e-4  # [m] thin capsule along a derived link's segment
 
 
@@ -106,12 +107,7 @@ def build_simulation(scenario: Scenario) -> Simulation:
     if isinstance(scenario.model, mujoco.MjSpec):
         spec = scenario.model.copy()  # the user's spec is not modified
     else:
-        path = scenario.model_path
-        if not path.exists():
-            raise NeuroavoidError(
-                f"model file {str(path)!r} of scenario {scenario.name!r} not found"
-            )
-        spec = mujoco.MjSpec.from_file(str(path))
+        spec = _load_spec(scenario)
     prepared = None
     if scenario.preset == "auto":
         if not scenario.ee:
@@ -139,18 +135,21 @@ def build_simulation(scenario: Scenario) -> Simulation:
             )
     spec.option.timestep = scenario.timestep
     for ob in scenario.obstacles:
+        _check_name_free(spec, ob)
         _add_obstacle(spec, ob)
         if not scenario.obstacle_collides:
             geom = spec.geom(ob.geom if ob.shape == "geom" else f"{ob.name}_geom")
             if geom is not None:
                 geom.contype, geom.conaffinity = 0, 0
-    model = spec.compile()
+    model = _compile(spec, scenario)
     if model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
         raise NeuroavoidError(
             f"scenario {scenario.name!r}: the model uses the RK4 integrator, whose four stages "
             "each call MuJoCo's control callback; run() needs one call per step: use "
             "implicitfast (prepare_arm's choice), implicit or Euler"
         )
+    if scenario.preset == "pa10":
+        _check_pa10_names(model, scenario)
     data = mujoco.MjData(model)
     keyframe = scenario.keyframe
     if keyframe is None:
@@ -186,6 +185,7 @@ def build_simulation(scenario: Scenario) -> Simulation:
                     f"its range [{lo:g}, {hi:g}]; give a value inside it"
                 )
         data.qpos[arm.qpos_adr] = q
+    _check_redundant(scenario, arm)
     mujoco.mj_kinematics(model, data)
     geoms, mocap, local, errors, bases = [], [], [], [], []
     arm_bodies = set(moving_bodies(model, arm.joint_ids))
@@ -232,6 +232,102 @@ def build_simulation(scenario: Scenario) -> Simulation:
     if scenario.obstacle_collides:  # a non-colliding obstacle is a probe: it may start anywhere
         _check_start_apart(sim)
     return sim
+
+
+def _load_spec(scenario: Scenario) -> mujoco.MjSpec:
+    """The scenario's MJCF file as a spec, with a message naming the places looked at or the
+    parser's complaint."""
+    path = scenario.model_path
+    if not path.exists():
+        tried = [str(path)]
+        if scenario.source and not Path(scenario.model).is_absolute():
+            tried.insert(0, str(Path(scenario.source).parent / scenario.model))
+        raise NeuroavoidError(
+            f"model file {scenario.model!r} of scenario {scenario.name!r} not found (looked at "
+            f"{' and '.join(repr(t) for t in dict.fromkeys(tried))}); give a path relative to "
+            "the scenario file, an absolute path, or one under the bundled models/"
+        )
+    if path.is_dir():
+        inside = sorted(p.name for p in path.glob("*.xml"))
+        raise NeuroavoidError(
+            f"model {str(path)!r} of scenario {scenario.name!r} is a folder; give the MJCF file "
+            f"in it (.xml files there: {inside})"
+        )
+    try:
+        return mujoco.MjSpec.from_file(str(path))
+    except ValueError as exc:
+        first = " ".join(str(exc).split())[:300] or type(exc).__name__
+        raise NeuroavoidError(
+            f"MuJoCo cannot read model file {str(path)!r} of scenario {scenario.name!r}: "
+            f"{first}; check that it is an MJCF (.xml) file"
+        ) from exc
+
+
+def _check_pa10_names(model: mujoco.MjModel, scenario: Scenario) -> None:
+    """Preset ``pa10`` reads the bundled PA10's joint and geom names: another arm needs
+    ``auto``."""
+    from neuroavoid.pa10 import JOINTS, LINKS
+
+    missing = [j for j in JOINTS if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) < 0]
+    missing += [g for g, _, _ in LINKS if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, g) < 0]
+    if missing:
+        raise NeuroavoidError(
+            f"scenario {scenario.name!r}: preset 'pa10' needs the bundled PA10's joints and "
+            f"capsules, and this model has no {missing[:4]}; for another arm set "
+            'preset = "auto" and ee = "<end-effector site or body>" in [arm]'
+        )
+
+
+def _check_name_free(spec: mujoco.MjSpec, ob: ObstacleSpec) -> None:
+    """An obstacle's body, geom and mesh names must not already be in the model."""
+    if ob.shape == "geom":
+        return
+    taken = [
+        (kind, name)
+        for kind, name, find in (
+            ("body", ob.name, spec.body),
+            ("geom", f"{ob.name}_geom", spec.geom),
+            ("mesh", f"{ob.name}_mesh", spec.mesh),
+        )
+        if find(name) is not None
+    ]
+    if taken:
+        kind, name = taken[0]
+        raise NeuroavoidError(
+            f"obstacle {ob.name!r}: the model already has a {kind} named {name!r} (the "
+            f"obstacle's {kind} would take that name); give the obstacle another name"
+        )
+
+
+def _compile(spec: mujoco.MjSpec, scenario: Scenario) -> mujoco.MjModel:
+    """``spec.compile()`` with MuJoCo's complaint turned into a message naming the file."""
+    try:
+        return spec.compile()
+    except ValueError as exc:
+        text = " ".join(str(exc).split())
+        for ob in scenario.obstacles:
+            if ob.shape == "mesh" and (f"'{ob.name}_mesh'" in text or ob.mesh in text):
+                raise NeuroavoidError(
+                    f"obstacle {ob.name!r}: MuJoCo cannot use mesh file {ob.mesh!r} ({text}); "
+                    "give an STL or OBJ file of a closed convex solid"
+                ) from exc
+        raise NeuroavoidError(
+            f"MuJoCo cannot compile the model of scenario {scenario.name!r} with its obstacles: "
+            f"{text}"
+        ) from exc
+
+
+def _check_redundant(scenario: Scenario, arm: ArmAdapter) -> None:
+    """Avoidance needs joints beyond the task's dimension (the null space it moves in)."""
+    m = 6 if scenario.controller.orientation else 3
+    if arm.n <= m:
+        task = "position and orientation task (m = 6)" if m == 6 else "position task (m = 3)"
+        fix = "turn orientation off, or use" if m == 6 else "use"
+        raise NeuroavoidError(
+            f"scenario {scenario.name!r}: the arm has {arm.n} joints {list(arm.joint_names)} for "
+            f"a {task}: no redundancy is left to avoid obstacles with (problem (8) needs more "
+            f"joints than m); {fix} an arm with more than {m} joints"
+        )
 
 
 class FilteredContactWarning(UserWarning):
@@ -413,7 +509,7 @@ def check_memory(sim: Simulation, log: str = "default") -> int:
     if total > limit:
         raise ParameterError(
             f"scenario {sc.name!r}: duration = {sc.duration:g} s is {n_ticks} ticks, whose log "
-            f"and inputs need about {total / 2**30:.1f} GiB, above the {limit / 2**30:.1f} GiB "
+            f"and inputs need about {total / 2**30:.3g} GiB, above the {limit / 2**30:.3g} GiB "
             f"limit; shorten duration (at most about {limit / per_tick * cfg.control_period:.0f}"
             " s here), use the default log instead of --log full, or raise "
             "NEUROAVOID_MAX_RUN_BYTES"
@@ -448,7 +544,39 @@ def run(scenario: Scenario, progress: bool = False, log: str = "default") -> Run
         sys.stderr.write(f"\ninterrupted: keeping the first {done} ticks\n")
     result = finish(sim, logs, done, stage_s, wall, physics_error, interrupted)
     result.metrics["loop"] = "compiled"
+    _warn_infeasible_task(result)
     return result
+
+
+class InfeasibleTaskWarning(UserWarning):
+    """Problem (8) was infeasible from the start of a run with no escape row: the task and
+    its feedback ask for more than the joint velocity box gives."""
+
+
+#: The start of a run judged by :func:`_warn_infeasible_task` [s].
+START_WINDOW_S = 0.1
+
+
+def _warn_infeasible_task(result: RunResult) -> None:
+    """Warn when most ticks of the run's first :data:`START_WINDOW_S` were infeasible with no
+    escape row active: no obstacle is to blame, the parameters are (gains, task speed)."""
+    log, cfg = result.log, result.scenario.controller
+    n = min(len(log["t"]), max(1, int(round(START_WINDOW_S / cfg.control_period))))
+    if n == 0:
+        return
+    task_only = log["infeasible"][:n] & (log["active_rows"][:n] == 0)
+    if task_only.sum() < 0.5 * n:
+        return
+    warnings.warn(
+        f"scenario {result.scenario.name!r}: problem (8) was infeasible in {int(task_only.sum())} "
+        f"of the first {n} ticks with no obstacle within reach of an escape row, so the end-"
+        "effector task itself asks for more than the joint velocity limits give: "
+        f"feedback_gain = {cfg.feedback_gain:g} /s turns each mm of tracking error into "
+        f"{cfg.feedback_gain * 1e-3:g} m/s. Lower feedback_gain (the bundled scenarios use 20) "
+        "or slow the task",
+        InfeasibleTaskWarning,
+        stacklevel=3,
+    )
 
 
 def strict_metrics(metrics: dict[str, Any]) -> dict[str, Any]:

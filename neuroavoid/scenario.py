@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from neuroavoid import schema
 from neuroavoid.arm import LinkSpec
 from neuroavoid.config import ControllerConfig
 from neuroavoid.errors import NeuroavoidError, ParameterError
@@ -32,11 +33,15 @@ __all__ = [
 #: Folder of the bundled scenarios (inside the installed package, or the repository's top-level
 #: ``scenarios/`` in a checkout or editable install).
 SCENARIO_DIR = _bundled_dir("scenarios")
-PATHS = ("paper-half-circle", "static", "line", "callback")
+PATHS = schema.PATHS
 #: Obstacle shapes: vertex hull, mesh file, a geom of the model, MuJoCo primitives.
-OBSTACLE_SHAPES = ("hull", "mesh", "geom", "box", "sphere", "capsule", "cylinder", "ellipsoid")
-
-TASKS = ("paper-circle", "points", "callback")
+OBSTACLE_SHAPES = schema.SHAPES
+TASKS = schema.TASKS
+#: The longest duration a scenario may have [s]; memory usually limits a run before this
+#: (neuroavoid.runner.check_memory).
+MAX_DURATION_S = 1e6
+#: The most physics steps per control period.
+MAX_SUBSTEPS = 10_000
 
 
 def paper_circle(t, r0: NDArray[np.float64], radius: float = 0.2):
@@ -146,6 +151,16 @@ class ObstacleSpec:
                 f"{where}: path 'callback' and motion=<callable> go together "
                 f"(got path {self.path!r}, motion {self.motion!r})"
             )
+        for key in ("origin", "shift", "velocity"):
+            v = np.asarray(getattr(self, key), dtype=float)
+            if v.shape != (3,) or not np.all(np.isfinite(v)):
+                raise ParameterError(
+                    f"{where}: {key} must be 3 finite numbers, got {list(getattr(self, key))}"
+                )
+        if self.shape == "hull" and not np.all(np.isfinite(np.asarray(self.vertices, float))):
+            raise ParameterError(
+                f"{where}: vertices contain NaN or infinite values; give finite [x, y, z] points"
+            )
         q = np.asarray(self.quat, dtype=float)
         if q.shape != (4,) or not np.all(np.isfinite(q)) or np.linalg.norm(q) < 1e-9:
             raise ParameterError(f"{where}: quat must be 4 finite numbers (w, x, y, z), got {q}")
@@ -207,12 +222,29 @@ class Scenario:
     def __post_init__(self) -> None:
         if not (np.isfinite(self.duration) and self.duration > 0):
             raise ParameterError(f"duration must be > 0 s, got {self.duration}")
+        if self.duration > MAX_DURATION_S:
+            raise ParameterError(
+                f"duration = {self.duration:g} s is above the limit of {MAX_DURATION_S:g} s "
+                "(about 11.6 days of simulated time); split the run into shorter ones"
+            )
         if self.duration < self.controller.control_period:
             raise ParameterError(
                 f"duration = {self.duration:g} s is shorter than one control period "
                 f"({self.controller.control_period:g} s): the run would have no tick; give a "
                 "longer duration"
             )
+        names = [ob.name for ob in self.obstacles]
+        for i, name in enumerate(names):
+            if not isinstance(name, str) or not name.strip():
+                raise ParameterError(f"obstacle #{i + 1} needs a name (a non-empty string)")
+            if name in names[:i]:
+                raise ParameterError(
+                    f"two obstacles are named {name!r}; give each obstacle its own name"
+                )
+            if name == "world":
+                raise ParameterError(
+                    "an obstacle cannot be named 'world' (MuJoCo's world body); rename it"
+                )
         if self.task not in TASKS:
             raise ParameterError(f"unknown task {self.task!r}; choose one of {TASKS}")
         if (self.task == "callback") != (self.trajectory is not None):
@@ -225,6 +257,12 @@ class Scenario:
             raise ParameterError(f"physics timestep must be > 0 s, got {self.timestep}")
         period = self.controller.control_period
         ratio = period / self.timestep
+        if ratio > MAX_SUBSTEPS:
+            raise ParameterError(
+                f"control period {period:g} s is {ratio:.3g} physics steps of {self.timestep:g} s;"
+                f" at most {MAX_SUBSTEPS} are allowed per control period: raise the physics "
+                "timestep or shorten control_period"
+            )
         if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
             fix = max(1, round(ratio)) * self.timestep
             raise ParameterError(
@@ -335,54 +373,15 @@ def list_scenarios() -> list[Path]:
     return sorted(SCENARIO_DIR.glob("*.toml"))
 
 
-def _link(entry, where: str) -> LinkSpec:
-    """One ``[[arm.links]]`` table: name, body, start, end (site or body names, or [x, y, z]
-    points in ``body``'s frame [m]), radius [m]."""
-    if not isinstance(entry, dict):
-        raise ParameterError(f"{where}: each entry is a table (name, body, start, end, radius)")
-    _check_keys(entry, {"name", "body", "start", "end", "radius"}, where)
-    missing = [k for k in ("name", "body", "start", "end", "radius") if k not in entry]
-    if missing:
-        raise ParameterError(f"{where}: missing {missing} (name, body, start, end, radius)")
+def _link(entry: dict[str, Any]) -> LinkSpec:
+    """One checked ``[[arm.links]]`` table: name, body, start, end (site or body names, or
+    [x, y, z] points in ``body``'s frame [m]), radius [m]."""
     body = entry["body"]
-    if not isinstance(body, str):
-        raise ParameterError(f"{where} {entry['name']!r}: body must be a body name")
 
-    def end(value, key):
-        if isinstance(value, str):
-            return value
-        return (body, _vec3(value, f"{where} {entry['name']!r}: {key} (a site/body name or "
-                                   "[x, y, z] in the body's frame)"))  # fmt: skip
+    def end(value):
+        return value if isinstance(value, str) else (body, value)
 
-    radius = entry["radius"]
-    if isinstance(radius, bool) or not isinstance(radius, int | float) or not radius >= 0:
-        raise ParameterError(f"{where} {entry['name']!r}: radius must be a number >= 0 [m]")
-    return LinkSpec(str(entry["name"]), end(entry["start"], "start"), end(entry["end"], "end"),
-                    float(radius), body)  # fmt: skip
-
-
-def _check_keys(table: dict[str, Any], valid: set[str], where: str) -> None:
-    unknown = sorted(set(table) - valid)
-    if unknown:
-        raise NeuroavoidError(f"unknown keys {unknown} in {where}; valid keys: {sorted(valid)}")
-
-
-def _numbers(value: Any, count: int, what: str) -> tuple[float, ...]:
-    """``value`` (a TOML array) as ``count`` floats; ParameterError naming ``what`` otherwise."""
-    numbers = tuple(map(float, value))
-    if len(numbers) != count:
-        raise ParameterError(f"{what} must be {count} numbers, got {list(value)}")
-    return numbers
-
-
-def _vec3(value: Any, what: str) -> tuple[float, float, float]:
-    x, y, z = _numbers(value, 3, what)
-    return x, y, z
-
-
-def _vec4(value: Any, what: str) -> tuple[float, float, float, float]:
-    a, b, c, d = _numbers(value, 4, what)
-    return a, b, c, d
+    return LinkSpec(entry["name"], end(entry["start"]), end(entry["end"]), entry["radius"], body)
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
@@ -399,74 +398,63 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             )
     if not path.exists():
         raise NeuroavoidError(f"scenario file {str(path)!r} does not exist")
+    if path.is_dir():
+        raise NeuroavoidError(f"scenario {str(path)!r} is a folder; give a .toml file")
+    data = path.read_bytes()
     try:
-        raw = tomllib.loads(path.read_text())
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise NeuroavoidError(
+            f"{path}: not UTF-8 text (byte {data[exc.start]:#04x} at offset {exc.start}); "
+            "save the scenario as UTF-8"
+        ) from exc
+    try:
+        parsed = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise NeuroavoidError(f"{path}: not valid TOML: {exc}") from exc
-    top = {"name", "description", "duration", "arm", "task", "obstacles", "controller", "physics"}
-    _check_keys(raw, top, str(path))
-    arm = raw.get("arm", {})
-    arm_keys = {"model", "preset", "keyframe", "ee", "initial_q", "links", "exclude_geoms"}
-    _check_keys(arm, arm_keys, f"{path} [arm]")
-    links = tuple(_link(entry, f"{path} [[arm.links]]") for entry in arm.get("links", ()))
-    exclude = arm.get("exclude_geoms", [])
-    if not isinstance(exclude, list) or not all(isinstance(g, str) for g in exclude):
-        raise ParameterError(f"{path} [arm]: exclude_geoms must be a list of geom names")
-    task = raw.get("task", {})
-    _check_keys(task, {"kind", "radius", "points"}, f"{path} [task]")
-    physics = raw.get("physics", {})
-    _check_keys(physics, {"timestep", "obstacle_collides"}, f"{path} [physics]")
-    ctrl_fields = {f.name for f in dataclasses.fields(ControllerConfig)}
-    ctrl = raw.get("controller", {})
-    _check_keys(ctrl, ctrl_fields, f"{path} [controller]")
+    if not parsed:
+        raise NeuroavoidError(
+            f"{path} is empty (no keys); a scenario needs at least its obstacles or task (see "
+            f"{SCENARIO_DIR / 'pa10-crossing.toml'} for the format)"
+        )
+    raw = schema.check(parsed, str(path))  # types, lengths, ranges, unknown keys
+    try:
+        return _from_checked(raw, path)
+    except ParameterError as exc:  # the dataclasses' own checks: add the file
+        raise ParameterError(f"{path}: {exc}") from exc
+
+
+def _from_checked(raw: dict[str, Any], path: Path) -> Scenario:
+    arm, task, physics = raw.get("arm", {}), raw.get("task", {}), raw.get("physics", {})
     obstacles = []
     for i, ob in enumerate(raw.get("obstacles", [])):
-        keys = {"name", "vertices", "origin", "shift", "path", "velocity", "shape", "size"}
-        keys |= {"mesh", "geom", "quat", "max_error"}
-        _check_keys(ob, keys, f"{path} [[obstacles]]")
-        mesh = ob.get("mesh", "")
-        if mesh and not Path(mesh).is_absolute():
-            mesh = str(path.parent / mesh)
-        name = ob.get("name", f"obstacle{i}")
-        where = f"{path} [[obstacles]] {name!r}:"
-        obstacles.append(
-            ObstacleSpec(
-                name=name,
-                vertices=tuple(
-                    _vec3(v, f"{where} each of vertices") for v in ob.get("vertices", ())
-                ),
-                origin=_vec3(ob.get("origin", (0, 0, 0)), f"{where} origin"),
-                shift=_vec3(ob.get("shift", (0, 0, 0)), f"{where} shift"),
-                path=ob.get("path", "paper-half-circle"),
-                velocity=_vec3(ob.get("velocity", (0, 0, 0)), f"{where} velocity"),
-                shape=ob.get("shape", "hull"),
-                size=tuple(map(float, ob.get("size", ()))),
-                mesh=mesh,
-                geom=ob.get("geom", ""),
-                quat=_vec4(ob.get("quat", (1, 0, 0, 0)), f"{where} quat (w, x, y, z)"),
-                max_error=float(ob.get("max_error", 0.005)),
-            )
-        )
+        ob = dict(ob)
+        if ob.get("mesh") and not Path(ob["mesh"]).is_absolute():
+            ob["mesh"] = str(path.parent / ob["mesh"])
+        ob.setdefault("name", f"obstacle{i}")
+        obstacles.append(ObstacleSpec(**ob))
+    try:
+        controller = ControllerConfig(**raw.get("controller", {}))
+    except ParameterError as exc:
+        raise ParameterError(f"[controller] {exc}") from exc
+    preset = arm.get("preset", "pa10")
     return Scenario(
         name=raw.get("name", path.stem),
         description=raw.get("description", ""),
         model=arm.get("model", "pa10/scene.xml"),
-        preset=arm.get("preset", "pa10"),
-        keyframe=arm.get("keyframe", "home" if arm.get("preset", "pa10") == "pa10" else ""),
+        preset=preset,
+        keyframe=arm.get("keyframe", "home" if preset == "pa10" else ""),
         ee=arm.get("ee", ""),
-        initial_q=tuple(map(float, arm.get("initial_q", ()))),
-        links=links,
-        exclude_geoms=tuple(exclude),
-        duration=float(raw.get("duration", 10.0)),
+        initial_q=arm.get("initial_q", ()),
+        links=tuple(_link(entry) for entry in arm.get("links", ())),
+        exclude_geoms=arm.get("exclude_geoms", ()),
+        duration=raw.get("duration", 10.0),
         task=task.get("kind", "paper-circle"),
-        radius=float(task.get("radius", 0.2)),
-        points=tuple(
-            _vec4(p, f"{path} [task]: each of points [t, dx, dy, dz]")
-            for p in task.get("points", ())
-        ),
+        radius=task.get("radius", 0.2),
+        points=task.get("points", ()),
         obstacles=tuple(obstacles),
-        controller=ControllerConfig(**ctrl),
-        timestep=float(physics.get("timestep", 1e-3)),
-        obstacle_collides=bool(physics.get("obstacle_collides", True)),
+        controller=controller,
+        timestep=physics.get("timestep", 1e-3),
+        obstacle_collides=physics.get("obstacle_collides", True),
         source=str(path),
     )

@@ -69,10 +69,18 @@ def test_missing_model_file(tmp_path, crossing_text):
         ("control_period = 0.001", "control_period = 0.0", "control_period must be a positive"),
         ("control_period = 0.001", "control_period = 0.0005", "whole multiple"),
         ("control_period = 0.001", "control_period = 0.0015", "whole multiple"),
-        ('method = "smooth"', 'method = "magic"', "unknown method 'magic'"),
-        ('reading = "nominal"', 'reading = "psychic"', "unknown reading"),
-        ('path = "paper-half-circle"', 'path = "zigzag"', "unknown path 'zigzag'"),
-        ("duration = 10.0", "duration = -1.0", "duration must be > 0"),
+        (
+            'method = "smooth"',
+            'method = "magic"',
+            r"\[controller\] method = 'magic': expected one of \"smooth\"",
+        ),
+        ('reading = "nominal"', 'reading = "psychic"', r"reading = 'psychic': expected one of"),
+        (
+            'path = "paper-half-circle"',
+            'path = "zigzag"',
+            r"\[\[obstacles\]\] 'tetrahedron' path = 'zigzag': expected one of",
+        ),
+        ("duration = 10.0", "duration = -1.0", r"duration = -1.0: expected a number > 0 \[s\]"),
     ],
 )
 def test_bad_parameters_in_a_scenario(tmp_path, crossing_text, old, new, match):

@@ -509,7 +509,7 @@ def check_memory(sim: Simulation, log: str = "default") -> int:
     if total > limit:
         raise ParameterError(
             f"scenario {sc.name!r}: duration = {sc.duration:g} s is {n_ticks} ticks, whose log "
-            f"and inputs need about {total / 2**30:.3g} GiB, above the {limit / 2**30:.3g} GiB "
+            f"and inputs need about {total / 2**30:.1f} GiB, above the {limit / 2**30:.1f} GiB "
             f"limit; shorten duration (at most about {limit / per_tick * cfg.control_period:.0f}"
             " s here), use the default log instead of --log full, or raise "
             "NEUROAVOID_MAX_RUN_BYTES"

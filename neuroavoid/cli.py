@@ -190,6 +190,57 @@ def _check(args: argparse.Namespace) -> int:
     return 0
 
 
+def _campaign(args: argparse.Namespace) -> int:
+    from neuroavoid.campaign import CampaignSpec, run_campaign, wilson_interval
+
+    spec = CampaignSpec(args.scenario, args.shapes, tuple(args.speed))
+    result = run_campaign(
+        spec,
+        args.cases,
+        args.db,
+        workers=args.workers,
+        cluster=args.cluster,
+        first_seed=args.first_seed,
+        progress=not args.quiet,
+    )
+    counts = ", ".join(f"{k} {v}" for k, v in sorted(result.counts.items()))
+    fails = result.counts.get("fail", 0)
+    _, upper = wilson_interval(fails, result.done)
+    print(
+        f"campaign {result.campaign}: {result.done} of {result.cases} cases in {args.db} "
+        f"({result.ran} run now in {result.wall_s:.1f} s, {result.rate:.2f} cases/s)"
+    )
+    print(f"  {counts}")
+    print(f"  silent failures {fails} of {result.done}: 95 % upper bound on the rate {upper:.2e}")
+    if args.report:
+        from neuroavoid.campaign_report import write_report
+
+        print(f"  report: {write_report(args.db, args.report, result.campaign)}")
+    return _exit_code(result.interrupted)
+
+
+def _campaign_report(args: argparse.Namespace) -> int:
+    from neuroavoid.campaign import campaign_rows, export_csv
+    from neuroavoid.campaign_report import write_report
+
+    if args.csv:
+        export_csv(campaign_rows(args.db, args.campaign)[1], args.csv)
+        print(f"cases: {args.csv}")
+    if args.out:
+        print(f"report: {write_report(args.db, args.out, args.campaign)}")
+    if not (args.csv or args.out):
+        raise NeuroavoidError("campaign-report needs --out DIR and/or --csv FILE")
+    return 0
+
+
+def _case(args: argparse.Namespace) -> int:
+    """One seeded case of a campaign, run and saved like ``run`` (with its video)."""
+    from neuroavoid.safety import random_case
+
+    scenario = random_case(args.seed, args.scenario, args.shapes, tuple(args.speed))
+    return _run_scenario(args, scenario)
+
+
 def _write_json(path: Path, payload: dict) -> None:
     from neuroavoid.outputs import atomic_path
 
@@ -335,6 +386,10 @@ def _run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     if args.method:
         scenario = scenario.with_method(args.method)
+    return _run_scenario(args, scenario)
+
+
+def _run_scenario(args: argparse.Namespace, scenario) -> int:
     out = Path(args.out)
     check_out(out, args.force)  # before the run: a refused folder costs nothing
     with locked(out):  # one command at a time writes there
@@ -345,7 +400,7 @@ def _run(args: argparse.Namespace) -> int:
 def _run_locked(args: argparse.Namespace, scenario, out: Path) -> int:
     from neuroavoid.runner import run
 
-    result = run(scenario, progress=not args.quiet, log=args.log)
+    result = run(scenario, progress=not args.quiet, log=getattr(args, "log", "default"))
     video = not args.no_video and not result.interrupted
     with _signals_deferred():
         clear_previous(out)  # only what an earlier run listed in its manifest
@@ -458,6 +513,34 @@ def main(argv: Sequence[str] | None = None) -> int:
     chk.add_argument("scenario", nargs="?", help="bundled scenario name or a .toml path")
     chk.add_argument("--schema", action="store_true", help="print the scenario file's schema")
     chk.set_defaults(func=_check)
+    camp = sub.add_parser("campaign", help="many seeded random safety cases into a database")
+    camp.add_argument("scenario", help="crossing scenario whose arm and settings the cases use")
+    camp.add_argument("--cases", type=int, required=True, help="number of seeds")
+    camp.add_argument("--db", required=True, help="SQLite file (created; reruns resume)")
+    camp.add_argument("--workers", type=int, help="local processes (default: all cores)")
+    camp.add_argument("--cluster", help="Dask scheduler address (tcp://host:8786)")
+    camp.add_argument("--first-seed", type=int, default=0)
+    camp.add_argument("--report", help="write the campaign's report into this folder")
+    camp.add_argument("--quiet", action="store_true", help="no progress bar")
+    rep = sub.add_parser("campaign-report", help="report or export a campaign's database")
+    rep.add_argument("--db", required=True)
+    rep.add_argument("--campaign", help="campaign id (when the database holds several)")
+    rep.add_argument("--out", help="folder for report.md, report.json, campaign.png")
+    rep.add_argument("--csv", help="export the cases to this CSV file")
+    rep.set_defaults(func=_campaign_report)
+    case = sub.add_parser("case", help="run one seeded case of a campaign (with video)")
+    case.add_argument("scenario", help="crossing scenario of the campaign")
+    case.add_argument("--seed", type=int, required=True)
+    case.add_argument("--out", required=True, help="output folder")
+    case.add_argument("--no-video", action="store_true", help="skip the MP4")
+    case.add_argument("--force", action="store_true", help="overwrite a previous run's outputs")
+    case.add_argument("--quiet", action="store_true", help="no progress bar")
+    for p in (camp, case):
+        p.add_argument("--shapes", choices=("polytopes", "curved"), default="polytopes")
+        p.add_argument("--speed", type=float, nargs=2, default=[0.03, 0.1],
+                       metavar=("LO", "HI"), help="obstacle speed range [m/s]")  # fmt: skip
+    camp.set_defaults(func=_campaign)
+    case.set_defaults(func=_case)
     lst = sub.add_parser("list", help="list the bundled scenarios")
     lst.set_defaults(func=_list)
     for name, func, text in (

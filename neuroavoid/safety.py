@@ -87,11 +87,17 @@ def _shape(rng: np.random.Generator) -> np.ndarray:
 SHAPES = ("polytopes", "curved")
 
 
-def random_case(seed: int, base_name: str = BASE_SCENARIO, shapes: str = "polytopes") -> Scenario:
+def random_case(
+    seed: int,
+    base_name: str = BASE_SCENARIO,
+    shapes: str = "polytopes",
+    speeds: tuple[float, float] = (0.03, 0.1),
+) -> Scenario:
     """A seeded scenario: the arm and settings of the crossing scenario ``base_name`` (the
     PA10's by default; ``panda-crossing``, ``iiwa14-crossing`` for the plug-in arms), one
     random obstacle whose straight path passes through a point of a random link at a random
-    time (2-8 s), at 0.03-0.1 m/s, starting at least 0.15 m from every link.
+    time (2-8 s), at a speed drawn from ``speeds`` (default 0.03-0.1 m/s), starting at least
+    0.15 m from every link.
 
     ``shapes``: ``polytopes`` (a tetrahedron, box or hull) or ``curved`` (a sphere of radius
     3-6 cm or a capsule of radius 2-4 cm and half length 3-8 cm, randomly oriented: avoided
@@ -119,7 +125,7 @@ def random_case(seed: int, base_name: str = BASE_SCENARIO, shapes: str = "polyto
         target = segs[k, link, 0] + u * (segs[k, link, 1] - segs[k, link, 0])
         direction = rng.normal(size=3)
         direction /= np.linalg.norm(direction)
-        speed = rng.uniform(0.03, 0.1)
+        speed = rng.uniform(*speeds)
         start = target - direction * speed * times[k]
         apart = all(
             _point_segment(start, a, b) > m for (a, b), m in zip(segs[0], margin, strict=True)

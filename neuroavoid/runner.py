@@ -663,8 +663,9 @@ def run_metrics(
         reach = reach + np.asarray(radii, dtype=float)[None, :, None]
     near = seg < reach
     gerr = np.where(near, np.abs(log["gpnn_distance"] - seg), np.nan)
-    # The distance the controller acted on: the network's, capped by its certified bound.
-    certified = np.minimum(log["gpnn_distance"], log["gpnn_bound"]) - seg
+    # The distance the controller acted on: the network's, capped by its certified bound;
+    # judged where it can act, as the error above (the ground truth is capped far away).
+    certified = np.where(near, np.minimum(log["gpnn_distance"], log["gpnn_bound"]) - seg, np.nan)
     tick_us = log["tick_s"] * 1e6
     sim_time = done * scenario.controller.control_period
     loop = float(np.sum(log["tick_s"] + log["truth_s"] + log["physics_s"]))

@@ -172,3 +172,20 @@ def test_a_case_that_raises_is_a_row_not_a_crash(monkeypatch):
     monkeypatch.setattr(neuroavoid.safety, "random_case", broken)
     row = run_one(SPEC, 7)
     assert row["status"] == "error" and "planted" in row["reason"] and row["seed"] == 7
+
+
+def test_case_command_replays_a_row(tmp_path, reference, capsys):
+    """The report's replay command runs the same case: same verdict inputs as the row."""
+    import json
+
+    from neuroavoid.cli import main
+
+    out = tmp_path / "case-3"
+    assert main(["case", "pa10-crossing", "--seed", "3", "--out", str(out), "--no-video",
+                 "--quiet"]) == 0  # fmt: skip
+    metrics = json.loads((out / "metrics.json").read_text())
+    row = reference[1][3]
+    assert metrics["contact_steps"] == row[4] and metrics["infeasible_ticks"] == row[3]
+    assert min(v for v in metrics["min_clearance_m"].values() if v is not None) == pytest.approx(
+        row[2], abs=1e-12
+    )

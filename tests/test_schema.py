@@ -286,3 +286,16 @@ def test_bundled_gain_does_not_warn(base, tmp_path):
         warnings.simplefilter("error", InfeasibleTaskWarning)
         result = run(load_scenario(path))
     assert result.metrics["infeasible_ticks"] == 0
+
+
+def test_a_far_obstacle_does_not_enter_the_distance_metrics(base, tmp_path):
+    """150 m away MuJoCo's distance is capped (10 m), so it cannot judge the network: the
+    GPNN and certified-distance metrics count only pairs within reach of an escape row (they
+    read 163 m and 1.4e5 mm before)."""
+    path = tmp_path / "s.toml"
+    text = _edit(base, "shift = [0.30, 0.30, 0.35]", "shift = [150.0, 0.30, 0.35]")
+    path.write_text(_edit(text, "duration = 10.0", "duration = 0.2"))
+    m = run(load_scenario(path)).metrics
+    assert m["max_gpnn_distance_error_m"] < 1e-6
+    assert abs(m["max_certified_distance_excess_m"]) < 1e-6
+    assert abs(m["max_certified_distance_deficit_m"]) < 1e-6

@@ -562,7 +562,7 @@ def _warn_infeasible_task(result: RunResult) -> None:
     escape row active: no obstacle is to blame, the parameters are (gains, task speed)."""
     log, cfg = result.log, result.scenario.controller
     n = min(len(log["t"]), max(1, int(round(START_WINDOW_S / cfg.control_period))))
-    if n == 0:
+    if n == 0 or result.physics_error:  # diverging physics: its own error, not the gains
         return
     task_only = log["infeasible"][:n] & (log["active_rows"][:n] == 0)
     if task_only.sum() < 0.5 * n:

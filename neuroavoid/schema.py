@@ -204,7 +204,16 @@ class Table:
         missing = [k for k in self.required if k not in value]
         if missing:
             raise ParameterError(f"{where}: missing {missing} (required: {list(self.required)})")
-        return {k: self.keys[k].check(v, f"{where} {k}") for k, v in value.items()}
+        file = where.rsplit(" [", 1)[0]
+        return {
+            k: self.keys[k].check(
+                v,
+                f"{file} [[{self.keys[k].table.name}]]"
+                if isinstance(self.keys[k], Tables)
+                else f"{where} {k}",
+            )
+            for k, v in value.items()
+        }
 
 
 @dataclass(frozen=True)

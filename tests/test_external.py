@@ -378,5 +378,8 @@ def test_links_and_excluded_geoms_from_a_toml_scenario(tmp_path, capsys):
     assert f"excluded geoms      {excluded}" in capsys.readouterr().out
     bad = given.replace("radius = 0.06", 'radius = "thick"')
     path.write_text(bad)
-    with pytest.raises(ParameterError, match="radius must be a number"):
+    with pytest.raises(
+        ParameterError,
+        match=r"\[\[arm.links\]\] 'forearm' radius = 'thick': expected a number >= 0",
+    ):
         load_scenario(str(path))

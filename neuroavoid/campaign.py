@@ -325,7 +325,9 @@ def _executor(workers: int, cluster: Any) -> Iterator[tuple[Any, Any]]:
     if workers == 0:
         yield (_Inline, lambda fs: iter(fs))
         return
-    ctx = multiprocessing.get_context("spawn")
+    # fork (Linux): the workers start with the package imported and the base scenario's
+    # nominal motion computed (run_campaign warms it here); elsewhere each worker warms up.
+    ctx = multiprocessing.get_context("fork" if sys.platform == "linux" else "spawn")
     pool = concurrent.futures.ProcessPoolExecutor(
         workers, mp_context=ctx, initializer=_ignore_sigint
     )
@@ -376,6 +378,10 @@ def run_campaign(
     todo = [s for s in seeds if s not in have]
     bar = _Progress(len(todo), progress and bool(todo))
     start, ran, interrupted = time.perf_counter(), 0, False
+    if todo and cluster is None:
+        from neuroavoid.safety import _nominal_motion
+
+        _nominal_motion(spec.scenario)  # once here: forked workers inherit it
     with _executor(workers, cluster) as (submit, completed):
         futures = [submit(run_one, spec, s) for s in todo]
         try:

@@ -62,9 +62,17 @@ def arm_collision_geoms(model: mujoco.MjModel) -> list[int]:
     ]
 
 
+#: How many of a scene's boxes are near the arm (the rest are far: FAR_RANGE), by count.
+NEAR = {1: 1, 5: 3, 20: 3, 50: 4}
+FAR_RANGE = (0.4, 1.0)
+
+
 def build_model(n_obstacles: int, seed: int) -> tuple[mujoco.MjModel, list[str]]:
-    """The Panda with ``n_obstacles`` mocap boxes near the arm: at the initial configuration each
-    box's distance to the closest arm collision geom is in ``PLACE_RANGE``."""
+    """The Panda with ``n_obstacles`` mocap boxes: the first ``NEAR[n_obstacles]`` (all, for
+    other counts) near the arm - at the initial configuration their distance to the closest
+    arm collision geom is in ``PLACE_RANGE`` - and the others far, in ``FAR_RANGE``, as in a
+    workspace where most obstacles are elsewhere."""
+    n_near = NEAR.get(n_obstacles, n_obstacles)
     rng = np.random.default_rng(seed)
     spec = mujoco.MjSpec.from_file(str(panda_file()))
     spec.option.timestep = DT
@@ -88,7 +96,8 @@ def build_model(n_obstacles: int, seed: int) -> tuple[mujoco.MjModel, list[str]]
     anchors.append(data.site(EE_SITE).xpos.copy())
     fromto = np.zeros(6)
     placed: list[int] = []
-    for name in names:
+    for i, name in enumerate(names):
+        lo, hi = PLACE_RANGE if i < n_near else FAR_RANGE
         geom = model.geom(f"{name}_geom").id
         mocap = int(model.body_mocapid[model.body(name).id])
         for _ in range(10_000):
@@ -96,17 +105,18 @@ def build_model(n_obstacles: int, seed: int) -> tuple[mujoco.MjModel, list[str]]
             on_arm = anchors[k] + rng.uniform() * (anchors[k + 1] - anchors[k])
             direction = rng.normal(size=3)
             direction /= np.linalg.norm(direction)
-            data.mocap_pos[mocap] = on_arm + rng.uniform(0.12, 0.3) * direction
+            reach = (0.12, 0.3) if i < n_near else (FAR_RANGE[0] + 0.1, FAR_RANGE[1] + 0.1)
+            data.mocap_pos[mocap] = on_arm + rng.uniform(*reach) * direction
             data.mocap_quat[mocap] = [1.0, 0.0, 0.0, 0.0]
             mujoco.mj_kinematics(model, data)
             if data.geom_xpos[geom][2] < 0.05:  # keep above the base's floor level
                 continue
-            d_arm = min(mujoco.mj_geomDistance(model, data, geom, g, 1.0, fromto) for g in arm)
+            d_arm = min(mujoco.mj_geomDistance(model, data, geom, g, 2.0, fromto) for g in arm)
             d_box = min(
                 (mujoco.mj_geomDistance(model, data, geom, o, 1.0, fromto) for o in placed),
                 default=1.0,
             )
-            if PLACE_RANGE[0] <= d_arm <= PLACE_RANGE[1] and d_box > 0.02:
+            if lo <= d_arm <= hi and d_box > 0.02:
                 break
         else:
             raise RuntimeError(f"could not place {name} (seed {seed})")

@@ -7,7 +7,8 @@ Scenes:
 - ``pa10``: the bundled PA10-7C with the paper's tetrahedron (3 link-obstacle pairs), the
   scenario ``pa10-crossing``'s task and obstacle path; the loop steps MuJoCo's physics (velocity
   servos).
-- ``panda-1``, ``panda-5``: the Menagerie Panda with one and five boxes near the arm
+- ``panda-1``, ``panda-5``, ``panda-20``, ``panda-50``: the Menagerie Panda with 1, 5, 20 and
+  50 boxes, of which 1, 3, 3 and 4 near the arm and the others 0.4-1 m away
   (``scripts/bench_mink.py``'s scene, the same compiled model for both), following its 20 cm
   circle; both controllers' velocities are integrated kinematically (``mj_integratePos``), as
   mink does.  neuroavoid runs with surface distances, d1 = 0.03 m, d2 = 0.08 m (mink: minimum
@@ -108,6 +109,7 @@ def main() -> None:
     parser.add_argument("--ticks", type=int, default=2000)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--no-mink", action="store_true")
+    parser.add_argument("--obstacles", type=int, nargs="+", default=[1, 5, 20, 50])
     args = parser.parse_args()
     mink_ok = not args.no_mink
     if mink_ok:
@@ -120,7 +122,7 @@ def main() -> None:
     runs: dict[str, list[dict]] = {}
     for _ in range(args.repeat):
         runs.setdefault("pa10 neuroavoid", []).append(pa10_times(args.ticks))
-        for n in (1, 5):
+        for n in args.obstacles:
             runs.setdefault(f"panda-{n} neuroavoid", []).append(panda_times(n, args.ticks))
             if mink_ok:
                 runs.setdefault(f"panda-{n} mink", []).append(
@@ -134,7 +136,7 @@ def main() -> None:
         pairs = results[0].get("pairs", results[0].get("n_pairs"))
         medians[name] = p50
         print(f"{name:<22} {pairs:>5} {p50:>8.1f} {p99:>8.1f}")
-    for n in (1, 5):
+    for n in args.obstacles:
         if f"panda-{n} mink" in medians:
             ratio = medians[f"panda-{n} neuroavoid"] / medians[f"panda-{n} mink"]
             print(f"panda-{n}: neuroavoid p50 / mink p50 = {ratio:.2f}")

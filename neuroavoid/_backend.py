@@ -25,6 +25,10 @@ def _gpnn_euler(w, nu, A, e, u, length, c, n_steps) -> None:
     core.gpnn_steps(w, nu, A, e, u, length, c, nu.shape[1], n_steps)
 
 
+def _exact_euler(w, a, p, v, h, r, u, length, c, n_steps) -> None:
+    core.exact_steps(w, a, p, v, h, r, u, length, c, n_steps)
+
+
 def _idnn_euler(rho, sigma, L, b, J, rdot, lo, hi, c, B, p, m, n, n_steps) -> None:
     arrays = [np.ascontiguousarray(a, dtype=np.float64) for a in (L, b, J, rdot, lo, hi, c)]
     if _idnn(core.address(rho), core.address(sigma), *map(core.address, arrays), B, p, m, n,
@@ -32,7 +36,7 @@ def _idnn_euler(rho, sigma, L, b, J, rdot, lo, hi, c, B, p, m, n, n_steps) -> No
         raise MemoryError("IDNN Euler steps: out of memory")
 
 
-_KERNELS = SimpleNamespace(gpnn_euler=_gpnn_euler, idnn_euler=_idnn_euler)
+_KERNELS = SimpleNamespace(gpnn_euler=_gpnn_euler, exact_euler=_exact_euler, idnn_euler=_idnn_euler)
 
 
 def kernels() -> SimpleNamespace | None:

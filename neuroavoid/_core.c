@@ -48,7 +48,8 @@
     X(READ_SELF, 0) X(READ_MEASURED, 1) X(READ_NOMINAL, 2)                                   \
     X(STATUS_OK, 0) X(STATUS_LAGGING, 1) X(STATUS_INFEASIBLE, 2) X(STATUS_UNSAFE, 3)          \
     X(ERR_OK, 0) X(ERR_SEGMENT, 2) X(ERR_NONFINITE, 3) X(ERR_NOMEM, 5)                        \
-    X(FRAME_BODY, 0) X(FRAME_GEOM, 1) X(MAX_JOINTS, 16) X(MAX_TASK, 6)
+    X(FRAME_BODY, 0) X(FRAME_GEOM, 1) X(MAX_JOINTS, 16) X(MAX_TASK, 6)                       \
+    X(SHAPE_POLYTOPE, 0) X(SHAPE_SPHERE, 1) X(SHAPE_CAPSULE, 2)
 #define NA_ENUM(name, value) NA_##name = value,
 enum { NA_CONSTANTS(NA_ENUM) NA_CONSTANTS_END };
 #define NA_ENUM_TEXT(name, value) #name "=" #value " "
@@ -174,6 +175,118 @@ static int segment_frame(const double *p1, const double *p2, double *u, double *
 static double gpnn_h_over_eps(double a_norm, double step_scale) {
     double bound = 3.0 + fmax(a_norm, 1.0);
     return 1.5 * step_scale / (bound * bound);
+}
+
+/* ======================================================================================
+ * Problem (1) on an exact sphere or capsule (no facets, no approximation error).  A capsule is
+ * the set of points within r of its axis segment p + t v (v unit, t in [-h, h]); a sphere is
+ * the capsule with h = 0.  Both have a closed-form Euclidean projection.  In the segment's
+ * shifted frame (obstacle point O = a + z, link point C = a + s u, capsule centre p' = p - a):
+ *     min f(w) = 1/2 |z - s u|^2   s.t.  w = (z, s) in W = Capsule(p', v, h, r) x [0, len],
+ * grad f = Q w with the same Q = [[I, -u], [-u^T, 1]] as the polytope network (eigenvalues 0, 1,
+ * 1, 2).  The projection network is
+ *     eps dw/dt = -w + T(w),   T(w) = P_W(w - alpha grad f(w)),   alpha = 1/2 = 1/lambda_max(Q),
+ * whose equilibria w = T(w) are exactly the minimisers of (1) on W.
+ * Stability of explicit Euler, w <- w + c (T(w) - w) with c = h / eps: w - alpha Q w is
+ * 1/2-averaged (alpha <= 1/L, L = lambda_max(Q) = 2, the Lipschitz constant of grad f) and P_W
+ * is firmly nonexpansive (1/2-averaged), so T is 2/3-averaged; the relaxed (Krasnosel'skii-Mann)
+ * iteration with c in (0, 3/2) is then Fejer-monotone (|w - w*| never grows for any minimiser
+ * w*) and converges to a minimiser.  The controller takes c <= step_scale <= 1 (h = step_scale *
+ * eps, shortened so that whole steps fill a control period), and c in (0, 1] also keeps w in W
+ * once it is there (a convex combination of w and a point of W).
+ * ====================================================================================== */
+
+/* The Euclidean projection of x onto the capsule (p, v, h, r). */
+NA_INLINE void capsule_project(const double *x, const double *p, const double *v, double h,
+                               double r, double *out) {
+    double d[3] = {x[0] - p[0], x[1] - p[1], x[2] - p[2]};
+    double t = na_clip(d[0] * v[0] + d[1] * v[1] + d[2] * v[2], -h, h);
+    double e[3] = {d[0] - t * v[0], d[1] - t * v[1], d[2] - t * v[2]};
+    double n = sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]);
+    double k = n > r ? r / n : 1.0;
+    for (int j = 0; j < 3; j++) out[j] = p[j] + t * v[j] + k * e[j];
+}
+
+/* T(w) - w (the residual of the projection equation), shifted frame. */
+NA_INLINE void exact_parts(const double *w, const double *p, const double *v, double h,
+                           double r, const double *u, double len, double *rw) {
+    double uz = u[0] * w[0] + u[1] * w[1] + u[2] * w[2], y[3], pz[3];
+    for (int j = 0; j < 3; j++) y[j] = 0.5 * (w[j] + w[3] * u[j]); /* z - (z - s u) / 2 */
+    capsule_project(y, p, v, h, r, pz);
+    for (int j = 0; j < 3; j++) rw[j] = pz[j] - w[j];
+    rw[3] = na_clip(0.5 * (w[3] + uz), 0.0, len) - w[3]; /* s - (s - u . z) / 2 */
+}
+
+static void exact_steps(double *w, const double *p, const double *v, double h, double r,
+                        const double *u, double len, double c, ptrdiff_t n_steps) {
+    for (ptrdiff_t s = 0; s < n_steps; s++) {
+        double rw[4];
+        exact_parts(w, p, v, h, r, u, len, rw);
+        for (int j = 0; j < 4; j++) w[j] += c * rw[j];
+    }
+}
+
+static double exact_residual(const double *w, const double *p, const double *v, double h,
+                             double r, const double *u, double len) {
+    double rw[4], worst = 0.0;
+    exact_parts(w, p, v, h, r, u, len, rw);
+    for (int j = 0; j < 4; j++) worst = fmax(worst, fabs(rw[j]));
+    return worst;
+}
+
+/* Squared distance from x to the segment q + t d, t in [0, 1] (d may be zero). */
+static double point_segment_sq(const double *x, const double *q, const double *d) {
+    double dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2], e[3];
+    double xq[3] = {x[0] - q[0], x[1] - q[1], x[2] - q[2]};
+    double t = dd > 0.0 ? na_clip((xq[0] * d[0] + xq[1] * d[1] + xq[2] * d[2]) / dd, 0.0, 1.0)
+                        : 0.0;
+    for (int j = 0; j < 3; j++) e[j] = xq[j] - t * d[j];
+    return e[0] * e[0] + e[1] * e[1] + e[2] * e[2];
+}
+
+/* Distance between the segments p1 + s d1 and p2 + t d2 (s, t in [0, 1]; d2 may be zero), in
+ * closed form: the stationary pair of the two lines clamped to the segments (Ericson, Real-Time
+ * Collision Detection 5.1.9), and the four end-to-segment distances; the smallest.  Each
+ * candidate is the distance of a pair of points of the two segments, and the true closest pair
+ * is among them (it is either interior to both, the lines' stationary pair, or has an end of
+ * one segment), so the minimum is the segment distance up to rounding. */
+static double segment_segment(const double *p1, const double *d1, const double *p2,
+                              const double *d2) {
+    double r[3] = {p1[0] - p2[0], p1[1] - p2[1], p1[2] - p2[2]};
+    double a = d1[0] * d1[0] + d1[1] * d1[1] + d1[2] * d1[2];
+    double e = d2[0] * d2[0] + d2[1] * d2[1] + d2[2] * d2[2];
+    double f = d2[0] * r[0] + d2[1] * r[1] + d2[2] * r[2];
+    double c = d1[0] * r[0] + d1[1] * r[1] + d1[2] * r[2];
+    double b = d1[0] * d2[0] + d1[1] * d2[1] + d1[2] * d2[2];
+    double s = 0.0, t = 0.0, best, q1[3], q2[3];
+    if (e <= 0.0) {
+        s = na_clip(-c / a, 0.0, 1.0);
+    } else {
+        double denom = a * e - b * b;
+        s = denom > 0.0 ? na_clip((b * f - c * e) / denom, 0.0, 1.0) : 0.0;
+        t = (b * s + f) / e;
+        if (t < 0.0) t = 0.0, s = na_clip(-c / a, 0.0, 1.0);
+        else if (t > 1.0) t = 1.0, s = na_clip((b - c) / a, 0.0, 1.0);
+    }
+    double g[3];
+    for (int j = 0; j < 3; j++) g[j] = r[j] + s * d1[j] - t * d2[j];
+    best = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
+    for (int j = 0; j < 3; j++) q1[j] = p1[j] + d1[j], q2[j] = p2[j] + d2[j];
+    best = fmin(best, point_segment_sq(p1, p2, d2));
+    best = fmin(best, point_segment_sq(q1, p2, d2));
+    best = fmin(best, point_segment_sq(p2, p1, d1));
+    best = fmin(best, point_segment_sq(q2, p1, d1));
+    return sqrt(best);
+}
+
+/* The exact segment-capsule distance (segment a + s u, s in [0, len]; capsule centre p, axis v,
+ * half length h, radius r; world frame): the certified bound of an exact pair.  It does not
+ * depend on the network's state at all: it is the true distance (up to rounding). */
+static double exact_bound(const double *a, const double *u, double len, const double *p,
+                          const double *v, double h, double r) {
+    double d1[3], p2[3], d2[3];
+    for (int j = 0; j < 3; j++) d1[j] = len * u[j], p2[j] = p[j] - h * v[j], d2[j] = 2 * h * v[j];
+    return fmax(0.0, segment_segment(a, d1, p2, d2) - r);
 }
 
 /* ======================================================================================
@@ -574,6 +687,9 @@ static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, do
     P(long long, obst_kind) P(long long, obst_id) P(double, A_local) P(double, e_local)        \
     P(long long, n_facets) P(double, V_local) P(long long, n_verts) I(nv)                      \
     P(double, ball_local) D(cull_distance)                                                     \
+    /* exact shapes in their geom frames (obst_shape: SHAPE_*; obst_size: radius, half length  \
+     * along the frame's z axis, 2 per obstacle); a polytope's entries are unused */           \
+    P(long long, obst_shape) P(double, obst_size)                                              \
     /* views of MjData fields (bound per MjData) */                                            \
     P(double, qpos) P(double, qvel) P(double, xpos) P(double, xmat) P(double, xanchor)         \
     P(double, xaxis) P(double, geom_xpos) P(double, geom_xmat) P(double, ctrl)                 \
@@ -722,6 +838,44 @@ static double ball_bound(const na_ctrl *c, long long p, const double *a, const d
     return fmax(0.0, sqrt(dd) - b[3]);
 }
 
+/* Pair p against an exact sphere or capsule: the projection network from the carried state
+ * (cold start: mid-segment, run to the equilibrium), its points, residual and the exact
+ * distance as the certified bound.  The capsule's axis is the frame's z axis. */
+static void exact_pair(na_ctrl *c, long long p, const double *a, const double *u, double len) {
+    long long ob = c->pair_obst[p];
+    const double *R = c->frame_rot + 9 * ob, *pos = c->frame_pos + 3 * ob;
+    double r = c->obst_size[2 * ob];
+    double h = c->obst_shape[ob] == NA_SHAPE_CAPSULE ? c->obst_size[2 * ob + 1] : 0.0;
+    double v[3] = {R[2], R[5], R[8]}, pc[3], w[4], *gw = c->gw + 4 * p, dd = 0.0;
+    for (int j = 0; j < 3; j++) pc[j] = pos[j] - a[j];
+    if (!c->started) {
+        for (int j = 0; j < 3; j++) w[j] = 0.5 * len * u[j];
+        w[3] = 0.5 * len;
+        for (long long steps = 0; steps < c->prime_steps; steps += 500) {
+            if (!(exact_residual(w, pc, v, h, r, u, len) > c->prime_tol)) break;
+            exact_steps(w, pc, v, h, r, u, len, c->step_scale, 500);
+        }
+    } else {
+        for (int j = 0; j < 3; j++) w[j] = gw[j] - a[j];
+        w[3] = gw[3];
+    }
+    double hs = c->step_scale * c->eps_gpnn; /* the stable step (see exact_parts) */
+    long long n_steps = (long long)ceil(c->dt / hs - 1e-9);
+    double cstep = n_steps ? c->dt / (double)n_steps / c->eps_gpnn : 0.0;
+    exact_steps(w, pc, v, h, r, u, len, cstep, n_steps);
+    c->gpnn_res[p] = exact_residual(w, pc, v, h, r, u, len);
+    for (int j = 0; j < 3; j++) {
+        gw[j] = w[j] + a[j];
+        c->O[3 * p + j] = gw[j];
+        c->C[3 * p + j] = a[j] + w[3] * u[j];
+        dd += (c->C[3 * p + j] - gw[j]) * (c->C[3 * p + j] - gw[j]);
+    }
+    gw[3] = w[3];
+    double bound = exact_bound(a, u, len, pos, v, h, r);
+    c->gpnn_bound[p] = bound;
+    c->dist[p] = fmin(sqrt(dd), bound);
+}
+
 static int gpnn_tick(na_ctrl *c) {
     long long P = c->n_pairs, q = c->q;
     for (long long p = 0; p < P; p++) {
@@ -746,6 +900,10 @@ static int gpnn_tick(na_ctrl *c) {
                 }
                 continue;
             }
+        }
+        if (c->obst_shape[ob] != NA_SHAPE_POLYTOPE) {
+            exact_pair(c, p, a, u, len);
+            continue;
         }
         if (!c->started) { /* cold start at mid-segment, then run to the equilibrium */
             for (int j = 0; j < 3; j++) w[j] = 0.5 * len * u[j];
@@ -1168,6 +1326,22 @@ NA_EXPORT void na_k_gpnn_steps(double *w, double *nu, const double *A, const dou
         bound[p] = gpnn_bound(nu + q * p, Ap, ep, up, len[p], nf);
     }
     free(rn);
+}
+
+/* P pairs against exact capsules (h = 0: spheres), shifted frame: w (P x 4), p (P x 3) the
+ * capsule centre minus the segment start, v (P x 3), h, r, len, c (P); res (P) out.  bound (P)
+ * out: the exact distance (world frame: segment start a (P x 3), centre p + a). */
+NA_EXPORT void na_k_exact_steps(double *w, const double *a, const double *p, const double *v,
+                                const double *h, const double *r, const double *u,
+                                const double *len, const double *c, long long P,
+                                long long n_steps, double *res, double *bound) {
+    for (long long k = 0; k < P; k++) {
+        const double *pk = p + 3 * k, *vk = v + 3 * k, *uk = u + 3 * k, *ak = a + 3 * k;
+        exact_steps(w + 4 * k, pk, vk, h[k], r[k], uk, len[k], c[k], n_steps);
+        res[k] = exact_residual(w + 4 * k, pk, vk, h[k], r[k], uk, len[k]);
+        double pw[3] = {pk[0] + ak[0], pk[1] + ak[1], pk[2] + ak[2]};
+        bound[k] = exact_bound(ak, uk, len[k], pw, vk, h[k], r[k]);
+    }
 }
 
 NA_EXPORT double na_k_primal_bound(const double *O, const double *C, const double *a,

@@ -33,9 +33,9 @@ from neuroavoid.config import METHODS, ControllerConfig
 from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError, UnknownNameError
 from neuroavoid.external import chain_joints, derive_links, moving_bodies
 from neuroavoid.geometry import Polytope
-from neuroavoid.obstacles import geom_polytope
+from neuroavoid.obstacles import geom_exact, geom_polytope
 
-__all__ = ["Controller", "StepResult", "ObstacleFrame", "ControllerConfig"]
+__all__ = ["Controller", "StepResult", "ObstacleFrame", "ControllerConfig", "geom_frame"]
 
 _C = core.CONSTANTS
 _MAX_JOINTS = _C["MAX_JOINTS"]
@@ -45,13 +45,62 @@ _BOUND = {"qpos", "qvel", "xpos", "xmat", "xanchor", "xaxis", "geom_xpos", "geom
 
 @dataclass(frozen=True)
 class ObstacleFrame:
-    """A convex obstacle: a polytope in the frame of a geom or body of the model."""
+    """A convex obstacle in the frame of a geom or body of the model: a polytope, or (geom
+    frames only) an exact sphere or capsule centred at the frame's origin, a capsule's axis
+    along the frame's z axis (MuJoCo's convention).
+
+    ``shape`` is ``polytope`` (the GPNN works on ``polytope``), ``sphere`` or ``capsule`` (the
+    GPNN projects onto the exact shape of ``size`` = (radius, half length) [m]; ``polytope``
+    then is the circumscribed polytope, kept for inspection only).
+    """
 
     name: str
     kind: str  # "geom" or "body"
     id: int
     polytope: Polytope
     approximation_error: float = 0.0  # [m] circumscribed polytope of a curved geom
+    shape: str = "polytope"
+    size: tuple[float, float] = (0.0, 0.0)  # sphere or capsule: radius, half length [m]
+
+    def __post_init__(self) -> None:
+        if self.shape not in OBSTACLE_KINDS:
+            raise ParameterError(
+                f"obstacle shape must be one of {OBSTACLE_KINDS}, got {self.shape!r}"
+            )
+        if self.shape != "polytope" and self.kind != "geom":
+            raise ParameterError(f"an exact {self.shape} obstacle lives in a geom frame")
+
+    @property
+    def exact(self) -> bool:
+        """True for a sphere or capsule handled exactly."""
+        return self.shape != "polytope"
+
+    def bounding_ball(self) -> tuple[NDArray[np.float64], float]:
+        """A ball containing the obstacle (the broad phase's): centre in the frame, radius [m]."""
+        if self.exact:
+            return np.zeros(3), float(self.size[0] + self.size[1])
+        v = self.polytope.vertex_array()
+        centre = 0.5 * (v.min(axis=0) + v.max(axis=0))
+        return centre, float(np.linalg.norm(v - centre, axis=1).max())
+
+
+OBSTACLE_KINDS = ("polytope", "sphere", "capsule")
+
+
+def geom_frame(
+    model: mujoco.MjModel, geom: int, name: str, max_error: float, exact: bool = True
+) -> ObstacleFrame:
+    """The obstacle of a geom: a sphere or capsule exactly (with ``exact``), any other convex
+    geom as its polytope (circumscribed within ``max_error`` [m] when curved)."""
+    shape = geom_exact(model, geom) if exact else None
+    if shape is not None:
+        # The circumscribed polytope only for inspection: a coarse one is enough.
+        poly = geom_polytope(model, geom, max(max_error, 0.2 * shape.radius)).polytope
+        return ObstacleFrame(
+            name, "geom", int(geom), poly, 0.0, shape.kind, (shape.radius, shape.half_length)
+        )
+    poly_shape = geom_polytope(model, geom, max_error)
+    return ObstacleFrame(name, "geom", int(geom), poly_shape.polytope, poly_shape.error)
 
 
 class StepResult(NamedTuple):
@@ -135,8 +184,11 @@ def _velocity_actuators(model: mujoco.MjModel, joint_ids) -> NDArray[np.intp] | 
     return np.array(out, dtype=np.intp)
 
 
-def resolve_obstacles(model: mujoco.MjModel, obstacles, max_error: float) -> list[ObstacleFrame]:
-    """Obstacles given as geom names, body names (each of its geoms) or ``(body, vertices)``."""
+def resolve_obstacles(
+    model: mujoco.MjModel, obstacles, max_error: float, exact: bool = True
+) -> list[ObstacleFrame]:
+    """Obstacles given as geom names, body names (each of its geoms) or ``(body, vertices)``;
+    sphere and capsule geoms exactly unless ``exact`` is False."""
     out: list[ObstacleFrame] = []
     for item in obstacles:
         if isinstance(item, ObstacleFrame):
@@ -156,8 +208,7 @@ def resolve_obstacles(model: mujoco.MjModel, obstacles, max_error: float) -> lis
             )
         g = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, item)
         if g >= 0:
-            shape = geom_polytope(model, int(g), max_error)
-            out.append(ObstacleFrame(item, "geom", int(g), shape.polytope, shape.error))
+            out.append(geom_frame(model, int(g), item, max_error, exact))
             continue
         b = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, item)
         if b < 0:
@@ -168,9 +219,7 @@ def resolve_obstacles(model: mujoco.MjModel, obstacles, max_error: float) -> lis
         if not geoms:
             raise GeometryError(f"obstacle body {item!r} has no geoms; give a geom or vertices")
         for i in geoms:
-            shape = geom_polytope(model, i, max_error)
-            label = f"{item}/{model.geom(i).name or i}"
-            out.append(ObstacleFrame(label, "geom", i, shape.polytope, shape.error))
+            out.append(geom_frame(model, i, f"{item}/{model.geom(i).name or i}", max_error, exact))
     return out
 
 
@@ -182,9 +231,10 @@ class Controller:
         ee: end-effector site or body name.
         obstacles: geom names, body names (every geom of the body) or ``(body, vertices)``
             (a convex hull of points fixed in the body's frame); geoms of mocap bodies, free
-            bodies, bodies moved by other joints and static geoms all work.  Curved geoms
-            (spheres, capsules, cylinders, ellipsoids) become circumscribed polytopes within
-            ``max_error`` [m].
+            bodies, bodies moved by other joints and static geoms all work.  Spheres and
+            capsules are avoided exactly (``exact_shapes``); cylinders and ellipsoids (and
+            spheres and capsules with ``exact_shapes=False``) become circumscribed polytopes
+            within ``max_error`` [m].
         config: controller parameters (all checked when the config is built).
         joints: the arm's hinge/slide joints (default: the chain from the root to ``ee``).
         links: link segments (default: derived between the joint anchors, with capsule radii
@@ -210,6 +260,7 @@ class Controller:
         actuators: Sequence[int | str] | None = None,
         max_error: float = 0.003,
         exclude_geoms: Sequence[str] = (),
+        exact_shapes: bool = True,
     ) -> None:
         if not isinstance(model, mujoco.MjModel):
             raise ParameterError(f"model must be a compiled mujoco.MjModel, got {type(model)}")
@@ -227,7 +278,7 @@ class Controller:
                 ids = [model.joint(j).id for j in joints]
                 links = derive_links(model, data, ids, exclude_geoms)
         arm = ArmAdapter(model, list(joints), ee, list(links))
-        frames = resolve_obstacles(model, obstacles, max_error)
+        frames = resolve_obstacles(model, obstacles, max_error, exact_shapes)
         self._setup(arm, frames, config or ControllerConfig(), velocity_limits, actuators)
 
     @classmethod
@@ -289,7 +340,8 @@ class Controller:
         self.pair_link = np.repeat(np.arange(n_links), n_obst)
         self.pair_obstacle = np.tile(np.arange(n_obst), n_links)
         P = len(self.pair_link)
-        q = max((f.polytope.n_facets for f in self.obstacles), default=4)
+        polys = [None if f.exact else f.polytope for f in self.obstacles]
+        q = max((p.n_facets for p in polys if p is not None), default=4)
         m_task = 6 if config.orientation else 3
         self._arrays: dict[str, NDArray[Any]] = {}
         c = self._ctx = core.Ctrl()
@@ -345,24 +397,28 @@ class Controller:
         put("a_norms", norms[self.pair_obstacle] if n_obst else [])
         put("actuator", self.actuators if self.actuators is not None else np.zeros(n), i64)
         A_local, e_local = np.zeros((n_obst, q, 3)), np.ones((n_obst, q))
-        for j, f in enumerate(self.obstacles):
-            A_local[j, : f.polytope.n_facets] = f.polytope.A
-            e_local[j, : f.polytope.n_facets] = f.polytope.e
+        for j, poly in enumerate(polys):
+            if poly is not None:
+                A_local[j, : poly.n_facets] = poly.A
+                e_local[j, : poly.n_facets] = poly.e
         put("obst_kind", [_C["FRAME_GEOM"] if f.kind == "geom" else 0 for f in frames], i64)
         put("obst_id", [f.id for f in self.obstacles], i64)
         put("A_local", A_local)
         put("e_local", e_local)
-        put("n_facets", [f.polytope.n_facets for f in self.obstacles], i64)
-        verts = [f.polytope.vertex_array() for f in self.obstacles]
-        c.nv = max((len(v) for v in verts), default=1)
+        put("n_facets", [0 if p is None else p.n_facets for p in polys], i64)
+        # Exact spheres and capsules: no facets, no vertices; their kind and size.
+        put("obst_shape", [_C[f"SHAPE_{f.shape.upper()}"] for f in self.obstacles], i64)
+        put("obst_size", [f.size for f in self.obstacles] if n_obst else np.zeros((1, 2)))
+        verts = [np.zeros((0, 3)) if p is None else p.vertex_array() for p in polys]
+        c.nv = max((len(v) for v in verts), default=1) or 1
         V_local = np.zeros((max(n_obst, 1), c.nv, 3))
         for j, v in enumerate(verts):
             V_local[j, : len(v)] = v
         put("V_local", V_local)
         balls = np.zeros((max(n_obst, 1), 4))  # bounding ball per obstacle: centre, radius
-        for j, v in enumerate(verts):
-            centre = 0.5 * (v.min(axis=0) + v.max(axis=0))
-            balls[j] = [*centre, np.linalg.norm(v - centre, axis=1).max()]
+        for j, f in enumerate(self.obstacles):
+            centre, radius = f.bounding_ball()
+            balls[j] = [*centre, radius]
         put("ball_local", balls)
         reach = config.hard_threshold if config.method == "hard-threshold" else config.d2
         c.cull_distance = reach + config.broad_phase_margin if config.broad_phase else np.inf

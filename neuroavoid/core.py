@@ -136,6 +136,7 @@ def _proto(name: str, restype, *argtypes):
 
 
 _gpnn_steps = _proto("na_k_gpnn_steps", None, *[_P] * 7, _L, _L, _L, _L, _P, _P)
+_exact_steps = _proto("na_k_exact_steps", None, *[_P] * 9, _L, _L, _P, _P)
 _segment_frame = _proto("na_k_segment_frame", _L, _P, _P, _P, _P)
 _smoothing = _proto("na_k_smoothing", None, _P, _L, _D, _D, _P)
 _escape_row = _proto(
@@ -163,6 +164,18 @@ def gpnn_steps(w, nu, A, e, u, length, c, n_facets, n_steps):
     args = [_f64(x) for x in (A, e, u, length, c)]
     _gpnn_steps(address(w), address(nu), *map(address, args), P, q, n_facets, n_steps,
                 address(res), address(bound))  # fmt: skip
+    return res, bound
+
+
+def exact_steps(w, a, p, v, h, r, u, length, c, n_steps):
+    """Euler steps in place of P pairs against exact capsules (``h = 0``: spheres), shifted
+    frame: ``w`` (P, 4) = (z, s), ``a`` (P, 3) segment starts, ``p`` (P, 3) capsule centres
+    minus ``a``, axes ``v`` (P, 3), half lengths ``h``, radii ``r``, ``u`` (P, 3), ``length``,
+    ``c`` (P,); returns (residual, exact distance) per pair."""
+    P = len(w)
+    res, bound = np.zeros(P), np.zeros(P)
+    args = [_f64(x) for x in (a, p, v, h, r, u, length, c)]
+    _exact_steps(address(w), *map(address, args), P, n_steps, address(res), address(bound))
     return res, bound
 
 
@@ -309,6 +322,7 @@ def exact_work_size(n: int, m: int, p: int) -> int:
 
 kernels = SimpleNamespace(
     gpnn_steps=gpnn_steps,
+    exact_steps=exact_steps,
     segment_frame=segment_frame,
     smoothing=smoothing,
     escape_row=escape_row,

@@ -1,7 +1,9 @@
-"""Obstacle shapes as polytopes: exact for boxes and convex meshes, circumscribed polyhedra with
-a stated error for MuJoCo's curved primitives.
+"""Obstacle shapes: spheres and capsules exactly (the GPNN projects onto them in closed form,
+:class:`neuroavoid.gpnn.ExactGPNN`); everything else as a polytope, exact for boxes and convex
+meshes, a circumscribed polyhedron with a stated error for ellipsoids and cylinders.
 
-The GPNN works on polytopes ``A x <= e``.  A sphere, ellipsoid, capsule or cylinder is replaced
+The polytope GPNN works on ``A x <= e``.  An ellipsoid or cylinder (and a sphere or capsule when
+exact shapes are turned off) is replaced
 by a polytope that *contains* it, so the distance the controller sees is never larger than the
 real one (the avoidance is conservative); the error is the largest distance from a point of
 the polytope to the shape, an upper bound on how much closer the controller thinks the
@@ -29,6 +31,9 @@ from neuroavoid.geometry import Polytope
 __all__ = [
     "SHAPES",
     "SHAPE_SIZES",
+    "EXACT_SHAPES",
+    "ExactShape",
+    "geom_exact",
     "NonConvexMeshWarning",
     "ShapePolytope",
     "shape_polytope",
@@ -40,6 +45,8 @@ SHAPES = ("box", "sphere", "capsule", "cylinder", "ellipsoid")
 #: Number of MuJoCo ``size`` values of each primitive.
 SHAPE_SIZES = {"box": 3, "sphere": 1, "capsule": 2, "cylinder": 2, "ellipsoid": 3}
 _MAX_DIRECTIONS = 4096
+#: Primitives the GPNN handles exactly (closed-form projections, no facets).
+EXACT_SHAPES = ("sphere", "capsule")
 
 
 class NonConvexMeshWarning(UserWarning):
@@ -119,6 +126,25 @@ def shape_polytope(kind: str, size, max_error: float = 0.003) -> ShapePolytope:
     unit, rel = _unit_ball_cover(max_error / r)
     verts = np.vstack([unit * r + [0, 0, z] for z in (-h, h)])
     return ShapePolytope(Polytope.from_vertices(verts), float(r * rel))
+
+
+class ExactShape(NamedTuple):
+    """A sphere or capsule in its geom frame: centred at the origin, a capsule's axis along z."""
+
+    kind: str  # "sphere" or "capsule"
+    radius: float  # [m]
+    half_length: float  # [m] of the capsule's axis segment (0 for a sphere)
+
+
+def geom_exact(model: mujoco.MjModel, geom: int) -> ExactShape | None:
+    """The exact shape of a sphere or capsule geom, or None for any other geom type."""
+    gtype = int(model.geom_type[geom])
+    size = model.geom_size[geom]
+    if gtype == int(mujoco.mjtGeom.mjGEOM_SPHERE):
+        return ExactShape("sphere", float(size[0]), 0.0)
+    if gtype == int(mujoco.mjtGeom.mjGEOM_CAPSULE):
+        return ExactShape("capsule", float(size[0]), float(size[1]))
+    return None
 
 
 def geom_polytope(model: mujoco.MjModel, geom: int, max_error: float = 0.003) -> ShapePolytope:

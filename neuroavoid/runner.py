@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from neuroavoid import loop as _loop
 from neuroavoid.arm import ArmAdapter
-from neuroavoid.controller import Controller, ObstacleFrame
+from neuroavoid.controller import Controller, ObstacleFrame, geom_frame
 from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError, UnknownNameError
 from neuroavoid.external import (
     arm_collision_geoms,
@@ -39,7 +39,6 @@ from neuroavoid.external import (
     prepare_arm,
 )
 from neuroavoid.geometry import Polytope
-from neuroavoid.obstacles import geom_polytope
 from neuroavoid.pa10 import pa10_arm
 from neuroavoid.scenario import ObstacleSpec, Scenario
 from neuroavoid.scenes import OBSTACLE_GEOM, add_mocap_polytope
@@ -188,6 +187,7 @@ def build_simulation(scenario: Scenario) -> Simulation:
         data.qpos[arm.qpos_adr] = q
     mujoco.mj_kinematics(model, data)
     geoms, mocap, local, errors, bases = [], [], [], [], []
+    frames: list[ObstacleFrame] = []
     arm_bodies = set(moving_bodies(model, arm.joint_ids))
     for ob in scenario.obstacles:
         g = _obstacle_geom(model, ob)
@@ -199,16 +199,13 @@ def build_simulation(scenario: Scenario) -> Simulation:
         else:
             base = ob.base() if ob.shape != "geom" else model.body_pos[body] + ob.shift
             bases.append(np.asarray(base, float))
-        poly = geom_polytope(model, g, ob.max_error)
+        frame = geom_frame(model, g, ob.name, ob.max_error)  # spheres, capsules: exact
         geoms.append(g)
         mocap.append(m)
-        local.append(poly.polytope)
-        errors.append(poly.error)
+        local.append(frame.polytope)
+        errors.append(frame.approximation_error)
+        frames.append(frame)
     _check_reach(scenario, model, data, arm)
-    frames = [
-        ObstacleFrame(ob.name, "geom", g, poly, err)
-        for ob, g, poly, err in zip(scenario.obstacles, geoms, local, errors, strict=True)
-    ]
     controller = Controller.for_arm(arm, frames, scenario.controller, write_ctrl=True)
     sim = Simulation(
         scenario, model, data, arm, local, mocap, geoms, controller, probes, collision,

@@ -32,9 +32,7 @@ class _Callback:
     def __init__(self, sim, log, table, frames, vels) -> None:
         self.sim, self.log, self.table, self.frames, self.vels = sim, log, table, frames, vels
         cfg = sim.scenario.controller
-        self.ctrl = AvoidanceController(
-            sim.arm, [f.polytope for f in sim.controller.obstacles], cfg
-        )
+        self.ctrl = AvoidanceController(sim.arm, list(sim.controller.obstacles), cfg)
         self.S = int(round(cfg.control_period / sim.model.opt.timestep))
         self.seen = warning_counts(sim.data)
         self.truth = loop._truth_geoms(sim)

@@ -20,9 +20,10 @@ from numpy.typing import ArrayLike, NDArray
 from neuroavoid.arm import ArmAdapter
 from neuroavoid.config import ControllerConfig
 from neuroavoid.constraints import EscapeRows, escape_rows, hard_threshold_rows
+from neuroavoid.controller import ObstacleFrame
 from neuroavoid.errors import NeuroavoidError, ParameterError
 from neuroavoid.geometry import Polytope, pad_polytopes, pad_vertices
-from neuroavoid.gpnn import GPNN, CriticalPoints
+from neuroavoid.gpnn import GPNN, CriticalPoints, ExactGPNN
 from neuroavoid.velocity import JointVelocitySolver
 
 __all__ = ["TickInfo", "AvoidanceController"]
@@ -59,13 +60,18 @@ class AvoidanceController:
     def __init__(
         self,
         arm: ArmAdapter,
-        obstacles: list[Polytope],
+        obstacles: list[Polytope | ObstacleFrame],
         config: ControllerConfig | None = None,
         velocity_limits: ArrayLike | None = None,
     ) -> None:
         self.arm = arm
         self.config = config or ControllerConfig()
-        self.obstacles = list(obstacles)
+        # Polytopes, or obstacle frames (their exact spheres and capsules: ExactGPNN).
+        self.frames = [
+            f if isinstance(f, ObstacleFrame) else ObstacleFrame("", "body", -1, f)
+            for f in obstacles
+        ]
+        self.obstacles = [f.polytope for f in self.frames]
         model = arm.model
         self.actuators = _velocity_actuators(model, arm)
         if velocity_limits is None:
@@ -80,10 +86,15 @@ class AvoidanceController:
         n_links, n_obst = len(arm.links), len(self.obstacles)
         self.pair_link = np.repeat(np.arange(n_links), n_obst)
         self.pair_obstacle = np.tile(np.arange(n_obst), n_links)
-        self.n_facets = max((p.n_facets for p in self.obstacles), default=4)
-        self.gpnn: GPNN | None = None
+        exact = np.array([f.exact for f in self.frames], dtype=bool)
+        self.n_facets = max((f.polytope.n_facets for f in self.frames if not f.exact), default=4)
+        self.gpnn: _PairNetworks | None = None
         if n_obst:
-            self.gpnn = GPNN(len(self.pair_link), self.n_facets, eps=self.config.eps_gpnn)
+            self.gpnn = _PairNetworks(
+                exact[self.pair_obstacle] if n_obst else np.zeros(0, bool),
+                self.n_facets,
+                self.config.eps_gpnn,
+            )
         # ||A||_2 is invariant under rigid motion: computed once per obstacle.
         norms = np.array([np.linalg.norm(p.A, ord=2) for p in self.obstacles])
         self.a_norms = norms[self.pair_obstacle] if n_obst else np.zeros(0)
@@ -136,15 +147,29 @@ class AvoidanceController:
             raise ParameterError(
                 f"got {len(obstacle_poses)} obstacle poses for {len(self.obstacles)} obstacles"
             )
-        pairs = zip(self.obstacles, obstacle_poses, strict=True)
-        world = [p.transformed(R, pos) for p, (R, pos) in pairs]
-        A, e = pad_polytopes([world[j] for j in self.pair_obstacle], self.n_facets)
-        first = not self.gpnn.started
-        V = pad_vertices([world[j] for j in self.pair_obstacle])
-        self.gpnn.set_problem(A, e, segments[self.pair_link], self.a_norms, V)
+        nets = self.gpnn
+        first = not nets.started
+        seg = segments[self.pair_link]
+        if nets.poly is not None:
+            idx = np.flatnonzero(~nets.exact)
+            pairs = zip(self.obstacles, obstacle_poses, strict=True)
+            world = [p.transformed(R, pos) for p, (R, pos) in pairs]
+            A, e = pad_polytopes([world[self.pair_obstacle[i]] for i in idx], self.n_facets)
+            V = pad_vertices([world[self.pair_obstacle[i]] for i in idx])
+            nets.poly.set_problem(A, e, seg[idx], self.a_norms[idx], V)
+        if nets.ball is not None:
+            idx = np.flatnonzero(nets.exact)
+            obs = self.pair_obstacle[idx]
+            poses = [obstacle_poses[j] for j in obs]
+            centres = np.array([np.asarray(pos, float) for _, pos in poses])
+            axes = np.array([np.asarray(R, float).reshape(3, 3)[:, 2] for R, _ in poses])
+            size = np.array([self.frames[j].size for j in obs])
+            capsule = np.array([self.frames[j].shape == "capsule" for j in obs])
+            h = np.where(capsule, size[:, 1], 0.0)
+            nets.ball.set_problem(centres, axes, h, size[:, 0], seg[idx])
         if first:
             # The network starts at its equilibrium for the initial scene.
-            self.gpnn.converge(tol=1e-10, max_steps=200_000)
+            nets.converge(tol=1e-10, max_steps=200_000)
 
     def _broad_phase(self, segments, obstacle_poses, started: bool):
         """Pairs certainly beyond their threshold plus the margin (from each obstacle's
@@ -155,9 +180,7 @@ class AvoidanceController:
         if not (started and cfg.broad_phase):
             return np.zeros(P, dtype=bool), ball
         for i, (link, ob) in enumerate(zip(self.pair_link, self.pair_obstacle, strict=True)):
-            v = self.obstacles[ob].vertex_array()
-            centre = 0.5 * (v.min(axis=0) + v.max(axis=0))
-            radius = np.linalg.norm(v - centre, axis=1).max()
+            centre, radius = self.frames[ob].bounding_ball()
             R, pos = obstacle_poses[ob]
             x = np.asarray(R) @ centre + pos
             a, b = segments[link]
@@ -318,3 +341,41 @@ def _rotation_vector(R: NDArray[np.float64]) -> NDArray[np.float64]:
 def _min_norm(J: NDArray[np.float64], rdot: NDArray[np.float64]) -> NDArray[np.float64]:
     """``J^+ rdot`` through the m x m normal equations (cheaper than an SVD), damped by 1e-12."""
     return J.T @ np.linalg.solve(J @ J.T + 1e-12 * np.eye(len(J)), rdot)
+
+
+class _PairNetworks:
+    """The GPNN of the polytope pairs and the exact-shape network of the sphere and capsule
+    pairs, presented as one batch over all pairs (pair order kept)."""
+
+    def __init__(self, exact: NDArray[np.bool_], n_facets: int, eps: float) -> None:
+        self.exact = exact
+        n_exact = int(exact.sum())
+        n_poly = len(exact) - n_exact
+        self.poly = GPNN(n_poly, n_facets, eps=eps) if n_poly else None
+        self.ball = ExactGPNN(n_exact, eps=eps) if n_exact else None
+
+    @property
+    def started(self) -> bool:
+        return all(n.started for n in (self.poly, self.ball) if n is not None)
+
+    def reset(self) -> None:
+        for n in (self.poly, self.ball):
+            if n is not None:
+                n.reset()
+
+    def converge(self, tol: float, max_steps: int) -> None:
+        for n in (self.poly, self.ball):
+            if n is not None:
+                n.converge(tol=tol, max_steps=max_steps)
+
+    def advance(self, dt: float, active: NDArray[np.bool_]) -> CriticalPoints:
+        P = len(self.exact)
+        O, C = np.zeros((P, 3)), np.zeros((P, 3))
+        dist, res, bound = np.zeros(P), np.zeros(P), np.zeros(P)
+        for net, mask in ((self.poly, ~self.exact), (self.ball, self.exact)):
+            if net is None:
+                continue
+            out = net.advance(dt, active=active[mask])
+            O[mask], C[mask], dist[mask] = out.obstacle_point, out.critical_point, out.distance
+            res[mask], bound[mask] = out.residual, out.bound
+        return CriticalPoints(O, C, dist, res, bound)

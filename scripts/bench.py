@@ -2,6 +2,7 @@
 compiled tick, and the same loop with the numpy reference tick (``tests/reference_loop.py``).
 
     python scripts/bench.py [pa10-paper] [--duration 10] [--repeat 2] [--loop both|compiled]
+                            [--against pa10-crossing-sphere]
 
 Runs both alternately on the same machine and prints, per loop, the breakdown measured inside
 the run: kinematics (mj_kinematics and the
@@ -13,6 +14,11 @@ Two real-time factors: "loop" is simulated time over the summed per-tick wall ti
 metrics report); "end to end" is simulated time over the wall time of the whole run() call,
 including tabulating the inputs and the Python loop around ``mj_step``.  The
 controller tick's p99 includes the IDNN's slow-path ticks (convergence re-check, fallback).
+
+``--against OTHER`` also runs the compiled loop on scenario ``OTHER`` (alternating with the
+first, ``--repeat`` times each) and prints both controller ticks and their ratio, e.g.
+``pa10-crossing --against pa10-crossing-sphere``: the tetrahedron against a sphere on the same
+path (avoided exactly).
 """
 
 from __future__ import annotations
@@ -50,6 +56,7 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=10.0, help="[s]")
     parser.add_argument("--repeat", type=int, default=2, help="runs per loop, alternating")
     parser.add_argument("--loop", choices=("both", "compiled", "reference"), default="both")
+    parser.add_argument("--against", default=None, help="a second scenario (compiled tick)")
     args = parser.parse_args()
     sc = dataclasses.replace(load_scenario(args.scenario), duration=args.duration)
     loops = ["compiled", "reference"] if args.loop == "both" else [args.loop]
@@ -80,6 +87,21 @@ def main() -> None:
             r["rtf"] for r in runs["reference"]
         )
         print(f"compiled / reference tick: {ratio:.1f}x faster (same machine, same run)")
+    if args.against:
+        other = dataclasses.replace(load_scenario(args.against), duration=args.duration)
+        pair: dict[str, list[dict]] = {sc.name: [], other.name: []}
+        for _ in range(args.repeat):
+            for s in (sc, other):
+                pair[s.name].append(_one(s, "compiled"))
+        print(f"compiled tick, {sc.name} against {other.name} ({args.repeat} runs each, medians)")
+        p50 = {}
+        for name, rs in pair.items():
+            p50[name] = statistics.median(r["tick"]["p50"] for r in rs)
+            p99 = statistics.median(r["tick"]["p99"] for r in rs)
+            gpnn_us = statistics.median(r["stages"]["gpnn"] for r in rs)
+            print(f"  {name:<26} tick p50 {p50[name]:7.2f} us  p99 {p99:7.2f} us  "
+                  f"gpnn {gpnn_us:6.2f} us/tick")  # fmt: skip
+        print(f"  {other.name} / {sc.name} tick p50: {p50[other.name] / p50[sc.name]:.2f}")
 
 
 if __name__ == "__main__":

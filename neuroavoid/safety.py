@@ -95,7 +95,7 @@ def random_case(seed: int, base_name: str = BASE_SCENARIO, shapes: str = "polyto
 
     ``shapes``: ``polytopes`` (a tetrahedron, box or hull) or ``curved`` (a sphere of radius
     3-6 cm or a capsule of radius 2-4 cm and half length 3-8 cm, randomly oriented: avoided
-    as circumscribed polytopes, checked against the exact shapes)."""
+    exactly, checked against the exact shapes by MuJoCo)."""
     if shapes not in SHAPES:
         raise ValueError(f"unknown shapes {shapes!r}; choose one of {SHAPES}")
     rng = np.random.default_rng(seed)

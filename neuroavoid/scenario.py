@@ -86,8 +86,9 @@ class ObstacleSpec:
             file ``mesh``; a non-convex mesh gives a warning), ``geom`` (the geom ``geom``
             already in the model: static, or moved when its body is a mocap body), or a
             MuJoCo primitive ``box``, ``sphere``, ``capsule``, ``cylinder``, ``ellipsoid``
-            with MuJoCo's ``size`` (curved ones are avoided as a circumscribed polytope whose
-            error is at most ``max_error`` [m]; the ground truth uses the exact shape).
+            with MuJoCo's ``size`` (spheres and capsules, and ``geom`` obstacles of those
+            types, are avoided exactly; cylinders and ellipsoids as a circumscribed polytope
+            whose error is at most ``max_error`` [m]; the ground truth uses the exact shape).
         vertices: ``hull`` only: points in the obstacle frame [m].
         origin, shift: the obstacle frame's start position is ``origin + shift`` (for a
             ``geom`` obstacle: its body's position in the model + ``shift``).

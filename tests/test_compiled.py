@@ -196,6 +196,29 @@ def test_static_geom_obstacle():
     _assert_same(python, fused)
 
 
+def test_exact_sphere_and_capsule():
+    """Exact shapes in both ticks: the mocap sphere of pa10-crossing-sphere and a tilted static
+    capsule geom of the model next to the forearm (its escape row active)."""
+    sc = load_scenario("pa10-crossing-sphere")
+    spec = mujoco.MjSpec.from_file(str(sc.model_path))
+    spec.worldbody.add_geom(
+        name="rod", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[0.03, 0.1, 0],
+        pos=[-0.15, 0.13, 0.8], euler=[0.6, 0.3, 0],
+    )  # fmt: skip
+    rod = ObstacleSpec(name="rod", shape="geom", geom="rod", path="static")
+    sc = dataclasses.replace(sc, model=spec, obstacles=(sc.obstacles[0], rod), duration=1.0)
+    python, fused = _both(sc)
+    assert fused.metrics["obstacle_approximation_error_m"] == {"ball": 0.0, "rod": 0.0}
+    assert python.log["active_rows"].max() > 0
+    _assert_same(python, fused)
+    # The certified distance of a stepped pair is the exact one (culled pairs: a ball bound).
+    seg, bound = fused.log["segment_distance"], fused.log["gpnn_bound"]
+    stepped = np.isfinite(fused.log["gpnn_distance"])
+    assert stepped.mean() > 0.5
+    np.testing.assert_allclose(bound[stepped], np.maximum(seg, 0.0)[stepped], rtol=0, atol=1e-12)
+    assert np.all(bound <= np.maximum(seg, 0.0) + 1e-12)
+
+
 def test_runs_in_threads_match_runs_one_after_the_other():
     """Runs in two threads share MuJoCo's control callback, each bound to its own context: they
     give the logs of the same runs made one after the other, bit for bit."""

@@ -248,7 +248,7 @@ d2 = 0.08
     metrics = json.loads((out / "metrics.json").read_text())
     assert set(metrics["min_distance_m"]) == {f"link{i}" for i in range(1, 8)}
     assert metrics["obstacle_approximation_error_m"]["cube"] == 0.0
-    assert 0 < metrics["obstacle_approximation_error_m"]["ball"] <= 0.004
+    assert metrics["obstacle_approximation_error_m"]["ball"] == 0.0  # a sphere: exact
     assert metrics["max_position_error_m"] < 1e-3
     log = np.load(out / "log.npz")
     assert log["clearance"].shape == (500, 7, 2)

@@ -144,16 +144,17 @@ def test_geom_of_the_users_model_as_obstacle():
     np.testing.assert_allclose(log["obstacle_pos"][:, 0], [[-0.15, -0.2, 0.8]] * len(log["t"]))
     np.testing.assert_allclose(log["obstacle_pos"][:, 1, 1], 0.35 - 0.1 * log["t"], atol=1e-12)
     err = res.metrics["obstacle_approximation_error_m"]
-    assert err["shelf"] == 0.0 and 0 < err["drone"] <= 0.005
+    assert err["shelf"] == 0.0 and err["drone"] == 0.0  # a box and a sphere: both exact
     gap = log["segment_distance"] - log["gpnn_distance"]
     near = log["segment_distance"] < 0.3  # where the GPNN's tracking matters
     assert near[:, :, 0].any() and near[:, :, 1].any()
     # The box is exact: the GPNN's tracking error only (the 1 mm of the scenario issue).
     assert np.abs(gap[:, :, 0][near[:, :, 0]]).max() < 1e-3
-    # The sphere's polytope is bigger: the GPNN distance is smaller, by at most its error.
-    drone = gap[:, :, 1][near[:, :, 1]]
-    assert -1e-3 < drone.min() and drone.max() < err["drone"] + 1e-3
-    assert np.median(drone) > 0
+    # The sphere is exact too: its network's tracking error only; its certified bound is the
+    # true distance.
+    assert np.abs(gap[:, :, 1][near[:, :, 1]]).max() < 1e-3
+    np.testing.assert_allclose(log["gpnn_bound"][:, :, 1], log["segment_distance"][:, :, 1],
+                               rtol=0, atol=1e-12)  # fmt: skip
 
 
 def test_geom_obstacle_errors_name_the_fix():
@@ -215,4 +216,5 @@ def test_three_obstacles_of_different_shapes_at_once(three_runs):
     assert (closest < d2).sum() >= 2
     assert set(m["obstacle_approximation_error_m"]) == {"ball", "can", "brick"}
     assert m["obstacle_approximation_error_m"]["brick"] == 0.0
-    assert 0 < m["obstacle_approximation_error_m"]["ball"] <= 0.005
+    assert m["obstacle_approximation_error_m"]["ball"] == 0.0  # a sphere: exact
+    assert 0 < m["obstacle_approximation_error_m"]["can"] <= 0.005

@@ -49,8 +49,8 @@ def test_random_cases_never_fail_silently(neuroavoid_cases):
 
 
 def test_random_spheres_and_capsules_never_fail_silently(neuroavoid_cases):
-    """The same cases with a sphere or a capsule (avoided as a circumscribed polytope, judged
-    against the exact shape by MuJoCo): every first contact flagged in the window, or base."""
+    """The same cases with a sphere or a capsule (avoided exactly, judged against the exact
+    shape by MuJoCo): every first contact flagged in the window, or base."""
     for seed in range(neuroavoid_cases):
         sc = random_case(seed, shapes="curved")
         assert sc.obstacles[0].shape in ("sphere", "capsule")

@@ -71,6 +71,7 @@ __all__ = [
 ]
 
 _MIN_SEGMENT = 1e-9  # [m]
+_F = NDArray[np.float64]
 
 
 class CriticalPointProblem(NamedTuple):
@@ -452,7 +453,8 @@ class ExactGPNN:
         self.started = False
         self.network_time = 0.0
 
-    def _args(self, idx):
+    def _args(self, idx) -> tuple[_F, _F, _F, _F, _F, _F]:
+        """``p - a, v, h, r, u, length`` of the pairs ``idx``."""
         return (self._p[idx] - self._a[idx], self._v[idx], self._h[idx], self._r[idx],
                 self._u[idx], self._len[idx])  # fmt: skip
 

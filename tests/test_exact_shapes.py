@@ -13,8 +13,10 @@ import numpy as np
 import pytest
 
 from neuroavoid import core, gpnn
+from neuroavoid.config import ControllerConfig
 from neuroavoid.controller import Controller, resolve_obstacles
 from neuroavoid.gpnn import ExactGPNN
+from neuroavoid.pa10 import EE_SITE, SCENE_XML, pa10_arm
 
 N_PAIRS = 1000
 LINK_RADIUS = 1e-3  # the link's capsule in MuJoCo: truth = its distance + this radius
@@ -277,3 +279,56 @@ def test_sphere_and_capsule_geoms_become_exact_obstacles():
     old = resolve_obstacles(m, ["sphere"], 0.003, exact=False)[0]
     assert old.shape == "polytope" and 0 < old.approximation_error <= 0.003
     assert Controller.__init__.__kwdefaults__["exact_shapes"] is True
+
+
+def test_controller_tick_against_mujoco():
+    """The compiled controller tick (``exact_pair`` in ``na_tick``) on the PA10 with a mocap
+    sphere and a mocap capsule at 100 random poses near the arm: after its first (converged)
+    step every pair's distance is MuJoCo's to the link capsule plus its radius, and the bound
+    is that distance; then, following the obstacles 1 mm per tick, the bound stays exact and
+    the acted-on distance never exceeds it."""
+    spec = mujoco.MjSpec.from_file(str(SCENE_XML))
+    for name, kind, size in (
+        ("ball", mujoco.mjtGeom.mjGEOM_SPHERE, [0.05, 0, 0]),
+        ("rod", mujoco.mjtGeom.mjGEOM_CAPSULE, [0.03, 0.12, 0]),
+    ):
+        body = spec.worldbody.add_body(name=name, mocap=True, pos=[1, 1, 1])
+        body.add_geom(name=f"{name}_geom", type=kind, size=size, contype=0, conaffinity=0)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+    arm = pa10_arm(model)
+    cfg = ControllerConfig(broad_phase=False)
+    ctrl = Controller(model, EE_SITE, ["ball_geom", "rod_geom"], cfg, links=arm.links)
+    assert [f.shape for f in ctrl.obstacles] == ["sphere", "capsule"]
+    geoms = [model.geom("ball_geom").id, model.geom("rod_geom").id]
+    rng = np.random.default_rng(4)
+    mujoco.mj_kinematics(model, data)
+    target = data.site(EE_SITE).xpos.copy()
+
+    def truth():
+        out = np.empty(ctrl.n_pairs)
+        for pair, (link, ob) in enumerate(zip(ctrl.pair_link, ctrl.pair_obstacle, strict=True)):
+            capsule = model.geom(arm.links[link].geom).id
+            d = mujoco.mj_geomDistance(model, data, geoms[ob], capsule, 10.0, None)
+            out[pair] = max(d + arm.radii[link], 0.0)
+        return out
+
+    for _ in range(100):
+        for m in range(2):
+            data.mocap_pos[m] = rng.uniform([-0.6, -0.4, 0.3], [0.3, 0.4, 1.1])
+            data.mocap_quat[m] = _unit(rng.normal(size=4))
+        ctrl.reset()
+        out = ctrl.step(data, target, np.zeros(3))
+        d = truth()
+        np.testing.assert_allclose(out.distance, d, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(out.distance_bound, d, rtol=0, atol=1e-9)
+    step = _unit(rng.normal(size=(2, 3))) * 1e-3
+    for _ in range(300):
+        data.mocap_pos[:2] += step
+        data.time += 1e-3
+        out = ctrl.step(data, target, np.zeros(3))
+        d = truth()
+        np.testing.assert_allclose(out.distance_bound, d, rtol=0, atol=1e-9)
+        assert np.all(out.distance <= out.distance_bound)
+        assert np.abs(out.distance - d).max() < 1e-4  # tracking a 1 m/s obstacle

@@ -17,6 +17,8 @@ from neuroavoid.config import ControllerConfig
 from neuroavoid.controller import Controller, resolve_obstacles
 from neuroavoid.gpnn import ExactGPNN
 from neuroavoid.pa10 import EE_SITE, SCENE_XML, pa10_arm
+from neuroavoid.runner import run
+from neuroavoid.scenario import load_scenario
 
 N_PAIRS = 1000
 LINK_RADIUS = 1e-3  # the link's capsule in MuJoCo: truth = its distance + this radius
@@ -332,3 +334,21 @@ def test_controller_tick_against_mujoco():
         np.testing.assert_allclose(out.distance_bound, d, rtol=0, atol=1e-9)
         assert np.all(out.distance <= out.distance_bound)
         assert np.abs(out.distance - d).max() < 1e-4  # tracking a 1 m/s obstacle
+
+
+def test_bundled_sphere_scenario():
+    """pa10-crossing-sphere: the sphere crosses the forearm (without avoidance the arm is hit);
+    with it, no contact, and the certified distance is the true one on every tick."""
+    sc = load_scenario("pa10-crossing-sphere")
+    assert run(sc.with_method("none")).metrics["contact_steps"] > 0
+    res = run(sc)
+    m, log = res.metrics, res.log
+    assert m["contact_steps"] == 0 and m["swept_contact_steps"] == 0
+    assert m["obstacle_approximation_error_m"] == {"ball": 0.0}
+    assert m["max_certified_distance_excess_m"] < 1e-12
+    assert m["max_certified_distance_deficit_m"] < 1e-12
+    # The network's own |OC| where the avoidance acts (within d2): its tracking error only.
+    seg, gd = log["segment_distance"], log["gpnn_distance"]
+    near = seg < sc.controller.d2
+    assert near.any()
+    assert np.abs(gd - seg)[near].max() < 1e-8

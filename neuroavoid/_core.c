@@ -11,9 +11,10 @@
  * pointer that Python looks up in the library the bindings loaded, and the signature of
  * mjcb_control, void (*)(const mjModel*, mjData*); mjModel and mjData are opaque here.
  *
- * Per concept (segment frame, GPNN steps, residual and certified bounds, smoothing, escape rows,
- * velocity box, minimum-norm velocity, IDNN steps, the exact check of a tick with its fallback,
- * rotation vector) there is one function; the exact dense QP is _qp.h.  The na_k_* wrappers
+ * Per concept (segment frame, GPNN steps, residual and certified bounds, the exact-shape
+ * network and its closed-form distance, smoothing, escape rows, velocity box, minimum-norm
+ * velocity, IDNN steps, the exact check of a tick with its fallback, rotation vector) there is
+ * one function; the exact dense QP is _qp.h.  The na_k_* wrappers
  * export them for the tests, which compare each with its numpy reference (neuroavoid/gpnn.py,
  * idnn.py, constraints.py, smoothing.py, velocity.py, tests/reference_tick.py) or, for the QP,
  * with quadprog.  Parameter checks live in Python (ControllerConfig): this code trusts its

@@ -45,6 +45,10 @@ links, ends on vertices and edges) against exact distances.  All pairs are advan
 (arrays of shape (P, ...)), padded to a common number of facets with inert rows (``A = 0``,
 ``e = 1``).
 
+**Exact spheres and capsules.**  :class:`ExactGPNN` solves the same problem (1) on an exact
+sphere or capsule, a projection network onto ``Capsule x [0, |b - a|]`` with closed-form
+projections (no facets); its certified bound is the closed-form distance (:func:`exact_distance`).
+
 This module is the numpy reference of the GPNN (and a converged mode for verification); the
 controller runs the compiled steps of ``neuroavoid/_core.c``.
 """

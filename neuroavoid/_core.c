@@ -50,7 +50,8 @@
     X(STATUS_OK, 0) X(STATUS_LAGGING, 1) X(STATUS_INFEASIBLE, 2) X(STATUS_UNSAFE, 3)          \
     X(ERR_OK, 0) X(ERR_SEGMENT, 2) X(ERR_NONFINITE, 3) X(ERR_NOMEM, 5)                        \
     X(FRAME_BODY, 0) X(FRAME_GEOM, 1) X(MAX_JOINTS, 16) X(MAX_TASK, 6)                       \
-    X(SHAPE_POLYTOPE, 0) X(SHAPE_SPHERE, 1) X(SHAPE_CAPSULE, 2)
+    X(SHAPE_POLYTOPE, 0) X(SHAPE_SPHERE, 1) X(SHAPE_CAPSULE, 2)                              \
+    X(PRUNE_ABOVE, 64) X(PRUNE_SKELETON, 26) X(PRUNE_LOCAL, 16)
 #define NA_ENUM(name, value) NA_##name = value,
 enum { NA_CONSTANTS(NA_ENUM) NA_CONSTANTS_END };
 #define NA_ENUM_TEXT(name, value) #name "=" #value " "
@@ -877,6 +878,60 @@ static void exact_pair(na_ctrl *c, long long p, const double *a, const double *u
     c->dist[p] = fmin(sqrt(dd), bound);
 }
 
+/* Facet pruning.  A polytope of more than NA_PRUNE_ABOVE facets runs its GPNN on a subset of
+ * them each tick: the set W_S = {x : A_S x <= e_S} contains the obstacle, so its distance is
+ * never above the true one (the dual bound of the subset stays a valid lower bound; the primal
+ * bound uses every vertex).  The subset: its first NA_PRUNE_SKELETON facets (the controller
+ * orders them first: for each of 26 directions the facet farthest along it, so that W_S is
+ * bounded and close to the obstacle everywhere) and the NA_PRUNE_LOCAL other facets with the
+ * largest a_i . C - e_i at the network's current link point C (at the critical point the
+ * closest facet has the largest value, d; its neighbours follow), those with a multiplier
+ * (lambda = -nu > 0: active at the previous tick) first.  ||A_S||_2 <= sqrt(k) for unit rows,
+ * so the Euler step is that of a 42-facet polytope whatever the mesh. */
+#define NA_PRUNE_KEEP (NA_PRUNE_SKELETON + NA_PRUNE_LOCAL)
+
+/* The kept facets of nf (nf > NA_PRUNE_ABOVE) in idx, ascending; returns their number. */
+NA_EXPORT long long na_prune_select(const double *A, const double *e, const double *nu,
+                                    const double *u, double s, long long nf, long long *idx) {
+    double heap[NA_PRUNE_LOCAL], C[3] = {s * u[0], s * u[1], s * u[2]};
+    long long hid[NA_PRUNE_LOCAL], k = 0;
+    for (long long i = NA_PRUNE_SKELETON; i < nf; i++) { /* a min-heap of the best scores */
+        const double *row = A + 3 * i;
+        double v = row[0] * C[0] + row[1] * C[1] + row[2] * C[2] - e[i];
+        if (nu[i] < 0.0) v += 1e6;
+        long long j;
+        if (k < NA_PRUNE_LOCAL) {
+            j = k++;
+            while (j > 0 && heap[(j - 1) / 2] > v) {
+                heap[j] = heap[(j - 1) / 2], hid[j] = hid[(j - 1) / 2];
+                j = (j - 1) / 2;
+            }
+            heap[j] = v, hid[j] = i;
+        } else if (v > heap[0]) {
+            j = 0;
+            for (;;) {
+                long long l = 2 * j + 1, r = l + 1, m = j;
+                double mv = v;
+                if (l < k && heap[l] < mv) m = l, mv = heap[l];
+                if (r < k && heap[r] < mv) m = r;
+                if (m == j) break;
+                heap[j] = heap[m], hid[j] = hid[m];
+                j = m;
+            }
+            heap[j] = v, hid[j] = i;
+        }
+    }
+    long long n = 0;
+    for (long long i = 0; i < NA_PRUNE_SKELETON; i++) idx[n++] = i;
+    for (long long i = 0; i < k; i++) idx[n++] = hid[i];
+    for (long long i = NA_PRUNE_SKELETON + 1; i < n; i++) /* a fixed order of rows */
+        for (long long j = i; j > NA_PRUNE_SKELETON && idx[j - 1] > idx[j]; j--) {
+            long long t = idx[j];
+            idx[j] = idx[j - 1], idx[j - 1] = t;
+        }
+    return n;
+}
+
 static int gpnn_tick(na_ctrl *c) {
     long long P = c->n_pairs, q = c->q;
     for (long long p = 0; p < P; p++) {
@@ -906,24 +961,48 @@ static int gpnn_tick(na_ctrl *c) {
             exact_pair(c, p, a, u, len);
             continue;
         }
-        if (!c->started) { /* cold start at mid-segment, then run to the equilibrium */
+        if (!c->started) { /* cold start at mid-segment */
             for (int j = 0; j < 3; j++) w[j] = 0.5 * len * u[j];
             w[3] = 0.5 * len;
             for (long long i = 0; i < nf; i++) gnu[i] = 0.0;
-            double h = gpnn_h_over_eps(c->a_norms[p], c->step_scale);
-            for (long long steps = 0; steps < c->prime_steps; steps += 500) {
-                if (!(gpnn_residual(w, gnu, A, e, u, len, nf, c->rn) > c->prime_tol)) break;
-                gpnn_steps(w, gnu, A, e, u, len, h, nf, 500, c->rn);
+            if (nf > NA_PRUNE_ABOVE) { /* pruned: start where the link passes the obstacle */
+                const double *b = c->ball_local + 4 * ob, *R = c->frame_rot + 9 * ob;
+                const double *fp = c->frame_pos + 3 * ob;
+                double x[3];
+                for (int j = 0; j < 3; j++)
+                    x[j] = fp[j] + R[3 * j] * b[0] + R[3 * j + 1] * b[1] + R[3 * j + 2] * b[2] - a[j];
+                w[3] = na_clip(x[0] * u[0] + x[1] * u[1] + x[2] * u[2], 0.0, len);
+                for (int j = 0; j < 3; j++) w[j] = x[j];
             }
         } else { /* the carried state: obstacle point in the world, s along the link */
             for (int j = 0; j < 3; j++) w[j] = gw[j] - a[j];
             w[3] = gw[3];
         }
-        double h = gpnn_h_over_eps(c->a_norms[p], c->step_scale) * c->eps_gpnn;
+        /* Many facets: the network runs on the kept subset (gathered), see na_prune_select. */
+        const double *Au = A, *eu = e;
+        double *nuu = gnu, a_norm = c->a_norms[p];
+        double As[3 * NA_PRUNE_KEEP], es[NA_PRUNE_KEEP], nus[NA_PRUNE_KEEP];
+        long long idx[NA_PRUNE_KEEP], nfu = nf;
+        if (nf > NA_PRUNE_ABOVE) {
+            nfu = na_prune_select(A, e, gnu, u, w[3], nf, idx);
+            for (long long i = 0; i < nfu; i++) {
+                memcpy(As + 3 * i, A + 3 * idx[i], 3 * sizeof(double));
+                es[i] = e[idx[i]], nus[i] = gnu[idx[i]];
+            }
+            Au = As, eu = es, nuu = nus, a_norm = fmin(a_norm, sqrt((double)nfu));
+        }
+        if (!c->started) { /* run to the equilibrium */
+            double h = gpnn_h_over_eps(a_norm, c->step_scale);
+            for (long long steps = 0; steps < c->prime_steps; steps += 500) {
+                if (!(gpnn_residual(w, nuu, Au, eu, u, len, nfu, c->rn) > c->prime_tol)) break;
+                gpnn_steps(w, nuu, Au, eu, u, len, h, nfu, 500, c->rn);
+            }
+        }
+        double h = gpnn_h_over_eps(a_norm, c->step_scale) * c->eps_gpnn;
         long long n_steps = (long long)ceil(c->dt / h - 1e-9);
         double cstep = n_steps ? c->dt / (double)n_steps / c->eps_gpnn : 0.0;
-        gpnn_steps(w, gnu, A, e, u, len, cstep, nf, n_steps, c->rn);
-        c->gpnn_res[p] = gpnn_residual(w, gnu, A, e, u, len, nf, c->rn);
+        gpnn_steps(w, nuu, Au, eu, u, len, cstep, nfu, n_steps, c->rn);
+        c->gpnn_res[p] = gpnn_residual(w, nuu, Au, eu, u, len, nfu, c->rn);
         double dd = 0.0;
         for (int j = 0; j < 3; j++) {
             gw[j] = w[j] + a[j];
@@ -932,10 +1011,14 @@ static int gpnn_tick(na_ctrl *c) {
             dd += (c->C[3 * p + j] - gw[j]) * (c->C[3 * p + j] - gw[j]);
         }
         gw[3] = w[3];
-        double bound = fmax(gpnn_bound(gnu, A, e, u, len, nf),
+        double bound = fmax(gpnn_bound(nuu, Au, eu, u, len, nfu),
                             primal_bound(c->O + 3 * p, c->C + 3 * p, a, u, len,
                                          c->V_local + 3 * c->nv * ob, c->n_verts[ob],
                                          c->frame_rot + 9 * ob, c->frame_pos + 3 * ob));
+        if (nfu < nf) { /* only the kept facets carry multipliers to the next tick */
+            memset(gnu, 0, (size_t)nf * sizeof(double));
+            for (long long i = 0; i < nfu; i++) gnu[idx[i]] = nus[i];
+        }
         c->gpnn_bound[p] = bound;
         c->dist[p] = fmin(sqrt(dd), bound); /* never more than the certified bound */
     }

@@ -33,7 +33,7 @@ from neuroavoid.config import METHODS, ControllerConfig
 from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError, UnknownNameError
 from neuroavoid.external import chain_joints, derive_links, moving_bodies
 from neuroavoid.geometry import Polytope
-from neuroavoid.obstacles import geom_exact, geom_polytope
+from neuroavoid.obstacles import geom_exact, geom_polytope, skeleton_order
 
 __all__ = ["Controller", "StepResult", "ObstacleFrame", "ControllerConfig", "geom_frame"]
 
@@ -398,9 +398,10 @@ class Controller:
         put("actuator", self.actuators if self.actuators is not None else np.zeros(n), i64)
         A_local, e_local = np.zeros((n_obst, q, 3)), np.ones((n_obst, q))
         for j, poly in enumerate(polys):
-            if poly is not None:
-                A_local[j, : poly.n_facets] = poly.A
-                e_local[j, : poly.n_facets] = poly.e
+            if poly is not None:  # many facets: the skeleton first (the C tick prunes)
+                order = skeleton_order(poly.A, _C["PRUNE_SKELETON"], _C["PRUNE_ABOVE"])
+                A_local[j, : poly.n_facets] = poly.A[order]
+                e_local[j, : poly.n_facets] = poly.e[order]
         put("obst_kind", [_C["FRAME_GEOM"] if f.kind == "geom" else 0 for f in frames], i64)
         put("obst_id", [f.id for f in self.obstacles], i64)
         put("A_local", A_local)

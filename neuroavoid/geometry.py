@@ -182,11 +182,13 @@ class Polytope:
 
 def _unique_planes(eq: NDArray[np.float64]) -> NDArray[np.float64]:
     """Drop duplicate facet planes (Qhull triangulates coplanar faces)."""
-    keep: list[NDArray[np.float64]] = []
-    for row in eq:
-        if not any(np.max(np.abs(row - k)) < _PLANE_TOL for k in keep):
-            keep.append(row)
-    return np.array(keep)
+    kept = np.empty_like(eq)
+    n = 0
+    for row in eq:  # greedy, in order: a row is kept unless a kept one is within the tolerance
+        if n == 0 or np.abs(kept[:n] - row).max(axis=1).min() >= _PLANE_TOL:
+            kept[n] = row
+            n += 1
+    return kept[:n].copy()
 
 
 def pad_polytopes(polytopes: list[Polytope], n_facets: int | None = None):

@@ -196,3 +196,40 @@ def check_convex_mesh(model: mujoco.MjModel, mesh: int, what: str) -> float:
             stacklevel=3,
         )
     return gap
+
+
+def _skeleton_directions() -> NDArray[np.float64]:
+    """The 26 directions of a cube's faces, edges and corners (unit vectors)."""
+    d = np.array(
+        [
+            (x, y, z)
+            for x in (-1, 0, 1)
+            for y in (-1, 0, 1)
+            for z in (-1, 0, 1)
+            if (x, y, z) != (0, 0, 0)
+        ],
+        dtype=float,
+    )
+    return d / np.linalg.norm(d, axis=1)[:, None]
+
+
+def skeleton_order(A: NDArray[np.float64], n_skeleton: int, above: int) -> NDArray[np.intp]:
+    """A facet order for a polytope with unit rows ``A``: unchanged up to ``above`` facets;
+    beyond, first ``n_skeleton`` distinct facets that bound it in every direction (for each of
+    26 directions the facet whose normal is closest to it, then the next closest ones until
+    there are ``n_skeleton``), then the others in their order.  The compiled GPNN always keeps
+    these first facets when it prunes (``_core.c``, ``na_prune_select``)."""
+    nf = len(A)
+    if nf <= above:
+        return np.arange(nf)
+    align = _skeleton_directions() @ A.T  # (26, nf)
+    ranked = np.argsort(-align, axis=1)
+    chosen: list[int] = []
+    for depth in range(nf):
+        for i in ranked[:, depth]:
+            if len(chosen) < n_skeleton and int(i) not in chosen:
+                chosen.append(int(i))
+        if len(chosen) == n_skeleton:
+            break
+    rest = np.setdiff1d(np.arange(nf), chosen)
+    return np.concatenate([np.array(chosen, dtype=np.intp), rest])

@@ -58,6 +58,7 @@ NA_EXPORT const char *na_constants(void) { return NA_CONSTANTS(NA_ENUM_TEXT); }
 
 #define NA_CONTACT 1e-9     /* [m] below this |OC| a pair has no direction */
 #define NA_MIN_SEGMENT 1e-9 /* [m] shortest link segment */
+#define NA_SELF_MIN_ROW 1e-9 /* [m/s per rad/s] smallest |n^T (J_a - J_b)| of a self row */
 NA_EXPORT double na_contact_distance(void) { return NA_CONTACT; }
 
 static double now(void) {
@@ -278,6 +279,50 @@ static double segment_segment(const double *p1, const double *d1, const double *
     best = fmin(best, point_segment_sq(p2, p1, d1));
     best = fmin(best, point_segment_sq(q2, p1, d1));
     return sqrt(best);
+}
+
+/* Closest points of the segments p1 + s d1 and p2 + t d2 (s, t in [0, 1]; either may be a
+ * point): the candidates of segment_segment (the lines' stationary pair clamped, the four
+ * end-to-segment pairs), the closest of them; *s, *t out.  Returns the squared distance. */
+static double segment_closest(const double *p1, const double *d1, const double *p2,
+                              const double *d2, double *s_out, double *t_out) {
+    double r[3] = {p1[0] - p2[0], p1[1] - p2[1], p1[2] - p2[2]};
+    double a = d1[0] * d1[0] + d1[1] * d1[1] + d1[2] * d1[2];
+    double e = d2[0] * d2[0] + d2[1] * d2[1] + d2[2] * d2[2];
+    double f = d2[0] * r[0] + d2[1] * r[1] + d2[2] * r[2];
+    double cs[5], ct[5];
+    int k = 0;
+    if (a > 0.0 && e > 0.0) {
+        double c = d1[0] * r[0] + d1[1] * r[1] + d1[2] * r[2];
+        double b = d1[0] * d2[0] + d1[1] * d2[1] + d1[2] * d2[2];
+        double denom = a * e - b * b;
+        double s = denom > 0.0 ? na_clip((b * f - c * e) / denom, 0.0, 1.0) : 0.0;
+        double t = (b * s + f) / e;
+        if (t < 0.0) t = 0.0, s = na_clip(-c / a, 0.0, 1.0);
+        else if (t > 1.0) t = 1.0, s = na_clip((b - c) / a, 0.0, 1.0);
+        cs[k] = s, ct[k++] = t;
+    }
+    double q1[3] = {p1[0] + d1[0], p1[1] + d1[1], p1[2] + d1[2]};
+    double q2[3] = {p2[0] + d2[0], p2[1] + d2[1], p2[2] + d2[2]};
+    const double *ends[4] = {p1, q1, p2, q2};
+    for (int i = 0; i < 4; i++) { /* an end of one segment against the other */
+        const double *x = ends[i], *q = i < 2 ? p2 : p1, *d = i < 2 ? d2 : d1;
+        double dd = i < 2 ? e : a, u = 0.0;
+        if (dd > 0.0)
+            u = na_clip(((x[0] - q[0]) * d[0] + (x[1] - q[1]) * d[1] + (x[2] - q[2]) * d[2]) / dd,
+                        0.0, 1.0);
+        cs[k] = i < 2 ? (double)i : u, ct[k++] = i < 2 ? u : (double)(i - 2);
+    }
+    double best = INFINITY;
+    for (int i = 0; i < k; i++) {
+        double g = 0.0;
+        for (int j = 0; j < 3; j++) {
+            double x = r[j] + cs[i] * d1[j] - ct[i] * d2[j];
+            g += x * x;
+        }
+        if (g < best) best = g, *s_out = cs[i], *t_out = ct[i];
+    }
+    return best;
 }
 
 /* The exact segment-capsule distance (segment a + s u, s in [0, len]; capsule centre p, axis v,
@@ -691,6 +736,8 @@ static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, do
     /* exact shapes in their geom frames (obst_shape: SHAPE_*; obst_size: radius, half length  \
      * along the frame's z axis, 2 per obstacle); a polytope's entries are unused */           \
     P(long long, obst_shape) P(double, obst_size)                                              \
+    /* self pairs: link indices (2 per pair), thresholds on the surface distance */            \
+    I(n_self) P(long long, self_pair) D(self_d1) D(self_d2)                                    \
     /* views of MjData fields (bound per MjData) */                                            \
     P(double, qpos) P(double, qvel) P(double, xpos) P(double, xmat) P(double, xanchor)         \
     P(double, xaxis) P(double, geom_xpos) P(double, geom_xmat) P(double, ctrl)                 \
@@ -706,10 +753,12 @@ static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, do
     P(double, hi) P(double, J) P(double, rdot_cmd) P(double, r) P(double, R) P(double, qd)     \
     P(double, q_now) P(double, seg) P(double, frame_pos) P(double, frame_vel)                  \
     P(double, point_vel) I(blocked) I(error_index)                                             \
+    P(double, self_points) P(double, self_dist)                                                \
     D(stage_kinematics) D(stage_gpnn) D(stage_rows) D(stage_idnn)                              \
     /* work */                                                                                 \
     P(double, gseg) P(double, ge) P(double, rn)                                                \
     P(double, A_world) P(double, e_world) P(double, frame_rot) P(double, Jc) P(double, rho)    \
+    P(double, Jc2)                                                                             \
     P(double, dr) P(double, ds) P(double, v) P(double, qp_work) P(double, v_star)             \
     P(double, y_eq) P(double, y_in) P(double, y_box) P(double, farkas) D(idnn_error)           \
     D(infeasibility_margin) I(qp_iterations)
@@ -943,9 +992,57 @@ static int gpnn_tick(na_ctrl *c) {
     return NA_ERR_OK;
 }
 
+/* Closest points of the self pairs' segments (self_points: a, b per pair; self_dist: the
+ * segment distance), every tick, whether or not a row is built. */
+static void self_points_tick(na_ctrl *c) {
+    for (long long k = 0; k < c->n_self; k++) {
+        const double *sa = c->seg + 6 * c->self_pair[2 * k], *sb = c->seg + 6 * c->self_pair[2 * k + 1];
+        double da[3], db[3], s = 0.0, t = 0.0, *pa = c->self_points + 6 * k, *pb = pa + 3;
+        for (int j = 0; j < 3; j++) da[j] = sa[3 + j] - sa[j], db[j] = sb[3 + j] - sb[j];
+        segment_closest(sa, da, sb, db, &s, &t);
+        double dd = 0.0;
+        for (int j = 0; j < 3; j++) {
+            pa[j] = sa[j] + s * da[j], pb[j] = sb[j] + t * db[j];
+            dd += (pa[j] - pb[j]) * (pa[j] - pb[j]);
+        }
+        c->self_dist[k] = sqrt(dd);
+    }
+}
+
+/* Self rows after the obstacle rows (ids n_pairs + k): the escape row with C = a, O = b and
+ * the relative Jacobian J_a - J_b, the smooth bound on the surface distance (radius: both
+ * radii), no obstacle velocity. */
+static long long self_rows_tick(na_ctrl *c, const double *ref, long long rows) {
+    long long n = c->n;
+    for (long long k = 0; k < c->n_self; k++) {
+        long long la = c->self_pair[2 * k], lb = c->self_pair[2 * k + 1];
+        double radius = c->radii[la] + c->radii[lb];
+        const double *pa = c->self_points + 6 * k, *pb = pa + 3;
+        if (!(c->self_dist[k] - radius < c->self_d2)) continue;
+        point_jacobian(c, c->link_mask + n * la, pa, c->Jc, 0);
+        point_jacobian(c, c->link_mask + n * lb, pb, c->Jc2, 0);
+        for (long long i = 0; i < 3 * n; i++) c->Jc[i] -= c->Jc2[i];
+        /* A pair whose distance no joint changes (rigidly linked points) gives no row. */
+        double nn = 0.0, un[3];
+        for (int j = 0; j < 3; j++) un[j] = (pa[j] - pb[j]) / fmax(c->self_dist[k], NA_CONTACT);
+        for (long long j = 0; j < n; j++) {
+            double g = un[0] * c->Jc[j] + un[1] * c->Jc[n + j] + un[2] * c->Jc[2 * n + j];
+            nn += g * g;
+        }
+        if (!(sqrt(nn) >= NA_SELF_MIN_ROW)) continue;
+        if (escape_row(pb, pa, c->self_dist[k], c->Jc, n, NA_METHOD_SMOOTH, (int)c->reading,
+                       (int)c->normalise, c->self_d1, c->self_d2, 0.0, 0.0, radius, ref, NULL,
+                       c->L + n * rows, c->b + rows)) {
+            c->row_pair[rows] = c->n_pairs + k;
+            rows++;
+        }
+    }
+    return rows;
+}
+
 static long long rows_tick(na_ctrl *c) {
     long long n = c->n, rows = 0;
-    if (c->method == NA_METHOD_NONE || c->n_pairs == 0) return 0;
+    if (c->method == NA_METHOD_NONE || c->n_pairs + c->n_self == 0) return 0;
     double ref[NA_MAX_JOINTS];
     if (c->reading == NA_READ_MEASURED)
         memcpy(ref, c->qd, sizeof(double) * (size_t)n);
@@ -970,7 +1067,7 @@ static long long rows_tick(na_ctrl *c) {
             rows++;
         }
     }
-    return rows;
+    return self_rows_tick(c, ref, rows);
 }
 
 /* One control period of the IDNN on problem q from its carried state (rho, sigma): Euler
@@ -1013,7 +1110,7 @@ static int idnn_tick(na_ctrl *c) {
     c->idnn_error = x.error;
     c->infeasibility_margin = x.margin;
     c->qp_iterations = x.iterations;
-    for (long long p = 0; p < c->n_pairs; p++) c->rho_present[p] = 0;
+    for (long long p = 0; p < c->n_pairs + c->n_self; p++) c->rho_present[p] = 0;
     for (long long i = 0; i < rows; i++) {
         c->rho_pair[c->row_pair[i]] = c->rho[i];
         c->rho_present[c->row_pair[i]] = 1;
@@ -1056,6 +1153,7 @@ NA_EXPORT long long na_tick(na_ctrl *c) {
         err = gpnn_tick(c);
         if (err) return err;
     }
+    self_points_tick(c);
     double c2 = now();
     const double *t = c->target; /* r (3), rdot (3), R (9), omega (3) */
     for (int j = 0; j < 3; j++) c->rdot_cmd[j] = t[3 + j] + c->feedback_gain * (t[j] - c->r[j]);
@@ -1103,6 +1201,7 @@ typedef double (*na_geom_distance_fn)(const void *m, const void *d, int g1, int 
     P(double, swept_prev) D(swept_min_step) P(long long, log_swept_steps)                      \
     P(long long, coll_geom) P(long long, arm_geom) I(n_arm_geoms) P(long long, obst_geom)      \
     I(touching) I(touched) D(last_exit) I(full)                                                \
+    I(n_self_truth) P(long long, self_truth) P(double, log_self_distance)                      \
     P(double, log_t) P(double, log_q) P(double, log_qdot_cmd) P(double, log_qdot)              \
     P(double, log_r_des) P(double, log_r) P(double, log_rdot_des) P(double, log_rdot)          \
     P(double, log_orientation_error) P(double, log_obstacle_pos)                               \
@@ -1219,6 +1318,17 @@ static void truth_and_log(na_run *r, const void *m, const void *d, long long k) 
             r->log_segment_distance[no * nl * k + no * l + j] = fmax(0.0, dp + r->probe_radius[l]);
             r->log_clearance[no * nl * k + no * l + j] = clear;
         }
+    /* Self distances: per pair of links (self_truth: 2 link indices each), the smallest
+     * signed distance between their collision geoms (negative: they overlap). */
+    for (long long q = 0; q < r->n_self_truth; q++) {
+        long long la = r->self_truth[2 * q], lb = r->self_truth[2 * q + 1];
+        double best = INFINITY;
+        for (long long ga = r->coll_start[la]; ga < r->coll_start[la + 1]; ga++)
+            for (long long gb = r->coll_start[lb]; gb < r->coll_start[lb + 1]; gb++)
+                best = fmin(best, dist(m, d, (int)r->coll_geom[ga], (int)r->coll_geom[gb], 10.0,
+                                       NULL));
+        r->log_self_distance[r->n_self_truth * k + q] = best;
+    }
     r->log_objective[k] = 0.5 * objective;
     r->log_idnn_residual[k] = c->idnn_residual;
     r->log_idnn_error[k] = c->idnn_error;
@@ -1234,21 +1344,23 @@ static void truth_and_log(na_run *r, const void *m, const void *d, long long k) 
         memcpy(r->log_O + 3 * P * k, c->O, sizeof(double) * (size_t)(3 * P));
         memcpy(r->log_C + 3 * P * k, c->C, sizeof(double) * (size_t)(3 * P));
         memcpy(r->log_point_vel + 3 * P * k, c->point_vel, sizeof(double) * (size_t)(3 * P));
-        /* The Farkas vector of an infeasible tick over [J (mt), L (P, zero beyond the tick's
-         * rows), v <= hi (n), -v <= -lo (n)]; NaN on other ticks. */
-        double *fk = r->log_farkas + (mt + P + 2 * n) * k;
+        /* The Farkas vector of an infeasible tick over [J (mt), L (R, zero beyond the tick's
+         * rows), v <= hi (n), -v <= -lo (n)]; NaN on other ticks.  R: the most rows a tick
+         * can have (one per (link, obstacle) pair, then one per self pair). */
+        long long R = P + c->n_self;
+        double *fk = r->log_farkas + (mt + R + 2 * n) * k;
         int cert = isfinite(c->infeasibility_margin);
         long long rows = c->rows;
-        for (long long i = 0; i < mt + P + 2 * n; i++) {
-            long long src = i < mt + rows ? i : (i < mt + P ? -1 : i - P + rows);
+        for (long long i = 0; i < mt + R + 2 * n; i++) {
+            long long src = i < mt + rows ? i : (i < mt + R ? -1 : i - R + rows);
             fk[i] = !cert ? NAN : (src < 0 ? 0.0 : c->farkas[src]);
         }
-        for (long long i = 0; i < P; i++) {
+        for (long long i = 0; i < R; i++) {
             int here = i < c->rows;
             for (long long j = 0; j < n; j++)
-                r->log_L[(P * k + i) * n + j] = here ? c->L[i * n + j] : 0.0;
-            r->log_b[P * k + i] = here ? c->b[i] : NAN;
-            r->log_row_pair[P * k + i] = here ? c->row_pair[i] : -1;
+                r->log_L[(R * k + i) * n + j] = here ? c->L[i * n + j] : 0.0;
+            r->log_b[R * k + i] = here ? c->b[i] : NAN;
+            r->log_row_pair[R * k + i] = here ? c->row_pair[i] : -1;
         }
     }
 }
@@ -1369,6 +1481,15 @@ NA_EXPORT long long na_k_escape_row(const double *O, const double *C, double dis
                                     const double *vo, double *row, double *b) {
     return escape_row(O, C, dist, Jc, n, (int)method, (int)reading, (int)normalise, d1, d2, hard_th,
                       hard_speed, radius, ref, vo, row, b);
+}
+
+/* Closest points of the segments [p1, q1] and [p2, q2]: ab (6) out (the point on each). */
+NA_EXPORT void na_k_segment_closest(const double *p1, const double *q1, const double *p2,
+                                    const double *q2, double *ab) {
+    double d1[3], d2[3], s = 0.0, t = 0.0;
+    for (int j = 0; j < 3; j++) d1[j] = q1[j] - p1[j], d2[j] = q2[j] - p2[j];
+    segment_closest(p1, d1, p2, d2, &s, &t);
+    for (int j = 0; j < 3; j++) ab[j] = p1[j] + s * d1[j], ab[3 + j] = p2[j] + t * d2[j];
 }
 
 NA_EXPORT void na_k_velocity_box(long long n, const double *q, const double *vel_limits,

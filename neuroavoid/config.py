@@ -13,7 +13,12 @@ __all__ = ["METHODS", "READINGS", "DISTANCES", "ControllerConfig"]
 METHODS = ("smooth", "hard-threshold", "none")
 READINGS = ("self", "measured", "nominal")
 DISTANCES = ("segment", "surface")
-_BOOLS = ("normalise", "obstacle_velocity", "joint_limits", "orientation", "broad_phase")
+_BOOLS = (
+    "normalise", "obstacle_velocity", "joint_limits", "orientation", "broad_phase",
+    "self_collision",
+)  # fmt: skip
+#: Keys whose value is a list of [link, link] name pairs.
+_PAIRS = ("self_pairs", "self_exclude")
 _TEXT = {"method": METHODS, "reading": READINGS, "distance": DISTANCES}
 
 
@@ -59,6 +64,17 @@ class ControllerConfig:
             happens.  The velocity servos follow a command within a few ms (measured: at
             most 12 ms of larger deviations after a contact or a hard-threshold step), so
             the default 25 ms does not fire on servo lag.
+        self_collision: add escape rows between pairs of the arm's own link capsules
+            (``neuroavoid.self_collision``): closest points of the two segments in closed
+            form, the row on their relative Jacobian, smoothed by s(d) between ``self_d1``
+            and ``self_d2``.  Off by default.  The rows use the smooth bound with the same
+            ``reading`` and ``normalise`` as the obstacle rows, also with the hard-threshold
+            method; none with method ``none``.
+        self_pairs: the pairs, as ``(link name, link name)``; empty (default): every pair of
+            links that are not adjacent in the chain.
+        self_exclude: pairs left out (of ``self_pairs`` or of the default).
+        self_d1, self_d2: thresholds [m] of the self rows, on the *surface* distance of the
+            two capsules (segment distance minus both radii), whatever ``distance`` says.
     """
 
     method: str = "smooth"
@@ -83,11 +99,18 @@ class ControllerConfig:
     blocked_time: float = 0.025
     broad_phase: bool = True
     broad_phase_margin: float = 0.05
+    self_collision: bool = False
+    self_pairs: tuple[tuple[str, str], ...] = ()
+    self_exclude: tuple[tuple[str, str], ...] = ()
+    self_d1: float = 0.02
+    self_d2: float = 0.06
 
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in _TEXT:
+            if f.name in _PAIRS:
+                object.__setattr__(self, f.name, check_pairs(value, f.name))
+            elif f.name in _TEXT:
                 if not isinstance(value, str) or value not in _TEXT[f.name]:
                     raise ParameterError(
                         f"unknown {f.name} {value!r}; choose one of {_TEXT[f.name]}"
@@ -104,6 +127,10 @@ class ControllerConfig:
             elif not math.isfinite(value):
                 raise ParameterError(f"{f.name} must be finite, got {value}")
         check_thresholds(self.d1, self.d2)
+        try:
+            check_thresholds(self.self_d1, self.self_d2)
+        except ParameterError as exc:
+            raise ParameterError(f"self_d1, self_d2: {exc}") from None
         for name in ("eps_gpnn", "eps_idnn", "control_period"):
             value = getattr(self, name)
             if not value > 0:
@@ -139,3 +166,24 @@ class ControllerConfig:
                 f"hard_escape_speed (c of reference [3]) must be >= 0 [m/s], got "
                 f"{self.hard_escape_speed}; a negative c would let links approach"
             )
+
+
+def check_pairs(value: object, key: str) -> tuple[tuple[str, str], ...]:
+    """``value`` as a tuple of (name, name) pairs of two different non-empty link names;
+    raises :class:`ParameterError` naming ``key`` otherwise."""
+    expected = f"{key} must be a list of [link, link] pairs of two different link names"
+    if isinstance(value, str) or not isinstance(value, list | tuple):
+        raise ParameterError(f"{expected}, got {value!r}")
+    out = []
+    for i, pair in enumerate(value):
+        if (
+            isinstance(pair, str)
+            or not isinstance(pair, list | tuple)
+            or len(pair) != 2
+            or not all(isinstance(name, str) and name for name in pair)
+        ):
+            raise ParameterError(f"{expected}; {key}[{i}] = {pair!r}")
+        if pair[0] == pair[1]:
+            raise ParameterError(f"{expected}; {key}[{i}] pairs {pair[0]!r} with itself")
+        out.append((str(pair[0]), str(pair[1])))
+    return tuple(out)

@@ -34,6 +34,7 @@ from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError, Un
 from neuroavoid.external import chain_joints, derive_links, moving_bodies
 from neuroavoid.geometry import Polytope
 from neuroavoid.obstacles import geom_exact, geom_polytope
+from neuroavoid.self_collision import self_pairs
 
 __all__ = ["Controller", "StepResult", "ObstacleFrame", "ControllerConfig", "geom_frame"]
 
@@ -124,6 +125,9 @@ class StepResult(NamedTuple):
             (8) has no solution).
         infeasibility_margin: the Farkas certificate's margin when (8) is infeasible (NaN
             otherwise); :meth:`Controller.farkas` gives the vector.
+        self_distance: with ``config.self_collision``, the surface distance of each self pair
+            (:attr:`Controller.self_pairs`), segment distance minus both radii [m] (empty
+            otherwise).
     """
 
     qdot: NDArray[np.float64]
@@ -137,6 +141,7 @@ class StepResult(NamedTuple):
     distance_bound: NDArray[np.float64]
     error: float
     infeasibility_margin: float
+    self_distance: NDArray[np.float64] = np.zeros(0)
 
 
 class NoRedundancyWarning(UserWarning):
@@ -340,6 +345,13 @@ class Controller:
         self.pair_link = np.repeat(np.arange(n_links), n_obst)
         self.pair_obstacle = np.tile(np.arange(n_obst), n_links)
         P = len(self.pair_link)
+        #: The self pairs (link indices, (S, 2)): those the self rows keep apart with
+        #: ``config.self_collision``, and whose distances run() logs either way.
+        self.self_pairs = self_pairs(
+            model, arm.link_names, arm.link_body_ids, config.self_pairs, config.self_exclude
+        )
+        S = len(self.self_pairs)
+        R = P + S  # rows: one per (link, obstacle) pair, then one per self pair
         polys = [None if f.exact else f.polytope for f in self.obstacles]
         q = max((p.n_facets for p in polys if p is not None), default=4)
         m_task = 6 if config.orientation else 3
@@ -369,6 +381,9 @@ class Controller:
         )
         c.blocked_tolerance, c.blocked_time = config.blocked_tolerance, config.blocked_time
         c.prime_tol, c.prime_steps = 1e-10, 200_000
+        c.n_self = S if config.self_collision else 0
+        c.self_d1, c.self_d2 = config.self_d1, config.self_d2
+        put("self_pair", self.self_pairs if S else np.zeros((1, 2)), i64)
         put("qpos_adr", arm.qpos_adr, i64)
         put("dof_adr", arm.dof_adr, i64)
         put("jnt_id", arm.joint_ids, i64)
@@ -426,25 +441,26 @@ class Controller:
         self._target = zeros("target", 18)
         self._vel_in = zeros("vel_in", max(n_obst, 1), 3)
         for name, shape in (
-            ("gw", (P, 4)), ("gnu", (P, q)), ("rho_pair", (P,)), ("gpnn_bound", (P,)),
+            ("gw", (P, 4)), ("gnu", (P, q)), ("rho_pair", (R,)), ("gpnn_bound", (P,)),
             ("sigma", (m_task,)), ("last_v", (n,)), ("prev_pos", (n_obst, 3)),
             ("prev_mat", (n_obst, 9)), ("qdot", (n,)), ("O", (P, 3)), ("C", (P, 3)),
-            ("dist", (P,)), ("gpnn_res", (P,)), ("L", (P, n)), ("b", (P,)), ("lo", (n,)),
+            ("dist", (P,)), ("gpnn_res", (P,)), ("L", (R, n)), ("b", (R,)), ("lo", (n,)),
             ("hi", (n,)), ("J", (m_task, n)), ("rdot_cmd", (m_task,)), ("r", (3,)),
             ("R", (9,)), ("qd", (n,)), ("q_now", (n,)), ("seg", (n_links, 6)),
             ("frame_pos", (n_obst, 3)), ("frame_vel", (n_obst, 6)), ("point_vel", (P, 3)),
             ("gseg", (P, 4)), ("ge", (P, q)), ("rn", (q,)), ("A_world", (n_obst, q, 3)),
             ("e_world", (n_obst, q)),
-            ("frame_rot", (n_obst, 9)), ("Jc", (3, n)), ("rho", (P,)), ("dr", (P,)),
-            ("ds", (m_task,)), ("v", (n,)), ("qp_work", (core.exact_work_size(n, m_task, P),)),
-            ("v_star", (n,)), ("y_eq", (m_task,)), ("y_in", (max(P, 1),)), ("y_box", (n,)),
-            ("farkas", (2 * (m_task + P + 2 * n),)),
+            ("frame_rot", (n_obst, 9)), ("Jc", (3, n)), ("rho", (R,)), ("dr", (R,)),
+            ("ds", (m_task,)), ("v", (n,)), ("qp_work", (core.exact_work_size(n, m_task, R),)),
+            ("v_star", (n,)), ("y_eq", (m_task,)), ("y_in", (max(R, 1),)), ("y_box", (n,)),
+            ("farkas", (2 * (m_task + R + 2 * n),)), ("Jc2", (3, n)),
+            ("self_points", (S, 6)), ("self_dist", (S,)),
         ):  # fmt: skip
             zeros(name, *shape)
-        zeros("rho_present", P, dtype=u8)
+        zeros("rho_present", R, dtype=u8)
         zeros("culled", P, dtype=u8)
         zeros("off_ticks", n, dtype=i64)
-        zeros("row_pair", P, dtype=i64)
+        zeros("row_pair", R, dtype=i64)
         c.target, c.vel_in = core.address(self._target), core.address(self._vel_in)
         unset = [
             f[0]
@@ -571,10 +587,16 @@ class Controller:
         if code:
             raise self.error(code, data.time)
         a = self._arrays
+        if c.n_self:
+            pairs = self.self_pairs
+            radii = self.arm.radii[pairs[:, 0]] + self.arm.radii[pairs[:, 1]]
+            self_distance = a["self_dist"][: len(pairs)] - radii
+        else:
+            self_distance = np.zeros(0)
         return StepResult(
             a["qdot"].copy(), core.STATUSES[c.status], c.idnn_residual, a["dist"].copy(),
             a["O"].copy(), a["C"].copy(), int(c.rows), bool(c.blocked),
-            a["gpnn_bound"].copy(), c.idnn_error, c.infeasibility_margin,
+            a["gpnn_bound"].copy(), c.idnn_error, c.infeasibility_margin, self_distance,
         )  # fmt: skip
 
     def apply(self, data: mujoco.MjData, out: StepResult) -> None:

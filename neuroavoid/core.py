@@ -142,6 +142,7 @@ _smoothing = _proto("na_k_smoothing", None, _P, _L, _D, _D, _P)
 _escape_row = _proto(
     "na_k_escape_row", _L, _P, _P, _D, _P, _L, _L, _L, _L, _D, _D, _D, _D, _D, _P, _P, _P, _P
 )
+_segment_closest = _proto("na_k_segment_closest", None, _P, _P, _P, _P, _P)
 _velocity_box = _proto("na_k_velocity_box", None, _L, _P, _P, _P, _P, _L, _D, _D, _P, _P)
 _min_norm = _proto("na_k_min_norm", None, _P, _P, _L, _L, _P)
 _rotation_vector = _proto("na_k_rotation_vector", None, _P, _P)
@@ -184,6 +185,13 @@ def segment_frame(p1, p2):
     u, length = np.zeros(3), np.zeros(1)
     code = _segment_frame(address(_f64(p1)), address(_f64(p2)), address(u), address(length))
     return int(code), u, float(length[0])
+
+
+def segment_closest(p1, q1, p2, q2):
+    """The compiled closest points of the segments [p1, q1] and [p2, q2]: (a, b), each (3,)."""
+    ab = np.zeros(6)
+    _segment_closest(*(address(_f64(x)) for x in (p1, q1, p2, q2)), address(ab))
+    return ab[:3].copy(), ab[3:].copy()
 
 
 def smoothing(d, d1, d2):

@@ -52,7 +52,7 @@ LOG_KEYS = (
     "obstacle_pos", "gpnn_distance", "gpnn_residual", "gpnn_bound", "segment_distance",
     "clearance", "contacts", "contact_geom", "contact_steps", "swept_steps", "objective",
     "idnn_residual", "idnn_error", "infeasibility_margin", "status", "blocked", "active_rows",
-    "tick_s", "physics_s", "truth_s",
+    "tick_s", "physics_s", "truth_s", "self_distance",
 )  # fmt: skip
 #: Per-tick arrays that ``log="full"`` adds: what an outsider needs to rebuild problem (8).
 LOG_FULL_KEYS = (
@@ -101,9 +101,20 @@ def control_callback(callback: Any) -> Iterator[None]:
                 _previous = None
 
 
-def new_log(n_ticks: int, n: int, p: int, n_obst: int, m_task: int, full: bool):
-    """The per-tick log arrays every loop fills."""
+def new_log(
+    n_ticks: int,
+    n: int,
+    p: int,
+    n_obst: int,
+    m_task: int,
+    full: bool,
+    self_pairs: int = 0,
+    self_rows: int = 0,
+):
+    """The per-tick log arrays every loop fills (``self_pairs``: the pairs whose self distance
+    is logged; ``self_rows``: the self pairs that can give a row, in the full log)."""
     P = p * n_obst
+    R = P + self_rows
     log: dict[str, NDArray[Any]] = {
         "t": np.zeros(n_ticks),
         "q": np.zeros((n_ticks, n)),
@@ -134,20 +145,21 @@ def new_log(n_ticks: int, n: int, p: int, n_obst: int, m_task: int, full: bool):
         "tick_s": np.zeros(n_ticks),
         "physics_s": np.zeros(n_ticks),
         "truth_s": np.zeros(n_ticks),
+        "self_distance": np.full((n_ticks, self_pairs), np.inf),
     }
     if full:
         log |= {
             "J": np.zeros((n_ticks, m_task, n)),
             "rdot_cmd": np.zeros((n_ticks, m_task)),
-            "L": np.zeros((n_ticks, P, n)),
-            "b": np.full((n_ticks, P), np.nan),
-            "row_pair": np.full((n_ticks, P), -1, dtype=np.int64),
+            "L": np.zeros((n_ticks, R, n)),
+            "b": np.full((n_ticks, R), np.nan),
+            "row_pair": np.full((n_ticks, R), -1, dtype=np.int64),
             "lo": np.zeros((n_ticks, n)),
             "hi": np.zeros((n_ticks, n)),
             "O": np.zeros((n_ticks, P, 3)),
             "C": np.zeros((n_ticks, P, 3)),
             "point_vel": np.zeros((n_ticks, P, 3)),
-            "farkas": np.full((n_ticks, m_task + P + 2 * n), np.nan),
+            "farkas": np.full((n_ticks, m_task + R + 2 * n), np.nan),
         }
     assert tuple(log) == LOG_KEYS + (LOG_FULL_KEYS if full else ())
     return log
@@ -206,6 +218,11 @@ def _truth_geoms(sim) -> dict[str, Any]:
         "coll_geom": np.array(coll or [0], dtype=np.int64),
         "arm_geom": np.array(arm_geoms or [0], dtype=np.int64),
         "n_arm_geoms": len(arm_geoms),
+        # The self pairs whose distance is logged (link indices, 2 each).
+        "self_truth": np.asarray(sim.controller.self_pairs, dtype=np.int64).reshape(-1)
+        if len(sim.controller.self_pairs)
+        else np.zeros(2, dtype=np.int64),
+        "n_self_truth": len(sim.controller.self_pairs),
     }
 
 

@@ -490,6 +490,11 @@ LOGS = ("default", "full")
 MAX_RUN_BYTES = 4 * 2**30
 
 
+def _self_sizes(sim: Simulation) -> tuple[int, int]:
+    """The self pairs whose distance is logged, and those that can give a row."""
+    return len(sim.controller.self_pairs), int(sim.controller.context.n_self)
+
+
 def check_memory(sim: Simulation, log: str = "default") -> int:
     """The bytes a run of ``sim`` will hold (its log and its tabulated inputs), refused above
     :data:`MAX_RUN_BYTES` before anything is allocated.  Returns the estimate."""
@@ -498,7 +503,7 @@ def check_memory(sim: Simulation, log: str = "default") -> int:
     substeps = int(round(cfg.control_period / sim.model.opt.timestep))
     m_task = 6 if cfg.orientation else 3
     one = _loop.new_log(1, sim.arm.n, len(sim.arm.links), len(sim.obstacles), m_task,
-                        log == "full")  # fmt: skip
+                        log == "full", *_self_sizes(sim))  # fmt: skip
     per_tick = sum(a.nbytes for a in one.values()) + 8 * 18  # the log and the task table
     per_tick += 8 * 6 * len(sim.obstacles) * substeps  # obstacle poses and velocities
     total = per_tick * n_ticks
@@ -530,7 +535,10 @@ def run(scenario: Scenario, progress: bool = False, log: str = "default") -> Run
     inputs = _loop.prepare_inputs(sim)
     n_ticks = inputs.n_ticks
     m_task = 6 if cfg.orientation else 3
-    logs = _loop.new_log(n_ticks, arm.n, len(arm.links), len(sim.obstacles), m_task, log == "full")
+    logs = _loop.new_log(
+        n_ticks, arm.n, len(arm.links), len(sim.obstacles), m_task, log == "full",
+        *_self_sizes(sim),
+    )  # fmt: skip
     bar = _loop.progress_bar(n_ticks) if progress else None
     start = time.perf_counter()
     done, stage_s, physics_error, interrupted = _loop.run_loop(sim, logs, inputs, bar)
@@ -664,6 +672,7 @@ def run_metrics(
     # judged where it can act, as the error above (the ground truth is capped far away).
     certified = np.where(near, np.minimum(log["gpnn_distance"], log["gpnn_bound"]) - seg, np.nan)
     tick_us = log["tick_s"] * 1e6
+    self_d = log.get("self_distance", np.zeros((done, 0)))
     sim_time = done * scenario.controller.control_period
     loop = float(np.sum(log["tick_s"] + log["truth_s"] + log["physics_s"]))
     return {
@@ -711,5 +720,10 @@ def run_metrics(
         "controller": {
             k: getattr(scenario.controller, k)
             for k in ("reading", "normalise", "obstacle_velocity", "joint_limits", "feedback_gain")
-        },
+        }
+        | {"self_collision": scenario.controller.self_collision},
+        # The arm against itself: the smallest distance between the collision geoms of two
+        # links of a self pair (None: no pairs), and the ticks where two overlapped.
+        "min_self_distance_m": float(self_d.min()) if self_d.size else None,
+        "self_contact_steps": int(np.sum((self_d < 0).any(axis=1))) if self_d.size else 0,
     }

@@ -21,7 +21,7 @@ import math
 from dataclasses import dataclass, field, fields
 from typing import Any
 
-from neuroavoid.config import _BOOLS, _TEXT, ControllerConfig
+from neuroavoid.config import _BOOLS, _PAIRS, _TEXT, ControllerConfig
 from neuroavoid.errors import ParameterError
 
 __all__ = ["SCENARIO", "check", "describe"]
@@ -167,6 +167,27 @@ class Names:
 
 
 @dataclass(frozen=True)
+class Pairs:
+    """A list of [name, name] pairs of two different non-empty names (link pairs)."""
+
+    def describe(self) -> str:
+        return 'a list of [link, link] pairs of two different link names, e.g. [["hand", "base"]]'
+
+    def check(self, value: Any, where: str) -> tuple[tuple[str, str], ...]:
+        if not isinstance(value, list):
+            _fail(where, value, self.describe())
+        for i, pair in enumerate(value):
+            if (
+                not isinstance(pair, list)
+                or len(pair) != 2
+                or not all(isinstance(v, str) and v for v in pair)
+                or pair[0] == pair[1]
+            ):
+                _fail(f"{where}[{i}]", pair, "[link, link]: two different link names")
+        return tuple((str(a), str(b)) for a, b in value)
+
+
+@dataclass(frozen=True)
 class Either:
     """A name (string) or a point of 3 numbers."""
 
@@ -244,6 +265,8 @@ def _controller_keys() -> dict[str, Any]:
             keys[f.name] = Text(_TEXT[f.name])
         elif f.name in _BOOLS:
             keys[f.name] = Bool()
+        elif f.name in _PAIRS:
+            keys[f.name] = Pairs()
         else:  # ranges: ControllerConfig's own checks, with the same words for the Python API
             keys[f.name] = Number()
     return keys

@@ -97,6 +97,12 @@ class _Callback:
                          for g in sim.link_collision[i]),
                         default=np.inf,
                     )  # fmt: skip
+            for q, (a, b) in enumerate(sim.controller.self_pairs):
+                log["self_distance"][k, q] = min(
+                    (mujoco.mj_geomDistance(model, data, ga, gb, 10.0, None)
+                     for ga in sim.link_collision[a] for gb in sim.link_collision[b]),
+                    default=np.inf,
+                )  # fmt: skip
             log["objective"][k] = 0.5 * float(info.v @ info.v)
             log["idnn_residual"][k] = info.idnn_residual
             log["idnn_error"][k] = info.idnn_error
@@ -131,7 +137,10 @@ def reference_run(scenario: Scenario):
     sim = build_simulation(scenario)
     model, data, arm = sim.model, sim.data, sim.arm
     n_ticks, S, table, frames, vels = loop.prepare_inputs(sim)
-    log = loop.new_log(n_ticks, arm.n, len(arm.links), len(sim.obstacles), 3, False)
+    log = loop.new_log(
+        n_ticks, arm.n, len(arm.links), len(sim.obstacles), 3, False,
+        len(sim.controller.self_pairs), int(sim.controller.context.n_self),
+    )  # fmt: skip
     cb = _Callback(sim, log, table, frames, vels)
     start = time.perf_counter()
     with loop.control_callback(cb):

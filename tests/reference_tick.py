@@ -24,6 +24,7 @@ from neuroavoid.controller import ObstacleFrame
 from neuroavoid.errors import NeuroavoidError, ParameterError
 from neuroavoid.geometry import Polytope, pad_polytopes, pad_vertices
 from neuroavoid.gpnn import GPNN, CriticalPoints, ExactGPNN
+from neuroavoid.self_collision import SelfPoints, self_pairs, self_points, self_rows
 from neuroavoid.velocity import JointVelocitySolver
 
 __all__ = ["TickInfo", "AvoidanceController"]
@@ -42,6 +43,7 @@ class TickInfo(NamedTuple):
     blocked: NDArray[np.intp]  # arm joints that have not followed the command (see config)
     idnn_error: float  # |v_network - v*|_inf [rad/s]
     infeasibility_margin: float
+    self_points: SelfPoints | None = None  # closest points of the self pairs (self_collision)
 
 
 class AvoidanceController:
@@ -99,6 +101,12 @@ class AvoidanceController:
         norms = np.array([np.linalg.norm(p.A, ord=2) for p in self.obstacles])
         self.a_norms = norms[self.pair_obstacle] if n_obst else np.zeros(0)
         self.solver = JointVelocitySolver(eps=self.config.eps_idnn, tol=self.config.idnn_tol)
+        cfg = self.config
+        pairs = self_pairs(
+            model, arm.link_names, arm.link_body_ids, cfg.self_pairs, cfg.self_exclude
+        )
+        # Self pairs with rows (self_collision); their row ids follow the obstacle pairs'.
+        self.self_pairs = pairs if cfg.self_collision else np.zeros((0, 2), dtype=np.intp)
         self._last_v: NDArray[np.float64] | None = None
         self._off_ticks = np.zeros(arm.n, dtype=int)
 
@@ -242,7 +250,7 @@ class AvoidanceController:
                 points = points._replace(distance=dist, bound=bound, residual=residual)
         else:
             z = np.zeros((0, 3))
-            points = CriticalPoints(z, z, np.zeros(0), np.zeros(0))
+            points = CriticalPoints(z, z, np.zeros(0), np.zeros(0), np.zeros(0))
         t2 = clock()
         rdot_cmd = np.asarray(rdot_des, float) + cfg.feedback_gain * (np.asarray(r_des, float) - r)
         if cfg.orientation:
@@ -252,7 +260,9 @@ class AvoidanceController:
             e_o = _rotation_vector(np.asarray(R_des, float).reshape(3, 3) @ R.T)
             w_cmd = np.asarray(omega_des, float) + cfg.feedback_gain * e_o
             rdot_cmd = np.concatenate([rdot_cmd, w_cmd])
+        spoints = self_points(segments, arm.radii, self.self_pairs)
         rows = self._rows(data, J, rdot_cmd, points, obstacle_velocities)
+        rows = self._self_rows(data, J, rdot_cmd, spoints, rows)
         lo, hi = self.velocity_box(q)
         t3 = clock()
         result = self.solver.step(J, rdot_cmd, rows.L, rows.b, lo, hi, dt, pairs=rows.pairs)
@@ -262,7 +272,34 @@ class AvoidanceController:
         timings = {"kinematics": t1 - t0, "gpnn": t2 - t1, "rows": t3 - t2, "idnn": t4 - t3}
         return TickInfo(
             result.v, points, rows, result.status, result.residual, rdot_cmd, timings, blocked,
-            result.error, result.margin,
+            result.error, result.margin, spoints,
+        )  # fmt: skip
+
+    def _self_rows(self, data, J, rdot_cmd, spoints: SelfPoints, rows: EscapeRows) -> EscapeRows:
+        """The obstacle rows followed by the self rows (ids ``n_pairs + k``)."""
+        cfg = self.config
+        if cfg.method == "none" or not len(self.self_pairs):
+            return rows
+        pairs = self.self_pairs
+        radii = self.arm.radii[pairs[:, 0]] + self.arm.radii[pairs[:, 1]]
+        near = np.flatnonzero(spoints.distance - radii < cfg.self_d2)
+        if not near.size:
+            return rows
+        Ja = self.arm.point_jacobians(data, pairs[near, 0], spoints.a[near])
+        Jb = self.arm.point_jacobians(data, pairs[near, 1], spoints.b[near])
+        ref = None
+        if cfg.reading == "measured":
+            ref = self.arm.qdot(data)
+        elif cfg.reading == "nominal":
+            ref = _min_norm(J, rdot_cmd)
+        picked = SelfPoints(*(x[near] for x in spoints))
+        srows = self_rows(
+            picked, Ja, Jb, radii[near], cfg.self_d1, cfg.self_d2, cfg.reading, ref, cfg.normalise
+        )
+        ids = self.n_pairs + near[srows.pairs]
+        return EscapeRows(
+            np.vstack([rows.L, srows.L]), np.concatenate([rows.b, srows.b]),
+            np.concatenate([rows.pairs, ids]), rows.contact,
         )  # fmt: skip
 
     def _rows(self, data, J, rdot_cmd, points: CriticalPoints, obstacle_velocities) -> EscapeRows:

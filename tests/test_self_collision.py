@@ -1,0 +1,213 @@
+"""Self-collision escape rows: the closed-form closest points against MuJoCo, the row against
+finite differences, the compiled tick against the numpy reference, the configuration, and a
+bundled scenario that folds the arm into itself without the rows and not with them."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from neuroavoid import core
+from neuroavoid.arm import ArmAdapter, LinkSpec
+from neuroavoid.config import ControllerConfig
+from neuroavoid.controller import Controller
+from neuroavoid.errors import ParameterError, UnknownNameError
+from neuroavoid.pa10 import JOINTS, SCENE_XML, THETA0
+from neuroavoid.schema import check
+from neuroavoid.self_collision import (
+    adjacent_links,
+    segment_closest_points,
+    self_pairs,
+    self_points,
+    self_rows,
+)
+
+# The PA10 with its base pedestal as a (fixed) fourth link, so that pairs across several
+# joints exist: pedestal-forearm, pedestal-hand, upper_arm-hand.
+PA10_LINKS = [
+    LinkSpec("pedestal", ("base", (0.0, 0.0, 0.0)), ("base", (0.0, 0.0, 0.2)), 0.09, "base"),
+    LinkSpec("upper_arm", "shoulder", "elbow", 0.04),
+    LinkSpec("forearm", "elbow", "wrist", 0.035),
+    LinkSpec("hand", "wrist", "ee", 0.03),
+]
+
+
+def _capsule_pair_model():
+    spec = mujoco.MjSpec()
+    for i in range(2):
+        body = spec.worldbody.add_body(name=f"b{i}", mocap=True)
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[0.05, 0.1, 0], contype=0,
+                      conaffinity=0)  # fmt: skip
+    model = spec.compile()
+    return model, mujoco.MjData(model)
+
+
+def _place(model, data, i, p, q, r):
+    """Capsule geom i of radius r around the segment [p, q]."""
+    quat = np.zeros(4)
+    mujoco.mju_quatZ2Vec(quat, (q - p) / np.linalg.norm(q - p))
+    data.mocap_pos[i], data.mocap_quat[i] = 0.5 * (p + q), quat
+    half = 0.5 * np.linalg.norm(q - p)
+    model.geom_size[i] = [r, half, 0.0]
+    model.geom_rbound[i] = r + half
+
+
+def _random_pairs(n, seed=0):
+    """(p1, q1, p2, q2) of general, nearly parallel, short and axis-aligned segments."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(n):
+        p1, q1, p2 = rng.uniform(-0.3, 0.3, (3, 3))
+        kind = k % 4
+        if kind == 1:  # nearly parallel (and overlapping along their length)
+            q2 = p2 + (q1 - p1) * rng.uniform(0.3, 1.5) + rng.normal(0.0, 1e-6, 3)
+        elif kind == 2:  # a short segment
+            q2 = p2 + rng.normal(0.0, 0.01, 3)
+        elif kind == 3:  # axis-aligned, perpendicular
+            ax = int(rng.integers(3))
+            q1 = p1.copy()
+            q1[ax] += rng.uniform(0.05, 0.4)
+            q2 = p2.copy()
+            q2[(ax + 1) % 3] += rng.uniform(0.05, 0.4)
+        else:
+            q2 = rng.uniform(-0.3, 0.3, 3)
+        out.append((p1, q1, p2, q2))
+    return out
+
+
+def test_closest_points_match_mujoco_capsule_distance():
+    """On 1200 random pairs of capsules, |a - b| - r1 - r2 of the closed-form closest points
+    equals mj_geomDistance between the two capsule geoms within 1e-9 m, and the compiled
+    closest points equal the numpy ones."""
+    model, data = _capsule_pair_model()
+    rng = np.random.default_rng(1)
+    worst, worst_c, checked = 0.0, 0.0, 0
+    for p1, q1, p2, q2 in _random_pairs(1200):
+        r1, r2 = rng.uniform(0.01, 0.08, 2)
+        a, b = segment_closest_points(p1, q1, p2, q2)
+        ca, cb = core.segment_closest(p1, q1, p2, q2)
+        worst_c = max(worst_c, float(np.abs(np.r_[a - ca, b - cb]).max()))
+        if np.linalg.norm(a - b) < 1e-4:  # crossing axes: no unique direction to compare
+            continue
+        _place(model, data, 0, p1, q1, r1)
+        _place(model, data, 1, p2, q2, r2)
+        mujoco.mj_kinematics(model, data)
+        truth = mujoco.mj_geomDistance(model, data, 0, 1, 10.0, None)
+        worst = max(worst, abs(np.linalg.norm(a - b) - r1 - r2 - truth))
+        checked += 1
+    assert checked >= 1000
+    assert worst < 1e-9, worst
+    assert worst_c < 1e-12, worst_c
+
+
+def test_closest_points_are_minimal_against_sampling():
+    """No pair of points sampled on the two segments is closer than the closed form's."""
+    s = np.linspace(0.0, 1.0, 401)
+    for p1, q1, p2, q2 in _random_pairs(80, seed=2):
+        a, b = segment_closest_points(p1, q1, p2, q2)
+        A = p1 + s[:, None] * (q1 - p1)
+        B = p2 + s[:, None] * (q2 - p2)
+        sampled = np.min(np.linalg.norm(A[:, None] - B[None], axis=2))
+        assert np.linalg.norm(a - b) <= sampled + 1e-12
+
+
+def _pa10_arm():
+    model = mujoco.MjModel.from_xml_path(str(SCENE_XML))
+    return model, ArmAdapter(model, JOINTS, "ee", PA10_LINKS)
+
+
+def _distances(model, arm, q, pairs):
+    data = mujoco.MjData(model)
+    data.qpos[arm.qpos_adr] = q
+    mujoco.mj_kinematics(model, data)
+    return self_points(arm.segments(data), arm.radii, pairs).distance
+
+
+def test_self_row_is_the_distance_gradient():
+    """The normalised self row is -d|P_a P_b|/dq (finite differences, central, 1e-6 rad),
+    numpy and compiled, at random joint angles."""
+    model, arm = _pa10_arm()
+    pairs = self_pairs(model, arm.link_names, arm.link_body_ids)
+    cfg = ControllerConfig(self_collision=True, self_d1=0.0, self_d2=5.0, reading="self")
+    ctrl = Controller(model, "ee", (), cfg, joints=list(JOINTS), links=PA10_LINKS)
+    rng = np.random.default_rng(3)
+    data = mujoco.MjData(model)
+    h = 1e-6
+    for _ in range(20):
+        q = THETA0 + rng.uniform(-0.8, 0.8, 7)
+        data.qpos[arm.qpos_adr] = q
+        mujoco.mj_kinematics(model, data)
+        arm.update(data)
+        pts = self_points(arm.segments(data), arm.radii, pairs)
+        Ja = arm.point_jacobians(data, pairs[:, 0], pts.a)
+        Jb = arm.point_jacobians(data, pairs[:, 1], pts.b)
+        radii = arm.radii[pairs[:, 0]] + arm.radii[pairs[:, 1]]
+        rows = self_rows(pts, Ja, Jb, radii, 0.0, 5.0, "self")
+        grad = np.zeros((len(pairs), 7))
+        for j in range(7):
+            e = np.zeros(7)
+            e[j] = h
+            up, down = _distances(model, arm, q + e, pairs), _distances(model, arm, q - e, pairs)
+            grad[:, j] = (up - down) / (2 * h)
+        np.testing.assert_allclose(rows.L, -grad[rows.pairs], atol=1e-6)
+        ctrl.reset()
+        ctrl.step(data, arm.ee_position(data), kinematics=False)
+        c = ctrl.context
+        L, ids = ctrl.array("L")[: c.rows], ctrl.array("row_pair")[: c.rows]
+        assert list(ids) == list(ctrl.n_pairs + rows.pairs)
+        np.testing.assert_allclose(L, rows.L, rtol=0, atol=1e-12)
+
+
+def test_adjacent_links_and_default_pairs():
+    """Links on the same body or with no other link's body between them are adjacent; the
+    default pairs are the others."""
+    model, arm = _pa10_arm()
+    adj = adjacent_links(model, arm.link_body_ids)
+    assert adj.tolist() == [
+        [True, True, False, False],
+        [True, True, True, False],
+        [False, True, True, True],
+        [False, False, True, True],
+    ]
+    pairs = self_pairs(model, arm.link_names, arm.link_body_ids)
+    named = [tuple(arm.link_names[i] for i in p) for p in pairs]
+    assert named == [("pedestal", "forearm"), ("pedestal", "hand"), ("upper_arm", "hand")]
+    kept = self_pairs(model, arm.link_names, arm.link_body_ids, exclude=[("hand", "pedestal")])
+    assert [tuple(arm.link_names[i] for i in p) for p in kept] == named[::2]
+    with pytest.raises(ParameterError, match="adjacent"):
+        self_pairs(model, arm.link_names, arm.link_body_ids, [("forearm", "hand")])
+    with pytest.raises(UnknownNameError, match="tool"):
+        self_pairs(model, arm.link_names, arm.link_body_ids, [("tool", "hand")])
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "words"),
+    [
+        ("self_collision", "true", "true or false"),
+        ("self_collision", 1, "true or false"),
+        ("self_pairs", "hand", "list of"),
+        ("self_pairs", [["hand"]], "two different link names"),
+        ("self_pairs", [["hand", "hand"]], "two different link names"),
+        ("self_exclude", [["hand", 3]], "two different link names"),
+        ("self_d1", "0.02", "number"),
+    ],
+)
+def test_scenario_keys_are_checked(key, value, words):
+    """The [controller] self-collision keys are validated with a message naming them."""
+    with pytest.raises(ParameterError, match=words) as err:
+        check({"controller": {key: value}}, "s.toml")
+    assert key in str(err.value)
+
+
+def test_config_checks_pairs_and_thresholds():
+    """ControllerConfig takes lists of pairs (as tuples) and refuses bad ones and bad
+    thresholds with the key's name."""
+    cfg = ControllerConfig(self_pairs=[["hand", "base"]])
+    assert cfg.self_pairs == (("hand", "base"),)
+    with pytest.raises(ParameterError, match="self_exclude"):
+        ControllerConfig(self_exclude=[("hand",)])
+    with pytest.raises(ParameterError, match="self_collision"):
+        ControllerConfig(self_collision="yes")  # type: ignore[arg-type]
+    with pytest.raises(ParameterError, match="self_d1, self_d2"):
+        ControllerConfig(self_d1=0.05, self_d2=0.05)

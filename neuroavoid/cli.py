@@ -300,6 +300,11 @@ def _summary(metrics: dict, out: Path, video: bool = True) -> None:
     print(f"min distance [mm]   {dist}")
     print(f"min clearance [mm]  {clear}")
     print(f"contact steps       {metrics['contact_steps']}")
+    if metrics.get("self_pairs"):
+        print(
+            f"self distance [mm]  min {_mm(metrics['min_self_distance_m'])}, "
+            f"{metrics['self_contact_steps']} self-contact ticks"
+        )
     print(
         f"position error      max {metrics['max_position_error_m'] * 1e3:.3f} mm, "
         f"rms {metrics['rms_position_error_m'] * 1e3:.3f} mm"

@@ -619,6 +619,8 @@ def finish(sim, logs, done, stage_s, wall, physics_error, interrupted):
     names = tuple(ob.name for ob in scenario.obstacles)
     errors = dict(zip(names, sim.approximation_error, strict=True))
     metrics = run_metrics(scenario, logs, arm.link_names, errors, wall, stage_s, arm.radii)
+    # The pairs of links whose self distance is logged (log["self_distance"], one column each).
+    metrics["self_pairs"] = [[arm.link_names[i] for i in p] for p in sim.controller.self_pairs]
     metrics["filtered_contact_geoms"] = list(sim.filtered_geoms)
     metrics["excluded_geoms"] = list(scenario.exclude_geoms)  # left out of the link capsules
     metrics["interrupted"] = interrupted

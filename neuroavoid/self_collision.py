@@ -108,10 +108,10 @@ def segment_closest_points(
     return best[0], best[1]
 
 
-def adjacent_links(model: mujoco.MjModel, link_bodies: Sequence[int]) -> NDArray[np.bool_]:
+def adjacent_links(model: mujoco.MjModel, link_bodies: ArrayLike) -> NDArray[np.bool_]:
     """``(p, p)`` True where two links are adjacent in the chain: the same body, or one body
     an ancestor of the other with no other link's body between them."""
-    bodies = [int(b) for b in link_bodies]
+    bodies = [int(b) for b in np.asarray(link_bodies, dtype=np.intp).reshape(-1)]
 
     def ancestors(body: int) -> list[int]:  # body, its parent, ..., the world
         out = [body]
@@ -138,7 +138,7 @@ def adjacent_links(model: mujoco.MjModel, link_bodies: Sequence[int]) -> NDArray
 def self_pairs(
     model: mujoco.MjModel,
     link_names: Sequence[str],
-    link_bodies: Sequence[int],
+    link_bodies: ArrayLike,
     pairs: Sequence[tuple[str, str]] = (),
     exclude: Sequence[tuple[str, str]] = (),
 ) -> NDArray[np.intp]:

@@ -68,9 +68,14 @@ def _fail(result: RunResult, message: str, artifacts) -> None:
 
 
 def assert_collision_free(
-    result: RunResult, clearance: float = 0.0, artifacts: str | Path | None = None
+    result: RunResult,
+    clearance: float = 0.0,
+    artifacts: str | Path | None = None,
+    self_clearance: float = 0.0,
 ) -> None:
-    """No arm-obstacle contact, and every link's surface clearance stays >= ``clearance`` [m]."""
+    """No arm-obstacle contact, every link's surface clearance stays >= ``clearance`` [m], and
+    no two links of a self pair (``metrics["self_pairs"]``) come closer than
+    ``self_clearance`` [m] (their collision geoms, from MuJoCo; 0: no self contact)."""
     clear = result.log["clearance"]  # (T, links, obstacles)
     t = result.log["t"]
     bad = clear < clearance
@@ -81,6 +86,20 @@ def assert_collision_free(
             f"{result.scenario.name}: an obstacle moved so fast that a contact between two "
             f"physics steps cannot be excluded ({swept} steps, first at t = "
             f"{result.log['t'][k]:.3f} s): it may have passed through the arm unseen"
+        )
+        _fail(result, message, artifacts)
+    self_d = result.log.get("self_distance")
+    if self_d is not None and self_d.size and (self_d < self_clearance).any():
+        k, q = np.argwhere(self_d < self_clearance)[0]
+        worst = np.unravel_index(np.argmin(self_d), self_d.shape)
+        pairs = result.metrics.get("self_pairs") or [["?", "?"]] * self_d.shape[1]
+        message = (
+            f"{result.scenario.name}: links {pairs[q][0]!r} and {pairs[q][1]!r} come within "
+            f"{self_d[k, q] * 1e3:.2f} mm of each other at t = {t[k]:.3f} s (required self "
+            f"clearance {self_clearance * 1e3:.2f} mm; negative: they overlap); worst "
+            f"{self_d[worst] * 1e3:.2f} mm for {pairs[worst[1]][0]!r} and "
+            f"{pairs[worst[1]][1]!r} at t = {t[worst[0]]:.3f} s; "
+            f"{result.metrics.get('self_contact_steps', 0)} self-contact ticks"
         )
         _fail(result, message, artifacts)
     if bad.any() or result.metrics["contact_steps"]:

@@ -4,9 +4,12 @@ bundled scenario that folds the arm into itself without the rows and not with th
 
 from __future__ import annotations
 
+import dataclasses
+
 import mujoco
 import numpy as np
 import pytest
+from reference_loop import reference_run
 
 from neuroavoid import core
 from neuroavoid.arm import ArmAdapter, LinkSpec
@@ -14,6 +17,8 @@ from neuroavoid.config import ControllerConfig
 from neuroavoid.controller import Controller
 from neuroavoid.errors import ParameterError, UnknownNameError
 from neuroavoid.pa10 import JOINTS, SCENE_XML, THETA0
+from neuroavoid.runner import run
+from neuroavoid.scenario import load_scenario
 from neuroavoid.schema import check
 from neuroavoid.self_collision import (
     adjacent_links,
@@ -22,6 +27,7 @@ from neuroavoid.self_collision import (
     self_points,
     self_rows,
 )
+from neuroavoid.testing import assert_collision_free
 
 # The PA10 with its base pedestal as a (fixed) fourth link, so that pairs across several
 # joints exist: pedestal-forearm, pedestal-hand, upper_arm-hand.
@@ -211,3 +217,45 @@ def test_config_checks_pairs_and_thresholds():
         ControllerConfig(self_collision="yes")  # type: ignore[arg-type]
     with pytest.raises(ParameterError, match="self_d1, self_d2"):
         ControllerConfig(self_d1=0.05, self_d2=0.05)
+
+
+def _self_collision(sc, on: bool):
+    return dataclasses.replace(sc, controller=dataclasses.replace(sc.controller, self_collision=on))
+
+
+def test_ur5e_self_folds_without_rows_and_not_with_them():
+    """ur5e-self: without the self rows the wrist enters the upper arm (MuJoCo's geoms at
+    negative distance); with them no self contact, the task tracked, no infeasible tick."""
+    sc = load_scenario("ur5e-self")
+    assert sc.controller.self_collision
+    without = run(_self_collision(sc, False))
+    assert without.metrics["self_contact_steps"] > 500, without.metrics["self_contact_steps"]
+    assert without.metrics["min_self_distance_m"] < -1e-3
+    with pytest.raises(AssertionError, match="upper_arm_link.*wrist_2_link"):
+        assert_collision_free(without, artifacts=None)
+    with_rows = run(sc)
+    m = with_rows.metrics
+    assert m["self_contact_steps"] == 0
+    assert m["min_self_distance_m"] > 0.02  # self_d1: the smooth band is respected
+    assert m["infeasible_ticks"] == m["unsafe_ticks"] == 0
+    assert m["max_position_error_m"] < 1e-3
+    assert with_rows.log["active_rows"].max() > 0
+    assert_collision_free(with_rows)
+
+
+def test_compiled_self_rows_equal_the_reference():
+    """With self rows active (ur5e-self from 2.13 s on), the compiled loop's log equals the
+    numpy reference loop's, tick by tick."""
+    sc = dataclasses.replace(load_scenario("ur5e-self"), duration=2.4)
+    python, fused = reference_run(sc), run(sc)
+    assert fused.log["active_rows"].max() > 0
+    assert python.log.keys() == fused.log.keys()
+    for key, a in python.log.items():
+        if key in ("tick_s", "physics_s", "truth_s"):
+            continue
+        b = fused.log[key]
+        assert a.shape == b.shape, key
+        if a.dtype.kind in "biu":
+            assert np.array_equal(a, b), (key, np.flatnonzero(a != b)[:5])
+        else:
+            np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-9, err_msg=key)

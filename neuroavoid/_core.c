@@ -1201,7 +1201,7 @@ typedef double (*na_geom_distance_fn)(const void *m, const void *d, int g1, int 
     P(double, swept_prev) D(swept_min_step) P(long long, log_swept_steps)                      \
     P(long long, coll_geom) P(long long, arm_geom) I(n_arm_geoms) P(long long, obst_geom)      \
     I(touching) I(touched) D(last_exit) I(full)                                                \
-    I(n_self_truth) P(long long, self_truth) P(double, log_self_distance)                      \
+    I(n_self_truth) P(long long, self_truth) D(self_truth_cap) P(double, log_self_distance)    \
     P(double, log_t) P(double, log_q) P(double, log_qdot_cmd) P(double, log_qdot)              \
     P(double, log_r_des) P(double, log_r) P(double, log_rdot_des) P(double, log_rdot)          \
     P(double, log_orientation_error) P(double, log_obstacle_pos)                               \
@@ -1319,14 +1319,15 @@ static void truth_and_log(na_run *r, const void *m, const void *d, long long k) 
             r->log_clearance[no * nl * k + no * l + j] = clear;
         }
     /* Self distances: per pair of links (self_truth: 2 link indices each), the smallest
-     * signed distance between their collision geoms (negative: they overlap). */
+     * signed distance between their collision geoms (negative: they overlap), capped at
+     * self_truth_cap (farther pairs cost MuJoCo only a bounding-sphere test). */
     for (long long q = 0; q < r->n_self_truth; q++) {
         long long la = r->self_truth[2 * q], lb = r->self_truth[2 * q + 1];
         double best = INFINITY;
         for (long long ga = r->coll_start[la]; ga < r->coll_start[la + 1]; ga++)
             for (long long gb = r->coll_start[lb]; gb < r->coll_start[lb + 1]; gb++)
-                best = fmin(best, dist(m, d, (int)r->coll_geom[ga], (int)r->coll_geom[gb], 10.0,
-                                       NULL));
+                best = fmin(best, dist(m, d, (int)r->coll_geom[ga], (int)r->coll_geom[gb],
+                                       r->self_truth_cap, NULL));
         r->log_self_distance[r->n_self_truth * k + q] = best;
     }
     r->log_objective[k] = 0.5 * objective;

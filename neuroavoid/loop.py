@@ -65,6 +65,10 @@ if _C_LOG != set(LOG_KEYS) | set(LOG_FULL_KEYS):
         "reinstall the package"
     )
 
+#: [m] Self distances are logged up to this value (a farther pair of links logs it): MuJoCo
+#: then answers most geom pairs from their bounding spheres (mesh-mesh distances are costly).
+SELF_TRUTH_CAP = 0.1
+
 _lock = threading.Lock()
 _users = 0
 _previous: Any = None
@@ -223,6 +227,7 @@ def _truth_geoms(sim) -> dict[str, Any]:
         if len(sim.controller.self_pairs)
         else np.zeros(2, dtype=np.int64),
         "n_self_truth": len(sim.controller.self_pairs),
+        "self_truth_cap": SELF_TRUTH_CAP,
     }
 
 
@@ -261,7 +266,7 @@ def run_loop(sim, log, inputs: Inputs, progress: Callable[[int], None] | None):
     put("fatal_warning", FATAL_INDEX, np.int64)
     put("warning_seen", seen, np.int64)
     for name, value in _truth_geoms(sim).items():
-        if isinstance(value, int):
+        if isinstance(value, int | float):
             setattr(r, name, value)
         else:
             put(name, value, value.dtype)

@@ -99,7 +99,7 @@ class _Callback:
                     )  # fmt: skip
             for q, (a, b) in enumerate(sim.controller.self_pairs):
                 log["self_distance"][k, q] = min(
-                    (mujoco.mj_geomDistance(model, data, ga, gb, 10.0, None)
+                    (mujoco.mj_geomDistance(model, data, ga, gb, loop.SELF_TRUTH_CAP, None)
                      for ga in sim.link_collision[a] for gb in sim.link_collision[b]),
                     default=np.inf,
                 )  # fmt: skip

@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from neuroavoid.constraints import EscapeRows, Reading, escape_rows
-from neuroavoid.errors import ParameterError, UnknownNameError
+from neuroavoid.errors import ParameterError
 
 __all__ = [
     "MIN_ROW",
@@ -146,9 +146,8 @@ def self_pairs(
     pair of links that are not adjacent (:func:`adjacent_links`); less ``exclude``.
 
     Raises:
-        UnknownNameError: a name that is not one of the links.
-        ParameterError: a pair of a link with itself or of two adjacent links (they touch at
-            their joint: a row would hold the arm still).
+        ParameterError: a name that is not one of the links, or a pair of two adjacent links
+            (they touch at their joint: a row would hold the arm still).
     """
     names = list(link_names)
     adj = adjacent_links(model, link_bodies)
@@ -157,7 +156,9 @@ def self_pairs(
         out = []
         for name in pair:
             if name not in names:
-                raise UnknownNameError(f"{key} link", name, names)
+                raise ParameterError(
+                    f"{key}: {name!r} is not a link of the arm; its links are {names}"
+                )
             out.append(names.index(name))
         return out[0], out[1]
 

@@ -15,7 +15,7 @@ from neuroavoid import core
 from neuroavoid.arm import ArmAdapter, LinkSpec
 from neuroavoid.config import ControllerConfig
 from neuroavoid.controller import Controller
-from neuroavoid.errors import ParameterError, UnknownNameError
+from neuroavoid.errors import ParameterError
 from neuroavoid.pa10 import JOINTS, SCENE_XML, THETA0
 from neuroavoid.runner import run
 from neuroavoid.scenario import load_scenario
@@ -158,7 +158,8 @@ def test_self_row_is_the_distance_gradient():
             grad[:, j] = (up - down) / (2 * h)
         np.testing.assert_allclose(rows.L, -grad[rows.pairs], atol=1e-6)
         ctrl.reset()
-        ctrl.step(data, arm.ee_position(data), kinematics=False)
+        out = ctrl.step(data, arm.ee_position(data), kinematics=False)
+        np.testing.assert_allclose(out.self_distance, pts.surface, rtol=0, atol=1e-12)
         c = ctrl.context
         L, ids = ctrl.array("L")[: c.rows], ctrl.array("row_pair")[: c.rows]
         assert list(ids) == list(ctrl.n_pairs + rows.pairs)
@@ -183,7 +184,7 @@ def test_adjacent_links_and_default_pairs():
     assert [tuple(arm.link_names[i] for i in p) for p in kept] == named[::2]
     with pytest.raises(ParameterError, match="adjacent"):
         self_pairs(model, arm.link_names, arm.link_body_ids, [("forearm", "hand")])
-    with pytest.raises(UnknownNameError, match="tool"):
+    with pytest.raises(ParameterError, match="'tool' is not a link of the arm"):
         self_pairs(model, arm.link_names, arm.link_body_ids, [("tool", "hand")])
 
 

@@ -57,6 +57,7 @@ LOG_KEYS = (
 #: Per-tick arrays that ``log="full"`` adds: what an outsider needs to rebuild problem (8).
 LOG_FULL_KEYS = (
     "J", "rdot_cmd", "L", "b", "row_pair", "lo", "hi", "O", "C", "point_vel", "farkas",
+    "self_points",
 )  # fmt: skip
 _C_LOG = {f[0][len("log_") :] for f in core.Run._fields_ if f[0].startswith("log_")}
 if _C_LOG != set(LOG_KEYS) | set(LOG_FULL_KEYS):
@@ -164,6 +165,8 @@ def new_log(
             "C": np.zeros((n_ticks, P, 3)),
             "point_vel": np.zeros((n_ticks, P, 3)),
             "farkas": np.full((n_ticks, m_task + R + 2 * n), np.nan),
+            # Per self pair with rows: its closest points on the two segments (a, b).
+            "self_points": np.zeros((n_ticks, self_rows, 6)),
         }
     assert tuple(log) == LOG_KEYS + (LOG_FULL_KEYS if full else ())
     return log

@@ -525,7 +525,9 @@ def run(scenario: Scenario, progress: bool = False, log: str = "default") -> Run
     ``log="full"`` adds, per tick, what an outsider needs to rebuild and re-solve problem (8):
     J_e, the commanded task velocity, L, b (NaN-padded), the rows' pair ids (-1 padded), the
     velocity box, O and C per pair, the obstacle points' velocities and, on infeasible ticks,
-    the Farkas vector that proves (8) has no solution.
+    the Farkas vector that proves (8) has no solution.  With ``self_collision``, rows whose
+    ``row_pair`` is ``P + k`` (``P`` the (link, obstacle) pairs) are self pair ``k``
+    (``metrics["self_pairs"]``), its closest points in ``self_points`` (a, b).
     """
     if log not in LOGS:
         raise NeuroavoidError(f"unknown log {log!r}; choose one of {LOGS}")
@@ -725,7 +727,8 @@ def run_metrics(
         }
         | {"self_collision": scenario.controller.self_collision},
         # The arm against itself: the smallest distance between the collision geoms of two
-        # links of a self pair (None: no pairs), and the ticks where two overlapped.
+        # links of a self pair (None: no pairs; logged up to loop.SELF_TRUTH_CAP, 0.1 m: that
+        # value means "at least"), and the ticks where two overlapped.
         "min_self_distance_m": float(self_d.min()) if self_d.size else None,
         "self_contact_steps": int(np.sum((self_d < 0).any(axis=1))) if self_d.size else 0,
     }

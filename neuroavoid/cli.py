@@ -248,31 +248,58 @@ def _write_json(path: Path, payload: dict) -> None:
         tmp.write_text(json.dumps(payload, indent=2, default=float, allow_nan=False) + "\n")
 
 
-def _save_run(result, out: Path, video: bool) -> dict:
+def _save_run(result, out: Path, video: bool, args: argparse.Namespace | None = None) -> dict:
+    return _save_runs([(result, out)], video, args)[0]
+
+
+def _save_runs(items, video: bool, args: argparse.Namespace | None = None) -> list[dict]:
+    """Log and figures of each (result, folder), then their videos (rendered together, in
+    worker processes), then each metrics.json."""
     from neuroavoid.figures import draw_figures
     from neuroavoid.outputs import atomic_path
+
+    for result, out in items:
+        out.mkdir(parents=True, exist_ok=True)
+        with _signals_deferred():  # a signal now waits until the log and figures are written
+            with atomic_path(out / "log.npz") as tmp:
+                np.savez_compressed(tmp, **result.log)
+            draw_figures(result, out / "figures")
+    if video:
+        _render_videos([(r, o) for r, o in items if len(r.log["t"]) and not r.interrupted], args)
+    for result, out in items:
+        with _signals_deferred():  # metrics.json last: its presence means the outputs are complete
+            _write_json(out / "metrics.json", result.metrics)
+    return [result.metrics for result, _ in items]
+
+
+def _render_videos(items, args: argparse.Namespace | None) -> None:
     from neuroavoid.runner import build_simulation
+    from neuroavoid.video import render_videos, video_job
 
-    out.mkdir(parents=True, exist_ok=True)
-    with _signals_deferred():  # a signal now waits until the log and figures are written
-        with atomic_path(out / "log.npz") as tmp:
-            np.savez_compressed(tmp, **result.log)
-        draw_figures(result, out / "figures")
-    if video and len(result.log["t"]):
-        from neuroavoid.video import render_video
-
-        sim = result.simulation or build_simulation(result.scenario)
-        try:
-            render_video(sim, result.log, out / "video.mp4", still=out / "figures" / "still.png")
-        except KeyboardInterrupt:  # Ctrl-C or SIGTERM while rendering: no video, the rest kept
-            if not _SIGNALS:
-                _SIGNALS.append(int(signal.SIGINT))
-            result.metrics["video"] = "interrupted"
-            print("neuroavoid: video interrupted; log, metrics and figures kept",
-                  file=sys.stderr)  # fmt: skip
-    with _signals_deferred():  # metrics.json last: its presence means the outputs are complete
-        _write_json(out / "metrics.json", result.metrics)
-    return result.metrics
+    fps = getattr(args, "video_fps", 30)
+    width, height = getattr(args, "video_size", (640, 480))
+    jobs = [
+        video_job(
+            result.simulation or build_simulation(result.scenario),
+            result.log,
+            out / "video.mp4",
+            fps,
+            width,
+            height,
+            still=out / "figures" / "still.png",
+        )
+        for result, out in items
+    ]
+    try:
+        render_videos(jobs, progress=not getattr(args, "quiet", True))
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM while rendering: no video, the rest kept
+        if not _SIGNALS:
+            _SIGNALS.append(int(signal.SIGINT))
+        for (result, _), job in zip(items, jobs, strict=True):
+            if not job.path.exists():
+                result.metrics["video"] = "interrupted"
+        print("neuroavoid: video interrupted; log, metrics and figures kept",
+              file=sys.stderr)  # fmt: skip
 
 
 def _finish_out(out: Path) -> None:
@@ -404,7 +431,7 @@ def _run_locked(args: argparse.Namespace, scenario, out: Path) -> int:
     video = not args.no_video and not result.interrupted
     with _signals_deferred():
         clear_previous(out)  # only what an earlier run listed in its manifest
-    metrics = _save_run(result, out, video=video)
+    metrics = _save_run(result, out, video=video, args=args)
     with _signals_deferred():
         _finish_out(out)
     _summary(metrics, out, video=video and metrics.get("video") != "interrupted")
@@ -447,8 +474,9 @@ def _write_comparison(args, out: Path, results, missing) -> int:
 
     with _signals_deferred():
         clear_previous(out)
-    for method, res in results.items():
-        _save_run(res, out / method, video=not args.no_video and method == METHODS[0])
+    # Every method's video, rendered together (one pool of worker processes).
+    _save_runs([(res, out / method) for method, res in results.items()],
+               video=not args.no_video, args=args)  # fmt: skip
     draw_comparison(results, out / "figures")
     rows = [
         ("min distance [mm]", lambda m: _smallest(m["min_distance_m"]) * 1e3, "{:.1f}"),
@@ -475,6 +503,32 @@ def _write_comparison(args, out: Path, results, missing) -> int:
     print(table)
     print(f"outputs: {out}/ (one folder per method, figures/fig4_compare.png, comparison.md)")
     return _exit_code(bool(missing))
+
+
+def _fps(text: str) -> int:
+    try:
+        fps = int(text)
+    except ValueError:
+        fps = 0
+    if not 1 <= fps <= 240:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a whole number of frames, 1..240")
+    return fps
+
+
+def _size(text: str) -> tuple[int, int]:
+    from neuroavoid.video import parse_size
+
+    try:
+        return parse_size(text)
+    except NeuroavoidError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("--video-size ")) from None
+
+
+def _video_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--video-fps", type=_fps, default=30, metavar="FPS",
+                   help="frames per second of the MP4 (default 30)")  # fmt: skip
+    p.add_argument("--video-size", type=_size, default=(640, 480), metavar="WxH",
+                   help="frame size of the MP4, even numbers (default 640x480)")  # fmt: skip
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -535,6 +589,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     case.add_argument("--no-video", action="store_true", help="skip the MP4")
     case.add_argument("--force", action="store_true", help="overwrite a previous run's outputs")
     case.add_argument("--quiet", action="store_true", help="no progress bar")
+    _video_options(case)
     for p in (camp, case):
         p.add_argument("--shapes", choices=("polytopes", "curved"), default="polytopes")
         p.add_argument("--speed", type=float, nargs=2, default=[0.03, 0.1],
@@ -561,7 +616,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
         p.add_argument("--no-video", action="store_true", help="skip the MP4")
         p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
-        p.add_argument("--quiet", action="store_true", help="no progress bar")
+        p.add_argument("--quiet", action="store_true", help="no progress bars")
+        _video_options(p)
         p.set_defaults(func=func)
     args = parser.parse_args(argv)
     _SIGNALS.clear()

@@ -309,6 +309,14 @@ def _finish_out(out: Path) -> None:
     write_manifest(out, out.rglob("*"))
 
 
+def _run_report(args, out: Path, metrics: dict, scenario, note: str = "") -> Path:
+    from neuroavoid.report import command_line, write_run_report
+
+    if getattr(args, "command", "") == "case" and not note:
+        note = f"A seeded random case (seed {args.seed}) built on the scenario file shown."
+    return write_run_report(out, metrics, scenario, command_line(args.argv), note)
+
+
 def _mm(value: float | None) -> str:
     return "-" if value is None else f"{value * 1e3:.1f}"
 
@@ -433,8 +441,10 @@ def _run_locked(args: argparse.Namespace, scenario, out: Path) -> int:
         clear_previous(out)  # only what an earlier run listed in its manifest
     metrics = _save_run(result, out, video=video, args=args)
     with _signals_deferred():
+        _run_report(args, out, metrics, scenario)
         _finish_out(out)
     _summary(metrics, out, video=video and metrics.get("video") != "interrupted")
+    print(f"report              {out / 'report.html'}")
     if result.physics_error:
         return 3
     return _exit_code(result.interrupted)
@@ -490,8 +500,10 @@ def _write_comparison(args, out: Path, results, missing) -> int:
         ("real-time factor", lambda m: m["real_time_factor"], "{:.2f}"),
     ]
     lines = ["| quantity | " + " | ".join(results) + " |", "|---|" + "---|" * len(results)]
+    cells_by_row = []
     for label, get, fmt in rows:
         cells = [fmt.format(get(r.metrics)) for r in results.values()]
+        cells_by_row.append((label, cells))
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     if missing:
         lines.append("")
@@ -499,9 +511,22 @@ def _write_comparison(args, out: Path, results, missing) -> int:
     table = "\n".join(lines) + "\n"
     (out / "comparison.md").write_text(table)
     _write_json(out / "comparison.json", {k: r.metrics for k, r in results.items()})
-    _finish_out(out)
+    with _signals_deferred():
+        from neuroavoid.report import command_line, write_comparison_report
+
+        for method, res in results.items():
+            _run_report(args, out / method, res.metrics, res.scenario,
+                        note=f"Method {method!r} of the comparison this command runs.")  # fmt: skip
+        scenario = next(iter(results.values())).scenario if results else None
+        if scenario is not None:
+            report = write_comparison_report(
+                out, results, cells_by_row, scenario, command_line(args.argv), missing
+            )
+        _finish_out(out)
     print(table)
     print(f"outputs: {out}/ (one folder per method, figures/fig4_compare.png, comparison.md)")
+    if results:
+        print(f"report: {report}")
     return _exit_code(bool(missing))
 
 
@@ -620,6 +645,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         _video_options(p)
         p.set_defaults(func=func)
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # for the report's command line
     _SIGNALS.clear()
     shown, warnings.showwarning = warnings.showwarning, _show_warning
     main_thread = threading.current_thread() is threading.main_thread()

@@ -172,6 +172,7 @@ class FrameRenderer:
                 g, mujoco.mjtGeom.mjGEOM_LINE, self._zero, self._zero, self._eye, PATH_RGBA
             )
             mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, PATH_WIDTH, a, b)
+            g.emission = 1.0  # its own colour from every side (a line has no useful normal)
             scene.ngeom += 1
         return self.renderer.render()
 

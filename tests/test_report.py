@@ -1,0 +1,102 @@
+"""report.html of a run and of a comparison: every src on disk, listed in the manifest, loaded
+by headless Chromium (skipped, with the reason, where Chromium is not installed)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from html.parser import HTMLParser
+from pathlib import Path
+from urllib.parse import unquote
+
+import numpy as np
+import pytest
+
+from neuroavoid.cli import main
+from neuroavoid.scenario import load_scenario
+
+CHROMIUM = next((shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome")
+                 if shutil.which(n)), None)  # fmt: skip
+
+
+class _Sources(HTMLParser):
+    def __init__(self) -> None:
+        super().__init__()
+        self.tags: list[tuple[str, str]] = []
+
+    def handle_starttag(self, tag, attrs) -> None:
+        for name, value in attrs:
+            if name in ("src", "href") and value is not None:
+                self.tags.append((tag, value))
+
+
+def _short(tmp_path: Path) -> Path:
+    scenario = load_scenario("pa10-crossing")
+    text = open(scenario.source).read()
+    text = text.replace("duration = 10.0", "duration = 1.0")
+    text = text.replace('model = "pa10/scene.xml"', f'model = "{scenario.model_path}"')
+    text = "# <b>not markup</b> & more\n" + text
+    path = tmp_path / "short.toml"
+    path.write_text(text)
+    return path
+
+
+def _check_page(out: Path, shot: Path) -> str:
+    page = out / "report.html"
+    text = page.read_text()
+    parser = _Sources()
+    parser.feed(text)
+    assert any(tag == "img" for tag, _ in parser.tags)
+    for tag, src in parser.tags:
+        assert "://" not in src and not src.startswith("/"), src  # relative links only
+        assert (out / unquote(src)).is_file(), (tag, src)
+    listed = json.loads((out / ".neuroavoid-run.json").read_text())["files"]
+    assert "report.html" in listed
+    assert "&lt;b&gt;not markup&lt;/b&gt; &amp; more" in text  # the scenario text, escaped
+    if CHROMIUM is None:
+        return text
+    base = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
+            "--allow-file-access-from-files", "--no-first-run"]  # fmt: skip
+    url = page.resolve().as_uri()
+    dom = subprocess.run([*base, "--dump-dom", url], capture_output=True, text=True, timeout=120)
+    assert dom.returncode == 0, dom.stderr[-2000:]
+    assert "<h2>Metrics</h2>" in dom.stdout or "<h2>Summary</h2>" in dom.stdout
+    run = subprocess.run([*base, "--window-size=1100,1600", f"--screenshot={shot}", url],
+                         capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert run.returncode == 0 and shot.is_file(), run.stderr[-2000:]
+    import imageio.v2 as imageio
+
+    image = imageio.imread(shot)
+    assert image.shape[0] >= 1000 and np.asarray(image).std() > 10  # a page, not blank
+    return text
+
+
+def _skip_note() -> None:
+    if CHROMIUM is None:
+        pytest.skip("chromium is not installed (apt-get install chromium): the page was "
+                    "checked, not loaded in a browser")  # fmt: skip
+
+
+def test_run_report(tmp_path):
+    out = tmp_path / "out"
+    args = ["run", str(_short(tmp_path)), "--out", str(out), "--quiet", "--video-size", "320x240"]
+    assert main(args) == 0
+    text = _check_page(out, tmp_path / "run.png")
+    assert '<video controls preload="metadata" src="video.mp4">' in text
+    assert "min_distance_m / forearm" in text
+    assert "neuroavoid run " in text and "--video-size 320x240" in text
+    _skip_note()
+
+
+def test_comparison_report(tmp_path):
+    out = tmp_path / "cmp"
+    args = ["compare", str(_short(tmp_path)), "--out", str(out), "--quiet",
+            "--video-size", "160x120", "--video-fps", "10"]  # fmt: skip
+    assert main(args) == 0
+    text = _check_page(out, tmp_path / "compare.png")
+    for method in ("smooth", "hard-threshold", "none"):
+        assert f'src="{method}/video.mp4"' in text
+        assert (out / method / "report.html").is_file()
+    assert "figures/fig4_compare.png" in text
+    _skip_note()

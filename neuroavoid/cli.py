@@ -317,6 +317,32 @@ def _run_report(args, out: Path, metrics: dict, scenario, note: str = "") -> Pat
     return write_run_report(out, metrics, scenario, command_line(args.argv), note)
 
 
+def _view(args: argparse.Namespace) -> int:
+    """MuJoCo's viewer: the scenario run live at real time, or a saved run replayed."""
+    from neuroavoid import view
+
+    view.check_display()  # before any work: one line and exit 2 where no window can open
+    if args.speed <= 0:
+        raise NeuroavoidError(f"--speed {args.speed:g}: expected a factor > 0")
+    if args.log:
+        shown = view.view_log(Path(args.log), args.scenario, args.speed, args.loop, args.seconds)
+        print(f"replayed {args.log}/log.npz ({shown} frames shown)")
+        return 0
+    if not args.scenario:
+        raise NeuroavoidError("view needs a scenario (a bundled name or a .toml path) or --log DIR")
+    from neuroavoid.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    if args.method:
+        scenario = scenario.with_method(args.method)
+    metrics = view.view_live(scenario, args.speed, args.seconds)
+    clear = ", ".join(f"{k} {_mm(v)}" for k, v in metrics["min_clearance_m"].items())
+    contacts = metrics["contact_steps"]
+    print(f"viewed {metrics['scenario']} ({metrics['method']}): {metrics['duration_s']:.2f} s "
+          f"simulated, min clearance [mm] {clear}, contact steps {contacts}")  # fmt: skip
+    return _exit_code(bool(metrics.get("interrupted")) and args.seconds is None)
+
+
 def _mm(value: float | None) -> str:
     return "-" if value is None else f"{value * 1e3:.1f}"
 
@@ -621,6 +647,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                        metavar=("LO", "HI"), help="obstacle speed range [m/s]")  # fmt: skip
     camp.set_defaults(func=_campaign)
     case.set_defaults(func=_case)
+    vw = sub.add_parser("view", help="MuJoCo's viewer: a scenario live, or a saved run (--log)")
+    vw.add_argument("scenario", nargs="?", help="bundled scenario name or a .toml path")
+    vw.add_argument("--log", metavar="DIR", help="replay the run saved in DIR (log.npz)")
+    vw.add_argument("--method", choices=METHODS, help="override the scenario's method (live)")
+    vw.add_argument("--speed", type=float, default=1.0, help="playback speed (1: real time)")
+    vw.add_argument("--loop", action="store_true", help="replay the log again and again")
+    vw.add_argument("--seconds", type=float, help="close the window after this many seconds")
+    vw.set_defaults(func=_view)
     lst = sub.add_parser("list", help="list the bundled scenarios")
     lst.set_defaults(func=_list)
     for name, func, text in (

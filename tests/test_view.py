@@ -1,0 +1,98 @@
+"""neuroavoid view: one line and exit 2 without a display; under Xvfb (skipped, with the
+reason, where Xvfb or ImageMagick's `import` is missing) the live run and the replay of a
+saved run open MuJoCo's viewer, whose window a screenshot shows drawn."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import imageio.v2 as imageio
+import numpy as np
+import pytest
+
+from neuroavoid.scenario import load_scenario
+
+CLI = [sys.executable, "-m", "neuroavoid.cli"]
+
+
+def _env(**extra) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    env.update(extra)
+    return env
+
+
+def test_no_display_is_one_line_and_exit_2():
+    proc = subprocess.run([*CLI, "view", "pa10-crossing"], env=_env(), capture_output=True,
+                          text=True, timeout=60)  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("neuroavoid: error: no display"), lines
+
+
+@pytest.fixture
+def xvfb():
+    if shutil.which("Xvfb") is None or shutil.which("import") is None:
+        pytest.skip("Xvfb and ImageMagick's import are needed (apt-get install xvfb imagemagick)")
+    server = subprocess.Popen(["Xvfb", "-displayfd", "1", "-screen", "0", "1280x1024x24",
+                               "-nolisten", "tcp"], stdout=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        display = ":" + server.stdout.readline().strip()  # type: ignore[union-attr]
+        yield display
+    finally:
+        server.terminate()
+        server.wait(timeout=10)
+
+
+def _scene_shown(display: str, shot: Path, deadline: float) -> np.ndarray:
+    """Screenshots until the viewer's middle (between its panels) shows the scene."""
+    while time.monotonic() < deadline:
+        time.sleep(1.0)
+        run = subprocess.run(["import", "-display", display, "-window", "root", str(shot)],
+                             capture_output=True, timeout=30)  # fmt: skip
+        if run.returncode != 0:
+            continue
+        image = np.asarray(imageio.imread(shot)).astype(float)
+        if image.ndim == 2:  # a uniform screen is saved as grey
+            image = np.repeat(image[..., None], 3, axis=2)
+        image = image[..., :3]
+        middle = image[100:600, 300:520]
+        blue = (middle[..., 2] > middle[..., 0] + 15).mean()  # the floor and the sky
+        if middle.std() > 10 and blue > 0.3:
+            return image
+    raise AssertionError(f"the viewer never showed the scene (last screenshot: {shot})")
+
+
+def test_view_live_and_replay_under_xvfb(xvfb, tmp_path):
+    text = open(load_scenario("pa10-crossing").source).read()
+    model = load_scenario("pa10-crossing").model_path
+    text = text.replace("duration = 10.0", "duration = 3.0")
+    text = text.replace('model = "pa10/scene.xml"', f'model = "{model}"')
+    toml = tmp_path / "short.toml"
+    toml.write_text(text)
+    env = _env(DISPLAY=xvfb)
+    for name, args in (
+        ("live", ["view", str(toml), "--seconds", "40"]),
+        ("replay", ["view", "--log", str(tmp_path / "run"), str(toml), "--seconds", "40",
+                    "--loop"]),
+    ):  # fmt: skip
+        if name == "replay":
+            saved = [*CLI, "run", str(toml), "--out", str(tmp_path / "run"), "--no-video",
+                     "--quiet"]  # fmt: skip
+            assert subprocess.run(saved, env=env, timeout=120).returncode == 0
+        proc = subprocess.Popen([*CLI, *args], env=env, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)  # fmt: skip
+        try:
+            image = _scene_shown(xvfb, tmp_path / f"{name}.png", time.monotonic() + 35)
+            assert image.std() > 10
+            stdout, stderr = proc.communicate(timeout=60)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.communicate()
+        assert proc.returncode == 0, (stdout, stderr)
+        assert ("viewed" if name == "live" else "replayed") in stdout

@@ -35,8 +35,9 @@ test-packages:
 		echo "not installed:$$missing (needs root and apt-get); the tests that use them skip"; \
 	fi
 
-# DEMO_FLAGS: extra options for both commands, e.g. DEMO_FLAGS="--video-fps 15" or --no-video.
-DEMO_FLAGS ?=
+# DEMO_FLAGS: options for both demo commands.  The demo's videos are 15 fps (half the CPU of
+# run's default 30; `make demo DEMO_FLAGS=` renders them at 30 fps, --no-video skips them).
+DEMO_FLAGS ?= --video-fps 15
 demo: $(STAMP)
 	$(VENV)/bin/neuroavoid run pa10-paper --out $(OUT)/pa10-paper --force $(DEMO_FLAGS)
 	$(VENV)/bin/neuroavoid compare pa10-crossing --out $(OUT)/pa10-crossing --force $(DEMO_FLAGS)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import time
 from pathlib import Path
 
@@ -61,7 +62,15 @@ def before(sim, log, path: Path, still: Path, fps: int = 30, width: int = 640, h
 
 
 def load() -> str:
-    return os.getloadavg().__repr__() if hasattr(os, "getloadavg") else "?"
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def cpu_seconds() -> float:
+    """CPU time of this process (all its threads: Mesa's too) and of its finished children
+    (worker processes, the encoder): what a render costs whatever else the machine runs."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 def main() -> None:
@@ -89,12 +98,12 @@ def main() -> None:
     for _ in range(args.repeat):
         for name, fn in variants:
             la = load()
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), cpu_seconds()
             n = fn()
-            dt = time.perf_counter() - t0
+            dt, cpu = time.perf_counter() - t0, cpu_seconds() - c0
             times[name].append(dt)
-            print(f"{name:<16} {n} frames in {dt:6.1f} s ({n / dt:5.1f} fps)  "
-                  f"load before {la}", flush=True)  # fmt: skip
+            print(f"{name:<16} {n} frames in {dt:6.1f} s ({n / dt:5.1f} fps), CPU {cpu:6.1f} s;"
+                  f"  load average before {la}, after {load()}", flush=True)  # fmt: skip
     for name, ts in times.items():
         print(f"{name:<16} best {min(ts):6.1f} s  of {len(ts)}")
     print(f"stills: {out / 'before.png'}, {out / 'after.png'}")

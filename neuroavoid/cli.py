@@ -340,7 +340,7 @@ def _view(args: argparse.Namespace) -> int:
     contacts = metrics["contact_steps"]
     print(f"viewed {metrics['scenario']} ({metrics['method']}): {metrics['duration_s']:.2f} s "
           f"simulated, min clearance [mm] {clear}, contact steps {contacts}")  # fmt: skip
-    return _exit_code(bool(metrics.get("interrupted")) and args.seconds is None)
+    return _exit_code(False)  # closing the window ends a view normally (143 after SIGTERM)
 
 
 def _mm(value: float | None) -> str:

@@ -269,7 +269,7 @@ def render_videos(
     """
     import imageio.v2 as imageio
 
-    jobs = [j for j in jobs]
+    jobs = list(jobs)
     counts = [j.n_frames for j in jobs]
     total = sum(counts)
     if workers is None:

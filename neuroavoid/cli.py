@@ -248,31 +248,58 @@ def _write_json(path: Path, payload: dict) -> None:
         tmp.write_text(json.dumps(payload, indent=2, default=float, allow_nan=False) + "\n")
 
 
-def _save_run(result, out: Path, video: bool) -> dict:
+def _save_run(result, out: Path, video: bool, args: argparse.Namespace | None = None) -> dict:
+    return _save_runs([(result, out)], video, args)[0]
+
+
+def _save_runs(items, video: bool, args: argparse.Namespace | None = None) -> list[dict]:
+    """Log and figures of each (result, folder), then their videos (rendered together, in
+    worker processes), then each metrics.json."""
     from neuroavoid.figures import draw_figures
     from neuroavoid.outputs import atomic_path
+
+    for result, out in items:
+        out.mkdir(parents=True, exist_ok=True)
+        with _signals_deferred():  # a signal now waits until the log and figures are written
+            with atomic_path(out / "log.npz") as tmp:
+                np.savez_compressed(tmp, **result.log)
+            draw_figures(result, out / "figures")
+    if video:
+        _render_videos([(r, o) for r, o in items if len(r.log["t"]) and not r.interrupted], args)
+    for result, out in items:
+        with _signals_deferred():  # metrics.json last: its presence means the outputs are complete
+            _write_json(out / "metrics.json", result.metrics)
+    return [result.metrics for result, _ in items]
+
+
+def _render_videos(items, args: argparse.Namespace | None) -> None:
     from neuroavoid.runner import build_simulation
+    from neuroavoid.video import render_videos, video_job
 
-    out.mkdir(parents=True, exist_ok=True)
-    with _signals_deferred():  # a signal now waits until the log and figures are written
-        with atomic_path(out / "log.npz") as tmp:
-            np.savez_compressed(tmp, **result.log)
-        draw_figures(result, out / "figures")
-    if video and len(result.log["t"]):
-        from neuroavoid.video import render_video
-
-        sim = result.simulation or build_simulation(result.scenario)
-        try:
-            render_video(sim, result.log, out / "video.mp4", still=out / "figures" / "still.png")
-        except KeyboardInterrupt:  # Ctrl-C or SIGTERM while rendering: no video, the rest kept
-            if not _SIGNALS:
-                _SIGNALS.append(int(signal.SIGINT))
-            result.metrics["video"] = "interrupted"
-            print("neuroavoid: video interrupted; log, metrics and figures kept",
-                  file=sys.stderr)  # fmt: skip
-    with _signals_deferred():  # metrics.json last: its presence means the outputs are complete
-        _write_json(out / "metrics.json", result.metrics)
-    return result.metrics
+    fps = getattr(args, "video_fps", 30)
+    width, height = getattr(args, "video_size", (640, 480))
+    jobs = [
+        video_job(
+            result.simulation or build_simulation(result.scenario),
+            result.log,
+            out / "video.mp4",
+            fps,
+            width,
+            height,
+            still=out / "figures" / "still.png",
+        )
+        for result, out in items
+    ]
+    try:
+        render_videos(jobs, progress=not getattr(args, "quiet", True))
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM while rendering: no video, the rest kept
+        if not _SIGNALS:
+            _SIGNALS.append(int(signal.SIGINT))
+        for (result, _), job in zip(items, jobs, strict=True):
+            if not job.path.exists():
+                result.metrics["video"] = "interrupted"
+        print("neuroavoid: video interrupted; log, metrics and figures kept",
+              file=sys.stderr)  # fmt: skip
 
 
 def _finish_out(out: Path) -> None:
@@ -280,6 +307,40 @@ def _finish_out(out: Path) -> None:
     from neuroavoid.outputs import write_manifest
 
     write_manifest(out, out.rglob("*"))
+
+
+def _run_report(args, out: Path, metrics: dict, scenario, note: str = "") -> Path:
+    from neuroavoid.report import command_line, write_run_report
+
+    if getattr(args, "command", "") == "case" and not note:
+        note = f"A seeded random case (seed {args.seed}) built on the scenario file shown."
+    return write_run_report(out, metrics, scenario, command_line(args.argv), note)
+
+
+def _view(args: argparse.Namespace) -> int:
+    """MuJoCo's viewer: the scenario run live at real time, or a saved run replayed."""
+    from neuroavoid import view
+
+    view.check_display()  # before any work: one line and exit 2 where no window can open
+    if args.speed <= 0:
+        raise NeuroavoidError(f"--speed {args.speed:g}: expected a factor > 0")
+    if args.log:
+        shown = view.view_log(Path(args.log), args.scenario, args.speed, args.loop, args.seconds)
+        print(f"replayed {args.log}/log.npz ({shown} frames shown)")
+        return 0
+    if not args.scenario:
+        raise NeuroavoidError("view needs a scenario (a bundled name or a .toml path) or --log DIR")
+    from neuroavoid.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    if args.method:
+        scenario = scenario.with_method(args.method)
+    metrics = view.view_live(scenario, args.speed, args.seconds)
+    clear = ", ".join(f"{k} {_mm(v)}" for k, v in metrics["min_clearance_m"].items())
+    contacts = metrics["contact_steps"]
+    print(f"viewed {metrics['scenario']} ({metrics['method']}): {metrics['duration_s']:.2f} s "
+          f"simulated, min clearance [mm] {clear}, contact steps {contacts}")  # fmt: skip
+    return _exit_code(False)  # closing the window ends a view normally (143 after SIGTERM)
 
 
 def _mm(value: float | None) -> str:
@@ -409,10 +470,12 @@ def _run_locked(args: argparse.Namespace, scenario, out: Path) -> int:
     video = not args.no_video and not result.interrupted
     with _signals_deferred():
         clear_previous(out)  # only what an earlier run listed in its manifest
-    metrics = _save_run(result, out, video=video)
+    metrics = _save_run(result, out, video=video, args=args)
     with _signals_deferred():
+        _run_report(args, out, metrics, scenario)
         _finish_out(out)
     _summary(metrics, out, video=video and metrics.get("video") != "interrupted")
+    print(f"report              {out / 'report.html'}")
     if result.physics_error:
         return 3
     return _exit_code(result.interrupted)
@@ -452,8 +515,9 @@ def _write_comparison(args, out: Path, results, missing) -> int:
 
     with _signals_deferred():
         clear_previous(out)
-    for method, res in results.items():
-        _save_run(res, out / method, video=not args.no_video and method == METHODS[0])
+    # Every method's video, rendered together (one pool of worker processes).
+    _save_runs([(res, out / method) for method, res in results.items()],
+               video=not args.no_video, args=args)  # fmt: skip
     draw_comparison(results, out / "figures")
     rows = [
         ("min distance [mm]", lambda m: _smallest(m["min_distance_m"]) * 1e3, "{:.1f}"),
@@ -467,8 +531,10 @@ def _write_comparison(args, out: Path, results, missing) -> int:
         ("real-time factor", lambda m: m["real_time_factor"], "{:.2f}"),
     ]
     lines = ["| quantity | " + " | ".join(results) + " |", "|---|" + "---|" * len(results)]
+    cells_by_row = []
     for label, get, fmt in rows:
         cells = [fmt.format(get(r.metrics)) for r in results.values()]
+        cells_by_row.append((label, cells))
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     if missing:
         lines.append("")
@@ -476,10 +542,49 @@ def _write_comparison(args, out: Path, results, missing) -> int:
     table = "\n".join(lines) + "\n"
     (out / "comparison.md").write_text(table)
     _write_json(out / "comparison.json", {k: r.metrics for k, r in results.items()})
-    _finish_out(out)
+    with _signals_deferred():
+        from neuroavoid.report import command_line, write_comparison_report
+
+        for method, res in results.items():
+            _run_report(args, out / method, res.metrics, res.scenario,
+                        note=f"Method {method!r} of the comparison this command runs.")  # fmt: skip
+        scenario = next(iter(results.values())).scenario if results else None
+        if scenario is not None:
+            report = write_comparison_report(
+                out, results, cells_by_row, scenario, command_line(args.argv), missing
+            )
+        _finish_out(out)
     print(table)
     print(f"outputs: {out}/ (one folder per method, figures/fig4_compare.png, comparison.md)")
+    if results:
+        print(f"report: {report}")
     return _exit_code(bool(missing))
+
+
+def _fps(text: str) -> int:
+    try:
+        fps = int(text)
+    except ValueError:
+        fps = 0
+    if not 1 <= fps <= 240:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a whole number of frames, 1..240")
+    return fps
+
+
+def _size(text: str) -> tuple[int, int]:
+    from neuroavoid.video import parse_size
+
+    try:
+        return parse_size(text)
+    except NeuroavoidError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("--video-size ")) from None
+
+
+def _video_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--video-fps", type=_fps, default=30, metavar="FPS",
+                   help="frames per second of the MP4 (default 30)")  # fmt: skip
+    p.add_argument("--video-size", type=_size, default=(640, 480), metavar="WxH",
+                   help="frame size of the MP4, even numbers (default 640x480)")  # fmt: skip
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -540,12 +645,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     case.add_argument("--no-video", action="store_true", help="skip the MP4")
     case.add_argument("--force", action="store_true", help="overwrite a previous run's outputs")
     case.add_argument("--quiet", action="store_true", help="no progress bar")
+    _video_options(case)
     for p in (camp, case):
         p.add_argument("--shapes", choices=("polytopes", "curved"), default="polytopes")
         p.add_argument("--speed", type=float, nargs=2, default=[0.03, 0.1],
                        metavar=("LO", "HI"), help="obstacle speed range [m/s]")  # fmt: skip
     camp.set_defaults(func=_campaign)
     case.set_defaults(func=_case)
+    vw = sub.add_parser("view", help="MuJoCo's viewer: a scenario live, or a saved run (--log)")
+    vw.add_argument("scenario", nargs="?", help="bundled scenario name or a .toml path")
+    vw.add_argument("--log", metavar="DIR", help="replay the run saved in DIR (log.npz)")
+    vw.add_argument("--method", choices=METHODS, help="override the scenario's method (live)")
+    vw.add_argument("--speed", type=float, default=1.0, help="playback speed (1: real time)")
+    vw.add_argument("--loop", action="store_true", help="replay the log again and again")
+    vw.add_argument("--seconds", type=float, help="close the window after this many seconds")
+    vw.set_defaults(func=_view)
     lst = sub.add_parser("list", help="list the bundled scenarios")
     lst.set_defaults(func=_list)
     for name, func, text in (
@@ -566,9 +680,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
         p.add_argument("--no-video", action="store_true", help="skip the MP4")
         p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
-        p.add_argument("--quiet", action="store_true", help="no progress bar")
+        p.add_argument("--quiet", action="store_true", help="no progress bars")
+        _video_options(p)
         p.set_defaults(func=func)
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # for the report's command line
     _SIGNALS.clear()
     shown, warnings.showwarning = warnings.showwarning, _show_warning
     main_thread = threading.current_thread() is threading.main_thread()

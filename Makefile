@@ -48,7 +48,7 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/mypy neuroavoid
 
-test: lint
+test: lint test-packages
 	$(PY) -m pytest
 
 clean:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import os
 import signal
 import sys
 import threading
@@ -327,7 +328,7 @@ def _view(args: argparse.Namespace) -> int:
     if args.log:
         shown = view.view_log(Path(args.log), args.scenario, args.speed, args.loop, args.seconds)
         print(f"replayed {args.log}/log.npz ({shown} frames shown)")
-        return 0
+        _end_after_viewer(0)
     if not args.scenario:
         raise NeuroavoidError("view needs a scenario (a bundled name or a .toml path) or --log DIR")
     from neuroavoid.scenario import load_scenario
@@ -340,7 +341,17 @@ def _view(args: argparse.Namespace) -> int:
     contacts = metrics["contact_steps"]
     print(f"viewed {metrics['scenario']} ({metrics['method']}): {metrics['duration_s']:.2f} s "
           f"simulated, min clearance [mm] {clear}, contact steps {contacts}")  # fmt: skip
-    return _exit_code(False)  # closing the window ends a view normally (143 after SIGTERM)
+    _end_after_viewer(_exit_code(False))  # closing the window ends a view (143 after SIGTERM)
+    return 0  # not reached
+
+
+def _end_after_viewer(code: int) -> None:
+    """End the process now: everything is printed and nothing is left to write, and the
+    viewer's OpenGL teardown at interpreter exit can crash under software GL (seen as a
+    segmentation fault after a complete view on a loaded machine)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 def _mm(value: float | None) -> str:

@@ -18,6 +18,7 @@ refused.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import sys
 import threading
@@ -246,6 +247,13 @@ def run_loop(sim, log, inputs: Inputs, progress: Callable[[int], None] | None):
     Returns:
         (ticks done, seconds per stage, physics error or None, interrupted)
     """
+    n_self = len(sim.controller.self_pairs)
+    if log["self_distance"].shape[1:] != (n_self,) or len(log["t"]) < inputs.n_ticks:
+        raise NeuroavoidError(  # the compiled loop writes into these arrays: sizes must match
+            f"log arrays do not fit the simulation (self_distance {log['self_distance'].shape} "
+            f"for {n_self} self pairs, {len(log['t'])} ticks for {inputs.n_ticks}); make them "
+            "with new_log(..., *runner._self_sizes(sim))"
+        )
     model, data, ctrl = sim.model, sim.data, sim.controller
     n_ticks, substeps, table, frames, vels = inputs
     keep: list[NDArray[Any]] = []
@@ -322,9 +330,13 @@ def _drive(model, data, n_steps: int, substeps: int, state, progress):
     it says stop, it leaves the remaining steps of the call alone).  Returns (MuJoCo error
     message or None, interrupted)."""
     chunk = _CHUNK_TICKS * substeps
+    # A viewer reading data from its own thread (neuroavoid view) gives its lock: the steps
+    # must not run while it draws.
+    lock = getattr(progress, "lock", None)
     try:
         for j in range(0, n_steps, chunk):
-            mujoco.mj_step(model, data, nstep=min(chunk, n_steps - j))
+            with lock() if lock is not None else contextlib.nullcontext():
+                mujoco.mj_step(model, data, nstep=min(chunk, n_steps - j))
             if state.stop:
                 break
             if progress is not None:

@@ -133,7 +133,8 @@ def view_live(
     _draw_path(handle, _sample(inputs.table[:, 0:3]))
     arm = sim.arm
     logs = _loop.new_log(inputs.n_ticks, arm.n, len(arm.links), len(sim.obstacles),
-                         6 if cfg.orientation else 3, False)  # fmt: skip
+                         6 if cfg.orientation else 3, False,
+                         *runner._self_sizes(sim))  # fmt: skip
     clock = _Clock(speed)
     wall_limit = time.perf_counter() + max_seconds if max_seconds else None
 
@@ -145,6 +146,7 @@ def view_live(
         handle.sync()
         clock.wait(done * cfg.control_period)
 
+    tick.lock = handle.lock  # type: ignore[attr-defined]  # mj_step under the viewer's lock
     chunk = _loop._CHUNK_TICKS
     _loop._CHUNK_TICKS = max(1, int(round(speed / VIEW_HZ / cfg.control_period)))
     start = time.perf_counter()

@@ -76,8 +76,8 @@ def test_view_live_and_replay_under_xvfb(xvfb, tmp_path):
     toml.write_text(text)
     env = _env(DISPLAY=xvfb)
     for name, args in (
-        ("live", ["view", str(toml), "--seconds", "40"]),
-        ("replay", ["view", "--log", str(tmp_path / "run"), str(toml), "--seconds", "40",
+        ("live", ["view", str(toml), "--seconds", "75"]),
+        ("replay", ["view", "--log", str(tmp_path / "run"), str(toml), "--seconds", "75",
                     "--loop"]),
     ):  # fmt: skip
         if name == "replay":
@@ -87,9 +87,10 @@ def test_view_live_and_replay_under_xvfb(xvfb, tmp_path):
         proc = subprocess.Popen([*CLI, *args], env=env, stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True)  # fmt: skip
         try:
-            image = _scene_shown(xvfb, tmp_path / f"{name}.png", time.monotonic() + 35)
+            # software OpenGL on a loaded 2-core machine took over 35 s to show the window
+            image = _scene_shown(xvfb, tmp_path / f"{name}.png", time.monotonic() + 70)
             assert image.std() > 10
-            stdout, stderr = proc.communicate(timeout=60)
+            stdout, stderr = proc.communicate(timeout=120)
         finally:
             if proc.poll() is None:
                 proc.kill()

@@ -574,13 +574,19 @@ def _warn_infeasible_task(result: RunResult) -> None:
     task_only = log["infeasible"][:n] & (log["active_rows"][:n] == 0)
     if task_only.sum() < 0.5 * n:
         return
+    speed = float(np.linalg.norm(log["rdot_des"][:n], axis=1).max(initial=0.0))
+    gain = cfg.feedback_gain
+    cause = (
+        f"feedback_gain = {gain:g} /s turns each mm of tracking error into {gain * 1e-3:g} "
+        "m/s: lower feedback_gain (the bundled scenarios use 20)"
+        if gain > 100
+        else f"the task moves the end effector at up to {speed:.3g} m/s (feedback_gain = "
+        f"{gain:g} /s): slow the task down"
+    )
     warnings.warn(
         f"scenario {result.scenario.name!r}: problem (8) was infeasible in {int(task_only.sum())} "
         f"of the first {n} ticks with no obstacle within reach of an escape row, so the end-"
-        "effector task itself asks for more than the joint velocity limits give: "
-        f"feedback_gain = {cfg.feedback_gain:g} /s turns each mm of tracking error into "
-        f"{cfg.feedback_gain * 1e-3:g} m/s. Lower feedback_gain (the bundled scenarios use 20) "
-        "or slow the task",
+        f"effector task itself asks for more than the joint velocity limits give; {cause}",
         InfeasibleTaskWarning,
         stacklevel=3,
     )

@@ -20,7 +20,7 @@ import pytest
 from reference_loop import reference_run
 
 from neuroavoid.errors import GeometryError
-from neuroavoid.runner import run
+from neuroavoid.runner import InfeasibleTaskWarning, run
 from neuroavoid.scenario import ObstacleSpec, load_scenario
 
 # Rounding differs (a Jacobian from joint axes instead of mj_jac, sums in another order); over a
@@ -132,7 +132,8 @@ def test_slow_path_fallback():
         task="points",
         points=((0.0, 0.0, 0.0, 0.0), (0.3, 0.3, 0.4, 0.0)),
     )
-    python, fused = _both(sc)
+    with pytest.warns(InfeasibleTaskWarning, match=r"up to [\d.]+ m/s .*slow the task down"):
+        python, fused = _both(sc)
     assert python.metrics["infeasible_ticks"] > 10
     _assert_same(python, fused)
 

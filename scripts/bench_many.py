@@ -11,10 +11,10 @@ end-effector position error [mm] and the infeasible ticks.  The crossing obstacl
 safety suite's seeded cases (a straight path through a random point of a random link at a
 random time, at 0.03-0.1 m/s; seeds the arm avoids keeping its task, ``CROSSING``); the far
 ones move on lines 1.2-2 m from the arm's base.  Self-collision: every non-adjacent pair of
-links, with self_d1 = 0.01 m and self_d2 = 0.03 m: the Panda's wrist pieces (link5_*) sit
-21.8 mm from link7 whatever the joints do, and the default self_d2 = 0.06 m made their rows
-conflict with the task (panda-crossing without obstacles: 275 infeasible ticks, 3.2 mm error;
-with these thresholds 0 and 0.063 mm).
+links, with self_d1 = 0.01 m and self_d2 = 0.03 m: the Panda's wrist pieces (link5_*) come
+within 21.8 mm of link7 on the task (their capsules nearly touch by design), and the default
+self_d2 = 0.06 m made their rows conflict with the task (panda-crossing without obstacles:
+275 infeasible ticks, 3.2 mm error; with these thresholds 0 and 0.063 mm).
 """
 
 from __future__ import annotations

@@ -892,12 +892,27 @@ static double ball_bound(const na_ctrl *c, long long p, const double *a, const d
 /* Pair p against an exact sphere or capsule: the projection network from the carried state
  * (cold start: mid-segment, run to the equilibrium), its points, residual and the exact
  * distance as the certified bound.  The capsule's axis is the frame's z axis. */
+/* Carry pair p's network state w (the obstacle point relative to the segment start a, and s)
+ * to the next tick and write its O and C; returns |OC|. */
+static double store_pair(na_ctrl *c, long long p, const double *a, const double *u,
+                         const double *w) {
+    double *gw = c->gw + 4 * p, dd = 0.0;
+    for (int j = 0; j < 3; j++) {
+        gw[j] = w[j] + a[j];
+        c->O[3 * p + j] = gw[j];
+        c->C[3 * p + j] = a[j] + w[3] * u[j];
+        dd += (c->C[3 * p + j] - gw[j]) * (c->C[3 * p + j] - gw[j]);
+    }
+    gw[3] = w[3];
+    return sqrt(dd);
+}
+
 static void exact_pair(na_ctrl *c, long long p, const double *a, const double *u, double len) {
     long long ob = c->pair_obst[p];
     const double *R = c->frame_rot + 9 * ob, *pos = c->frame_pos + 3 * ob;
     double r = c->obst_size[2 * ob];
     double h = c->obst_shape[ob] == NA_SHAPE_CAPSULE ? c->obst_size[2 * ob + 1] : 0.0;
-    double v[3] = {R[2], R[5], R[8]}, pc[3], w[4], *gw = c->gw + 4 * p, dd = 0.0;
+    double v[3] = {R[2], R[5], R[8]}, pc[3], w[4], *gw = c->gw + 4 * p;
     for (int j = 0; j < 3; j++) pc[j] = pos[j] - a[j];
     if (!c->started) {
         for (int j = 0; j < 3; j++) w[j] = 0.5 * len * u[j];
@@ -915,16 +930,10 @@ static void exact_pair(na_ctrl *c, long long p, const double *a, const double *u
     double cstep = n_steps ? c->dt / (double)n_steps / c->eps_gpnn : 0.0;
     exact_steps(w, pc, v, h, r, u, len, cstep, n_steps);
     c->gpnn_res[p] = exact_residual(w, pc, v, h, r, u, len);
-    for (int j = 0; j < 3; j++) {
-        gw[j] = w[j] + a[j];
-        c->O[3 * p + j] = gw[j];
-        c->C[3 * p + j] = a[j] + w[3] * u[j];
-        dd += (c->C[3 * p + j] - gw[j]) * (c->C[3 * p + j] - gw[j]);
-    }
-    gw[3] = w[3];
+    double oc = store_pair(c, p, a, u, w);
     double bound = exact_bound(a, u, len, pos, v, h, r);
     c->gpnn_bound[p] = bound;
-    c->dist[p] = fmin(sqrt(dd), bound);
+    c->dist[p] = fmin(oc, bound);
 }
 
 /* Facet pruning.  A polytope of more than NA_PRUNE_ABOVE facets runs its GPNN on a subset of
@@ -1052,14 +1061,7 @@ static int gpnn_tick(na_ctrl *c) {
         double cstep = n_steps ? c->dt / (double)n_steps / c->eps_gpnn : 0.0;
         gpnn_steps(w, nuu, Au, eu, u, len, cstep, nfu, n_steps, c->rn);
         c->gpnn_res[p] = gpnn_residual(w, nuu, Au, eu, u, len, nfu, c->rn);
-        double dd = 0.0;
-        for (int j = 0; j < 3; j++) {
-            gw[j] = w[j] + a[j];
-            c->O[3 * p + j] = gw[j];
-            c->C[3 * p + j] = a[j] + w[3] * u[j];
-            dd += (c->C[3 * p + j] - gw[j]) * (c->C[3 * p + j] - gw[j]);
-        }
-        gw[3] = w[3];
+        double oc = store_pair(c, p, a, u, w);
         double bound = fmax(gpnn_bound(nuu, Au, eu, u, len, nfu),
                             primal_bound(c->O + 3 * p, c->C + 3 * p, a, u, len,
                                          c->V_local + 3 * c->nv * ob, c->n_verts[ob],
@@ -1069,7 +1071,7 @@ static int gpnn_tick(na_ctrl *c) {
             for (long long i = 0; i < nfu; i++) gnu[idx[i]] = nus[i];
         }
         c->gpnn_bound[p] = bound;
-        c->dist[p] = fmin(sqrt(dd), bound); /* never more than the certified bound */
+        c->dist[p] = fmin(oc, bound); /* never more than the certified bound */
     }
     c->started = 1;
     return NA_ERR_OK;

@@ -143,7 +143,32 @@ def build_problem(A: ArrayLike, e: ArrayLike, p1: ArrayLike, p2: ArrayLike) -> C
     return CriticalPointProblem(Q, K, e - A @ a, w_lo, w_hi, a.copy(), u[0])
 
 
-class GPNN:
+class _SegmentNetwork:
+    """What the polytope and exact-shape networks share: the state's obstacle point ``x``,
+    the link point ``a + s u``, and their output."""
+
+    x: NDArray[np.float64]
+    s: NDArray[np.float64]
+    _a: NDArray[np.float64]
+    _u: NDArray[np.float64]
+
+    def residual(self) -> NDArray[np.float64]:
+        raise NotImplementedError
+
+    def bound(self) -> NDArray[np.float64]:
+        raise NotImplementedError
+
+    def output(self) -> CriticalPoints:
+        """The network's current O, C, distance ``min(|OC|, bound)`` (certified), residual
+        and bound."""
+        x = self.x.copy()
+        xt = self._a + self.s[:, None] * self._u
+        bound = self.bound()
+        dist = np.minimum(np.linalg.norm(xt - x, axis=1), bound)
+        return CriticalPoints(x, xt, dist, self.residual(), bound)
+
+
+class GPNN(_SegmentNetwork):
     """A batch of GPNNs, one per (link, obstacle) pair, with state carried between calls.
 
     Args:
@@ -323,14 +348,6 @@ class GPNN:
             steps += chunk
         return self.output(), steps
 
-    def output(self) -> CriticalPoints:
-        """The network's current O, C, distance (certified), residual and bound."""
-        x = self.x.copy()
-        xt = self._a + self.s[:, None] * self._u
-        bound = self.bound()
-        dist = np.minimum(np.linalg.norm(xt - x, axis=1), bound)
-        return CriticalPoints(x, xt, dist, self.residual(), bound)
-
 
 def _residual_parts(w, nu, A, e, u, length):
     """``P_{W x Pi}((N - M) u) - N u``, split into its w and nu parts (shifted frame)."""
@@ -381,7 +398,7 @@ def _euler_numpy(w, nu, A, e, u, length, h_over_eps, n_steps):
 # -- exact spheres and capsules ----------------------------------------------------------------
 
 
-class ExactGPNN:
+class ExactGPNN(_SegmentNetwork):
     """A batch of projection networks for problem (1) on exact spheres and capsules, one per
     (link, obstacle) pair, with state carried between calls (the numpy reference of the
     compiled ``exact_pair``).
@@ -506,14 +523,6 @@ class ExactGPNN:
             self._run(todo, np.full(todo.size, self.step_scale), chunk)
             steps += chunk
         return self.output(), steps
-
-    def output(self) -> CriticalPoints:
-        """The network's O, C, distance ``min(|OC|, bound)``, residual and bound."""
-        x = self.x.copy()
-        xt = self._a + self.s[:, None] * self._u
-        bound = self.bound()
-        dist = np.minimum(np.linalg.norm(xt - x, axis=1), bound)
-        return CriticalPoints(x, xt, dist, self.residual(), bound)
 
 
 def capsule_project(x, p, v, h, r) -> NDArray[np.float64]:

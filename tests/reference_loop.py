@@ -156,3 +156,23 @@ def reference_run(scenario: Scenario):
                     interrupted)  # fmt: skip
     result.metrics["loop"] = "reference"
     return result
+
+
+#: Per-tick timings: the only log entries that differ between the two loops by nature.
+TIMINGS = ("tick_s", "physics_s", "truth_s")
+
+
+def assert_same_log(python, fused, atol: float = 1e-9) -> None:
+    """The reference loop's log equals the compiled loop's, tick by tick: integers exactly,
+    floats within ``atol`` (a Jacobian from joint axes instead of mj_jac, sums in another
+    order: over a few thousand ticks of closed-loop physics the two stay within 1e-9)."""
+    assert python.log.keys() == fused.log.keys()
+    for key, a in python.log.items():
+        if key in TIMINGS:
+            continue
+        b = fused.log[key]
+        assert a.shape == b.shape, key
+        if a.dtype.kind in "biu":
+            assert np.array_equal(a, b), (key, np.flatnonzero(a != b)[:5])
+        else:
+            np.testing.assert_allclose(b, a, rtol=1e-12, atol=atol, err_msg=key)

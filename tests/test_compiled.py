@@ -17,7 +17,7 @@ import threading
 import mujoco
 import numpy as np
 import pytest
-from reference_loop import reference_run
+from reference_loop import TIMINGS, assert_same_log, reference_run
 
 from neuroavoid.errors import GeometryError
 from neuroavoid.runner import InfeasibleTaskWarning, run
@@ -26,7 +26,6 @@ from neuroavoid.scenario import ObstacleSpec, load_scenario
 # Rounding differs (a Jacobian from joint axes instead of mj_jac, sums in another order); over a
 # few thousand ticks of closed-loop physics the two stay within this.
 ATOL = 1e-9
-TIMINGS = ("tick_s", "physics_s", "truth_s")
 
 
 def _both(sc):
@@ -36,16 +35,7 @@ def _both(sc):
 
 
 def _assert_same(python, fused):
-    assert python.log.keys() == fused.log.keys()
-    for key, a in python.log.items():
-        if key in TIMINGS:
-            continue
-        b = fused.log[key]
-        assert a.shape == b.shape, key
-        if a.dtype.kind in "biu":
-            assert np.array_equal(a, b), (key, np.flatnonzero(a != b)[:5])
-        else:
-            np.testing.assert_allclose(b, a, rtol=1e-12, atol=ATOL, err_msg=key)
+    assert_same_log(python, fused, ATOL)
     for key in (
         "contact_steps",
         "infeasible_ticks",

@@ -9,7 +9,7 @@ import dataclasses
 import mujoco
 import numpy as np
 import pytest
-from reference_loop import reference_run
+from reference_loop import assert_same_log, reference_run
 
 from neuroavoid import core
 from neuroavoid.arm import ArmAdapter, LinkSpec
@@ -251,16 +251,7 @@ def test_compiled_self_rows_equal_the_reference():
     sc = dataclasses.replace(load_scenario("ur5e-self"), duration=2.4)
     python, fused = reference_run(sc), run(sc)
     assert fused.log["active_rows"].max() > 0
-    assert python.log.keys() == fused.log.keys()
-    for key, a in python.log.items():
-        if key in ("tick_s", "physics_s", "truth_s"):
-            continue
-        b = fused.log[key]
-        assert a.shape == b.shape, key
-        if a.dtype.kind in "biu":
-            assert np.array_equal(a, b), (key, np.flatnonzero(a != b)[:5])
-        else:
-            np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-9, err_msg=key)
+    assert_same_log(python, fused, atol=1e-9)
 
 
 def test_full_log_rebuilds_the_self_rows():

@@ -105,8 +105,8 @@ def test_pruned_distance_is_never_above_the_truth(mesh_run):
 
 def test_pruned_distance_is_close_near_the_arm(mesh_run):
     """Within d2 + 5 cm of a link, the distance acted on is within 10 mm of MuJoCo's on the
-    6000-facet mesh (measured: see docs/reproduction.md); without the skeleton facets the
-    subset's set is unbounded sideways and the error was 89 mm."""
+    6000-facet mesh (measured: see docs/reproduction.md; a first selection, by the link's
+    ends and without the skeleton facets, was 89 mm low on the full crossing)."""
     log, cfg = mesh_run.log, mesh_run.scenario.controller
     truth = log["segment_distance"]
     near = truth < cfg.d2 + cfg.broad_phase_margin

@@ -1,4 +1,4 @@
-"""Build hook for the compiled core ``neuroavoid._core`` (``neuroavoid/_core.c``).
+"""Build hook for the compiled core ``neuroavoid.control._core`` (``neuroavoid/control/_core.c``).
 
 The core is a required part of the package: it is the controller.  It needs only a C compiler
 (no MuJoCo headers: it reads views of MjData fields that Python binds), so one build works with
@@ -17,7 +17,8 @@ class BuildCore(build_ext):
         compiler = (sysconfig.get_config_var("CC") or "cc").split()[0]
         if shutil.which(compiler) is None and shutil.which("cc") is None:
             raise SystemExit(
-                "neuroavoid needs a C compiler to build its compiled core (neuroavoid/_core.c); "
+                "neuroavoid needs a C compiler to build its compiled core "
+                "(neuroavoid/control/_core.c); "
                 f"none found (looked for {compiler!r} and 'cc'). Install one, e.g. "
                 "'apt-get install gcc' on Debian/Ubuntu, and reinstall."
             )
@@ -30,9 +31,9 @@ class BuildCore(build_ext):
 setup(
     ext_modules=[
         Extension(
-            "neuroavoid._core",
-            ["neuroavoid/_core.c"],
-            depends=["neuroavoid/_qp.h"],
+            "neuroavoid.control._core",
+            ["neuroavoid/control/_core.c"],
+            depends=["neuroavoid/control/_qp.h"],
             extra_compile_args=["-O3", "-fexceptions", "-fvisibility=hidden"],
             libraries=["m"],
         )

@@ -11,13 +11,13 @@ import os
 # this when it is first imported; a value set by the user wins.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from neuroavoid.arm import ArmAdapter, LinkSpec
-from neuroavoid.config import ControllerConfig
-from neuroavoid.controller import Controller, StepResult
+from neuroavoid.arm.adapter import ArmAdapter, LinkSpec
+from neuroavoid.arm.chain import prepare_arm
+from neuroavoid.control.config import ControllerConfig
+from neuroavoid.control.controller import Controller, StepResult
 from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError, UnknownNameError
-from neuroavoid.external import prepare_arm
-from neuroavoid.runner import RunResult, build_simulation, run
-from neuroavoid.scenario import ObstacleSpec, Scenario, load_scenario
+from neuroavoid.sim.runner import RunResult, build_simulation, run
+from neuroavoid.sim.scenario import ObstacleSpec, Scenario, load_scenario
 
 __version__ = "0.1.0"
 

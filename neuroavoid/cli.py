@@ -16,16 +16,16 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from neuroavoid.controller import METHODS
+from neuroavoid.arm.pa10 import SCENE_XML, pa10_arm
+from neuroavoid.control.controller import METHODS
 from neuroavoid.errors import NeuroavoidError
-from neuroavoid.outputs import check_out, clear_previous, locked
-from neuroavoid.pa10 import SCENE_XML, pa10_arm
+from neuroavoid.report.outputs import check_out, clear_previous, locked
 
 __all__ = ["main"]
 
 
 def _info(args: argparse.Namespace) -> int:
-    from neuroavoid import core
+    from neuroavoid.control import core
 
     path = Path(args.model)
     if not path.is_file():
@@ -66,8 +66,8 @@ def _arm(args: argparse.Namespace) -> int:
     """The arm neuroavoid derives from a model: joints, link capsules, what each covers."""
     from scipy.spatial import ConvexHull, QhullError
 
-    from neuroavoid.capsules import geom_balls
-    from neuroavoid.external import link_collision_geoms, prepare_arm
+    from neuroavoid.arm.capsules import geom_balls
+    from neuroavoid.arm.chain import link_collision_geoms, prepare_arm
 
     prepared = prepare_arm(args.model, args.ee)
     model = prepared.spec.compile()
@@ -139,8 +139,8 @@ def _arm_picture(prepared, path: Path) -> None:
 
 def _place(args: argparse.Namespace) -> int:
     """Shifts of the scenario's obstacle path that cross a link mid-task."""
-    from neuroavoid.placement import find_crossings
-    from neuroavoid.scenario import load_scenario
+    from neuroavoid.sim.placement import find_crossings
+    from neuroavoid.sim.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     link = int(args.link) if args.link.isdigit() else args.link
@@ -158,7 +158,7 @@ def _place(args: argparse.Namespace) -> int:
 
 
 def _list(args: argparse.Namespace) -> int:
-    from neuroavoid.scenario import list_scenarios, load_scenario
+    from neuroavoid.sim.scenario import list_scenarios, load_scenario
 
     for path in list_scenarios():
         sc = load_scenario(path)
@@ -169,15 +169,15 @@ def _list(args: argparse.Namespace) -> int:
 def _check(args: argparse.Namespace) -> int:
     """Validate a scenario as ``run`` would (the schema, the model, names, joint ranges, reach,
     memory) without running it."""
-    from neuroavoid.schema import describe
+    from neuroavoid.sim.schema import describe
 
     if args.schema:
         print(describe())
         return 0
     if not args.scenario:
         raise NeuroavoidError("check needs a scenario (a bundled name or a .toml path)")
-    from neuroavoid.runner import build_simulation, check_memory
-    from neuroavoid.scenario import load_scenario
+    from neuroavoid.sim.runner import build_simulation, check_memory
+    from neuroavoid.sim.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     sim = build_simulation(scenario)
@@ -192,7 +192,7 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _campaign(args: argparse.Namespace) -> int:
-    from neuroavoid.campaign import CampaignSpec, run_campaign, wilson_interval
+    from neuroavoid.campaign.engine import CampaignSpec, run_campaign, wilson_interval
 
     spec = CampaignSpec(args.scenario, args.shapes, tuple(args.speed))
     result = run_campaign(
@@ -214,15 +214,15 @@ def _campaign(args: argparse.Namespace) -> int:
     print(f"  {counts}")
     print(f"  silent failures {fails} of {result.done}: 95 % upper bound on the rate {upper:.2e}")
     if args.report:
-        from neuroavoid.campaign_report import write_report
+        from neuroavoid.campaign.report import write_report
 
         print(f"  report: {write_report(args.db, args.report, result.campaign)}")
     return _exit_code(result.interrupted)
 
 
 def _campaign_report(args: argparse.Namespace) -> int:
-    from neuroavoid.campaign import campaign_rows, export_csv
-    from neuroavoid.campaign_report import write_report
+    from neuroavoid.campaign.engine import campaign_rows, export_csv
+    from neuroavoid.campaign.report import write_report
 
     if args.csv:
         export_csv(campaign_rows(args.db, args.campaign)[1], args.csv)
@@ -236,14 +236,14 @@ def _campaign_report(args: argparse.Namespace) -> int:
 
 def _case(args: argparse.Namespace) -> int:
     """One seeded case of a campaign, run and saved like ``run`` (with its video)."""
-    from neuroavoid.safety import random_case
+    from neuroavoid.campaign.cases import random_case
 
     scenario = random_case(args.seed, args.scenario, args.shapes, tuple(args.speed))
     return _run_scenario(args, scenario)
 
 
 def _write_json(path: Path, payload: dict) -> None:
-    from neuroavoid.outputs import atomic_path
+    from neuroavoid.report.outputs import atomic_path
 
     with atomic_path(path) as tmp:
         tmp.write_text(json.dumps(payload, indent=2, default=float, allow_nan=False) + "\n")
@@ -256,8 +256,8 @@ def _save_run(result, out: Path, video: bool, args: argparse.Namespace | None = 
 def _save_runs(items, video: bool, args: argparse.Namespace | None = None) -> list[dict]:
     """Log and figures of each (result, folder), then their videos (rendered together, in
     worker processes), then each metrics.json."""
-    from neuroavoid.figures import draw_figures
-    from neuroavoid.outputs import atomic_path
+    from neuroavoid.report.figures import draw_figures
+    from neuroavoid.report.outputs import atomic_path
 
     for result, out in items:
         out.mkdir(parents=True, exist_ok=True)
@@ -274,8 +274,8 @@ def _save_runs(items, video: bool, args: argparse.Namespace | None = None) -> li
 
 
 def _render_videos(items, args: argparse.Namespace | None) -> None:
-    from neuroavoid.runner import build_simulation
-    from neuroavoid.video import render_videos, video_job
+    from neuroavoid.report.video import render_videos, video_job
+    from neuroavoid.sim.runner import build_simulation
 
     fps = getattr(args, "video_fps", 30)
     width, height = getattr(args, "video_size", (640, 480))
@@ -305,13 +305,13 @@ def _render_videos(items, args: argparse.Namespace | None) -> None:
 
 def _finish_out(out: Path) -> None:
     """The manifest of everything now in ``out`` (only this run's files are there)."""
-    from neuroavoid.outputs import write_manifest
+    from neuroavoid.report.outputs import write_manifest
 
     write_manifest(out, out.rglob("*"))
 
 
 def _run_report(args, out: Path, metrics: dict, scenario, note: str = "") -> Path:
-    from neuroavoid.report import command_line, write_run_report
+    from neuroavoid.report.html import command_line, write_run_report
 
     if getattr(args, "command", "") == "case" and not note:
         note = f"A seeded random case (seed {args.seed}) built on the scenario file shown."
@@ -320,7 +320,7 @@ def _run_report(args, out: Path, metrics: dict, scenario, note: str = "") -> Pat
 
 def _view(args: argparse.Namespace) -> int:
     """MuJoCo's viewer: the scenario run live at real time, or a saved run replayed."""
-    from neuroavoid import view
+    from neuroavoid.report import view
 
     view.check_display()  # before any work: one line and exit 2 where no window can open
     if args.speed <= 0:
@@ -331,7 +331,7 @@ def _view(args: argparse.Namespace) -> int:
         _end_after_viewer(0)
     if not args.scenario:
         raise NeuroavoidError("view needs a scenario (a bundled name or a .toml path) or --log DIR")
-    from neuroavoid.scenario import load_scenario
+    from neuroavoid.sim.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     if args.method:
@@ -458,7 +458,7 @@ def _exit_code(interrupted: bool) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from neuroavoid.scenario import load_scenario
+    from neuroavoid.sim.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     if args.method:
@@ -475,7 +475,7 @@ def _run_scenario(args: argparse.Namespace, scenario) -> int:
 
 
 def _run_locked(args: argparse.Namespace, scenario, out: Path) -> int:
-    from neuroavoid.runner import run
+    from neuroavoid.sim.runner import run
 
     result = run(scenario, progress=not args.quiet, log=getattr(args, "log", "default"))
     video = not args.no_video and not result.interrupted
@@ -493,7 +493,7 @@ def _run_locked(args: argparse.Namespace, scenario, out: Path) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from neuroavoid.scenario import load_scenario
+    from neuroavoid.sim.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     out = Path(args.out)
@@ -504,7 +504,7 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _compare_locked(args: argparse.Namespace, scenario, out: Path) -> int:
-    from neuroavoid.runner import run
+    from neuroavoid.sim.runner import run
 
     results = {}
     for method in METHODS:
@@ -522,7 +522,7 @@ def _compare_locked(args: argparse.Namespace, scenario, out: Path) -> int:
 
 
 def _write_comparison(args, out: Path, results, missing) -> int:
-    from neuroavoid.figures import draw_comparison
+    from neuroavoid.report.figures import draw_comparison
 
     with _signals_deferred():
         clear_previous(out)
@@ -554,7 +554,7 @@ def _write_comparison(args, out: Path, results, missing) -> int:
     (out / "comparison.md").write_text(table)
     _write_json(out / "comparison.json", {k: r.metrics for k, r in results.items()})
     with _signals_deferred():
-        from neuroavoid.report import command_line, write_comparison_report
+        from neuroavoid.report.html import command_line, write_comparison_report
 
         for method, res in results.items():
             _run_report(args, out / method, res.metrics, res.scenario,
@@ -583,7 +583,7 @@ def _fps(text: str) -> int:
 
 
 def _size(text: str) -> tuple[int, int]:
-    from neuroavoid.video import parse_size
+    from neuroavoid.report.video import parse_size
 
     try:
         return parse_size(text)

@@ -29,8 +29,8 @@ import statistics
 import sys
 from pathlib import Path
 
-from neuroavoid.runner import run
-from neuroavoid.scenario import load_scenario
+from neuroavoid.sim.runner import run
+from neuroavoid.sim.scenario import load_scenario
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 

@@ -12,9 +12,9 @@ import time
 
 import numpy as np
 
-from neuroavoid.geometry import Polytope, pad_polytopes
-from neuroavoid.gpnn import GPNN
-from neuroavoid.scenes import PAPER_TETRAHEDRON
+from neuroavoid.geometry.polytope import Polytope, pad_polytopes
+from neuroavoid.reference.gpnn import GPNN
+from neuroavoid.sim.scenes import PAPER_TETRAHEDRON
 
 
 def main() -> None:

@@ -3,7 +3,8 @@ problems (7 joints, 3 task rows, 0-12 escape rows), feasible and infeasible.
 
     python scripts/bench_idnn_tick.py [--cases 2000]
 
-Each case is timed around one call of the compiled tick (``neuroavoid.core.kernels.qp_tick``,
+Each case is timed around one call of the compiled tick
+(``neuroavoid.control.core.kernels.qp_tick``,
 which includes the ctypes call and its argument conversion: an upper bound on the tick's own
 cost).  Prints p50 / p99 / max per status.
 """
@@ -20,7 +21,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from test_idnn_lockin import _infeasible, _instance  # noqa: E402
 
-from neuroavoid.core import kernels  # noqa: E402
+from neuroavoid.control.core import kernels  # noqa: E402
 
 
 def main() -> None:

@@ -26,9 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from neuroavoid.runner import run
-from neuroavoid.safety import random_case
-from neuroavoid.scenario import ObstacleSpec, load_scenario
+from neuroavoid.campaign.cases import random_case
+from neuroavoid.sim.runner import run
+from neuroavoid.sim.scenario import ObstacleSpec, load_scenario
 
 SHAPES = ("sphere", "capsule", "box", "mesh")
 

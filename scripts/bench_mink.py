@@ -23,7 +23,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from neuroavoid.scenario import load_scenario
+from neuroavoid.sim.scenario import load_scenario
 
 DT = 0.001  # [s] control period
 INITIAL_Q = (0.0, 0.2, 0.0, -1.6, 0.0, 1.8, 0.785)

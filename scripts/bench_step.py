@@ -40,7 +40,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import neuroavoid  # noqa: E402
-from neuroavoid.scenario import load_scenario  # noqa: E402
+from neuroavoid.sim.scenario import load_scenario  # noqa: E402
 
 
 def _stats(times) -> tuple[float, float]:

@@ -2,7 +2,7 @@
 
 ``before`` is the renderer as it was (one process; the scene's 1280x960 offscreen buffer with 4
 samples, a 4096 shadow map, the desired path as 120 spheres, x264 preset medium), ``after`` is
-:func:`neuroavoid.video.render_video` (worker processes; see its module docstring), also with
+:func:`neuroavoid.report.video.render_video` (worker processes; see its module docstring), also with
 one worker.  The runs alternate (``--repeat``) and the machine's load is printed with each.
 
     python scripts/bench_video.py [--repeat 1] [--out out/bench_video] [--skip-before]
@@ -22,9 +22,9 @@ import imageio.v2 as imageio
 import mujoco
 import numpy as np
 
-from neuroavoid.runner import build_simulation, run
-from neuroavoid.scenario import load_scenario
-from neuroavoid.video import frame_count, render_video
+from neuroavoid.report.video import frame_count, render_video
+from neuroavoid.sim.runner import build_simulation, run
+from neuroavoid.sim.scenario import load_scenario
 
 
 def before(sim, log, path: Path, still: Path, fps: int = 30, width: int = 640, height: int = 480):

@@ -14,7 +14,7 @@ import sqlite3
 import tempfile
 from pathlib import Path
 
-from neuroavoid.campaign import CampaignSpec, run_campaign
+from neuroavoid.campaign.engine import CampaignSpec, run_campaign
 
 
 def _rows(db: Path) -> list[tuple]:

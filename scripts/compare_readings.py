@@ -12,8 +12,8 @@ from __future__ import annotations
 import argparse
 import dataclasses
 
-from neuroavoid.runner import run
-from neuroavoid.scenario import load_scenario
+from neuroavoid.sim.runner import run
+from neuroavoid.sim.scenario import load_scenario
 
 
 def main() -> None:

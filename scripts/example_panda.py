@@ -14,7 +14,7 @@ import argparse
 from pathlib import Path
 
 import neuroavoid
-from neuroavoid.scenario import load_scenario
+from neuroavoid.sim.scenario import load_scenario
 from neuroavoid.testing import assert_collision_free, assert_tracks, write_artifacts
 
 TETRAHEDRON = ((-0.4, 0.0, 0.2), (-0.3, 0.0, 0.2), (-0.35, -0.1, 0.2), (-0.35, -0.05, 0.4))

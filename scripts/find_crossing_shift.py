@@ -2,7 +2,7 @@
 
     python scripts/find_crossing_shift.py [SCENARIO] [--link NAME_OR_INDEX] [--window T0 T1]
 
-The same as ``neuroavoid place`` (``neuroavoid/placement.py``): any path kind, any link; says
+The same as ``neuroavoid place`` (``neuroavoid/sim/placement.py``): any path kind, any link; says
 why when it finds nothing.
 """
 

@@ -22,8 +22,8 @@ import warnings
 import mujoco
 import numpy as np
 
-from neuroavoid.runner import build_simulation, run
-from neuroavoid.scenario import load_scenario
+from neuroavoid.sim.runner import build_simulation, run
+from neuroavoid.sim.scenario import load_scenario
 
 
 def main() -> None:

@@ -13,8 +13,8 @@ import dataclasses
 
 import numpy as np
 
-from neuroavoid.runner import run
-from neuroavoid.scenario import load_scenario
+from neuroavoid.sim.runner import run
+from neuroavoid.sim.scenario import load_scenario
 
 
 def main() -> None:

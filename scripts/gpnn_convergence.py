@@ -24,8 +24,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import quadprog  # noqa: E402
 
-from neuroavoid.geometry import Polytope, pad_polytopes, pad_vertices  # noqa: E402
-from neuroavoid.gpnn import GPNN  # noqa: E402
+from neuroavoid.geometry.polytope import Polytope, pad_polytopes, pad_vertices  # noqa: E402
+from neuroavoid.reference.gpnn import GPNN  # noqa: E402
 
 
 def exact_distance(poly: Polytope, a, b) -> float:

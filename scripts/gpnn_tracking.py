@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from neuroavoid.tracking import gpnn_tracking_run
+from neuroavoid.reference.tracking import gpnn_tracking_run
 
 
 def main() -> None:

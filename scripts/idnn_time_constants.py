@@ -17,8 +17,8 @@ import argparse
 import mujoco
 import numpy as np
 
-from neuroavoid.idnn import IDNN
-from neuroavoid.pa10 import SCENE_XML, VELOCITY_LIMITS, pa10_arm
+from neuroavoid.arm.pa10 import SCENE_XML, VELOCITY_LIMITS, pa10_arm
+from neuroavoid.reference.idnn import IDNN
 
 
 def paper_rdot(t: float) -> np.ndarray:

@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 
 import neuroavoid
-from neuroavoid.scenario import load_scenario
+from neuroavoid.sim.scenario import load_scenario
 
 EE_SITE = "attachment_site"
 INITIAL_Q = (0.0, 0.2, 0.0, -1.6, 0.0, 1.8, 0.785)
@@ -71,7 +71,7 @@ def build_scene(
 
     Returns:
         ``(model, info)``; reset with ``mujoco.mj_resetDataKeyframe(model, data, info["key"])``.
-        ``info`` holds ``prepared`` (the :class:`neuroavoid.external.PreparedArm`; its ``spec``
+        ``info`` holds ``prepared`` (the :class:`neuroavoid.arm.chain.PreparedArm`; its ``spec``
         is the scene's spec), ``ee_site``, ``joints``, ``initial_q`` (7,), ``ee_initial``
         (3,) [m], ``key`` (keyframe name), ``ball_body``, ``ball_geom``, ``ball_joint``,
         ``ball_radius``, ``ball_pos0``, ``ball_vel0`` (world, at release, t = 0),

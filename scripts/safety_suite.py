@@ -8,7 +8,7 @@
 the campaign code (``neuroavoid campaign``): in parallel, each row kept in ``--db`` (a
 temporary file by default), a rerun with the same ``--db`` skips the seeds already there.
 
-See neuroavoid/safety.py for the cases and the classification.
+See neuroavoid/campaign/cases.py for the cases and the classification.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import tempfile
 from collections import Counter
 from pathlib import Path
 
-from neuroavoid.campaign import CampaignSpec, campaign_rows, run_campaign
+from neuroavoid.campaign.engine import CampaignSpec, campaign_rows, run_campaign
 
 
 def main() -> None:

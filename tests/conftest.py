@@ -9,7 +9,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; read when mujoc
 import mujoco  # noqa: E402
 import pytest  # noqa: E402
 
-from neuroavoid.pa10 import SCENE_XML, pa10_arm  # noqa: E402
+from neuroavoid.arm.pa10 import SCENE_XML, pa10_arm  # noqa: E402
 
 
 @pytest.fixture

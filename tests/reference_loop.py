@@ -1,7 +1,7 @@
 """The numpy reference of run(): the same loop driver, with a Python control callback that runs
 the reference tick (``reference_tick.AvoidanceController``), the ground truth and the log.
 
-It mirrors ``na_control`` of ``neuroavoid/_core.c`` step for step; the tests compare the two
+It mirrors ``na_control`` of ``neuroavoid/control/_core.c`` step for step; the tests compare the two
 logs (``tests/test_compiled.py``).  For the tests only: the package runs the compiled tick.
 """
 
@@ -14,10 +14,10 @@ import mujoco
 import numpy as np
 from reference_tick import AvoidanceController
 
-from neuroavoid import loop
-from neuroavoid.divergence import FATAL_INDEX, new_warning, warning_counts
-from neuroavoid.runner import build_simulation, finish
-from neuroavoid.scenario import Scenario
+from neuroavoid.sim import loop
+from neuroavoid.sim.divergence import FATAL_INDEX, new_warning, warning_counts
+from neuroavoid.sim.runner import build_simulation, finish
+from neuroavoid.sim.scenario import Scenario
 
 __all__ = ["reference_run"]
 

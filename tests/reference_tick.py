@@ -1,6 +1,7 @@
 """The numpy reference of a control tick, for the tests only: arm adapter + GPNN + escape rows
-+ IDNN composed of the per-concept numpy references (``neuroavoid.gpnn``, ``constraints``,
-``velocity``).  The package runs the compiled tick (``neuroavoid/_core.c``); the tests compare
++ IDNN composed of the per-concept numpy references (``neuroavoid.reference.gpnn``, ``constraints``,
+``velocity``).  The package runs the compiled tick (``neuroavoid/control/_core.c``); the tests
+compare
 the two.
 
 One :meth:`AvoidanceController.tick` per control period: kinematics, critical points (GPNN,
@@ -17,15 +18,15 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from neuroavoid.arm import ArmAdapter
-from neuroavoid.config import ControllerConfig
-from neuroavoid.constraints import EscapeRows, escape_rows, hard_threshold_rows
-from neuroavoid.controller import ObstacleFrame
+from neuroavoid.arm.adapter import ArmAdapter
+from neuroavoid.control.config import ControllerConfig
+from neuroavoid.control.controller import ObstacleFrame
+from neuroavoid.control.self_pairs import SelfPoints, self_pairs, self_points, self_rows
 from neuroavoid.errors import NeuroavoidError, ParameterError
-from neuroavoid.geometry import Polytope, pad_polytopes, pad_vertices
-from neuroavoid.gpnn import GPNN, CriticalPoints, ExactGPNN
-from neuroavoid.self_collision import SelfPoints, self_pairs, self_points, self_rows
-from neuroavoid.velocity import JointVelocitySolver
+from neuroavoid.geometry.polytope import Polytope, pad_polytopes, pad_vertices
+from neuroavoid.reference.constraints import EscapeRows, escape_rows, hard_threshold_rows
+from neuroavoid.reference.gpnn import GPNN, CriticalPoints, ExactGPNN
+from neuroavoid.reference.velocity import JointVelocitySolver
 
 __all__ = ["TickInfo", "AvoidanceController"]
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from neuroavoid import ArmAdapter, GeometryError, LinkSpec, UnknownNameError
-from neuroavoid.pa10 import JOINT_LIMITS, JOINTS
+from neuroavoid.arm.pa10 import JOINT_LIMITS, JOINTS
 
 
 def _fd(fun, q, h=1e-6):

@@ -34,8 +34,8 @@ import numpy as np
 import pytest
 
 import neuroavoid
-from neuroavoid.runner import run
-from neuroavoid.scenario import load_scenario
+from neuroavoid.sim.runner import run
+from neuroavoid.sim.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 TOL = 1e-6  # [m] coverage tolerance
@@ -466,7 +466,7 @@ def test_crossing_with_avoidance_has_no_contact_and_tracks_within_1mm(key):
     assert res.metrics["max_position_error_m"] <= 1e-3
     # The same error from the user's model and the paper's circle, outside the controller.
     ee = replay_ee(arm, sc, res.log)
-    target, _ = neuroavoid.scenario.paper_circle(res.log["t"], ee[0], sc.radius)
+    target, _ = neuroavoid.sim.scenario.paper_circle(res.log["t"], ee[0], sc.radius)
     error = np.linalg.norm(ee - target, axis=1).max()
     assert error <= 1e-3
     assert abs(error - res.metrics["max_position_error_m"]) < 1e-6

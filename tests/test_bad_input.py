@@ -11,9 +11,9 @@ import pytest
 
 from neuroavoid import NeuroavoidError, ParameterError
 from neuroavoid.cli import main
-from neuroavoid.controller import ControllerConfig
-from neuroavoid.runner import build_simulation, run
-from neuroavoid.scenario import ObstacleSpec, load_scenario
+from neuroavoid.control.controller import ControllerConfig
+from neuroavoid.sim.runner import build_simulation, run
+from neuroavoid.sim.scenario import ObstacleSpec, load_scenario
 
 
 @pytest.fixture
@@ -206,7 +206,7 @@ def test_a_run_too_big_for_memory_is_refused_before_anything_is_allocated(tmp_pa
     grown_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before
     assert grown_kib < 500_000  # peak RSS grew by < 0.5 GB
     # Within the limit the same check passes and returns its estimate.
-    from neuroavoid.runner import check_memory
+    from neuroavoid.sim.runner import check_memory
 
     small = build_simulation(dataclasses.replace(sc, duration=10.0))
     assert 0 < check_memory(small) < 100 * 2**20

@@ -13,7 +13,8 @@ import time
 
 import pytest
 
-from neuroavoid.campaign import (
+from neuroavoid.campaign.cases import run_case
+from neuroavoid.campaign.engine import (
     CampaignSpec,
     campaign_rows,
     export_csv,
@@ -21,8 +22,7 @@ from neuroavoid.campaign import (
     run_one,
     wilson_interval,
 )
-from neuroavoid.campaign_report import write_report
-from neuroavoid.safety import run_case
+from neuroavoid.campaign.report import write_report
 
 SPEC = CampaignSpec("pa10-crossing")
 
@@ -164,12 +164,12 @@ def test_wilson_interval_textbook_values():
 
 
 def test_a_case_that_raises_is_a_row_not_a_crash(monkeypatch):
-    import neuroavoid.safety
+    import neuroavoid.campaign.cases
 
     def broken(*args, **kwargs):
         raise RuntimeError("planted")
 
-    monkeypatch.setattr(neuroavoid.safety, "random_case", broken)
+    monkeypatch.setattr(neuroavoid.campaign.cases, "random_case", broken)
     row = run_one(SPEC, 7)
     assert row["status"] == "error" and "planted" in row["reason"] and row["seed"] == 7
 

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
-from neuroavoid.capsules import fit_capsule
-from neuroavoid.external import moving_bodies, prepare_arm
-from neuroavoid.pa10 import SCENE_XML
+from neuroavoid.arm.capsules import fit_capsule
+from neuroavoid.arm.chain import moving_bodies, prepare_arm
+from neuroavoid.arm.pa10 import SCENE_XML
 
 ARMS = {
     "pa10": (None, str(SCENE_XML), "ee"),

@@ -1,6 +1,6 @@
 """The compiled tick computes what the numpy reference computes: the two logs of a run agree.
 
-run() drives ``mj_step`` with the compiled control callback (``neuroavoid/_core.c``); the
+run() drives ``mj_step`` with the compiled control callback (``neuroavoid/control/_core.c``); the
 reference (``tests/reference_loop.py``, ``tests/reference_tick.py``) drives the same loop with
 a Python callback composed of the per-concept numpy references.  Each case exercises a part of
 the C code: escape rows and their smoothing, the hard threshold, contacts, the orientation task,
@@ -20,8 +20,8 @@ import pytest
 from reference_loop import TIMINGS, assert_same_log, reference_run
 
 from neuroavoid.errors import GeometryError
-from neuroavoid.runner import InfeasibleTaskWarning, run
-from neuroavoid.scenario import ObstacleSpec, load_scenario
+from neuroavoid.sim.runner import InfeasibleTaskWarning, run
+from neuroavoid.sim.scenario import ObstacleSpec, load_scenario
 
 # Rounding differs (a Jacobian from joint axes instead of mj_jac, sums in another order); over a
 # few thousand ticks of closed-loop physics the two stay within this.

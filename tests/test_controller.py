@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 import neuroavoid
+from neuroavoid.arm.pa10 import EE_SITE, SCENE_XML, pa10_arm
 from neuroavoid.errors import ParameterError, UnknownNameError
-from neuroavoid.pa10 import EE_SITE, SCENE_XML, pa10_arm
-from neuroavoid.runner import build_simulation, run
-from neuroavoid.scenario import load_scenario
+from neuroavoid.sim.runner import build_simulation, run
+from neuroavoid.sim.scenario import load_scenario
 
 BOX = [0.04, 0.05, 0.06]  # [m] half sizes
 

@@ -1,5 +1,7 @@
-"""The GPNN on exact spheres and capsules (``neuroavoid.gpnn.ExactGPNN``, ``exact_pair`` in
-``neuroavoid/_core.c``) against MuJoCo's ``mj_geomDistance`` and against a closed form written
+"""The GPNN on exact spheres and capsules (``neuroavoid.reference.gpnn.ExactGPNN``, ``exact_pair``
+in
+``neuroavoid/control/_core.c``) against MuJoCo's ``mj_geomDistance`` and against a closed form
+written
 here (the KKT cases of the two-variable box QP, not the implementation's clamped stationary
 pair): after convergence the distance is within 1e-6 m and the certified bound is never above
 the truth, on 1000 random (segment, sphere) and 1000 random (segment, capsule) pairs with
@@ -12,13 +14,14 @@ import mujoco
 import numpy as np
 import pytest
 
-from neuroavoid import core, gpnn
-from neuroavoid.config import ControllerConfig
-from neuroavoid.controller import Controller, resolve_obstacles
-from neuroavoid.gpnn import ExactGPNN
-from neuroavoid.pa10 import EE_SITE, SCENE_XML, pa10_arm
-from neuroavoid.runner import run
-from neuroavoid.scenario import load_scenario
+from neuroavoid.arm.pa10 import EE_SITE, SCENE_XML, pa10_arm
+from neuroavoid.control import core
+from neuroavoid.control.config import ControllerConfig
+from neuroavoid.control.controller import Controller, resolve_obstacles
+from neuroavoid.reference import gpnn
+from neuroavoid.reference.gpnn import ExactGPNN
+from neuroavoid.sim.runner import run
+from neuroavoid.sim.scenario import load_scenario
 
 N_PAIRS = 1000
 LINK_RADIUS = 1e-3  # the link's capsule in MuJoCo: truth = its distance + this radius

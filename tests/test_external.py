@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from neuroavoid import NeuroavoidError, ParameterError, UnknownNameError
-from neuroavoid.external import prepare_arm
-from neuroavoid.pa10 import SCENE_XML, pa10_arm
+from neuroavoid.arm.chain import prepare_arm
+from neuroavoid.arm.pa10 import SCENE_XML, pa10_arm
 
 
 def _package_file(package: str, relative: str) -> Path:
@@ -165,8 +165,8 @@ def test_bad_end_effectors():
 
 @pytest.fixture(scope="module", params=["panda", "iiwa14"])
 def crossing_runs(request):
-    from neuroavoid.runner import run
-    from neuroavoid.scenario import load_scenario
+    from neuroavoid.sim.runner import run
+    from neuroavoid.sim.scenario import load_scenario
 
     name = request.param
     _package_file(THIRD_PARTY[name][0], "")
@@ -201,8 +201,8 @@ def test_cli_runs_a_users_toml_on_a_third_party_arm(tmp_path):
     video as the bundled scenarios."""
     _package_file("robotblockset", "")
     from neuroavoid.cli import main
-    from neuroavoid.figures import FIGURES
-    from neuroavoid.scenario import load_scenario
+    from neuroavoid.report.figures import FIGURES
+    from neuroavoid.sim.scenario import load_scenario
 
     cube = " ".join(
         f"v {x} {y} {z}" for x in (-0.03, 0.03) for y in (-0.03, 0.03) for z in (-0.03, 0.03)
@@ -264,8 +264,8 @@ def test_collision_filtering_does_not_hide_penetration(tmp_path):
     through the forearm; the run counts the penetration from distances and names the geoms."""
     import dataclasses
 
-    from neuroavoid.runner import FilteredContactWarning, run
-    from neuroavoid.scenario import load_scenario
+    from neuroavoid.sim.runner import FilteredContactWarning, run
+    from neuroavoid.sim.scenario import load_scenario
 
     sc = load_scenario("pa10-crossing").with_method("none")
     spec = mujoco.MjSpec.from_file(str(sc.model_path))
@@ -288,7 +288,7 @@ def test_metrics_are_strict_json(tmp_path):
     import json
 
     from neuroavoid.cli import main
-    from neuroavoid.scenario import list_scenarios
+    from neuroavoid.sim.scenario import list_scenarios
 
     def refuse(name):
         raise ValueError(f"non-standard JSON constant {name}")
@@ -311,7 +311,7 @@ def test_metrics_are_strict_json(tmp_path):
 def test_strict_metrics_replace_non_finite_numbers_with_null_and_a_reason():
     import json
 
-    from neuroavoid.runner import strict_metrics
+    from neuroavoid.sim.runner import strict_metrics
 
     metrics = {"a": float("inf"), "b": {"c": float("nan"), "d": 1.5}, "e": [np.float64("-inf")]}
     strict_metrics(metrics)
@@ -342,8 +342,8 @@ def test_links_and_excluded_geoms_from_a_toml_scenario(tmp_path, capsys):
     """[[arm.links]] replaces the fitted capsules (site names or points in the body's frame);
     arm.exclude_geoms leaves a geom out of the fit and is named in the summary."""
     from neuroavoid.cli import main
-    from neuroavoid.runner import build_simulation
-    from neuroavoid.scenario import load_scenario
+    from neuroavoid.sim.runner import build_simulation
+    from neuroavoid.sim.scenario import load_scenario
 
     text = Path(load_scenario("panda-crossing").source).read_text()
     text = text.replace("duration = 10.0", "duration = 0.2")

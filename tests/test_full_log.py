@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 import quadprog
 
+from neuroavoid.arm.pa10 import JOINT_LIMITS, SCENE_XML, VELOCITY_LIMITS
 from neuroavoid.cli import main
-from neuroavoid.pa10 import JOINT_LIMITS, SCENE_XML, VELOCITY_LIMITS
-from neuroavoid.scenario import load_scenario
+from neuroavoid.sim.scenario import load_scenario
 
 
 def test_full_log_rebuilds_problem_8(tmp_path):
@@ -89,8 +89,8 @@ def test_full_log_infeasible_ticks_carry_their_certificate():
     has no solution; the full log's Farkas vector proves it from the logged problem alone:
     y >= 0 on the inequalities, J^T y_J + L^T y_L + y_hi - y_lo = 0 and
     rdot^T y_J + b^T y_L + hi^T y_hi - lo^T y_lo < 0."""
-    from neuroavoid.runner import run
-    from neuroavoid.safety import random_case
+    from neuroavoid.campaign.cases import random_case
+    from neuroavoid.sim.runner import run
 
     log = run(random_case(2), log="full").log
     bad = np.flatnonzero(log["status"] >= 2)

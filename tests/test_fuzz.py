@@ -82,7 +82,7 @@ def test_generated_bad_scenarios(tmp_path, capsys):
 
 def test_the_fuzz_can_see_a_traceback(tmp_path, monkeypatch):
     """The harness reports what escapes main (a bug planted in the schema's number check)."""
-    from neuroavoid import schema
+    from neuroavoid.sim import schema
 
     def broken(self, value, where):
         return float(value)  # no type check: float("text") raises ValueError

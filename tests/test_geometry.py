@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from neuroavoid import GeometryError
-from neuroavoid.geometry import Polytope, pad_polytopes
-from neuroavoid.scenes import PAPER_TETRAHEDRON
+from neuroavoid.geometry.polytope import Polytope, pad_polytopes
+from neuroavoid.sim.scenes import PAPER_TETRAHEDRON
 
 
 def test_hull_rows_are_unit_and_contain_the_vertices():

@@ -7,8 +7,8 @@ import pytest
 from oracles import mujoco_segment_distances
 
 from neuroavoid import GeometryError, ParameterError
-from neuroavoid.geometry import Polytope, pad_polytopes, pad_vertices
-from neuroavoid.gpnn import GPNN, build_problem, segment_frame
+from neuroavoid.geometry.polytope import Polytope, pad_polytopes, pad_vertices
+from neuroavoid.reference.gpnn import GPNN, build_problem, segment_frame
 
 
 def _random_rotation(rng):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from neuroavoid.tracking import gpnn_tracking_run
+from neuroavoid.reference.tracking import gpnn_tracking_run
 
 # The obstacle moves at most 0.3 * pi / 10 = 0.094 m/s, i.e. 94 um per 1 ms tick.  The bound asks
 # the network, stepped one tick at a time from its carried state, to stay within a tenth of that

@@ -8,11 +8,11 @@ import pytest
 import quadprog
 
 from neuroavoid import ParameterError
-from neuroavoid.constraints import escape_rows, hard_threshold_rows
-from neuroavoid.core import qp_solve
-from neuroavoid.idnn import IDNN
-from neuroavoid.pa10 import JOINT_LIMITS, VELOCITY_LIMITS
-from neuroavoid.smoothing import smoothing, smoothing_derivative
+from neuroavoid.arm.pa10 import JOINT_LIMITS, VELOCITY_LIMITS
+from neuroavoid.control.core import qp_solve
+from neuroavoid.control.smoothing import smoothing, smoothing_derivative
+from neuroavoid.reference.constraints import escape_rows, hard_threshold_rows
+from neuroavoid.reference.idnn import IDNN
 
 
 def _reference(J, rdot, L, b, lo, hi):

@@ -1,7 +1,8 @@
 """Each concept of the compiled tick against its numpy reference, on random inputs.
 
-``neuroavoid.core.kernels`` calls the same C functions that ``na_tick`` calls; the references
-are ``neuroavoid.gpnn``, ``idnn``, ``constraints``, ``smoothing``, ``velocity`` and
+``neuroavoid.control.core.kernels`` calls the same C functions that ``na_tick`` calls; the
+references
+are ``neuroavoid.reference.gpnn``, ``idnn``, ``constraints``, ``smoothing``, ``velocity`` and
 ``tests/reference_tick.py``.  Agreement to 1e-12 (relative) unless a case says otherwise.
 """
 
@@ -12,10 +13,10 @@ import numpy as np
 import pytest
 from reference_tick import _min_norm, _rotation_vector
 
-from neuroavoid import constraints, gpnn, idnn
-from neuroavoid.core import CONSTANTS, kernels
-from neuroavoid.smoothing import smoothing
-from neuroavoid.velocity import JointVelocitySolver
+from neuroavoid.control.core import CONSTANTS, kernels
+from neuroavoid.control.smoothing import smoothing
+from neuroavoid.reference import constraints, gpnn, idnn
+from neuroavoid.reference.velocity import JointVelocitySolver
 
 RTOL, ATOL = 1e-12, 1e-13
 READ = {"self": CONSTANTS["READ_SELF"], "measured": CONSTANTS["READ_MEASURED"],

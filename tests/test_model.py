@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from neuroavoid.pa10 import JOINT_LIMITS, MODEL_DIR, THETA0, VELOCITY_LIMITS, dh_frames
+from neuroavoid.arm.pa10 import JOINT_LIMITS, MODEL_DIR, THETA0, VELOCITY_LIMITS, dh_frames
 
 SCENES = sorted(MODEL_DIR.glob("*/scene*.xml"))
 # Joint centres: DH frame index of each site.

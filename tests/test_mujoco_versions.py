@@ -25,10 +25,10 @@ LOWEST = "4.0.0"
 SCRIPT = textwrap.dedent(
     """
     import dataclasses, json, mujoco, neuroavoid
-    from neuroavoid.scenario import load_scenario
+    from neuroavoid.sim.scenario import load_scenario
     sc = dataclasses.replace(load_scenario("pa10-crossing"), duration=3.3)
     m = neuroavoid.run(sc).metrics
-    print(json.dumps({"version": mujoco.__version__, "core": neuroavoid.core.LIB._name,
+    print(json.dumps({"version": mujoco.__version__, "core": neuroavoid.control.core.LIB._name,
                       "contact_steps": m["contact_steps"], "lagging": m["lagging_ticks"],
                       "clearance": m["min_clearance_m"], "error": m["max_position_error_m"]}))
     """

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from neuroavoid import GeometryError, ParameterError, UnknownNameError
-from neuroavoid.obstacles import NonConvexMeshWarning, shape_polytope
-from neuroavoid.pa10 import SCENE_XML
-from neuroavoid.runner import build_simulation, run
-from neuroavoid.scenario import ObstacleSpec, Scenario, load_scenario
+from neuroavoid.arm.pa10 import SCENE_XML
+from neuroavoid.geometry.shapes import NonConvexMeshWarning, shape_polytope
+from neuroavoid.sim.runner import build_simulation, run
+from neuroavoid.sim.scenario import ObstacleSpec, Scenario, load_scenario
 
 PRIMITIVES = [
     ("sphere", (0.05,)),

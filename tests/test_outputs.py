@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 from neuroavoid.cli import main
-from neuroavoid.outputs import MANIFEST
-from neuroavoid.scenario import load_scenario
+from neuroavoid.report.outputs import MANIFEST
+from neuroavoid.sim.scenario import load_scenario
 
 
 def _short_scenario(folder: Path) -> Path:
@@ -102,7 +102,7 @@ def test_a_second_command_into_the_same_folder_is_refused_while_the_first_runs(t
     touched; once it is done, the folder is free again and the lock file is gone."""
     import os
 
-    from neuroavoid.outputs import LOCK, locked
+    from neuroavoid.report.outputs import LOCK, locked
 
     out = tmp_path / "out"
     args = ["run", "pa10-crossing", "--no-video", "--quiet", "--out", str(out)]

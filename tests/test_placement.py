@@ -6,9 +6,9 @@ import dataclasses
 
 import numpy as np
 
-from neuroavoid.placement import find_crossings
-from neuroavoid.runner import run
-from neuroavoid.scenario import load_scenario
+from neuroavoid.sim.placement import find_crossings
+from neuroavoid.sim.runner import run
+from neuroavoid.sim.scenario import load_scenario
 
 
 def test_a_line_path_is_placed_across_the_forearm_and_really_crosses_it():

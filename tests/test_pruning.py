@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
-from neuroavoid import core
-from neuroavoid.obstacles import skeleton_order
-from neuroavoid.runner import run
-from neuroavoid.scenario import ObstacleSpec, load_scenario
+from neuroavoid.control import core
+from neuroavoid.geometry.shapes import skeleton_order
+from neuroavoid.sim.runner import run
+from neuroavoid.sim.scenario import ObstacleSpec, load_scenario
 
 C = core.CONSTANTS
 SKELETON, LOCAL, ABOVE = C["PRUNE_SKELETON"], C["PRUNE_LOCAL"], C["PRUNE_ABOVE"]

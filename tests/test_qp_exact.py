@@ -1,4 +1,4 @@
-"""Checks of the dual active-set QP in neuroavoid/_qp.h, compiled on its own here.
+"""Checks of the dual active-set QP in neuroavoid/control/_qp.h, compiled on its own here.
 
     minimize 1/2 |v - v_ref|^2  s.t.  J v = r,  L v <= b,  lo <= v <= hi
 
@@ -20,7 +20,9 @@ import pytest
 import quadprog
 from scipy.optimize import linprog
 
-HERE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "neuroavoid")
+HERE = os.path.join(
+    os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "neuroavoid", "control"
+)
 SOLVED, INFEASIBLE, MAXITER = 0, 1, 2
 TOL_V = 1e-8  # |v - v_quadprog|_inf / vscale
 TOL_KKT = 1e-9  # scaled KKT residuals

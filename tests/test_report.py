@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from neuroavoid.cli import main
-from neuroavoid.scenario import load_scenario
+from neuroavoid.sim.scenario import load_scenario
 
 CHROMIUM = next((shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome")
                  if shutil.which(n)), None)  # fmt: skip

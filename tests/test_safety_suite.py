@@ -11,10 +11,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from neuroavoid import runner
-from neuroavoid.pa10 import VELOCITY_LIMITS
-from neuroavoid.safety import FLAG_WINDOW_S, classify, random_case, run_case
-from neuroavoid.scenario import load_scenario
+from neuroavoid.arm.pa10 import VELOCITY_LIMITS
+from neuroavoid.campaign.cases import FLAG_WINDOW_S, classify, random_case, run_case
+from neuroavoid.sim import runner
+from neuroavoid.sim.scenario import load_scenario
 
 
 def _unflagged_link_contacts(res) -> list[int]:

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from neuroavoid.cli import main
-from neuroavoid.figures import FIGURES
-from neuroavoid.runner import run
-from neuroavoid.scenario import load_scenario
-from neuroavoid.video import frame_count
+from neuroavoid.report.figures import FIGURES
+from neuroavoid.report.video import frame_count
+from neuroavoid.sim.runner import run
+from neuroavoid.sim.scenario import load_scenario
 
 
 @pytest.fixture(scope="module")

@@ -10,9 +10,9 @@ import warnings
 import pytest
 
 from neuroavoid.cli import main
-from neuroavoid.runner import InfeasibleTaskWarning, run
-from neuroavoid.scenario import load_scenario
-from neuroavoid.schema import describe
+from neuroavoid.sim.runner import InfeasibleTaskWarning, run
+from neuroavoid.sim.scenario import load_scenario
+from neuroavoid.sim.schema import describe
 
 ARM3 = """<mujoco model="arm3">
   <worldbody>

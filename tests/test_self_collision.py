@@ -11,16 +11,12 @@ import numpy as np
 import pytest
 from reference_loop import assert_same_log, reference_run
 
-from neuroavoid import core
-from neuroavoid.arm import ArmAdapter, LinkSpec
-from neuroavoid.config import ControllerConfig
-from neuroavoid.controller import Controller
-from neuroavoid.errors import ParameterError
-from neuroavoid.pa10 import JOINTS, SCENE_XML, THETA0
-from neuroavoid.runner import run
-from neuroavoid.scenario import load_scenario
-from neuroavoid.schema import check
-from neuroavoid.self_collision import (
+from neuroavoid.arm.adapter import ArmAdapter, LinkSpec
+from neuroavoid.arm.pa10 import JOINTS, SCENE_XML, THETA0
+from neuroavoid.control import core
+from neuroavoid.control.config import ControllerConfig
+from neuroavoid.control.controller import Controller
+from neuroavoid.control.self_pairs import (
     SelfPoints,
     adjacent_links,
     segment_closest_points,
@@ -28,6 +24,10 @@ from neuroavoid.self_collision import (
     self_points,
     self_rows,
 )
+from neuroavoid.errors import ParameterError
+from neuroavoid.sim.runner import run
+from neuroavoid.sim.scenario import load_scenario
+from neuroavoid.sim.schema import check
 from neuroavoid.testing import assert_collision_free
 
 # The PA10 with its base pedestal as a (fixed) fourth link, so that pairs across several

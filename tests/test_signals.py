@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from neuroavoid import cli
-from neuroavoid.scenario import load_scenario
+from neuroavoid.sim.scenario import load_scenario
 
 
 def _long_scenario(tmp_path, duration=400.0):

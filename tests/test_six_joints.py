@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import neuroavoid
-from neuroavoid.controller import NoRedundancyWarning
+from neuroavoid.control.controller import NoRedundancyWarning
 
 
 def _ur10e() -> Path:

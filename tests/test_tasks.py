@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from neuroavoid import NeuroavoidError, ParameterError
-from neuroavoid.runner import run
-from neuroavoid.scenario import load_scenario
+from neuroavoid.sim.runner import run
+from neuroavoid.sim.scenario import load_scenario
 
 
 def _with(scenario, **controller):

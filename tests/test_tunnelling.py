@@ -10,9 +10,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from neuroavoid.runner import build_simulation, run
-from neuroavoid.safety import classify
-from neuroavoid.scenario import ObstacleSpec, load_scenario
+from neuroavoid.campaign.cases import classify
+from neuroavoid.sim.runner import build_simulation, run
+from neuroavoid.sim.scenario import ObstacleSpec, load_scenario
 from neuroavoid.testing import assert_collision_free
 
 CUBE = tuple((x, y, z) for x in (-0.02, 0.02) for y in (-0.02, 0.02) for z in (-0.02, 0.02))

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from neuroavoid.pa10 import VELOCITY_LIMITS
-from neuroavoid.velocity import JointVelocitySolver
+from neuroavoid.arm.pa10 import VELOCITY_LIMITS
+from neuroavoid.reference.velocity import JointVelocitySolver
 
 
 def test_feasible_ticks_track_the_qp_solution(pa10_data, pa10):
@@ -44,9 +44,9 @@ def test_joint_limits_fold_into_the_velocity_box(pa10_model):
     the box makes the joint move back inside."""
     from reference_tick import AvoidanceController
 
-    from neuroavoid import core
-    from neuroavoid.config import ControllerConfig
-    from neuroavoid.pa10 import JOINT_LIMITS, pa10_arm
+    from neuroavoid.arm.pa10 import JOINT_LIMITS, pa10_arm
+    from neuroavoid.control import core
+    from neuroavoid.control.config import ControllerConfig
 
     ctrl = AvoidanceController(pa10_arm(pa10_model), [], ControllerConfig(joint_limit_gain=2.0))
     q = np.zeros(7)

@@ -13,11 +13,11 @@ import imageio.v2 as imageio
 import numpy as np
 import pytest
 
-from neuroavoid import video
 from neuroavoid.cli import main
 from neuroavoid.errors import NeuroavoidError
-from neuroavoid.runner import run
-from neuroavoid.scenario import load_scenario
+from neuroavoid.report import video
+from neuroavoid.sim.runner import run
+from neuroavoid.sim.scenario import load_scenario
 
 
 def _short(tmp_path, duration: float):

@@ -1,0 +1,225 @@
+"""Randomised safety suite: seeded random convex obstacles on random straight paths that cross
+the PA10's links while it follows the paper's circle.
+
+Each case is classified:
+
+- ``pass``: no arm-obstacle contact;
+- ``infeasible``: contact, and the controller flagged problem (8) infeasible within
+  ``FLAG_WINDOW_S`` before it (or while it happened), its fallback keeping every escape row -
+  reported, not silent;
+- ``unsafe``: the same, but in that window the fallback could not keep every escape row (no
+  velocity satisfied them all inside the box) - reported;
+- ``unavoidable``: contact with a geom that no avoided link covers (the PA10's base column and
+  pedestal, which no joint can move away) - reported with the geom;
+- ``blocked``: contact of a link after the controller reported joints that do not follow
+  the command (held by something that is not an obstacle it knows of) - reported;
+- ``physics``: no contact, but MuJoCo's physics diverged and the run stopped - reported;
+- ``fail``: contact that the controller did not flag within the window.  This must not happen.
+
+A flag long before the contact does not excuse it: only ticks in the window count.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from functools import lru_cache
+from typing import NamedTuple
+
+import numpy as np
+
+from neuroavoid.sim.runner import run
+from neuroavoid.sim.scenario import ObstacleSpec, Scenario, load_scenario
+
+__all__ = ["SafetyCase", "classify", "random_case", "run_case"]
+
+BASE_SCENARIO = "pa10-crossing"
+#: A contact counts as reported only if (8) was flagged in this window before it [s].
+FLAG_WINDOW_S = 2.0
+
+
+class SafetyCase(NamedTuple):
+    seed: int
+    outcome: str  # pass / infeasible / unsafe / unavoidable / blocked / physics / fail
+    reason: str
+    min_clearance_m: float
+    contact_steps: int
+    infeasible_ticks: int
+
+
+@lru_cache(maxsize=4)
+def _nominal_motion(base_name: str = BASE_SCENARIO):
+    """Link segments over the circle task without obstacles (the arm the obstacles aim at)."""
+    from neuroavoid.sim.runner import build_simulation
+
+    base = load_scenario(base_name)
+    sc = dataclasses.replace(base.with_method("none"), obstacles=())
+    res = run(sc)
+    sim = build_simulation(sc)
+    segs = []
+    for q in res.log["q"][::100]:
+        sim.data.qpos[sim.arm.qpos_adr] = q
+        sim.arm.update(sim.data)
+        segs.append(sim.arm.segments(sim.data))
+    # Start margins per link: 0.15 m from the segment, plus the link's radius when the
+    # thresholds apply to the surface distance (thick third-party links).
+    margin = 0.15 + sim.arm.radii * (base.controller.distance == "surface")
+    return res.log["t"][::100], np.array(segs), margin
+
+
+def _shape(rng: np.random.Generator) -> np.ndarray:
+    kind = rng.integers(3)
+    size = rng.uniform(0.04, 0.08)
+    if kind == 0:  # tetrahedron, not a sliver
+        while True:
+            pts = rng.normal(size=(4, 3))
+            a, b, c, d = pts
+            vol = abs(np.dot(b - a, np.cross(c - a, d - a))) / 6
+            lmax = max(np.linalg.norm(p - q) for p in pts for q in pts)
+            if 6 * vol / lmax**3 > 0.05:
+                return pts / lmax * 2 * size
+    if kind == 1:  # box
+        half = rng.uniform(0.5, 1.0, 3) * size
+        return np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * half
+    pts = rng.normal(size=(int(rng.integers(8, 14)), 3))
+    return pts / np.abs(pts).max() * size
+
+
+SHAPES = ("polytopes", "curved")
+
+
+def random_case(
+    seed: int,
+    base_name: str = BASE_SCENARIO,
+    shapes: str = "polytopes",
+    speeds: tuple[float, float] = (0.03, 0.1),
+) -> Scenario:
+    """A seeded scenario: the arm and settings of the crossing scenario ``base_name`` (the
+    PA10's by default; ``panda-crossing``, ``iiwa14-crossing`` for the plug-in arms), one
+    random obstacle whose straight path passes through a point of a random link at a random
+    time (2-8 s), at a speed drawn from ``speeds`` (default 0.03-0.1 m/s), starting at least
+    0.15 m from every link.
+
+    ``shapes``: ``polytopes`` (a tetrahedron, box or hull) or ``curved`` (a sphere of radius
+    3-6 cm or a capsule of radius 2-4 cm and half length 3-8 cm, randomly oriented: avoided
+    exactly, checked against the exact shapes by MuJoCo)."""
+    if shapes not in SHAPES:
+        raise ValueError(f"unknown shapes {shapes!r}; choose one of {SHAPES}")
+    rng = np.random.default_rng(seed)
+    times, segs, margin = _nominal_motion(base_name)
+    base = load_scenario(base_name)
+    verts = _shape(rng)
+    curved: dict = {}
+    if shapes == "curved":
+        shape_rng = np.random.default_rng([seed, 1])  # the path stays that of the same seed
+        if shape_rng.uniform() < 0.5:
+            curved = {"shape": "sphere", "size": (float(shape_rng.uniform(0.03, 0.06)),)}
+        else:
+            radius, half = shape_rng.uniform(0.02, 0.04), shape_rng.uniform(0.03, 0.08)
+            q = shape_rng.normal(size=4)
+            curved = {"shape": "capsule", "size": (float(radius), float(half)),
+                      "quat": tuple(float(x) for x in q / np.linalg.norm(q))}  # fmt: skip
+    while True:
+        k = int(rng.integers(np.searchsorted(times, 2.0), np.searchsorted(times, 8.0)))
+        link = int(rng.integers(0, segs.shape[1]))
+        u = rng.uniform(0.1, 0.9)
+        target = segs[k, link, 0] + u * (segs[k, link, 1] - segs[k, link, 0])
+        direction = rng.normal(size=3)
+        direction /= np.linalg.norm(direction)
+        speed = rng.uniform(*speeds)
+        start = target - direction * speed * times[k]
+        apart = all(
+            _point_segment(start, a, b) > m for (a, b), m in zip(segs[0], margin, strict=True)
+        )
+        if apart and start[2] > 0.05:
+            break
+    ob = ObstacleSpec(
+        name="random",
+        vertices=() if curved else tuple(map(tuple, verts)),
+        origin=tuple(start),
+        path="line",
+        velocity=tuple(direction * speed),
+        **curved,
+    )
+    prefix = "random" if base_name == BASE_SCENARIO else f"random-{base.name}"
+    return dataclasses.replace(base, name=f"{prefix}-{seed}", obstacles=(ob,))
+
+
+def _point_segment(p, a, b) -> float:
+    t = np.clip(np.dot(p - a, b - a) / np.dot(b - a, b - a), 0, 1)
+    return float(np.linalg.norm(p - (a + t * (b - a))))
+
+
+def run_case(seed: int, base_name: str = BASE_SCENARIO, shapes: str = "polytopes") -> SafetyCase:
+    """Run one seeded case and classify it (module docstring)."""
+    return classify(run(random_case(seed, base_name, shapes)), seed)
+
+
+def classify(res, seed: int = -1) -> SafetyCase:
+    """Classify a finished run (module docstring): the first contact decides.
+
+    A contact of an avoided link (its clearance over the link's collision geoms is negative)
+    counts as reported only if the controller flagged it within ``FLAG_WINDOW_S`` before or at
+    that tick: problem (8) infeasible (or unsafe), or joints *blocked* (the arm not following
+    the command, e.g. held by an obstacle touching the base).  A base contact does not excuse a
+    later, unflagged link contact.
+    """
+    case = _classify(res, seed)
+    if res.physics_error and case.outcome != "physics":
+        case = case._replace(reason=f"{case.reason}; then {res.physics_error.split(';')[0]}")
+    return case  # a physics error after a contact is added to the reason
+
+
+def _classify(res, seed: int = -1) -> SafetyCase:
+    from neuroavoid.sim.runner import build_simulation
+
+    m, log = res.metrics, res.log
+    clearance = float(log["clearance"].min()) if len(log["t"]) else float("nan")
+    contacts, infeasible = m["contact_steps"], m["infeasible_ticks"] + m["unsafe_ticks"]
+    t = log["t"]
+    base_hits = np.flatnonzero(log["contacts"] > 0)
+    # A contact: a negative clearance, or a step where an obstacle moved so fast that one
+    # between the samples cannot be excluded (a tunnelling obstacle).
+    link_contact = np.flatnonzero(
+        (log["clearance"].min(axis=(1, 2)) < 0) | (log["swept_steps"] > 0)
+    )
+    base_text = ""
+    if base_hits.size and (not link_contact.size or base_hits[0] < link_contact[0]):
+        k = int(base_hits[0])
+        geom = int(log["contact_geom"][k])
+        sim = res.simulation or build_simulation(res.scenario)
+        name = sim.model.geom(geom).name if geom >= 0 else "?"
+        base_text = (
+            f"contact of geom {name!r} at t = {t[k]:.3f} s: no avoided link covers it "
+            "(the base cannot move out of the way)"
+        )
+    if link_contact.size:
+        first = int(link_contact[0])
+        touching = log["clearance"][first].min(axis=1) < 0
+        links = [res.link_names[i] for i in np.flatnonzero(touching)] or ["(between samples)"]
+        dt = res.scenario.controller.control_period
+        start = max(0, first - int(round(FLAG_WINDOW_S / dt)))
+        window = slice(start, first + 1)
+        status = log["status"][window]
+        flagged = start + np.flatnonzero(status >= 2)
+        blocked = start + np.flatnonzero(log["blocked"][window])
+        contact = f"contact of {links} from t = {t[first]:.3f} s"
+        if flagged.size:
+            kind = "unsafe" if np.any(status == 3) else "infeasible"
+            reason = f"(8) {kind} from t = {t[flagged[0]]:.3f} s; {contact}"
+            return SafetyCase(seed, kind, reason, clearance, contacts, infeasible)
+        if blocked.size and base_text:
+            reason = (
+                f"{base_text}; it holds the arm (joints blocked from t = "
+                f"{t[blocked[0]]:.3f} s); {contact}"
+            )
+            return SafetyCase(seed, "unavoidable", reason, clearance, contacts, infeasible)
+        if blocked.size:
+            reason = f"joints blocked from t = {t[blocked[0]]:.3f} s; {contact}"
+            return SafetyCase(seed, "blocked", reason, clearance, contacts, infeasible)
+        reason = f"unflagged {contact}"
+        return SafetyCase(seed, "fail", reason, clearance, contacts, infeasible)
+    if contacts:
+        return SafetyCase(seed, "unavoidable", base_text, clearance, contacts, infeasible)
+    if res.physics_error:
+        return SafetyCase(seed, "physics", res.physics_error, clearance, contacts, infeasible)
+    return SafetyCase(seed, "pass", "", clearance, contacts, infeasible)

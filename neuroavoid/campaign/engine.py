@@ -1,0 +1,467 @@
+"""Safety campaigns: many seeded random cases of a scenario, in parallel, results in SQLite.
+
+A campaign is a base crossing scenario (bundled or a user's TOML), the obstacle shapes and the
+speed range of :func:`neuroavoid.campaign.cases.random_case`, and the package version; its id is a
+hash
+of these and of the scenario file's text, so two different campaigns never share rows and a
+rerun of the same one skips the seeds already in the database (one row per seed: the primary
+key is (campaign, seed) and rows are inserted with ``INSERT OR IGNORE``).
+
+Each case is deterministic from its seed and runs in a worker: local worker processes by
+default (``concurrent.futures``, one per core, nothing to start by hand), or the workers of a
+Dask distributed cluster given by its address.  Dask rather than Ray: it is a pure-Python
+install from the package index (Ray is a ~100 MB native wheel with its own object store and
+dashboard), its ``LocalCluster`` runs the same client code in the tests, and a worker that dies
+has its running tasks rescheduled on the others.  Rows are written by the submitting process
+as cases finish, one transaction each, so Ctrl-C (or a crash) loses only the cases running.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import contextlib
+import csv
+import hashlib
+import json
+import math
+import multiprocessing
+import os
+import signal
+import sqlite3
+import sys
+import time
+import traceback
+from collections import Counter
+from collections.abc import Iterable, Iterator
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from neuroavoid.errors import NeuroavoidError, ParameterError
+
+__all__ = [
+    "CampaignSpec",
+    "CampaignResult",
+    "run_campaign",
+    "run_one",
+    "campaign_rows",
+    "wilson_interval",
+    "export_csv",
+]
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS campaigns (
+    id TEXT PRIMARY KEY, scenario TEXT, scenario_hash TEXT, shapes TEXT, speed_lo REAL,
+    speed_hi REAL, version TEXT, created TEXT);
+CREATE TABLE IF NOT EXISTS cases (
+    campaign TEXT NOT NULL REFERENCES campaigns(id), seed INTEGER NOT NULL, status TEXT,
+    reason TEXT, first_contact_t REAL, first_contact_link TEXT, first_contact_obstacle TEXT,
+    min_clearance_m REAL, min_clearance_per_link TEXT, max_position_error_m REAL,
+    infeasible_ticks INTEGER, unsafe_ticks INTEGER, lagging_ticks INTEGER,
+    contact_steps INTEGER, shape TEXT, size_m REAL, speed_mps REAL, params TEXT, wall_s REAL,
+    version TEXT, scenario_hash TEXT, PRIMARY KEY (campaign, seed));
+"""
+CASE_COLUMNS = (
+    "seed",
+    "status",
+    "reason",
+    "first_contact_t",
+    "first_contact_link",
+    "first_contact_obstacle",
+    "min_clearance_m",
+    "min_clearance_per_link",
+    "max_position_error_m",
+    "infeasible_ticks",
+    "unsafe_ticks",
+    "lagging_ticks",
+    "contact_steps",
+    "shape",
+    "size_m",
+    "speed_mps",
+    "params",
+    "wall_s",
+    "version",
+    "scenario_hash",
+)
+#: Outcomes of a case: the classifier's (neuroavoid.campaign.cases) and ``error`` (the case raised).
+STATUSES = ("pass", "infeasible", "unsafe", "unavoidable", "blocked", "physics", "fail", "error")
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """What a campaign's cases are drawn from (see
+    :func:`neuroavoid.campaign.cases.random_case`)."""
+
+    scenario: str = "pa10-crossing"  # bundled crossing scenario or a .toml path
+    shapes: str = "polytopes"  # or "curved" (spheres and capsules)
+    speed: tuple[float, float] = (0.03, 0.1)  # obstacle speed range [m/s]
+
+    def __post_init__(self) -> None:
+        from neuroavoid.campaign.cases import SHAPES
+
+        if self.shapes not in SHAPES:
+            raise ParameterError(f"unknown shapes {self.shapes!r}; choose one of {SHAPES}")
+        lo, hi = self.speed
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
+            raise ParameterError(
+                f"speed range [{lo}, {hi}] m/s: give 0 < low <= high (default 0.03 0.1)"
+            )
+
+    def scenario_hash(self) -> str:
+        from neuroavoid.sim.scenario import load_scenario
+
+        source = load_scenario(self.scenario).source
+        return hashlib.sha256(Path(source).read_bytes()).hexdigest()[:16]
+
+    def campaign_id(self) -> str:
+        from neuroavoid import __version__
+
+        key = json.dumps([self.scenario_hash(), self.shapes, list(self.speed), __version__])
+        return hashlib.sha256(key.encode()).hexdigest()[:12]
+
+    def replay_command(self, seed: int) -> str:
+        extra = f" --shapes {self.shapes}" if self.shapes != "polytopes" else ""
+        if tuple(self.speed) != (0.03, 0.1):
+            extra += f" --speed {self.speed[0]:g} {self.speed[1]:g}"
+        return f"neuroavoid case {self.scenario} --seed {seed}{extra} --out case-{seed}"
+
+
+def _shape_of(ob) -> tuple[str, float]:
+    """The obstacle's kind and size [m]: radius of its vertex hull about the centroid, or the
+    primitive's radius."""
+    if ob.shape == "hull":
+        v = np.asarray(ob.vertices)
+        return f"hull{len(v)}", float(np.linalg.norm(v - v.mean(axis=0), axis=1).max())
+    return ob.shape, float(ob.size[0])
+
+
+def run_one(spec: CampaignSpec, seed: int) -> dict[str, Any]:
+    """Run case ``seed`` of the campaign and return its row (a case that raises is a row with
+    status ``error`` and the message)."""
+    from neuroavoid import __version__
+    from neuroavoid.campaign.cases import classify, random_case
+    from neuroavoid.sim.runner import run
+
+    start = time.perf_counter()
+    row: dict[str, Any] = {"seed": seed, "version": __version__}
+    try:
+        scenario = random_case(seed, spec.scenario, spec.shapes, spec.speed)
+        ob = scenario.obstacles[0]
+        shape, size = _shape_of(ob)
+        speed = float(np.linalg.norm(ob.velocity))
+        row.update(shape=shape, size_m=size, speed_mps=speed)
+        row["params"] = json.dumps(
+            {
+                "origin": list(ob.origin),
+                "velocity": list(ob.velocity),
+                "shape": ob.shape,
+                "size": list(ob.size),
+                "vertices": [list(v) for v in ob.vertices],
+            }
+        )
+        res = run(scenario)
+        if res.interrupted:
+            raise KeyboardInterrupt  # an interrupted run is not a result
+        case = classify(res, seed)
+        m, log = res.metrics, res.log
+        row.update(
+            status=case.outcome,
+            reason=case.reason,
+            min_clearance_m=case.min_clearance_m,
+            min_clearance_per_link=json.dumps(m["min_clearance_m"]),
+            max_position_error_m=m["max_position_error_m"],
+            infeasible_ticks=m["infeasible_ticks"],
+            unsafe_ticks=m["unsafe_ticks"],
+            lagging_ticks=m["lagging_ticks"],
+            contact_steps=m["contact_steps"],
+        )
+        row.update(_first_contact(res, log))
+    except NeuroavoidError as exc:
+        row.update(status="error", reason=str(exc))
+    except Exception as exc:  # a bug: recorded, and the campaign goes on
+        row.update(
+            status="error",
+            reason=f"{type(exc).__name__}: {exc}; "
+            + traceback.format_exc(limit=-2).replace("\n", " | "),
+        )
+    row["wall_s"] = time.perf_counter() - start
+    return row
+
+
+def _first_contact(res, log) -> dict[str, Any]:
+    """Time, link (or base geom) and obstacle of the first contact, if any."""
+    link_hit = (log["clearance"].min(axis=(1, 2)) < 0) | (log["swept_steps"] > 0)
+    any_hit = link_hit | (log["contacts"] > 0)
+    if not any_hit.any():
+        return {}
+    k = int(np.argmax(any_hit))
+    if link_hit[k]:
+        touching = log["clearance"][k].min(axis=1) < 0
+        link = ",".join(res.link_names[i] for i in np.flatnonzero(touching)) or "(swept)"
+        obstacles = np.flatnonzero(log["clearance"][k].min(axis=0) < 0)
+        obstacle = ",".join(res.obstacle_names[j] for j in obstacles) or res.obstacle_names[0]
+    else:
+        sim = res.simulation
+        geom = int(log["contact_geom"][k])
+        link = sim.model.geom(geom).name if sim is not None and geom >= 0 else "(base)"
+        obstacle = res.obstacle_names[0]
+    return {
+        "first_contact_t": float(log["t"][k]),
+        "first_contact_link": link,
+        "first_contact_obstacle": obstacle,
+    }
+
+
+def connect(db: str | Path) -> sqlite3.Connection:
+    """Open (or create) a campaign database."""
+    try:
+        con = sqlite3.connect(str(db), timeout=30)
+        con.executescript(SCHEMA)
+        if str(db) != ":memory:":
+            con.execute("PRAGMA journal_mode=WAL")
+    except sqlite3.DatabaseError as exc:
+        raise NeuroavoidError(
+            f"--db {str(db)!r} is not a campaign database ({exc}); give a new file name or one "
+            "written by neuroavoid campaign"
+        ) from exc
+    return con
+
+
+def _register(con: sqlite3.Connection, spec: CampaignSpec, cid: str) -> None:
+    from neuroavoid import __version__
+
+    con.execute(
+        "INSERT OR IGNORE INTO campaigns VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+        (
+            cid,
+            spec.scenario,
+            spec.scenario_hash(),
+            spec.shapes,
+            spec.speed[0],
+            spec.speed[1],
+            __version__,
+            time.strftime("%Y-%m-%dT%H:%M:%S"),
+        ),
+    )
+    con.commit()
+
+
+def _insert(con: sqlite3.Connection, cid: str, row: dict[str, Any], scenario_hash: str) -> bool:
+    row = {**row, "scenario_hash": scenario_hash}
+    values = [cid] + [row.get(c) for c in CASE_COLUMNS]
+    cur = con.execute(
+        f"INSERT OR IGNORE INTO cases (campaign, {', '.join(CASE_COLUMNS)}) VALUES "
+        f"({', '.join('?' * (len(CASE_COLUMNS) + 1))})",
+        values,
+    )
+    con.commit()
+    return cur.rowcount == 1
+
+
+@dataclass
+class CampaignResult:
+    campaign: str
+    cases: int  # asked for
+    done: int  # rows now in the database for the asked seeds
+    ran: int  # run by this call (the others were already there)
+    wall_s: float
+    interrupted: bool
+    counts: dict[str, int]
+
+    @property
+    def rate(self) -> float:
+        return self.ran / self.wall_s if self.wall_s > 0 else float("nan")
+
+
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the submitting process handles Ctrl-C
+
+
+class _Progress:
+    def __init__(self, total: int, enabled: bool) -> None:
+        self.total, self.done, self.enabled = total, 0, enabled
+        self.start = time.perf_counter()
+
+    def step(self, status: str) -> None:
+        self.done += 1
+        if not self.enabled:
+            return
+        elapsed = time.perf_counter() - self.start
+        rate = self.done / elapsed if elapsed > 0 else 0.0
+        eta = (self.total - self.done) / rate if rate > 0 else float("inf")
+        eta_text = time.strftime("%H:%M:%S", time.gmtime(eta)) if math.isfinite(eta) else "?"
+        sys.stderr.write(
+            f"\r{self.done}/{self.total} cases  {rate:.2f} cases/s  ETA {eta_text}  "
+            f"last: {status:<11}"
+        )
+        sys.stderr.flush()
+        if self.done == self.total:
+            sys.stderr.write("\n")
+
+
+@contextlib.contextmanager
+def _executor(workers: int, cluster: Any) -> Iterator[tuple[Any, Any]]:
+    """(submit, as_completed) for local processes, a Dask cluster, or in-process (0)."""
+    if cluster is not None:
+        try:
+            from distributed import Client
+            from distributed import as_completed as dask_completed
+        except ImportError as exc:
+            raise NeuroavoidError(
+                "--cluster needs Dask distributed: pip install 'neuroavoid[cluster]'"
+            ) from exc
+        try:
+            client = Client(cluster, timeout="20s")
+        except OSError as exc:
+            raise NeuroavoidError(f"cannot reach the Dask scheduler at {cluster!r}: {exc}") from exc
+        try:
+            yield (
+                lambda fn, *a: client.submit(fn, *a, pure=False),
+                lambda fs: dask_completed(fs),
+            )
+        finally:
+            client.close()
+        return
+    if workers == 0:
+        yield (_Inline, lambda fs: iter(fs))
+        return
+    # fork (Linux): the workers start with the package imported and the base scenario's
+    # nominal motion computed (run_campaign warms it here); elsewhere each worker warms up.
+    ctx = multiprocessing.get_context("fork" if sys.platform == "linux" else "spawn")
+    pool = concurrent.futures.ProcessPoolExecutor(
+        workers, mp_context=ctx, initializer=_ignore_sigint
+    )
+    try:
+        yield pool.submit, concurrent.futures.as_completed
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+class _Inline:
+    """A finished 'future' of a case run in this process (workers = 0: the one-process
+    baseline and a debugger-friendly path)."""
+
+    def __init__(self, fn, *args) -> None:
+        self.fn, self.args = fn, args
+
+    def result(self):
+        return self.fn(*self.args)
+
+    def cancel(self) -> bool:
+        return True
+
+
+def run_campaign(
+    spec: CampaignSpec,
+    cases: int,
+    db: str | Path,
+    workers: int | None = None,
+    cluster: Any = None,
+    first_seed: int = 0,
+    progress: bool = False,
+) -> CampaignResult:
+    """Run seeds ``first_seed .. first_seed + cases - 1`` of ``spec`` that ``db`` does not hold
+    yet, writing each row as it finishes.  ``workers``: local processes (default: the number of
+    cores; 0 runs in this process); ``cluster``: a Dask scheduler address or ``Cluster``
+    object instead.  Ctrl-C stops, keeping every finished case (``interrupted`` is set)."""
+    if cases < 0 or first_seed < 0:
+        raise ParameterError(f"--cases and --first-seed must be >= 0, got {cases}, {first_seed}")
+    if workers is None:
+        workers = os.cpu_count() or 1
+    if workers < 0:
+        raise ParameterError(f"--workers must be >= 0, got {workers}")
+    con = connect(db)
+    cid, digest = spec.campaign_id(), spec.scenario_hash()
+    _register(con, spec, cid)
+    seeds = range(first_seed, first_seed + cases)
+    have = {s for (s,) in con.execute("SELECT seed FROM cases WHERE campaign = ?", (cid,))}
+    todo = [s for s in seeds if s not in have]
+    bar = _Progress(len(todo), progress and bool(todo))
+    start, ran, interrupted = time.perf_counter(), 0, False
+    if todo and cluster is None:
+        from neuroavoid.campaign.cases import _nominal_motion
+
+        _nominal_motion(spec.scenario)  # once here: forked workers inherit it
+    with _executor(workers, cluster) as (submit, completed):
+        futures = [submit(run_one, spec, s) for s in todo]
+        try:
+            for future in completed(futures):
+                row = future.result()
+                ran += _insert(con, cid, row, digest)
+                bar.step(row["status"])
+        except KeyboardInterrupt:
+            interrupted = True
+            for future in futures:
+                future.cancel()
+            if progress:
+                sys.stderr.write(f"\ninterrupted: {ran} cases of this call kept\n")
+    wall = time.perf_counter() - start
+    counts = Counter(
+        status
+        for (status,) in con.execute(
+            "SELECT status FROM cases WHERE campaign = ? AND seed >= ? AND seed < ?",
+            (cid, first_seed, first_seed + cases),
+        )
+    )
+    con.close()
+    return CampaignResult(cid, cases, sum(counts.values()), ran, wall, interrupted, dict(counts))
+
+
+def campaign_rows(db: str | Path, campaign: str | None = None) -> tuple[dict, list[dict]]:
+    """The campaign's row of ``campaigns`` and its cases (the only campaign when ``campaign``
+    is None), ordered by seed."""
+    con = connect(db)
+    con.row_factory = sqlite3.Row
+    found = [dict(r) for r in con.execute("SELECT * FROM campaigns")]
+    if campaign is not None:
+        found = [c for c in found if c["id"] == campaign]
+    if len(found) != 1:
+        ids = [c["id"] for c in con.execute("SELECT id FROM campaigns")]
+        con.close()
+        raise NeuroavoidError(
+            f"--db {str(db)!r} holds campaigns {ids}; name one with --campaign"
+            if campaign is None and ids
+            else f"campaign {campaign!r} is not in {str(db)!r} (it holds {ids})"
+        )
+    rows = [
+        dict(r)
+        for r in con.execute(
+            "SELECT * FROM cases WHERE campaign = ? ORDER BY seed", (found[0]["id"],)
+        )
+    ]
+    con.close()
+    return found[0], rows
+
+
+def export_csv(rows: Iterable[dict], path: str | Path) -> None:
+    """Write case rows to a CSV file (one line per case, the database's columns)."""
+    rows = list(rows)
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=["campaign", *CASE_COLUMNS])
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """Wilson score interval for a rate from ``k`` events in ``n`` trials (two-sided, 95 % by
+    default): what "k failures in n cases" supports about the true rate."""
+    if n <= 0:
+        return 0.0, 1.0
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def spec_of(campaign_row: dict) -> CampaignSpec:
+    return CampaignSpec(
+        campaign_row["scenario"],
+        campaign_row["shapes"],
+        (campaign_row["speed_lo"], campaign_row["speed_hi"]),
+    )
+
+
+def as_dict(result: CampaignResult) -> dict[str, Any]:
+    return {**asdict(result), "rate_cases_per_s": result.rate}

@@ -1,0 +1,180 @@
+"""The report of a safety campaign: counts with confidence bounds, figures, the worst cases."""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+from neuroavoid.campaign.engine import STATUSES, campaign_rows, spec_of, wilson_interval
+
+__all__ = ["write_report"]
+
+COLOURS = {
+    "pass": "C2",
+    "infeasible": "C1",
+    "unsafe": "C3",
+    "unavoidable": "C7",
+    "blocked": "C4",
+    "physics": "C5",
+    "fail": "k",
+    "error": "C6",
+}
+
+
+def summary(rows: list[dict]) -> dict:
+    """Counts by status and 95 % Wilson bounds for the silent-failure rate (``fail``: a contact
+    the controller did not flag) and for the rate of any contact."""
+    counts = Counter(r["status"] for r in rows)
+    n = len(rows)
+    contact = n - counts["pass"] - counts["physics"] - counts["error"]
+    fail_lo, fail_hi = wilson_interval(counts["fail"], n)
+    any_lo, any_hi = wilson_interval(contact, n)
+    walls = [r["wall_s"] for r in rows if r["wall_s"] is not None]
+    return {
+        "cases": n,
+        "counts": {s: counts[s] for s in STATUSES},
+        "silent_failure_rate_95": [fail_lo, fail_hi],
+        "contact_rate_95": [any_lo, any_hi],
+        "mean_case_wall_s": float(np.mean(walls)) if walls else None,
+    }
+
+
+def _figure(rows: list[dict], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    statuses = [s for s in STATUSES if any(r["status"] == s for r in rows)]
+    clear = {
+        s: [
+            r["min_clearance_m"] * 1e3
+            for r in rows
+            if r["status"] == s and r["min_clearance_m"] is not None
+        ]
+        for s in statuses
+    }
+    values = [v for vs in clear.values() for v in vs]
+    bins = np.linspace(min(values, default=0), max(values, default=1), 40)
+    axes[0].hist(
+        [clear[s] for s in statuses],
+        bins=bins,
+        stacked=True,
+        color=[COLOURS[s] for s in statuses],
+        label=statuses,
+    )
+    axes[0].axvline(0, color="r", lw=0.8)
+    axes[0].set_xlabel("min clearance of the case [mm] (< 0: contact)")
+    axes[0].set_ylabel("cases")
+    axes[0].legend(fontsize=7)
+    for ax, key, label, scale in (
+        (axes[1], "speed_mps", "obstacle speed [m/s]", 1.0),
+        (axes[2], "size_m", "obstacle size (radius) [mm]", 1e3),
+    ):
+        for s in statuses:
+            pts = [
+                (r[key] * scale, r["min_clearance_m"] * 1e3)
+                for r in rows
+                if r["status"] == s and r[key] is not None and r["min_clearance_m"] is not None
+            ]
+            if pts:
+                x, y = np.array(pts).T
+                ax.scatter(
+                    x,
+                    y,
+                    s=4 if s == "pass" else 14,
+                    c=COLOURS[s],
+                    label=s,
+                    alpha=0.5 if s == "pass" else 0.9,
+                )
+        ax.axhline(0, color="r", lw=0.8)
+        ax.set_xlabel(label)
+        ax.set_ylabel("min clearance [mm]")
+    axes[1].legend(fontsize=7)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_report(db: str | Path, out: str | Path, campaign: str | None = None) -> Path:
+    """Write ``report.md``, ``report.json`` and ``campaign.png`` for a campaign into ``out``;
+    returns the Markdown file's path."""
+    info, rows = campaign_rows(db, campaign)
+    spec = spec_of(info)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    s = summary(rows)
+    n = s["cases"]
+    title = (
+        f"campaign {info['id']}: {info['scenario']}, {info['shapes']}, speeds "
+        f"{info['speed_lo']:g}-{info['speed_hi']:g} m/s, {n} cases"
+    )
+    if rows:
+        _figure(rows, out / "campaign.png", title)
+    lo, hi = s["silent_failure_rate_95"]
+    lines = [
+        f"# Safety campaign {info['id']}",
+        "",
+        f"Scenario `{info['scenario']}` (file hash {info['scenario_hash']}), obstacle shapes "
+        f"`{info['shapes']}`, speeds {info['speed_lo']:g}-{info['speed_hi']:g} m/s, neuroavoid "
+        f"{info['version']}; {n} cases (seeds {rows[0]['seed'] if rows else '-'}-"
+        f"{rows[-1]['seed'] if rows else '-'}).",
+        "",
+        "| status | cases | share |",
+        "|---|---|---|",
+    ]
+    for status, k in s["counts"].items():
+        lines.append(f"| {status} | {k} | {k / n:.2%} |" if n else f"| {status} | 0 | - |")
+    k_fail = s["counts"]["fail"]
+    lines += [
+        "",
+        f"Silent failures (a contact the controller did not flag within the window): {k_fail} "
+        f"in {n} cases. 95 % Wilson interval for the true rate: [{lo:.2e}, {hi:.2e}]; "
+        f"{k_fail} in {n} supports a rate of at most {hi:.2e} at 95 % confidence.",
+        f"Any contact (flagged or not): 95 % interval [{s['contact_rate_95'][0]:.2e}, "
+        f"{s['contact_rate_95'][1]:.2e}].",
+    ]
+    if s["mean_case_wall_s"] is not None:
+        lines.append(f"Mean wall time of a case in its worker: {s['mean_case_wall_s']:.2f} s.")
+    lines += ["", "![campaign](campaign.png)", "", "## Worst cases", ""]
+    bad = [r for r in rows if r["status"] in ("fail", "error")]
+    contact = sorted(
+        (
+            r
+            for r in rows
+            if r["status"] not in ("pass", "fail", "error") and r["min_clearance_m"] is not None
+        ),
+        key=lambda r: r["min_clearance_m"],
+    )
+    closest = sorted(
+        (r for r in rows if r["status"] == "pass" and r["min_clearance_m"] is not None),
+        key=lambda r: r["min_clearance_m"],
+    )
+    worst = bad + contact[:10] + closest[:5]
+    if not worst:
+        lines.append("(none)")
+    lines += [
+        "| seed | status | min clearance [mm] | first contact | reason | replay (with video) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in worst:
+        first = (
+            f"{r['first_contact_link']} at {r['first_contact_t']:.3f} s"
+            if r["first_contact_t"] is not None
+            else "-"
+        )
+        clear = f"{r['min_clearance_m'] * 1e3:.1f}" if r["min_clearance_m"] is not None else "-"
+        reason = (r["reason"] or "").replace("|", "/")[:160]
+        lines.append(
+            f"| {r['seed']} | {r['status']} | {clear} | {first} | {reason} | "
+            f"`{spec.replay_command(r['seed'])}` |"
+        )
+    path = out / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    (out / "report.json").write_text(json.dumps({"campaign": info, **s}, indent=2) + "\n")
+    return path

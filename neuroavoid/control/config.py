@@ -1,0 +1,189 @@
+"""Controller parameters and all their checks (every loop gets the same errors, at construction)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+from neuroavoid.control.smoothing import check_thresholds
+from neuroavoid.errors import ParameterError
+
+__all__ = ["METHODS", "READINGS", "DISTANCES", "ControllerConfig"]
+
+METHODS = ("smooth", "hard-threshold", "none")
+READINGS = ("self", "measured", "nominal")
+DISTANCES = ("segment", "surface")
+_BOOLS = (
+    "normalise", "obstacle_velocity", "joint_limits", "orientation", "broad_phase",
+    "self_collision",
+)  # fmt: skip
+#: Keys whose value is a list of [link, link] name pairs.
+_PAIRS = ("self_pairs", "self_exclude")
+_TEXT = {"method": METHODS, "reading": READINGS, "distance": DISTANCES}
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Controller parameters, with the paper's values as defaults where it gives them.
+
+    Attributes:
+        method: ``smooth`` (the paper), ``hard-threshold`` (reference [3]) or ``none``.
+        d1, d2: inner and outer safety thresholds [m] (paper: 0.05, 0.10).
+        eps_gpnn, eps_idnn: network time scales [s] (paper: 1e-4).
+        control_period: [s] (1 ms).
+        reading: how ``b_hat`` is read: ``nominal`` (default, chosen by measurement),
+            ``measured`` or ``self`` (see ``neuroavoid.reference.constraints``).
+        normalise: divide escape rows by |OC| (same QP, faster dual dynamics).
+        obstacle_velocity: bound the approach speed relative to the moving obstacle.
+        joint_limits: fold joint position limits into the velocity box,
+            ``h = min(qdot_max, k (a q_max - q))``, ``l = max(qdot_min, k (a q_min - q))``.
+        joint_limit_gain: ``k`` [1/s].  joint_limit_margin: ``a``.
+        feedback_gain: ``K`` [1/s] of the task-space feedback ``rdot_d + K (r_d - r)``
+            (0 = the paper's open-loop ``rdot_d``).
+        hard_threshold: distance below which the hard-threshold rows act [m].
+        hard_escape_speed: ``c`` of reference [3] (normalised rows: [m/s]).
+        distance: ``segment`` (the paper: d1, d2 and the threshold apply to the segment
+            distance) or ``surface`` (to the segment distance minus the link's radius, for
+            thick links such as those of third-party arms).
+        orientation: track the end-effector orientation too (m = 6: the rotational Jacobian
+            rows and the feedback ``omega_d + K e_o``, ``e_o`` the rotation vector from the
+            actual to the desired orientation); default off (the paper: position, m = 3).
+        idnn_tol: the accepted error of a tick's command [rad/s]: every tick the network's
+            output is checked against the exact solution of (8) (a dense active-set solve);
+            within ``idnn_tol`` (inf-norm) the network's command stands (``ok``), farther the
+            exact one is sent (``lagging``) and the network restarts from its multipliers.
+        broad_phase: a pair whose distance is certainly more than its threshold (d2, or the
+            hard threshold) plus ``broad_phase_margin`` [m] (a bound from the obstacle's
+            bounding ball) does not run its GPNN that tick: it cannot give an escape row, and
+            its reported distance is that bound (never above the true one).  The network
+            resumes from its paused state when the pair comes nearer.
+        blocked_tolerance, blocked_time: a joint is reported *blocked* when its measured
+            velocity differs from the previous command by more than ``blocked_tolerance``
+            [rad/s] + 20 % of the command for ``blocked_time`` [s] in a row: something (a
+            contact, a joint stop) holds the arm, and the avoidance it computes is not what
+            happens.  The velocity servos follow a command within a few ms (measured: at
+            most 12 ms of larger deviations after a contact or a hard-threshold step), so
+            the default 25 ms does not fire on servo lag.
+        self_collision: add escape rows between pairs of the arm's own link capsules
+            (``neuroavoid.control.self_pairs``): closest points of the two segments in closed
+            form, the row on their relative Jacobian, smoothed by s(d) between ``self_d1``
+            and ``self_d2``.  Off by default.  The rows use the smooth bound with the same
+            ``reading`` and ``normalise`` as the obstacle rows, also with the hard-threshold
+            method; none with method ``none``.
+        self_pairs: the pairs, as ``(link name, link name)``; empty (default): every pair of
+            links that are not adjacent in the chain.
+        self_exclude: pairs left out (of ``self_pairs`` or of the default).
+        self_d1, self_d2: thresholds [m] of the self rows, on the *surface* distance of the
+            two capsules (segment distance minus both radii), whatever ``distance`` says.
+    """
+
+    method: str = "smooth"
+    d1: float = 0.05
+    d2: float = 0.10
+    eps_gpnn: float = 1e-4
+    eps_idnn: float = 1e-4
+    control_period: float = 1e-3
+    reading: str = "nominal"
+    normalise: bool = True
+    obstacle_velocity: bool = True
+    joint_limits: bool = True
+    joint_limit_gain: float = 1.0
+    joint_limit_margin: float = 0.99
+    feedback_gain: float = 20.0
+    hard_threshold: float = 0.10
+    hard_escape_speed: float = 0.0
+    distance: str = "segment"
+    idnn_tol: float = field(default=1e-3)
+    orientation: bool = False
+    blocked_tolerance: float = 0.05
+    blocked_time: float = 0.025
+    broad_phase: bool = True
+    broad_phase_margin: float = 0.05
+    self_collision: bool = False
+    self_pairs: tuple[tuple[str, str], ...] = ()
+    self_exclude: tuple[tuple[str, str], ...] = ()
+    self_d1: float = 0.02
+    self_d2: float = 0.06
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name in _PAIRS:
+                object.__setattr__(self, f.name, check_pairs(value, f.name))
+            elif f.name in _TEXT:
+                if not isinstance(value, str) or value not in _TEXT[f.name]:
+                    raise ParameterError(
+                        f"unknown {f.name} {value!r}; choose one of {_TEXT[f.name]}"
+                    )
+            elif f.name in _BOOLS:
+                if not isinstance(value, bool):
+                    raise ParameterError(
+                        f"{f.name} must be true or false, got {value!r} ({type(value).__name__})"
+                    )
+            elif isinstance(value, bool) or not isinstance(value, int | float):
+                raise ParameterError(
+                    f"{f.name} must be a number, got {value!r} ({type(value).__name__})"
+                )
+            elif not math.isfinite(value):
+                raise ParameterError(f"{f.name} must be finite, got {value}")
+        check_thresholds(self.d1, self.d2)
+        try:
+            check_thresholds(self.self_d1, self.self_d2)
+        except ParameterError as exc:
+            raise ParameterError(f"self_d1, self_d2: {exc}") from None
+        for name in ("eps_gpnn", "eps_idnn", "control_period"):
+            value = getattr(self, name)
+            if not value > 0:
+                raise ParameterError(f"{name} must be a positive number of seconds, got {value}")
+        if not self.idnn_tol > 0:
+            raise ParameterError(
+                f"idnn_tol must be > 0 [rad/s] (the accepted command error), got {self.idnn_tol}"
+            )
+        if not 0 < self.joint_limit_margin <= 1:
+            raise ParameterError(
+                f"joint_limit_margin must be in (0, 1], got {self.joint_limit_margin}"
+            )
+        if not (self.blocked_tolerance > 0 and self.blocked_time > 0):
+            raise ParameterError(
+                f"blocked_tolerance [rad/s] and blocked_time [s] must be > 0, got "
+                f"{self.blocked_tolerance}, {self.blocked_time}"
+            )
+        if self.joint_limit_gain <= 0 or self.feedback_gain < 0:
+            raise ParameterError(
+                f"joint_limit_gain must be > 0 and feedback_gain >= 0, got "
+                f"{self.joint_limit_gain}, {self.feedback_gain}"
+            )
+        if not self.broad_phase_margin >= 0:
+            raise ParameterError(
+                f"broad_phase_margin must be >= 0 [m], got {self.broad_phase_margin}"
+            )
+        if not self.hard_threshold > 0:
+            raise ParameterError(
+                f"hard_threshold must be a positive distance [m], got {self.hard_threshold}"
+            )
+        if not self.hard_escape_speed >= 0:
+            raise ParameterError(
+                f"hard_escape_speed (c of reference [3]) must be >= 0 [m/s], got "
+                f"{self.hard_escape_speed}; a negative c would let links approach"
+            )
+
+
+def check_pairs(value: object, key: str) -> tuple[tuple[str, str], ...]:
+    """``value`` as a tuple of (name, name) pairs of two different non-empty link names;
+    raises :class:`ParameterError` naming ``key`` otherwise."""
+    expected = f"{key} must be a list of [link, link] pairs of two different link names"
+    if isinstance(value, str) or not isinstance(value, list | tuple):
+        raise ParameterError(f"{expected}, got {value!r}")
+    out = []
+    for i, pair in enumerate(value):
+        if (
+            isinstance(pair, str)
+            or not isinstance(pair, list | tuple)
+            or len(pair) != 2
+            or not all(isinstance(name, str) and name for name in pair)
+        ):
+            raise ParameterError(f"{expected}; {key}[{i}] = {pair!r}")
+        if pair[0] == pair[1]:
+            raise ParameterError(f"{expected}; {key}[{i}] pairs {pair[0]!r} with itself")
+        out.append((str(pair[0]), str(pair[1])))
+    return tuple(out)

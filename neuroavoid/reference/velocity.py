@@ -1,0 +1,136 @@
+"""Joint velocities at the control rate: the IDNN in tracking mode, checked every tick.
+
+Each tick, :meth:`JointVelocitySolver.step` advances the IDNN over one control period from its
+carried state.  The escape rows may come and go (rows are built only inside d2); their multipliers
+``rho`` are carried by pair id.  Then the tick is checked against the exact solution ``v*`` of (8)
+(a dense active-set solve, :func:`neuroavoid.control.core.qp_solve`):
+
+- ``|v - v*|_inf <= tol`` [rad/s]: **ok**, the network's output is the command;
+- farther: **lagging**, ``v*`` is the command and the network's state moves to the exact
+  multipliers (its equilibrium), so nothing it had is lost and the next tick starts settled;
+- (8) has no solution (a Farkas certificate with positive margin): **infeasible**, the command is
+  the velocity closest to the clipped ``J^+ rdot`` that keeps every escape row and the box
+  (tracking is given up, safety is not), and ``sigma`` restarts from zero; if not even the rows
+  and the box meet, every row is relaxed by the least uniform amount that leaves a velocity
+  (bisection): **unsafe**.
+
+This is the numpy reference of ``idnn_check`` and ``qp_tick`` in ``neuroavoid/control/_core.c``.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from neuroavoid.control.core import qp_solve
+from neuroavoid.errors import ParameterError
+from neuroavoid.reference.idnn import IDNN
+
+__all__ = ["TickResult", "JointVelocitySolver"]
+
+
+class TickResult(NamedTuple):
+    """One control tick of the joint-velocity network.
+
+    Attributes:
+        v: the joint velocity command, (n,) [rad/s].
+        residual: the network's largest KKT residual after its Euler steps.
+        status: ``"ok"``, ``"lagging"``, ``"infeasible"`` or ``"unsafe"`` (module docstring).
+        error: ``|v_network - v*|_inf`` [rad/s] (NaN when (8) has no solution).
+        margin: the Farkas margin when (8) is infeasible (NaN otherwise).
+    """
+
+    v: NDArray[np.float64]
+    residual: float
+    status: str
+    error: float = float("nan")
+    margin: float = float("nan")
+
+
+class JointVelocitySolver:
+    """IDNN (11) stepped at the control rate, checked against the exact solution.
+
+    Args:
+        eps: network time scale [s] (paper: 1e-4).
+        tol: accepted command error [rad/s].
+    """
+
+    def __init__(self, eps: float = 1e-4, tol: float = 1e-4) -> None:
+        if not tol > 0:
+            raise ParameterError(f"tol must be > 0, got {tol}")
+        self.net = IDNN(eps=eps)
+        self.tol = float(tol)
+        self._rho: dict[int, float] = {}
+
+    def reset(self) -> None:
+        self.net = IDNN(eps=self.net.eps)
+        self._rho.clear()
+
+    def step(
+        self,
+        J: ArrayLike,
+        rdot: ArrayLike,
+        L: ArrayLike,
+        b: ArrayLike,
+        lower: ArrayLike,
+        upper: ArrayLike,
+        dt: float,
+        pairs: ArrayLike | None = None,
+    ) -> TickResult:
+        """Advance one control period ``dt`` [s]; ``pairs`` (k,) identifies the rows of ``L``."""
+        J = np.asarray(J, dtype=float)
+        n = J.shape[1]
+        L = np.asarray(L, dtype=float).reshape(-1, n)
+        b = np.asarray(b, dtype=float).reshape(-1)
+        ids = np.arange(len(b)) if pairs is None else np.asarray(pairs, dtype=int)
+        net = self.net
+        sigma = None if net.sigma is None else net.sigma.copy()
+        net.set_problem(J, rdot, L, b, lower, upper)
+        net.rho = np.array([[self._rho.get(int(i), 0.0) for i in ids]]).reshape(1, len(ids))
+        if sigma is not None:
+            net.sigma = sigma
+        v = net.advance(dt)[0]
+        residual = float(net.residuals().max()[0])
+        out = self._check(J, np.asarray(rdot, float), L, b, np.asarray(lower, float),
+                          np.asarray(upper, float), v, residual)  # fmt: skip
+        self._rho = {int(i): float(r) for i, r in zip(ids, net.rho[0], strict=True)}
+        return out
+
+    def _check(self, J, rdot, L, b, lower, upper, v, residual) -> TickResult:
+        """The exact check (module docstring); leaves the network state as the next tick
+        needs it."""
+        net = self.net
+        exact = qp_solve(J, rdot, L, b, lower, upper)
+        if exact.status == "solved":
+            error = float(np.max(np.abs(v - exact.v)))
+            if error <= self.tol:
+                return TickResult(v, residual, "ok", error)
+            net.rho = exact.y_in[None].copy()
+            net.sigma = exact.y_eq[None].copy()
+            return TickResult(np.clip(exact.v, lower, upper), residual, "lagging", error)
+        margin = exact.margin if exact.status == "infeasible" else float("nan")
+        assert net.sigma is not None
+        net.sigma[:] = 0.0
+        v_ref = np.clip(np.linalg.pinv(J) @ rdot, lower, upper)
+        fallback = qp_solve(None, None, L, b, lower, upper, v_ref)
+        if fallback.status == "solved":
+            v = fallback.v
+        else:  # the least uniform relaxation of the rows that leaves a velocity (bisection)
+            v = np.clip(0.0, lower, upper)
+            t_lo, t_hi = 0.0, max(0.0, float(np.max(-b)))
+            for _ in range(30):
+                if not t_hi - t_lo > 1e-9 * (1.0 + t_hi):
+                    break
+                t = 0.5 * (t_lo + t_hi)
+                if qp_solve(None, None, L, b + t, lower, upper, v_ref).status == "solved":
+                    t_hi = t
+                else:
+                    t_lo = t
+            relaxed = qp_solve(None, None, L, b + t_hi, lower, upper, v_ref)
+            if relaxed.status == "solved":
+                v = relaxed.v
+        v = np.clip(v, lower, upper)  # rounding: the box is the servos' limit
+        unsafe = len(b) and float(np.max(L @ v - b)) > 1e-6
+        return TickResult(v, residual, "unsafe" if unsafe else "infeasible", float("nan"), margin)

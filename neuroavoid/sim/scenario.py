@@ -1,0 +1,461 @@
+"""Scenarios as TOML data: scene, initial pose, end-effector task, obstacles, parameters."""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from neuroavoid.arm.adapter import LinkSpec
+from neuroavoid.arm.pa10 import MODEL_DIR, _bundled_dir
+from neuroavoid.control.config import ControllerConfig
+from neuroavoid.errors import NeuroavoidError, ParameterError
+from neuroavoid.geometry.shapes import SHAPE_SIZES
+from neuroavoid.sim import schema
+
+__all__ = [
+    "SCENARIO_DIR",
+    "ObstacleSpec",
+    "Scenario",
+    "list_scenarios",
+    "load_scenario",
+    "paper_circle",
+    "obstacle_path",
+    "OBSTACLE_SHAPES",
+]
+
+#: Folder of the bundled scenarios (inside the installed package, or the repository's top-level
+#: ``scenarios/`` in a checkout or editable install).
+SCENARIO_DIR = _bundled_dir("scenarios")
+PATHS = schema.PATHS
+#: Obstacle shapes: vertex hull, mesh file, a geom of the model, MuJoCo primitives.
+OBSTACLE_SHAPES = schema.SHAPES
+TASKS = schema.TASKS
+#: The longest duration a scenario may have [s]; memory usually limits a run before this
+#: (neuroavoid.sim.runner.check_memory).
+MAX_DURATION_S = 1e6
+#: The most physics steps per control period.
+MAX_SUBSTEPS = 10_000
+
+
+def paper_circle(t, r0: NDArray[np.float64], radius: float = 0.2):
+    """The paper's end-effector circle: position and velocity at ``t`` [s] from start ``r0``.
+
+    ``x = x0 - R + R cos(phi)``, ``y = y0 + R sin(phi) cos(pi/6)``,
+    ``z = z0 + R sin(phi) sin(pi/6)`` with ``phi = 2 pi sin^2(pi t / 20)``: one full circle in
+    10 s, at rest at both ends.  ``t`` may be an array of times: results (..., 3).
+    """
+    s, c = np.sin(np.pi * t / 20), np.cos(np.pi * t / 20)
+    phi = 2 * np.pi * s**2
+    dphi = np.asarray(2 * np.pi * 2 * s * c * np.pi / 20)
+    a, b = np.cos(np.pi / 6), np.sin(np.pi / 6)
+    pos = r0 + radius * np.stack([np.cos(phi) - 1.0, np.sin(phi) * a, np.sin(phi) * b], axis=-1)
+    vel = (radius * dphi)[..., None] * np.stack(
+        [-np.sin(phi), np.cos(phi) * a, np.cos(phi) * b], axis=-1
+    )
+    return pos, vel
+
+
+def obstacle_path(kind: str, t, velocity=(0.0, 0.0, 0.0)):
+    """Offset [m] and velocity [m/s] of an obstacle path at ``t`` [s] (a time or an array of
+    times: results (..., 3)).
+
+    ``paper-half-circle``: the paper's 0.3 m half circle in 10 s; ``static``; ``line``: constant
+    ``velocity`` [m/s].
+    """
+    t = np.asarray(t, dtype=float)
+    if kind == "static":
+        return np.zeros(t.shape + (3,)), np.zeros(t.shape + (3,))
+    if kind == "line":
+        v = np.asarray(velocity, dtype=float)
+        return v * t[..., None], np.broadcast_to(v, t.shape + (3,)).copy()
+    w = np.pi * t / 10.0
+    pos = np.stack([-0.3 * np.sin(w), -0.3 + 0.3 * np.cos(w), np.zeros_like(w)], axis=-1)
+    vel = 0.3 * np.pi / 10.0 * np.stack([-np.cos(w), -np.sin(w), np.zeros_like(w)], axis=-1)
+    return pos, vel
+
+
+@dataclass(frozen=True)
+class ObstacleSpec:
+    """A convex obstacle: its shape, where it starts and how it moves.
+
+    Attributes:
+        name: the obstacle's name (its mocap body and geom are ``name`` and ``name_geom``).
+        shape: ``hull`` (convex hull of ``vertices``), ``mesh`` (the convex hull of the mesh
+            file ``mesh``; a non-convex mesh gives a warning), ``geom`` (the geom ``geom``
+            already in the model: static, or moved when its body is a mocap body), or a
+            MuJoCo primitive ``box``, ``sphere``, ``capsule``, ``cylinder``, ``ellipsoid``
+            with MuJoCo's ``size`` (spheres and capsules, and ``geom`` obstacles of those
+            types, are avoided exactly; cylinders and ellipsoids as a circumscribed polytope
+            whose error is at most ``max_error`` [m]; the ground truth uses the exact shape).
+        vertices: ``hull`` only: points in the obstacle frame [m].
+        origin, shift: the obstacle frame's start position is ``origin + shift`` (for a
+            ``geom`` obstacle: its body's position in the model + ``shift``).
+        quat: orientation of the obstacle frame (w, x, y, z); not for ``geom``.
+        path: ``paper-half-circle``, ``static``, ``line`` (constant ``velocity`` [m/s]) or
+            ``callback`` (Python API: ``motion(t)`` returns the frame's world position [m] and
+            velocity [m/s]; a function of time only: the fused loop tabulates it before the
+            run).
+    """
+
+    name: str
+    vertices: tuple[tuple[float, float, float], ...] = ()
+    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    shift: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    path: str = "paper-half-circle"
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    shape: str = "hull"
+    size: tuple[float, ...] = ()
+    mesh: str = ""
+    geom: str = ""
+    quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    max_error: float = 0.005
+    motion: Callable[[float], tuple[ArrayLike, ArrayLike]] | None = field(
+        default=None, compare=False
+    )
+
+    def __post_init__(self) -> None:
+        where = f"obstacle {self.name!r}"
+        if self.shape not in OBSTACLE_SHAPES:
+            raise ParameterError(
+                f"{where}: unknown shape {self.shape!r}; choose one of {OBSTACLE_SHAPES}"
+            )
+        if self.shape == "hull":
+            verts = np.asarray(self.vertices, dtype=float)
+            if verts.ndim != 2 or verts.shape[1] != 3 or len(verts) < 4:
+                raise ParameterError(
+                    f"{where}: vertices must be a list of >= 4 [x, y, z] points, "
+                    f"got shape {verts.shape}"
+                )
+        elif self.shape in SHAPE_SIZES:
+            size = np.asarray(self.size, dtype=float).ravel()
+            want = SHAPE_SIZES[self.shape]
+            if size.size != want or not np.all(np.isfinite(size)) or np.any(size <= 0):
+                raise ParameterError(
+                    f"{where}: a {self.shape} needs size = {want} positive numbers [m] "
+                    f"(MuJoCo's geom size), got {list(self.size)}"
+                )
+        elif self.shape == "mesh" and not self.mesh:
+            raise ParameterError(f'{where}: shape "mesh" needs mesh = "<file.stl or .obj>"')
+        elif self.shape == "geom" and not self.geom:
+            raise ParameterError(f'{where}: shape "geom" needs geom = "<geom name in the model>"')
+        if self.path not in PATHS:
+            raise ParameterError(f"{where}: unknown path {self.path!r}; choose one of {PATHS}")
+        if (self.path == "callback") != (self.motion is not None):
+            raise ParameterError(
+                f"{where}: path 'callback' and motion=<callable> go together "
+                f"(got path {self.path!r}, motion {self.motion!r})"
+            )
+        for key in ("origin", "shift", "velocity"):
+            v = np.asarray(getattr(self, key), dtype=float)
+            if v.shape != (3,) or not np.all(np.isfinite(v)):
+                raise ParameterError(
+                    f"{where}: {key} must be 3 finite numbers, got {list(getattr(self, key))}"
+                )
+        if self.shape == "hull" and not np.all(np.isfinite(np.asarray(self.vertices, float))):
+            raise ParameterError(
+                f"{where}: vertices contain NaN or infinite values; give finite [x, y, z] points"
+            )
+        q = np.asarray(self.quat, dtype=float)
+        if q.shape != (4,) or not np.all(np.isfinite(q)) or np.linalg.norm(q) < 1e-9:
+            raise ParameterError(f"{where}: quat must be 4 finite numbers (w, x, y, z), got {q}")
+        if not (np.isfinite(self.max_error) and self.max_error > 0):
+            raise ParameterError(f"{where}: max_error must be > 0 m, got {self.max_error}")
+
+    def base(self) -> NDArray[np.float64]:
+        """World position of the scenario frame's origin plus the shift, (3,) [m]."""
+        return np.asarray(self.origin, float) + np.asarray(self.shift, float)
+
+    def frame_state(self, t: float, base: ArrayLike | None = None):
+        """World position [m] and velocity [m/s] of the obstacle frame at ``t`` [s]."""
+        if self.motion is not None:
+            pos, vel = self.motion(t)
+            return np.asarray(pos, float).reshape(3), np.asarray(vel, float).reshape(3)
+        return self._path_state(t, base)
+
+    def _path_state(self, t: float | NDArray[np.float64], base: ArrayLike | None):
+        """The built-in path's frame position and velocity at ``t`` (a time or an array)."""
+        off, vel = obstacle_path(self.path, t, self.velocity)
+        return (self.base() if base is None else np.asarray(base, float)) + off, vel
+
+    def frame_table(self, times: ArrayLike, base: ArrayLike | None = None):
+        """:meth:`frame_state` at many times: positions and velocities, (N, 3) each."""
+        times = np.asarray(times, dtype=float).reshape(-1)
+        if self.motion is None:
+            return self._path_state(times, base)
+        states = [self.frame_state(float(t), base) for t in times]
+        pos = np.array([p for p, _ in states]).reshape(len(times), 3)
+        return pos, np.array([v for _, v in states]).reshape(len(times), 3)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything a run needs.  Built by :func:`load_scenario` or directly."""
+
+    name: str
+    description: str = ""
+    model: Any = "pa10/scene.xml"  # MJCF path (see model_path) or a mujoco.MjSpec
+    preset: str = "pa10"
+    keyframe: str | None = None  # None: "home" for the PA10 preset, none for "auto"
+    ee: str = ""
+    initial_q: tuple[float, ...] = ()
+    links: tuple[LinkSpec, ...] = ()  # preset "auto": given link capsules (empty: fitted)
+    exclude_geoms: tuple[str, ...] = ()  # preset "auto": collision geoms left out of the fit
+    duration: float = 10.0
+    task: str = "paper-circle"
+    radius: float = 0.2
+    obstacles: tuple[ObstacleSpec, ...] = ()
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    timestep: float = 1e-3
+    obstacle_collides: bool = True
+    source: str = ""
+    points: tuple[tuple[float, float, float, float], ...] = ()
+    # task = "callback": t -> (r, rdot[, R, omega]), a function of time only (tabulated before
+    # the run by the fused loop).
+    trajectory: Callable[[float], tuple] | None = field(default=None, compare=False)
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.duration) and self.duration > 0):
+            raise ParameterError(f"duration must be > 0 s, got {self.duration}")
+        if self.duration > MAX_DURATION_S:
+            raise ParameterError(
+                f"duration = {self.duration:g} s is above the limit of {MAX_DURATION_S:g} s "
+                "(about 11.6 days of simulated time); split the run into shorter ones"
+            )
+        if self.duration < self.controller.control_period:
+            raise ParameterError(
+                f"duration = {self.duration:g} s is shorter than one control period "
+                f"({self.controller.control_period:g} s): the run would have no tick; give a "
+                "longer duration"
+            )
+        names = [ob.name for ob in self.obstacles]
+        for i, name in enumerate(names):
+            if not isinstance(name, str) or not name.strip():
+                raise ParameterError(f"obstacle #{i + 1} needs a name (a non-empty string)")
+            if name in names[:i]:
+                raise ParameterError(
+                    f"two obstacles are named {name!r}; give each obstacle its own name"
+                )
+            if name == "world":
+                raise ParameterError(
+                    "an obstacle cannot be named 'world' (MuJoCo's world body); rename it"
+                )
+        if self.task not in TASKS:
+            raise ParameterError(f"unknown task {self.task!r}; choose one of {TASKS}")
+        if (self.task == "callback") != (self.trajectory is not None):
+            raise ParameterError(
+                f"task 'callback' and trajectory=<callable> go together (got task {self.task!r})"
+            )
+        if self.task == "points":
+            _check_points(self.points, self.duration)
+        if not (np.isfinite(self.timestep) and self.timestep > 0):
+            raise ParameterError(f"physics timestep must be > 0 s, got {self.timestep}")
+        period = self.controller.control_period
+        ratio = period / self.timestep
+        if ratio > MAX_SUBSTEPS:
+            raise ParameterError(
+                f"control period {period:g} s is {ratio:.3g} physics steps of {self.timestep:g} s;"
+                f" at most {MAX_SUBSTEPS} are allowed per control period: raise the physics "
+                "timestep or shorten control_period"
+            )
+        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+            fix = max(1, round(ratio)) * self.timestep
+            raise ParameterError(
+                f"control period {period:g} s must be a whole multiple of the physics timestep "
+                f"{self.timestep:g} s (e.g. control_period = {fix:g})"
+            )
+
+    @property
+    def model_path(self) -> Path:
+        """The MJCF file: absolute, next to the scenario file, ``package:NAME/relative`` inside an
+        installed Python package, or relative to the bundled ``models/``."""
+        if self.model.startswith("package:"):
+            import importlib.util
+
+            package, _, relative = self.model[len("package:") :].partition("/")
+            found = importlib.util.find_spec(package)
+            if found is None or not found.submodule_search_locations:
+                raise NeuroavoidError(
+                    f"scenario {self.name!r} needs the Python package {package!r} for its model "
+                    f"({self.model}); install it (make setup installs the bundled examples' ones)"
+                )
+            return Path(list(found.submodule_search_locations)[0]) / relative
+        path = Path(self.model)
+        if path.is_absolute():
+            return path
+        if self.source:
+            local = Path(self.source).parent / path
+            if local.exists():
+                return local
+        return MODEL_DIR / path
+
+    def reference(self, r0: ArrayLike) -> Callable[[float], tuple]:
+        """The end-effector task as ``t -> (position, velocity)`` [m, m/s], or
+        ``(position, velocity, R, omega)`` when the task gives an orientation.
+
+        ``paper-circle``: the paper's circle from the start ``r0``; ``points``: a clamped cubic
+        spline (at rest at both ends) through ``[t, dx, dy, dz]`` offsets from ``r0``;
+        ``callback``: the user's ``trajectory(t)`` in world coordinates.
+        """
+        if self.task == "callback":
+            if self.trajectory is None:  # __post_init__ pairs task "callback" with a trajectory
+                raise ParameterError("task 'callback' and trajectory=<callable> go together")
+            return self.trajectory
+        return self._builtin_reference(r0)
+
+    def _builtin_reference(
+        self, r0: ArrayLike
+    ) -> Callable[[float | NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.float64]]]:
+        """The ``paper-circle`` or ``points`` task as ``t -> (position, velocity)``; ``t`` may be
+        an array of times (results (..., 3))."""
+        r0 = np.asarray(r0, dtype=float).copy()
+        if self.task == "points":
+            from scipy.interpolate import CubicSpline
+
+            pts = np.asarray(self.points, dtype=float)
+            spline = CubicSpline(pts[:, 0], pts[:, 1:], bc_type="clamped")
+            deriv = spline.derivative()
+            return lambda t: (r0 + spline(t), deriv(t))
+        return lambda t: paper_circle(t, r0, self.radius)
+
+    def reference_table(self, r0: ArrayLike, times: ArrayLike):
+        """:meth:`reference` at many times: ``(positions, velocities, R or None, omega or
+        None)`` with a leading axis N (the built-in tasks in one call, a callback per time)."""
+        times = np.asarray(times, dtype=float).reshape(-1)
+        if self.task != "callback":
+            pos, vel = self._builtin_reference(r0)(times)
+            return np.asarray(pos, float), np.asarray(vel, float), None, None
+        reference = self.reference(r0)
+        values = [reference(float(t)) for t in times]
+        pos = np.array([v[0] for v in values], dtype=float).reshape(len(times), 3)
+        vel = np.array([v[1] for v in values], dtype=float).reshape(len(times), 3)
+        if values and len(values[0]) == 4:
+            R = np.array([np.asarray(v[2], float).ravel() for v in values]).reshape(-1, 3, 3)
+            omega = np.array([v[3] for v in values], dtype=float).reshape(len(times), 3)
+            return pos, vel, R, omega
+        return pos, vel, None, None
+
+    def with_method(self, method: str) -> Scenario:
+        return dataclasses.replace(
+            self, controller=dataclasses.replace(self.controller, method=method)
+        )
+
+
+def _check_points(points, duration: float) -> None:
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 4 or len(pts) < 2 or not np.all(np.isfinite(pts)):
+        raise ParameterError(
+            "task points must be >= 2 rows [t, dx, dy, dz] of finite numbers (offsets [m] from "
+            f"the end effector's start), got shape {pts.shape}"
+        )
+    if pts[0, 0] != 0 or np.any(np.diff(pts[:, 0]) <= 0):
+        raise ParameterError(
+            f"task point times must start at 0 and increase, got {pts[:, 0].tolist()}"
+        )
+    if np.linalg.norm(pts[0, 1:]) > 1e-9:
+        raise ParameterError(
+            f"the first task point is the start: its offset must be [0, 0, 0], got "
+            f"{pts[0, 1:].tolist()}"
+        )
+    if pts[-1, 0] < duration - 1e-9:
+        raise ParameterError(
+            f"task points end at t = {pts[-1, 0]:g} s but the scenario lasts {duration:g} s; add "
+            "a last point or shorten duration"
+        )
+
+
+def list_scenarios() -> list[Path]:
+    return sorted(SCENARIO_DIR.glob("*.toml"))
+
+
+def _link(entry: dict[str, Any]) -> LinkSpec:
+    """One checked ``[[arm.links]]`` table: name, body, start, end (site or body names, or
+    [x, y, z] points in ``body``'s frame [m]), radius [m]."""
+    body = entry["body"]
+
+    def end(value):
+        return value if isinstance(value, str) else (body, value)
+
+    return LinkSpec(entry["name"], end(entry["start"]), end(entry["end"]), entry["radius"], body)
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load a bundled scenario by name (``neuroavoid list``) or a TOML file by path."""
+    path = Path(name_or_path)
+    if not path.suffix:
+        path = SCENARIO_DIR / f"{name_or_path}.toml"
+        if not path.exists():
+            names = [p.stem for p in list_scenarios()]
+            bundled = names or f"none found in {str(SCENARIO_DIR)!r}"
+            raise NeuroavoidError(
+                f"unknown scenario {str(name_or_path)!r}; bundled scenarios: {bundled} "
+                "(or give the path of a .toml file)"
+            )
+    if not path.exists():
+        raise NeuroavoidError(f"scenario file {str(path)!r} does not exist")
+    if path.is_dir():
+        raise NeuroavoidError(f"scenario {str(path)!r} is a folder; give a .toml file")
+    data = path.read_bytes()
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise NeuroavoidError(
+            f"{path}: not UTF-8 text (byte {data[exc.start]:#04x} at offset {exc.start}); "
+            "save the scenario as UTF-8"
+        ) from exc
+    try:
+        parsed = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise NeuroavoidError(f"{path}: not valid TOML: {exc}") from exc
+    if not parsed:
+        raise NeuroavoidError(
+            f"{path} is empty (no keys); a scenario needs at least its obstacles or task (see "
+            f"{SCENARIO_DIR / 'pa10-crossing.toml'} for the format)"
+        )
+    raw = schema.check(parsed, str(path))  # types, lengths, ranges, unknown keys
+    try:
+        return _from_checked(raw, path)
+    except ParameterError as exc:  # the dataclasses' own checks: add the file
+        raise ParameterError(f"{path}: {exc}") from exc
+
+
+def _from_checked(raw: dict[str, Any], path: Path) -> Scenario:
+    arm, task, physics = raw.get("arm", {}), raw.get("task", {}), raw.get("physics", {})
+    obstacles = []
+    for i, ob in enumerate(raw.get("obstacles", [])):
+        ob = dict(ob)
+        if ob.get("mesh") and not Path(ob["mesh"]).is_absolute():
+            ob["mesh"] = str(path.parent / ob["mesh"])
+        ob.setdefault("name", f"obstacle{i}")
+        obstacles.append(ObstacleSpec(**ob))
+    try:
+        controller = ControllerConfig(**raw.get("controller", {}))
+    except ParameterError as exc:
+        raise ParameterError(f"[controller] {exc}") from exc
+    preset = arm.get("preset", "pa10")
+    return Scenario(
+        name=raw.get("name", path.stem),
+        description=raw.get("description", ""),
+        model=arm.get("model", "pa10/scene.xml"),
+        preset=preset,
+        keyframe=arm.get("keyframe", "home" if preset == "pa10" else ""),
+        ee=arm.get("ee", ""),
+        initial_q=arm.get("initial_q", ()),
+        links=tuple(_link(entry) for entry in arm.get("links", ())),
+        exclude_geoms=arm.get("exclude_geoms", ()),
+        duration=raw.get("duration", 10.0),
+        task=task.get("kind", "paper-circle"),
+        radius=task.get("radius", 0.2),
+        points=task.get("points", ()),
+        obstacles=tuple(obstacles),
+        controller=controller,
+        timestep=physics.get("timestep", 1e-3),
+        obstacle_collides=physics.get("obstacle_collides", True),
+        source=str(path),
+    )

@@ -1,0 +1,74 @@
+"""Scene building: the PA10 scene with mocap polytope obstacles, and the paper's obstacle path."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from neuroavoid.arm.pa10 import SCENE_XML
+from neuroavoid.geometry.polytope import Polytope
+
+__all__ = [
+    "OBSTACLE_GEOM",
+    "PAPER_TETRAHEDRON",
+    "paper_obstacle_offset",
+    "add_mocap_polytope",
+    "pa10_scene_with_obstacle",
+]
+
+#: Tetrahedron vertices at t = 0 in the paper's frame, in [m].
+PAPER_TETRAHEDRON = np.array(
+    [[-0.4, 0.0, 0.2], [-0.3, 0.0, 0.2], [-0.35, -0.1, 0.2], [-0.35, -0.05, 0.4]]
+)
+
+
+def paper_obstacle_offset(t: float) -> NDArray[np.float64]:
+    """Translation of the paper's obstacle at time ``t`` [s]: a 0.3 m half circle in 10 s."""
+    w = np.pi * t / 10.0
+    return np.array([-0.3 * np.sin(w), -0.3 + 0.3 * np.cos(w), 0.0])
+
+
+#: Collision and look of obstacle geoms: they collide with the arm (contype 1, conaffinity 2,
+#: like the floor).
+OBSTACLE_GEOM = {"contype": 1, "conaffinity": 2, "rgba": [0.9, 0.4, 0.1, 0.8]}
+
+
+def add_mocap_polytope(
+    spec: mujoco.MjSpec,
+    name: str,
+    vertices: ArrayLike,
+    pos: ArrayLike = (0, 0, 0),
+    quat: ArrayLike = (1, 0, 0, 0),
+) -> Polytope:
+    """Add a mocap body ``name`` holding the convex hull of ``vertices`` (body frame) as a mesh.
+
+    The geom's collision and look are :data:`OBSTACLE_GEOM`.  Returns the polytope in the body
+    frame; move it with ``Polytope.transformed(R, data.mocap_pos[...])``.
+    """
+    poly = Polytope.from_vertices(vertices)
+    spec.add_mesh(name=f"{name}_mesh", uservert=np.asarray(poly.vertices).ravel().tolist())
+    body = spec.worldbody.add_body(
+        name=name,
+        mocap=True,
+        pos=np.asarray(pos, dtype=float).tolist(),
+        quat=np.asarray(quat, dtype=float).tolist(),
+    )
+    body.add_geom(
+        name=f"{name}_geom",
+        type=mujoco.mjtGeom.mjGEOM_MESH,
+        meshname=f"{name}_mesh",
+        **OBSTACLE_GEOM,
+    )
+    return poly
+
+
+def pa10_scene_with_obstacle(
+    vertices: ArrayLike, pos: ArrayLike = (0, 0, 0), scene: Path = SCENE_XML
+) -> tuple[mujoco.MjModel, Polytope]:
+    """The PA10 scene plus one mocap polytope named ``obstacle`` at ``pos``."""
+    spec = mujoco.MjSpec.from_file(str(scene))
+    poly = add_mocap_polytope(spec, "obstacle", vertices, pos)
+    return spec.compile(), poly

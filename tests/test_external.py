@@ -264,7 +264,8 @@ def test_collision_filtering_does_not_hide_penetration(tmp_path):
     through the forearm; the run counts the penetration from distances and names the geoms."""
     import dataclasses
 
-    from neuroavoid.sim.runner import FilteredContactWarning, run
+    from neuroavoid.sim.checks import FilteredContactWarning
+    from neuroavoid.sim.runner import run
     from neuroavoid.sim.scenario import load_scenario
 
     sc = load_scenario("pa10-crossing").with_method("none")

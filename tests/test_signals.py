@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from neuroavoid import cli
+from neuroavoid.report import signals
 from neuroavoid.sim.scenario import load_scenario
 
 
@@ -45,17 +45,17 @@ def test_sigterm_keeps_the_ticks_done_and_exits_143(tmp_path):
 def test_a_signal_while_saving_waits_until_the_files_are_written(tmp_path):
     """Inside the save, SIGINT and SIGTERM are recorded, not raised; the command then exits
     with the signal's code."""
-    cli._SIGNALS.clear()
+    signals.SIGNALS.clear()
     target = tmp_path / "f.txt"
-    with cli._signals_deferred():
+    with signals.signals_deferred():
         os.kill(os.getpid(), signal.SIGINT)
         os.kill(os.getpid(), signal.SIGTERM)
         time.sleep(0.05)
         target.write_text("complete")  # reached: neither signal interrupted the save
     assert target.read_text() == "complete"
-    assert cli._SIGNALS == [signal.SIGINT, signal.SIGTERM]
-    assert cli._exit_code(False) == 143
-    cli._SIGNALS.clear()
-    assert cli._exit_code(False) == 0 and cli._exit_code(True) == 130
+    assert signals.SIGNALS == [signal.SIGINT, signal.SIGTERM]
+    assert signals.exit_code(False) == 143
+    signals.SIGNALS.clear()
+    assert signals.exit_code(False) == 0 and signals.exit_code(True) == 130
     # The handlers are back: Ctrl-C raises again outside the save.
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import neuroavoid
-from neuroavoid.control.controller import NoRedundancyWarning
+from neuroavoid.control.config import NoRedundancyWarning
 
 
 def _ur10e() -> Path:

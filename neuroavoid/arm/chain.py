@@ -281,3 +281,23 @@ def _velocity_servos(spec, model, joints, limits, kv, changes) -> NDArray[np.flo
         act.forcelimited = False
         out.append(speed)
     return np.array(out)
+
+
+def velocity_actuators(model: mujoco.MjModel, joint_ids) -> NDArray[np.intp] | None:
+    """The velocity actuator of each joint, in joint order, or None if a joint has none."""
+    out = []
+    for jid in joint_ids:
+        found = [
+            a
+            for a in range(model.nu)
+            if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT
+            and model.actuator_trnid[a, 0] == jid
+            and model.actuator_biastype[a] == mujoco.mjtBias.mjBIAS_AFFINE
+            and model.actuator_biasprm[a, 1] == 0
+            and model.actuator_biasprm[a, 2] < 0
+            and model.actuator_gainprm[a, 0] == -model.actuator_biasprm[a, 2]
+        ]
+        if not found:
+            return None
+        out.append(found[0])
+    return np.array(out, dtype=np.intp)

@@ -3,12 +3,21 @@
 from __future__ import annotations
 
 import math
+import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 
 from neuroavoid.control.smoothing import check_thresholds
-from neuroavoid.errors import ParameterError
+from neuroavoid.errors import NeuroavoidError, ParameterError
 
-__all__ = ["METHODS", "READINGS", "DISTANCES", "ControllerConfig"]
+__all__ = [
+    "METHODS",
+    "READINGS",
+    "DISTANCES",
+    "ControllerConfig",
+    "NoRedundancyWarning",
+    "check_redundancy",
+]
 
 METHODS = ("smooth", "hard-threshold", "none")
 READINGS = ("self", "measured", "nominal")
@@ -167,6 +176,23 @@ class ControllerConfig:
                 f"{self.hard_escape_speed}; a negative c would let links approach"
             )
 
+    @property
+    def m_task(self) -> int:
+        """The task's dimension: 6 with ``orientation`` (position and orientation), else 3."""
+        return 6 if self.orientation else 3
+
+    @property
+    def reach(self) -> float:
+        """[m] The distance below which a pair can give an escape row: ``d2``, or
+        ``hard_threshold`` with the hard-threshold method."""
+        return self.hard_threshold if self.method == "hard-threshold" else self.d2
+
+    @property
+    def broad_phase_reach(self) -> float:
+        """[m] :attr:`reach` plus ``broad_phase_margin``: a pair certainly farther does not
+        run its GPNN that tick (with ``broad_phase``)."""
+        return self.reach + self.broad_phase_margin
+
 
 def check_pairs(value: object, key: str) -> tuple[tuple[str, str], ...]:
     """``value`` as a tuple of (name, name) pairs of two different non-empty link names;
@@ -187,3 +213,42 @@ def check_pairs(value: object, key: str) -> tuple[tuple[str, str], ...]:
             raise ParameterError(f"{expected}; {key}[{i}] pairs {pair[0]!r} with itself")
         out.append((str(pair[0]), str(pair[1])))
     return tuple(out)
+
+
+class NoRedundancyWarning(UserWarning):
+    """The task takes every degree of freedom: avoiding means leaving the task."""
+
+
+def check_redundancy(
+    n: int, config: ControllerConfig, joints: Sequence[str], scenario: str | None = None
+) -> None:
+    """The arm's redundancy for the task, judged in one place.
+
+    A task the arm cannot track at all (n < m) is refused.  With n == m nothing is left for
+    avoidance: every escape costs tracking.  A component (``scenario`` None: a user's own loop,
+    which may also use the controller for tracking alone) is warned; a scenario, whose job is
+    avoidance, is refused (named ``scenario``).
+    """
+    m = config.m_task
+    if scenario is not None and n <= m:
+        task = "position and orientation task (m = 6)" if m == 6 else "position task (m = 3)"
+        fix = "turn orientation off, or use" if m == 6 else "use"
+        raise NeuroavoidError(
+            f"scenario {scenario!r}: the arm has {n} joints {list(joints)} for "
+            f"a {task}: no redundancy is left to avoid obstacles with (problem (8) needs more "
+            f"joints than m); {fix} an arm with more than {m} joints"
+        )
+    task = "position and orientation (m = 6)" if config.orientation else "position (m = 3)"
+    if n < m:
+        raise ParameterError(
+            f"the arm has {n} joints {list(joints)} but the task is {task}: it cannot be "
+            "tracked; use a position-only task (orientation = false) or an arm with more joints"
+        )
+    if n == m and config.method != "none":
+        warnings.warn(
+            f"the arm has {n} joints and the task is {task}: no redundancy is left, so the "
+            "controller can avoid an obstacle only by leaving the task (those ticks are reported "
+            "infeasible); use a position-only task to keep redundancy",
+            NoRedundancyWarning,
+            stacklevel=3,
+        )

@@ -19,23 +19,22 @@ calls the same tick through MuJoCo's control callback.
 from __future__ import annotations
 
 import ctypes
-import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any
 
 import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from neuroavoid.arm.adapter import ArmAdapter, LinkSpec, find_end_effector
-from neuroavoid.arm.chain import chain_joints, derive_links, moving_bodies
+from neuroavoid.arm.chain import chain_joints, derive_links, moving_bodies, velocity_actuators
 from neuroavoid.control import core
-from neuroavoid.control.config import METHODS, ControllerConfig
+from neuroavoid.control.config import METHODS, ControllerConfig, check_redundancy
 from neuroavoid.control.self_pairs import self_pairs
-from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError, UnknownNameError
-from neuroavoid.geometry.polytope import Polytope
-from neuroavoid.geometry.shapes import geom_exact, geom_polytope, skeleton_order
+from neuroavoid.control.step import StepResult
+from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError
+from neuroavoid.geometry.frames import ObstacleFrame, geom_frame, resolve_obstacles
+from neuroavoid.geometry.shapes import skeleton_order
 
 __all__ = ["Controller", "StepResult", "ObstacleFrame", "ControllerConfig", "geom_frame"]
 
@@ -43,190 +42,6 @@ _C = core.CONSTANTS
 _MAX_JOINTS = _C["MAX_JOINTS"]
 # Pointers set per MjData (bind) or per tick.
 _BOUND = {"qpos", "qvel", "xpos", "xmat", "xanchor", "xaxis", "geom_xpos", "geom_xmat", "ctrl"}
-
-
-@dataclass(frozen=True)
-class ObstacleFrame:
-    """A convex obstacle in the frame of a geom or body of the model: a polytope, or (geom
-    frames only) an exact sphere or capsule centred at the frame's origin, a capsule's axis
-    along the frame's z axis (MuJoCo's convention).
-
-    ``shape`` is ``polytope`` (the GPNN works on ``polytope``), ``sphere`` or ``capsule`` (the
-    GPNN projects onto the exact shape of ``size`` = (radius, half length) [m]; ``polytope``
-    then is the circumscribed polytope, kept for inspection only).
-    """
-
-    name: str
-    kind: str  # "geom" or "body"
-    id: int
-    polytope: Polytope
-    approximation_error: float = 0.0  # [m] circumscribed polytope of a curved geom
-    shape: str = "polytope"
-    size: tuple[float, float] = (0.0, 0.0)  # sphere or capsule: radius, half length [m]
-
-    def __post_init__(self) -> None:
-        if self.shape not in OBSTACLE_KINDS:
-            raise ParameterError(
-                f"obstacle shape must be one of {OBSTACLE_KINDS}, got {self.shape!r}"
-            )
-        if self.shape != "polytope" and self.kind != "geom":
-            raise ParameterError(f"an exact {self.shape} obstacle lives in a geom frame")
-
-    @property
-    def exact(self) -> bool:
-        """True for a sphere or capsule handled exactly."""
-        return self.shape != "polytope"
-
-    def bounding_ball(self) -> tuple[NDArray[np.float64], float]:
-        """A ball containing the obstacle (the broad phase's): centre in the frame, radius [m]."""
-        if self.exact:
-            return np.zeros(3), float(self.size[0] + self.size[1])
-        v = self.polytope.vertex_array()
-        centre = 0.5 * (v.min(axis=0) + v.max(axis=0))
-        return centre, float(np.linalg.norm(v - centre, axis=1).max())
-
-
-OBSTACLE_KINDS = ("polytope", "sphere", "capsule")
-
-
-def geom_frame(
-    model: mujoco.MjModel, geom: int, name: str, max_error: float, exact: bool = True
-) -> ObstacleFrame:
-    """The obstacle of a geom: a sphere or capsule exactly (with ``exact``), any other convex
-    geom as its polytope (circumscribed within ``max_error`` [m] when curved)."""
-    shape = geom_exact(model, geom) if exact else None
-    if shape is not None:
-        # The circumscribed polytope only for inspection: a coarse one is enough.
-        poly = geom_polytope(model, geom, max(max_error, 0.2 * shape.radius)).polytope
-        return ObstacleFrame(
-            name, "geom", int(geom), poly, 0.0, shape.kind, (shape.radius, shape.half_length)
-        )
-    poly_shape = geom_polytope(model, geom, max_error)
-    return ObstacleFrame(name, "geom", int(geom), poly_shape.polytope, poly_shape.error)
-
-
-class StepResult(NamedTuple):
-    """What one tick computed.
-
-    Attributes:
-        qdot: the joint velocity command, (n,) [rad/s].
-        status: ``ok`` (the network's command, within ``config.idnn_tol`` of the exact
-            solution of (8)), ``lagging`` (farther: the exact solution was sent),
-            ``infeasible`` ((8) has no solution, certified by a Farkas vector: the safe
-            fallback, escape rows and box kept, tracking given up) or ``unsafe`` (not even
-            the escape rows could be kept).
-        residual: the IDNN's largest KKT residual of problem (8) after its Euler steps.
-        distance: the certified segment distance per (link, obstacle) pair the controller
-            acted on, ``min(|OC|, distance_bound)``, (pairs,) [m].
-        obstacle_point, link_point: the critical points O and C per pair, (pairs, 3) [m].
-        active_rows: escape rows in this tick's problem.
-        blocked: a joint has not followed the command for ``config.blocked_time``.
-        distance_bound: the GPNN's certified lower bound on each pair's distance [m].
-        error: the network's distance from the exact command, inf-norm [rad/s] (NaN when
-            (8) has no solution).
-        infeasibility_margin: the Farkas certificate's margin when (8) is infeasible (NaN
-            otherwise); :meth:`Controller.farkas` gives the vector.
-        self_distance: with ``config.self_collision``, the surface distance of each self pair
-            (:attr:`Controller.self_pairs`), segment distance minus both radii [m] (empty
-            otherwise).
-    """
-
-    qdot: NDArray[np.float64]
-    status: str
-    residual: float
-    distance: NDArray[np.float64]
-    obstacle_point: NDArray[np.float64]
-    link_point: NDArray[np.float64]
-    active_rows: int
-    blocked: bool
-    distance_bound: NDArray[np.float64]
-    error: float
-    infeasibility_margin: float
-    self_distance: NDArray[np.float64] = np.zeros(0)
-
-
-class NoRedundancyWarning(UserWarning):
-    """The task takes every degree of freedom: avoiding means leaving the task."""
-
-
-def check_redundancy(n: int, config: ControllerConfig, joints) -> None:
-    """Refuse a task the arm cannot track at all (n < m); warn when nothing is left for
-    avoidance (n == m): every escape then costs tracking, and ticks near obstacles will be
-    reported infeasible."""
-    m = 6 if config.orientation else 3
-    task = "position and orientation (m = 6)" if config.orientation else "position (m = 3)"
-    if n < m:
-        raise ParameterError(
-            f"the arm has {n} joints {list(joints)} but the task is {task}: it cannot be "
-            "tracked; use a position-only task (orientation = false) or an arm with more joints"
-        )
-    if n == m and config.method != "none":
-        warnings.warn(
-            f"the arm has {n} joints and the task is {task}: no redundancy is left, so the "
-            "controller can avoid an obstacle only by leaving the task (those ticks are reported "
-            "infeasible); use a position-only task to keep redundancy",
-            NoRedundancyWarning,
-            stacklevel=3,
-        )
-
-
-def _velocity_actuators(model: mujoco.MjModel, joint_ids) -> NDArray[np.intp] | None:
-    """The velocity actuator of each joint, in joint order, or None if a joint has none."""
-    out = []
-    for jid in joint_ids:
-        found = [
-            a
-            for a in range(model.nu)
-            if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT
-            and model.actuator_trnid[a, 0] == jid
-            and model.actuator_biastype[a] == mujoco.mjtBias.mjBIAS_AFFINE
-            and model.actuator_biasprm[a, 1] == 0
-            and model.actuator_biasprm[a, 2] < 0
-            and model.actuator_gainprm[a, 0] == -model.actuator_biasprm[a, 2]
-        ]
-        if not found:
-            return None
-        out.append(found[0])
-    return np.array(out, dtype=np.intp)
-
-
-def resolve_obstacles(
-    model: mujoco.MjModel, obstacles, max_error: float, exact: bool = True
-) -> list[ObstacleFrame]:
-    """Obstacles given as geom names, body names (each of its geoms) or ``(body, vertices)``;
-    sphere and capsule geoms exactly unless ``exact`` is False."""
-    out: list[ObstacleFrame] = []
-    for item in obstacles:
-        if isinstance(item, ObstacleFrame):
-            out.append(item)
-            continue
-        if isinstance(item, tuple) and len(item) == 2:
-            body, vertices = item
-            bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, str(body))
-            if bid < 0:
-                names = [model.body(i).name for i in range(model.nbody)]
-                raise UnknownNameError("obstacle body", str(body), names)
-            out.append(ObstacleFrame(str(body), "body", int(bid), Polytope.from_vertices(vertices)))
-            continue
-        if not isinstance(item, str):
-            raise ParameterError(
-                f"an obstacle is a geom or body name or (body, vertices); got {item!r}"
-            )
-        g = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, item)
-        if g >= 0:
-            out.append(geom_frame(model, int(g), item, max_error, exact))
-            continue
-        b = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, item)
-        if b < 0:
-            names = [model.geom(i).name for i in range(model.ngeom) if model.geom(i).name]
-            names += [model.body(i).name for i in range(model.nbody) if model.body(i).name]
-            raise UnknownNameError("obstacle geom or body", item, names)
-        geoms = [i for i in range(model.ngeom) if int(model.geom_bodyid[i]) == b]
-        if not geoms:
-            raise GeometryError(f"obstacle body {item!r} has no geoms; give a geom or vertices")
-        for i in geoms:
-            out.append(geom_frame(model, i, f"{item}/{model.geom(i).name or i}", max_error, exact))
-    return out
 
 
 class Controller:
@@ -314,7 +129,7 @@ class Controller:
         if n > _MAX_JOINTS:
             raise ParameterError(f"the controller takes at most {_MAX_JOINTS} joints, got {n}")
         if actuators is None:
-            self.actuators = _velocity_actuators(model, arm.joint_ids)
+            self.actuators = velocity_actuators(model, arm.joint_ids)
         else:
             self.actuators = np.array(
                 [a if isinstance(a, int | np.integer) else model.actuator(a).id for a in actuators],
@@ -355,7 +170,7 @@ class Controller:
         R = P + S  # rows: one per (link, obstacle) pair, then one per self pair
         polys = [None if f.exact else f.polytope for f in self.obstacles]
         q = max((p.n_facets for p in polys if p is not None), default=4)
-        m_task = 6 if config.orientation else 3
+        m_task = config.m_task
         self._arrays: dict[str, NDArray[Any]] = {}
         c = self._ctx = core.Ctrl()
 
@@ -437,8 +252,7 @@ class Controller:
             centre, radius = f.bounding_ball()
             balls[j] = [*centre, radius]
         put("ball_local", balls)
-        reach = config.hard_threshold if config.method == "hard-threshold" else config.d2
-        c.cull_distance = reach + config.broad_phase_margin if config.broad_phase else np.inf
+        c.cull_distance = config.broad_phase_reach if config.broad_phase else np.inf
         put("n_verts", [len(v) for v in verts], i64)
         self._target = zeros("target", 18)
         self._vel_in = zeros("vel_in", max(n_obst, 1), 3)
@@ -498,7 +312,7 @@ class Controller:
         c = self._ctx
         if not np.isfinite(c.infeasibility_margin):
             return None
-        m = 6 if self.config.orientation else 3
+        m = self.config.m_task
         return self._arrays["farkas"][: m + int(c.rows) + 2 * self.arm.n].copy()
 
     def reset(self) -> None:

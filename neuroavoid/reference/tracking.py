@@ -11,7 +11,8 @@ from numpy.typing import NDArray
 from neuroavoid.arm.pa10 import pa10_arm
 from neuroavoid.geometry.polytope import pad_polytopes
 from neuroavoid.reference.gpnn import GPNN
-from neuroavoid.sim.scenes import PAPER_TETRAHEDRON, pa10_scene_with_obstacle, paper_obstacle_offset
+from neuroavoid.sim.paths import paper_obstacle_offset
+from neuroavoid.sim.scenes import PAPER_TETRAHEDRON, pa10_scene_with_obstacle
 
 __all__ = ["TrackingRun", "gpnn_tracking_run"]
 

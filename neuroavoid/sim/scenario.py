@@ -16,8 +16,9 @@ from neuroavoid.arm.adapter import LinkSpec
 from neuroavoid.arm.pa10 import MODEL_DIR, _bundled_dir
 from neuroavoid.control.config import ControllerConfig
 from neuroavoid.errors import NeuroavoidError, ParameterError
-from neuroavoid.geometry.shapes import SHAPE_SIZES
 from neuroavoid.sim import schema
+from neuroavoid.sim.obstacles import OBSTACLE_SHAPES, ObstacleSpec
+from neuroavoid.sim.paths import obstacle_path, paper_circle
 
 __all__ = [
     "SCENARIO_DIR",
@@ -34,164 +35,12 @@ __all__ = [
 #: ``scenarios/`` in a checkout or editable install).
 SCENARIO_DIR = _bundled_dir("scenarios")
 PATHS = schema.PATHS
-#: Obstacle shapes: vertex hull, mesh file, a geom of the model, MuJoCo primitives.
-OBSTACLE_SHAPES = schema.SHAPES
 TASKS = schema.TASKS
 #: The longest duration a scenario may have [s]; memory usually limits a run before this
 #: (neuroavoid.sim.runner.check_memory).
 MAX_DURATION_S = 1e6
 #: The most physics steps per control period.
 MAX_SUBSTEPS = 10_000
-
-
-def paper_circle(t, r0: NDArray[np.float64], radius: float = 0.2):
-    """The paper's end-effector circle: position and velocity at ``t`` [s] from start ``r0``.
-
-    ``x = x0 - R + R cos(phi)``, ``y = y0 + R sin(phi) cos(pi/6)``,
-    ``z = z0 + R sin(phi) sin(pi/6)`` with ``phi = 2 pi sin^2(pi t / 20)``: one full circle in
-    10 s, at rest at both ends.  ``t`` may be an array of times: results (..., 3).
-    """
-    s, c = np.sin(np.pi * t / 20), np.cos(np.pi * t / 20)
-    phi = 2 * np.pi * s**2
-    dphi = np.asarray(2 * np.pi * 2 * s * c * np.pi / 20)
-    a, b = np.cos(np.pi / 6), np.sin(np.pi / 6)
-    pos = r0 + radius * np.stack([np.cos(phi) - 1.0, np.sin(phi) * a, np.sin(phi) * b], axis=-1)
-    vel = (radius * dphi)[..., None] * np.stack(
-        [-np.sin(phi), np.cos(phi) * a, np.cos(phi) * b], axis=-1
-    )
-    return pos, vel
-
-
-def obstacle_path(kind: str, t, velocity=(0.0, 0.0, 0.0)):
-    """Offset [m] and velocity [m/s] of an obstacle path at ``t`` [s] (a time or an array of
-    times: results (..., 3)).
-
-    ``paper-half-circle``: the paper's 0.3 m half circle in 10 s; ``static``; ``line``: constant
-    ``velocity`` [m/s].
-    """
-    t = np.asarray(t, dtype=float)
-    if kind == "static":
-        return np.zeros(t.shape + (3,)), np.zeros(t.shape + (3,))
-    if kind == "line":
-        v = np.asarray(velocity, dtype=float)
-        return v * t[..., None], np.broadcast_to(v, t.shape + (3,)).copy()
-    w = np.pi * t / 10.0
-    pos = np.stack([-0.3 * np.sin(w), -0.3 + 0.3 * np.cos(w), np.zeros_like(w)], axis=-1)
-    vel = 0.3 * np.pi / 10.0 * np.stack([-np.cos(w), -np.sin(w), np.zeros_like(w)], axis=-1)
-    return pos, vel
-
-
-@dataclass(frozen=True)
-class ObstacleSpec:
-    """A convex obstacle: its shape, where it starts and how it moves.
-
-    Attributes:
-        name: the obstacle's name (its mocap body and geom are ``name`` and ``name_geom``).
-        shape: ``hull`` (convex hull of ``vertices``), ``mesh`` (the convex hull of the mesh
-            file ``mesh``; a non-convex mesh gives a warning), ``geom`` (the geom ``geom``
-            already in the model: static, or moved when its body is a mocap body), or a
-            MuJoCo primitive ``box``, ``sphere``, ``capsule``, ``cylinder``, ``ellipsoid``
-            with MuJoCo's ``size`` (spheres and capsules, and ``geom`` obstacles of those
-            types, are avoided exactly; cylinders and ellipsoids as a circumscribed polytope
-            whose error is at most ``max_error`` [m]; the ground truth uses the exact shape).
-        vertices: ``hull`` only: points in the obstacle frame [m].
-        origin, shift: the obstacle frame's start position is ``origin + shift`` (for a
-            ``geom`` obstacle: its body's position in the model + ``shift``).
-        quat: orientation of the obstacle frame (w, x, y, z); not for ``geom``.
-        path: ``paper-half-circle``, ``static``, ``line`` (constant ``velocity`` [m/s]) or
-            ``callback`` (Python API: ``motion(t)`` returns the frame's world position [m] and
-            velocity [m/s]; a function of time only: the fused loop tabulates it before the
-            run).
-    """
-
-    name: str
-    vertices: tuple[tuple[float, float, float], ...] = ()
-    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    shift: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    path: str = "paper-half-circle"
-    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    shape: str = "hull"
-    size: tuple[float, ...] = ()
-    mesh: str = ""
-    geom: str = ""
-    quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
-    max_error: float = 0.005
-    motion: Callable[[float], tuple[ArrayLike, ArrayLike]] | None = field(
-        default=None, compare=False
-    )
-
-    def __post_init__(self) -> None:
-        where = f"obstacle {self.name!r}"
-        if self.shape not in OBSTACLE_SHAPES:
-            raise ParameterError(
-                f"{where}: unknown shape {self.shape!r}; choose one of {OBSTACLE_SHAPES}"
-            )
-        if self.shape == "hull":
-            verts = np.asarray(self.vertices, dtype=float)
-            if verts.ndim != 2 or verts.shape[1] != 3 or len(verts) < 4:
-                raise ParameterError(
-                    f"{where}: vertices must be a list of >= 4 [x, y, z] points, "
-                    f"got shape {verts.shape}"
-                )
-        elif self.shape in SHAPE_SIZES:
-            size = np.asarray(self.size, dtype=float).ravel()
-            want = SHAPE_SIZES[self.shape]
-            if size.size != want or not np.all(np.isfinite(size)) or np.any(size <= 0):
-                raise ParameterError(
-                    f"{where}: a {self.shape} needs size = {want} positive numbers [m] "
-                    f"(MuJoCo's geom size), got {list(self.size)}"
-                )
-        elif self.shape == "mesh" and not self.mesh:
-            raise ParameterError(f'{where}: shape "mesh" needs mesh = "<file.stl or .obj>"')
-        elif self.shape == "geom" and not self.geom:
-            raise ParameterError(f'{where}: shape "geom" needs geom = "<geom name in the model>"')
-        if self.path not in PATHS:
-            raise ParameterError(f"{where}: unknown path {self.path!r}; choose one of {PATHS}")
-        if (self.path == "callback") != (self.motion is not None):
-            raise ParameterError(
-                f"{where}: path 'callback' and motion=<callable> go together "
-                f"(got path {self.path!r}, motion {self.motion!r})"
-            )
-        for key in ("origin", "shift", "velocity"):
-            v = np.asarray(getattr(self, key), dtype=float)
-            if v.shape != (3,) or not np.all(np.isfinite(v)):
-                raise ParameterError(
-                    f"{where}: {key} must be 3 finite numbers, got {list(getattr(self, key))}"
-                )
-        if self.shape == "hull" and not np.all(np.isfinite(np.asarray(self.vertices, float))):
-            raise ParameterError(
-                f"{where}: vertices contain NaN or infinite values; give finite [x, y, z] points"
-            )
-        q = np.asarray(self.quat, dtype=float)
-        if q.shape != (4,) or not np.all(np.isfinite(q)) or np.linalg.norm(q) < 1e-9:
-            raise ParameterError(f"{where}: quat must be 4 finite numbers (w, x, y, z), got {q}")
-        if not (np.isfinite(self.max_error) and self.max_error > 0):
-            raise ParameterError(f"{where}: max_error must be > 0 m, got {self.max_error}")
-
-    def base(self) -> NDArray[np.float64]:
-        """World position of the scenario frame's origin plus the shift, (3,) [m]."""
-        return np.asarray(self.origin, float) + np.asarray(self.shift, float)
-
-    def frame_state(self, t: float, base: ArrayLike | None = None):
-        """World position [m] and velocity [m/s] of the obstacle frame at ``t`` [s]."""
-        if self.motion is not None:
-            pos, vel = self.motion(t)
-            return np.asarray(pos, float).reshape(3), np.asarray(vel, float).reshape(3)
-        return self._path_state(t, base)
-
-    def _path_state(self, t: float | NDArray[np.float64], base: ArrayLike | None):
-        """The built-in path's frame position and velocity at ``t`` (a time or an array)."""
-        off, vel = obstacle_path(self.path, t, self.velocity)
-        return (self.base() if base is None else np.asarray(base, float)) + off, vel
-
-    def frame_table(self, times: ArrayLike, base: ArrayLike | None = None):
-        """:meth:`frame_state` at many times: positions and velocities, (N, 3) each."""
-        times = np.asarray(times, dtype=float).reshape(-1)
-        if self.motion is None:
-            return self._path_state(times, base)
-        states = [self.frame_state(float(t), base) for t in times]
-        pos = np.array([p for p, _ in states]).reshape(len(times), 3)
-        return pos, np.array([v for _, v in states]).reshape(len(times), 3)
 
 
 @dataclass(frozen=True)
@@ -294,6 +143,14 @@ class Scenario:
             if local.exists():
                 return local
         return MODEL_DIR / path
+
+    @property
+    def start_keyframe(self) -> str:
+        """The keyframe the run starts from: ``keyframe``, or by default ``home`` for the PA10
+        preset and none (``""``: the model's qpos0) for ``auto``."""
+        if self.keyframe is not None:
+            return self.keyframe
+        return "home" if self.preset == "pa10" else ""
 
     def reference(self, r0: ArrayLike) -> Callable[[float], tuple]:
         """The end-effector task as ``t -> (position, velocity)`` [m, m/s], or
@@ -426,7 +283,6 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 
 
 def _from_checked(raw: dict[str, Any], path: Path) -> Scenario:
-    arm, task, physics = raw.get("arm", {}), raw.get("task", {}), raw.get("physics", {})
     obstacles = []
     for i, ob in enumerate(raw.get("obstacles", [])):
         ob = dict(ob)
@@ -438,24 +294,32 @@ def _from_checked(raw: dict[str, Any], path: Path) -> Scenario:
         controller = ControllerConfig(**raw.get("controller", {}))
     except ParameterError as exc:
         raise ParameterError(f"[controller] {exc}") from exc
-    preset = arm.get("preset", "pa10")
-    return Scenario(
-        name=raw.get("name", path.stem),
-        description=raw.get("description", ""),
-        model=arm.get("model", "pa10/scene.xml"),
-        preset=preset,
-        keyframe=arm.get("keyframe", "home" if preset == "pa10" else ""),
-        ee=arm.get("ee", ""),
-        initial_q=arm.get("initial_q", ()),
-        links=tuple(_link(entry) for entry in arm.get("links", ())),
-        exclude_geoms=arm.get("exclude_geoms", ()),
-        duration=raw.get("duration", 10.0),
-        task=task.get("kind", "paper-circle"),
-        radius=task.get("radius", 0.2),
-        points=task.get("points", ()),
-        obstacles=tuple(obstacles),
-        controller=controller,
-        timestep=physics.get("timestep", 1e-3),
-        obstacle_collides=physics.get("obstacle_collides", True),
-        source=str(path),
-    )
+    # Only the keys the file gives: every default is the dataclass's own (one place).
+    given: dict[str, Any] = {"name": raw.get("name", path.stem)}
+    for table, key, attr in _FILE_KEYS:
+        value = (raw if table is None else raw.get(table, {})).get(key, _ABSENT)
+        if value is not _ABSENT:
+            given[attr] = value
+    if "links" in given:
+        given["links"] = tuple(_link(entry) for entry in given["links"])
+    return Scenario(**given, obstacles=tuple(obstacles), controller=controller, source=str(path))
+
+
+_ABSENT = object()
+#: Where each Scenario field is read from in a scenario file: (table or None, key, field).
+_FILE_KEYS = (
+    (None, "description", "description"),
+    ("arm", "model", "model"),
+    ("arm", "preset", "preset"),
+    ("arm", "keyframe", "keyframe"),
+    ("arm", "ee", "ee"),
+    ("arm", "initial_q", "initial_q"),
+    ("arm", "links", "links"),
+    ("arm", "exclude_geoms", "exclude_geoms"),
+    (None, "duration", "duration"),
+    ("task", "kind", "task"),
+    ("task", "radius", "radius"),
+    ("task", "points", "points"),
+    ("physics", "timestep", "timestep"),
+    ("physics", "obstacle_collides", "obstacle_collides"),
+)

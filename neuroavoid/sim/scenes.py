@@ -6,7 +6,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from neuroavoid.arm.pa10 import SCENE_XML
 from neuroavoid.geometry.polytope import Polytope
@@ -14,21 +14,15 @@ from neuroavoid.geometry.polytope import Polytope
 __all__ = [
     "OBSTACLE_GEOM",
     "PAPER_TETRAHEDRON",
-    "paper_obstacle_offset",
     "add_mocap_polytope",
     "pa10_scene_with_obstacle",
+    "ends_in_body",
 ]
 
 #: Tetrahedron vertices at t = 0 in the paper's frame, in [m].
 PAPER_TETRAHEDRON = np.array(
     [[-0.4, 0.0, 0.2], [-0.3, 0.0, 0.2], [-0.35, -0.1, 0.2], [-0.35, -0.05, 0.4]]
 )
-
-
-def paper_obstacle_offset(t: float) -> NDArray[np.float64]:
-    """Translation of the paper's obstacle at time ``t`` [s]: a 0.3 m half circle in 10 s."""
-    w = np.pi * t / 10.0
-    return np.array([-0.3 * np.sin(w), -0.3 + 0.3 * np.cos(w), 0.0])
 
 
 #: Collision and look of obstacle geoms: they collide with the arm (contype 1, conaffinity 2,
@@ -72,3 +66,17 @@ def pa10_scene_with_obstacle(
     spec = mujoco.MjSpec.from_file(str(scene))
     poly = add_mocap_polytope(spec, "obstacle", vertices, pos)
     return spec.compile(), poly
+
+
+def ends_in_body(prepared) -> list[tuple[list[float], list[float]]]:
+    """Each link's two ends in the frame of its body (for its probe geom), whatever they are
+    given as (sites or bodies anywhere, or points in a body's frame)."""
+    model = prepared.spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    arm = prepared.adapter(model)
+    out = []
+    for seg, body in zip(arm.segments(data), arm.link_body_ids, strict=True):
+        R, x = data.xmat[body].reshape(3, 3), data.xpos[body]
+        out.append(((R.T @ (seg[0] - x)).tolist(), (R.T @ (seg[1] - x)).tolist()))
+    return out

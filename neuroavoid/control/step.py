@@ -1,0 +1,50 @@
+"""What one tick of the controller returns (:class:`StepResult`)."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["StepResult"]
+
+
+class StepResult(NamedTuple):
+    """What one tick computed.
+
+    Attributes:
+        qdot: the joint velocity command, (n,) [rad/s].
+        status: ``ok`` (the network's command, within ``config.idnn_tol`` of the exact
+            solution of (8)), ``lagging`` (farther: the exact solution was sent),
+            ``infeasible`` ((8) has no solution, certified by a Farkas vector: the safe
+            fallback, escape rows and box kept, tracking given up) or ``unsafe`` (not even
+            the escape rows could be kept).
+        residual: the IDNN's largest KKT residual of problem (8) after its Euler steps.
+        distance: the certified segment distance per (link, obstacle) pair the controller
+            acted on, ``min(|OC|, distance_bound)``, (pairs,) [m].
+        obstacle_point, link_point: the critical points O and C per pair, (pairs, 3) [m].
+        active_rows: escape rows in this tick's problem.
+        blocked: a joint has not followed the command for ``config.blocked_time``.
+        distance_bound: the GPNN's certified lower bound on each pair's distance [m].
+        error: the network's distance from the exact command, inf-norm [rad/s] (NaN when
+            (8) has no solution).
+        infeasibility_margin: the Farkas certificate's margin when (8) is infeasible (NaN
+            otherwise); :meth:`Controller.farkas` gives the vector.
+        self_distance: with ``config.self_collision``, the surface distance of each self pair
+            (:attr:`Controller.self_pairs`), segment distance minus both radii [m] (empty
+            otherwise).
+    """
+
+    qdot: NDArray[np.float64]
+    status: str
+    residual: float
+    distance: NDArray[np.float64]
+    obstacle_point: NDArray[np.float64]
+    link_point: NDArray[np.float64]
+    active_rows: int
+    blocked: bool
+    distance_bound: NDArray[np.float64]
+    error: float
+    infeasibility_margin: float
+    self_distance: NDArray[np.float64] = np.zeros(0)

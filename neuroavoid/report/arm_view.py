@@ -1,0 +1,89 @@
+"""What ``neuroavoid arm`` shows of a derived arm: which collision geoms each link capsule
+covers and how much larger it is than their hull, and a picture of the capsules over the arm."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import NamedTuple
+
+import mujoco
+import numpy as np
+
+from neuroavoid.arm.capsules import geom_balls
+from neuroavoid.arm.chain import PreparedArm, link_collision_geoms
+
+__all__ = ["LinkCoverage", "link_coverage", "arm_picture"]
+
+
+class LinkCoverage(NamedTuple):
+    """One link capsule: its name, body, radius and length [m], the volume ratio to the hull
+    of the geoms it covers (text), and the names of those geoms."""
+
+    name: str
+    body: str | None
+    radius: float
+    length: float
+    ratio: str
+    covers: str
+
+
+def link_coverage(prepared: PreparedArm) -> list[LinkCoverage]:
+    """Per link of ``prepared``: the collision geoms of its piece inside its capsule, at the
+    model's first keyframe (or qpos0)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    model = prepared.spec.compile()
+    data = mujoco.MjData(model)
+    if model.nkey:
+        mujoco.mj_resetDataKeyframe(model, data, 0)
+    mujoco.mj_kinematics(model, data)
+    arm = prepared.adapter(model)
+    rows = []
+    segments = arm.segments(data)
+    for link, seg, body in zip(arm.links, segments, arm.link_body_ids, strict=True):
+        geoms, inside = [], []  # the piece's collision geoms inside this capsule, their points
+        for g in link_collision_geoms(model, int(body)):
+            centres, radii = geom_balls(model, data, g)
+            d = seg[1] - seg[0]
+            t = np.clip((centres - seg[0]) @ d / (d @ d), 0.0, 1.0)
+            dist = np.linalg.norm(centres - (seg[0] + t[:, None] * d), axis=1) + radii
+            if np.all(dist <= link.radius + 1e-9):
+                geoms.append(g)
+                inside.append(centres)
+        pts = np.vstack(inside) if inside else None
+        length = float(np.linalg.norm(seg[1] - seg[0]))
+        volume = np.pi * link.radius**2 * length + 4 / 3 * np.pi * link.radius**3
+        try:
+            ratio = f"{volume / ConvexHull(pts).volume:.2f}x hull" if pts is not None else "-"
+        except (QhullError, ValueError):
+            ratio = "- (flat geoms)"
+        names = ", ".join(model.geom(g).name or f"#{g}" for g in geoms)
+        rows.append(LinkCoverage(link.name, link.body, link.radius, length, ratio, names))
+    return rows
+
+
+def arm_picture(prepared: PreparedArm, path: Path) -> None:
+    """The link capsules drawn over the arm (EGL, offscreen)."""
+    import imageio.v2 as imageio
+
+    spec = prepared.spec
+    for link in prepared.links:
+        a, b = spec.site(link.start).pos, spec.site(link.end).pos
+        spec.body(link.body).add_geom(
+            name=f"neuroavoid_{link.name}_capsule", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+            fromto=[*a, *b], size=[link.radius, 0, 0], contype=0, conaffinity=0,
+            rgba=[0.2, 0.6, 1.0, 0.35], group=2,
+        )  # fmt: skip
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    if model.nkey:
+        mujoco.mj_resetDataKeyframe(model, data, 0)
+    mujoco.mj_forward(model, data)
+    camera = mujoco.MjvCamera()
+    camera.lookat[:] = model.stat.center
+    camera.distance = 2.2 * model.stat.extent
+    camera.azimuth, camera.elevation = 135.0, -20.0
+    with mujoco.Renderer(model, 480, 640) as renderer:
+        renderer.update_scene(data, camera)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        imageio.imwrite(path, renderer.render())

@@ -1,0 +1,138 @@
+"""The metrics of a run: a function of its log (any loop's), made strict JSON."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["run_metrics", "strict_metrics"]
+
+
+def strict_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
+    """Make ``metrics`` strict JSON in place: every non-finite number becomes ``null`` and
+    ``metrics["null_reasons"]`` says why, by key path."""
+    reasons: dict[str, str] = {}
+
+    def clean(value, path: str):
+        if isinstance(value, dict):
+            return {k: clean(v, f"{path}.{k}" if path else str(k)) for k, v in value.items()}
+        if isinstance(value, list | tuple):
+            return [clean(v, f"{path}[{i}]") for i, v in enumerate(value)]
+        if isinstance(value, float | np.floating) and not math.isfinite(float(value)):
+            reasons[path] = (
+                "not a number: nothing was measured"
+                if math.isnan(float(value))
+                else "infinite: no geometry within range to measure it against"
+            )
+            return None
+        return value
+
+    cleaned = clean({k: v for k, v in metrics.items() if k != "null_reasons"}, "")
+    metrics.clear()
+    metrics.update(cleaned)
+    metrics["null_reasons"] = reasons
+    return metrics
+
+
+def _angle(Ra: NDArray[np.float64], Rb: NDArray[np.float64]) -> float:
+    """Rotation angle [rad] between two orientations: ``atan2(sin, cos)`` of ``M = Ra^T Rb``
+    (well conditioned near 0, unlike ``acos`` of the trace)."""
+    M = np.asarray(Ra).T @ np.asarray(Rb)
+    sin2 = math.hypot(M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1])
+    return math.atan2(sin2, float(np.trace(M)) - 1.0)
+
+
+def _per_link_min(values: NDArray[np.float64], links) -> dict[str, float | None]:
+    """Minimum over time and obstacles per link; None where there is nothing to measure."""
+    if values.size == 0:
+        return {name: None for name in links}
+    return {name: float(values[:, i].min()) for i, name in enumerate(links)}
+
+
+def _nanmax(x) -> float:
+    return float(np.nanmax(x)) if np.isfinite(x).any() else 0.0
+
+
+def run_metrics(
+    scenario, log, links, approximation_error, wall, stage_s, radii=None
+) -> dict[str, Any]:
+    """The metrics of a run: a function of its log (and the scenario, the link names, the
+    obstacles' approximation errors, the wall time, the per-stage seconds and the links'
+    capsule radii)."""
+    done = len(log["t"])
+    contact_steps = int(log["contact_steps"].sum())
+    seg, clear = log["segment_distance"], log["clearance"]
+    pos_err = np.linalg.norm(log["r_des"] - log["r"], axis=1)
+    vel_err = np.linalg.norm(log["rdot_des"] - log["rdot"], axis=1)
+    steps = np.abs(np.diff(log["qdot_cmd"], axis=0)).max(axis=1) if done > 1 else np.zeros(1)
+    # The GPNN's error where its distance can act: pairs within their threshold plus the
+    # broad phase's margin (farther, a pair's network may be paused and just resuming).
+    cfg = scenario.controller
+    reach = cfg.broad_phase_reach
+    if cfg.distance == "surface" and radii is not None and len(radii):
+        reach = reach + np.asarray(radii, dtype=float)[None, :, None]
+    near = seg < reach
+    gerr = np.where(near, np.abs(log["gpnn_distance"] - seg), np.nan)
+    # The distance the controller acted on: the network's, capped by its certified bound;
+    # judged where it can act, as the error above (the ground truth is capped far away).
+    certified = np.where(near, np.minimum(log["gpnn_distance"], log["gpnn_bound"]) - seg, np.nan)
+    tick_us = log["tick_s"] * 1e6
+    self_d = log.get("self_distance", np.zeros((done, 0)))
+    sim_time = done * scenario.controller.control_period
+    loop = float(np.sum(log["tick_s"] + log["truth_s"] + log["physics_s"]))
+    return {
+        "scenario": scenario.name,
+        "method": scenario.controller.method,
+        "duration_s": sim_time,
+        "min_distance_m": _per_link_min(seg, links),
+        "min_clearance_m": _per_link_min(clear, links),
+        "contact_steps": int(contact_steps),
+        # Physics steps where an obstacle moved so far that a contact between two samples
+        # cannot be excluded (no contact seen at either): a tunnelling obstacle.
+        "swept_contact_steps": int(log["swept_steps"].sum()),
+        "max_position_error_m": float(pos_err.max(initial=0.0)),
+        "rms_position_error_m": float(np.sqrt(np.mean(pos_err**2))) if done else 0.0,
+        "max_velocity_error_mps": float(vel_err.max(initial=0.0)),
+        "max_orientation_error_rad": float(log["orientation_error"].max(initial=0.0)),
+        "max_joint_velocity_step_radps": float(steps.max(initial=0.0)),
+        "max_gpnn_distance_error_m": _nanmax(gerr),
+        # > 0 would be an obstacle seen farther than it is (never, up to rounding); < 0: how
+        # much closer the certified distance put it at worst (conservative).
+        "max_certified_distance_excess_m": _nanmax(certified),
+        "max_certified_distance_deficit_m": _nanmax(-certified),
+        # (8) had no solution: the safe fallback kept every escape row (infeasible) or could
+        # not (unsafe: even the rows and the box had no common point).
+        "infeasible_ticks": int(np.sum(log["status"] == 2)),
+        "unsafe_ticks": int(np.sum(log["status"] == 3)),
+        # The network's command was more than idnn_tol [rad/s] from the exact solution of (8):
+        # the exact one was sent (the IDNN's dual dynamics too slow for this problem at eps).
+        "lagging_ticks": int(np.sum(log["status"] == 1)),
+        "max_idnn_error_radps": _nanmax(log["idnn_error"]),
+        "obstacle_approximation_error_m": dict(approximation_error),
+        "blocked_ticks": int(log["blocked"].sum()),
+        "wall_time_s": wall,
+        "real_time_factor": sim_time / loop if loop > 0 else 0.0,
+        "controller_tick_us": {
+            "mean": float(tick_us.mean()) if done else 0.0,
+            "p50": float(np.percentile(tick_us, 50)) if done else 0.0,
+            "p99": float(np.percentile(tick_us, 99)) if done else 0.0,
+        },
+        "stage_us_per_tick": {k: v / max(done, 1) * 1e6 for k, v in stage_s.items()}
+        | {
+            "ground_truth": float(log["truth_s"].mean() * 1e6) if done else 0.0,
+            "physics": float(log["physics_s"].mean() * 1e6) if done else 0.0,
+        },
+        "controller": {
+            k: getattr(scenario.controller, k)
+            for k in ("reading", "normalise", "obstacle_velocity", "joint_limits", "feedback_gain")
+        }
+        | {"self_collision": scenario.controller.self_collision},
+        # The arm against itself: the smallest distance between the collision geoms of two
+        # links of a self pair (None: no pairs; logged up to loop.SELF_TRUTH_CAP, 0.1 m: that
+        # value means "at least"), and the ticks where two overlapped.
+        "min_self_distance_m": float(self_d.min()) if self_d.size else None,
+        "self_contact_steps": int(np.sum((self_d < 0).any(axis=1))) if self_d.size else 0,
+    }

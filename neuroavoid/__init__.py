@@ -18,8 +18,7 @@ from neuroavoid.control.controller import Controller, StepResult
 from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError, UnknownNameError
 from neuroavoid.sim.runner import RunResult, build_simulation, run
 from neuroavoid.sim.scenario import ObstacleSpec, Scenario, load_scenario
-
-__version__ = "0.1.0"
+from neuroavoid.version import __version__ as __version__
 
 __all__ = [
     "ArmAdapter",

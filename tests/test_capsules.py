@@ -16,8 +16,9 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
+from neuroavoid.arm.bodies import moving_bodies
 from neuroavoid.arm.capsules import fit_capsule
-from neuroavoid.arm.chain import moving_bodies, prepare_arm
+from neuroavoid.arm.chain import prepare_arm
 from neuroavoid.arm.pa10 import SCENE_XML
 
 ARMS = {

@@ -19,6 +19,8 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from neuroavoid.arm.bodies import arm_collision_geoms, moving_bodies
+
 __all__ = ["Capsule", "geom_balls", "fit_capsule", "rigid_pieces", "fit_arm_capsules"]
 
 _MIN_LENGTH = 1e-6  # [m] a sphere-like piece still gets a segment (the core needs two ends)
@@ -100,7 +102,6 @@ def fit_capsule(
 def rigid_pieces(model: mujoco.MjModel, joint_ids, exclude=()) -> dict[int, list[int]]:
     """Collision geoms of the arm per rigid piece, keyed by the piece's body (the body of a
     joint, or a moved body's first ancestor with a joint); geoms in ``exclude`` are left out."""
-    from neuroavoid.arm.chain import arm_collision_geoms, moving_bodies
 
     moving = set(moving_bodies(model, joint_ids))
     pieces: dict[int, list[int]] = {}

@@ -22,15 +22,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from neuroavoid.arm.adapter import ArmAdapter, LinkSpec, find_end_effector
+from neuroavoid.arm.bodies import (
+    chain_joints,
+    moving_bodies,
+)
 from neuroavoid.errors import NeuroavoidError, UnknownNameError
 
 __all__ = [
     "PreparedArm",
     "prepare_arm",
-    "chain_joints",
     "derive_links",
-    "moving_bodies",
-    "arm_collision_geoms",
 ]
 
 _DEFAULT_SPEED = 2.0  # [rad/s] or [m/s] when the model gives no velocity limit
@@ -137,34 +138,6 @@ def prepare_arm(
     return PreparedArm(spec, tuple(joints), ee_site, tuple(links), limits, tuple(changes))
 
 
-def chain_joints(model: mujoco.MjModel, body: int) -> list[int]:
-    """1-dof joints from the root down to ``body``."""
-    found: list[int] = []
-    while body > 0:
-        start, count = int(model.body_jntadr[body]), int(model.body_jntnum[body])
-        for j in reversed(range(start, start + count)):
-            if int(model.jnt_type[j]) in (
-                int(mujoco.mjtJoint.mjJNT_HINGE),
-                int(mujoco.mjtJoint.mjJNT_SLIDE),
-            ):
-                found.append(j)
-        body = int(model.body_parentid[body])
-    return found[::-1]
-
-
-def moving_bodies(model: mujoco.MjModel, joint_ids) -> list[int]:
-    """Bodies moved by the given joints: the joints' bodies and their descendants."""
-    first = {int(model.jnt_bodyid[j]) for j in joint_ids}
-    out = []
-    for b in range(1, model.nbody):
-        node = b
-        while node > 0 and node not in first:
-            node = int(model.body_parentid[node])
-        if node > 0:
-            out.append(b)
-    return out
-
-
 def derive_links(model, data, joint_ids, exclude_geoms=()) -> list[LinkSpec]:
     """Link capsules fitted to the arm's collision geoms (:mod:`neuroavoid.arm.capsules`): one per
     rigid piece the joints move (or one per geom where a single one would be much larger), with
@@ -227,31 +200,6 @@ def _derive_links(spec, model, data, joint_ids, changes, exclude_geoms=()) -> li
     return links
 
 
-def arm_collision_geoms(model: mujoco.MjModel, joint_ids) -> list[int]:
-    """Colliding geoms (contype or conaffinity set) of the bodies the joints move."""
-    moving = set(moving_bodies(model, joint_ids))
-    return [
-        g
-        for g in range(model.ngeom)
-        if int(model.geom_bodyid[g]) in moving
-        and (model.geom_contype[g] or model.geom_conaffinity[g])
-    ]
-
-
-def link_collision_geoms(model: mujoco.MjModel, body: int) -> list[int]:
-    """Colliding geoms on ``body`` and its descendants reached without crossing a joint."""
-    group = {body}
-    for b in range(body + 1, model.nbody):
-        if int(model.body_parentid[b]) in group and int(model.body_jntnum[b]) == 0:
-            group.add(b)
-    return [
-        g
-        for g in range(model.ngeom)
-        if int(model.geom_bodyid[g]) in group
-        and (model.geom_contype[g] or model.geom_conaffinity[g])
-    ]
-
-
 def _velocity_servos(spec, model, joints, limits, kv, changes) -> NDArray[np.float64]:
     out = []
     for k, name in enumerate(joints):
@@ -281,23 +229,3 @@ def _velocity_servos(spec, model, joints, limits, kv, changes) -> NDArray[np.flo
         act.forcelimited = False
         out.append(speed)
     return np.array(out)
-
-
-def velocity_actuators(model: mujoco.MjModel, joint_ids) -> NDArray[np.intp] | None:
-    """The velocity actuator of each joint, in joint order, or None if a joint has none."""
-    out = []
-    for jid in joint_ids:
-        found = [
-            a
-            for a in range(model.nu)
-            if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT
-            and model.actuator_trnid[a, 0] == jid
-            and model.actuator_biastype[a] == mujoco.mjtBias.mjBIAS_AFFINE
-            and model.actuator_biasprm[a, 1] == 0
-            and model.actuator_biasprm[a, 2] < 0
-            and model.actuator_gainprm[a, 0] == -model.actuator_biasprm[a, 2]
-        ]
-        if not found:
-            return None
-        out.append(found[0])
-    return np.array(out, dtype=np.intp)

@@ -20,25 +20,31 @@ from __future__ import annotations
 
 import concurrent.futures
 import contextlib
-import csv
-import hashlib
 import json
 import math
 import multiprocessing
 import os
 import signal
-import sqlite3
 import sys
 import time
 import traceback
 from collections import Counter
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from neuroavoid.campaign.db import (
+    CASE_COLUMNS,
+    campaign_rows,
+    connect,
+    export_csv,
+    insert,
+    register,
+)
+from neuroavoid.campaign.spec import STATUSES, CampaignSpec, spec_of, wilson_interval
 from neuroavoid.errors import NeuroavoidError, ParameterError
 
 __all__ = [
@@ -49,83 +55,11 @@ __all__ = [
     "campaign_rows",
     "wilson_interval",
     "export_csv",
+    "spec_of",
+    "connect",
+    "STATUSES",
+    "CASE_COLUMNS",
 ]
-
-SCHEMA = """
-CREATE TABLE IF NOT EXISTS campaigns (
-    id TEXT PRIMARY KEY, scenario TEXT, scenario_hash TEXT, shapes TEXT, speed_lo REAL,
-    speed_hi REAL, version TEXT, created TEXT);
-CREATE TABLE IF NOT EXISTS cases (
-    campaign TEXT NOT NULL REFERENCES campaigns(id), seed INTEGER NOT NULL, status TEXT,
-    reason TEXT, first_contact_t REAL, first_contact_link TEXT, first_contact_obstacle TEXT,
-    min_clearance_m REAL, min_clearance_per_link TEXT, max_position_error_m REAL,
-    infeasible_ticks INTEGER, unsafe_ticks INTEGER, lagging_ticks INTEGER,
-    contact_steps INTEGER, shape TEXT, size_m REAL, speed_mps REAL, params TEXT, wall_s REAL,
-    version TEXT, scenario_hash TEXT, PRIMARY KEY (campaign, seed));
-"""
-CASE_COLUMNS = (
-    "seed",
-    "status",
-    "reason",
-    "first_contact_t",
-    "first_contact_link",
-    "first_contact_obstacle",
-    "min_clearance_m",
-    "min_clearance_per_link",
-    "max_position_error_m",
-    "infeasible_ticks",
-    "unsafe_ticks",
-    "lagging_ticks",
-    "contact_steps",
-    "shape",
-    "size_m",
-    "speed_mps",
-    "params",
-    "wall_s",
-    "version",
-    "scenario_hash",
-)
-#: Outcomes of a case: the classifier's (neuroavoid.campaign.cases) and ``error`` (the case raised).
-STATUSES = ("pass", "infeasible", "unsafe", "unavoidable", "blocked", "physics", "fail", "error")
-
-
-@dataclass(frozen=True)
-class CampaignSpec:
-    """What a campaign's cases are drawn from (see
-    :func:`neuroavoid.campaign.cases.random_case`)."""
-
-    scenario: str = "pa10-crossing"  # bundled crossing scenario or a .toml path
-    shapes: str = "polytopes"  # or "curved" (spheres and capsules)
-    speed: tuple[float, float] = (0.03, 0.1)  # obstacle speed range [m/s]
-
-    def __post_init__(self) -> None:
-        from neuroavoid.campaign.cases import SHAPES
-
-        if self.shapes not in SHAPES:
-            raise ParameterError(f"unknown shapes {self.shapes!r}; choose one of {SHAPES}")
-        lo, hi = self.speed
-        if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
-            raise ParameterError(
-                f"speed range [{lo}, {hi}] m/s: give 0 < low <= high (default 0.03 0.1)"
-            )
-
-    def scenario_hash(self) -> str:
-        from neuroavoid.sim.scenario import load_scenario
-
-        source = load_scenario(self.scenario).source
-        return hashlib.sha256(Path(source).read_bytes()).hexdigest()[:16]
-
-    def campaign_id(self) -> str:
-        from neuroavoid import __version__
-
-        key = json.dumps([self.scenario_hash(), self.shapes, list(self.speed), __version__])
-        return hashlib.sha256(key.encode()).hexdigest()[:12]
-
-    def replay_command(self, seed: int) -> str:
-        extra = f" --shapes {self.shapes}" if self.shapes != "polytopes" else ""
-        if tuple(self.speed) != (0.03, 0.1):
-            extra += f" --speed {self.speed[0]:g} {self.speed[1]:g}"
-        return f"neuroavoid case {self.scenario} --seed {seed}{extra} --out case-{seed}"
 
 
 def _shape_of(ob) -> tuple[str, float]:
@@ -140,9 +74,9 @@ def _shape_of(ob) -> tuple[str, float]:
 def run_one(spec: CampaignSpec, seed: int) -> dict[str, Any]:
     """Run case ``seed`` of the campaign and return its row (a case that raises is a row with
     status ``error`` and the message)."""
-    from neuroavoid import __version__
     from neuroavoid.campaign.cases import classify, random_case
     from neuroavoid.sim.runner import run
+    from neuroavoid.version import __version__
 
     start = time.perf_counter()
     row: dict[str, Any] = {"seed": seed, "version": __version__}
@@ -212,52 +146,6 @@ def _first_contact(res, log) -> dict[str, Any]:
         "first_contact_link": link,
         "first_contact_obstacle": obstacle,
     }
-
-
-def connect(db: str | Path) -> sqlite3.Connection:
-    """Open (or create) a campaign database."""
-    try:
-        con = sqlite3.connect(str(db), timeout=30)
-        con.executescript(SCHEMA)
-        if str(db) != ":memory:":
-            con.execute("PRAGMA journal_mode=WAL")
-    except sqlite3.DatabaseError as exc:
-        raise NeuroavoidError(
-            f"--db {str(db)!r} is not a campaign database ({exc}); give a new file name or one "
-            "written by neuroavoid campaign"
-        ) from exc
-    return con
-
-
-def _register(con: sqlite3.Connection, spec: CampaignSpec, cid: str) -> None:
-    from neuroavoid import __version__
-
-    con.execute(
-        "INSERT OR IGNORE INTO campaigns VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-        (
-            cid,
-            spec.scenario,
-            spec.scenario_hash(),
-            spec.shapes,
-            spec.speed[0],
-            spec.speed[1],
-            __version__,
-            time.strftime("%Y-%m-%dT%H:%M:%S"),
-        ),
-    )
-    con.commit()
-
-
-def _insert(con: sqlite3.Connection, cid: str, row: dict[str, Any], scenario_hash: str) -> bool:
-    row = {**row, "scenario_hash": scenario_hash}
-    values = [cid] + [row.get(c) for c in CASE_COLUMNS]
-    cur = con.execute(
-        f"INSERT OR IGNORE INTO cases (campaign, {', '.join(CASE_COLUMNS)}) VALUES "
-        f"({', '.join('?' * (len(CASE_COLUMNS) + 1))})",
-        values,
-    )
-    con.commit()
-    return cur.rowcount == 1
 
 
 @dataclass
@@ -374,7 +262,7 @@ def run_campaign(
         raise ParameterError(f"--workers must be >= 0, got {workers}")
     con = connect(db)
     cid, digest = spec.campaign_id(), spec.scenario_hash()
-    _register(con, spec, cid)
+    register(con, spec, cid)
     seeds = range(first_seed, first_seed + cases)
     have = {s for (s,) in con.execute("SELECT seed FROM cases WHERE campaign = ?", (cid,))}
     todo = [s for s in seeds if s not in have]
@@ -389,7 +277,7 @@ def run_campaign(
         try:
             for future in completed(futures):
                 row = future.result()
-                ran += _insert(con, cid, row, digest)
+                ran += insert(con, cid, row, digest)
                 bar.step(row["status"])
         except KeyboardInterrupt:
             interrupted = True
@@ -407,60 +295,6 @@ def run_campaign(
     )
     con.close()
     return CampaignResult(cid, cases, sum(counts.values()), ran, wall, interrupted, dict(counts))
-
-
-def campaign_rows(db: str | Path, campaign: str | None = None) -> tuple[dict, list[dict]]:
-    """The campaign's row of ``campaigns`` and its cases (the only campaign when ``campaign``
-    is None), ordered by seed."""
-    con = connect(db)
-    con.row_factory = sqlite3.Row
-    found = [dict(r) for r in con.execute("SELECT * FROM campaigns")]
-    if campaign is not None:
-        found = [c for c in found if c["id"] == campaign]
-    if len(found) != 1:
-        ids = [c["id"] for c in con.execute("SELECT id FROM campaigns")]
-        con.close()
-        raise NeuroavoidError(
-            f"--db {str(db)!r} holds campaigns {ids}; name one with --campaign"
-            if campaign is None and ids
-            else f"campaign {campaign!r} is not in {str(db)!r} (it holds {ids})"
-        )
-    rows = [
-        dict(r)
-        for r in con.execute(
-            "SELECT * FROM cases WHERE campaign = ? ORDER BY seed", (found[0]["id"],)
-        )
-    ]
-    con.close()
-    return found[0], rows
-
-
-def export_csv(rows: Iterable[dict], path: str | Path) -> None:
-    """Write case rows to a CSV file (one line per case, the database's columns)."""
-    rows = list(rows)
-    with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=["campaign", *CASE_COLUMNS])
-        writer.writeheader()
-        writer.writerows(rows)
-
-
-def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
-    """Wilson score interval for a rate from ``k`` events in ``n`` trials (two-sided, 95 % by
-    default): what "k failures in n cases" supports about the true rate."""
-    if n <= 0:
-        return 0.0, 1.0
-    p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
-
-
-def spec_of(campaign_row: dict) -> CampaignSpec:
-    return CampaignSpec(
-        campaign_row["scenario"],
-        campaign_row["shapes"],
-        (campaign_row["speed_lo"], campaign_row["speed_hi"]),
-    )
 
 
 def as_dict(result: CampaignResult) -> dict[str, Any]:

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from neuroavoid.campaign.engine import STATUSES, campaign_rows, spec_of, wilson_interval
+from neuroavoid.campaign.db import campaign_rows
+from neuroavoid.campaign.spec import STATUSES, spec_of, wilson_interval
 
 __all__ = ["write_report"]
 

@@ -27,7 +27,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from neuroavoid.arm.adapter import ArmAdapter, LinkSpec, find_end_effector
-from neuroavoid.arm.chain import chain_joints, derive_links, moving_bodies, velocity_actuators
+from neuroavoid.arm.bodies import chain_joints, moving_bodies, velocity_actuators
+from neuroavoid.arm.chain import derive_links
 from neuroavoid.control import core
 from neuroavoid.control.config import METHODS, ControllerConfig, check_redundancy
 from neuroavoid.control.self_pairs import self_pairs

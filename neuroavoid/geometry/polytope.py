@@ -11,8 +11,6 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import linprog
-from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from neuroavoid.errors import GeometryError
 
@@ -49,6 +47,8 @@ class Polytope:
         Raises:
             GeometryError: NaN or infinite coordinates, fewer than 4 points, or a flat point set.
         """
+        from scipy.spatial import ConvexHull, QhullError
+
         pts = np.asarray(points, dtype=float)
         if pts.ndim != 2 or pts.shape[1] != 3:
             raise GeometryError(f"vertices must have shape (k, 3), got {pts.shape}")
@@ -77,6 +77,8 @@ class Polytope:
         Raises:
             GeometryError: NaN, zero rows, an empty set, a set with no interior, an unbounded set.
         """
+        from scipy.optimize import linprog
+
         A_arr = np.asarray(A, dtype=float)
         e_arr = np.asarray(e, dtype=float)
         if A_arr.ndim != 2 or A_arr.shape[1] != 3 or e_arr.shape != (A_arr.shape[0],):
@@ -162,6 +164,9 @@ class Polytope:
     def vertex_array(self) -> NDArray[np.float64]:
         """The vertices (k, 3) [m]: as given, or computed from ``A x <= e`` (half-space
         intersection around the Chebyshev centre)."""
+        from scipy.optimize import linprog
+        from scipy.spatial import HalfspaceIntersection
+
         if self.vertices is not None:
             return np.asarray(self.vertices, dtype=float)
         norms = np.linalg.norm(self.A, axis=1)

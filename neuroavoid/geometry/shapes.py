@@ -24,7 +24,6 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import ConvexHull
 
 from neuroavoid.errors import GeometryError
 from neuroavoid.geometry.polytope import Polytope
@@ -71,6 +70,8 @@ def _sphere_directions(n: int) -> NDArray[np.float64]:
 def _unit_ball_cover(rel_error: float) -> tuple[NDArray[np.float64], float]:
     """Vertices of a polytope containing the unit ball, and ``rho - 1`` where ``rho`` is its
     largest vertex norm (<= ``rel_error``)."""
+    from scipy.spatial import ConvexHull
+
     n = 12
     while n <= _MAX_DIRECTIONS:
         dirs = _sphere_directions(n)
@@ -179,6 +180,8 @@ def geom_polytope(model: mujoco.MjModel, geom: int, max_error: float = 0.003) ->
 def check_convex_mesh(model: mujoco.MjModel, mesh: int, what: str) -> float:
     """Warn (:class:`NonConvexMeshWarning`) when mesh ``mesh`` is not convex; return the
     fraction of its hull's volume that the mesh leaves empty."""
+    from scipy.spatial import ConvexHull
+
     vstart, vcount = int(model.mesh_vertadr[mesh]), int(model.mesh_vertnum[mesh])
     fstart, fcount = int(model.mesh_faceadr[mesh]), int(model.mesh_facenum[mesh])
     verts = model.mesh_vert[vstart : vstart + vcount].astype(float)

@@ -9,8 +9,9 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
+from neuroavoid.arm.bodies import link_collision_geoms
 from neuroavoid.arm.capsules import geom_balls
-from neuroavoid.arm.chain import PreparedArm, link_collision_geoms
+from neuroavoid.arm.chain import PreparedArm
 
 __all__ = ["LinkCoverage", "link_coverage", "arm_picture"]
 

@@ -16,7 +16,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from neuroavoid.arm.adapter import ArmAdapter
-from neuroavoid.arm.chain import link_collision_geoms, moving_bodies, prepare_arm
+from neuroavoid.arm.bodies import link_collision_geoms, moving_bodies
+from neuroavoid.arm.chain import prepare_arm
 from neuroavoid.arm.pa10 import pa10_arm
 from neuroavoid.control.config import check_redundancy
 from neuroavoid.control.controller import Controller

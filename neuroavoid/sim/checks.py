@@ -11,7 +11,7 @@ import mujoco
 import numpy as np
 
 from neuroavoid.arm.adapter import ArmAdapter
-from neuroavoid.arm.chain import arm_collision_geoms
+from neuroavoid.arm.bodies import arm_collision_geoms
 from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError, UnknownNameError
 from neuroavoid.sim.scenario import ObstacleSpec, Scenario
 

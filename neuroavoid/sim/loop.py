@@ -213,7 +213,7 @@ def task_table(reference, R0: NDArray[np.float64], n_ticks: int) -> NDArray[np.f
 
 def _truth_geoms(sim) -> dict[str, Any]:
     """Probe and collision geoms per link, and every colliding geom the arm moves."""
-    from neuroavoid.arm.chain import arm_collision_geoms
+    from neuroavoid.arm.bodies import arm_collision_geoms
 
     arm_geoms = [
         g for g in arm_collision_geoms(sim.model, sim.arm.joint_ids) if g not in sim.obstacle_geoms

@@ -1,0 +1,132 @@
+"""The campaign database (SQLite): its tables, one row per (campaign, seed), written once
+(``INSERT OR IGNORE``), read back by campaign and exported as CSV."""
+
+from __future__ import annotations
+
+import csv
+import sqlite3
+import time
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+from neuroavoid.campaign.spec import CampaignSpec
+from neuroavoid.errors import NeuroavoidError
+
+__all__ = ["SCHEMA", "CASE_COLUMNS", "connect", "register", "insert", "campaign_rows", "export_csv"]
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS campaigns (
+    id TEXT PRIMARY KEY, scenario TEXT, scenario_hash TEXT, shapes TEXT, speed_lo REAL,
+    speed_hi REAL, version TEXT, created TEXT);
+CREATE TABLE IF NOT EXISTS cases (
+    campaign TEXT NOT NULL REFERENCES campaigns(id), seed INTEGER NOT NULL, status TEXT,
+    reason TEXT, first_contact_t REAL, first_contact_link TEXT, first_contact_obstacle TEXT,
+    min_clearance_m REAL, min_clearance_per_link TEXT, max_position_error_m REAL,
+    infeasible_ticks INTEGER, unsafe_ticks INTEGER, lagging_ticks INTEGER,
+    contact_steps INTEGER, shape TEXT, size_m REAL, speed_mps REAL, params TEXT, wall_s REAL,
+    version TEXT, scenario_hash TEXT, PRIMARY KEY (campaign, seed));
+"""
+CASE_COLUMNS = (
+    "seed",
+    "status",
+    "reason",
+    "first_contact_t",
+    "first_contact_link",
+    "first_contact_obstacle",
+    "min_clearance_m",
+    "min_clearance_per_link",
+    "max_position_error_m",
+    "infeasible_ticks",
+    "unsafe_ticks",
+    "lagging_ticks",
+    "contact_steps",
+    "shape",
+    "size_m",
+    "speed_mps",
+    "params",
+    "wall_s",
+    "version",
+    "scenario_hash",
+)
+
+
+def connect(db: str | Path) -> sqlite3.Connection:
+    """Open (or create) a campaign database."""
+    try:
+        con = sqlite3.connect(str(db), timeout=30)
+        con.executescript(SCHEMA)
+        if str(db) != ":memory:":
+            con.execute("PRAGMA journal_mode=WAL")
+    except sqlite3.DatabaseError as exc:
+        raise NeuroavoidError(
+            f"--db {str(db)!r} is not a campaign database ({exc}); give a new file name or one "
+            "written by neuroavoid campaign"
+        ) from exc
+    return con
+
+
+def register(con: sqlite3.Connection, spec: CampaignSpec, cid: str) -> None:
+    from neuroavoid.version import __version__
+
+    con.execute(
+        "INSERT OR IGNORE INTO campaigns VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+        (
+            cid,
+            spec.scenario,
+            spec.scenario_hash(),
+            spec.shapes,
+            spec.speed[0],
+            spec.speed[1],
+            __version__,
+            time.strftime("%Y-%m-%dT%H:%M:%S"),
+        ),
+    )
+    con.commit()
+
+
+def insert(con: sqlite3.Connection, cid: str, row: dict[str, Any], scenario_hash: str) -> bool:
+    row = {**row, "scenario_hash": scenario_hash}
+    values = [cid] + [row.get(c) for c in CASE_COLUMNS]
+    cur = con.execute(
+        f"INSERT OR IGNORE INTO cases (campaign, {', '.join(CASE_COLUMNS)}) VALUES "
+        f"({', '.join('?' * (len(CASE_COLUMNS) + 1))})",
+        values,
+    )
+    con.commit()
+    return cur.rowcount == 1
+
+
+def campaign_rows(db: str | Path, campaign: str | None = None) -> tuple[dict, list[dict]]:
+    """The campaign's row of ``campaigns`` and its cases (the only campaign when ``campaign``
+    is None), ordered by seed."""
+    con = connect(db)
+    con.row_factory = sqlite3.Row
+    found = [dict(r) for r in con.execute("SELECT * FROM campaigns")]
+    if campaign is not None:
+        found = [c for c in found if c["id"] == campaign]
+    if len(found) != 1:
+        ids = [c["id"] for c in con.execute("SELECT id FROM campaigns")]
+        con.close()
+        raise NeuroavoidError(
+            f"--db {str(db)!r} holds campaigns {ids}; name one with --campaign"
+            if campaign is None and ids
+            else f"campaign {campaign!r} is not in {str(db)!r} (it holds {ids})"
+        )
+    rows = [
+        dict(r)
+        for r in con.execute(
+            "SELECT * FROM cases WHERE campaign = ? ORDER BY seed", (found[0]["id"],)
+        )
+    ]
+    con.close()
+    return found[0], rows
+
+
+def export_csv(rows: Iterable[dict], path: str | Path) -> None:
+    """Write case rows to a CSV file (one line per case, the database's columns)."""
+    rows = list(rows)
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=["campaign", *CASE_COLUMNS])
+        writer.writeheader()
+        writer.writerows(rows)

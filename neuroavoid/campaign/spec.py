@@ -1,0 +1,75 @@
+"""What a campaign is: its spec (the base scenario, the obstacle shapes, the speed range),
+its id, the outcomes a case can have, and the Wilson bound on a rate."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from neuroavoid.errors import ParameterError
+
+__all__ = ["CampaignSpec", "STATUSES", "spec_of", "wilson_interval"]
+
+#: Outcomes of a case: the classifier's (neuroavoid.campaign.cases) and ``error`` (the case raised).
+STATUSES = ("pass", "infeasible", "unsafe", "unavoidable", "blocked", "physics", "fail", "error")
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """What a campaign's cases are drawn from (see
+    :func:`neuroavoid.campaign.cases.random_case`)."""
+
+    scenario: str = "pa10-crossing"  # bundled crossing scenario or a .toml path
+    shapes: str = "polytopes"  # or "curved" (spheres and capsules)
+    speed: tuple[float, float] = (0.03, 0.1)  # obstacle speed range [m/s]
+
+    def __post_init__(self) -> None:
+        from neuroavoid.campaign.cases import SHAPES
+
+        if self.shapes not in SHAPES:
+            raise ParameterError(f"unknown shapes {self.shapes!r}; choose one of {SHAPES}")
+        lo, hi = self.speed
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
+            raise ParameterError(
+                f"speed range [{lo}, {hi}] m/s: give 0 < low <= high (default 0.03 0.1)"
+            )
+
+    def scenario_hash(self) -> str:
+        from neuroavoid.sim.scenario import load_scenario
+
+        source = load_scenario(self.scenario).source
+        return hashlib.sha256(Path(source).read_bytes()).hexdigest()[:16]
+
+    def campaign_id(self) -> str:
+        from neuroavoid.version import __version__
+
+        key = json.dumps([self.scenario_hash(), self.shapes, list(self.speed), __version__])
+        return hashlib.sha256(key.encode()).hexdigest()[:12]
+
+    def replay_command(self, seed: int) -> str:
+        extra = f" --shapes {self.shapes}" if self.shapes != "polytopes" else ""
+        if tuple(self.speed) != (0.03, 0.1):
+            extra += f" --speed {self.speed[0]:g} {self.speed[1]:g}"
+        return f"neuroavoid case {self.scenario} --seed {seed}{extra} --out case-{seed}"
+
+
+def spec_of(campaign_row: dict) -> CampaignSpec:
+    return CampaignSpec(
+        campaign_row["scenario"],
+        campaign_row["shapes"],
+        (campaign_row["speed_lo"], campaign_row["speed_hi"]),
+    )
+
+
+def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """Wilson score interval for a rate from ``k`` events in ``n`` trials (two-sided, 95 % by
+    default): what "k failures in n cases" supports about the true rate."""
+    if n <= 0:
+        return 0.0, 1.0
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)

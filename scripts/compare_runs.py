@@ -37,6 +37,8 @@ def compare(before: Path, after: Path) -> list[str]:
             diffs.append(f"log[{key!r}] differs")
     ma = json.loads((before / "metrics.json").read_text())
     mb = json.loads((after / "metrics.json").read_text())
+    if list(ma) != list(mb):
+        diffs.append("metrics keys differ in name or order")
     for key in sorted(set(ma) | set(mb)):
         if key in TIMING_METRICS:
             continue

@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 import signal
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -20,6 +20,7 @@ from neuroavoid.report.signals import SIGNALS, signals_deferred
 __all__ = [
     "VideoOptions",
     "write_json",
+    "write_log",
     "save_runs",
     "save_run_folder",
     "comparison_table",
@@ -42,6 +43,15 @@ def write_json(path: Path, payload: dict) -> None:
         tmp.write_text(json.dumps(payload, indent=2, default=float, allow_nan=False) + "\n")
 
 
+def write_log(path: Path, log: dict) -> None:
+    """A run's log as compressed ``.npz``, written atomically."""
+    # As Mapping[str, Any]: numpy's stub checks ``**`` arrays against its ``allow_pickle: bool``
+    # keyword, which no log key is.
+    arrays: Mapping[str, Any] = log
+    with atomic_path(path) as tmp:
+        np.savez_compressed(tmp, **arrays)
+
+
 def save_runs(items: Sequence[tuple[Any, Path]], video: VideoOptions | None) -> list[dict]:
     """Log and figures of each (result, folder), then their videos (rendered together, in
     worker processes; none when ``video`` is None), then each metrics.json."""
@@ -50,8 +60,7 @@ def save_runs(items: Sequence[tuple[Any, Path]], video: VideoOptions | None) -> 
     for result, out in items:
         out.mkdir(parents=True, exist_ok=True)
         with signals_deferred():  # a signal now waits until the log and figures are written
-            with atomic_path(out / "log.npz") as tmp:
-                np.savez_compressed(tmp, **result.log)
+            write_log(out / "log.npz", result.log)
             draw_figures(result, out / "figures")
     if video is not None:
         _render_videos([(r, o) for r, o in items if len(r.log["t"]) and not r.interrupted], video)

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["run_metrics", "strict_metrics"]
+__all__ = ["Metrics", "run_metrics", "strict_metrics"]
 
 
 def strict_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
@@ -56,9 +57,56 @@ def _nanmax(x) -> float:
     return float(np.nanmax(x)) if np.isfinite(x).any() else 0.0
 
 
-def run_metrics(
-    scenario, log, links, approximation_error, wall, stage_s, radii=None
-) -> dict[str, Any]:
+@dataclass(frozen=True)
+class Metrics:
+    """The metrics of a run, declared once: ``metrics.json`` and ``RunResult.metrics`` hold
+    these keys in this order (:meth:`as_dict`, then ``null_reasons`` and ``loop``).  Lengths in
+    [m], times in [s] unless a name says otherwise; per-link entries are None where nothing
+    was measured."""
+
+    scenario: str
+    method: str
+    duration_s: float  # simulated
+    min_distance_m: dict[str, float | None]  # per link: the segment distance (the paper's)
+    min_clearance_m: dict[str, float | None]  # per link: surface distance of its geoms
+    contact_steps: int  # physics steps with an arm-obstacle contact
+    swept_contact_steps: int  # steps where a contact between two samples cannot be excluded
+    max_position_error_m: float
+    rms_position_error_m: float
+    max_velocity_error_mps: float
+    max_orientation_error_rad: float
+    max_joint_velocity_step_radps: float  # largest change of the command in one tick
+    max_gpnn_distance_error_m: float  # where a pair's distance can act
+    max_certified_distance_excess_m: float  # > 0 would be a distance over-stated
+    max_certified_distance_deficit_m: float  # how much closer it was put at worst
+    infeasible_ticks: int  # (8) had no solution: escape rows and box kept
+    unsafe_ticks: int  # not even the rows and the box had a common point
+    lagging_ticks: int  # the network farther than idnn_tol: the exact command sent
+    max_idnn_error_radps: float
+    obstacle_approximation_error_m: dict[str, float]  # per obstacle (0: exact)
+    blocked_ticks: int
+    wall_time_s: float
+    real_time_factor: float
+    controller_tick_us: dict[str, float]  # mean, p50, p99 [us]
+    stage_us_per_tick: dict[str, float]  # [us]
+    controller: dict[str, Any]  # the settings that change the method's reading
+    min_self_distance_m: float | None  # None: no self pairs
+    self_contact_steps: int
+    #: The pairs of links whose self distance is logged (log["self_distance"], one column
+    #: each), MuJoCo-filtered arm geoms, geoms left out of the link capsules.
+    self_pairs: list[list[str]] = field(default_factory=list)
+    filtered_contact_geoms: list[str] = field(default_factory=list)
+    excluded_geoms: list[str] = field(default_factory=list)
+    interrupted: bool = False
+    physics_error: str | None = None  # MuJoCo's warning that stopped the run
+
+    def as_dict(self) -> dict[str, Any]:
+        """The metrics as the JSON-ready dict of ``RunResult.metrics`` (before
+        :func:`strict_metrics`)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def run_metrics(scenario, log, links, approximation_error, wall, stage_s, radii=None) -> Metrics:
     """The metrics of a run: a function of its log (and the scenario, the link names, the
     obstacles' approximation errors, the wall time, the per-stage seconds and the links'
     capsule radii)."""
@@ -83,49 +131,49 @@ def run_metrics(
     self_d = log.get("self_distance", np.zeros((done, 0)))
     sim_time = done * scenario.controller.control_period
     loop = float(np.sum(log["tick_s"] + log["truth_s"] + log["physics_s"]))
-    return {
-        "scenario": scenario.name,
-        "method": scenario.controller.method,
-        "duration_s": sim_time,
-        "min_distance_m": _per_link_min(seg, links),
-        "min_clearance_m": _per_link_min(clear, links),
-        "contact_steps": int(contact_steps),
+    return Metrics(
+        scenario=scenario.name,
+        method=scenario.controller.method,
+        duration_s=sim_time,
+        min_distance_m=_per_link_min(seg, links),
+        min_clearance_m=_per_link_min(clear, links),
+        contact_steps=int(contact_steps),
         # Physics steps where an obstacle moved so far that a contact between two samples
         # cannot be excluded (no contact seen at either): a tunnelling obstacle.
-        "swept_contact_steps": int(log["swept_steps"].sum()),
-        "max_position_error_m": float(pos_err.max(initial=0.0)),
-        "rms_position_error_m": float(np.sqrt(np.mean(pos_err**2))) if done else 0.0,
-        "max_velocity_error_mps": float(vel_err.max(initial=0.0)),
-        "max_orientation_error_rad": float(log["orientation_error"].max(initial=0.0)),
-        "max_joint_velocity_step_radps": float(steps.max(initial=0.0)),
-        "max_gpnn_distance_error_m": _nanmax(gerr),
+        swept_contact_steps=int(log["swept_steps"].sum()),
+        max_position_error_m=float(pos_err.max(initial=0.0)),
+        rms_position_error_m=float(np.sqrt(np.mean(pos_err**2))) if done else 0.0,
+        max_velocity_error_mps=float(vel_err.max(initial=0.0)),
+        max_orientation_error_rad=float(log["orientation_error"].max(initial=0.0)),
+        max_joint_velocity_step_radps=float(steps.max(initial=0.0)),
+        max_gpnn_distance_error_m=_nanmax(gerr),
         # > 0 would be an obstacle seen farther than it is (never, up to rounding); < 0: how
         # much closer the certified distance put it at worst (conservative).
-        "max_certified_distance_excess_m": _nanmax(certified),
-        "max_certified_distance_deficit_m": _nanmax(-certified),
+        max_certified_distance_excess_m=_nanmax(certified),
+        max_certified_distance_deficit_m=_nanmax(-certified),
         # (8) had no solution: the safe fallback kept every escape row (infeasible) or could
         # not (unsafe: even the rows and the box had no common point).
-        "infeasible_ticks": int(np.sum(log["status"] == 2)),
-        "unsafe_ticks": int(np.sum(log["status"] == 3)),
+        infeasible_ticks=int(np.sum(log["status"] == 2)),
+        unsafe_ticks=int(np.sum(log["status"] == 3)),
         # The network's command was more than idnn_tol [rad/s] from the exact solution of (8):
         # the exact one was sent (the IDNN's dual dynamics too slow for this problem at eps).
-        "lagging_ticks": int(np.sum(log["status"] == 1)),
-        "max_idnn_error_radps": _nanmax(log["idnn_error"]),
-        "obstacle_approximation_error_m": dict(approximation_error),
-        "blocked_ticks": int(log["blocked"].sum()),
-        "wall_time_s": wall,
-        "real_time_factor": sim_time / loop if loop > 0 else 0.0,
-        "controller_tick_us": {
+        lagging_ticks=int(np.sum(log["status"] == 1)),
+        max_idnn_error_radps=_nanmax(log["idnn_error"]),
+        obstacle_approximation_error_m=dict(approximation_error),
+        blocked_ticks=int(log["blocked"].sum()),
+        wall_time_s=wall,
+        real_time_factor=sim_time / loop if loop > 0 else 0.0,
+        controller_tick_us={
             "mean": float(tick_us.mean()) if done else 0.0,
             "p50": float(np.percentile(tick_us, 50)) if done else 0.0,
             "p99": float(np.percentile(tick_us, 99)) if done else 0.0,
         },
-        "stage_us_per_tick": {k: v / max(done, 1) * 1e6 for k, v in stage_s.items()}
+        stage_us_per_tick={k: v / max(done, 1) * 1e6 for k, v in stage_s.items()}
         | {
             "ground_truth": float(log["truth_s"].mean() * 1e6) if done else 0.0,
             "physics": float(log["physics_s"].mean() * 1e6) if done else 0.0,
         },
-        "controller": {
+        controller={
             k: getattr(scenario.controller, k)
             for k in ("reading", "normalise", "obstacle_velocity", "joint_limits", "feedback_gain")
         }
@@ -133,6 +181,6 @@ def run_metrics(
         # The arm against itself: the smallest distance between the collision geoms of two
         # links of a self pair (None: no pairs; logged up to loop.SELF_TRUTH_CAP, 0.1 m: that
         # value means "at least"), and the ticks where two overlapped.
-        "min_self_distance_m": float(self_d.min()) if self_d.size else None,
-        "self_contact_steps": int(np.sum((self_d < 0).any(axis=1))) if self_d.size else 0,
-    }
+        min_self_distance_m=float(self_d.min()) if self_d.size else None,
+        self_contact_steps=int(np.sum((self_d < 0).any(axis=1))) if self_d.size else 0,
+    )

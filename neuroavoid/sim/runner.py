@@ -15,6 +15,7 @@ runs a contact is a failure.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import sys
 import time
@@ -162,20 +163,32 @@ def _warn_infeasible_task(result: RunResult) -> None:
     )
 
 
-def finish(sim, logs, done, stage_s, wall, physics_error, interrupted):
-    """The :class:`RunResult` of a loop's log (any loop: the metrics are a function of it)."""
+def finish(
+    sim: Simulation,
+    logs: dict[str, NDArray[Any]],
+    done: int,
+    stage_s: dict[str, float],
+    wall: float,
+    physics_error: str | None,
+    interrupted: bool,
+) -> RunResult:
+    """The :class:`RunResult` of a loop's log (any loop: the metrics are a function of it):
+    the first ``done`` ticks, the loop's seconds per stage and in all [s], MuJoCo's error
+    that stopped it (or None) and whether Ctrl-C did."""
     scenario, arm = sim.scenario, sim.arm
     logs = {key: value[:done] for key, value in logs.items()}
     logs["infeasible"] = logs["status"] >= 2
     logs["blocked"] = logs["blocked"].astype(bool)
     names = tuple(ob.name for ob in scenario.obstacles)
     errors = dict(zip(names, sim.approximation_error, strict=True))
-    metrics = run_metrics(scenario, logs, arm.link_names, errors, wall, stage_s, arm.radii)
-    # The pairs of links whose self distance is logged (log["self_distance"], one column each).
-    metrics["self_pairs"] = [[arm.link_names[i] for i in p] for p in sim.controller.self_pairs]
-    metrics["filtered_contact_geoms"] = list(sim.filtered_geoms)
-    metrics["excluded_geoms"] = list(scenario.exclude_geoms)  # left out of the link capsules
-    metrics["interrupted"] = interrupted
-    metrics["physics_error"] = physics_error
+    base = run_metrics(scenario, logs, arm.link_names, errors, wall, stage_s, arm.radii)
+    metrics = dataclasses.replace(
+        base,
+        self_pairs=[[arm.link_names[i] for i in p] for p in sim.controller.self_pairs],
+        filtered_contact_geoms=list(sim.filtered_geoms),
+        excluded_geoms=list(scenario.exclude_geoms),
+        interrupted=interrupted,
+        physics_error=physics_error,
+    ).as_dict()
     strict_metrics(metrics)
     return RunResult(scenario, logs, metrics, arm.link_names, names, interrupted, sim)

@@ -16,9 +16,7 @@ from __future__ import annotations
 
 import os
 import tempfile
-from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -39,14 +37,12 @@ def write_artifacts(
     ``NEUROAVOID_ARTIFACT_VIDEO`` environment variable); returns the folder."""
     from neuroavoid.errors import NeuroavoidError
     from neuroavoid.report.figures import draw_figures
+    from neuroavoid.report.save import write_log
 
     folder = Path(artifacts) if artifacts else Path(tempfile.mkdtemp(prefix="neuroavoid-"))
     folder.mkdir(parents=True, exist_ok=True)
     draw_figures(result, folder / "figures")
-    # As Mapping[str, Any]: numpy's stub checks ``**`` arrays against its ``allow_pickle: bool``
-    # keyword, which no log key is.
-    arrays: Mapping[str, Any] = result.log
-    np.savez_compressed(folder / "log.npz", **arrays)
+    write_log(folder / "log.npz", result.log)
     if video is None:
         video = os.environ.get(VIDEO_ENV, "") not in ("", "0")
     if not video:

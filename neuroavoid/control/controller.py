@@ -113,6 +113,8 @@ class Controller:
         write_ctrl: bool = False,
     ) -> Controller:
         """A controller on an existing arm adapter and resolved obstacles (``run()``)."""
+        for frame in obstacles:
+            frame.check_model(arm.model)
         self = cls.__new__(cls)
         self._setup(arm, list(obstacles), config, velocity_limits, None)
         self._write_ctrl = write_ctrl

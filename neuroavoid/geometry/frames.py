@@ -42,6 +42,42 @@ class ObstacleFrame:
             )
         if self.shape != "polytope" and self.kind != "geom":
             raise ParameterError(f"an exact {self.shape} obstacle lives in a geom frame")
+        where = f"obstacle frame {self.name!r}"
+        if self.kind not in FRAME_KINDS:
+            raise ParameterError(f"{where}: kind must be one of {FRAME_KINDS}, got {self.kind!r}")
+        if isinstance(self.id, bool) or not isinstance(self.id, int | np.integer) or self.id < 0:
+            raise ParameterError(
+                f"{where}: id must be a {self.kind} id of the model (an int >= 0), got "
+                f"{self.id!r}; build frames with geom_frame() or pass names to Controller"
+            )
+        if not isinstance(self.polytope, Polytope):
+            raise ParameterError(
+                f"{where}: polytope must be a neuroavoid Polytope, got {type(self.polytope)}"
+            )
+        size = np.asarray(self.size, dtype=float)
+        if size.shape != (2,) or not np.all(np.isfinite(size)) or np.any(size < 0):
+            raise ParameterError(
+                f"{where}: size must be (radius, half length), two finite numbers >= 0 [m], "
+                f"got {self.size!r}"
+            )
+        if self.exact and not size[0] > 0:
+            raise ParameterError(f"{where}: an exact {self.shape} needs a radius > 0 m")
+        if not (np.isfinite(self.approximation_error) and self.approximation_error >= 0):
+            raise ParameterError(
+                f"{where}: approximation_error must be a finite length >= 0 [m], got "
+                f"{self.approximation_error!r}"
+            )
+
+    def check_model(self, model: mujoco.MjModel) -> None:
+        """Refuse a frame whose geom or body id is not in ``model`` (the compiled tick reads
+        that geom's or body's pose from ``MjData``)."""
+        count = model.ngeom if self.kind == "geom" else model.nbody
+        if self.id >= count:
+            raise ParameterError(
+                f"obstacle frame {self.name!r}: {self.kind} id {self.id} is not in the model "
+                f"(it has {count} {self.kind}s, ids 0..{count - 1}); build frames with "
+                "geom_frame(model, ...) of this model or pass names to Controller"
+            )
 
     @property
     def exact(self) -> bool:
@@ -58,6 +94,8 @@ class ObstacleFrame:
 
 
 OBSTACLE_KINDS = ("polytope", "sphere", "capsule")
+#: The frames an obstacle can live in.
+FRAME_KINDS = ("geom", "body")
 
 
 def geom_frame(
@@ -84,6 +122,7 @@ def resolve_obstacles(
     out: list[ObstacleFrame] = []
     for item in obstacles:
         if isinstance(item, ObstacleFrame):
+            item.check_model(model)
             out.append(item)
             continue
         if isinstance(item, tuple) and len(item) == 2:

@@ -16,12 +16,11 @@ import sys
 from collections import Counter
 
 import neuroavoid
-from neuroavoid.sim.scenario import load_scenario
 
 
 def trace(scenario_name: str) -> tuple[int, list[str], set[str]]:
     """The most entries of one module on one call path, that path, and every module seen."""
-    scenario = load_scenario(scenario_name)
+    scenario = neuroavoid.load_scenario(scenario_name)
     stack: list[str] = []
     worst: tuple[int, list[str]] = (0, [])
     seen: set[str] = set()

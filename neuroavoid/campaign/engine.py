@@ -163,8 +163,31 @@ class CampaignResult:
         return self.ran / self.wall_s if self.wall_s > 0 else float("nan")
 
 
-def _ignore_sigint() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the submitting process handles Ctrl-C
+#: The most local worker processes a campaign starts (more is refused: each is a process of
+#: about 115 MB, and the cores, not the processes, bound the rate).
+MAX_WORKERS = max(64, 4 * (os.cpu_count() or 1))
+#: The most cases one call runs, and the largest seed (SQLite's integer).
+MAX_CASES = 10**7
+MAX_SEED = 2**63 - 1
+#: Cases in flight per worker: more are submitted only as rows are written, so a campaign of
+#: millions of seeds starts at once and holds a bounded number of futures.
+IN_FLIGHT_PER_WORKER = 4
+
+
+def _worker_init() -> None:
+    """Each local worker ignores Ctrl-C (the submitting process handles it) and dies with the
+    submitting process (Linux: PR_SET_PDEATHSIG), so a killed campaign leaves no worker behind
+    holding the caller's pipes."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform == "linux":
+        import ctypes
+
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+        if os.getppid() == 1:  # the parent died before prctl took effect
+            os._exit(1)
 
 
 class _Progress:
@@ -191,11 +214,12 @@ class _Progress:
 
 @contextlib.contextmanager
 def _executor(workers: int, cluster: Any) -> Iterator[tuple[Any, Any]]:
-    """(submit, as_completed) for local processes, a Dask cluster, or in-process (0)."""
+    """(submit, wait for one finished future of a set) for local processes, a Dask cluster, or
+    in-process (0)."""
     if cluster is not None:
         try:
             from distributed import Client
-            from distributed import as_completed as dask_completed
+            from distributed import wait as dask_wait
         except ImportError as exc:
             raise NeuroavoidError(
                 "--cluster needs Dask distributed: pip install 'neuroavoid[cluster]'"
@@ -207,24 +231,28 @@ def _executor(workers: int, cluster: Any) -> Iterator[tuple[Any, Any]]:
         try:
             yield (
                 lambda fn, *a: client.submit(fn, *a, pure=False),
-                lambda fs: dask_completed(fs),
+                lambda fs: next(iter(dask_wait(list(fs), return_when="FIRST_COMPLETED").done)),
             )
         finally:
             client.close()
         return
     if workers == 0:
-        yield (_Inline, lambda fs: iter(fs))
+        yield (_Inline, lambda fs: next(iter(fs)))
         return
     # fork (Linux): the workers start with the package imported and the base scenario's
     # nominal motion computed (run_campaign warms it here); elsewhere each worker warms up.
     ctx = multiprocessing.get_context("fork" if sys.platform == "linux" else "spawn")
-    pool = concurrent.futures.ProcessPoolExecutor(
-        workers, mp_context=ctx, initializer=_ignore_sigint
-    )
+    pool = concurrent.futures.ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init)
     try:
-        yield pool.submit, concurrent.futures.as_completed
+        yield pool.submit, _first_done
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _first_done(futures: set[Any]) -> Any:
+    """One finished future of ``futures`` (local process pool)."""
+    done, _ = concurrent.futures.wait(futures, return_when=concurrent.futures.FIRST_COMPLETED)
+    return next(iter(done))
 
 
 class _Inline:
@@ -256,32 +284,62 @@ def run_campaign(
     object instead.  Ctrl-C stops, keeping every finished case (``interrupted`` is set)."""
     if cases < 0 or first_seed < 0:
         raise ParameterError(f"--cases and --first-seed must be >= 0, got {cases}, {first_seed}")
+    if cases > MAX_CASES:
+        raise ParameterError(
+            f"--cases {cases} is above the limit of {MAX_CASES:,} per call; run the campaign in "
+            "parts with --first-seed (the rows of one campaign add up in its database)"
+        )
+    if first_seed + cases - 1 > MAX_SEED:
+        raise ParameterError(
+            f"--first-seed {first_seed} with --cases {cases} goes past the largest seed "
+            f"{MAX_SEED} (a 64-bit SQLite integer); give a smaller --first-seed"
+        )
     if workers is None:
         workers = os.cpu_count() or 1
-    if workers < 0:
-        raise ParameterError(f"--workers must be >= 0, got {workers}")
+    if workers < 0 or workers > MAX_WORKERS:
+        raise ParameterError(
+            f"--workers must be between 0 and {MAX_WORKERS} (4 per core, at least 64), got "
+            f"{workers}; the cores bound the rate, not the processes"
+        )
     con = connect(db)
     cid, digest = spec.campaign_id(), spec.scenario_hash()
     register(con, spec, cid)
     seeds = range(first_seed, first_seed + cases)
-    have = {s for (s,) in con.execute("SELECT seed FROM cases WHERE campaign = ?", (cid,))}
-    todo = [s for s in seeds if s not in have]
-    bar = _Progress(len(todo), progress and bool(todo))
+    have = {
+        s
+        for (s,) in con.execute(
+            "SELECT seed FROM cases WHERE campaign = ? AND seed >= ? AND seed < ?",
+            (cid, first_seed, first_seed + cases),
+        )
+    }
+    todo = (s for s in seeds if s not in have)  # lazily: a million seeds start at once
+    bar = _Progress(len(seeds) - len(have), progress and len(seeds) > len(have))
     start, ran, interrupted = time.perf_counter(), 0, False
-    if todo and cluster is None:
+    if len(seeds) > len(have) and cluster is None:
         from neuroavoid.campaign.cases import _nominal_motion
 
         _nominal_motion(spec.scenario)  # once here: forked workers inherit it
-    with _executor(workers, cluster) as (submit, completed):
-        futures = [submit(run_one, spec, s) for s in todo]
+    window = max(1, workers) * IN_FLIGHT_PER_WORKER if cluster is None else 256
+    with _executor(workers, cluster) as (submit, wait_one):
+        pending: set[Any] = set()
         try:
-            for future in completed(futures):
+            while True:
+                while len(pending) < window:
+                    seed = next(todo, None)
+                    if seed is None:
+                        break
+                    pending.add(submit(run_one, spec, seed))
+                if not pending:
+                    break
+                future = wait_one(pending)
+                pending.discard(future)  # released once its row is written
                 row = future.result()
+                del future
                 ran += insert(con, cid, row, digest)
                 bar.step(row["status"])
         except KeyboardInterrupt:
             interrupted = True
-            for future in futures:
+            for future in pending:
                 future.cancel()
             if progress:
                 sys.stderr.write(f"\ninterrupted: {ran} cases of this call kept\n")

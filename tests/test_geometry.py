@@ -96,3 +96,27 @@ def test_padding_rows_are_inert():
     assert A.shape == (2, 6, 3)
     np.testing.assert_array_equal(A[1, 4:], 0.0)
     np.testing.assert_array_equal(e[1, 4:], 1.0)
+
+
+def test_plane_deduplication_is_the_greedy_rule():
+    """The k-d tree de-duplication keeps exactly the planes of the greedy rule (a plane is kept
+    unless an earlier kept one is within the tolerance, inf-norm), on shuffled sets of planes
+    repeated with noise around the tolerance."""
+    from neuroavoid.geometry import polytope
+
+    tol = polytope._PLANE_TOL
+
+    def greedy(eq):
+        kept = []
+        for row in eq:
+            if not kept or np.abs(np.array(kept) - row).max(axis=1).min() >= tol:
+                kept.append(row)
+        return np.array(kept)
+
+    rng = np.random.default_rng(1)
+    for _ in range(300):
+        base = rng.normal(size=(rng.integers(1, 30), 4))
+        eq = np.repeat(base, rng.integers(1, 4, size=len(base)), axis=0)
+        eq = eq + rng.uniform(-1.5, 1.5, size=eq.shape) * tol * rng.uniform(0, 1)
+        rng.shuffle(eq)
+        assert np.array_equal(polytope._unique_planes(eq), greedy(eq))

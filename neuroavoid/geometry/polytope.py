@@ -186,14 +186,22 @@ class Polytope:
 
 
 def _unique_planes(eq: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Drop duplicate facet planes (Qhull triangulates coplanar faces)."""
-    kept = np.empty_like(eq)
-    n = 0
-    for row in eq:  # greedy, in order: a row is kept unless a kept one is within the tolerance
-        if n == 0 or np.abs(kept[:n] - row).max(axis=1).min() >= _PLANE_TOL:
-            kept[n] = row
-            n += 1
-    return kept[:n].copy()
+    """Drop duplicate facet planes (Qhull triangulates coplanar faces): greedy, in order, a
+    row is kept unless an earlier kept row is within ``_PLANE_TOL`` of it (inf-norm).  The
+    close pairs come from a k-d tree (Chebyshev metric), so this is O(n log n), not O(n^2)."""
+    from scipy.spatial import cKDTree
+
+    if len(eq) < 2:
+        return eq.copy()
+    pairs = cKDTree(eq).query_pairs(r=_PLANE_TOL, p=np.inf, output_type="ndarray")
+    if len(pairs):
+        dist = np.abs(eq[pairs[:, 0]] - eq[pairs[:, 1]]).max(axis=1)
+        pairs = np.sort(pairs[dist < _PLANE_TOL], axis=1)  # (earlier, later)
+    kept = np.ones(len(eq), dtype=bool)
+    for i, j in sorted(map(tuple, pairs), key=lambda ij: (ij[1], ij[0])):
+        if kept[i]:  # row i < j is final: the greedy pass drops j
+            kept[j] = False
+    return eq[kept].copy()
 
 
 def pad_polytopes(polytopes: list[Polytope], n_facets: int | None = None):

@@ -12,8 +12,18 @@ from typing import Any
 
 from neuroavoid.campaign.spec import CampaignSpec
 from neuroavoid.errors import NeuroavoidError
+from neuroavoid.report.outputs import atomic_path
 
-__all__ = ["SCHEMA", "CASE_COLUMNS", "connect", "register", "insert", "campaign_rows", "export_csv"]
+__all__ = [
+    "SCHEMA",
+    "CASE_COLUMNS",
+    "connect",
+    "register",
+    "insert",
+    "campaign_rows",
+    "export_csv",
+    "open_existing",
+]
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS campaigns (
@@ -66,6 +76,39 @@ def connect(db: str | Path) -> sqlite3.Connection:
     return con
 
 
+def open_existing(db: str | Path) -> sqlite3.Connection:
+    """Open a campaign database read-only, for reports and exports: a missing file, a folder,
+    or a SQLite file without the campaign tables is refused, and nothing is written to it (no
+    tables added, no journal mode changed)."""
+    path = Path(db)
+    if not path.is_file():
+        what = "is a folder" if path.is_dir() else "does not exist"
+        raise NeuroavoidError(
+            f"--db {str(db)!r} {what}; give the database file a campaign wrote "
+            "(neuroavoid campaign ... --db FILE)"
+        )
+    try:
+        con = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True, timeout=30)
+        tables = {
+            name: {row[1] for row in con.execute(f"PRAGMA table_info({name})")}
+            for name in ("campaigns", "cases")
+        }
+    except sqlite3.DatabaseError as exc:
+        raise NeuroavoidError(
+            f"--db {str(db)!r} is not a readable campaign database ({exc}); give the file a "
+            "campaign wrote"
+        ) from exc
+    missing = {"cases": set(CASE_COLUMNS) | {"campaign"}, "campaigns": {"id", "scenario"}}
+    lacking = {name: sorted(cols - tables[name]) for name, cols in missing.items()}
+    if any(lacking.values()):
+        con.close()
+        raise NeuroavoidError(
+            f"--db {str(db)!r} is not a campaign database (its tables lack "
+            f"{ {k: v for k, v in lacking.items() if v} }); give the file a campaign wrote"
+        )
+    return con
+
+
 def register(con: sqlite3.Connection, spec: CampaignSpec, cid: str) -> None:
     from neuroavoid.version import __version__
 
@@ -100,7 +143,7 @@ def insert(con: sqlite3.Connection, cid: str, row: dict[str, Any], scenario_hash
 def campaign_rows(db: str | Path, campaign: str | None = None) -> tuple[dict, list[dict]]:
     """The campaign's row of ``campaigns`` and its cases (the only campaign when ``campaign``
     is None), ordered by seed."""
-    con = connect(db)
+    con = open_existing(db)
     con.row_factory = sqlite3.Row
     found = [dict(r) for r in con.execute("SELECT * FROM campaigns")]
     if campaign is not None:
@@ -123,10 +166,29 @@ def campaign_rows(db: str | Path, campaign: str | None = None) -> tuple[dict, li
     return found[0], rows
 
 
-def export_csv(rows: Iterable[dict], path: str | Path) -> None:
-    """Write case rows to a CSV file (one line per case, the database's columns)."""
+def export_csv(
+    rows: Iterable[dict], path: str | Path, force: bool = False, db: str | Path | None = None
+) -> None:
+    """Write case rows to a CSV file (one line per case, the database's columns).  An existing
+    file is refused unless ``force``; the database itself (``db``) always is."""
+    target = Path(path)
+    if db is not None and target.exists() and target.resolve() == Path(db).resolve():
+        raise NeuroavoidError(
+            f"--csv {str(path)!r} is the campaign database itself; give another file name"
+        )
+    if target.is_dir():
+        raise NeuroavoidError(f"--csv {str(path)!r} is a folder; give a file name (cases.csv)")
+    if target.exists() and not force:
+        raise NeuroavoidError(
+            f"--csv {str(path)!r} exists; give a new file name, or --force to replace it"
+        )
+    if not target.parent.is_dir():
+        raise NeuroavoidError(
+            f"--csv {str(path)!r}: the folder {str(target.parent)!r} does not exist; create it "
+            "or give a file in an existing folder"
+        )
     rows = list(rows)
-    with open(path, "w", newline="") as f:
+    with atomic_path(target) as tmp, open(tmp, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=["campaign", *CASE_COLUMNS])
         writer.writeheader()
         writer.writerows(rows)

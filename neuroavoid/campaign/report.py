@@ -10,6 +10,7 @@ import numpy as np
 
 from neuroavoid.campaign.db import campaign_rows
 from neuroavoid.campaign.spec import STATUSES, spec_of, wilson_interval
+from neuroavoid.errors import NeuroavoidError
 
 __all__ = ["write_report"]
 
@@ -102,12 +103,27 @@ def _figure(rows: list[dict], path: Path, title: str) -> None:
     plt.close(fig)
 
 
-def write_report(db: str | Path, out: str | Path, campaign: str | None = None) -> Path:
+#: The files a campaign report writes into its folder.
+REPORT_FILES = ("report.md", "report.json", "campaign.png")
+
+
+def write_report(
+    db: str | Path, out: str | Path, campaign: str | None = None, force: bool = False
+) -> Path:
     """Write ``report.md``, ``report.json`` and ``campaign.png`` for a campaign into ``out``;
-    returns the Markdown file's path."""
+    returns the Markdown file's path.  Existing files of those names are refused unless
+    ``force`` (a folder may hold a user's own report.md)."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise NeuroavoidError(f"report folder {str(out)!r} is a file; give a folder")
+    existing = [name for name in REPORT_FILES if (out / name).exists()]
+    if existing and not force:
+        raise NeuroavoidError(
+            f"report folder {str(out)!r} already holds {existing}; give another folder, or "
+            "--force to replace them"
+        )
     info, rows = campaign_rows(db, campaign)
     spec = spec_of(info)
-    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     s = summary(rows)
     n = s["cases"]

@@ -63,6 +63,13 @@ def _arm(args: argparse.Namespace) -> int:
     from neuroavoid.arm.chain import prepare_arm
     from neuroavoid.report.arm_view import arm_picture, link_coverage
 
+    picture = Path(args.picture) if args.picture else None
+    if picture is not None and (picture.is_dir() or picture.suffix.lower() != ".png"):
+        raise NeuroavoidError(f"--picture {args.picture!r}: give a file name ending in .png")
+    if picture is not None and picture.exists() and not args.force:
+        raise NeuroavoidError(
+            f"--picture {args.picture!r} exists; give a new file name, or --force to replace it"
+        )
     prepared = prepare_arm(args.model, args.ee)
     print(f"model      {args.model}  (end effector {args.ee!r})")
     print(f"joints     {', '.join(prepared.joints)}")
@@ -74,8 +81,8 @@ def _arm(args: argparse.Namespace) -> int:
         )
     for line in prepared.changes:
         print(f"changed    {line}")
-    if args.picture:
-        arm_picture(prepared, Path(args.picture))
+    if picture is not None:
+        arm_picture(prepared, picture)
         print(f"picture    {args.picture}")
     return 0
 
@@ -159,7 +166,8 @@ def _campaign(args: argparse.Namespace) -> int:
     if args.report:
         from neuroavoid.campaign.report import write_report
 
-        print(f"  report: {write_report(args.db, args.report, result.campaign)}")
+        report = write_report(args.db, args.report, result.campaign, force=args.force)
+        print(f"  report: {report}")
     return exit_code(result.interrupted)
 
 
@@ -167,13 +175,14 @@ def _campaign_report(args: argparse.Namespace) -> int:
     from neuroavoid.campaign.engine import campaign_rows, export_csv
     from neuroavoid.campaign.report import write_report
 
-    if args.csv:
-        export_csv(campaign_rows(args.db, args.campaign)[1], args.csv)
-        print(f"cases: {args.csv}")
-    if args.out:
-        print(f"report: {write_report(args.db, args.out, args.campaign)}")
     if not (args.csv or args.out):
         raise NeuroavoidError("campaign-report needs --out DIR and/or --csv FILE")
+    if args.csv:
+        rows = campaign_rows(args.db, args.campaign)[1]
+        export_csv(rows, args.csv, force=args.force, db=args.db)
+        print(f"cases: {args.csv}")
+    if args.out:
+        print(f"report: {write_report(args.db, args.out, args.campaign, force=args.force)}")
     return 0
 
 

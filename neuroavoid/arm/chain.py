@@ -86,10 +86,25 @@ def prepare_arm(
         spec = source.copy()
     else:
         path = Path(source)
-        if not path.exists():
-            raise NeuroavoidError(f"arm model file {str(path)!r} does not exist")
-        spec = mujoco.MjSpec.from_file(str(path))
-    model = spec.compile()
+        if not path.is_file():
+            what = "is a folder" if path.is_dir() else "does not exist"
+            raise NeuroavoidError(f"arm model file {str(path)!r} {what}; give the MJCF (.xml) file")
+        try:
+            spec = mujoco.MjSpec.from_file(str(path))
+        except ValueError as exc:
+            first = " ".join(str(exc).split())[:300] or type(exc).__name__
+            raise NeuroavoidError(
+                f"MuJoCo cannot read arm model file {str(path)!r}: {first}; check that it is an "
+                "MJCF (.xml) file and that the files it names exist"
+            ) from exc
+    try:
+        model = spec.compile()
+    except ValueError as exc:
+        first = " ".join(str(exc).split())[:300] or type(exc).__name__
+        raise NeuroavoidError(
+            f"MuJoCo cannot compile the arm model: {first}; check the files it names (meshes, "
+            "includes)"
+        ) from exc
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
     changes: list[str] = []

@@ -189,7 +189,10 @@ def _campaign_report(args: argparse.Namespace) -> int:
 def _case(args: argparse.Namespace) -> int:
     """One seeded case of a campaign, run and saved like ``run`` (with its video)."""
     from neuroavoid.campaign.cases import random_case
+    from neuroavoid.campaign.engine import MAX_SEED
 
+    if not 0 <= args.seed <= MAX_SEED:
+        raise NeuroavoidError(f"--seed {args.seed}: a case's seed is between 0 and {MAX_SEED}")
     scenario = random_case(args.seed, args.scenario, args.shapes, tuple(args.speed))
     return _run_scenario(args, scenario)
 

@@ -34,6 +34,11 @@ class Placement(NamedTuple):
     reason: str  # why nothing was found ("" when something was)
 
 
+#: The most shifts of the obstacle's path one search tries, and the most sampled times.
+MAX_SHIFTS = 200_000
+MAX_SAMPLES = 10_000
+
+
 def find_crossings(
     scenario: Scenario,
     link: str | int,
@@ -63,6 +68,23 @@ def find_crossings(
         raise NeuroavoidError(f"scenario {scenario.name!r} has no obstacle to place")
     if not (step > 0 and sample > 0):
         raise NeuroavoidError(f"step and sample must be > 0, got {step}, {sample}")
+    for axis, (lo, hi) in zip("xyz", grid, strict=True):
+        if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
+            raise NeuroavoidError(
+                f"--grid: the {axis} range [{lo:g}, {hi:g}] m needs low <= high (finite)"
+            )
+    points = int(np.prod([np.floor((hi - lo) / step) + 1 for lo, hi in grid]))
+    if points > MAX_SHIFTS:
+        raise NeuroavoidError(
+            f"--step {step:g} m makes {points:,} shifts on the grid, above the limit of "
+            f"{MAX_SHIFTS:,}; use a larger --step or a smaller --grid"
+        )
+    if scenario.duration / sample > MAX_SAMPLES:
+        raise NeuroavoidError(
+            f"--sample {sample:g} s makes {scenario.duration / sample:,.0f} checks over the "
+            f"{scenario.duration:g} s scenario, above the limit of {MAX_SAMPLES:,}; use a "
+            f"larger --sample (at least {scenario.duration / MAX_SAMPLES:g} s)"
+        )
     ob = dataclasses.replace(scenario.obstacles[0], shift=(0.0, 0.0, 0.0))
     sc = dataclasses.replace(scenario.with_method("none"), obstacle_collides=False, obstacles=(ob,))
     log = run(sc).log

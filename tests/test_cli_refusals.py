@@ -51,3 +51,62 @@ def test_refused_with_one_line(models, capsys, argv, message):
     err = capsys.readouterr().err
     assert err.startswith("neuroavoid: error:") and message in err, err
     assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("speed", ["nan", "inf", "-1", "0"])
+def test_view_refuses_a_speed_that_is_not_a_finite_factor(capsys, speed):
+    """Refused before a window opens (a NaN speed reached the viewer and crashed at exit)."""
+    assert main(["view", "pa10-crossing", "--speed", speed]) == 2
+    assert "--speed" in capsys.readouterr().err
+
+
+def test_duration_must_be_whole_control_periods():
+    import dataclasses
+
+    from neuroavoid.errors import ParameterError
+    from neuroavoid.sim.scenario import load_scenario
+
+    scenario = load_scenario("pa10-crossing")
+    with pytest.raises(ParameterError, match=r"1\.5 ticks\); give 0\.001 s or 0\.002 s"):
+        dataclasses.replace(scenario, duration=0.0015)
+    assert dataclasses.replace(scenario, duration=0.1 + 0.2).duration > 0.3  # rounding kept
+
+
+@pytest.mark.parametrize("kind", ["folder", "missing-parent", "read-only"])
+def test_db_failures_name_their_cause(tmp_path, capsys, kind):
+    import os
+
+    db = {"folder": tmp_path, "missing-parent": tmp_path / "no" / "c.db"}.get(kind)
+    if kind == "read-only":
+        db = tmp_path / "c.db"
+        db.write_bytes(b"")
+        os.chmod(db, 0o444)
+        if os.access(db, os.W_OK):
+            pytest.skip("running as a user who can write read-only files (root)")
+    code = main(["campaign", "pa10-crossing", "--cases", "1", "--db", str(db), "--quiet"])
+    assert code == 2
+    err = capsys.readouterr().err
+    expected = {
+        "folder": "is a folder",
+        "missing-parent": "does not exist",
+        "read-only": "read-only",
+    }
+    assert expected[kind] in err, err
+
+
+def test_atomic_outputs_get_the_mode_of_a_plain_file(tmp_path):
+    """metrics.json, log.npz and the reports are written through a temporary file (mkstemp:
+    0600); they end with the mode a plain open() gives (0666 less the umask), as the figures."""
+    import os
+
+    from neuroavoid.report.outputs import atomic_path
+
+    umask = os.umask(0o022)
+    try:
+        with atomic_path(tmp_path / "metrics.json") as tmp:
+            tmp.write_text("{}")
+        (tmp_path / "plain.txt").write_text("x")
+    finally:
+        os.umask(umask)
+    mode = (tmp_path / "metrics.json").stat().st_mode & 0o777
+    assert mode == (tmp_path / "plain.txt").stat().st_mode & 0o777 == 0o644

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import csv
+import os
 import sqlite3
 import time
 from collections.abc import Iterable
@@ -63,6 +64,22 @@ CASE_COLUMNS = (
 
 def connect(db: str | Path) -> sqlite3.Connection:
     """Open (or create) a campaign database."""
+    path = Path(db)
+    if str(db) != ":memory:":
+        if path.is_dir():
+            raise NeuroavoidError(f"--db {str(db)!r} is a folder; give a file name (cases.db)")
+        if not path.parent.is_dir():
+            raise NeuroavoidError(
+                f"--db {str(db)!r}: the folder {str(path.parent)!r} does not exist; create it "
+                "or give a file in an existing folder"
+            )
+        if path.exists() and not os.access(path, os.W_OK):
+            raise NeuroavoidError(f"--db {str(db)!r} is read-only; give a file you can write")
+        if not path.exists() and not os.access(path.parent, os.W_OK):
+            raise NeuroavoidError(
+                f"--db {str(db)!r}: the folder {str(path.parent)!r} is read-only; give a file "
+                "in a folder you can write"
+            )
     try:
         con = sqlite3.connect(str(db), timeout=30)
         con.executescript(SCHEMA)

@@ -4,6 +4,7 @@ prints; returns the exit code."""
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from pathlib import Path
@@ -218,9 +219,11 @@ def _view(args: argparse.Namespace) -> int:
     """MuJoCo's viewer: the scenario run live at real time, or a saved run replayed."""
     from neuroavoid.report import view
 
+    if not (math.isfinite(args.speed) and args.speed > 0):
+        raise NeuroavoidError(f"--speed {args.speed:g}: expected a finite factor > 0")
+    if args.seconds is not None and not (math.isfinite(args.seconds) and args.seconds > 0):
+        raise NeuroavoidError(f"--seconds {args.seconds:g}: expected a finite time > 0 [s]")
     view.check_display()  # before any work: one line and exit 2 where no window can open
-    if args.speed <= 0:
-        raise NeuroavoidError(f"--speed {args.speed:g}: expected a factor > 0")
     if args.log:
         shown = view.view_log(Path(args.log), args.scenario, args.speed, args.loop, args.seconds)
         print(f"replayed {args.log}/log.npz ({shown} frames shown)")

@@ -194,6 +194,11 @@ class atomic_path:
             dir=self.path.parent, prefix=f".{self.path.stem}.", suffix=self.path.suffix
         )
         os.close(fd)
+        # mkstemp makes 0600: give the file the mode a plain open() would (0666 less the
+        # umask), as the figures and the video get.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(name, 0o666 & ~umask)
         self.tmp = Path(name)
         return self.tmp
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -82,6 +83,14 @@ class Scenario:
                 f"duration = {self.duration:g} s is shorter than one control period "
                 f"({self.controller.control_period:g} s): the run would have no tick; give a "
                 "longer duration"
+            )
+        ticks = self.duration / self.controller.control_period
+        if abs(ticks - round(ticks)) > 1e-6 + 1e-9 * ticks:
+            raise ParameterError(
+                f"duration = {self.duration:g} s is not a whole number of control periods "
+                f"({self.controller.control_period:g} s: {ticks:.4g} ticks); give "
+                f"{math.floor(ticks) * self.controller.control_period:g} s or "
+                f"{math.ceil(ticks) * self.controller.control_period:g} s"
             )
         names = [ob.name for ob in self.obstacles]
         for i, name in enumerate(names):

@@ -145,9 +145,8 @@ def test_packaging_wheel_ships_models_and_scenarios(tmp_path: Path) -> None:
     expected |= {f"neuroavoid/scenarios/{f}" for f in SCENARIO_FILES}
     assert not expected - names, f"{wheel.name} lacks {sorted(expected - names)}"
     assert not [n for n in names if n.startswith(("models/", "scenarios/"))], sorted(names)
-    assert [n for n in names if n.startswith("neuroavoid/control/_core.") and n.endswith(".so")], (
-        names
-    )
+    core = [n for n in names if n.startswith("neuroavoid/control/_core.") and n.endswith(".so")]
+    assert core, names
 
     python = _fresh_venv(tmp_path / "venv")
     _pip(python, "install", "--no-deps", wheel, cwd=tmp_path)

@@ -27,8 +27,18 @@ def test_run_without_avoidance_fails_collision_free(neuroavoid_run, tmp_path):
 
 
 def test_artifacts_render_a_video_when_asked(neuroavoid_run, tmp_path):
+    """video=True renders the run's video (the suite renders headless: MUJOCO_GL=egl); a note
+    in place of the video fails."""
+    import imageio.v2 as imageio
+    import numpy as np
+
     from neuroavoid.testing import write_artifacts
 
     result = neuroavoid_run("pa10-crossing", method="none", duration=0.2)
     folder = write_artifacts(result, tmp_path / "art", video=True)
-    assert (folder / "video.mp4").exists() or (folder / "video-not-rendered.txt").exists()
+    note = folder / "video-not-rendered.txt"
+    assert not note.exists(), note.read_text()
+    frames = [np.asarray(f) for f in imageio.get_reader(folder / "video.mp4")]
+    assert abs(len(frames) - 0.2 * 30) <= 1, len(frames)  # 0.2 s at the default 30 fps
+    assert frames[0].shape == (480, 640, 3)  # the default size
+    assert all(f.std() > 10 for f in frames)  # drawn, not blank

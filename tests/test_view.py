@@ -1,6 +1,7 @@
 """neuroavoid view: one line and exit 2 without a display; under Xvfb (skipped, with the
 reason, where Xvfb or ImageMagick's `import` is missing) the live run and the replay of a
-saved run open MuJoCo's viewer, whose window a screenshot shows drawn."""
+saved run open MuJoCo's viewer, whose window a screenshot shows drawn, and close it after
+``--seconds`` (exit 0)."""
 
 from __future__ import annotations
 
@@ -48,10 +49,15 @@ def xvfb():
         server.wait(timeout=10)
 
 
-def _scene_shown(display: str, shot: Path, deadline: float) -> np.ndarray:
-    """Screenshots until the viewer's middle (between its panels) shows the scene."""
+def _scene_shown(display: str, shot: Path, deadline: float, proc: subprocess.Popen) -> np.ndarray:
+    """Screenshots until the viewer's middle (between its panels) shows the scene; fails at once
+    where the view ended before (its window is gone)."""
     while time.monotonic() < deadline:
         time.sleep(1.0)
+        if proc.poll() is not None:
+            stdout, stderr = proc.communicate()
+            raise AssertionError(f"the view ended (exit {proc.returncode}) before a screenshot "
+                                 f"showed the scene: {stdout!r} {stderr[-2000:]!r}")  # fmt: skip
         run = subprocess.run(["import", "-display", display, "-window", "root", str(shot)],
                              capture_output=True, timeout=30)  # fmt: skip
         if run.returncode != 0:
@@ -75,9 +81,13 @@ def test_view_live_and_replay_under_xvfb(xvfb, tmp_path):
     toml = tmp_path / "short.toml"
     toml.write_text(text)
     env = _env(DISPLAY=xvfb)
+    # --seconds counts from the window's opening; the scene showed about 2 s after it (5 s
+    # after the start) on a 2-core machine with software OpenGL at load 2.4, and the window
+    # draws on one core until it closes.
+    seconds = "20"
     for name, args in (
-        ("live", ["view", str(toml), "--seconds", "75"]),
-        ("replay", ["view", "--log", str(tmp_path / "run"), str(toml), "--seconds", "75",
+        ("live", ["view", str(toml), "--seconds", seconds]),
+        ("replay", ["view", "--log", str(tmp_path / "run"), str(toml), "--seconds", seconds,
                     "--loop"]),
     ):  # fmt: skip
         if name == "replay":
@@ -87,8 +97,7 @@ def test_view_live_and_replay_under_xvfb(xvfb, tmp_path):
         proc = subprocess.Popen([*CLI, *args], env=env, stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True)  # fmt: skip
         try:
-            # software OpenGL on a loaded 2-core machine took over 35 s to show the window
-            image = _scene_shown(xvfb, tmp_path / f"{name}.png", time.monotonic() + 70)
+            image = _scene_shown(xvfb, tmp_path / f"{name}.png", time.monotonic() + 70, proc)
             assert image.std() > 10
             stdout, stderr = proc.communicate(timeout=120)
         finally:

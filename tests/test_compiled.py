@@ -151,14 +151,26 @@ def test_physics_error_stops_both_loops_alike():
 def test_mujoco_error_stops_both_loops_alike():
     """An error inside MuJoCo (here its stack overflows when the first contact needs more
     memory than the model allows) stops the run at that tick and keeps the ticks before it."""
-    sc = load_scenario("pa10-crossing").with_method("none")
+    sc = dataclasses.replace(load_scenario("pa10-crossing").with_method("none"), duration=4.0)
+    dt = sc.controller.control_period
+    # Where the first contact comes: the same run with the model's own memory.
+    whole = run(sc)
+    assert whole.simulation.model.opt.timestep == dt  # one physics step per tick
+    assert len(whole.log["t"]) == round(sc.duration / dt) and whole.physics_error is None
+    first = int(np.argmax(whole.log["contacts"] > 0))
+    assert whole.log["contacts"][first] > 0 and 0 < first < len(whole.log["t"])
     spec = mujoco.MjSpec.from_file(str(sc.model_path))
-    spec.memory = 17_500  # [bytes] enough until the obstacle touches the arm at 3.681 s
-    python, fused = _both(dataclasses.replace(sc, model=spec, duration=4.0))
+    spec.memory = 17_500  # [bytes] enough until the obstacle touches the arm
+    python, fused = _both(dataclasses.replace(sc, model=spec))
     assert fused.physics_error == python.physics_error
-    # The collision of the step from t = 3.680 s fails before that step's control callback.
-    assert fused.physics_error.startswith("MuJoCo error at t = 3.6800 s: mj_stackAlloc")
-    assert len(fused.log["t"]) == 3680
+    # The collision of the first contact's step fails before that step's control callback:
+    # the run stops at that tick and keeps every tick before it, as the whole run has them.
+    assert fused.physics_error.startswith(f"MuJoCo error at t = {first * dt:.4f} s: mj_stackAlloc")
+    assert len(fused.log["t"]) == first
+    np.testing.assert_array_equal(fused.log["t"], np.arange(first) * dt)
+    for key, value in whole.log.items():
+        if key not in TIMINGS:
+            assert np.array_equal(fused.log[key], value[:first], equal_nan=True), key
     _assert_same(python, fused)
 
 

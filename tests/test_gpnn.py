@@ -242,15 +242,34 @@ def test_bad_input_is_rejected():
         net.advance(1e-3)
 
 
+def _well_conditioned(pair) -> bool:
+    """A pair whose problem (1) is well-conditioned, judged from its exact solution only: a
+    polytope of shape quality >= 0.01 (a tetrahedron of quality 0.01 settles in 4241 eps,
+    docs/reproduction.md; this test gives 1e4), the link at least 1 mm clear of it (1000 times
+    the 1e-6 m asked), and multipliers no larger than at a box's corner: the facets active at the
+    exact obstacle point O take C - O as A_act^T lambda with lambda >= 0 and
+    sum(lambda) <= 2 |C - O| (a face: 1, a box's edge: sqrt 2, its corner: sqrt 3)."""
+    from scipy.optimize import nnls
+
+    gap = pair.link_point - pair.obstacle_point
+    if pair.quality < 0.01 or pair.distance < 1e-3:
+        return False
+    active = np.abs(pair.A @ pair.obstacle_point - pair.e) <= 1e-9
+    lam, residual = nnls(pair.A[active].T, gap)
+    return bool(residual <= 1e-9 * pair.distance and lam.sum() <= 2.0 * pair.distance)
+
+
 def test_hard_pairs_never_report_more_than_the_true_distance():
     """1200 hard pairs (tests/hard_pairs.py: flat slivers to quality 1e-4, needles, wedges,
     links within 1e-6 rad of an axis, ends on vertices and edges) with exact distances, after
     1e4 eps of network time from a cold start.
 
     Every pair's reported distance (and its certified bound) is at most the exact distance
-    (measured: 1.4e-13 m over at worst).  Most pairs are also exact: measured 1086 of 1200
-    within 1e-6 m; the rest are flat slivers (48), wedges (31), needles (16) and
-    vertex/edge contacts whose multipliers grow large, reported below the truth (conservative).
+    (measured: 1.4e-13 m over at worst).  Every well-conditioned pair (``_well_conditioned``:
+    from the pair's geometry and its exact solution, not from the network) is also exact, within
+    1e-6 m.  Measured: 1086 of 1200 within 1e-6 m, 277 of them well-conditioned; the rest are
+    flat slivers (48), wedges (31), needles (16) and vertex/edge contacts whose multipliers grow
+    large, reported below the truth (conservative).
     """
     from hard_pairs import hard_pairs
 
@@ -267,6 +286,9 @@ def test_hard_pairs_never_report_more_than_the_true_distance():
     assert over.max() <= 1e-9, (over.max(), pairs[int(np.argmax(over))].kind)
     assert np.all(out.bound <= truth + 1e-9)
     exact = np.abs(over) <= 1e-6
-    assert exact.sum() >= 1050, exact.sum()
+    must = np.array([_well_conditioned(p) for p in pairs])
+    assert must.sum() >= 100, must.sum()  # the criterion selects a real share of the set
+    missed = [(i, pairs[i].kind, over[i]) for i in np.flatnonzero(must & ~exact)]
+    assert not missed, missed
     kinds = np.array([p.kind for p in pairs])
     assert np.all(exact[kinds == "plain"] | (np.abs(over[kinds == "plain"]) <= 1e-5))

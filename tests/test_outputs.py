@@ -114,3 +114,26 @@ def test_a_second_command_into_the_same_folder_is_refused_while_the_first_runs(t
     assert not out.exists()  # the lock's holder created the folder and left it empty
     assert main(args) == 0  # free again
     assert not (out / LOCK).exists() and (out / "metrics.json").exists()
+
+
+def test_a_file_saved_into_out_during_a_run_is_not_in_its_manifest(tmp_path, monkeypatch, capsys):
+    """A file the user saves into --out while the run writes its outputs is not listed, so the
+    next --force refuses the folder instead of deleting it."""
+    import neuroavoid.report.save as save
+
+    scenario = _short_scenario(tmp_path)
+    out = tmp_path / "out"
+    write_log = save.write_log
+
+    def write_log_while_the_user_saves(path, log):
+        write_log(path, log)
+        (out / "my_notes.txt").write_text("saved meanwhile")
+
+    monkeypatch.setattr(save, "write_log", write_log_while_the_user_saves)
+    assert _run(scenario, out) == 0
+    listed = json.loads((out / MANIFEST).read_text())["files"]
+    assert "my_notes.txt" not in listed and "log.npz" in listed and "metrics.json" in listed
+    monkeypatch.setattr(save, "write_log", write_log)
+    assert _run(scenario, out, "--force") == 2
+    assert "my_notes.txt" in capsys.readouterr().err
+    assert (out / "my_notes.txt").read_text() == "saved meanwhile"

@@ -52,25 +52,33 @@ def write_log(path: Path, log: dict) -> None:
         np.savez_compressed(tmp, **arrays)
 
 
-def save_runs(items: Sequence[tuple[Any, Path]], video: VideoOptions | None) -> list[dict]:
+def save_runs(
+    items: Sequence[tuple[Any, Path]], video: VideoOptions | None, written: list[Path]
+) -> list[dict]:
     """Log and figures of each (result, folder), then their videos (rendered together, in
-    worker processes; none when ``video`` is None), then each metrics.json."""
+    worker processes; none when ``video`` is None), then each metrics.json.  Every file
+    written is appended to ``written`` (the manifest lists those, nothing else)."""
     from neuroavoid.report.figures import draw_figures
 
     for result, out in items:
         out.mkdir(parents=True, exist_ok=True)
         with signals_deferred():  # a signal now waits until the log and figures are written
             write_log(out / "log.npz", result.log)
-            draw_figures(result, out / "figures")
+            written.append(out / "log.npz")
+            written.extend(draw_figures(result, out / "figures"))
     if video is not None:
-        _render_videos([(r, o) for r, o in items if len(r.log["t"]) and not r.interrupted], video)
+        jobs = _render_videos(
+            [(r, o) for r, o in items if len(r.log["t"]) and not r.interrupted], video
+        )
+        written.extend(p for job in jobs for p in (job.path, job.still) if p is not None)
     for result, out in items:
         with signals_deferred():  # metrics.json last: its presence means the outputs are complete
             write_json(out / "metrics.json", result.metrics)
+            written.append(out / "metrics.json")
     return [result.metrics for result, _ in items]
 
 
-def _render_videos(items: Sequence[tuple[Any, Path]], options: VideoOptions) -> None:
+def _render_videos(items: Sequence[tuple[Any, Path]], options: VideoOptions) -> list[Any]:
     from neuroavoid.report.video import render_videos, video_job
     from neuroavoid.sim.build import build_simulation
 
@@ -97,11 +105,13 @@ def _render_videos(items: Sequence[tuple[Any, Path]], options: VideoOptions) -> 
                 result.metrics["video"] = "interrupted"
         print("neuroavoid: video interrupted; log, metrics and figures kept",
               file=sys.stderr)  # fmt: skip
+    return jobs
 
 
-def _finish_out(out: Path) -> None:
-    """The manifest of everything now in ``out`` (only this run's files are there)."""
-    write_manifest(out, out.rglob("*"))
+def _finish_out(out: Path, written: list[Path]) -> None:
+    """The manifest of the files this command wrote into ``out`` (a file someone else saved
+    there meanwhile is not listed, so a later --force keeps it)."""
+    write_manifest(out, [p for p in written if p.is_file()])
 
 
 def _run_report(out: Path, metrics: dict, scenario: Any, command: str, note: str) -> Path:
@@ -117,10 +127,11 @@ def save_run_folder(
     locked by the caller); returns the metrics."""
     with signals_deferred():
         clear_previous(out)  # only what an earlier run listed in its manifest
-    metrics = save_runs([(result, out)], video)[0]
+    written: list[Path] = []
+    metrics = save_runs([(result, out)], video, written)[0]
     with signals_deferred():
-        _run_report(out, metrics, result.scenario, command, note)
-        _finish_out(out)
+        written.append(_run_report(out, metrics, result.scenario, command, note))
+        _finish_out(out, written)
     return metrics
 
 
@@ -167,19 +178,22 @@ def save_comparison(
 
     with signals_deferred():
         clear_previous(out)
+    written: list[Path] = []
     # Every method's video, rendered together (one pool of worker processes).
-    save_runs([(res, out / method) for method, res in results.items()], video)
-    draw_comparison(results, out / "figures")
+    save_runs([(res, out / method) for method, res in results.items()], video, written)
+    written.extend(draw_comparison(results, out / "figures"))
     table, cells_by_row = comparison_table(results, missing)
     (out / "comparison.md").write_text(table)
     write_json(out / "comparison.json", {k: r.metrics for k, r in results.items()})
+    written += [out / "comparison.md", out / "comparison.json"]
     report = None
     with signals_deferred():
         for method, res in results.items():
-            _run_report(out / method, res.metrics, res.scenario, command,
-                        f"Method {method!r} of the comparison this command runs.")  # fmt: skip
+            written.append(_run_report(out / method, res.metrics, res.scenario, command,
+                           f"Method {method!r} of the comparison this command runs."))  # fmt: skip
         scenario = next(iter(results.values())).scenario if results else None
         if scenario is not None:
             report = write_comparison_report(out, results, cells_by_row, scenario, command, missing)
-        _finish_out(out)
+            written.append(report)
+        _finish_out(out, written)
     return table, report

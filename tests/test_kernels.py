@@ -15,7 +15,7 @@ from reference_tick import _min_norm, _rotation_vector
 
 from neuroavoid.control.core import CONSTANTS, kernels
 from neuroavoid.control.smoothing import smoothing
-from neuroavoid.reference import constraints, gpnn, idnn
+from neuroavoid.reference import constraints, gpnn, idnn, qp
 from neuroavoid.reference.velocity import JointVelocitySolver
 
 RTOL, ATOL = 1e-12, 1e-13
@@ -173,6 +173,33 @@ def test_idnn_steps_and_kkt_residual_match_numpy():
     np.testing.assert_allclose(v, net.output()[0], rtol=RTOL, atol=ATOL)
     ref = float(net.residuals().max()[0])
     assert kernels.kkt_residual(L, b, J, rdot, lo, hi, r1, v) == pytest.approx(ref, rel=RTOL)
+
+
+def test_exact_qp_matches_numpy():
+    """The compiled exact QP (``_qp.h``) and its numpy reference (``reference.qp``): same
+    status, active-set changes, answer, multipliers and Farkas certificate, on random feasible
+    and infeasible problems (dependent rows, missing bounds, with and without v_ref)."""
+    rng = np.random.default_rng(12)
+    statuses = set()
+    for trial in range(300):
+        n = int(rng.integers(2, 9))
+        m, p = int(rng.integers(0, min(n, 4))), int(rng.integers(0, 10))
+        J, r = rng.normal(size=(m, n)), rng.normal(size=m) * rng.choice([1.0, 10.0, 40.0])
+        L, b = rng.normal(size=(p, n)), rng.normal(size=p)
+        if trial % 5 == 0 and p > 1:
+            L[1], b[1] = 2.0 * L[0], 2.0 * b[0]
+        lo, hi = -np.abs(rng.normal(size=n)) - 0.1, np.abs(rng.normal(size=n)) + 0.1
+        if trial % 3 == 0:
+            lo[0], hi[-1] = -np.inf, np.inf
+        v_ref = rng.normal(size=n) if trial % 2 else None
+        out = kernels.qp_solve(J, r, L, b, lo, hi, v_ref)
+        ref = qp.qp_solve(J, r, L, b, lo, hi, v_ref)
+        assert (out.status, out.iterations) == (ref.status, ref.iterations), trial
+        statuses.add(out.status)
+        for a, c in zip(out[1:6], ref[1:6], strict=True):
+            np.testing.assert_allclose(a, c, rtol=1e-9, atol=1e-10, err_msg=str(trial))
+        np.testing.assert_allclose(out.margin, ref.margin, rtol=1e-9, atol=1e-12)
+    assert statuses == {"solved", "infeasible"}
 
 
 @pytest.mark.parametrize("seed", range(8))

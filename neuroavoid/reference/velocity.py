@@ -3,7 +3,8 @@
 Each tick, :meth:`JointVelocitySolver.step` advances the IDNN over one control period from its
 carried state.  The escape rows may come and go (rows are built only inside d2); their multipliers
 ``rho`` are carried by pair id.  Then the tick is checked against the exact solution ``v*`` of (8)
-(a dense active-set solve, :func:`neuroavoid.control.core.qp_solve`):
+(a dense active-set solve, :func:`neuroavoid.reference.qp.qp_solve`, the numpy
+reference of ``neuroavoid/control/_qp.h``):
 
 - ``|v - v*|_inf <= tol`` [rad/s]: **ok**, the network's output is the command;
 - farther: **lagging**, ``v*`` is the command and the network's state moves to the exact
@@ -24,9 +25,9 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from neuroavoid.control.core import qp_solve
 from neuroavoid.errors import ParameterError
 from neuroavoid.reference.idnn import IDNN
+from neuroavoid.reference.qp import qp_solve
 
 __all__ = ["TickResult", "JointVelocitySolver"]
 

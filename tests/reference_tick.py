@@ -21,11 +21,14 @@ from numpy.typing import ArrayLike, NDArray
 from neuroavoid.arm.adapter import ArmAdapter
 from neuroavoid.control.config import ControllerConfig
 from neuroavoid.control.controller import ObstacleFrame
-from neuroavoid.control.self_pairs import SelfPoints, self_pairs, self_points, self_rows
+from neuroavoid.control.self_pairs import self_pairs
 from neuroavoid.errors import NeuroavoidError, ParameterError
 from neuroavoid.geometry.polytope import Polytope, pad_polytopes, pad_vertices
 from neuroavoid.reference.constraints import EscapeRows, escape_rows, hard_threshold_rows
-from neuroavoid.reference.gpnn import GPNN, CriticalPoints, ExactGPNN
+from neuroavoid.reference.critical_points import CriticalPoints
+from neuroavoid.reference.exact import ExactGPNN
+from neuroavoid.reference.gpnn import GPNN
+from neuroavoid.reference.self_rows import SelfPoints, self_points, self_rows
 from neuroavoid.reference.velocity import JointVelocitySolver
 
 __all__ = ["TickInfo", "AvoidanceController"]

@@ -1,4 +1,4 @@
-"""The GPNN on exact spheres and capsules (``neuroavoid.reference.gpnn.ExactGPNN``, ``exact_pair``
+"""The GPNN on exact spheres and capsules (``neuroavoid.reference.exact.ExactGPNN``, ``exact_pair``
 in
 ``neuroavoid/control/_core.c``) against MuJoCo's ``mj_geomDistance`` and against a closed form
 written
@@ -18,8 +18,9 @@ from neuroavoid.arm.pa10 import EE_SITE, SCENE_XML, pa10_arm
 from neuroavoid.control import core
 from neuroavoid.control.config import ControllerConfig
 from neuroavoid.control.controller import Controller, resolve_obstacles
-from neuroavoid.reference import gpnn
-from neuroavoid.reference.gpnn import ExactGPNN
+from neuroavoid.reference import exact
+from neuroavoid.reference.critical_points import segment_frame
+from neuroavoid.reference.exact import ExactGPNN
 from neuroavoid.sim.runner import run
 from neuroavoid.sim.scenario import load_scenario
 
@@ -152,10 +153,18 @@ def _mujoco_truth(seg, centre, axis, h, r, capsule: bool):
     return out
 
 
+def _compiled_euler(w, p, v, h, r, u, length, c, n_steps):
+    """The reference's Euler steps done by the compiled kernel (its bound, which needs the
+    segment start, is not used)."""
+    core.kernels.exact_steps(w, np.zeros_like(p), p, v, h, r, u, length, c, n_steps)
+
+
 @pytest.fixture(params=["c", "numpy"])
 def backend(request, monkeypatch):
-    """The network's Euler steps from the compiled kernel or the numpy reference."""
-    monkeypatch.setenv("NEUROAVOID_KERNELS", request.param)
+    """The network's Euler steps from the compiled kernel (swapped into the reference here:
+    the reference itself runs on numpy alone) or the numpy reference."""
+    if request.param == "c":
+        monkeypatch.setattr(exact, "_exact_euler", _compiled_euler)
     return request.param
 
 
@@ -177,7 +186,7 @@ def test_converged_distance_and_bound_against_mujoco_and_closed_form(capsule, ba
     # The certified bound (the reference's and the compiled one): never above the truth
     # (rounding aside), whatever the state.
     a = seg[:, 0]
-    u, length = gpnn.segment_frame(a, seg[:, 1])
+    u, length = segment_frame(a, seg[:, 1])
     w = np.c_[out.obstacle_point - a, net.s]
     _, compiled = core.kernels.exact_steps(w, a, centre - a, axis, h, r, u, length, w[:, 3], 0)
     for bound in (out.bound, compiled):
@@ -186,7 +195,7 @@ def test_converged_distance_and_bound_against_mujoco_and_closed_form(capsule, ba
         assert np.abs(bound - closed).max() < 1e-12
     assert np.all(out.distance <= out.bound)
     # The network's points lie in their sets: O in the capsule, C on the segment.
-    proj = gpnn.capsule_project(out.obstacle_point, centre, axis, h, r)
+    proj = exact.capsule_project(out.obstacle_point, centre, axis, h, r)
     assert np.abs(proj - out.obstacle_point).max() < 1e-12
     s = net.s
     assert np.all((s >= 0) & (s <= np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1)))
@@ -237,7 +246,7 @@ def test_euler_steps_never_move_away_from_the_solution(c):
     seg, centre, axis, r = seg[keep], centre[keep], axis[keep], r[keep]
     P = len(seg)
     a = seg[:, 0]
-    u, length = gpnn.segment_frame(seg[:, 0], seg[:, 1])
+    u, length = segment_frame(seg[:, 0], seg[:, 1])
     star = np.zeros((P, 4))
     core.kernels.exact_steps(
         star, a, centre - a, axis, np.zeros(P), r, u, length, np.ones(P), 20_000
@@ -260,17 +269,17 @@ def test_kernel_matches_numpy():
     seg, centre, axis, h, r = _random_pairs(5, True)
     h[::2] = 0.0  # spheres and capsules mixed
     a = seg[:, 0]
-    u, length = gpnn.segment_frame(seg[:, 0], seg[:, 1])
+    u, length = segment_frame(seg[:, 0], seg[:, 1])
     rng = np.random.default_rng(2)
     w1 = np.c_[rng.normal(size=(N_PAIRS, 3)) * 0.2, rng.uniform(-0.1, 0.7, N_PAIRS)]
     w2 = w1.copy()
     c = rng.uniform(0.1, 1.0, N_PAIRS)
     res, bound = core.kernels.exact_steps(w1, a, centre - a, axis, h, r, u, length, c, 25)
-    gpnn._exact_euler_numpy(w2, centre - a, axis, h, r, u, length, c, 25)
+    exact._exact_euler(w2, centre - a, axis, h, r, u, length, c, 25)
     np.testing.assert_allclose(w1, w2, rtol=0, atol=1e-14)
-    parts = gpnn._exact_parts(w2, centre - a, axis, h, r, u, length)
+    parts = exact._exact_parts(w2, centre - a, axis, h, r, u, length)
     np.testing.assert_allclose(res, np.abs(parts).max(axis=1), rtol=0, atol=1e-14)
-    np.testing.assert_allclose(bound, gpnn.exact_distance(a, u, length, centre, axis, h, r),
+    np.testing.assert_allclose(bound, exact.exact_distance(a, u, length, centre, axis, h, r),
                                rtol=0, atol=1e-14)  # fmt: skip
 
 

@@ -39,7 +39,7 @@ def test_gpnn_steps_residual_and_bound_match_numpy():
     c = np.full(P, 0.01)
     w1, n1, w2, n2 = w.copy(), nu.copy(), w.copy(), nu.copy()
     res, bound = kernels.gpnn_steps(w1, n1, A, e, u, length, c, q, 30)
-    gpnn._euler_numpy(w2, n2, A, e, u, length, c, 30)
+    gpnn._euler(w2, n2, A, e, u, length, c, 30)
     np.testing.assert_allclose(w1, w2, rtol=RTOL, atol=ATOL)
     np.testing.assert_allclose(n1, n2, rtol=RTOL, atol=ATOL)
     r_w, r_nu = gpnn._residual_parts(w2, n2, A, e, u, length)
@@ -163,8 +163,8 @@ def test_idnn_steps_and_kkt_residual_match_numpy():
     r1, s1 = rho.copy(), sigma.copy()
     v = kernels.idnn_steps(r1, s1, L, b, J, rdot, lo, hi, 0.02, 50)
     r2, s2 = rho[None].copy(), sigma[None].copy()
-    idnn._euler_numpy(r2, s2, L[None], b[None], J[None], rdot[None], lo[None], hi[None],
-                      np.full(1, 0.02), 50)  # fmt: skip
+    idnn._euler(r2, s2, L[None], b[None], J[None], rdot[None], lo[None], hi[None],
+                np.full(1, 0.02), 50)  # fmt: skip
     np.testing.assert_allclose(r1, r2[0], rtol=RTOL, atol=ATOL)
     np.testing.assert_allclose(s1, s2[0], rtol=RTOL, atol=ATOL)
     net = idnn.IDNN()

@@ -16,15 +16,14 @@ from neuroavoid.arm.pa10 import JOINTS, SCENE_XML, THETA0
 from neuroavoid.control import core
 from neuroavoid.control.config import ControllerConfig
 from neuroavoid.control.controller import Controller
-from neuroavoid.control.self_pairs import (
+from neuroavoid.control.self_pairs import adjacent_links, self_pairs
+from neuroavoid.errors import ParameterError
+from neuroavoid.reference.self_rows import (
     SelfPoints,
-    adjacent_links,
     segment_closest_points,
-    self_pairs,
     self_points,
     self_rows,
 )
-from neuroavoid.errors import ParameterError
 from neuroavoid.sim.runner import run
 from neuroavoid.sim.scenario import load_scenario
 from neuroavoid.sim.schema import check

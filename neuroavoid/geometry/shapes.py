@@ -1,5 +1,5 @@
 """Obstacle shapes: spheres and capsules exactly (the GPNN projects onto them in closed form,
-:class:`neuroavoid.reference.gpnn.ExactGPNN`); everything else as a polytope, exact for boxes and
+:class:`neuroavoid.reference.exact.ExactGPNN`); everything else as a polytope, exact for boxes and
 convex
 meshes, a circumscribed polyhedron with a stated error for ellipsoids and cylinders.
 

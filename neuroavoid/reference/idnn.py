@@ -30,7 +30,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from neuroavoid.errors import ParameterError
-from neuroavoid.reference.backend import kernels
 
 __all__ = ["KKTResiduals", "IDNN"]
 
@@ -303,19 +302,7 @@ def _output(rho, sigma, L, J, lower, upper):
 
 
 def _euler(rho, sigma, L, b, J, rdot, lower, upper, h_over_eps, n_steps):
-    """``n_steps`` explicit Euler steps of (11), in place on ``rho`` and ``sigma`` (C or numpy)."""
-    lib = kernels()
-    if lib is None:
-        _euler_numpy(rho, sigma, L, b, J, rdot, lower, upper, h_over_eps, n_steps)
-        return
-    args = [np.ascontiguousarray(a, dtype=float) for a in (L, b, J, rdot, lower, upper)]
-    c = np.ascontiguousarray(h_over_eps, dtype=float)
-    B, m, n = J.shape
-    lib.idnn_euler(rho, sigma, *args, c, B, L.shape[1], m, n, int(n_steps))
-
-
-def _euler_numpy(rho, sigma, L, b, J, rdot, lower, upper, h_over_eps, n_steps):
-    """The numpy reference of :func:`_euler`."""
+    """``n_steps`` explicit Euler steps of (11), in place on ``rho`` and ``sigma``."""
     c = h_over_eps[:, None]
     for _ in range(n_steps):
         v = _output(rho, sigma, L, J, lower, upper)

@@ -2,12 +2,13 @@
 #   make demo   - set up and run the main job (the paper's scenario, then the crossing variant
 #                 with all three methods): outputs under out/
 #   make test   - set up and run lint, format check and the test suite
+#   make check  - the tests not marked slow, without lint (a quick check while working)
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 OUT ?= out
 
-.PHONY: setup demo test lint clean test-packages
+.PHONY: setup demo test check lint clean test-packages
 
 $(STAMP): pyproject.toml Makefile
 	python3 -m venv $(VENV)
@@ -48,8 +49,16 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/mypy neuroavoid
 
+# The tests run in one process per core (pytest-xdist; PYTEST_WORKERS=0 runs them in this
+# process); PYTEST_ARGS adds options, e.g. PYTEST_ARGS=--durations=20.
+PYTEST_WORKERS ?= auto
+PYTEST := $(PY) -m pytest -n $(PYTEST_WORKERS) $(PYTEST_ARGS)
+
 test: lint test-packages
-	$(PY) -m pytest
+	$(PYTEST)
+
+check: $(STAMP)
+	$(PYTEST) -m "not slow"
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache .ruff_cache

@@ -1,4 +1,4 @@
-"""Shared fixtures: the bundled PA10-7C model."""
+"""Shared fixtures (the bundled PA10-7C model) and the order of the tests."""
 
 from __future__ import annotations
 
@@ -28,3 +28,9 @@ def pa10_data(pa10_model: mujoco.MjModel) -> mujoco.MjData:
 @pytest.fixture
 def pa10(pa10_model: mujoco.MjModel):
     return pa10_arm(pa10_model)
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    """The tests marked slow first (otherwise in their order): with pytest-xdist, the long ones
+    then start early and the short ones fill the processes up at the end."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)

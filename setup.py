@@ -1,5 +1,11 @@
 """Build hook for the compiled core ``neuroavoid.control._core`` (``neuroavoid/control/_core.c``).
 
+``_core.c`` is a unity build: it includes the core's parts (``neuroavoid/control/_*.c``, one per
+concept, with their ``_*.h`` headers) so that they compile as one translation unit, as when they
+were one file (the same inlining across parts, so the same machine code and the same results;
+the parts' functions stay static).  The parts are the extension's ``depends``: editing one
+rebuilds it.
+
 The core is a required part of the package: it is the controller.  It needs only a C compiler
 (no MuJoCo headers: it reads views of MjData fields that Python binds), so one build works with
 every MuJoCo release that ``pyproject.toml`` accepts.  It is loaded with ctypes, not imported.
@@ -7,6 +13,7 @@ every MuJoCo release that ``pyproject.toml`` accepts.  It is loaded with ctypes,
 
 import shutil
 import sysconfig
+from pathlib import Path
 
 from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
@@ -33,7 +40,11 @@ setup(
         Extension(
             "neuroavoid.control._core",
             ["neuroavoid/control/_core.c"],
-            depends=["neuroavoid/control/_qp.h"],
+            depends=sorted(
+                p.as_posix()
+                for p in Path("neuroavoid/control").glob("_*.[ch]")
+                if p.name != "_core.c"
+            ),
             extra_compile_args=["-O3", "-fexceptions", "-fvisibility=hidden"],
             libraries=["m"],
         )

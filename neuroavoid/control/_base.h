@@ -1,0 +1,63 @@
+/* Common to every part of the compiled core (_core.c lists them): the C library headers,
+ * the export and inline markers, the constants Python reads (na_constants), the smallest
+ * lengths, the clock and a clip, and the macros that turn a field table (P pointer, I int64,
+ * D double) into a C structure and the text Python builds its ctypes structure from. */
+#ifndef NA_BASE_H
+#define NA_BASE_H
+
+#include <math.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
+#if defined(_WIN32)
+#define NA_EXPORT __declspec(dllexport)
+#else
+#define NA_EXPORT __attribute__((visibility("default")))
+#endif
+
+#if defined(__GNUC__) || defined(__clang__)
+#define NA_INLINE static inline __attribute__((always_inline))
+#else
+#define NA_INLINE static inline
+#endif
+
+/* ---- constants and enums: the single source (neuroavoid.control.core reads them) ---- */
+#define NA_CONSTANTS(X)                                                                        \
+    X(METHOD_SMOOTH, 0) X(METHOD_HARD, 1) X(METHOD_NONE, 2)                                  \
+    X(READ_SELF, 0) X(READ_MEASURED, 1) X(READ_NOMINAL, 2)                                   \
+    X(STATUS_OK, 0) X(STATUS_LAGGING, 1) X(STATUS_INFEASIBLE, 2) X(STATUS_UNSAFE, 3)          \
+    X(ERR_OK, 0) X(ERR_SEGMENT, 2) X(ERR_NONFINITE, 3) X(ERR_NOMEM, 5)                        \
+    X(FRAME_BODY, 0) X(FRAME_GEOM, 1) X(MAX_JOINTS, 16) X(MAX_TASK, 6)                       \
+    X(SHAPE_POLYTOPE, 0) X(SHAPE_SPHERE, 1) X(SHAPE_CAPSULE, 2)                              \
+    X(PRUNE_ABOVE, 64) X(PRUNE_SKELETON, 26) X(PRUNE_LOCAL, 16)
+#define NA_ENUM(name, value) NA_##name = value,
+enum { NA_CONSTANTS(NA_ENUM) NA_CONSTANTS_END };
+#define NA_ENUM_TEXT(name, value) #name "=" #value " "
+
+#define NA_CONTACT 1e-9     /* [m] below this |OC| a pair has no direction */
+#define NA_MIN_SEGMENT 1e-9 /* [m] shortest link segment */
+#define NA_SELF_MIN_ROW 1e-9 /* [m/s per rad/s] smallest |n^T (J_a - J_b)| of a self row */
+
+/* [s] a monotonic clock (the per-stage timings). */
+static double now(void);
+
+static inline double na_clip(double x, double lo, double hi) {
+    return x < lo ? lo : (x > hi ? hi : x);
+}
+
+/* A field table's structure members, and its text for Python (name:kind, kind p, i or d). */
+#define NA_PTR(type, name) type *name;
+#define NA_INT(name) long long name;
+#define NA_DBL(name) double name;
+#define NA_PTR_NAME(type, name) #name ":p "
+#define NA_INT_NAME(name) #name ":i "
+#define NA_DBL_NAME(name) #name ":d "
+
+#endif /* NA_BASE_H */

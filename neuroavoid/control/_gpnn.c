@@ -1,0 +1,151 @@
+/* ======================================================================================
+ * GPNN (10) for one (link, obstacle) pair, problem (1) with the link point on its segment
+ * parameter: the link point is a + s u (u the unit direction, s in [0, len]), the obstacle
+ * point is a + z (coordinates shifted to the segment start a).  Problem (1) reads
+ *     min 1/2 |z - s u|^2   s.t.  A z <= e' (= e - A a),  w = (z, s) in W = R^3 x [0, len],
+ * so Q = [[I, -u], [-u^T, 1]] (eigenvalues 0, 1, 1, 2 whatever the direction), K = A and
+ * Pi = (-inf, e'].  State w (4), nu (nf); A (nf x 3) row-major with unit rows; c = h / eps.
+ * ====================================================================================== */
+#include "_gpnn.h"
+
+/* The bracket of (10), P_{W x Pi}((N - M) u) - N u (the KKT residual of (1)). */
+NA_INLINE void gpnn_parts(const double *restrict w, const double *restrict nu,
+                          const double *restrict A, const double *restrict e,
+                          const double *restrict u, double len, ptrdiff_t nf,
+                          double *restrict rw, double *restrict rn) {
+    double atn[3] = {0, 0, 0};
+    for (ptrdiff_t i = 0; i < nf; i++) {
+        const double *row = A + 3 * i;
+        double kw = row[0] * w[0] + row[1] * w[1] + row[2] * w[2];
+        atn[0] += row[0] * nu[i], atn[1] += row[1] * nu[i], atn[2] += row[2] * nu[i];
+        rn[i] = fmin(kw - nu[i], e[i]) - kw;
+    }
+    /* w - Q w + K^T nu: (s u + A^T nu, u . z); the z part is unbounded, s is clipped. */
+    for (int j = 0; j < 3; j++) rw[j] = w[3] * u[j] + atn[j] - w[j];
+    rw[3] = na_clip(u[0] * w[0] + u[1] * w[1] + u[2] * w[2], 0.0, len) - w[3];
+}
+
+static void gpnn_steps(double *restrict w, double *restrict nu, const double *restrict A,
+                       const double *restrict e, const double *restrict u, double len,
+                       double c, ptrdiff_t nf, ptrdiff_t n_steps, double *restrict rn) {
+    for (ptrdiff_t s = 0; s < n_steps; s++) {
+        double rw[4], du[4];
+        gpnn_parts(w, nu, A, e, u, len, nf, rw, rn);
+        /* (M + N)^T = [[Q + I, K^T], [-K, I]] */
+        double ur = u[0] * rw[0] + u[1] * rw[1] + u[2] * rw[2];
+        for (int j = 0; j < 3; j++) du[j] = 2.0 * rw[j] - u[j] * rw[3];
+        du[3] = 2.0 * rw[3] - ur;
+        for (ptrdiff_t i = 0; i < nf; i++) {
+            const double *row = A + 3 * i;
+            du[0] += row[0] * rn[i], du[1] += row[1] * rn[i], du[2] += row[2] * rn[i];
+            nu[i] += c * (rn[i] - (row[0] * rw[0] + row[1] * rw[1] + row[2] * rw[2]));
+        }
+        for (int j = 0; j < 4; j++) w[j] += c * du[j];
+    }
+}
+
+static double gpnn_residual(const double *w, const double *nu, const double *A, const double *e,
+                            const double *u, double len, ptrdiff_t nf, double *rn) {
+    double rw[4], worst = 0.0;
+    gpnn_parts(w, nu, A, e, u, len, nf, rw, rn);
+    for (int j = 0; j < 4; j++) worst = fmax(worst, fabs(rw[j]));
+    for (ptrdiff_t i = 0; i < nf; i++) worst = fmax(worst, fabs(rn[i]));
+    return worst;
+}
+
+/* A lower bound on the segment-polytope distance that holds for any state: with
+ * lambda = max(-nu, 0) and g = A^T lambda, every obstacle point x has g . x <= lambda . e', so
+ * the plane normal to g separates and distance >= (min over the segment of g . y -
+ * lambda . e') / |g|.  At the network's equilibrium g = C - O and the bound is |OC|. */
+static double gpnn_bound(const double *nu, const double *A, const double *e, const double *u,
+                         double len, ptrdiff_t nf) {
+    double g[3] = {0, 0, 0}, le = 0.0;
+    for (ptrdiff_t i = 0; i < nf; i++) {
+        double lam = nu[i] < 0.0 ? -nu[i] : 0.0;
+        g[0] += A[3 * i] * lam, g[1] += A[3 * i + 1] * lam, g[2] += A[3 * i + 2] * lam;
+        le += lam * e[i];
+    }
+    double gn = sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+    if (!(gn > 0.0)) return 0.0;
+    double gu = len * (g[0] * u[0] + g[1] * u[1] + g[2] * u[2]);
+    return fmax(0.0, (fmin(0.0, gu) - le) / gn);
+}
+
+/* The primal bound: along the direction g = C - O of the network's points, the obstacle's
+ * support h(g) = max over its vertices V (nv x 3, in a frame with rotation R and origin pos)
+ * of g . x; every obstacle point then has g . x <= h(g), so distance >= (min over the segment
+ * a + s u, s in [0, len], of g . y - h(g)) / |g|.  Exact when g is the true direction. */
+static double primal_bound(const double *O, const double *C, const double *a, const double *u,
+                           double len, const double *V, ptrdiff_t nv, const double *R,
+                           const double *pos) {
+    double g[3] = {C[0] - O[0], C[1] - O[1], C[2] - O[2]};
+    double gn = sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+    if (!(gn > 0.0) || nv == 0) return 0.0;
+    double gl[3], h = -INFINITY; /* R^T g */
+    for (int j = 0; j < 3; j++) gl[j] = R[j] * g[0] + R[3 + j] * g[1] + R[6 + j] * g[2];
+    for (ptrdiff_t v = 0; v < nv; v++)
+        h = fmax(h, gl[0] * V[3 * v] + gl[1] * V[3 * v + 1] + gl[2] * V[3 * v + 2]);
+    h += g[0] * pos[0] + g[1] * pos[1] + g[2] * pos[2];
+    double ga = g[0] * a[0] + g[1] * a[1] + g[2] * a[2];
+    double gu = len * (g[0] * u[0] + g[1] * u[1] + g[2] * u[2]);
+    return fmax(0.0, (ga + fmin(0.0, gu) - h) / gn);
+}
+
+/* Each pair its own stable Euler step: h / eps = 1.5 s / (3 + max(||A||, 1))^2. */
+static double gpnn_h_over_eps(double a_norm, double step_scale) {
+    double bound = 3.0 + fmax(a_norm, 1.0);
+    return 1.5 * step_scale / (bound * bound);
+}
+
+/* Facet pruning.  A polytope of more than NA_PRUNE_ABOVE facets runs its GPNN on a subset of
+ * them each tick: the set W_S = {x : A_S x <= e_S} contains the obstacle, so its distance is
+ * never above the true one (the dual bound of the subset stays a valid lower bound; the primal
+ * bound uses every vertex).  The subset: its first NA_PRUNE_SKELETON facets (the controller
+ * orders them first: for each of 26 directions the facet farthest along it, so that W_S is
+ * bounded and close to the obstacle everywhere) and the NA_PRUNE_LOCAL other facets with the
+ * largest a_i . C - e_i at the network's current link point C (at the critical point the
+ * closest facet has the largest value, d; its neighbours follow), those with a multiplier
+ * (lambda = -nu > 0: active at the previous tick) first.  ||A_S||_2 <= sqrt(k) for unit rows,
+ * so the Euler step is that of a 42-facet polytope whatever the mesh. */
+
+/* The kept facets of nf (nf > NA_PRUNE_ABOVE) in idx, ascending; returns their number. */
+NA_EXPORT long long na_prune_select(const double *A, const double *e, const double *nu,
+                                    const double *u, double s, long long nf, long long *idx) {
+    double heap[NA_PRUNE_LOCAL], C[3] = {s * u[0], s * u[1], s * u[2]};
+    long long hid[NA_PRUNE_LOCAL], k = 0;
+    for (long long i = NA_PRUNE_SKELETON; i < nf; i++) { /* a min-heap of the best scores */
+        const double *row = A + 3 * i;
+        double v = row[0] * C[0] + row[1] * C[1] + row[2] * C[2] - e[i];
+        if (nu[i] < 0.0) v += 1e6;
+        long long j;
+        if (k < NA_PRUNE_LOCAL) {
+            j = k++;
+            while (j > 0 && heap[(j - 1) / 2] > v) {
+                heap[j] = heap[(j - 1) / 2], hid[j] = hid[(j - 1) / 2];
+                j = (j - 1) / 2;
+            }
+            heap[j] = v, hid[j] = i;
+        } else if (v > heap[0]) {
+            j = 0;
+            for (;;) {
+                long long l = 2 * j + 1, r = l + 1, m = j;
+                double mv = v;
+                if (l < k && heap[l] < mv) m = l, mv = heap[l];
+                if (r < k && heap[r] < mv) m = r;
+                if (m == j) break;
+                heap[j] = heap[m], hid[j] = hid[m];
+                j = m;
+            }
+            heap[j] = v, hid[j] = i;
+        }
+    }
+    long long n = 0;
+    for (long long i = 0; i < NA_PRUNE_SKELETON; i++) idx[n++] = i;
+    for (long long i = 0; i < k; i++) idx[n++] = hid[i];
+    for (long long i = NA_PRUNE_SKELETON + 1; i < n; i++) /* a fixed order of rows */
+        for (long long j = i; j > NA_PRUNE_SKELETON && idx[j - 1] > idx[j]; j--) {
+            long long t = idx[j];
+            idx[j] = idx[j - 1], idx[j - 1] = t;
+        }
+    return n;
+}

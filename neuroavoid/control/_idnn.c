@@ -1,0 +1,182 @@
+/* ======================================================================================
+ * IDNN (11) for one problem: rho (p), sigma (m); L (p x n), b (p), J (m x n), rdot (m),
+ * box [lo, hi] (n); c = h / eps.
+ * The exact check of a tick with its fallback (idnn_check), one control period (qp_tick), and
+ * the tick's IDNN stage on the context's rows (idnn_tick).
+ * ====================================================================================== */
+#include "_idnn.h"
+#include "_linalg.h"
+
+static void idnn_output(const double *r, const double *s, const double *L, const double *J,
+                        const double *lo, const double *hi, ptrdiff_t p, ptrdiff_t m, ptrdiff_t n,
+                        double *v) {
+    for (ptrdiff_t j = 0; j < n; j++) {
+        double u = 0.0;
+        for (ptrdiff_t i = 0; i < p; i++) u -= L[i * n + j] * r[i];
+        for (ptrdiff_t i = 0; i < m; i++) u += J[i * n + j] * s[i];
+        v[j] = na_clip(u, lo[j], hi[j]);
+    }
+}
+
+static void idnn_steps(double *r, double *s, const double *L, const double *b, const double *J,
+                       const double *rd, const double *lo, const double *hi, double c,
+                       ptrdiff_t p, ptrdiff_t m, ptrdiff_t n, ptrdiff_t n_steps, double *v,
+                       double *dr, double *ds) {
+    for (ptrdiff_t it = 0; it < n_steps; it++) {
+        idnn_output(r, s, L, J, lo, hi, p, m, n, v);
+        for (ptrdiff_t i = 0; i < p; i++) {
+            double lv = 0.0;
+            for (ptrdiff_t j = 0; j < n; j++) lv += L[i * n + j] * v[j];
+            double a = r[i] + lv - b[i];
+            dr[i] = r[i] - (a > 0.0 ? a : 0.0);
+        }
+        for (ptrdiff_t i = 0; i < m; i++) {
+            double jv = 0.0;
+            for (ptrdiff_t j = 0; j < n; j++) jv += J[i * n + j] * v[j];
+            ds[i] = jv - rd[i];
+        }
+        for (ptrdiff_t i = 0; i < p; i++) r[i] -= c * dr[i];
+        for (ptrdiff_t i = 0; i < m; i++) s[i] -= c * ds[i];
+    }
+}
+
+/* Largest KKT residual of (8) at v with multipliers rho: equality, inequality, dual sign,
+ * complementarity, box. */
+static double kkt_residual(const na_qp *q, const double *rho, const double *v) {
+    double worst = 0.0;
+    for (ptrdiff_t i = 0; i < q->m; i++) {
+        double s = -q->rdot[i];
+        for (ptrdiff_t j = 0; j < q->n; j++) s += q->J[i * q->n + j] * v[j];
+        worst = fmax(worst, fabs(s));
+    }
+    for (ptrdiff_t i = 0; i < q->p; i++) {
+        double s = -q->b[i];
+        for (ptrdiff_t j = 0; j < q->n; j++) s += q->L[i * q->n + j] * v[j];
+        worst = fmax(worst, fmax(0.0, s));
+        worst = fmax(worst, fmax(0.0, -rho[i]));
+        worst = fmax(worst, fabs(rho[i] * s));
+    }
+    for (ptrdiff_t j = 0; j < q->n; j++)
+        worst = fmax(worst, fmax(fmax(q->lo[j] - v[j], v[j] - q->hi[j]), 0.0));
+    return worst;
+}
+NA_EXPORT long long na_exact_work_size(long long n, long long m, long long p) {
+    return (long long)na_qp_work_size(n, m, p) + 2 * p + 4 * n + 1;
+}
+
+/* The check of a tick whose network output is v (n, in and out), state (rho, sigma):
+ * - (8) solved exactly, |v - v*|_inf <= tol: ok, the network's v stands;
+ * - solved, farther: lagging, v = v* and the network's state is moved to the exact
+ *   multipliers (its equilibrium, v* = P_box(-L^T rho + J^T sigma)): no progress is lost and
+ *   the next tick starts converged;
+ * - certified infeasible (a Farkas vector, margin > 0): the safe fallback, the velocity
+ *   closest to the clipped J^+ rdot that keeps every escape row and the box; sigma restarts
+ *   from zero (there is no equality multiplier to wind up towards).  If even the rows and the
+ *   box have no common point, every row is relaxed by the least uniform amount that leaves
+ *   a velocity (b -> b + t, by bisection): unsafe.
+ * Bounded cost: a few active-set changes per row (no iteration to a tolerance).  Returns the
+ * status. */
+static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, double *v,
+                      na_exact *x) {
+    ptrdiff_t p = q->p, m = q->m, n = q->n;
+    double *qw = x->work, *scratch = qw + na_qp_work_size(n, m, p);
+    double *bs = scratch, *yfall = bs + p, *v_ref = yfall + p, *ybox = v_ref + n;
+    double *ffall = x->farkas + m + p + 2 * n, mfall;
+    int it2;
+    int st = na_qp_solve(n, m, p, q->J, q->rdot, q->L, q->b, q->lo, q->hi, NULL, x->v_star,
+                         x->y_eq, x->y_in, x->y_box, x->farkas, &x->margin, qw, &x->iterations);
+    if (st == NA_QP_SOLVED) {
+        double err = 0.0;
+        for (ptrdiff_t j = 0; j < n; j++) err = fmax(err, fabs(v[j] - x->v_star[j]));
+        x->error = err;
+        if (err <= tol) return NA_STATUS_OK;
+        for (ptrdiff_t j = 0; j < n; j++) v[j] = na_clip(x->v_star[j], q->lo[j], q->hi[j]);
+        if (p) memcpy(rho, x->y_in, sizeof(double) * (size_t)p);
+        if (m) memcpy(sigma, x->y_eq, sizeof(double) * (size_t)m);
+        return NA_STATUS_LAGGING;
+    }
+    x->error = NAN;
+    if (st != NA_QP_INFEASIBLE) x->margin = NAN; /* not certified (the solver's cap) */
+    for (ptrdiff_t i = 0; i < m; i++) sigma[i] = 0.0;
+    na_pinv_apply(q->J, q->rdot, m, n, v_ref);
+    for (ptrdiff_t j = 0; j < n; j++) v_ref[j] = na_clip(v_ref[j], q->lo[j], q->hi[j]);
+    int fb = na_qp_solve(n, 0, p, NULL, NULL, q->L, q->b, q->lo, q->hi, v_ref, v, NULL, yfall,
+                         ybox, ffall, &mfall, qw, &it2);
+    if (fb != NA_QP_SOLVED) {
+        /* Unsafe: the rows are relaxed by the least uniform amount t that leaves a velocity
+         * (bisection; t = max(-b) always does: v = 0 is in the box), then the projection. */
+        double t_lo = 0.0, t_hi = 0.0;
+        for (ptrdiff_t i = 0; i < p; i++) t_hi = fmax(t_hi, -q->b[i]);
+        for (ptrdiff_t j = 0; j < n; j++) v[j] = na_clip(0.0, q->lo[j], q->hi[j]);
+        for (int k = 0; k < 30 && t_hi - t_lo > 1e-9 * (1.0 + t_hi); k++) {
+            double t = 0.5 * (t_lo + t_hi);
+            for (ptrdiff_t i = 0; i < p; i++) bs[i] = q->b[i] + t;
+            if (na_qp_solve(n, 0, p, NULL, NULL, q->L, bs, q->lo, q->hi, v_ref, ybox + n, NULL,
+                            yfall, ybox, ffall, &mfall, qw, &it2) == NA_QP_SOLVED)
+                t_hi = t;
+            else
+                t_lo = t;
+        }
+        for (ptrdiff_t i = 0; i < p; i++) bs[i] = q->b[i] + t_hi;
+        if (na_qp_solve(n, 0, p, NULL, NULL, q->L, bs, q->lo, q->hi, v_ref, ybox + n, NULL,
+                        yfall, ybox, ffall, &mfall, qw, &it2) == NA_QP_SOLVED)
+            memcpy(v, ybox + n, sizeof(double) * (size_t)n);
+    }
+    x->iterations += it2;
+    for (ptrdiff_t j = 0; j < n; j++) v[j] = na_clip(v[j], q->lo[j], q->hi[j]); /* rounding */
+    double worst = 0.0;
+    for (ptrdiff_t i = 0; i < p; i++) {
+        double lv = -q->b[i];
+        for (ptrdiff_t j = 0; j < n; j++) lv += q->L[i * n + j] * v[j];
+        worst = fmax(worst, lv);
+    }
+    return worst > 1e-6 ? NA_STATUS_UNSAFE : NA_STATUS_INFEASIBLE;
+}
+
+/* One control period of the IDNN on problem q from its carried state (rho, sigma): Euler
+ * steps, the KKT residual, and the exact check.  v (n) out; scratch dr (p), ds (m).  Returns
+ * the status. */
+static int qp_tick(const na_qp *q, double *rho, double *sigma, double dt, double eps, double tol,
+                   double *v, double *dr, double *ds, double *residual, na_exact *x) {
+    ptrdiff_t p = q->p, m = q->m, n = q->n;
+    double norm2 = 0.0;
+    for (ptrdiff_t i = 0; i < p * n; i++) norm2 += q->L[i] * q->L[i];
+    for (ptrdiff_t i = 0; i < m * n; i++) norm2 += q->J[i] * q->J[i];
+    double h = 1.0 / fmax(1.0, norm2);
+    long long n_steps = (long long)ceil(dt / (h * eps) - 1e-9);
+    double cstep = n_steps ? dt / (double)n_steps / eps : 0.0;
+    idnn_steps(rho, sigma, q->L, q->b, q->J, q->rdot, q->lo, q->hi, cstep, p, m, n, n_steps, v,
+               dr, ds);
+    idnn_output(rho, sigma, q->L, q->J, q->lo, q->hi, p, m, n, v);
+    *residual = kkt_residual(q, rho, v);
+    return idnn_check(q, rho, sigma, tol, v, x);
+}
+
+static int idnn_tick(na_ctrl *c) {
+    long long n = c->n, m = c->m_task, rows = c->rows;
+    double norm2 = 0.0;
+    for (long long i = 0; i < rows * n; i++) norm2 += c->L[i] * c->L[i];
+    for (long long i = 0; i < m * n; i++) norm2 += c->J[i] * c->J[i];
+    for (long long i = 0; i < rows; i++)
+        if (!isfinite(c->b[i])) return NA_ERR_NONFINITE;
+    if (!isfinite(norm2)) return NA_ERR_NONFINITE;
+    for (long long i = 0; i < m; i++)
+        if (!isfinite(c->rdot_cmd[i])) return NA_ERR_NONFINITE;
+    for (long long i = 0; i < rows; i++) {
+        long long p = c->row_pair[i];
+        c->rho[i] = c->rho_present[p] ? c->rho_pair[p] : 0.0;
+    }
+    na_qp qp = {c->L, c->b, c->J, c->rdot_cmd, c->lo, c->hi, rows, m, n};
+    na_exact x = {c->qp_work, c->v_star, c->y_eq, c->y_in, c->y_box, c->farkas, 0.0, 0.0, 0};
+    c->status = qp_tick(&qp, c->rho, c->sigma, c->dt, c->eps_idnn, c->idnn_tol, c->v, c->dr,
+                        c->ds, &c->idnn_residual, &x);
+    c->idnn_error = x.error;
+    c->infeasibility_margin = x.margin;
+    c->qp_iterations = x.iterations;
+    for (long long p = 0; p < c->n_pairs + c->n_self; p++) c->rho_present[p] = 0;
+    for (long long i = 0; i < rows; i++) {
+        c->rho_pair[c->row_pair[i]] = c->rho[i];
+        c->rho_present[c->row_pair[i]] = 1;
+    }
+    return NA_ERR_OK;
+}

@@ -1,0 +1,84 @@
+/* ======================================================================================
+ * Kinematics of a tick from the bound MjData views: body points, point Jacobians from joint
+ * axes and anchors, the obstacles' world half-spaces and velocities.
+ * ====================================================================================== */
+#include "_kinematics.h"
+#include "_linalg.h"
+
+/* World point of a body-fixed offset. */
+static void body_point(const na_ctrl *c, long long body, const double *off, double *out) {
+    const double *x = c->xpos + 3 * body, *R = c->xmat + 9 * body;
+    for (int i = 0; i < 3; i++)
+        out[i] = x[i] + R[3 * i] * off[0] + R[3 * i + 1] * off[1] + R[3 * i + 2] * off[2];
+}
+
+/* Translational (and rotational) Jacobian of a world point moved by the joints in mask, built
+ * from joint axes and anchors (hinge: axis x (p - anchor), slide: axis): (3 or 6) x n. */
+static void point_jacobian(const na_ctrl *c, const unsigned char *mask, const double *pt,
+                           double *out, int rot) {
+    long long n = c->n;
+    for (long long i = 0; i < n; i++) {
+        double col[6] = {0, 0, 0, 0, 0, 0};
+        if (mask[i]) {
+            const double *ax = c->xaxis + 3 * c->jnt_id[i];
+            if (c->jnt_slide[i]) {
+                col[0] = ax[0], col[1] = ax[1], col[2] = ax[2];
+            } else {
+                const double *an = c->xanchor + 3 * c->jnt_id[i];
+                double r0 = pt[0] - an[0], r1 = pt[1] - an[1], r2 = pt[2] - an[2];
+                col[0] = ax[1] * r2 - ax[2] * r1;
+                col[1] = ax[2] * r0 - ax[0] * r2;
+                col[2] = ax[0] * r1 - ax[1] * r0;
+                col[3] = ax[0], col[4] = ax[1], col[5] = ax[2];
+            }
+        }
+        for (int r = 0; r < (rot ? 6 : 3); r++) out[r * n + i] = col[r];
+    }
+}
+
+/* Obstacles: world half-spaces from each frame's pose, and the frames' velocities (given, or
+ * finite differences of the poses between ticks: linear, and angular from the rotation). */
+static int obstacles_tick(na_ctrl *c) {
+    long long q = c->q;
+    double dt = c->has_prev ? c->time - c->prev_time : 0.0;
+    for (long long j = 0; j < c->n_obst; j++) {
+        long long id = c->obst_id[j];
+        const double *pos = c->obst_kind[j] == NA_FRAME_GEOM ? c->geom_xpos + 3 * id
+                                                             : c->xpos + 3 * id;
+        const double *R = c->obst_kind[j] == NA_FRAME_GEOM ? c->geom_xmat + 9 * id
+                                                           : c->xmat + 9 * id;
+        for (int i = 0; i < 3; i++) c->frame_pos[3 * j + i] = pos[i];
+        memcpy(c->frame_rot + 9 * j, R, 9 * sizeof(double));
+        for (long long i = 0; i < c->n_facets[j]; i++) {
+            const double *a = c->A_local + 3 * (q * j + i);
+            double *aw = c->A_world + 3 * (q * j + i), e = c->e_local[q * j + i];
+            for (int r = 0; r < 3; r++) {
+                aw[r] = R[3 * r] * a[0] + R[3 * r + 1] * a[1] + R[3 * r + 2] * a[2];
+                e += aw[r] * pos[r];
+            }
+            if (!isfinite(e) || !isfinite(aw[0] + aw[1] + aw[2])) return NA_ERR_NONFINITE;
+            c->e_world[q * j + i] = e;
+        }
+        double *fv = c->frame_vel + 6 * j;
+        if (c->vel_given) {
+            for (int i = 0; i < 3; i++) fv[i] = c->vel_in[3 * j + i], fv[3 + i] = 0.0;
+        } else if (c->has_prev && dt > 0) {
+            const double *pp = c->prev_pos + 3 * j, *pm = c->prev_mat + 9 * j;
+            double D[9]; /* R prev^T: the rotation over the interval, in the world */
+            for (int a = 0; a < 3; a++)
+                for (int b = 0; b < 3; b++)
+                    D[3 * a + b] = R[3 * a] * pm[3 * b] + R[3 * a + 1] * pm[3 * b + 1] +
+                                   R[3 * a + 2] * pm[3 * b + 2];
+            double w[3];
+            rotation_vector(D, w);
+            for (int i = 0; i < 3; i++) fv[i] = (pos[i] - pp[i]) / dt, fv[3 + i] = w[i] / dt;
+        } else {
+            for (int i = 0; i < 6; i++) fv[i] = 0.0;
+        }
+        memcpy(c->prev_pos + 3 * j, pos, 3 * sizeof(double));
+        memcpy(c->prev_mat + 9 * j, R, 9 * sizeof(double));
+    }
+    c->prev_time = c->time;
+    c->has_prev = 1;
+    return NA_ERR_OK;
+}

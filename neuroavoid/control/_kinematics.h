@@ -1,0 +1,12 @@
+/* The arm's points and Jacobians, the obstacles' frames (_kinematics.c). */
+#ifndef NA_KINEMATICS_H
+#define NA_KINEMATICS_H
+
+#include "_ctrl.h"
+
+static void body_point(const na_ctrl *c, long long body, const double *off, double *out);
+static void point_jacobian(const na_ctrl *c, const unsigned char *mask, const double *pt,
+                           double *out, int rot);
+static int obstacles_tick(na_ctrl *c);
+
+#endif /* NA_KINEMATICS_H */

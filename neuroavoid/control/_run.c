@@ -1,0 +1,240 @@
+/* ======================================================================================
+ * run()'s loop: MuJoCo's control callback runs the tick, the ground truth and the log at every
+ * physics step (the tick at every substeps-th).  The run context is bound per thread.
+ * ====================================================================================== */
+#include "_ctrl.h"
+
+typedef double (*na_geom_distance_fn)(const void *m, const void *d, int g1, int g2,
+                                      double distmax, double *fromto);
+
+#define NA_RUN_FIELDS(P, I, D)                                                                 \
+    P(na_ctrl, ctrl) P(void, fn_geom_distance) I(substeps) I(n_ticks) I(step) I(done)          \
+    I(stop) I(error) D(error_time) D(timestep) P(double, mocap_pos) P(long long, mocap_id)     \
+    P(double, frames) P(double, vels) P(double, task) P(int, warn_number)                \
+    I(warn_stride) P(long long, fatal_warning) P(long long, warning_seen)                      \
+    P(long long, probe_geom) P(double, probe_radius) P(long long, coll_start)                  \
+    P(double, swept_prev) D(swept_min_step) P(long long, log_swept_steps)                      \
+    P(long long, coll_geom) P(long long, arm_geom) I(n_arm_geoms) P(long long, obst_geom)      \
+    I(touching) I(touched) D(last_exit) I(full)                                                \
+    I(n_self_truth) P(long long, self_truth) D(self_truth_cap) P(double, log_self_distance)    \
+    P(double, log_t) P(double, log_q) P(double, log_qdot_cmd) P(double, log_qdot)              \
+    P(double, log_r_des) P(double, log_r) P(double, log_rdot_des) P(double, log_rdot)          \
+    P(double, log_orientation_error) P(double, log_obstacle_pos)                               \
+    P(double, log_gpnn_distance) P(double, log_gpnn_residual) P(double, log_gpnn_bound)       \
+    P(double, log_segment_distance)                                                            \
+    P(double, log_clearance) P(long long, log_contacts) P(long long, log_contact_geom)         \
+    P(long long, log_contact_steps) P(double, log_objective) P(double, log_idnn_residual) P(double, log_idnn_error)            \
+    P(double, log_infeasibility_margin) P(long long, log_status)             \
+    P(unsigned char, log_blocked) P(long long, log_active_rows) P(double, log_tick_s)          \
+    P(double, log_physics_s) P(double, log_truth_s)                                            \
+    P(double, log_J) P(double, log_rdot_cmd) P(double, log_L) P(double, log_b)                 \
+    P(long long, log_row_pair) P(double, log_lo) P(double, log_hi) P(double, log_O)            \
+    P(double, log_C) P(double, log_point_vel) P(double, log_farkas) P(double, log_self_points)
+
+typedef struct {
+    NA_RUN_FIELDS(NA_PTR, NA_INT, NA_DBL)
+} na_run;
+
+NA_EXPORT const char *na_run_fields(void) {
+    return NA_RUN_FIELDS(NA_PTR_NAME, NA_INT_NAME, NA_DBL_NAME);
+}
+NA_EXPORT long long na_run_size(void) { return (long long)sizeof(na_run); }
+
+static _Thread_local na_run *na_current;
+NA_EXPORT void na_bind(na_run *r) { na_current = r; }
+
+enum { NA_STOP_NONE = 0, NA_STOP_WARNING = 1, NA_STOP_ERROR = 2, NA_STOP_DONE = 3 };
+
+/* Arm-obstacle contacts at the current state (physics step j), from distances (whatever the
+ * collision filtering): penetrating (arm geom, obstacle geom) pairs.  Between two samples a
+ * fast obstacle could pass through a geom unseen: an obstacle translated by D over a step has
+ * distance >= (d_prev + d_now - |D|) / 2 to a geom all along (the distance is convex and
+ * |D|-Lipschitz along the translation), so where d_prev + d_now < |D| a contact between the
+ * samples cannot be excluded: *swept counts those pairs (obstacles moving more than
+ * swept_min_step per step only; the arm's own motion over one step is neglected). */
+static void contacts_now(na_run *r, const void *m, const void *d, long long j, long long *hits,
+                         long long *first, long long *swept) {
+    na_geom_distance_fn dist = (na_geom_distance_fn)r->fn_geom_distance;
+    na_ctrl *c = r->ctrl;
+    long long no = c->n_obst;
+    *hits = 0, *first = -1, *swept = 0;
+    for (long long o = 0; o < no; o++) {
+        const double *now = r->frames + 3 * no * j + 3 * o;
+        double din = 0.0, dout = 0.0;
+        for (int i = 0; i < 3; i++) {
+            double a = j > 0 ? now[i] - now[i - 3 * no] : 0.0, b = now[i + 3 * no] - now[i];
+            din += a * a, dout += b * b;
+        }
+        din = sqrt(din), dout = sqrt(dout);
+        double reach = fmax(din, dout);
+        int fast = reach > r->swept_min_step;
+        for (long long g = 0; g < r->n_arm_geoms; g++) {
+            double dd = dist(m, d, (int)r->obst_geom[o], (int)r->arm_geom[g], fast ? reach : 0.0,
+                             NULL);
+            double *prev = r->swept_prev + no * g + o;
+            if (dd < 0) {
+                if (*first < 0) *first = r->arm_geom[g];
+                (*hits)++;
+            } else if (fast && j > 0 && din > r->swept_min_step && *prev + dd < din) {
+                (*swept)++;
+            }
+            *prev = fast ? fmax(dd, 0.0) : INFINITY; /* not fast: far enough for the next step */
+        }
+    }
+}
+
+static void truth_and_log(na_run *r, const void *m, const void *d, long long k) {
+    na_ctrl *c = r->ctrl;
+    na_geom_distance_fn dist = (na_geom_distance_fn)r->fn_geom_distance;
+    long long n = c->n, no = c->n_obst, P = c->n_pairs, nl = c->n_links, mt = c->m_task;
+    const double *task = r->task + 18 * k;
+    r->log_t[k] = (double)k * c->dt;
+    double objective = 0.0;
+    for (long long i = 0; i < n; i++) {
+        r->log_q[n * k + i] = c->q_now[i];
+        r->log_qdot_cmd[n * k + i] = c->qdot[i];
+        r->log_qdot[n * k + i] = c->qd[i];
+        objective += c->qdot[i] * c->qdot[i];
+    }
+    for (int j = 0; j < 3; j++) {
+        r->log_r_des[3 * k + j] = task[j];
+        r->log_rdot_des[3 * k + j] = task[3 + j];
+        r->log_r[3 * k + j] = c->r[j];
+        double s = 0.0;
+        for (long long i = 0; i < n; i++) s += c->J[j * n + i] * c->qd[i];
+        r->log_rdot[3 * k + j] = s;
+    }
+    const double *Rd = task + 6, *R = c->R;
+    double M[9]; /* Rd^T R; the angle as atan2(sin, cos) */
+    for (int a = 0; a < 3; a++)
+        for (int b = 0; b < 3; b++)
+            M[3 * a + b] = Rd[a] * R[b] + Rd[3 + a] * R[3 + b] + Rd[6 + a] * R[6 + b];
+    double s0 = M[7] - M[5], s1 = M[2] - M[6], s2 = M[3] - M[1];
+    r->log_orientation_error[k] =
+        atan2(sqrt(s0 * s0 + s1 * s1 + s2 * s2), M[0] + M[4] + M[8] - 1.0);
+    memcpy(r->log_obstacle_pos + 3 * no * k, r->frames + 3 * no * (k * r->substeps),
+           sizeof(double) * (size_t)(3 * no));
+    for (long long p = 0; p < P; p++) { /* the network's |OC|; it acts on min(|OC|, bound) */
+        const double *O = c->O + 3 * p, *C = c->C + 3 * p;
+        double oc = sqrt((C[0] - O[0]) * (C[0] - O[0]) + (C[1] - O[1]) * (C[1] - O[1]) +
+                         (C[2] - O[2]) * (C[2] - O[2]));
+        r->log_gpnn_distance[P * k + p] = c->culled[p] ? NAN : oc; /* culled: not run */
+        r->log_gpnn_residual[P * k + p] = c->gpnn_res[p];
+        r->log_gpnn_bound[P * k + p] = c->gpnn_bound[p];
+    }
+    for (long long l = 0; l < nl; l++)
+        for (long long j = 0; j < no; j++) {
+            int og = (int)r->obst_geom[j], probe = (int)r->probe_geom[l];
+            double dp = dist(m, d, og, probe, 10.0, NULL), clear = INFINITY;
+            for (long long g = r->coll_start[l]; g < r->coll_start[l + 1]; g++) {
+                int cg = (int)r->coll_geom[g];
+                clear = fmin(clear, cg == probe ? dp : dist(m, d, og, cg, 10.0, NULL));
+            }
+            r->log_segment_distance[no * nl * k + no * l + j] = fmax(0.0, dp + r->probe_radius[l]);
+            r->log_clearance[no * nl * k + no * l + j] = clear;
+        }
+    /* Self distances: per pair of links (self_truth: 2 link indices each), the smallest
+     * signed distance between their collision geoms (negative: they overlap), capped at
+     * self_truth_cap (farther pairs cost MuJoCo only a bounding-sphere test). */
+    for (long long q = 0; q < r->n_self_truth; q++) {
+        long long la = r->self_truth[2 * q], lb = r->self_truth[2 * q + 1];
+        double best = INFINITY;
+        for (long long ga = r->coll_start[la]; ga < r->coll_start[la + 1]; ga++)
+            for (long long gb = r->coll_start[lb]; gb < r->coll_start[lb + 1]; gb++)
+                best = fmin(best, dist(m, d, (int)r->coll_geom[ga], (int)r->coll_geom[gb],
+                                       r->self_truth_cap, NULL));
+        r->log_self_distance[r->n_self_truth * k + q] = best;
+    }
+    r->log_objective[k] = 0.5 * objective;
+    r->log_idnn_residual[k] = c->idnn_residual;
+    r->log_idnn_error[k] = c->idnn_error;
+    r->log_infeasibility_margin[k] = c->infeasibility_margin;
+    r->log_status[k] = c->status;
+    r->log_blocked[k] = (unsigned char)c->blocked;
+    r->log_active_rows[k] = c->rows;
+    if (r->full) {
+        memcpy(r->log_J + mt * n * k, c->J, sizeof(double) * (size_t)(mt * n));
+        memcpy(r->log_rdot_cmd + mt * k, c->rdot_cmd, sizeof(double) * (size_t)mt);
+        memcpy(r->log_lo + n * k, c->lo, sizeof(double) * (size_t)n);
+        memcpy(r->log_hi + n * k, c->hi, sizeof(double) * (size_t)n);
+        memcpy(r->log_O + 3 * P * k, c->O, sizeof(double) * (size_t)(3 * P));
+        memcpy(r->log_C + 3 * P * k, c->C, sizeof(double) * (size_t)(3 * P));
+        memcpy(r->log_point_vel + 3 * P * k, c->point_vel, sizeof(double) * (size_t)(3 * P));
+        memcpy(r->log_self_points + 6 * c->n_self * k, c->self_points,
+               sizeof(double) * (size_t)(6 * c->n_self));
+        /* The Farkas vector of an infeasible tick over [J (mt), L (R, zero beyond the tick's
+         * rows), v <= hi (n), -v <= -lo (n)]; NaN on other ticks.  R: the most rows a tick
+         * can have (one per (link, obstacle) pair, then one per self pair). */
+        long long R = P + c->n_self;
+        double *fk = r->log_farkas + (mt + R + 2 * n) * k;
+        int cert = isfinite(c->infeasibility_margin);
+        long long rows = c->rows;
+        for (long long i = 0; i < mt + R + 2 * n; i++) {
+            long long src = i < mt + rows ? i : (i < mt + R ? -1 : i - R + rows);
+            fk[i] = !cert ? NAN : (src < 0 ? 0.0 : c->farkas[src]);
+        }
+        for (long long i = 0; i < R; i++) {
+            int here = i < c->rows;
+            for (long long j = 0; j < n; j++)
+                r->log_L[(R * k + i) * n + j] = here ? c->L[i * n + j] : 0.0;
+            r->log_b[R * k + i] = here ? c->b[i] : NAN;
+            r->log_row_pair[R * k + i] = here ? c->row_pair[i] : -1;
+        }
+    }
+}
+
+/* mjcb_control: called by mj_step after the kinematics of the current state. */
+NA_EXPORT void na_control(const void *m, void *d) {
+    na_run *r = na_current;
+    if (!r || r->stop) return;
+    double entry = now();
+    long long S = r->substeps, j = r->step, k = j / S;
+    if (j > 0) r->log_physics_s[(j - 1) / S] += entry - r->last_exit;
+    for (int i = 0; i < 4; i++) {
+        long long count = r->warn_number[r->warn_stride * r->fatal_warning[i]];
+        if (count > r->warning_seen[i]) {
+            r->error_time = (double)j * r->timestep;
+            r->error = i;
+            r->stop = NA_STOP_WARNING;
+            return;
+        }
+    }
+    if (k >= r->n_ticks) {
+        r->stop = NA_STOP_DONE;
+        return;
+    }
+    na_ctrl *c = r->ctrl;
+    if (j % S == 0) {
+        c->time = (double)k * c->dt;
+        memcpy(c->target, r->task + 18 * k, 18 * sizeof(double));
+        c->vel_in = r->vels + 3 * c->n_obst * k;
+        double t0 = now();
+        long long err = na_tick(c);
+        if (err) {
+            r->error = err;
+            r->stop = NA_STOP_ERROR;
+            return;
+        }
+        double t1 = now();
+        truth_and_log(r, m, d, k);
+        r->log_tick_s[k] = t1 - t0;
+        r->log_truth_s[k] = now() - t1;
+        r->touching = 0, r->touched = -1;
+        r->done = k + 1;
+    }
+    long long hits, first, swept;
+    double t2 = now();
+    contacts_now(r, m, d, j, &hits, &first, &swept);
+    r->log_truth_s[k] += now() - t2; /* the contact scan is ground truth too */
+    if (hits > r->touching) r->touching = hits, r->touched = first;
+    r->log_contact_steps[k] += hits > 0;
+    r->log_swept_steps[k] += swept > 0 && hits == 0;
+    r->log_contacts[k] = r->touching;
+    r->log_contact_geom[k] = r->touched;
+    /* The obstacles' poses for the next physics step. */
+    const double *f = r->frames + 3 * c->n_obst * (j + 1);
+    for (long long o = 0; o < c->n_obst; o++)
+        if (r->mocap_id[o] >= 0) memcpy(r->mocap_pos + 3 * r->mocap_id[o], f + 3 * o, 24);
+    r->step = j + 1;
+    r->last_exit = now();
+}

@@ -59,5 +59,8 @@ static inline double na_clip(double x, double lo, double hi) {
 #define NA_PTR_NAME(type, name) #name ":p "
 #define NA_INT_NAME(name) #name ":i "
 #define NA_DBL_NAME(name) #name ":d "
+/* Its pointers' element types (name=type;), for the checks of what Python points them at. */
+#define NA_PTR_TYPE(type, name) #name "=" #type ";"
+#define NA_NO_TYPE(name)
 
 #endif /* NA_BASE_H */

@@ -39,6 +39,9 @@ NA_EXPORT const char *na_run_fields(void) {
     return NA_RUN_FIELDS(NA_PTR_NAME, NA_INT_NAME, NA_DBL_NAME);
 }
 NA_EXPORT long long na_run_size(void) { return (long long)sizeof(na_run); }
+NA_EXPORT const char *na_run_pointer_types(void) {
+    return NA_RUN_FIELDS(NA_PTR_TYPE, NA_NO_TYPE, NA_NO_TYPE);
+}
 
 static _Thread_local na_run *na_current;
 NA_EXPORT void na_bind(na_run *r) { na_current = r; }

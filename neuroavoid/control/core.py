@@ -30,6 +30,7 @@ __all__ = [
     "CONSTANTS",
     "Ctrl",
     "Run",
+    "RUN_POINTER_TYPES",
     "STATUSES",
     "address",
     "put",
@@ -77,6 +78,11 @@ def _structure(name: str, fields_fn: str, size_fn: str) -> type[ctypes.Structure
 
 Ctrl = _structure("Ctrl", "na_ctrl_fields", "na_ctrl_size")
 Run = _structure("Run", "na_run_fields", "na_run_size")
+LIB.na_run_pointer_types.restype = ctypes.c_char_p
+#: The element type in C of each pointer field of :class:`Run` (``"log_t": "double"``, ...).
+RUN_POINTER_TYPES: dict[str, str] = dict(
+    item.split("=") for item in LIB.na_run_pointer_types().decode().split(";") if item
+)
 
 LIB.na_tick.restype = ctypes.c_longlong
 LIB.na_tick.argtypes = [ctypes.c_void_p]

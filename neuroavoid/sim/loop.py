@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 from neuroavoid.control import core
 from neuroavoid.errors import NeuroavoidError
 from neuroavoid.sim.divergence import FATAL_INDEX, mujoco_error, new_warning, warning_counts
+from neuroavoid.sim.log import LOG_FULL_KEYS, LOG_KEYS, new_log  # the run log, declared once
 
 __all__ = [
     "LOG_KEYS",
@@ -46,26 +47,6 @@ __all__ = [
     "run_loop",
     "task_table",
 ]
-
-#: Per-tick arrays of every run's log (the compiled loop's ``log_*`` fields, one each).
-LOG_KEYS = (
-    "t", "q", "qdot_cmd", "qdot", "r_des", "r", "rdot_des", "rdot", "orientation_error",
-    "obstacle_pos", "gpnn_distance", "gpnn_residual", "gpnn_bound", "segment_distance",
-    "clearance", "contacts", "contact_geom", "contact_steps", "swept_steps", "objective",
-    "idnn_residual", "idnn_error", "infeasibility_margin", "status", "blocked", "active_rows",
-    "tick_s", "physics_s", "truth_s", "self_distance",
-)  # fmt: skip
-#: Per-tick arrays that ``log="full"`` adds: what an outsider needs to rebuild problem (8).
-LOG_FULL_KEYS = (
-    "J", "rdot_cmd", "L", "b", "row_pair", "lo", "hi", "O", "C", "point_vel", "farkas",
-    "self_points",
-)  # fmt: skip
-_C_LOG = {f[0][len("log_") :] for f in core.Run._fields_ if f[0].startswith("log_")}
-if _C_LOG != set(LOG_KEYS) | set(LOG_FULL_KEYS):
-    raise ImportError(
-        f"neuroavoid._core's log fields {sorted(_C_LOG)} do not match neuroavoid.sim.loop's keys; "
-        "reinstall the package"
-    )
 
 #: [m] Self distances are logged up to this value (a farther pair of links logs it): MuJoCo
 #: then answers most geom pairs from their bounding spheres (mesh-mesh distances are costly).
@@ -105,72 +86,6 @@ def control_callback(callback: Any) -> Iterator[None]:
             if _users == 0:
                 mujoco.set_mjcb_control(_previous)
                 _previous = None
-
-
-def new_log(
-    n_ticks: int,
-    n: int,
-    p: int,
-    n_obst: int,
-    m_task: int,
-    full: bool,
-    self_pairs: int = 0,
-    self_rows: int = 0,
-):
-    """The per-tick log arrays every loop fills (``self_pairs``: the pairs whose self distance
-    is logged; ``self_rows``: the self pairs that can give a row, in the full log)."""
-    P = p * n_obst
-    R = P + self_rows
-    log: dict[str, NDArray[Any]] = {
-        "t": np.zeros(n_ticks),
-        "q": np.zeros((n_ticks, n)),
-        "qdot_cmd": np.zeros((n_ticks, n)),
-        "qdot": np.zeros((n_ticks, n)),
-        "r_des": np.zeros((n_ticks, 3)),
-        "r": np.zeros((n_ticks, 3)),
-        "rdot_des": np.zeros((n_ticks, 3)),
-        "rdot": np.zeros((n_ticks, 3)),
-        "orientation_error": np.zeros(n_ticks),
-        "obstacle_pos": np.zeros((n_ticks, n_obst, 3)),
-        "gpnn_distance": np.full((n_ticks, p, n_obst), np.nan),
-        "gpnn_residual": np.full((n_ticks, p, n_obst), np.nan),
-        "gpnn_bound": np.full((n_ticks, p, n_obst), np.nan),
-        "segment_distance": np.zeros((n_ticks, p, n_obst)),
-        "clearance": np.zeros((n_ticks, p, n_obst)),
-        "contacts": np.zeros(n_ticks, dtype=np.int64),
-        "contact_geom": np.full(n_ticks, -1, dtype=np.int64),
-        "contact_steps": np.zeros(n_ticks, dtype=np.int64),
-        "swept_steps": np.zeros(n_ticks, dtype=np.int64),
-        "objective": np.zeros(n_ticks),
-        "idnn_residual": np.zeros(n_ticks),
-        "idnn_error": np.full(n_ticks, np.nan),
-        "infeasibility_margin": np.full(n_ticks, np.nan),
-        "status": np.zeros(n_ticks, dtype=np.int64),
-        "blocked": np.zeros(n_ticks, dtype=np.uint8),
-        "active_rows": np.zeros(n_ticks, dtype=np.int64),
-        "tick_s": np.zeros(n_ticks),
-        "physics_s": np.zeros(n_ticks),
-        "truth_s": np.zeros(n_ticks),
-        "self_distance": np.full((n_ticks, self_pairs), np.inf),
-    }
-    if full:
-        log |= {
-            "J": np.zeros((n_ticks, m_task, n)),
-            "rdot_cmd": np.zeros((n_ticks, m_task)),
-            "L": np.zeros((n_ticks, R, n)),
-            "b": np.full((n_ticks, R), np.nan),
-            "row_pair": np.full((n_ticks, R), -1, dtype=np.int64),
-            "lo": np.zeros((n_ticks, n)),
-            "hi": np.zeros((n_ticks, n)),
-            "O": np.zeros((n_ticks, P, 3)),
-            "C": np.zeros((n_ticks, P, 3)),
-            "point_vel": np.zeros((n_ticks, P, 3)),
-            "farkas": np.full((n_ticks, m_task + R + 2 * n), np.nan),
-            # Per self pair with rows: its closest points on the two segments (a, b).
-            "self_points": np.zeros((n_ticks, self_rows, 6)),
-        }
-    assert tuple(log) == LOG_KEYS + (LOG_FULL_KEYS if full else ())
-    return log
 
 
 class Inputs(NamedTuple):

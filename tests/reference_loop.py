@@ -144,7 +144,7 @@ def reference_run(scenario: Scenario):
     cb = _Callback(sim, log, table, frames, vels)
     start = time.perf_counter()
     with loop.control_callback(cb):
-        physics_error, interrupted = loop._drive(model, data, n_ticks * S, S, cb, None)
+        physics_error, interrupted = loop.drive(model, data, n_ticks * S, S, cb)
     if cb.stop == 1:
         physics_error = new_warning(data, cb.seen.copy(), cb.error_time)
     elif physics_error is None and cb.done == n_ticks:

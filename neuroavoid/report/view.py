@@ -146,17 +146,18 @@ def view_live(
         handle.sync()
         clock.wait(done * cfg.control_period)
 
-    tick.lock = handle.lock  # type: ignore[attr-defined]  # mj_step under the viewer's lock
-    chunk = _loop._CHUNK_TICKS
-    _loop._CHUNK_TICKS = max(1, int(round(speed / VIEW_HZ / cfg.control_period)))
+    # A frame every 1 / VIEW_HZ of wall time; mj_step under the viewer's lock (it draws data
+    # from its own thread).
+    chunk_ticks = max(1, int(round(speed / VIEW_HZ / cfg.control_period)))
     start = time.perf_counter()
     try:
-        done, stage_s, physics_error, interrupted = _loop.run_loop(sim, logs, inputs, tick)
+        done, stage_s, physics_error, interrupted = _loop.run_loop(
+            sim, logs, inputs, tick, chunk_ticks=chunk_ticks, lock=handle.lock
+        )
         handle.sync()
         if not interrupted:
             _hold(handle, wall_limit)
     finally:
-        _loop._CHUNK_TICKS = chunk
         _close(handle)
     wall = time.perf_counter() - start
     result = runner.finish(sim, logs, done, stage_s, wall, physics_error, interrupted)

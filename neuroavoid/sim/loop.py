@@ -25,7 +25,7 @@ import threading
 import time
 import warnings
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager
 from typing import Any, NamedTuple
 
 import mujoco
@@ -43,6 +43,7 @@ __all__ = [
     "Inputs",
     "new_log",
     "control_callback",
+    "drive",
     "prepare_inputs",
     "run_loop",
     "task_table",
@@ -51,6 +52,9 @@ __all__ = [
 #: [m] Self distances are logged up to this value (a farther pair of links logs it): MuJoCo
 #: then answers most geom pairs from their bounding spheres (mesh-mesh distances are costly).
 SELF_TRUTH_CAP = 0.1
+
+#: Ticks per ``mj_step`` call of run() (progress and Ctrl-C between calls).
+CHUNK_TICKS = 200
 
 _lock = threading.Lock()
 _users = 0
@@ -150,14 +154,23 @@ def _truth_geoms(sim) -> dict[str, Any]:
     }
 
 
-def run_loop(sim, log, inputs: Inputs, progress: Callable[[int], None] | None):
-    """Run the scenario's ticks with the compiled callback.
+def run_loop(
+    sim,
+    log,
+    inputs: Inputs,
+    on_chunk: Callable[[int], None] | None = None,
+    *,
+    chunk_ticks: int = CHUNK_TICKS,
+    lock: Callable[[], AbstractContextManager[Any]] | None = None,
+):
+    """Run the scenario's ticks with the compiled callback, driven by :func:`drive`.
 
     Args:
         sim: the built simulation (its controller writes the velocity actuators).
         log: :func:`new_log`'s arrays (filled in place).
         inputs: :func:`prepare_inputs`.
-        progress: called with the ticks done, every 200 ticks.
+        on_chunk, chunk_ticks, lock: :func:`drive`'s (``on_chunk``: called with the ticks
+            done every ``chunk_ticks`` ticks, e.g. a progress bar).
 
     Returns:
         (ticks done, seconds per stage, physics error or None, interrupted)
@@ -211,8 +224,10 @@ def run_loop(sim, log, inputs: Inputs, progress: Callable[[int], None] | None):
     core.LIB.na_bind(ctypes.addressof(r))
     try:
         with control_callback(core.na_control):
-            physics_error, interrupted = _drive(model, data, n_ticks * substeps, substeps, r,
-                                                progress)  # fmt: skip
+            physics_error, interrupted = drive(
+                model, data, n_ticks * substeps, substeps, r,
+                chunk_ticks=chunk_ticks, lock=lock, on_chunk=on_chunk,
+            )  # fmt: skip
     finally:
         core.LIB.na_bind(None)
         c.vel_given, c.vel_in = 0, core.address(ctrl.array("vel_in"))
@@ -236,26 +251,45 @@ def run_loop(sim, log, inputs: Inputs, progress: Callable[[int], None] | None):
     return int(r.done), stage_s, physics_error, interrupted
 
 
-_CHUNK_TICKS = 200  # ticks per mj_step call (progress and Ctrl-C between calls)
+def drive(
+    model,
+    data,
+    n_steps: int,
+    substeps: int,
+    state,
+    *,
+    chunk_ticks: int = CHUNK_TICKS,
+    lock: Callable[[], AbstractContextManager[Any]] | None = None,
+    on_chunk: Callable[[int], None] | None = None,
+) -> tuple[str | None, bool]:
+    """The loop driver: ``mj_step`` until ``n_steps`` physics steps are done or the control
+    callback's state says stop, ``chunk_ticks`` ticks per call (``mj_step(..., nstep)``: the
+    steps run in MuJoCo, the callback inside each; once it says stop, it leaves the remaining
+    steps of the call alone).
 
+    Args:
+        model, data: the simulation.
+        n_steps: physics steps in all; ``substeps``: physics steps per tick.
+        state: the callback's state: ``stop`` (nonzero: stop) and ``done`` (ticks done), as
+            the compiled loop's :class:`~neuroavoid.control.core.Run` has them.
+        chunk_ticks: ticks per ``mj_step`` call (at least 1).
+        lock: held around each call (``with lock():``), e.g. a viewer's lock when it reads
+            ``data`` from its own thread: the steps must not run while it draws.
+        on_chunk: called with the ticks done after each call; KeyboardInterrupt raised there
+            (or by Ctrl-C) stops the run, keeping the ticks done.
 
-def _drive(model, data, n_steps: int, substeps: int, state, progress):
-    """``mj_step`` until ``n_steps`` or the callback's state says stop, ``_CHUNK_TICKS`` ticks
-    per call (``mj_step(..., nstep)``: the steps run in MuJoCo, the callback inside each; once
-    it says stop, it leaves the remaining steps of the call alone).  Returns (MuJoCo error
-    message or None, interrupted)."""
-    chunk = _CHUNK_TICKS * substeps
-    # A viewer reading data from its own thread (neuroavoid view) gives its lock: the steps
-    # must not run while it draws.
-    lock = getattr(progress, "lock", None)
+    Returns:
+        (MuJoCo error message or None, interrupted)
+    """
+    chunk = max(1, int(chunk_ticks)) * substeps
     try:
         for j in range(0, n_steps, chunk):
             with lock() if lock is not None else contextlib.nullcontext():
                 mujoco.mj_step(model, data, nstep=min(chunk, n_steps - j))
             if state.stop:
                 break
-            if progress is not None:
-                progress(int(state.done))
+            if on_chunk is not None:
+                on_chunk(int(state.done))
     except KeyboardInterrupt:
         return None, True
     except mujoco.FatalError as exc:  # mju_error inside MuJoCo: stop, keep the ticks done

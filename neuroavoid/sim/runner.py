@@ -114,7 +114,7 @@ def run(scenario: Scenario, progress: bool = False, log: str = "default") -> Run
     )  # fmt: skip
     bar = _loop.progress_bar(n_ticks) if progress else None
     start = time.perf_counter()
-    done, stage_s, physics_error, interrupted = _loop.run_loop(sim, logs, inputs, bar)
+    done, stage_s, physics_error, interrupted = _loop.run_loop(sim, logs, inputs, on_chunk=bar)
     wall = time.perf_counter() - start
     if progress and physics_error:
         sys.stderr.write(f"\n{physics_error}\n")

@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 
 from neuroavoid.arm.pa10 import pa10_arm
-from neuroavoid.control.controller import METHODS
+from neuroavoid.control.config import METHODS
 from neuroavoid.errors import NeuroavoidError
 from neuroavoid.report.html import command_line
 from neuroavoid.report.outputs import check_out, locked

@@ -7,6 +7,7 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 
+from neuroavoid.control.modes import Method, Reading
 from neuroavoid.control.smoothing import check_thresholds
 from neuroavoid.errors import NeuroavoidError, ParameterError
 
@@ -19,8 +20,9 @@ __all__ = [
     "check_redundancy",
 ]
 
-METHODS = ("smooth", "hard-threshold", "none")
-READINGS = ("self", "measured", "nominal")
+#: The texts of neuroavoid.control.modes' Method and Reading (plain strings).
+METHODS = tuple(m.value for m in Method)
+READINGS = tuple(r.value for r in Reading)
 DISTANCES = ("segment", "surface")
 _BOOLS = (
     "normalise", "obstacle_velocity", "joint_limits", "orientation", "broad_phase",

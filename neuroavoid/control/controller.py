@@ -30,7 +30,8 @@ from neuroavoid.arm.adapter import ArmAdapter, LinkSpec, find_end_effector
 from neuroavoid.arm.bodies import chain_joints, moving_bodies, velocity_actuators
 from neuroavoid.arm.chain import derive_links
 from neuroavoid.control import core
-from neuroavoid.control.config import METHODS, ControllerConfig, check_redundancy
+from neuroavoid.control.config import ControllerConfig, check_redundancy
+from neuroavoid.control.modes import Method, Reading, Status
 from neuroavoid.control.self_pairs import self_pairs
 from neuroavoid.control.step import StepResult
 from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError
@@ -185,8 +186,7 @@ class Controller:
 
         i64, u8 = np.int64, np.uint8
         c.n, c.n_links, c.n_obst, c.n_pairs, c.q, c.m_task = n, n_links, n_obst, P, q, m_task
-        c.method = _C[f"METHOD_{('SMOOTH', 'HARD', 'NONE')[METHODS.index(config.method)]}"]
-        c.reading = _C[f"READ_{config.reading.upper()}"]
+        c.method, c.reading = Method(config.method).code, Reading(config.reading).code
         c.normalise, c.obstacle_velocity = int(config.normalise), int(config.obstacle_velocity)
         c.joint_limits, c.orientation = int(config.joint_limits), int(config.orientation)
         c.surface = int(config.distance == "surface")
@@ -413,7 +413,7 @@ class Controller:
         else:
             self_distance = np.zeros(0)
         return StepResult(
-            a["qdot"].copy(), core.STATUSES[c.status], c.idnn_residual, a["dist"].copy(),
+            a["qdot"].copy(), Status.of(c.status), c.idnn_residual, a["dist"].copy(),
             a["O"].copy(), a["C"].copy(), int(c.rows), bool(c.blocked),
             a["gpnn_bound"].copy(), c.idnn_error, c.infeasibility_margin, self_distance,
         )  # fmt: skip

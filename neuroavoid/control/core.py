@@ -23,6 +23,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from neuroavoid.control.modes import C_CODES, Status
 from neuroavoid.errors import NeuroavoidError
 
 __all__ = [
@@ -59,8 +60,24 @@ CONSTANTS: dict[str, int] = {
 }
 LIB.na_contact_distance.restype = ctypes.c_double
 CONTACT_DISTANCE = float(LIB.na_contact_distance())
-STATUSES = ("ok", "lagging", "infeasible", "unsafe")
-assert [CONSTANTS[f"STATUS_{s.upper()}"] for s in STATUSES] == [0, 1, 2, 3]
+
+
+def _check_codes() -> None:
+    """The modes' and statuses' codes (neuroavoid.control.modes) are the core's constants."""
+    for prefix, codes in C_CODES.items():
+        compiled = {
+            k[len(prefix) + 1 :]: v for k, v in CONSTANTS.items() if k.startswith(prefix + "_")
+        }
+        if compiled != {c.name: c.value for c in codes}:
+            raise NeuroavoidError(
+                f"neuroavoid.control._core's {prefix}_* constants {compiled} do not match "
+                f"neuroavoid.control.modes.{codes.__name__}; reinstall the package"
+            )
+
+
+_check_codes()
+#: A tick's statuses by code (plain strings; :class:`~neuroavoid.control.modes.Status`).
+STATUSES = tuple(s.value for s in Status)
 
 _KINDS = {"p": ctypes.c_void_p, "i": ctypes.c_longlong, "d": ctypes.c_double}
 
@@ -357,7 +374,7 @@ _qp_tick = _proto("na_k_qp_tick", _L, *[_P] * 6, _L, _L, _L, _P, _P, _D, _D, _D,
 class QPTick(NamedTuple):
     """One IDNN control period on a held problem (kernels.qp_tick)."""
 
-    status: str
+    status: Status
     v: NDArray[np.float64]
     residual: float  # the network's KKT residual after its Euler steps
     error: float  # |v_network - v*|_inf [rad/s] (NaN: (8) has no solution)
@@ -378,7 +395,7 @@ def qp_tick(L, b, J, rdot, lo, hi, rho, sigma, dt, eps, tol) -> QPTick:
                   dt, eps, tol, address(v), address(out), address(fk))  # fmt: skip
     if st < 0:
         raise MemoryError("the core's IDNN tick could not run (out of memory or too many rows)")
-    return QPTick(STATUSES[int(st)], v, float(out[0]), float(out[1]), float(out[2]),
+    return QPTick(Status.of(int(st)), v, float(out[0]), float(out[1]), float(out[2]),
                   int(out[3]), fk)  # fmt: skip
 
 

@@ -1,7 +1,8 @@
-"""The numpy reference of run(): the same loop driver, with a Python control callback that runs
-the reference tick (``reference_tick.AvoidanceController``), the ground truth and the log.
+"""The numpy reference of run(): the same loop driver (``loop.drive``), with a Python control
+callback that runs the reference tick (``reference_tick.AvoidanceController``), the ground truth
+and the log.
 
-It mirrors ``na_control`` of ``neuroavoid/control/_core.c`` step for step; the tests compare the two
+It mirrors ``na_control`` of ``neuroavoid/control/_run.c`` step for step; the tests compare the two
 logs (``tests/test_compiled.py``).  For the tests only: the package runs the compiled tick.
 """
 

@@ -1,7 +1,7 @@
 """run()'s loop: physics steps in Python, the controller tick, ground truth and log in C.
 
 ``mj_step`` is called from Python; inside it, after the kinematics of the current state,
-MuJoCo calls its control callback, which is ``neuroavoid/control/_core.c``'s ``na_control``: every
+MuJoCo calls its control callback, which is ``neuroavoid/control/_run.c``'s ``na_control``: every
 ``substeps``-th physics step the controller tick (the same ``na_tick`` that
 :meth:`neuroavoid.Controller.step` runs), the ground truth at the state the controller saw
 (``mj_geomDistance`` per link and obstacle), the log; at every physics step the arm-obstacle

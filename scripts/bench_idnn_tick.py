@@ -4,7 +4,7 @@ problems (7 joints, 3 task rows, 0-12 escape rows), feasible and infeasible.
     python scripts/bench_idnn_tick.py [--cases 2000]
 
 Each case is timed around one call of the compiled tick
-(``neuroavoid.control.core.kernels.qp_tick``,
+(``neuroavoid.control.kernels.qp_tick``,
 which includes the ctypes call and its argument conversion: an upper bound on the tick's own
 cost).  Prints p50 / p99 / max per status.
 """

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from neuroavoid.arm.pa10 import EE_SITE, SCENE_XML, pa10_arm
-from neuroavoid.control import core
+from neuroavoid.control import kernels
 from neuroavoid.control.config import ControllerConfig
 from neuroavoid.control.controller import Controller, resolve_obstacles
 from neuroavoid.reference import exact
@@ -156,7 +156,7 @@ def _mujoco_truth(seg, centre, axis, h, r, capsule: bool):
 def _compiled_euler(w, p, v, h, r, u, length, c, n_steps):
     """The reference's Euler steps done by the compiled kernel (its bound, which needs the
     segment start, is not used)."""
-    core.kernels.exact_steps(w, np.zeros_like(p), p, v, h, r, u, length, c, n_steps)
+    kernels.exact_steps(w, np.zeros_like(p), p, v, h, r, u, length, c, n_steps)
 
 
 @pytest.fixture(params=["c", "numpy"])
@@ -188,7 +188,7 @@ def test_converged_distance_and_bound_against_mujoco_and_closed_form(capsule, ba
     a = seg[:, 0]
     u, length = segment_frame(a, seg[:, 1])
     w = np.c_[out.obstacle_point - a, net.s]
-    _, compiled = core.kernels.exact_steps(w, a, centre - a, axis, h, r, u, length, w[:, 3], 0)
+    _, compiled = kernels.exact_steps(w, a, centre - a, axis, h, r, u, length, w[:, 3], 0)
     for bound in (out.bound, compiled):
         assert np.all(bound <= closed + 1e-12)
         assert np.all(bound <= truth + 1e-8)
@@ -248,16 +248,12 @@ def test_euler_steps_never_move_away_from_the_solution(c):
     a = seg[:, 0]
     u, length = segment_frame(seg[:, 0], seg[:, 1])
     star = np.zeros((P, 4))
-    core.kernels.exact_steps(
-        star, a, centre - a, axis, np.zeros(P), r, u, length, np.ones(P), 20_000
-    )
+    kernels.exact_steps(star, a, centre - a, axis, np.zeros(P), r, u, length, np.ones(P), 20_000)
     rng = np.random.default_rng(1)
     w = np.c_[rng.uniform(-0.5, 0.5, (P, 3)), rng.uniform(-0.5, 0.5, P)]
     gap = np.linalg.norm(w - star, axis=1)
     for _ in range(3000):
-        core.kernels.exact_steps(
-            w, a, centre - a, axis, np.zeros(P), r, u, length, np.full(P, c), 1
-        )
+        kernels.exact_steps(w, a, centre - a, axis, np.zeros(P), r, u, length, np.full(P, c), 1)
         now = np.linalg.norm(w - star, axis=1)
         assert np.all(now <= gap + 1e-12)
         gap = now
@@ -274,7 +270,7 @@ def test_kernel_matches_numpy():
     w1 = np.c_[rng.normal(size=(N_PAIRS, 3)) * 0.2, rng.uniform(-0.1, 0.7, N_PAIRS)]
     w2 = w1.copy()
     c = rng.uniform(0.1, 1.0, N_PAIRS)
-    res, bound = core.kernels.exact_steps(w1, a, centre - a, axis, h, r, u, length, c, 25)
+    res, bound = kernels.exact_steps(w1, a, centre - a, axis, h, r, u, length, c, 25)
     exact._exact_euler(w2, centre - a, axis, h, r, u, length, c, 25)
     np.testing.assert_allclose(w1, w2, rtol=0, atol=1e-14)
     parts = exact._exact_parts(w2, centre - a, axis, h, r, u, length)

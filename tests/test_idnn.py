@@ -9,7 +9,7 @@ import quadprog
 
 from neuroavoid import ParameterError
 from neuroavoid.arm.pa10 import JOINT_LIMITS, VELOCITY_LIMITS
-from neuroavoid.control.core import qp_solve
+from neuroavoid.control.kernels import qp_solve
 from neuroavoid.control.smoothing import smoothing, smoothing_derivative
 from neuroavoid.reference.constraints import escape_rows, hard_threshold_rows
 from neuroavoid.reference.idnn import IDNN

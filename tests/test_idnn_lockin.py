@@ -24,7 +24,7 @@ import numpy as np
 import quadprog
 from scipy.optimize import linprog
 
-from neuroavoid.control.core import kernels
+from neuroavoid.control import kernels
 
 N, M = 7, 3
 LIM = np.array([1.0, 1.0, 2.0, 2.0, 6.28, 6.28, 6.28])

@@ -1,6 +1,6 @@
 """Each concept of the compiled tick against its numpy reference, on random inputs.
 
-``neuroavoid.control.core.kernels`` calls the same C functions that ``na_tick`` calls; the
+``neuroavoid.control.kernels`` calls the same C functions that ``na_tick`` calls; the
 references
 are ``neuroavoid.reference.gpnn``, ``idnn``, ``constraints``, ``smoothing``, ``velocity`` and
 ``tests/reference_tick.py``.  Agreement to 1e-12 (relative) unless a case says otherwise.
@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 from reference_tick import _min_norm, _rotation_vector
 
-from neuroavoid.control.core import CONSTANTS, kernels
+from neuroavoid.control import kernels
+from neuroavoid.control.core import CONSTANTS
 from neuroavoid.control.smoothing import smoothing
 from neuroavoid.reference import constraints, gpnn, idnn, qp
 from neuroavoid.reference.velocity import JointVelocitySolver

@@ -13,7 +13,7 @@ from reference_loop import assert_same_log, reference_run
 
 from neuroavoid.arm.adapter import ArmAdapter, LinkSpec
 from neuroavoid.arm.pa10 import JOINTS, SCENE_XML, THETA0
-from neuroavoid.control import core
+from neuroavoid.control import kernels
 from neuroavoid.control.config import ControllerConfig
 from neuroavoid.control.controller import Controller
 from neuroavoid.control.self_pairs import adjacent_links, self_pairs
@@ -92,7 +92,7 @@ def test_closest_points_match_mujoco_capsule_distance():
     for p1, q1, p2, q2 in _random_pairs(1200):
         r1, r2 = rng.uniform(0.01, 0.08, 2)
         a, b = segment_closest_points(p1, q1, p2, q2)
-        ca, cb = core.segment_closest(p1, q1, p2, q2)
+        ca, cb = kernels.segment_closest(p1, q1, p2, q2)
         worst_c = max(worst_c, float(np.abs(np.r_[a - ca, b - cb]).max()))
         if np.linalg.norm(a - b) < 1e-4:  # crossing axes: no unique direction to compare
             continue

@@ -45,7 +45,7 @@ def test_joint_limits_fold_into_the_velocity_box(pa10_model):
     from reference_tick import AvoidanceController
 
     from neuroavoid.arm.pa10 import JOINT_LIMITS, pa10_arm
-    from neuroavoid.control import core
+    from neuroavoid.control import kernels
     from neuroavoid.control.config import ControllerConfig
 
     ctrl = AvoidanceController(pa10_arm(pa10_model), [], ControllerConfig(joint_limit_gain=2.0))
@@ -53,7 +53,7 @@ def test_joint_limits_fold_into_the_velocity_box(pa10_model):
     q[1] = 0.99 * JOINT_LIMITS[1] - 0.1  # 0.1 rad inside the margin
     q[3] = 0.995 * JOINT_LIMITS[3]  # beyond a * q_max
     lo, hi = ctrl.velocity_box(q)
-    compiled = core.kernels.velocity_box(
+    compiled = kernels.velocity_box(
         q, ctrl.velocity_limits, ctrl.q_range, ctrl.q_limited, True, 2.0, 0.99
     )
     np.testing.assert_array_equal(compiled[0], lo)

@@ -8,16 +8,15 @@ in run()'s ground truth, is ``mj_geomDistance``, looked up in the library that M
 bindings loaded (:func:`mujoco_function`).
 
 :data:`CONSTANTS` (methods, readings, statuses, error codes, limits) is read from the library,
-so Python and C share one definition.  :data:`kernels` exposes each concept's C function for the
-tests, which compare it with its numpy reference.
+so Python and C share one definition.  ``neuroavoid.control.kernels`` exposes each concept's C
+function for the tests, which compare it with its numpy reference.
 """
 
 from __future__ import annotations
 
 import ctypes
 import importlib.util
-from types import SimpleNamespace
-from typing import Any, NamedTuple
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -36,7 +35,7 @@ __all__ = [
     "address",
     "put",
     "mujoco_function",
-    "kernels",
+    "exact_work_size",
 ]
 
 
@@ -143,260 +142,10 @@ def mujoco_function(name: str) -> int:
         ) from exc
 
 
-# ---- kernels for the tests ----------------------------------------------------------------
-
-_D = ctypes.c_double
-_L = ctypes.c_longlong
-_P = ctypes.c_void_p
-
-
-def _f64(a) -> NDArray[np.float64]:
-    return np.ascontiguousarray(a, dtype=np.float64)
-
-
-def _proto(name: str, restype, *argtypes):
-    fn = getattr(LIB, name)
-    fn.restype, fn.argtypes = restype, list(argtypes)
-    return fn
-
-
-_gpnn_steps = _proto("na_k_gpnn_steps", None, *[_P] * 7, _L, _L, _L, _L, _P, _P)
-_exact_steps = _proto("na_k_exact_steps", None, *[_P] * 9, _L, _L, _P, _P)
-_segment_frame = _proto("na_k_segment_frame", _L, _P, _P, _P, _P)
-_smoothing = _proto("na_k_smoothing", None, _P, _L, _D, _D, _P)
-_escape_row = _proto(
-    "na_k_escape_row", _L, _P, _P, _D, _P, _L, _L, _L, _L, _D, _D, _D, _D, _D, _P, _P, _P, _P
-)
-_segment_closest = _proto("na_k_segment_closest", None, _P, _P, _P, _P, _P)
-_velocity_box = _proto("na_k_velocity_box", None, _L, _P, _P, _P, _P, _L, _D, _D, _P, _P)
-_min_norm = _proto("na_k_min_norm", None, _P, _P, _L, _L, _P)
-_rotation_vector = _proto("na_k_rotation_vector", None, _P, _P)
-_idnn_steps = _proto("na_k_idnn_steps", None, *[_P] * 8, _D, _L, _L, _L, _L, _P)
-_kkt = _proto("na_k_kkt_residual", _D, *[_P] * 6, _L, _L, _L, _P, _P)
-_qp_solve = _proto("na_k_qp_solve", _L, _L, _L, _L, *[_P] * 14)
-LIB.na_exact_work_size.restype = _L
-LIB.na_exact_work_size.argtypes = [_L, _L, _L]
-
-
-def _ptr(a: NDArray[Any] | None) -> int | None:
-    return None if a is None else address(a)
-
-
-def gpnn_steps(w, nu, A, e, u, length, c, n_facets, n_steps):
-    """Euler steps of P pairs in place (shifted frame: w (P, 4) = (z, s), nu (P, q), A (P, q, 3),
-    e (P, q), u (P, 3), length (P,), c (P,)); returns (residual, lower bound) per pair."""
-    P, q = nu.shape
-    res, bound = np.zeros(P), np.zeros(P)
-    args = [_f64(x) for x in (A, e, u, length, c)]
-    _gpnn_steps(address(w), address(nu), *map(address, args), P, q, n_facets, n_steps,
-                address(res), address(bound))  # fmt: skip
-    return res, bound
-
-
-def exact_steps(w, a, p, v, h, r, u, length, c, n_steps):
-    """Euler steps in place of P pairs against exact capsules (``h = 0``: spheres), shifted
-    frame: ``w`` (P, 4) = (z, s), ``a`` (P, 3) segment starts, ``p`` (P, 3) capsule centres
-    minus ``a``, axes ``v`` (P, 3), half lengths ``h``, radii ``r``, ``u`` (P, 3), ``length``,
-    ``c`` (P,); returns (residual, exact distance) per pair."""
-    P = len(w)
-    res, bound = np.zeros(P), np.zeros(P)
-    args = [_f64(x) for x in (a, p, v, h, r, u, length, c)]
-    _exact_steps(address(w), *map(address, args), P, n_steps, address(res), address(bound))
-    return res, bound
-
-
-def segment_frame(p1, p2):
-    """(code, u, length): a segment's unit direction and length."""
-    u, length = np.zeros(3), np.zeros(1)
-    code = _segment_frame(address(_f64(p1)), address(_f64(p2)), address(u), address(length))
-    return int(code), u, float(length[0])
-
-
-def segment_closest(p1, q1, p2, q2):
-    """The compiled closest points of the segments [p1, q1] and [p2, q2]: (a, b), each (3,)."""
-    ab = np.zeros(6)
-    _segment_closest(*(address(_f64(x)) for x in (p1, q1, p2, q2)), address(ab))
-    return ab[:3].copy(), ab[3:].copy()
-
-
-def smoothing(d, d1, d2):
-    d = _f64(d).ravel()
-    out = np.zeros_like(d)
-    _smoothing(address(d), len(d), d1, d2, address(out))
-    return out
-
-
-def escape_row(O, C, Jc, method, reading, normalise, d1, d2, hard_th, hard_speed, radius,
-               ref=None, vo=None, dist=None):  # fmt: skip
-    """(row or None, b) for one pair (``dist``: the certified distance, default |OC|)."""
-    Jc = _f64(Jc)
-    n = Jc.shape[1]
-    row, b = np.zeros(n), np.zeros(1)
-    ref_a = _f64(ref) if ref is not None else np.zeros(n)
-    vo_a = _f64(vo) if vo is not None else None
-    if dist is None:
-        dist = float(np.linalg.norm(_f64(C) - _f64(O)))
-    kept = _escape_row(
-        address(_f64(O)), address(_f64(C)), dist, address(Jc), n, method, reading, int(normalise),
-        d1, d2, hard_th, hard_speed, radius, address(ref_a), _ptr(vo_a), address(row),
-        address(b),
-    )  # fmt: skip
-    return (row, float(b[0])) if kept else (None, float("nan"))
-
-
-def velocity_box(q, vel_limits, q_range, q_limited, joint_limits, k, a):
-    q = _f64(q)
-    n = len(q)
-    lo, hi = np.zeros(n), np.zeros(n)
-    lim = np.ascontiguousarray(q_limited, dtype=np.uint8)
-    _velocity_box(n, address(q), address(_f64(vel_limits)), address(_f64(q_range)),
-                  address(lim), int(joint_limits), k, a, address(lo), address(hi))  # fmt: skip
-    return lo, hi
-
-
-def min_norm(J, y):
-    _sizes(J)
-    J = _f64(J)
-    out = np.zeros(J.shape[1])
-    _min_norm(address(J), address(_f64(y)), J.shape[0], J.shape[1], address(out))
-    return out
-
-
-def rotation_vector(R):
-    out = np.zeros(3)
-    _rotation_vector(address(_f64(R).reshape(9)), address(out))
-    return out
-
-
-def _sizes(J) -> None:
-    m, n = np.shape(J)
-    if n > CONSTANTS["MAX_JOINTS"] or m > CONSTANTS["MAX_TASK"]:
-        raise ValueError(
-            f"J is {m} x {n}; the core takes at most {CONSTANTS['MAX_TASK']} task rows and "
-            f"{CONSTANTS['MAX_JOINTS']} joints"
-        )
-
-
-def idnn_steps(rho, sigma, L, b, J, rdot, lo, hi, c, n_steps):
-    """Euler steps in place; returns the output v."""
-    _sizes(J)
-    J, L = _f64(J), _f64(L).reshape(-1, np.shape(J)[1])
-    v = np.zeros(J.shape[1])
-    _idnn_steps(address(rho), address(sigma), address(L), address(_f64(b)), address(J),
-                address(_f64(rdot)), address(_f64(lo)), address(_f64(hi)), c, L.shape[0],
-                J.shape[0], J.shape[1], n_steps, address(v))  # fmt: skip
-    return v
-
-
-def kkt_residual(L, b, J, rdot, lo, hi, rho, v):
-    _sizes(J)
-    J, L = _f64(J), _f64(L).reshape(-1, np.shape(J)[1])
-    return float(
-        _kkt(
-            address(L),
-            address(_f64(b)),
-            address(J),
-            address(_f64(rdot)),
-            address(_f64(lo)),
-            address(_f64(hi)),
-            L.shape[0],
-            J.shape[0],
-            J.shape[1],
-            address(_f64(rho)),
-            address(_f64(v)),
-        )  # fmt: skip
-    )
-
-
-class ExactQP(NamedTuple):
-    """The exact solution of (8) (``status`` "solved", "infeasible" or "maxiter"): ``v`` and
-    the multipliers with ``v = v_ref - L^T y_in + J^T y_eq - y_box``; when infeasible, the
-    Farkas vector over [J rows, L rows, v <= hi, -v <= -lo] and its margin."""
-
-    status: str
-    v: NDArray[np.float64]
-    y_eq: NDArray[np.float64]
-    y_in: NDArray[np.float64]
-    y_box: NDArray[np.float64]
-    farkas: NDArray[np.float64]
-    margin: float
-    iterations: int
-
-
-QP_STATUSES = ("solved", "infeasible", "maxiter")
-
-
-def qp_solve(J, r, L, b, lo, hi, v_ref=None) -> ExactQP:
-    """The core's exact QP: ``min 1/2 |v - v_ref|^2, J v = r, L v <= b, lo <= v <= hi``."""
-    lo = _f64(lo)
-    n = len(lo)
-    J = _f64(np.zeros((0, n)) if J is None else J).reshape(-1, n)
-    L = _f64(L).reshape(-1, n)
-    m, p = J.shape[0], L.shape[0]
-    if n > CONSTANTS["MAX_JOINTS"] or m > CONSTANTS["MAX_TASK"]:
-        raise ValueError(f"J is {m} x {n}: beyond the core's sizes")
-    r = _f64(np.zeros(0) if r is None else r)
-    v, ye, yi, yb = np.zeros(n), np.zeros(max(m, 1)), np.zeros(max(p, 1)), np.zeros(n)
-    fk, margin, its = np.zeros(m + p + 2 * n), np.zeros(1), np.zeros(1, dtype=np.int64)
-    ref = None if v_ref is None else _f64(v_ref)
-    st = _qp_solve(n, m, p, address(J), address(r), address(L), address(_f64(b)), address(lo),
-                   address(_f64(hi)), _ptr(ref), address(v), address(ye), address(yi),
-                   address(yb), address(fk), address(margin), address(its))  # fmt: skip
-    if st < 0:
-        raise MemoryError("the core's exact QP could not allocate its work array")
-    return ExactQP(QP_STATUSES[int(st)], v, ye[:m], yi[:p], yb, fk, float(margin[0]),
-                   int(its[0]))  # fmt: skip
+LIB.na_exact_work_size.restype = ctypes.c_longlong
+LIB.na_exact_work_size.argtypes = [ctypes.c_longlong] * 3
 
 
 def exact_work_size(n: int, m: int, p: int) -> int:
     """Doubles of scratch the core's per-tick exact check needs."""
     return int(LIB.na_exact_work_size(n, m, p))
-
-
-kernels = SimpleNamespace(
-    gpnn_steps=gpnn_steps,
-    exact_steps=exact_steps,
-    segment_frame=segment_frame,
-    smoothing=smoothing,
-    escape_row=escape_row,
-    velocity_box=velocity_box,
-    min_norm=min_norm,
-    rotation_vector=rotation_vector,
-    idnn_steps=idnn_steps,
-    kkt_residual=kkt_residual,
-    qp_solve=qp_solve,
-)
-
-
-_qp_tick = _proto("na_k_qp_tick", _L, *[_P] * 6, _L, _L, _L, _P, _P, _D, _D, _D, _P, _P, _P)
-
-
-class QPTick(NamedTuple):
-    """One IDNN control period on a held problem (kernels.qp_tick)."""
-
-    status: Status
-    v: NDArray[np.float64]
-    residual: float  # the network's KKT residual after its Euler steps
-    error: float  # |v_network - v*|_inf [rad/s] (NaN: (8) has no solution)
-    margin: float  # the Farkas margin when infeasible (NaN otherwise)
-    iterations: int  # active-set changes of the exact check
-    farkas: NDArray[np.float64]
-
-
-def qp_tick(L, b, J, rdot, lo, hi, rho, sigma, dt, eps, tol) -> QPTick:
-    """One IDNN control period on problem (8) from the state (rho, sigma), updated in place."""
-    _sizes(J)
-    J, L = _f64(J), _f64(L).reshape(-1, np.shape(J)[1])
-    m, n = J.shape
-    p = L.shape[0]
-    v, out, fk = np.zeros(n), np.zeros(4), np.zeros(m + p + 2 * n)
-    st = _qp_tick(address(L), address(_f64(b)), address(J), address(_f64(rdot)),
-                  address(_f64(lo)), address(_f64(hi)), p, m, n, address(rho), address(sigma),
-                  dt, eps, tol, address(v), address(out), address(fk))  # fmt: skip
-    if st < 0:
-        raise MemoryError("the core's IDNN tick could not run (out of memory or too many rows)")
-    return QPTick(Status.of(int(st)), v, float(out[0]), float(out[1]), float(out[2]),
-                  int(out[3]), fk)  # fmt: skip
-
-
-kernels.qp_tick = qp_tick

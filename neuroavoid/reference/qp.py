@@ -189,7 +189,7 @@ class _State:
 def qp_solve(J, r, L, b, lo: ArrayLike, hi: ArrayLike, v_ref: ArrayLike | None = None) -> ExactQP:
     """The exact QP ``min 1/2 |v - v_ref|^2, J v = r, L v <= b, lo <= v <= hi`` (J, r may be
     None: no equalities; infinite entries of lo, hi: no bound), as the compiled
-    ``neuroavoid.control.core.qp_solve`` (same arguments, same answer)."""
+    ``neuroavoid.control.kernels.qp_solve`` (same arguments, same answer)."""
     lo = np.asarray(lo, dtype=float)
     hi = np.asarray(hi, dtype=float)
     n = len(lo)

@@ -1,0 +1,165 @@
+"""The compiled tick's context: the arm, the obstacles and the parameters laid out as the C
+structure ``core.Ctrl`` and the arrays it points into (built once per controller).
+
+The arrays are kept by name (the dict :func:`build_context` returns); the pointers to ``MjData``
+fields (``_BOUND``) are set per simulation by :meth:`neuroavoid.Controller.bind`.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from typing import Any
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from neuroavoid.arm.adapter import ArmAdapter
+from neuroavoid.arm.bodies import moving_bodies
+from neuroavoid.control import core
+from neuroavoid.control.config import ControllerConfig
+from neuroavoid.control.modes import Method, Reading
+from neuroavoid.errors import NeuroavoidError
+from neuroavoid.geometry.frames import ObstacleFrame
+from neuroavoid.geometry.shapes import skeleton_order
+
+__all__ = ["build_context", "BOUND"]
+
+_C = core.CONSTANTS
+#: Pointers set per MjData (bind) or per tick, not here.
+BOUND = {"qpos", "qvel", "xpos", "xmat", "xanchor", "xaxis", "geom_xpos", "geom_xmat", "ctrl"}
+
+
+def build_context(
+    arm: ArmAdapter,
+    obstacles: list[ObstacleFrame],
+    config: ControllerConfig,
+    velocity_limits: NDArray[np.float64],
+    actuators: NDArray[np.intp] | None,
+    pair_link: NDArray[np.intp],
+    pair_obstacle: NDArray[np.intp],
+    self_pairs: NDArray[np.intp],
+) -> tuple[Any, dict[str, NDArray[Any]]]:
+    """The context of the compiled tick and its arrays by name (every pointer but ``BOUND``
+    set: refused otherwise).  Pairs: one per (link, obstacle), ``pair_link[i]``,
+    ``pair_obstacle[i]``; rows: one per pair, then one per self pair."""
+    model = arm.model
+    n, n_links, n_obst = arm.n, len(arm.links), len(obstacles)
+    P = len(pair_link)
+    S = len(self_pairs)
+    R = P + S  # rows: one per (link, obstacle) pair, then one per self pair
+    polys = [None if f.exact else f.polytope for f in obstacles]
+    q = max((p.n_facets for p in polys if p is not None), default=4)
+    m_task = config.m_task
+    arrays: dict[str, NDArray[Any]] = {}
+    c = core.Ctrl()
+
+    def put(name: str, values, dtype=np.float64) -> NDArray[Any]:
+        return core.put(c, name, values, arrays, dtype)
+
+    def zeros(name: str, *shape, dtype=np.float64) -> NDArray[Any]:
+        return put(name, np.zeros(shape, dtype=dtype), dtype)
+
+    i64, u8 = np.int64, np.uint8
+    c.n, c.n_links, c.n_obst, c.n_pairs, c.q, c.m_task = n, n_links, n_obst, P, q, m_task
+    c.method, c.reading = Method(config.method).code, Reading(config.reading).code
+    c.normalise, c.obstacle_velocity = int(config.normalise), int(config.obstacle_velocity)
+    c.joint_limits, c.orientation = int(config.joint_limits), int(config.orientation)
+    c.surface = int(config.distance == "surface")
+    c.d1, c.d2, c.eps_gpnn, c.eps_idnn = config.d1, config.d2, config.eps_gpnn, config.eps_idnn
+    c.step_scale, c.dt, c.feedback_gain = 1.0, config.control_period, config.feedback_gain
+    c.hard_threshold, c.hard_escape_speed = config.hard_threshold, config.hard_escape_speed
+    c.idnn_tol, c.jl_gain, c.jl_margin = (
+        config.idnn_tol,
+        config.joint_limit_gain,
+        config.joint_limit_margin,
+    )
+    c.blocked_tolerance, c.blocked_time = config.blocked_tolerance, config.blocked_time
+    c.prime_tol, c.prime_steps = 1e-10, 200_000
+    c.n_self = S if config.self_collision else 0
+    c.self_d1, c.self_d2 = config.self_d1, config.self_d2
+    put("self_pair", self_pairs if S else np.zeros((1, 2)), i64)
+    put("qpos_adr", arm.qpos_adr, i64)
+    put("dof_adr", arm.dof_adr, i64)
+    put("jnt_id", arm.joint_ids, i64)
+    slide = model.jnt_type[arm.joint_ids] == int(mujoco.mjtJoint.mjJNT_SLIDE)
+    put("jnt_slide", slide, i64)
+    ee_body, ee_off, ee_rot = arm.ee_frame()
+    c.ee_body = ee_body
+    put("ee_off", ee_off)
+    put("ee_rot", ee_rot)
+    moved = [set(moving_bodies(model, [j])) for j in arm.joint_ids]
+    put("ee_mask", [ee_body in bodies for bodies in moved], u8)
+    end_body, end_off = arm.end_frames()
+    put("end_body", end_body, i64)
+    put("end_off", end_off)
+    link_mask = [[int(b) in bodies for bodies in moved] for b in arm.link_body_ids]
+    put("link_mask", link_mask, u8)
+    put("radii", arm.radii)
+    put("vel_limits", velocity_limits)
+    put("q_range", model.jnt_range[arm.joint_ids])
+    put("q_limited", model.jnt_limited[arm.joint_ids].astype(bool), u8)
+    put("pair_link", pair_link, i64)
+    put("pair_obst", pair_obstacle, i64)
+    norms = np.array([np.linalg.norm(f.polytope.A, ord=2) for f in obstacles])
+    put("a_norms", norms[pair_obstacle] if n_obst else [])
+    put("actuator", actuators if actuators is not None else np.zeros(n), i64)
+    A_local, e_local = np.zeros((n_obst, q, 3)), np.ones((n_obst, q))
+    for j, poly in enumerate(polys):
+        if poly is not None:  # many facets: the skeleton first (the C tick prunes)
+            order = skeleton_order(poly.A, _C["PRUNE_SKELETON"], _C["PRUNE_ABOVE"])
+            A_local[j, : poly.n_facets] = poly.A[order]
+            e_local[j, : poly.n_facets] = poly.e[order]
+    put("obst_kind", [_C["FRAME_GEOM"] if f.kind == "geom" else 0 for f in obstacles], i64)
+    put("obst_id", [f.id for f in obstacles], i64)
+    put("A_local", A_local)
+    put("e_local", e_local)
+    put("n_facets", [0 if p is None else p.n_facets for p in polys], i64)
+    # Exact spheres and capsules: no facets, no vertices; their kind and size.
+    put("obst_shape", [_C[f"SHAPE_{f.shape.upper()}"] for f in obstacles], i64)
+    put("obst_size", [f.size for f in obstacles] if n_obst else np.zeros((1, 2)))
+    verts = [np.zeros((0, 3)) if p is None else p.vertex_array() for p in polys]
+    c.nv = max((len(v) for v in verts), default=1) or 1
+    V_local = np.zeros((max(n_obst, 1), c.nv, 3))
+    for j, v in enumerate(verts):
+        V_local[j, : len(v)] = v
+    put("V_local", V_local)
+    balls = np.zeros((max(n_obst, 1), 4))  # bounding ball per obstacle: centre, radius
+    for j, f in enumerate(obstacles):
+        centre, radius = f.bounding_ball()
+        balls[j] = [*centre, radius]
+    put("ball_local", balls)
+    c.cull_distance = config.broad_phase_reach if config.broad_phase else np.inf
+    put("n_verts", [len(v) for v in verts], i64)
+    zeros("target", 18)
+    zeros("vel_in", max(n_obst, 1), 3)
+    for name, shape in (
+        ("gw", (P, 4)), ("gnu", (P, q)), ("rho_pair", (R,)), ("gpnn_bound", (P,)),
+        ("sigma", (m_task,)), ("last_v", (n,)), ("prev_pos", (n_obst, 3)),
+        ("prev_mat", (n_obst, 9)), ("qdot", (n,)), ("O", (P, 3)), ("C", (P, 3)),
+        ("dist", (P,)), ("gpnn_res", (P,)), ("L", (R, n)), ("b", (R,)), ("lo", (n,)),
+        ("hi", (n,)), ("J", (m_task, n)), ("rdot_cmd", (m_task,)), ("r", (3,)),
+        ("R", (9,)), ("qd", (n,)), ("q_now", (n,)), ("seg", (n_links, 6)),
+        ("frame_pos", (n_obst, 3)), ("frame_vel", (n_obst, 6)), ("point_vel", (P, 3)),
+        ("gseg", (P, 4)), ("ge", (P, q)), ("rn", (q,)), ("A_world", (n_obst, q, 3)),
+        ("e_world", (n_obst, q)),
+        ("frame_rot", (n_obst, 9)), ("Jc", (3, n)), ("rho", (R,)), ("dr", (R,)),
+        ("ds", (m_task,)), ("v", (n,)), ("qp_work", (core.exact_work_size(n, m_task, R),)),
+        ("v_star", (n,)), ("y_eq", (m_task,)), ("y_in", (max(R, 1),)), ("y_box", (n,)),
+        ("farkas", (2 * (m_task + R + 2 * n),)), ("Jc2", (3, n)),
+        ("self_points", (S, 6)), ("self_dist", (S,)),
+    ):  # fmt: skip
+        zeros(name, *shape)
+    zeros("rho_present", R, dtype=u8)
+    zeros("culled", P, dtype=u8)
+    zeros("off_ticks", n, dtype=i64)
+    zeros("row_pair", R, dtype=i64)
+    c.target, c.vel_in = core.address(arrays["target"]), core.address(arrays["vel_in"])
+    unset = [
+        f[0]
+        for f in core.Ctrl._fields_
+        if f[1] is ctypes.c_void_p and not getattr(c, f[0]) and f[0] not in BOUND
+    ]
+    if unset:
+        raise NeuroavoidError(f"internal: the compiled context has no arrays for {unset}")
+    return c, arrays

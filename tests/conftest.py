@@ -3,8 +3,15 @@
 from __future__ import annotations
 
 import os
+import signal
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; read when mujoco is imported
+
+# pytest-xdist's workers ignore SIGINT, and a process inherits an ignored signal: Python then
+# turns no Ctrl-C into KeyboardInterrupt, so the commands the tests start would never see the
+# SIGINT they send.  Restore it in the worker (a handler, unlike SIG_IGN, is not inherited).
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 import mujoco  # noqa: E402
 import pytest  # noqa: E402

@@ -13,7 +13,7 @@ import pytest
 
 from neuroavoid.arm.pa10 import VELOCITY_LIMITS
 from neuroavoid.campaign.cases import FLAG_WINDOW_S, classify, random_case, run_case
-from neuroavoid.sim import runner
+from neuroavoid.sim import loop, runner
 from neuroavoid.sim.scenario import load_scenario
 
 
@@ -142,7 +142,7 @@ def test_diverging_physics_stops_the_run_and_keeps_the_ticks(monkeypatch):
                 data.qvel[0] = np.nan
             real_step(model, data)
 
-    monkeypatch.setattr(runner.mujoco, "mj_step", step)
+    monkeypatch.setattr(loop.mujoco, "mj_step", step)
     sc = dataclasses.replace(load_scenario("pa10-crossing"), duration=0.3)
     res = runner.run(sc)  # run()'s loop calls the patched mj_step
     assert res.physics_error is not None

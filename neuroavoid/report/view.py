@@ -133,7 +133,7 @@ def view_live(
     _draw_path(handle, _sample(inputs.table[:, 0:3]))
     arm = sim.arm
     logs = _loop.new_log(inputs.n_ticks, arm.n, len(arm.links), len(sim.obstacles),
-                         6 if cfg.orientation else 3, False,
+                         cfg.m_task, False,
                          *runner._self_sizes(sim))  # fmt: skip
     clock = _Clock(speed)
     wall_limit = time.perf_counter() + max_seconds if max_seconds else None

@@ -84,14 +84,6 @@ class Scenario:
                 f"({self.controller.control_period:g} s): the run would have no tick; give a "
                 "longer duration"
             )
-        ticks = self.duration / self.controller.control_period
-        if abs(ticks - round(ticks)) > 1e-6 + 1e-9 * ticks:
-            raise ParameterError(
-                f"duration = {self.duration:g} s is not a whole number of control periods "
-                f"({self.controller.control_period:g} s: {ticks:.4g} ticks); give "
-                f"{math.floor(ticks) * self.controller.control_period:g} s or "
-                f"{math.ceil(ticks) * self.controller.control_period:g} s"
-            )
         names = [ob.name for ob in self.obstacles]
         for i, name in enumerate(names):
             if not isinstance(name, str) or not name.strip():
@@ -127,6 +119,14 @@ class Scenario:
             raise ParameterError(
                 f"control period {period:g} s must be a whole multiple of the physics timestep "
                 f"{self.timestep:g} s (e.g. control_period = {fix:g})"
+            )
+        ticks = self.duration / self.controller.control_period
+        if abs(ticks - round(ticks)) > 1e-6 + 1e-9 * ticks:
+            raise ParameterError(
+                f"duration = {self.duration:g} s is not a whole number of control periods "
+                f"({self.controller.control_period:g} s: {ticks:.4g} ticks); give "
+                f"{math.floor(ticks) * self.controller.control_period:g} s or "
+                f"{math.ceil(ticks) * self.controller.control_period:g} s"
             )
 
     @property

@@ -15,6 +15,7 @@ import pytest
 from neuroavoid import NeuroavoidError, ParameterError, UnknownNameError
 from neuroavoid.arm.chain import prepare_arm
 from neuroavoid.arm.pa10 import SCENE_XML, pa10_arm
+from neuroavoid.sim.scenario import list_scenarios
 
 
 def _package_file(package: str, relative: str) -> Path:
@@ -284,29 +285,29 @@ def test_collision_filtering_does_not_hide_penetration(tmp_path):
     assert result.metrics["min_clearance_m"]["forearm"] < -0.02  # it passed right through
 
 
-def test_metrics_are_strict_json(tmp_path):
+@pytest.mark.parametrize(
+    "path", list_scenarios(), ids=lambda p: Path(p).stem
+)  # one case per bundled scenario, so the processes share them
+def test_metrics_are_strict_json(tmp_path, path):
     """metrics.json of every bundled scenario parses with NaN and Infinity refused."""
     import json
 
     from neuroavoid.cli import main
-    from neuroavoid.sim.scenario import list_scenarios
 
     def refuse(name):
         raise ValueError(f"non-standard JSON constant {name}")
 
-    for path in list_scenarios():
-        text = Path(path).read_text()
-        assert "duration = " in text, path
-        short = tmp_path / Path(path).name
-        lines = [
-            "duration = 0.3" if line.startswith("duration = ") else line
-            for line in text.splitlines()
-        ]
-        short.write_text("\n".join(lines) + "\n")
-        out = tmp_path / f"out-{Path(path).stem}"
-        assert main(["run", str(short), "--out", str(out), "--no-video", "--quiet"]) == 0
-        metrics = json.loads((out / "metrics.json").read_text(), parse_constant=refuse)
-        assert isinstance(metrics["null_reasons"], dict)
+    text = Path(path).read_text()
+    assert "duration = " in text, path
+    short = tmp_path / Path(path).name
+    lines = [
+        "duration = 0.3" if line.startswith("duration = ") else line for line in text.splitlines()
+    ]
+    short.write_text("\n".join(lines) + "\n")
+    out = tmp_path / f"out-{Path(path).stem}"
+    assert main(["run", str(short), "--out", str(out), "--no-video", "--quiet"]) == 0
+    metrics = json.loads((out / "metrics.json").read_text(), parse_constant=refuse)
+    assert isinstance(metrics["null_reasons"], dict)
 
 
 def test_strict_metrics_replace_non_finite_numbers_with_null_and_a_reason():

@@ -7,8 +7,22 @@ import pytest
 from oracles import mujoco_segment_distances
 
 from neuroavoid import GeometryError, ParameterError
+from neuroavoid.control import kernels
 from neuroavoid.geometry.polytope import Polytope, pad_polytopes, pad_vertices
+from neuroavoid.reference import gpnn
 from neuroavoid.reference.gpnn import GPNN, build_problem, segment_frame
+
+
+@pytest.fixture
+def compiled_steps(monkeypatch):
+    """The reference network with its Euler steps done by the compiled kernel (the network the
+    controller runs; test_kernels checks that the numpy steps equal it), for the property tests
+    whose thousands of steps on a thousand pairs take minutes in numpy."""
+
+    def euler(w, nu, A, e, u, length, h_over_eps, n_steps):
+        kernels.gpnn_steps(w, nu, A, e, u, length, h_over_eps, nu.shape[1], n_steps)
+
+    monkeypatch.setattr(gpnn, "_euler", euler)
 
 
 def _random_rotation(rng):
@@ -259,10 +273,10 @@ def _well_conditioned(pair) -> bool:
     return bool(residual <= 1e-9 * pair.distance and lam.sum() <= 2.0 * pair.distance)
 
 
-def test_hard_pairs_never_report_more_than_the_true_distance():
-    """1200 hard pairs (tests/hard_pairs.py: flat slivers to quality 1e-4, needles, wedges,
-    links within 1e-6 rad of an axis, ends on vertices and edges) with exact distances, after
-    1e4 eps of network time from a cold start.
+def test_hard_pairs_never_report_more_than_the_true_distance(compiled_steps):
+    """The compiled network on 1200 hard pairs (tests/hard_pairs.py: flat slivers to quality
+    1e-4, needles, wedges, links within 1e-6 rad of an axis, ends on vertices and edges) with
+    exact distances, after 1e4 eps of network time from a cold start.
 
     Every pair's reported distance (and its certified bound) is at most the exact distance
     (measured: 1.4e-13 m over at worst).  Every well-conditioned pair (``_well_conditioned``:

@@ -40,4 +40,3 @@ def main(argv: Sequence[str] | None = None) -> int:
         warnings.showwarning = shown
         if main_thread:
             signal.signal(signal.SIGTERM, previous)
-

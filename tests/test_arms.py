@@ -397,6 +397,7 @@ KEYS = list(ARMS)
 # -- 1, 2: the capsules ----------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("key", KEYS)
 def test_capsules_cover_every_collision_geom_of_the_moving_bodies(key):
     """The controller's capsules (on the user's model, and in the crossing run's rewritten
@@ -440,6 +441,7 @@ def test_capsules_cover_every_collision_geom_of_the_moving_bodies(key):
 # -- 3: the crossing -----------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("key", KEYS)
 def test_crossing_without_avoidance_hits_and_the_replay_counts_the_same_ticks(key):
     """Method none: contacts; metrics.json's contact_steps equals the ticks at which this
@@ -457,6 +459,7 @@ def test_crossing_without_avoidance_hits_and_the_replay_counts_the_same_ticks(ke
     assert np.array_equal(per_tick, hit), f"ticks differ: {np.flatnonzero(per_tick != hit)[:20]}"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("key", KEYS)
 def test_crossing_with_avoidance_has_no_contact_and_tracks_within_1mm(key):
     arm, sc = ARMS[key], scenario(ARMS[key].crossing)
@@ -475,6 +478,7 @@ def test_crossing_with_avoidance_has_no_contact_and_tracks_within_1mm(key):
 # -- 4: the hold task ----------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("key", KEYS)
 def test_hold_task_obstacle_crossing_the_forearm_at_01mps(key):
     """Constant target; the obstacle starts >= 2 d2 from the arm, runs on a line at 0.1 m/s

@@ -9,6 +9,7 @@ import pytest
 from neuroavoid.testing import assert_collision_free, assert_smooth, assert_tracks
 
 
+@pytest.mark.slow
 def test_run_without_avoidance_fails_collision_free(neuroavoid_run, tmp_path):
     """Method none on pa10-crossing: the message names the link, the time and the artifacts."""
     result = neuroavoid_run("pa10-crossing", method="none", duration=4.5)
@@ -26,6 +27,7 @@ def test_run_without_avoidance_fails_collision_free(neuroavoid_run, tmp_path):
         assert_smooth(result, max_step=1e-4, artifacts=tmp_path / "art")
 
 
+@pytest.mark.slow
 def test_artifacts_render_a_video_when_asked(neuroavoid_run, tmp_path):
     """video=True renders the run's video (the suite renders headless: MUJOCO_GL=egl); a note
     in place of the video fails."""

@@ -164,6 +164,7 @@ def _interrupted_cli_run(tmp_path) -> np.lib.npyio.NpzFile:
     return np.load(out / "log.npz")
 
 
+@pytest.mark.slow
 def test_ctrl_c_keeps_what_was_computed(tmp_path, monkeypatch):
     """An interrupted run (KeyboardInterrupt mid-loop) still writes log, metrics and figures
     (here the interrupt arrives before the 300th physics step)."""

@@ -46,6 +46,7 @@ def reference(tmp_path_factory):
     return db, _rows(db)
 
 
+@pytest.mark.slow
 def test_rows_match_the_suite_classifier(reference):
     """A campaign row is the safety suite's own verdict for that seed (same code)."""
     _, rows = reference
@@ -55,6 +56,7 @@ def test_rows_match_the_suite_classifier(reference):
         assert rows[seed][2] == pytest.approx(case.min_clearance_m, abs=1e-12)
 
 
+@pytest.mark.slow
 def test_local_workers_resume_and_never_duplicate(tmp_path, reference):
     db = tmp_path / "c.db"
     first = run_campaign(SPEC, 5, db, workers=2)
@@ -67,6 +69,7 @@ def test_local_workers_resume_and_never_duplicate(tmp_path, reference):
     assert rows == reference[1]  # deterministic from the seed, whatever process ran it
 
 
+@pytest.mark.slow
 def test_two_campaigns_never_mix(tmp_path):
     db = tmp_path / "c.db"
     other = CampaignSpec("pa10-crossing", speed=(0.05, 0.06))
@@ -83,6 +86,7 @@ def test_two_campaigns_never_mix(tmp_path):
         campaign_rows(db)
 
 
+@pytest.mark.slow
 def test_interrupt_and_resume(tmp_path, reference):
     """Ctrl-C part way: exit 130 with every finished case kept; the rerun completes the
     campaign with each seed once and the same results as the uninterrupted run."""
@@ -113,6 +117,7 @@ def _safe_rows(db) -> list:
         return []
 
 
+@pytest.mark.slow
 def test_dask_cluster_loses_a_worker_and_still_gets_every_case_once(tmp_path):
     """A 2-worker local Dask cluster; one worker is killed (SIGKILL) once some cases are in:
     the scheduler reruns its cases elsewhere and the database gets all 20 rows exactly once."""
@@ -174,6 +179,7 @@ def test_a_case_that_raises_is_a_row_not_a_crash(monkeypatch):
     assert row["status"] == "error" and "planted" in row["reason"] and row["seed"] == 7
 
 
+@pytest.mark.slow
 def test_case_command_replays_a_row(tmp_path, reference, capsys):
     """The report's replay command runs the same case: same verdict inputs as the row."""
     import json

@@ -75,6 +75,7 @@ engine.run_campaign(engine.CampaignSpec("pa10-crossing"), 2, sys.argv[1], worker
 """
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(sys.platform != "linux", reason="PR_SET_PDEATHSIG is Linux's")
 def test_workers_die_with_a_killed_campaign(tmp_path):
     psutil = pytest.importorskip("psutil", reason="psutil (with distributed) lists the workers")

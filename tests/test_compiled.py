@@ -54,6 +54,7 @@ def _crossing(duration, method="smooth", **controller):
     return sc
 
 
+@pytest.mark.slow
 def test_smooth_rows_active():
     """Rows appear at 2.88 s; 3.3 s covers the approach."""
     python, fused = _both(_crossing(3.3))
@@ -61,12 +62,14 @@ def test_smooth_rows_active():
     _assert_same(python, fused)
 
 
+@pytest.mark.slow
 def test_hard_threshold_with_contacts():
     python, fused = _both(_crossing(4.3, "hard-threshold"))
     assert python.metrics["contact_steps"] > 0
     _assert_same(python, fused)
 
 
+@pytest.mark.slow
 def test_hard_threshold_with_an_escape_speed():
     """c > 0 (its units are the row's: m/s for normalised rows; a past C loop scaled it by
     1/|OC| where the reference did not)."""
@@ -75,12 +78,14 @@ def test_hard_threshold_with_an_escape_speed():
     _assert_same(python, fused)
 
 
+@pytest.mark.slow
 def test_no_avoidance_with_contacts():
     python, fused = _both(_crossing(3.9, "none"))
     assert python.metrics["contact_steps"] > 0 and python.log["contact_geom"].max() >= 0
     _assert_same(python, fused)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "options",
     [
@@ -98,6 +103,7 @@ def test_switches(options):
     _assert_same(python, fused)
 
 
+@pytest.mark.slow
 def test_three_obstacles_of_other_shapes():
     sc = load_scenario("pa10-three")
     python, fused = _both(dataclasses.replace(sc, duration=0.4))
@@ -105,6 +111,7 @@ def test_three_obstacles_of_other_shapes():
     _assert_same(python, fused)
 
 
+@pytest.mark.slow
 def test_plug_in_arm():
     """The Panda: extra finger dofs, link ends at bodies, covering capsules, surface distance."""
     sc = dataclasses.replace(load_scenario("panda-crossing"), duration=0.6)
@@ -113,6 +120,7 @@ def test_plug_in_arm():
     _assert_same(python, fused)
 
 
+@pytest.mark.slow
 def test_slow_path_fallback():
     """A task far too fast for the joint speed limits: infeasible ticks, each one resolved by
     the safe fallback (C in the fused loop, Python in the reference)."""
@@ -148,6 +156,7 @@ def test_physics_error_stops_both_loops_alike():
     _assert_same(python, fused)
 
 
+@pytest.mark.slow
 def test_mujoco_error_stops_both_loops_alike():
     """An error inside MuJoCo (here its stack overflows when the first contact needs more
     memory than the model allows) stops the run at that tick and keeps the ticks before it."""
@@ -186,6 +195,7 @@ def test_nan_obstacle_path_is_refused_with_the_time():
         run(bad)
 
 
+@pytest.mark.slow
 def test_static_geom_obstacle():
     """A static geom of the model as the obstacle (no mocap body to move)."""
     sc = load_scenario("pa10-crossing")
@@ -199,6 +209,7 @@ def test_static_geom_obstacle():
     _assert_same(python, fused)
 
 
+@pytest.mark.slow
 def test_exact_sphere_and_capsule():
     """Exact shapes in both ticks: the mocap sphere of pa10-crossing-sphere and a tilted static
     capsule geom of the model next to the forearm (its escape row active)."""

@@ -168,6 +168,7 @@ def backend(request, monkeypatch):
     return request.param
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("capsule", [False, True], ids=["sphere", "capsule"])
 def test_converged_distance_and_bound_against_mujoco_and_closed_form(capsule, backend):
     seg, centre, axis, h, r = _random_pairs(7 + capsule, capsule)
@@ -201,6 +202,7 @@ def test_converged_distance_and_bound_against_mujoco_and_closed_form(capsule, ba
     assert np.all((s >= 0) & (s <= np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1)))
 
 
+@pytest.mark.slow
 def test_parallel_capsules():
     """Parallel and nearly parallel capsules: the bound is exact whatever the tilt; the network
     flows along the valley of nearly equal distances at a speed proportional to the tilt (as

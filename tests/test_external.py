@@ -175,6 +175,7 @@ def crossing_runs(request):
     return {m: run(scenario.with_method(m)) for m in ("none", "smooth")}
 
 
+@pytest.mark.slow
 def test_third_party_arm_without_avoidance_is_hit(crossing_runs):
     """panda-crossing and iiwa14-crossing, method none: the tetrahedron touches the arm
     (MuJoCo contacts, negative clearance to the arm's own collision geoms)."""
@@ -196,6 +197,7 @@ def test_third_party_arm_with_avoidance_is_safe_and_tracks(crossing_runs):
     assert min(m["min_clearance_m"].values()) < cfg.d2
 
 
+@pytest.mark.slow
 def test_cli_runs_a_users_toml_on_a_third_party_arm(tmp_path):
     """`neuroavoid run my_scenario.toml` with the iiwa14 from its package, a user path of
     points, a sphere and a mesh file (relative to the TOML): the same metrics, figures and
@@ -285,6 +287,7 @@ def test_collision_filtering_does_not_hide_penetration(tmp_path):
     assert result.metrics["min_clearance_m"]["forearm"] < -0.02  # it passed right through
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "path", list_scenarios(), ids=lambda p: Path(p).stem
 )  # one case per bundled scenario, so the processes share them
@@ -340,6 +343,7 @@ def test_arm_command_lists_the_capsules_and_draws_them(tmp_path, capsys):
     assert "not the bundled PA10" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_links_and_excluded_geoms_from_a_toml_scenario(tmp_path, capsys):
     """[[arm.links]] replaces the fitted capsules (site names or points in the body's frame);
     arm.exclude_geoms leaves a geom out of the fit and is named in the summary."""

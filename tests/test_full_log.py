@@ -17,6 +17,7 @@ from neuroavoid.cli import main
 from neuroavoid.sim.scenario import load_scenario
 
 
+@pytest.mark.slow
 def test_full_log_rebuilds_problem_8(tmp_path):
     from pathlib import Path
 

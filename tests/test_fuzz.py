@@ -52,6 +52,7 @@ def _call(argv: list[str]) -> int | str:
         return traceback.format_exc(limit=-3)
 
 
+@pytest.mark.slow
 def test_generated_bad_scenarios(tmp_path, capsys):
     codes: collections.Counter = collections.Counter()
     problems = []

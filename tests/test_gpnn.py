@@ -115,6 +115,7 @@ def _unique_closest_pair(poly, seg, o, c, dist, tau=1e-5):
     return True
 
 
+@pytest.mark.slow
 def test_converged_gpnn_matches_mj_geom_distance():
     """1050 random pairs: |OC| within 1e-5 m of mj_geomDistance, O and C within 1e-4 m if unique."""
     verts, segs, kinds = _instances(1050, seed=7)
@@ -188,6 +189,7 @@ def test_build_problem_is_problem_one(tilt):
     assert np.all(box.A @ Opt <= box.e + 1e-9)
 
 
+@pytest.mark.slow
 def test_bound_is_a_lower_bound_in_any_state_and_tight_at_equilibrium():
     """The certified bound never exceeds the exact distance, for random network states (not
     just converged ones), and equals |OC| once the network has settled."""
@@ -273,6 +275,7 @@ def _well_conditioned(pair) -> bool:
     return bool(residual <= 1e-9 * pair.distance and lam.sum() <= 2.0 * pair.distance)
 
 
+@pytest.mark.slow
 def test_hard_pairs_never_report_more_than_the_true_distance(compiled_steps):
     """The compiled network on 1200 hard pairs (tests/hard_pairs.py: flat slivers to quality
     1e-4, needles, wedges, links within 1e-6 rad of an axis, ends on vertices and edges) with

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from neuroavoid.reference.tracking import gpnn_tracking_run
 
@@ -12,6 +13,7 @@ from neuroavoid.reference.tracking import gpnn_tracking_run
 TRACKING_BOUND = 1e-5  # [m]
 
 
+@pytest.mark.slow
 def test_gpnn_tracks_the_paper_obstacle():
     """eps = 1e-4, 1 ms ticks, 1 s of the paper's motion: |OC| within 10 um of ground truth."""
     run = gpnn_tracking_run(duration=1.0, eps=1e-4, dt=1e-3)

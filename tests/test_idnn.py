@@ -75,6 +75,7 @@ def _pa10_instances(pa10_model, pa10, count, seed):
     return out
 
 
+@pytest.mark.slow
 def test_converged_idnn_matches_quadprog(pa10_model, pa10):
     """1200 PA10 instances, 0-12 escape rows: |v - v*| < 1e-6 rad/s and KKT residuals < 1e-8."""
     instances = _pa10_instances(pa10_model, pa10, 1200, seed=3)
@@ -102,6 +103,7 @@ def test_converged_idnn_matches_quadprog(pa10_model, pa10):
     assert kkt.max() < 1e-8, kkt.max()
 
 
+@pytest.mark.slow
 def test_infeasible_instances_are_reported_and_fallback_is_safe(pa10_data, pa10):
     """An escape row that forbids the commanded end-effector motion: quadprog and the IDNN agree
     that (8) is infeasible; the fallback respects the escape rows and the box."""

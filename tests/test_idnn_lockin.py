@@ -21,6 +21,7 @@ common point (scipy's HiGHS decides).
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import quadprog
 from scipy.optimize import linprog
 
@@ -96,6 +97,7 @@ def _held(L, b, J, rdot, lo, hi, ticks=50):
     return out
 
 
+@pytest.mark.slow
 def test_no_lock_in_on_held_feasible_problems():
     rng = np.random.default_rng(2026)
     late, far, lagging = [], [], 0
@@ -150,6 +152,7 @@ def _infeasible(rng, kind):
     return L, b, J, rdot, lo, hi
 
 
+@pytest.mark.slow
 def test_infeasible_ticks_carry_a_verified_farkas_certificate():
     rng = np.random.default_rng(7)
     kinds = ("beyond the box", "rows against the task", "row in the task's span",

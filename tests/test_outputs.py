@@ -24,6 +24,7 @@ def _run(scenario: Path, out: Path, *extra: str) -> int:
     return main(["run", str(scenario), "--out", str(out), "--no-video", "--quiet", *extra])
 
 
+@pytest.mark.slow
 def test_force_replaces_a_previous_run_and_lists_its_files(tmp_path):
     scenario = _short_scenario(tmp_path)
     out = tmp_path / "out"
@@ -37,6 +38,7 @@ def test_force_replaces_a_previous_run_and_lists_its_files(tmp_path):
     assert sorted(json.loads((out / MANIFEST).read_text())["files"]) == sorted(listed)
 
 
+@pytest.mark.slow
 def test_force_never_deletes_files_it_did_not_write(tmp_path, monkeypatch, capsys):
     """The scenario's own folder, the current directory, a folder with a user's file in it:
     --force refuses, and every file is still there."""
@@ -56,6 +58,7 @@ def test_force_never_deletes_files_it_did_not_write(tmp_path, monkeypatch, capsy
     assert (out / "my_scenario.toml").read_text() == "mine too"
 
 
+@pytest.mark.slow
 def test_a_refused_scenario_leaves_the_previous_results(tmp_path):
     scenario = _short_scenario(tmp_path)
     out = tmp_path / "out"
@@ -81,6 +84,7 @@ def test_out_that_is_not_a_folder_is_refused_before_running(tmp_path, kind, caps
     assert ("is a file" if kind == "file" else "symbolic link") in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_force_with_a_relative_out_removes_what_the_previous_run_listed(tmp_path, monkeypatch):
     """A relative --out (the common case): a file the previous run listed but this run does
     not write (here a stand-in for an earlier video) is removed, not carried over."""
@@ -96,6 +100,7 @@ def test_force_with_a_relative_out_removes_what_the_previous_run_listed(tmp_path
     assert "video.mp4" not in json.loads((tmp_path / "out" / MANIFEST).read_text())["files"]
 
 
+@pytest.mark.slow
 def test_a_second_command_into_the_same_folder_is_refused_while_the_first_runs(tmp_path, capsys):
     """Two runs into one folder would mix their files: while one command holds the folder
     (the lock is held for its whole run), another is refused, and nothing of the first's is
@@ -116,6 +121,7 @@ def test_a_second_command_into_the_same_folder_is_refused_while_the_first_runs(t
     assert not (out / LOCK).exists() and (out / "metrics.json").exists()
 
 
+@pytest.mark.slow
 def test_a_file_saved_into_out_during_a_run_is_not_in_its_manifest(tmp_path, monkeypatch, capsys):
     """A file the user saves into --out while the run writes its outputs is not listed, so the
     next --force refuses the folder instead of deleting it."""

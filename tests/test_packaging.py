@@ -24,6 +24,8 @@ import venv
 import zipfile
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parent.parent
 #: The bundled data as the repository holds it: every file under models/, scenarios/*.toml.
 MODEL_FILES = sorted(
@@ -130,6 +132,7 @@ def _check_installed(python: Path, package_root: Path, work: Path) -> dict:
     return probe
 
 
+@pytest.mark.slow
 def test_packaging_wheel_ships_models_and_scenarios(tmp_path: Path) -> None:
     """`python -m build --wheel`: the wheel holds models/ and scenarios/ as neuroavoid/models and
     neuroavoid/scenarios and the compiled core; installed into a fresh environment, its command
@@ -154,6 +157,7 @@ def test_packaging_wheel_ships_models_and_scenarios(tmp_path: Path) -> None:
     _check_installed(python, _purelib(python) / "neuroavoid", tmp_path / "work")
 
 
+@pytest.mark.slow
 def test_packaging_pip_install_dot_ships_models_and_scenarios(tmp_path: Path) -> None:
     """`pip install --no-deps .` (not editable) into a fresh environment: its command lists and
     runs the bundled scenarios on the bundled PA10 model."""
@@ -164,6 +168,7 @@ def test_packaging_pip_install_dot_ships_models_and_scenarios(tmp_path: Path) ->
     _check_installed(python, _purelib(python) / "neuroavoid", tmp_path / "work")
 
 
+@pytest.mark.slow
 def test_packaging_editable_install_uses_the_checkout(tmp_path: Path) -> None:
     """`pip install -e .` (as `make setup` does) into a fresh environment: the package, models and
     scenarios are those of the (copied) checkout."""

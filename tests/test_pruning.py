@@ -95,6 +95,7 @@ def mesh_run(tmp_path_factory):
     return run(dataclasses.replace(sc, obstacles=(ob,), duration=2.5))
 
 
+@pytest.mark.slow
 def test_pruned_distance_is_never_above_the_truth(mesh_run):
     log = mesh_run.log
     truth = log["segment_distance"]

@@ -473,6 +473,7 @@ def _report(capsys, name, st):
         )
 
 
+@pytest.mark.slow
 def test_feasible_controller_shapes(lib, capsys):
     rng = np.random.default_rng(1)
     probs = [gen_feasible(rng) for _ in range(3000)]
@@ -482,6 +483,7 @@ def test_feasible_controller_shapes(lib, capsys):
     _report(capsys, "feasible, controller shapes", st)
 
 
+@pytest.mark.slow
 def test_feasible_scaled_rows_and_infinite_bounds(lib, capsys):
     rng = np.random.default_rng(2)
     probs = [gen_feasible(rng, scale_rows=True) for _ in range(500)]
@@ -489,6 +491,7 @@ def test_feasible_scaled_rows_and_infinite_bounds(lib, capsys):
     _report(capsys, "feasible, row norms 1e-3..1e3 / infinite bounds", _run_feasible(lib, probs))
 
 
+@pytest.mark.slow
 def test_feasible_large(lib, capsys):
     rng = np.random.default_rng(3)
     probs = [gen_feasible(rng, n=16, m=6, p=int(rng.integers(100, 257))) for _ in range(60)]
@@ -521,6 +524,7 @@ def test_problem_scale(lib, capsys):
     _report(capsys, "feasible, problem scale 1e-6..1e6", _run_feasible(lib, probs))
 
 
+@pytest.mark.slow
 def test_nearly_singular_J(lib, capsys):
     """Smallest singular value 1e-8: v is determined to about cond * eps = 1e-8."""
     rng = np.random.default_rng(4)
@@ -591,6 +595,7 @@ def _run_infeasible(lib, problems):
         check_farkas(P, S)
 
 
+@pytest.mark.slow
 def test_infeasible(lib, capsys):
     rng = np.random.default_rng(7)
     probs = [(k % 6, gen_infeasible(rng, k % 6)) for k in range(720)]
@@ -602,6 +607,7 @@ def test_infeasible(lib, capsys):
         )
 
 
+@pytest.mark.slow
 def test_infeasible_scaled_and_large(lib):
     rng = np.random.default_rng(10)
     probs = [(k % 6, gen_infeasible(rng, k % 6, scale_rows=True)) for k in range(300)]
@@ -676,6 +682,7 @@ def test_degenerate_edge_cases(lib):
     assert np.array_equal(S["v"], np.ones(n)) and S["it"] == 0
 
 
+@pytest.mark.slow
 def test_timing_n7_m3_p12(lib, capsys):
     rng = np.random.default_rng(8)
     probs = [gen_feasible(rng, n=7, m=3, p=12, smin=None) for _ in range(10000)]

@@ -78,6 +78,7 @@ def _skip_note() -> None:
                     "checked, not loaded in a browser")  # fmt: skip
 
 
+@pytest.mark.slow
 def test_run_report(tmp_path):
     out = tmp_path / "out"
     args = ["run", str(_short(tmp_path)), "--out", str(out), "--quiet", "--video-size", "320x240"]
@@ -89,6 +90,7 @@ def test_run_report(tmp_path):
     _skip_note()
 
 
+@pytest.mark.slow
 def test_comparison_report(tmp_path):
     out = tmp_path / "cmp"
     args = ["compare", str(_short(tmp_path)), "--out", str(out), "--quiet",

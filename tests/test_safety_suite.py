@@ -89,6 +89,7 @@ def test_an_old_flag_does_not_excuse_a_contact():
     assert classify(edited, 11).outcome == "fail"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("arm", ["panda-crossing", "iiwa14-crossing"])
 def test_random_cases_on_the_plug_in_arms(arm, neuroavoid_cases):
     """The same suite on the Panda and the iiwa14 (half of ``--neuroavoid-cases``, at least 1):

@@ -84,6 +84,7 @@ def test_paper_literal_scenario_never_comes_near(crossing_runs):
     assert m["contact_steps"] == 0
 
 
+@pytest.mark.slow
 def test_cli_run_writes_outputs_and_a_decodable_video(tmp_path):
     """`neuroavoid run` on a 1 s scenario: metrics keys, log, six figures, MP4 of 30 frames."""
     scenario = load_scenario("pa10-crossing")

@@ -224,6 +224,7 @@ def _self_collision(sc, on: bool):
     return dataclasses.replace(sc, controller=dataclasses.replace(sc.controller, self_collision=on))
 
 
+@pytest.mark.slow
 def test_ur5e_self_folds_without_rows_and_not_with_them():
     """ur5e-self: without the self rows the wrist enters the upper arm (MuJoCo's geoms at
     negative distance); with them no self contact, the task tracked, no infeasible tick."""
@@ -244,6 +245,7 @@ def test_ur5e_self_folds_without_rows_and_not_with_them():
     assert_collision_free(with_rows)
 
 
+@pytest.mark.slow
 def test_compiled_self_rows_equal_the_reference():
     """With self rows active (ur5e-self from 2.13 s on), the compiled loop's log equals the
     numpy reference loop's, tick by tick."""

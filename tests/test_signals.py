@@ -11,6 +11,7 @@ import sys
 import time
 
 import numpy as np
+import pytest
 
 from neuroavoid.report import signals
 from neuroavoid.sim.scenario import load_scenario
@@ -23,6 +24,7 @@ def _long_scenario(tmp_path, duration=400.0):
     return path
 
 
+@pytest.mark.slow
 def test_sigterm_keeps_the_ticks_done_and_exits_143(tmp_path):
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "neuroavoid.cli", "run", str(_long_scenario(tmp_path)),

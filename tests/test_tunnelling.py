@@ -31,6 +31,7 @@ def _bullet(speed: float, offset=(0.0, 0.0, 0.0)):
     return dataclasses.replace(base, obstacles=(ob,), duration=0.1)
 
 
+@pytest.mark.slow
 def test_an_obstacle_at_200_mps_through_the_forearm_is_not_called_collision_free(tmp_path):
     res = run(_bullet(200.0))
     m = res.metrics

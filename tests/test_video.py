@@ -42,6 +42,7 @@ def test_parse_size():
             video.parse_size(bad)
 
 
+@pytest.mark.slow
 def test_workers_render_the_frames_one_process_renders(tmp_path, monkeypatch):
     """Frames split across two worker processes (each with its own renderer), written in
     order: the same video as one process renders; the still is the middle frame."""
@@ -65,6 +66,7 @@ def test_workers_render_the_frames_one_process_renders(tmp_path, monkeypatch):
     assert not list(tmp_path.glob("*.part.mp4"))
 
 
+@pytest.mark.slow
 def test_cli_video_options(tmp_path):
     out = tmp_path / "out"
     args = ["run", str(_short(tmp_path, 1.0)), "--out", str(out), "--quiet"]
@@ -80,6 +82,7 @@ def test_cli_video_options(tmp_path):
     assert exc.value.code == 2
 
 
+@pytest.mark.slow
 def test_ctrl_c_while_rendering_removes_the_partial_video_and_keeps_the_rest(tmp_path):
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "neuroavoid.cli", "run", str(_short(tmp_path, 10.0)),

@@ -73,6 +73,7 @@ def _scene_shown(display: str, shot: Path, deadline: float, proc: subprocess.Pop
     raise AssertionError(f"the viewer never showed the scene (last screenshot: {shot})")
 
 
+@pytest.mark.slow
 def test_view_live_and_replay_under_xvfb(xvfb, tmp_path):
     text = open(load_scenario("pa10-crossing").source).read()
     model = load_scenario("pa10-crossing").model_path

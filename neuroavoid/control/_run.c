@@ -17,6 +17,7 @@ typedef double (*na_geom_distance_fn)(const void *m, const void *d, int g1, int 
     P(long long, coll_geom) P(long long, arm_geom) I(n_arm_geoms) P(long long, obst_geom)      \
     I(touching) I(touched) D(last_exit) I(full)                                                \
     I(n_self_truth) P(long long, self_truth) D(self_truth_cap) P(double, log_self_distance)    \
+    P(double, geom_rbound) I(truth_full)                                                       \
     P(double, log_t) P(double, log_q) P(double, log_qdot_cmd) P(double, log_qdot)              \
     P(double, log_r_des) P(double, log_r) P(double, log_rdot_des) P(double, log_rdot)          \
     P(double, log_orientation_error) P(double, log_obstacle_pos)                               \
@@ -46,6 +47,28 @@ NA_EXPORT const char *na_run_pointer_types(void) {
 static _Thread_local na_run *na_current;
 NA_EXPORT void na_bind(na_run *r) { na_current = r; }
 
+/* The ground truth's broad phase.  Every distance of the ground truth is MuJoCo's
+ * mj_geomDistance capped at a distmax (0 for the contact scan, the swept reach, 10 m, the self
+ * cap), and MuJoCo returns distmax itself for a pair farther apart than that.  Two geoms whose
+ * bounding spheres (geom_rbound about geom_xpos: MuJoCo's own broad-phase bound) are more than
+ * distmax apart are such a pair, so the call is skipped and distmax is the answer: the same
+ * value the call would return, at the cost of one norm.  truth_full = 1 makes every call (the
+ * full scan the tests compare with).  A geom without a bound (rbound 0: a plane) is always
+ * called. */
+static double sphere_gap(const na_run *r, int g1, int g2) {
+    const double *rb = r->geom_rbound, *x = r->ctrl->geom_xpos;
+    if (r->truth_full || rb[g1] <= 0.0 || rb[g2] <= 0.0) return -INFINITY;
+    double dx = x[3 * g1] - x[3 * g2], dy = x[3 * g1 + 1] - x[3 * g2 + 1],
+           dz = x[3 * g1 + 2] - x[3 * g2 + 2];
+    return sqrt(dx * dx + dy * dy + dz * dz) - rb[g1] - rb[g2];
+}
+
+static double capped_distance(const na_run *r, const void *m, const void *d, int g1, int g2,
+                              double distmax) {
+    if (sphere_gap(r, g1, g2) > distmax) return distmax;
+    return ((na_geom_distance_fn)r->fn_geom_distance)(m, d, g1, g2, distmax, NULL);
+}
+
 enum { NA_STOP_NONE = 0, NA_STOP_WARNING = 1, NA_STOP_ERROR = 2, NA_STOP_DONE = 3 };
 
 /* Arm-obstacle contacts at the current state (physics step j), from distances (whatever the
@@ -57,7 +80,6 @@ enum { NA_STOP_NONE = 0, NA_STOP_WARNING = 1, NA_STOP_ERROR = 2, NA_STOP_DONE = 
  * swept_min_step per step only; the arm's own motion over one step is neglected). */
 static void contacts_now(na_run *r, const void *m, const void *d, long long j, long long *hits,
                          long long *first, long long *swept) {
-    na_geom_distance_fn dist = (na_geom_distance_fn)r->fn_geom_distance;
     na_ctrl *c = r->ctrl;
     long long no = c->n_obst;
     *hits = 0, *first = -1, *swept = 0;
@@ -72,8 +94,8 @@ static void contacts_now(na_run *r, const void *m, const void *d, long long j, l
         double reach = fmax(din, dout);
         int fast = reach > r->swept_min_step;
         for (long long g = 0; g < r->n_arm_geoms; g++) {
-            double dd = dist(m, d, (int)r->obst_geom[o], (int)r->arm_geom[g], fast ? reach : 0.0,
-                             NULL);
+            double dd = capped_distance(r, m, d, (int)r->obst_geom[o], (int)r->arm_geom[g],
+                                        fast ? reach : 0.0);
             double *prev = r->swept_prev + no * g + o;
             if (dd < 0) {
                 if (*first < 0) *first = r->arm_geom[g];
@@ -129,8 +151,22 @@ static void truth_and_log(na_run *r, const void *m, const void *d, long long k) 
         for (long long j = 0; j < no; j++) {
             int og = (int)r->obst_geom[j], probe = (int)r->probe_geom[l];
             double dp = dist(m, d, og, probe, 10.0, NULL), clear = INFINITY;
-            for (long long g = r->coll_start[l]; g < r->coll_start[l + 1]; g++) {
+            /* The smallest distance to the link's collision geoms, each capped at 10 m: the
+             * geom nearest by its bounding sphere first, then only the geoms whose bounding
+             * sphere comes nearer than the smallest distance so far (the others cannot be
+             * nearer), the same minimum the full scan gives. */
+            long long g0 = r->coll_start[l], g1 = r->coll_start[l + 1], near = g0;
+            double best_gap = INFINITY;
+            for (long long g = g0; g < g1; g++) {
+                double gap = sphere_gap(r, og, (int)r->coll_geom[g]);
+                if (gap < best_gap) best_gap = gap, near = g;
+            }
+            if (g1 > g0) clear = 10.0; /* what MuJoCo returns for every geom beyond 10 m */
+            for (long long i = g0 - 1; i < g1; i++) {
+                long long g = i < g0 ? near : i;
+                if (i >= g0 && g == near) continue;
                 int cg = (int)r->coll_geom[g];
+                if (cg != probe && sphere_gap(r, og, cg) >= clear) continue;
                 clear = fmin(clear, cg == probe ? dp : dist(m, d, og, cg, 10.0, NULL));
             }
             r->log_segment_distance[no * nl * k + no * l + j] = fmax(0.0, dp + r->probe_radius[l]);
@@ -144,8 +180,8 @@ static void truth_and_log(na_run *r, const void *m, const void *d, long long k) 
         double best = INFINITY;
         for (long long ga = r->coll_start[la]; ga < r->coll_start[la + 1]; ga++)
             for (long long gb = r->coll_start[lb]; gb < r->coll_start[lb + 1]; gb++)
-                best = fmin(best, dist(m, d, (int)r->coll_geom[ga], (int)r->coll_geom[gb],
-                                       r->self_truth_cap, NULL));
+                best = fmin(best, capped_distance(r, m, d, (int)r->coll_geom[ga],
+                                                  (int)r->coll_geom[gb], r->self_truth_cap));
         r->log_self_distance[r->n_self_truth * k + q] = best;
     }
     r->log_objective[k] = 0.5 * objective;

@@ -162,6 +162,7 @@ def run_loop(
     *,
     chunk_ticks: int = CHUNK_TICKS,
     lock: Callable[[], AbstractContextManager[Any]] | None = None,
+    truth: str = "broad",
 ):
     """Run the scenario's ticks with the compiled callback, driven by :func:`drive`.
 
@@ -171,6 +172,10 @@ def run_loop(
         inputs: :func:`prepare_inputs`.
         on_chunk, chunk_ticks, lock: :func:`drive`'s (``on_chunk``: called with the ticks
             done every ``chunk_ticks`` ticks, e.g. a progress bar).
+        truth: ``"broad"``: the ground truth skips the distance queries of geom pairs whose
+            bounding spheres are farther apart than the query's cap (MuJoCo would return the
+            cap; the log is the same); ``"full"``: every query is made (for the tests that
+            prove the two equal, and for timing).
 
     Returns:
         (ticks done, seconds per stage, physics error or None, interrupted)
@@ -210,6 +215,10 @@ def run_loop(
         else:
             put(name, value, value.dtype)
     put("obst_geom", sim.obstacle_geoms, np.int64)
+    if truth not in ("broad", "full"):
+        raise NeuroavoidError(f"truth must be 'broad' or 'full', got {truth!r}")
+    put("geom_rbound", model.geom_rbound if model.ngeom else np.zeros(1))
+    r.truth_full = int(truth == "full")
     # The swept check between samples (na_control): each (arm geom, obstacle) pair's previous
     # distance, for obstacles moving more than 1 mm per physics step.
     n_arm = max(int(r.n_arm_geoms), 1)

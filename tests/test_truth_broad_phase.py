@@ -1,0 +1,88 @@
+"""run()'s ground truth with its broad phase gives the log of the full scan, bit for bit.
+
+The ground truth (``neuroavoid/control/_run.c``) skips a distance query when the two geoms'
+bounding spheres are farther apart than the query's cap, because MuJoCo would return the cap;
+the full scan (``truth="full"``) makes every query.  Both are run here on scenes that exercise
+every query the truth makes: the contact scan at every physics step (a Panda of mesh geoms hit
+by an obstacle nobody avoids, plus boxes near and far from its links), the swept check of a
+fast obstacle (2 m/s, 2 mm per physics step), the per-tick clearance of each link over its
+collision geoms, and the self distances (UR5e folding into itself).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import pytest
+from reference_loop import TIMINGS
+
+from neuroavoid.arm.bodies import arm_collision_geoms
+from neuroavoid.sim import loop, runner
+from neuroavoid.sim.build import build_simulation
+from neuroavoid.sim.obstacles import ObstacleSpec
+from neuroavoid.sim.scenario import load_scenario
+
+
+def _panda_clutter():
+    """panda-crossing without avoidance (the tetrahedron hits the arm), eight static boxes
+    15-45 cm from the arm's collision geoms (seeded) and one box crossing at 2 m/s."""
+    sc = load_scenario("panda-crossing").with_method("none")
+    sim = build_simulation(sc)
+    mujoco.mj_forward(sim.model, sim.data)
+    geoms = [g for g in arm_collision_geoms(sim.model, sim.arm.joint_ids)
+             if g not in sim.obstacle_geoms]  # fmt: skip
+    centres = sim.data.geom_xpos[geoms]
+    rng = np.random.default_rng(3)
+    boxes = []
+    while len(boxes) < 8:
+        p = centres.mean(axis=0) + rng.uniform(-0.6, 0.6, 3)
+        if p[2] > 0.05 and 0.15 <= np.linalg.norm(centres - p, axis=1).min() <= 0.45:
+            boxes.append(ObstacleSpec(name=f"box{len(boxes)}", shape="box", size=(0.03,) * 3,
+                                      origin=tuple(p), path="static"))  # fmt: skip
+    fast = ObstacleSpec(name="fast", shape="sphere", size=(0.04,), path="line",
+                        origin=tuple(centres.mean(axis=0) + [-1.2, 0.05, 0.1]),
+                        velocity=(2.0, 0.0, 0.0))  # fmt: skip
+    return dataclasses.replace(sc, obstacles=(*sc.obstacles, *boxes, fast), duration=4.5)
+
+
+def _ur5e_self():
+    return load_scenario("ur5e-self").with_method("none")
+
+
+def _run(scenario, truth):
+    sim = build_simulation(scenario)
+    inputs = loop.prepare_inputs(sim)
+    arm = sim.arm
+    log = loop.new_log(inputs.n_ticks, arm.n, len(arm.links), len(sim.obstacles),
+                       scenario.controller.m_task, False, *runner._self_sizes(sim))  # fmt: skip
+    done, _, error, interrupted = loop.run_loop(sim, log, inputs, truth=truth)
+    assert done == inputs.n_ticks and error is None and not interrupted
+    return log
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("make", [_panda_clutter, _ur5e_self], ids=["panda-clutter", "ur5e-self"])
+def test_broad_phase_log_equals_the_full_scan(make):
+    scenario = make()
+    full, broad = _run(scenario, "full"), _run(scenario, "broad")
+    for key in full:
+        if key not in TIMINGS:
+            assert np.array_equal(full[key], broad[key], equal_nan=True), key
+    # The scenes test something: contacts, the swept check, far pairs, self distances.
+    if "panda" in scenario.name:
+        assert full["contact_steps"].sum() > 0
+        assert np.isfinite(full["clearance"]).all() and full["clearance"].max() > 0.3
+    else:
+        assert full["self_distance"].min() < 0  # the wrist presses into the upper arm
+
+
+def test_unknown_truth_is_refused():
+    sc = dataclasses.replace(load_scenario("pa10-crossing"), duration=0.01)
+    sim = build_simulation(sc)
+    inputs = loop.prepare_inputs(sim)
+    log = loop.new_log(inputs.n_ticks, sim.arm.n, len(sim.arm.links), len(sim.obstacles),
+                       3, False, *runner._self_sizes(sim))  # fmt: skip
+    with pytest.raises(ValueError, match="truth must be 'broad' or 'full'"):
+        loop.run_loop(sim, log, inputs, truth="fast")

@@ -15,7 +15,13 @@ from neuroavoid.arm.adapter import ArmAdapter, LinkSpec
 from neuroavoid.arm.chain import prepare_arm
 from neuroavoid.control.config import ControllerConfig
 from neuroavoid.control.controller import Controller, StepResult
-from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError, UnknownNameError
+from neuroavoid.errors import (
+    GeometryError,
+    NeuroavoidError,
+    ParameterError,
+    ThresholdInsideLinkWarning,
+    UnknownNameError,
+)
 from neuroavoid.sim.runner import RunResult, build_simulation, run
 from neuroavoid.sim.scenario import ObstacleSpec, Scenario, load_scenario
 from neuroavoid.version import __version__ as __version__
@@ -37,4 +43,5 @@ __all__ = [
     "UnknownNameError",
     "GeometryError",
     "ParameterError",
+    "ThresholdInsideLinkWarning",
 ]

@@ -9,6 +9,7 @@ __all__ = [
     "UnknownNameError",
     "GeometryError",
     "ParameterError",
+    "ThresholdInsideLinkWarning",
 ]
 
 
@@ -34,3 +35,8 @@ class GeometryError(NeuroavoidError):
 
 class ParameterError(NeuroavoidError):
     """A parameter outside its valid range (d2 <= d1, eps <= 0, l > h, ...)."""
+
+
+class ThresholdInsideLinkWarning(UserWarning):
+    """Under ``distance = "segment"``, the inner threshold d1 is smaller than a link's radius:
+    an obstacle reaches the link's surface before the escape rows hold it at d1."""

@@ -5,6 +5,7 @@ the physics for the obstacles' velocities."""
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import mujoco
 import numpy as np
@@ -252,3 +253,61 @@ def test_run_refuses_what_its_callback_cannot_serve():
     spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_ACTUATION
     with pytest.raises(neuroavoid.NeuroavoidError, match="never called the control callback"):
         run(dataclasses.replace(sc, model=spec, duration=0.05))
+
+
+def test_thresholds_default_to_the_links_surface():
+    """d1 and d2 are measured from the links' surface unless a scenario asks for the paper's
+    segment reading (the bundled PA10 scenarios do)."""
+    assert neuroavoid.ControllerConfig().distance == "surface"
+    assert load_scenario("pa10-paper").controller.distance == "segment"
+    model, _ = _scene()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the default reading warns about nothing here
+        _controller(model, config=neuroavoid.ControllerConfig(d1=0.03, d2=0.08))
+
+
+def test_segment_reading_warns_when_d1_lies_inside_a_link():
+    """PA10 radii: 0.04, 0.035, 0.03 m.  The paper's d1 = 0.05 m is outside every link; 0.035 m
+    is inside the upper arm."""
+    model, _ = _scene()
+    inside = neuroavoid.ControllerConfig(d1=0.035, d2=0.1, distance="segment")
+    with pytest.warns(neuroavoid.ThresholdInsideLinkWarning, match=r"radius 0\.04 m: d1 lies"):
+        _controller(model, config=inside)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _controller(model, config=neuroavoid.ControllerConfig(distance="segment"))
+
+
+@pytest.mark.slow
+def test_default_thresholds_keep_a_thick_arm_clear():
+    """The Menagerie Panda (capsules 5-10 cm thick) with a user's d1 = 3 cm, d2 = 8 cm: measured
+    from the surface (the default) the tetrahedron never touches the arm; the same numbers on
+    the segments lie inside the links and it does (measured: 3438 contact steps)."""
+    sc = load_scenario("panda-crossing")
+    surface = neuroavoid.ControllerConfig(d1=0.03, d2=0.08)
+    assert run(dataclasses.replace(sc, controller=surface)).metrics["contact_steps"] == 0
+    segment = dataclasses.replace(surface, distance="segment")
+    with pytest.warns(neuroavoid.ThresholdInsideLinkWarning):
+        hit = run(dataclasses.replace(sc, controller=segment))
+    assert hit.metrics["contact_steps"] > 0
+
+
+def test_a_loop_at_another_rate_than_the_control_period_is_refused():
+    """A 1 ms model stepped twice per call (2 ms) under a 1 ms control period is refused on the
+    second call, with both periods and the fix; a 2 ms period on the same loop is accepted, and
+    so are calls that do not advance data.time."""
+    model, data = _scene()
+    assert model.opt.timestep == pytest.approx(0.001)
+    target = np.array([0.3, 0.0, 1.0])
+    ctrl = _controller(model, config=neuroavoid.ControllerConfig(control_period=0.001))
+    ctrl.step(data, target)
+    ctrl.step(data, target)  # data.time did not move: allowed
+    mujoco.mj_step(model, data, nstep=2)
+    refused = r"0\.002 s of data\.time .*control_period is 0\.001 s"
+    with pytest.raises(ParameterError, match=refused):
+        ctrl.step(data, target)
+    model, data = _scene()
+    ctrl = _controller(model, config=neuroavoid.ControllerConfig(control_period=0.002))
+    for _ in range(5):
+        ctrl.step(data, target)
+        mujoco.mj_step(model, data, nstep=2)

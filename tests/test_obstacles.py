@@ -4,6 +4,7 @@ model, callbacks) and their errors, against MuJoCo's exact geometry."""
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import mujoco
 import numpy as np
@@ -12,6 +13,7 @@ import pytest
 from neuroavoid import GeometryError, ParameterError, UnknownNameError
 from neuroavoid.arm.pa10 import SCENE_XML
 from neuroavoid.geometry.shapes import NonConvexMeshWarning, shape_polytope
+from neuroavoid.sim.checks import ObstacleStartsNearWarning
 from neuroavoid.sim.runner import build_simulation, run
 from neuroavoid.sim.scenario import ObstacleSpec, Scenario, load_scenario
 
@@ -118,6 +120,31 @@ def test_obstacle_starting_inside_a_link_is_refused():
     ob = ObstacleSpec("ball", shape="sphere", size=(0.05,), origin=centre, path="static")
     with pytest.raises(GeometryError, match="obstacle 'ball' starts inside link 'forearm'"):
         build_simulation(_pa10([ob]))
+
+
+def test_obstacle_starting_within_d1_of_a_link_warns():
+    """A ball whose surface starts 45 mm from the forearm's axis, 10 mm outside the forearm
+    (radius 35 mm) but inside the paper's d1 = 50 mm on the segment, warns with the distance the
+    controller sees; 80 mm away it does not."""
+    sim = build_simulation(_pa10([]))
+    a, b = sim.arm.segments(sim.data)[1]
+    axis = (b - a) / np.linalg.norm(b - a)
+    side = np.cross(axis, [0.0, 0.0, 1.0])
+    side /= np.linalg.norm(side)
+    radius = sim.arm.radii[1]
+
+    def ball(gap):  # the ball's surface `gap` from the forearm's segment
+        centre = 0.5 * (a + b) + (gap + 0.03) * side
+        return ObstacleSpec("ball", shape="sphere", size=(0.03,), origin=tuple(centre),
+                            path="static")  # fmt: skip
+
+    assert radius < 0.045  # the ball is outside the real geom: no refusal
+    near = r"'ball' starts 45\.0 mm from link 'forearm'"
+    with pytest.warns(ObstacleStartsNearWarning, match=near):
+        build_simulation(_pa10([ball(0.045)]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ObstacleStartsNearWarning)
+        build_simulation(_pa10([ball(0.08)]))
 
 
 def test_geom_of_the_users_model_as_obstacle():

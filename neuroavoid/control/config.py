@@ -53,9 +53,11 @@ class ControllerConfig:
             (0 = the paper's open-loop ``rdot_d``).
         hard_threshold: distance below which the hard-threshold rows act [m].
         hard_escape_speed: ``c`` of reference [3] (normalised rows: [m/s]).
-        distance: ``segment`` (the paper: d1, d2 and the threshold apply to the segment
-            distance) or ``surface`` (to the segment distance minus the link's radius, for
-            thick links such as those of third-party arms).
+        distance: ``surface`` (default: d1, d2 and the threshold apply to the distance from
+            the link's surface, the segment distance minus the link's radius) or ``segment``
+            (the paper's reading: to the segment distance; the bundled PA10 scenarios say so).
+            Under ``segment`` a d1 below a link's radius lies inside that link: the
+            :class:`Controller` warns (:class:`ThresholdInsideLinkWarning`).
         orientation: track the end-effector orientation too (m = 6: the rotational Jacobian
             rows and the feedback ``omega_d + K e_o``, ``e_o`` the rotation vector from the
             actual to the desired orientation); default off (the paper: position, m = 3).
@@ -103,7 +105,7 @@ class ControllerConfig:
     feedback_gain: float = 20.0
     hard_threshold: float = 0.10
     hard_escape_speed: float = 0.0
-    distance: str = "segment"
+    distance: str = "surface"
     idnn_tol: float = field(default=1e-3)
     orientation: bool = False
     blocked_tolerance: float = 0.05

@@ -19,6 +19,7 @@ calls the same tick through MuJoCo's control callback.
 from __future__ import annotations
 
 import ctypes
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -35,7 +36,12 @@ from neuroavoid.control.context import build_context
 from neuroavoid.control.modes import Status
 from neuroavoid.control.self_pairs import self_pairs
 from neuroavoid.control.step import StepResult
-from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError
+from neuroavoid.errors import (
+    GeometryError,
+    NeuroavoidError,
+    ParameterError,
+    ThresholdInsideLinkWarning,
+)
 from neuroavoid.geometry.frames import ObstacleFrame, geom_frame, resolve_obstacles
 
 __all__ = ["Controller", "StepResult", "ObstacleFrame", "ControllerConfig", "geom_frame"]
@@ -159,6 +165,7 @@ class Controller:
             )
         self._write_ctrl = False
         check_redundancy(n, config, arm.joint_names)
+        _warn_threshold_inside_links(arm, config)
         n_links, n_obst = len(arm.links), len(self.obstacles)
         self.pair_link = np.repeat(np.arange(n_links), n_obst)
         self.pair_obstacle = np.tile(np.arange(n_obst), n_links)
@@ -287,6 +294,8 @@ class Controller:
             ) from None
         if c.has_prev and data.time < c.prev_time:  # the simulation was reset: a new episode
             self.reset()
+        elif c.has_prev and data.time > c.prev_time:
+            self._check_period(data.time - c.prev_time)
         c.time = data.time
         code = core.LIB.na_tick(self._ptr)
         if code:
@@ -303,6 +312,21 @@ class Controller:
             a["O"].copy(), a["C"].copy(), int(c.rows), bool(c.blocked),
             a["gpnn_bound"].copy(), c.idnn_error, c.infeasibility_margin, self_distance,
         )  # fmt: skip
+
+    def _check_period(self, elapsed: float) -> None:
+        """Refuse a loop whose ``data.time`` advances between steps by other than the control
+        period: the networks integrate one period per step and the command is held until the
+        next one, so a 2 ms loop on a 1 ms period halves the networks' time and holds each
+        command twice as long as planned."""
+        period = self.config.control_period
+        if abs(elapsed - period) > 1e-9 + 1e-6 * period:
+            raise ParameterError(
+                f"step was called {elapsed:.6g} s of data.time after the previous one, but "
+                f"config.control_period is {period:g} s (model.opt.timestep is "
+                f"{self.model.opt.timestep:g} s); call step once every control period "
+                f"(mj_step {max(1, round(period / self.model.opt.timestep))} time(s) between "
+                f"calls) or set ControllerConfig(control_period={elapsed:.6g})"
+            )
 
     def apply(self, data: mujoco.MjData, out: StepResult) -> None:
         """Write the command to the velocity actuators."""
@@ -329,3 +353,21 @@ class Controller:
         if code == _C["ERR_NOMEM"]:
             return MemoryError("the compiled tick could not allocate its work arrays")
         return NeuroavoidError(f"the compiled tick stopped with code {code}")
+
+
+def _warn_threshold_inside_links(arm: ArmAdapter, config: ControllerConfig) -> None:
+    """Under the segment reading, d1 below a link's radius lies inside that link."""
+    if config.distance != "segment" or not len(arm.radii):
+        return
+    thick = int(np.argmax(arm.radii))
+    radius = float(arm.radii[thick])
+    if config.d1 < radius:
+        warnings.warn(
+            f"d1 = {config.d1:g} m is measured from the link segments (distance = 'segment'), "
+            f"but link {arm.link_names[thick]!r} has radius {radius:.3g} m: d1 lies "
+            f"{radius - config.d1:.3g} m inside that link, and an obstacle can reach its surface "
+            "before the rows hold it off. Use distance = 'surface' (the default: thresholds "
+            f"from the links' surface) or a d1 above {radius:.3g} m",
+            ThresholdInsideLinkWarning,
+            stacklevel=4,
+        )

@@ -211,4 +211,5 @@ def build_simulation(scenario: Scenario) -> Simulation:
     mujoco.mj_forward(model, data)
     if scenario.obstacle_collides:  # a non-colliding obstacle is a probe: it may start anywhere
         checks.check_start_apart(model, data, scenario, arm, geoms, collision)
+        checks.warn_start_within_d1(model, data, scenario, arm, geoms, probes)
     return sim

@@ -5,6 +5,7 @@ pose (no obstacle inside a link) and the task's reach.
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import mujoco
@@ -158,6 +159,40 @@ def check_start_apart(
                         f"{-d * 1e3:.1f} mm at t = 0); move it (origin/shift) so that it starts "
                         "outside the arm"
                     )
+
+
+class ObstacleStartsNearWarning(UserWarning):
+    """An obstacle starts within d1 of a link, as the controller measures it (its capsule)."""
+
+
+def warn_start_within_d1(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    scenario: Scenario,
+    arm: ArmAdapter,
+    obstacle_geoms: list[int],
+    link_probes: list[tuple[int, float]],
+) -> None:
+    """Warn when an obstacle starts within d1 of a link in the controller's distance (the
+    segment distance, less the link's radius under ``distance = "surface"``): the escape rows
+    push from the first tick and (8) can be infeasible from the start."""
+    cfg = scenario.controller
+    for j, og in enumerate(obstacle_geoms):
+        for i, (probe, probe_radius) in enumerate(link_probes):
+            seg = max(0.0, mujoco.mj_geomDistance(model, data, og, probe, 1.0, None) + probe_radius)
+            d = seg - (arm.radii[i] if cfg.distance == "surface" else 0.0)
+            if d < cfg.d1:
+                warnings.warn(
+                    f"obstacle {scenario.obstacles[j].name!r} starts {d * 1e3:.1f} mm from link "
+                    f"{arm.links[i].name!r} as the controller measures it (distance = "
+                    f"{cfg.distance!r}: the link's capsule of radius {arm.radii[i]:.3g} m), "
+                    f"within d1 = {cfg.d1:g} m: the escape rows push it from the first tick and "
+                    "problem (8) can be infeasible from the start; move the obstacle "
+                    "(origin/shift) or lower d1",
+                    ObstacleStartsNearWarning,
+                    stacklevel=3,
+                )
+                return
 
 
 def check_reach(scenario: Scenario, model, data, arm: ArmAdapter) -> None:

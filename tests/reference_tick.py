@@ -196,7 +196,8 @@ class AvoidanceController:
             R, pos = obstacle_poses[ob]
             x = np.asarray(R) @ centre + pos
             a, b = segments[link]
-            t = np.clip((x - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
+            dd = (b - a) @ (b - a)  # 0 for a sphere link
+            t = np.clip((x - a) @ (b - a) / dd, 0.0, 1.0) if dd > 0.0 else 0.0
             ball[i] = max(0.0, np.linalg.norm(x - a - t * (b - a)) - radius)
         reach = cfg.hard_threshold if cfg.method == "hard-threshold" else cfg.d2
         surface = self.arm.radii[self.pair_link] * (cfg.distance == "surface")

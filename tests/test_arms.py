@@ -188,7 +188,8 @@ def farthest(shape, a: np.ndarray, b: np.ndarray) -> float:
 
 
 def link_ends(model, data, link) -> tuple[np.ndarray, np.ndarray]:
-    """A link spec's two ends in the world: a site, a body origin, or (body, point in it)."""
+    """A link spec's two ends in the world: a site, a body origin, or (body, point in it); a
+    sphere link (no end) has both at its start."""
 
     def end(e):
         if isinstance(e, str):
@@ -200,7 +201,7 @@ def link_ends(model, data, link) -> tuple[np.ndarray, np.ndarray]:
         bid = model.body(body).id
         return data.xpos[bid] + data.xmat[bid].reshape(3, 3) @ np.asarray(p, float)
 
-    return end(link.start), end(link.end)
+    return end(link.start), end(link.end or link.start)
 
 
 def link_body(model, link) -> int:

@@ -57,7 +57,7 @@ def _points(model, data, g):
 
 def _segment_distance(p, a, b):
     d = b - a
-    t = np.clip((p - a) @ d / (d @ d), 0.0, 1.0)
+    t = np.clip((p - a) @ d / max(float(d @ d), 1e-300), 0.0, 1.0)  # d = 0: a sphere link
     return np.linalg.norm(p - (a + t[:, None] * d), axis=1)
 
 
@@ -71,11 +71,15 @@ def test_every_collision_geom_of_every_moving_body_is_covered(name):
     prepared = prepare_arm(path, ee)
     spec = prepared.spec
     for link in prepared.links:  # the capsules as MuJoCo geoms, placed from the link ends
-        a, b = spec.site(link.start).pos, spec.site(link.end).pos
+        a = spec.site(link.start).pos
+        shape = (  # a sphere link (no end): its sphere
+            {"type": mujoco.mjtGeom.mjGEOM_SPHERE, "pos": a}
+            if link.end is None
+            else {"type": mujoco.mjtGeom.mjGEOM_CAPSULE, "fromto": [*a, *spec.site(link.end).pos]}
+        )
         spec.body(link.body).add_geom(
-            name=f"cover_{link.name}", type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[*a, *b],
-            size=[link.radius, 0, 0], contype=0, conaffinity=0,
-        )  # fmt: skip
+            name=f"cover_{link.name}", size=[link.radius, 0, 0], contype=0, conaffinity=0, **shape
+        )
     model = spec.compile()
     data = mujoco.MjData(model)
     joints = [model.joint(j).id for j in prepared.joints]

@@ -23,13 +23,15 @@ _MIN_LINK_LENGTH = 1e-6  # [m]
 
 @dataclass(frozen=True)
 class LinkSpec:
-    """One link of the arm, modelled as a segment (the paper's link) with a capsule radius.
+    """One link of the arm, modelled as a segment (the paper's link) with a capsule radius, or
+    as a sphere (a point piece: ``end=None``).
 
     Attributes:
         name: label used in logs and errors.
         start: site or body name at the first end (a body stands for its origin), or
             ``(body name, (x, y, z))``: a point fixed in that body's frame [m].
-        end: the second end, in the same forms.
+        end: the second end, in the same forms; None: the link is the sphere of ``radius``
+            around ``start`` (a body holding only a sphere geom is derived so).
         radius: capsule radius around the segment, in [m]; clearance = distance - radius.
         body: body the segment is rigidly fixed to, whose Jacobian moves its points; defaults to
             the body of ``start``.
@@ -38,7 +40,7 @@ class LinkSpec:
 
     name: str
     start: str | tuple[str, tuple[float, float, float]]
-    end: str | tuple[str, tuple[float, float, float]]
+    end: str | tuple[str, tuple[float, float, float]] | None
     radius: float = 0.0
     body: str | None = None
     geom: str | None = None
@@ -109,7 +111,11 @@ class ArmAdapter:
         #: The end-effector site (-1 when the end effector is a body's frame) and its body.
         self.ee_site_id, self.ee_body_id = find_end_effector(model, ee_site)
         self.links = tuple(links)
-        self._ends = [(self._endpoint(spec.start), self._endpoint(spec.end)) for spec in links]
+        #: Per link: True for a sphere (``end`` None: both ends at ``start``, a point piece).
+        self.link_point = np.array([spec.end is None for spec in links], dtype=bool)
+        self._ends = [
+            (self._endpoint(spec.start), self._endpoint(spec.end or spec.start)) for spec in links
+        ]
         self.link_body_ids = np.array(
             [
                 _lookup(model, mujoco.mjtObj.mjOBJ_BODY, "body", model.nbody, spec.body)
@@ -200,11 +206,12 @@ class ArmAdapter:
         mujoco.mj_kinematics(self.model, data)
         for spec, seg in zip(self.links, self.segments(data), strict=True):
             length = float(np.linalg.norm(seg[1] - seg[0]))
-            if length < _MIN_LINK_LENGTH:
+            if spec.end is not None and length < _MIN_LINK_LENGTH:
                 raise GeometryError(
                     f"link {spec.name!r} from {spec.start!r} to {spec.end!r} has length "
                     f"{length:.3g} m at the reference pose; a link segment needs two distinct "
-                    "ends (pick other sites)"
+                    "ends (pick other sites), or give end=None for a sphere of the link's "
+                    "radius around start"
                 )
 
     # -- per tick -------------------------------------------------------------------------------

@@ -23,7 +23,7 @@ from neuroavoid.arm.bodies import arm_collision_geoms, moving_bodies
 
 __all__ = ["Capsule", "geom_balls", "fit_capsule", "rigid_pieces", "fit_arm_capsules"]
 
-_MIN_LENGTH = 1e-6  # [m] a sphere-like piece still gets a segment (the core needs two ends)
+_MIN_LENGTH = 1e-6  # [m] a shorter piece is a sphere (a point piece)
 _MERGE_GROWTH = 1.5  # one capsule per piece unless it is this much larger than one per geom
 
 
@@ -89,9 +89,8 @@ def fit_capsule(
         lo, hi = float(np.min(t + reach)), float(np.max(t - reach))
         if hi < lo:  # every ball fits in a sphere of this radius around the middle
             lo = hi = 0.5 * (lo + hi)
-        if hi - lo < _MIN_LENGTH:
-            c = 0.5 * (lo + hi)
-            lo, hi = c - _MIN_LENGTH / 2, c + _MIN_LENGTH / 2
+        if hi - lo < _MIN_LENGTH:  # a sphere: a point piece (both ends at its centre)
+            lo = hi = 0.5 * (lo + hi)
         cap = Capsule(mid + lo * axis, mid + hi * axis, float(radius), geoms)
         if best is None or cap.volume < best.volume:
             best = cap

@@ -183,7 +183,8 @@ def derive_links(model, data, joint_ids, exclude_geoms=()) -> list[LinkSpec]:
         ends = [(body_name, tuple((R.T @ (p - x)).tolist())) for p in (cap.a, cap.b)]
         k = seen[body] = seen.get(body, 0) + 1
         name = body_name if per_body[body] == 1 else f"{body_name}_{k}"
-        links.append(LinkSpec(name, ends[0], ends[1], cap.radius, body_name))
+        point = bool(np.array_equal(cap.a, cap.b))  # a sphere
+        links.append(LinkSpec(name, ends[0], None if point else ends[1], cap.radius, body_name))
     if not links:
         raise NeuroavoidError(
             "the arm's moving bodies have no collision geoms (contype/conaffinity 0): there is "
@@ -196,8 +197,11 @@ def _derive_links(spec, model, data, joint_ids, changes, exclude_geoms=()) -> li
     """:func:`derive_links`, with a site added to the spec at each segment end."""
     links = []
     for link in derive_links(model, data, joint_ids, exclude_geoms):
-        names = []
+        names: list[str | None] = []
         for end, point in (("start", link.start), ("end", link.end)):
+            if point is None:  # a sphere: no second end
+                names.append(None)
+                continue
             if isinstance(point, str):
                 raise NeuroavoidError(
                     f"internal: derived link {link.name!r} has its {end} at the named point "
@@ -207,9 +211,12 @@ def _derive_links(spec, model, data, joint_ids, changes, exclude_geoms=()) -> li
             name = f"neuroavoid_{link.name}_{end}"
             spec.body(body).add_site(name=name, pos=list(offset), size=[0.005, 0, 0])
             names.append(name)
-        links.append(LinkSpec(link.name, names[0], names[1], link.radius, link.body))
+        start = names[0]
+        assert start is not None
+        links.append(LinkSpec(link.name, start, names[1], link.radius, link.body))
+    sites = sum(1 + (link.end is not None) for link in links)
     changes.append(
-        f"added {2 * len(links)} sites at the ends of {len(links)} link capsules fitted to the "
+        f"added {sites} sites at the ends of {len(links)} link capsules fitted to the "
         "collision geoms"
     )
     return links

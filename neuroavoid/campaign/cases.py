@@ -145,7 +145,8 @@ def random_case(
 
 
 def _point_segment(p, a, b) -> float:
-    t = np.clip(np.dot(p - a, b - a) / np.dot(b - a, b - a), 0, 1)
+    dd = float(np.dot(b - a, b - a))  # 0 for a sphere link (a point piece)
+    t = np.clip(np.dot(p - a, b - a) / dd, 0, 1) if dd > 0.0 else 0.0
     return float(np.linalg.norm(p - (a + t * (b - a))))
 
 

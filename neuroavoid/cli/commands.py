@@ -53,7 +53,9 @@ def _info(args: argparse.Namespace) -> int:
     for spec, seg in zip(arm.links, arm.segments(data), strict=True):
         length = np.linalg.norm(seg[1] - seg[0])
         print(
-            f"link       {spec.name:<10} {spec.start}->{spec.end}  length {length:.3f} m  "
+            f"link       {spec.name:<10} "
+            + (f"sphere at {spec.start}" if spec.end is None else f"{spec.start}->{spec.end}")
+            + f"  length {length:.3f} m  "
             f"radius {spec.radius:.3f} m"
         )
     return 0

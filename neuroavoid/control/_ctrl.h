@@ -20,6 +20,8 @@
     P(long long, qpos_adr) P(long long, dof_adr) P(long long, jnt_id) P(long long, jnt_slide)  \
     I(ee_body) P(double, ee_off) P(double, ee_rot) P(unsigned char, ee_mask)                   \
     P(long long, end_body) P(double, end_off) P(unsigned char, link_mask) P(double, radii)     \
+    /* per link: 1 for a sphere (a point piece: both ends at one point, length 0) */          \
+    P(unsigned char, link_point)                                                               \
     P(double, vel_limits) P(double, q_range) P(unsigned char, q_limited)                       \
     P(long long, pair_link) P(long long, pair_obst) P(double, a_norms) P(long long, actuator)  \
     /* the obstacles: polytopes in their frames (body or geom) */                              \

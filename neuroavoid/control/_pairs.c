@@ -14,7 +14,8 @@ static int gpnn_problem(na_ctrl *c, long long p) {
     long long q = c->q, link = c->pair_link[p], ob = c->pair_obst[p];
     const double *p1 = c->seg + 6 * link, *A = c->A_world + 3 * q * ob;
     double *g = c->gseg + 4 * p;
-    int err = segment_frame(p1, p1 + 3, g, g + 3);
+    int err = c->link_point[link] ? point_frame(p1, g, g + 3)
+                                  : segment_frame(p1, p1 + 3, g, g + 3);
     if (err) {
         c->error_index = link;
         return err;

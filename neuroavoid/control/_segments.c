@@ -14,6 +14,14 @@ static int segment_frame(const double *p1, const double *p2, double *u, double *
     return NA_ERR_OK;
 }
 
+/* A point piece (a sphere link): its frame is the point, any unit direction (z) and length 0,
+ * so that s in [0, 0] and the link point is the point itself. */
+static int point_frame(const double *p, double *u, double *len) {
+    if (!isfinite(p[0] + p[1] + p[2])) return NA_ERR_NONFINITE;
+    u[0] = 0.0, u[1] = 0.0, u[2] = 1.0, *len = 0.0;
+    return NA_ERR_OK;
+}
+
 /* Squared distance from x to the segment q + t d, t in [0, 1] (d may be zero). */
 static double point_segment_sq(const double *x, const double *q, const double *d) {
     double dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2], e[3];
@@ -24,7 +32,7 @@ static double point_segment_sq(const double *x, const double *q, const double *d
     return e[0] * e[0] + e[1] * e[1] + e[2] * e[2];
 }
 
-/* Distance between the segments p1 + s d1 and p2 + t d2 (s, t in [0, 1]; d2 may be zero), in
+/* Distance between the segments p1 + s d1 and p2 + t d2 (s, t in [0, 1]; either may be zero), in
  * closed form: the stationary pair of the two lines clamped to the segments (Ericson, Real-Time
  * Collision Detection 5.1.9), and the four end-to-segment distances; the smallest.  Each
  * candidate is the distance of a pair of points of the two segments, and the true closest pair
@@ -40,13 +48,13 @@ static double segment_segment(const double *p1, const double *d1, const double *
     double b = d1[0] * d2[0] + d1[1] * d2[1] + d1[2] * d2[2];
     double s = 0.0, t = 0.0, best, q1[3], q2[3];
     if (e <= 0.0) {
-        s = na_clip(-c / a, 0.0, 1.0);
+        s = a > 0.0 ? na_clip(-c / a, 0.0, 1.0) : 0.0;
     } else {
         double denom = a * e - b * b;
         s = denom > 0.0 ? na_clip((b * f - c * e) / denom, 0.0, 1.0) : 0.0;
         t = (b * s + f) / e;
-        if (t < 0.0) t = 0.0, s = na_clip(-c / a, 0.0, 1.0);
-        else if (t > 1.0) t = 1.0, s = na_clip((b - c) / a, 0.0, 1.0);
+        if (t < 0.0) t = 0.0, s = a > 0.0 ? na_clip(-c / a, 0.0, 1.0) : 0.0;
+        else if (t > 1.0) t = 1.0, s = a > 0.0 ? na_clip((b - c) / a, 0.0, 1.0) : 0.0;
     }
     double g[3];
     for (int j = 0; j < 3; j++) g[j] = r[j] + s * d1[j] - t * d2[j];

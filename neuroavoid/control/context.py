@@ -96,6 +96,7 @@ def build_context(
     link_mask = [[int(b) in bodies for bodies in moved] for b in arm.link_body_ids]
     put("link_mask", link_mask, u8)
     put("radii", arm.radii)
+    put("link_point", arm.link_point, u8)
     put("vel_limits", velocity_limits)
     put("q_range", model.jnt_range[arm.joint_ids])
     put("q_limited", model.jnt_limited[arm.joint_ids].astype(bool), u8)

@@ -46,7 +46,8 @@ def link_coverage(prepared: PreparedArm) -> list[LinkCoverage]:
         for g in link_collision_geoms(model, int(body)):
             centres, radii = geom_balls(model, data, g)
             d = seg[1] - seg[0]
-            t = np.clip((centres - seg[0]) @ d / (d @ d), 0.0, 1.0)
+            dd = float(d @ d)  # 0 for a sphere link
+            t = np.clip((centres - seg[0]) @ d / max(dd, 1e-300), 0.0, 1.0)
             dist = np.linalg.norm(centres - (seg[0] + t[:, None] * d), axis=1) + radii
             if np.all(dist <= link.radius + 1e-9):
                 geoms.append(g)
@@ -69,11 +70,15 @@ def arm_picture(prepared: PreparedArm, path: Path) -> None:
 
     spec = prepared.spec
     for link in prepared.links:
-        a, b = spec.site(link.start).pos, spec.site(link.end).pos
+        a = spec.site(link.start).pos
+        shape = (  # a sphere link (no end) is drawn as its sphere
+            {"type": mujoco.mjtGeom.mjGEOM_SPHERE, "pos": a}
+            if link.end is None
+            else {"type": mujoco.mjtGeom.mjGEOM_CAPSULE, "fromto": [*a, *spec.site(link.end).pos]}
+        )
         spec.body(link.body).add_geom(
-            name=f"neuroavoid_{link.name}_capsule", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-            fromto=[*a, *b], size=[link.radius, 0, 0], contype=0, conaffinity=0,
-            rgba=[0.2, 0.6, 1.0, 0.35], group=2,
+            name=f"neuroavoid_{link.name}_capsule", size=[link.radius, 0, 0], contype=0,
+            conaffinity=0, rgba=[0.2, 0.6, 1.0, 0.35], group=2, **shape,
         )  # fmt: skip
     model = spec.compile()
     data = mujoco.MjData(model)

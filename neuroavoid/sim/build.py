@@ -107,15 +107,20 @@ def build_simulation(scenario: Scenario) -> Simulation:
         )
         spec = prepared.spec
         for link, (a, b) in zip(prepared.links, ends_in_body(prepared), strict=True):
+            # The probe along the segment (a sphere at the point of a point piece).
+            shape = (
+                {"type": mujoco.mjtGeom.mjGEOM_SPHERE, "pos": a}
+                if link.end is None
+                else {"type": mujoco.mjtGeom.mjGEOM_CAPSULE, "fromto": [*a, *b]}
+            )
             spec.body(link.body).add_geom(
                 name=f"neuroavoid_{link.name}_probe",
-                type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-                fromto=[*a, *b],
                 size=[_PROBE_RADIUS, 0, 0],
                 contype=0,
                 conaffinity=0,
                 group=5,
                 mass=0,
+                **shape,
             )
     spec.option.timestep = scenario.timestep
     for ob in scenario.obstacles:

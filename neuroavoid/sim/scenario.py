@@ -242,13 +242,14 @@ def list_scenarios() -> list[Path]:
 
 def _link(entry: dict[str, Any]) -> LinkSpec:
     """One checked ``[[arm.links]]`` table: name, body, start, end (site or body names, or
-    [x, y, z] points in ``body``'s frame [m]), radius [m]."""
+    [x, y, z] points in ``body``'s frame [m]; no end: a sphere around start), radius [m]."""
     body = entry["body"]
 
     def end(value):
         return value if isinstance(value, str) else (body, value)
 
-    return LinkSpec(entry["name"], end(entry["start"]), end(entry["end"]), entry["radius"], body)
+    second = end(entry["end"]) if "end" in entry else None
+    return LinkSpec(entry["name"], end(entry["start"]), second, entry["radius"], body)
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:

@@ -281,7 +281,7 @@ LINK = Table(
         "end": Either(),
         "radius": Number(ge=0, unit="m"),
     },
-    required=("name", "body", "start", "end", "radius"),
+    required=("name", "body", "start", "radius"),  # no end: a sphere around start
     name="arm.links",
 )
 OBSTACLE = Table(

@@ -192,3 +192,29 @@ def test_infeasible_ticks_carry_a_verified_farkas_certificate():
             assert p == 0 or np.max(L @ tick.v - b) <= 1e-9
         else:
             assert tick.status == "unsafe"
+
+
+def test_a_tick_takes_at_most_the_capped_euler_steps_and_stays_exact():
+    """The stable Euler step shrinks with ||[L; J]||_F^2: one row of norm 1000 asks for 10^7
+    steps per 1 ms period (3.3 s of C).  The core caps them at MAX_IDNN_STEPS (the numpy
+    reference too); the command is still the exact solution (the check sends v*)."""
+    from neuroavoid.control.core import CONSTANTS
+    from neuroavoid.reference.idnn import MAX_STEPS
+
+    assert MAX_STEPS == CONSTANTS["MAX_IDNN_STEPS"] == 2000
+    rng = np.random.default_rng(5)
+    n = 7
+    J = rng.normal(size=(3, n)) / np.sqrt(n)
+    rdot = rng.normal(size=3) * 0.05
+    lo, hi = -np.ones(n), np.ones(n)
+    row = rng.normal(size=(1, n))
+    row /= np.linalg.norm(row)
+    for scale, capped in ((1.0, False), (1000.0, True)):
+        L, b = scale * row, scale * np.array([-0.01])
+        tick = kernels.qp_tick(L, b, J, rdot, lo, hi, np.zeros(1), np.zeros(3), 1e-3, 1e-4, 1e-4)
+        norm2 = float(np.sum(L**2) + np.sum(J**2))
+        wanted = int(np.ceil(1e-3 / (1e-4 / max(1.0, norm2)) - 1e-9))
+        assert tick.steps == (MAX_STEPS if capped else wanted) and (wanted > MAX_STEPS) == capped
+        assert tick.status in ("ok", "lagging")
+        exact = _exact(L, b, J, rdot, lo, hi)
+        np.testing.assert_allclose(tick.v, exact, atol=1e-4)

@@ -134,10 +134,14 @@ static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, do
 }
 
 /* One control period of the IDNN on problem q from its carried state (rho, sigma): Euler
- * steps, the KKT residual, and the exact check.  v (n) out; scratch dr (p), ds (m).  Returns
- * the status. */
+ * steps, the KKT residual, and the exact check.  v (n) out; scratch dr (p), ds (m); *steps
+ * (if not NULL): the Euler steps taken.  The stable step h eps shrinks with ||[L; J]||_F^2, so
+ * the steps per period are capped at MAX_IDNN_STEPS: past it the network covers less than the
+ * period (it lags, and the exact check sends v*), and no tick's cost grows without bound.
+ * Returns the status. */
 static int qp_tick(const na_qp *q, double *rho, double *sigma, double dt, double eps, double tol,
-                   double *v, double *dr, double *ds, double *residual, na_exact *x) {
+                   double *v, double *dr, double *ds, double *residual, na_exact *x,
+                   long long *steps) {
     ptrdiff_t p = q->p, m = q->m, n = q->n;
     double norm2 = 0.0;
     for (ptrdiff_t i = 0; i < p * n; i++) norm2 += q->L[i] * q->L[i];
@@ -145,6 +149,8 @@ static int qp_tick(const na_qp *q, double *rho, double *sigma, double dt, double
     double h = 1.0 / fmax(1.0, norm2);
     long long n_steps = (long long)ceil(dt / (h * eps) - 1e-9);
     double cstep = n_steps ? dt / (double)n_steps / eps : 0.0;
+    if (n_steps > NA_MAX_IDNN_STEPS) n_steps = NA_MAX_IDNN_STEPS, cstep = h;
+    if (steps) *steps = n_steps;
     idnn_steps(rho, sigma, q->L, q->b, q->J, q->rdot, q->lo, q->hi, cstep, p, m, n, n_steps, v,
                dr, ds);
     idnn_output(rho, sigma, q->L, q->J, q->lo, q->hi, p, m, n, v);
@@ -169,7 +175,7 @@ static int idnn_tick(na_ctrl *c) {
     na_qp qp = {c->L, c->b, c->J, c->rdot_cmd, c->lo, c->hi, rows, m, n};
     na_exact x = {c->qp_work, c->v_star, c->y_eq, c->y_in, c->y_box, c->farkas, 0.0, 0.0, 0};
     c->status = qp_tick(&qp, c->rho, c->sigma, c->dt, c->eps_idnn, c->idnn_tol, c->v, c->dr,
-                        c->ds, &c->idnn_residual, &x);
+                        c->ds, &c->idnn_residual, &x, NULL);
     c->idnn_error = x.error;
     c->infeasibility_margin = x.margin;
     c->qp_iterations = x.iterations;

@@ -32,7 +32,8 @@ static void idnn_steps(double *r, double *s, const double *L, const double *b, c
                        double *dr, double *ds);
 static double kkt_residual(const na_qp *q, const double *rho, const double *v);
 static int qp_tick(const na_qp *q, double *rho, double *sigma, double dt, double eps, double tol,
-                   double *v, double *dr, double *ds, double *residual, na_exact *x);
+                   double *v, double *dr, double *ds, double *residual, na_exact *x,
+                   long long *steps);
 /* The tick's IDNN stage on the context's rows: c->v, c->status; returns an error code. */
 static int idnn_tick(na_ctrl *c);
 

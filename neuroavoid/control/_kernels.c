@@ -160,8 +160,9 @@ NA_EXPORT long long na_k_qp_tick(const double *L, const double *b, const double 
     double *vs = buf + work, *ye = vs + n, *yi = ye + m, *yb = yi + p;
     na_qp q = {L, b, J, rdot, lo, hi, p, m, n};
     na_exact x = {buf, vs, ye, yi, yb, fk, 0.0, 0.0, 0};
-    int st = qp_tick(&q, rho, sigma, dt, eps, tol, v, dr, ds, out, &x);
-    out[1] = x.error, out[2] = x.margin, out[3] = (double)x.iterations;
+    long long steps = 0;
+    int st = qp_tick(&q, rho, sigma, dt, eps, tol, v, dr, ds, out, &x, &steps);
+    out[1] = x.error, out[2] = x.margin, out[3] = (double)x.iterations, out[4] = (double)steps;
     memcpy(farkas, fk, sizeof(double) * (size_t)(m + p + 2 * n));
     free(buf);
     free(fk);

@@ -13,7 +13,9 @@ those of the equality; the box multipliers are implicit in the projection).
 linear with Lipschitz constant ``max(1, ||[L; J]||_2^2) / eps`` (the Frobenius norm bounds it
 without an SVD per tick), so this step is at most half the stability limit, and an inactive
 row's ``rho`` decays to 0 in one step.  States are batched: arrays carry a leading batch axis B
-(B = 1 for a controller).
+(B = 1 for a controller).  :meth:`IDNN.advance` takes at most :data:`MAX_STEPS` steps (the core's
+``MAX_IDNN_STEPS``): on a problem whose stable step is shorter, it covers less network time than
+asked, so that no control period costs more than that many steps.
 
 **Infeasibility.**  When (8) has no solution the network does not settle: ``sigma`` drifts without
 bound while the primal residual stays up.  :meth:`IDNN.converge` reports such instances.  The
@@ -31,7 +33,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from neuroavoid.errors import ParameterError
 
-__all__ = ["KKTResiduals", "IDNN"]
+__all__ = ["KKTResiduals", "IDNN", "MAX_STEPS"]
+
+#: The most Euler steps of one advance (the core's MAX_IDNN_STEPS; tests/test_kernels.py checks).
+MAX_STEPS = 2000
 
 
 class KKTResiduals(NamedTuple):
@@ -158,8 +163,10 @@ class IDNN:
         if not duration >= 0:
             raise ParameterError(f"duration must be >= 0, got {duration}")
         n_steps = int(np.ceil(duration / (self._h_over_eps.min() * self.eps) - 1e-9))
+        c = np.full(len(self.J), duration / n_steps / self.eps if n_steps else 0.0)
+        if n_steps > MAX_STEPS:  # capped: the stable step, less network time than duration
+            n_steps, c = MAX_STEPS, np.full(len(self.J), self._h_over_eps.min())
         if n_steps:
-            c = np.full(len(self.J), duration / n_steps / self.eps)
             _euler(self.rho, self.sigma, self.L, self.b, self.J, self.rdot, self.lower,
                    self.upper, c, n_steps)  # fmt: skip
         return self.output()

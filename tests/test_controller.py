@@ -311,3 +311,41 @@ def test_a_loop_at_another_rate_than_the_control_period_is_refused():
     for _ in range(5):
         ctrl.step(data, target)
         mujoco.mj_step(model, data, nstep=2)
+
+
+@pytest.mark.parametrize("obstacle", ["link4", "forearm", ("link5", _corners())])
+def test_a_part_of_the_arm_is_refused_as_an_obstacle(obstacle):
+    """A body the arm's joints move, one of its geoms, or a hull carried by it."""
+    model, _ = _scene()
+    links = pa10_arm(model).links
+    with pytest.raises(neuroavoid.GeometryError, match=r"is part of the arm: its body 'link\d'"):
+        neuroavoid.Controller(model, EE_SITE, [obstacle], links=links)
+
+
+def test_target_rot_without_orientation_tracking_is_refused():
+    model, data = _scene()
+    ctrl = _controller(model)
+    with pytest.raises(ParameterError, match="config.orientation is False"):
+        ctrl.step(data, [0.3, 0.0, 1.0], target_rot=np.eye(3))
+    ctrl.step(data, [0.3, 0.0, 1.0])  # the same call without it runs
+
+
+def test_pairs_name_the_link_and_obstacle_of_each_output():
+    """Each (link, "pillar") entry of out.distance is MuJoCo's distance from that link's geom
+    (the PA10's link geoms carry the link names) to the pillar, plus the link's radius (with
+    the broad phase off: a paused far pair reports a bound)."""
+    model, data = _scene()
+    ctrl = _controller(model, config=neuroavoid.ControllerConfig(broad_phase=False))
+    for _ in range(200):  # data.time does not advance: the networks converge on one state
+        out = ctrl.step(data, [0.3, 0.0, 1.0], kinematics=False)
+    links, names = list(ctrl.arm.link_names), ["free_geom", "slider_geom", "pillar", "carried"]
+    assert len(ctrl.pairs) == ctrl.n_pairs == len(out.distance)
+    assert set(ctrl.pairs) == {(link, ob) for link in links for ob in names}
+    pillar, checked = model.geom("pillar").id, 0
+    for i, (link, obstacle) in enumerate(ctrl.pairs):
+        if obstacle == "pillar":
+            k = links.index(link)
+            truth = mujoco.mj_geomDistance(model, data, model.geom(link).id, pillar, 10.0, None)
+            assert out.distance[i] == pytest.approx(truth + ctrl.arm.radii[k], abs=1e-6), link
+            checked += 1
+    assert checked == len(links)

@@ -19,7 +19,6 @@ calls the same tick through MuJoCo's control callback.
 from __future__ import annotations
 
 import ctypes
-import warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -31,6 +30,7 @@ from neuroavoid.arm.adapter import ArmAdapter, LinkSpec, find_end_effector
 from neuroavoid.arm.bodies import chain_joints, velocity_actuators
 from neuroavoid.arm.chain import derive_links
 from neuroavoid.control import core
+from neuroavoid.control.checks import refuse_arm_obstacles, warn_threshold_inside_links
 from neuroavoid.control.config import ControllerConfig, check_redundancy
 from neuroavoid.control.context import build_context
 from neuroavoid.control.modes import Status
@@ -40,7 +40,6 @@ from neuroavoid.errors import (
     GeometryError,
     NeuroavoidError,
     ParameterError,
-    ThresholdInsideLinkWarning,
 )
 from neuroavoid.geometry.frames import ObstacleFrame, geom_frame, resolve_obstacles
 
@@ -164,8 +163,9 @@ class Controller:
                 f"{self.velocity_limits.tolist()}"
             )
         self._write_ctrl = False
+        refuse_arm_obstacles(model, arm, self.obstacles)
         check_redundancy(n, config, arm.joint_names)
-        _warn_threshold_inside_links(arm, config)
+        warn_threshold_inside_links(arm, config)
         n_links, n_obst = len(arm.links), len(self.obstacles)
         self.pair_link = np.repeat(np.arange(n_links), n_obst)
         self.pair_obstacle = np.tile(np.arange(n_obst), n_links)
@@ -189,7 +189,17 @@ class Controller:
 
     @property
     def n_pairs(self) -> int:
+        """The (link, obstacle) pairs: entry ``i`` of ``StepResult.distance``, ``link_point``,
+        ... belongs to link ``pair_link[i]`` and obstacle ``pair_obstacle[i]`` (see ``pairs``)."""
         return len(self.pair_link)
+
+    @property
+    def pairs(self) -> list[tuple[str, str]]:
+        """``(link name, obstacle name)`` of each pair, in the order of the per-pair outputs."""
+        return [
+            (self.arm.link_names[int(i)], self.obstacles[int(j)].name)
+            for i, j in zip(self.pair_link, self.pair_obstacle, strict=True)
+        ]
 
     @property
     def context(self) -> Any:
@@ -272,6 +282,13 @@ class Controller:
             self.bind(data)
         if kinematics:
             mujoco.mj_kinematics(self.model, data)
+        rotation_given = target_rot is not None or target_angvel is not None
+        if rotation_given and not self.config.orientation:
+            raise ParameterError(
+                "step was given target_rot/target_angvel, but config.orientation is False: "
+                "the orientation is not tracked; build the controller with "
+                "ControllerConfig(orientation=True), or leave them out"
+            )
         t = self._target
         try:
             t[0:3] = target_pos
@@ -353,21 +370,3 @@ class Controller:
         if code == _C["ERR_NOMEM"]:
             return MemoryError("the compiled tick could not allocate its work arrays")
         return NeuroavoidError(f"the compiled tick stopped with code {code}")
-
-
-def _warn_threshold_inside_links(arm: ArmAdapter, config: ControllerConfig) -> None:
-    """Under the segment reading, d1 below a link's radius lies inside that link."""
-    if config.distance != "segment" or not len(arm.radii):
-        return
-    thick = int(np.argmax(arm.radii))
-    radius = float(arm.radii[thick])
-    if config.d1 < radius:
-        warnings.warn(
-            f"d1 = {config.d1:g} m is measured from the link segments (distance = 'segment'), "
-            f"but link {arm.link_names[thick]!r} has radius {radius:.3g} m: d1 lies "
-            f"{radius - config.d1:.3g} m inside that link, and an obstacle can reach its surface "
-            "before the rows hold it off. Use distance = 'surface' (the default: thresholds "
-            f"from the links' surface) or a d1 above {radius:.3g} m",
-            ThresholdInsideLinkWarning,
-            stacklevel=4,
-        )

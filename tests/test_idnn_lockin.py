@@ -218,3 +218,49 @@ def test_a_tick_takes_at_most_the_capped_euler_steps_and_stays_exact():
         assert tick.status in ("ok", "lagging")
         exact = _exact(L, b, J, rdot, lo, hi)
         np.testing.assert_allclose(tick.v, exact, atol=1e-4)
+
+
+def _exact_projection(L, b, lo, hi, v_ref):
+    """quadprog: the velocity closest to v_ref under the rows and the box."""
+    C = np.vstack([-L, np.eye(N), -np.eye(N)]).T
+    return quadprog.solve_qp(np.eye(N), v_ref, C, np.concatenate([-b, lo, -hi]))[0]
+
+
+def _least_squares_under_rows(L, b, J, rdot, lo, hi, mu):
+    """quadprog: min 1/2 |J v - rdot|^2 + mu/2 |v|^2 s.t. L v <= b, lo <= v <= hi."""
+    G = J.T @ J + mu * np.eye(N)
+    C = np.vstack([-L, np.eye(N), -np.eye(N)]).T
+    return quadprog.solve_qp(G, J.T @ rdot, C, np.concatenate([-b, lo, -hi]))[0]
+
+
+def test_infeasible_ticks_follow_the_task_as_closely_as_the_rows_allow():
+    """When (8) has no solution, the command keeps the rows and the box and is the least-squares
+    task velocity under them (plus 1e-6 |v|^2): quadprog's answer of that problem, with a KKT
+    residual reported; the numpy reference gives the same.  Instances: a task that needs nearly
+    the whole box, three rows that keep v near 0 along their normals; the first 30 of them that
+    are infeasible (a feasible draw is not a case of this test)."""
+    from neuroavoid.reference.velocity import FALLBACK_MU, task_fallback
+
+    rng = np.random.default_rng(100)
+    checked = 0
+    for _ in range(200):
+        J = rng.normal(size=(M, N)) / np.sqrt(N)
+        lo, hi = -0.3 * LIM, 0.3 * LIM
+        rdot = J @ rng.uniform(0.8 * hi, hi)
+        L = _rows(rng, 3)
+        b = L @ rng.uniform(0.2 * lo, 0.2 * hi)
+        tick = kernels.qp_tick(L, b, J, rdot, lo, hi, np.zeros(3), np.zeros(M), 1e-3, 1e-4, 1e-4)
+        if tick.status != "infeasible":
+            continue
+        want = _least_squares_under_rows(L, b, J, rdot, lo, hi, FALLBACK_MU)
+        np.testing.assert_allclose(tick.v, want, atol=1e-7)
+        assert tick.fallback_kkt <= 1e-9
+        np.testing.assert_allclose(task_fallback(J, rdot, L, b, lo, hi), tick.v, atol=1e-10)
+        assert np.all(L @ tick.v <= b + 1e-9)
+        # No farther from the task than the earlier fallback (closest to the clipped J^+ rdot).
+        old = _exact_projection(L, b, lo, hi, np.clip(np.linalg.pinv(J) @ rdot, lo, hi))
+        assert np.linalg.norm(J @ tick.v - rdot) <= np.linalg.norm(J @ old - rdot) + 1e-9
+        checked += 1
+        if checked == 30:
+            break
+    assert checked == 30, checked

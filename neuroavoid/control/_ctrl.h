@@ -43,7 +43,8 @@
     P(unsigned char, rho_present) P(double, sigma) P(double, last_v) P(long long, off_ticks)   \
     I(has_last_v) I(has_prev) D(prev_time) P(double, prev_pos) P(double, prev_mat)             \
     /* outputs */                                                                              \
-    P(double, qdot) I(status) D(idnn_residual) P(double, O) P(double, C) P(double, dist)       \
+    P(double, qdot) I(status) D(idnn_residual) D(fallback_kkt) P(double, O) P(double, C)       \
+    P(double, dist)                                                                            \
     P(double, gpnn_res) P(double, gpnn_bound) P(unsigned char, culled) I(rows) P(double, L) P(double, b) P(long long, row_pair) P(double, lo) \
     P(double, hi) P(double, J) P(double, rdot_cmd) P(double, r) P(double, R) P(double, qd)     \
     P(double, q_now) P(double, seg) P(double, frame_pos) P(double, frame_vel)                  \

@@ -60,8 +60,70 @@ static double kkt_residual(const na_qp *q, const double *rho, const double *v) {
         worst = fmax(worst, fmax(fmax(q->lo[j] - v[j], v[j] - q->hi[j]), 0.0));
     return worst;
 }
+/* The fallback's task stage solves min 1/2 |J v - r|^2 + mu/2 |v|^2 under the rows and the
+ * box as the identity-metric QP of na_qp_solve in x = (sqrt(mu) v, s), s = J v - r:
+ * minimize 1/2 |x|^2  s.t.  [J / sqrt(mu), -I] x = r,  [L / sqrt(mu), 0] x <= b,
+ * sqrt(mu) lo <= x_v <= sqrt(mu) hi (s free).  mu: the minimum-norm term's weight, small
+ * beside the task's (1 mm/s of task velocity weighs as much as 1 rad/s of joint speed). */
+#define NA_FALLBACK_MU 1e-6
+
+static size_t fallback_work_size(ptrdiff_t n, ptrdiff_t m, ptrdiff_t p) {
+    ptrdiff_t k = n + m;
+    return na_qp_work_size(k, m, p) + (size_t)((m + p) * k + 6 * k + 3 * (m + p) + 2 * k);
+}
+
 NA_EXPORT long long na_exact_work_size(long long n, long long m, long long p) {
-    return (long long)na_qp_work_size(n, m, p) + 2 * p + 4 * n + 1;
+    return (long long)na_qp_work_size(n, m, p) + 2 * p + 4 * n + 1 +
+           (long long)fallback_work_size(n, m, p);
+}
+
+/* The task stage of the fallback (above), in work (fallback_work_size doubles): v (n) out,
+ * *kkt: the largest KKT residual of that problem at v (stationarity, the rows, the box, the
+ * multipliers' signs and complementarity).  Returns the solver's status. */
+static int fallback_task(const na_qp *q, double *work, double *v, double *kkt, int *iters) {
+    ptrdiff_t p = q->p, m = q->m, n = q->n, k = n + m;
+    double *qw = work, *Ja = qw + na_qp_work_size(k, m, p), *La = Ja + m * k, *lo = La + p * k;
+    double *hi = lo + k, *x = hi + k, *ye = x + k, *yi = ye + m, *yb = yi + p, *fk = yb + k;
+    double *g = fk + m + p + 2 * k, mg, root = sqrt(NA_FALLBACK_MU);
+    for (ptrdiff_t i = 0; i < m; i++)
+        for (ptrdiff_t j = 0; j < k; j++)
+            Ja[i * k + j] = j < n ? q->J[i * n + j] / root : (j - n == i ? -1.0 : 0.0);
+    for (ptrdiff_t i = 0; i < p; i++)
+        for (ptrdiff_t j = 0; j < k; j++) La[i * k + j] = j < n ? q->L[i * n + j] / root : 0.0;
+    for (ptrdiff_t j = 0; j < k; j++) {
+        lo[j] = j < n ? root * q->lo[j] : -INFINITY;
+        hi[j] = j < n ? root * q->hi[j] : INFINITY;
+    }
+    int st = na_qp_solve(k, m, p, Ja, q->rdot, La, q->b, lo, hi, NULL, x, ye, yi, yb, fk, &mg,
+                         qw, iters);
+    if (st != NA_QP_SOLVED) return st;
+    for (ptrdiff_t j = 0; j < n; j++) v[j] = x[j] / root;
+    /* KKT of min 1/2 |J v - r|^2 + mu/2 |v|^2, L v <= b, lo <= v <= hi at v with the solver's
+     * multipliers (its x + L'^T y_in - J'^T y_eq + y_box = 0, times sqrt(mu) in the v rows):
+     * stationarity J^T (J v - r) + mu v + L^T y_in + sqrt(mu) y_box = 0, y_in >= 0, and
+     * y_in (L v - b) = 0. */
+    double res = 0.0;
+    for (ptrdiff_t i = 0; i < m; i++) {
+        double e = -q->rdot[i];
+        for (ptrdiff_t j = 0; j < n; j++) e += q->J[i * n + j] * v[j];
+        g[i] = e;
+    }
+    for (ptrdiff_t j = 0; j < n; j++) {
+        double st_j = NA_FALLBACK_MU * v[j] + root * yb[j];
+        for (ptrdiff_t i = 0; i < m; i++) st_j += q->J[i * n + j] * g[i];
+        for (ptrdiff_t i = 0; i < p; i++) st_j += q->L[i * n + j] * yi[i];
+        res = fmax(res, fabs(st_j));
+        res = fmax(res, fmax(fmax(q->lo[j] - v[j], v[j] - q->hi[j]), 0.0));
+    }
+    for (ptrdiff_t i = 0; i < p; i++) {
+        double lv = -q->b[i];
+        for (ptrdiff_t j = 0; j < n; j++) lv += q->L[i * n + j] * v[j];
+        res = fmax(res, fmax(lv, 0.0));
+        res = fmax(res, fmax(-yi[i], 0.0));
+        res = fmax(res, fabs(yi[i] * lv));
+    }
+    *kkt = res;
+    return st;
 }
 
 /* The check of a tick whose network output is v (n, in and out), state (rho, sigma):
@@ -69,11 +131,14 @@ NA_EXPORT long long na_exact_work_size(long long n, long long m, long long p) {
  * - solved, farther: lagging, v = v* and the network's state is moved to the exact
  *   multipliers (its equilibrium, v* = P_box(-L^T rho + J^T sigma)): no progress is lost and
  *   the next tick starts converged;
- * - certified infeasible (a Farkas vector, margin > 0): the safe fallback, the velocity
- *   closest to the clipped J^+ rdot that keeps every escape row and the box; sigma restarts
+ * - certified infeasible (a Farkas vector, margin > 0): the fallback, by priority: every
+ *   escape row and the box kept, then the task as close as they allow (the least-squares task
+ *   velocity), then the smallest joint speed (fallback_task: min |J v - r|^2 + mu |v|^2 under
+ *   the rows and the box, exact, with its KKT residual in x->fallback_kkt); sigma restarts
  *   from zero (there is no equality multiplier to wind up towards).  If even the rows and the
  *   box have no common point, every row is relaxed by the least uniform amount that leaves
- *   a velocity (b -> b + t, by bisection): unsafe.
+ *   a velocity (b -> b + t, by bisection; then the velocity closest to the clipped J^+ rdot):
+ *   unsafe.
  * Bounded cost: a few active-set changes per row (no iteration to a tolerance).  Returns the
  * status. */
 static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, double *v,
@@ -83,6 +148,7 @@ static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, do
     double *bs = scratch, *yfall = bs + p, *v_ref = yfall + p, *ybox = v_ref + n;
     double *ffall = x->farkas + m + p + 2 * n, mfall;
     int it2;
+    x->fallback_kkt = NAN;
     int st = na_qp_solve(n, m, p, q->J, q->rdot, q->L, q->b, q->lo, q->hi, NULL, x->v_star,
                          x->y_eq, x->y_in, x->y_box, x->farkas, &x->margin, qw, &x->iterations);
     if (st == NA_QP_SOLVED) {
@@ -100,8 +166,8 @@ static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, do
     for (ptrdiff_t i = 0; i < m; i++) sigma[i] = 0.0;
     na_pinv_apply(q->J, q->rdot, m, n, v_ref);
     for (ptrdiff_t j = 0; j < n; j++) v_ref[j] = na_clip(v_ref[j], q->lo[j], q->hi[j]);
-    int fb = na_qp_solve(n, 0, p, NULL, NULL, q->L, q->b, q->lo, q->hi, v_ref, v, NULL, yfall,
-                         ybox, ffall, &mfall, qw, &it2);
+    it2 = 0;
+    int fb = fallback_task(q, ybox + n, v, &x->fallback_kkt, &it2);
     if (fb != NA_QP_SOLVED) {
         /* Unsafe: the rows are relaxed by the least uniform amount t that leaves a velocity
          * (bisection; t = max(-b) always does: v = 0 is in the box), then the projection. */
@@ -178,6 +244,7 @@ static int idnn_tick(na_ctrl *c) {
                         c->ds, &c->idnn_residual, &x, NULL);
     c->idnn_error = x.error;
     c->infeasibility_margin = x.margin;
+    c->fallback_kkt = x.fallback_kkt;
     c->qp_iterations = x.iterations;
     for (long long p = 0; p < c->n_pairs + c->n_self; p++) c->rho_present[p] = 0;
     for (long long i = 0; i < rows; i++) {

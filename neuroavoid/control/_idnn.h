@@ -20,6 +20,7 @@ typedef struct {
     double error;  /* |v_network - v*|_inf [rad/s] (NAN: (8) has no solution) */
     double margin; /* the certificate's margin (NAN unless certified infeasible) */
     int iterations;
+    double fallback_kkt; /* infeasible ticks: the KKT residual of the fallback's task stage */
 } na_exact;
 
 NA_EXPORT long long na_exact_work_size(long long n, long long m, long long p);

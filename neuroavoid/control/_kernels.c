@@ -163,6 +163,7 @@ NA_EXPORT long long na_k_qp_tick(const double *L, const double *b, const double 
     long long steps = 0;
     int st = qp_tick(&q, rho, sigma, dt, eps, tol, v, dr, ds, out, &x, &steps);
     out[1] = x.error, out[2] = x.margin, out[3] = (double)x.iterations, out[4] = (double)steps;
+    out[5] = x.fallback_kkt;
     memcpy(farkas, fk, sizeof(double) * (size_t)(m + p + 2 * n));
     free(buf);
     free(fk);

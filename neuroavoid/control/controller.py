@@ -328,6 +328,7 @@ class Controller:
             a["qdot"].copy(), Status.of(c.status), c.idnn_residual, a["dist"].copy(),
             a["O"].copy(), a["C"].copy(), int(c.rows), bool(c.blocked),
             a["gpnn_bound"].copy(), c.idnn_error, c.infeasibility_margin, self_distance,
+            c.fallback_kkt,
         )  # fmt: skip
 
     def _check_period(self, elapsed: float) -> None:

@@ -229,6 +229,7 @@ class QPTick(NamedTuple):
     iterations: int  # active-set changes of the exact check
     farkas: NDArray[np.float64]
     steps: int = 0  # the network's Euler steps (at most CONSTANTS["MAX_IDNN_STEPS"])
+    fallback_kkt: float = float("nan")  # infeasible: the KKT residual of the fallback's task stage
 
 
 def qp_tick(L, b, J, rdot, lo, hi, rho, sigma, dt, eps, tol) -> QPTick:
@@ -237,11 +238,11 @@ def qp_tick(L, b, J, rdot, lo, hi, rho, sigma, dt, eps, tol) -> QPTick:
     J, L = _f64(J), _f64(L).reshape(-1, np.shape(J)[1])
     m, n = J.shape
     p = L.shape[0]
-    v, out, fk = np.zeros(n), np.zeros(5), np.zeros(m + p + 2 * n)
+    v, out, fk = np.zeros(n), np.zeros(6), np.zeros(m + p + 2 * n)
     st = _qp_tick(address(L), address(_f64(b)), address(J), address(_f64(rdot)),
                   address(_f64(lo)), address(_f64(hi)), p, m, n, address(rho), address(sigma),
                   dt, eps, tol, address(v), address(out), address(fk))  # fmt: skip
     if st < 0:
         raise MemoryError("the core's IDNN tick could not run (out of memory or too many rows)")
     return QPTick(Status.of(int(st)), v, float(out[0]), float(out[1]), float(out[2]),
-                  int(out[3]), fk, int(out[4]))  # fmt: skip
+                  int(out[3]), fk, int(out[4]), float(out[5]))  # fmt: skip

@@ -18,8 +18,8 @@ class StepResult(NamedTuple):
         status: ``ok`` (the network's command, within ``config.idnn_tol`` of the exact
             solution of (8)), ``lagging`` (farther: the exact solution was sent),
             ``infeasible`` ((8) has no solution, certified by a Farkas vector: the safe
-            fallback, escape rows and box kept, tracking given up) or ``unsafe`` (not even
-            the escape rows could be kept).
+            fallback: escape rows and box kept, the task followed as closely as they allow) or
+            ``unsafe`` (not even the escape rows could be kept).
         residual: the IDNN's largest KKT residual of problem (8) after its Euler steps.
         distance: the certified segment distance per (link, obstacle) pair the controller
             acted on, ``min(|OC|, distance_bound)``, (pairs,) [m].
@@ -31,6 +31,9 @@ class StepResult(NamedTuple):
             (8) has no solution).
         infeasibility_margin: the Farkas certificate's margin when (8) is infeasible (NaN
             otherwise); :meth:`Controller.farkas` gives the vector.
+        fallback_residual: on an infeasible tick, the KKT residual of the fallback's task
+            stage (min |J v - rdot|^2 + 1e-6 |v|^2 under the escape rows and the box; NaN on
+            other ticks and when even the rows and the box do not meet).
         self_distance: with ``config.self_collision``, the surface distance of each self pair
             (:attr:`Controller.self_pairs`), segment distance minus both radii [m] (empty
             otherwise).
@@ -48,3 +51,4 @@ class StepResult(NamedTuple):
     error: float
     infeasibility_margin: float
     self_distance: NDArray[np.float64] = np.zeros(0)
+    fallback_residual: float = float("nan")

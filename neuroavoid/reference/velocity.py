@@ -9,11 +9,12 @@ reference of ``neuroavoid/control/_qp.h``):
 - ``|v - v*|_inf <= tol`` [rad/s]: **ok**, the network's output is the command;
 - farther: **lagging**, ``v*`` is the command and the network's state moves to the exact
   multipliers (its equilibrium), so nothing it had is lost and the next tick starts settled;
-- (8) has no solution (a Farkas certificate with positive margin): **infeasible**, the command is
-  the velocity closest to the clipped ``J^+ rdot`` that keeps every escape row and the box
-  (tracking is given up, safety is not), and ``sigma`` restarts from zero; if not even the rows
-  and the box meet, every row is relaxed by the least uniform amount that leaves a velocity
-  (bisection): **unsafe**.
+- (8) has no solution (a Farkas certificate with positive margin): **infeasible**, the command
+  keeps every escape row and the box and, within them, follows the task as closely as it can
+  (:func:`task_fallback`: the least-squares task velocity, then the smallest joint speed), and
+  ``sigma`` restarts from zero; if not even the rows and the box meet, every row is relaxed by
+  the least uniform amount that leaves a velocity (bisection; then the velocity closest to the
+  clipped ``J^+ rdot``): **unsafe**.
 
 This is the numpy reference of ``idnn_check`` and ``qp_tick`` in ``neuroavoid/control/_core.c``.
 """
@@ -29,7 +30,10 @@ from neuroavoid.errors import ParameterError
 from neuroavoid.reference.idnn import IDNN
 from neuroavoid.reference.qp import qp_solve
 
-__all__ = ["TickResult", "JointVelocitySolver"]
+__all__ = ["TickResult", "JointVelocitySolver", "task_fallback", "FALLBACK_MU"]
+
+#: The minimum-norm term's weight in the fallback's task stage (the core's NA_FALLBACK_MU).
+FALLBACK_MU = 1e-6
 
 
 class TickResult(NamedTuple):
@@ -115,9 +119,9 @@ class JointVelocitySolver:
         assert net.sigma is not None
         net.sigma[:] = 0.0
         v_ref = np.clip(np.linalg.pinv(J) @ rdot, lower, upper)
-        fallback = qp_solve(None, None, L, b, lower, upper, v_ref)
-        if fallback.status == "solved":
-            v = fallback.v
+        fallback = task_fallback(J, rdot, L, b, lower, upper)
+        if fallback is not None:
+            v = fallback
         else:  # the least uniform relaxation of the rows that leaves a velocity (bisection)
             v = np.clip(0.0, lower, upper)
             t_lo, t_hi = 0.0, max(0.0, float(np.max(-b)))
@@ -135,3 +139,20 @@ class JointVelocitySolver:
         v = np.clip(v, lower, upper)  # rounding: the box is the servos' limit
         unsafe = len(b) and float(np.max(L @ v - b)) > 1e-6
         return TickResult(v, residual, "unsafe" if unsafe else "infeasible", float("nan"), margin)
+
+
+def task_fallback(J, rdot, L, b, lower, upper) -> NDArray[np.float64] | None:
+    """The task stage of the infeasible fallback: ``min |J v - rdot|^2 + mu |v|^2`` under the
+    escape rows and the box (None when they have no common point), solved exactly as the
+    identity-metric QP of :func:`qp_solve` in ``x = (sqrt(mu) v, s)``, ``s = J v - rdot``
+    (``fallback_task`` in ``neuroavoid/control/_idnn.c``)."""
+    J = np.asarray(J, dtype=float)
+    m, n = J.shape
+    L = np.asarray(L, dtype=float).reshape(-1, n)
+    root = np.sqrt(FALLBACK_MU)
+    Ja = np.hstack([J / root, -np.eye(m)])
+    La = np.hstack([L / root, np.zeros((len(L), m))])
+    lo = np.concatenate([root * np.asarray(lower, dtype=float), np.full(m, -np.inf)])
+    hi = np.concatenate([root * np.asarray(upper, dtype=float), np.full(m, np.inf)])
+    sol = qp_solve(Ja, np.asarray(rdot, dtype=float), La, np.asarray(b, dtype=float), lo, hi)
+    return None if sol.status != "solved" else sol.v[:n] / root

@@ -195,3 +195,20 @@ def test_case_command_replays_a_row(tmp_path, reference, capsys):
     assert min(v for v in metrics["min_clearance_m"].values() if v is not None) == pytest.approx(
         row[2], abs=1e-12
     )
+
+
+def test_error_rows_are_no_trials_of_the_bounds():
+    """An all-error campaign bounds nothing ([0, 1]); errors beside passes do not shrink the
+    bound: 2 passes and 2 errors give the bound of 0 failures in 2 cases."""
+    from neuroavoid.campaign.report import summary
+
+    def rows(*statuses):
+        return [{"status": s, "wall_s": 1.0} for s in statuses]
+
+    all_error = summary(rows("error", "error", "error", "error"))
+    assert all_error["tested"] == 0
+    assert all_error["silent_failure_rate_95"] == [0.0, 1.0]
+    mixed = summary(rows("pass", "pass", "error", "error"))
+    assert mixed["tested"] == 2 and mixed["cases"] == 4
+    assert mixed["silent_failure_rate_95"] == list(wilson_interval(0, 2))
+    assert mixed["silent_failure_rate_95"][1] == pytest.approx(0.658, abs=1e-3)  # 0 of 2

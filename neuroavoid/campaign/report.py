@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from neuroavoid.campaign.db import campaign_rows
-from neuroavoid.campaign.spec import STATUSES, spec_of, wilson_interval
+from neuroavoid.campaign.spec import STATUSES, spec_of, tested_cases, wilson_interval
 from neuroavoid.errors import NeuroavoidError
 
 __all__ = ["write_report"]
@@ -31,12 +31,14 @@ def summary(rows: list[dict]) -> dict:
     the controller did not flag) and for the rate of any contact."""
     counts = Counter(r["status"] for r in rows)
     n = len(rows)
-    contact = n - counts["pass"] - counts["physics"] - counts["error"]
-    fail_lo, fail_hi = wilson_interval(counts["fail"], n)
-    any_lo, any_hi = wilson_interval(contact, n)
+    tested = tested_cases(counts)  # error rows are no trials
+    contact = tested - counts["pass"] - counts["physics"]
+    fail_lo, fail_hi = wilson_interval(counts["fail"], tested)
+    any_lo, any_hi = wilson_interval(contact, tested)
     walls = [r["wall_s"] for r in rows if r["wall_s"] is not None]
     return {
         "cases": n,
+        "tested": tested,
         "counts": {s: counts[s] for s in STATUSES},
         "silent_failure_rate_95": [fail_lo, fail_hi],
         "contact_rate_95": [any_lo, any_hi],
@@ -147,12 +149,16 @@ def write_report(
     ]
     for status, k in s["counts"].items():
         lines.append(f"| {status} | {k} | {k / n:.2%} |" if n else f"| {status} | 0 | - |")
-    k_fail = s["counts"]["fail"]
+    k_fail, tested = s["counts"]["fail"], s["tested"]
+    errors = f" ({n - tested} error cases tested nothing and are not counted)" if n > tested else ""
     lines += [
         "",
         f"Silent failures (a contact the controller did not flag within the window): {k_fail} "
-        f"in {n} cases. 95 % Wilson interval for the true rate: [{lo:.2e}, {hi:.2e}]; "
-        f"{k_fail} in {n} supports a rate of at most {hi:.2e} at 95 % confidence.",
+        f"in {tested} tested cases{errors}. 95 % Wilson interval for the true rate: "
+        f"[{lo:.2e}, {hi:.2e}]; {k_fail} in {tested} supports a rate of at most {hi:.2e} at 95 % "
+        "confidence."
+        if tested
+        else f"No case tested the controller{errors}: there is no bound on the failure rate.",
         f"Any contact (flagged or not): 95 % interval [{s['contact_rate_95'][0]:.2e}, "
         f"{s['contact_rate_95'][1]:.2e}].",
     ]

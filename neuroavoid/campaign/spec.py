@@ -64,6 +64,12 @@ def spec_of(campaign_row: dict) -> CampaignSpec:
     )
 
 
+def tested_cases(counts) -> int:
+    """The cases that tested the controller: every status but ``error`` (a case that could not
+    run tests nothing, so it is no trial of the rates' bounds)."""
+    return sum(v for k, v in counts.items() if k != "error")
+
+
 def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
     """Wilson score interval for a rate from ``k`` events in ``n`` trials (two-sided, 95 % by
     default): what "k failures in n cases" supports about the true rate."""

@@ -146,6 +146,7 @@ def _check(args: argparse.Namespace) -> int:
 
 def _campaign(args: argparse.Namespace) -> int:
     from neuroavoid.campaign.engine import CampaignSpec, run_campaign, wilson_interval
+    from neuroavoid.campaign.spec import tested_cases
 
     spec = CampaignSpec(args.scenario, args.shapes, tuple(args.speed))
     result = run_campaign(
@@ -158,14 +159,20 @@ def _campaign(args: argparse.Namespace) -> int:
         progress=not args.quiet,
     )
     counts = ", ".join(f"{k} {v}" for k, v in sorted(result.counts.items()))
-    fails = result.counts.get("fail", 0)
-    _, upper = wilson_interval(fails, result.done)
+    fails, tested = result.counts.get("fail", 0), tested_cases(result.counts)
+    _, upper = wilson_interval(fails, tested)
     print(
         f"campaign {result.campaign}: {result.done} of {result.cases} cases in {args.db} "
         f"({result.ran} run now in {result.wall_s:.1f} s, {result.rate:.2f} cases/s)"
     )
     print(f"  {counts}")
-    print(f"  silent failures {fails} of {result.done}: 95 % upper bound on the rate {upper:.2e}")
+    errors = result.counts.get("error", 0)
+    untested = f" ({errors} error cases tested nothing)" if errors else ""
+    if tested:
+        print(f"  silent failures {fails} of {tested}{untested}: 95 % upper bound on the rate "
+              f"{upper:.2e}")  # fmt: skip
+    else:
+        print(f"  no case tested the controller{untested}: no bound on the failure rate")
     if args.report:
         from neuroavoid.campaign.report import write_report
 

@@ -61,3 +61,33 @@ def test_a_signal_while_saving_waits_until_the_files_are_written(tmp_path):
     assert signals.exit_code(False) == 0 and signals.exit_code(True) == 130
     # The handlers are back: Ctrl-C raises again outside the save.
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_a_signal_after_the_simulation_keeps_the_run(tmp_path, monkeypatch):
+    """Ctrl-C (or SIGTERM) while run() computes the metrics after the last tick: the run is
+    kept whole, marked interrupted, its folder written (exit 130), not reported as a run that
+    never started."""
+    import dataclasses
+
+    from neuroavoid.cli import main
+    from neuroavoid.sim import runner
+
+    real, calls = runner.finish, []
+
+    def finish_once_interrupted(*args, **kwargs):
+        calls.append(args[-1])  # the interrupted flag finish was given
+        if len(calls) == 1:
+            raise KeyboardInterrupt  # what a Ctrl-C at that moment raises
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(runner, "finish", finish_once_interrupted)
+    sc = dataclasses.replace(load_scenario("pa10-crossing"), duration=0.05)
+    result = runner.run(sc)
+    assert calls == [False, True] and result.interrupted
+    assert len(result.log["t"]) == 50  # every tick kept
+    calls.clear()
+    out = tmp_path / "out"
+    path = _long_scenario(tmp_path, duration=0.05)
+    assert main(["run", str(path), "--out", str(out), "--no-video", "--quiet"]) == 130
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["interrupted"] is True and len(np.load(out / "log.npz")["t"]) == 50

@@ -118,9 +118,14 @@ def run(scenario: Scenario, progress: bool = False, log: str = "default") -> Run
     wall = time.perf_counter() - start
     if progress and physics_error:
         sys.stderr.write(f"\n{physics_error}\n")
-    if progress and interrupted:
-        sys.stderr.write(f"\ninterrupted: keeping the first {done} ticks\n")
-    result = finish(sim, logs, done, stage_s, wall, physics_error, interrupted)
+    while True:  # Ctrl-C or SIGTERM after the loop keeps the run, as one during the loop does
+        try:
+            if progress and interrupted:
+                sys.stderr.write(f"\ninterrupted: keeping the first {done} ticks\n")
+            result = finish(sim, logs, done, stage_s, wall, physics_error, interrupted)
+            break
+        except KeyboardInterrupt:
+            interrupted = True
     result.metrics["loop"] = "compiled"
     _warn_infeasible_task(result)
     return result

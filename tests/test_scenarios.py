@@ -103,7 +103,9 @@ def test_cli_run_writes_outputs_and_a_decodable_video(tmp_path):
         "wall_time_s", "real_time_factor", "controller_tick_us",
     ):  # fmt: skip
         assert key in metrics
-    assert set(metrics["controller_tick_us"]) == {"mean", "p50", "p99"}
+    tick = metrics["controller_tick_us"]
+    assert set(tick) == {"mean", "p50", "p99", "max"}
+    assert tick["p50"] <= tick["p99"] <= tick["max"] and tick["mean"] <= tick["max"]
     log = np.load(out / "log.npz")
     assert log["q"].shape == (1000, 7)
     for name in FIGURES:

@@ -310,8 +310,9 @@ def _summary(metrics: dict, out: Path, video: bool = True) -> None:
     if metrics.get("physics_error"):
         print(f"STOPPED             {metrics['physics_error']}")
     print(
-        f"controller tick     mean {tick['mean']:.0f} us, p50 {tick['p50']:.0f} us, "
-        f"p99 {tick['p99']:.0f} us;  real-time factor {metrics['real_time_factor']:.2f} "
+        f"controller tick     p50 {tick['p50']:.0f} us, p99 {tick['p99']:.0f} us, max "
+        f"{tick['max']:.0f} us (the first tick runs the networks to equilibrium), mean "
+        f"{tick['mean']:.0f} us;  real-time factor {metrics['real_time_factor']:.2f} "
         f"({metrics.get('loop', 'compiled')} tick)"
     )
     files = "metrics.json, log.npz, figures/" + (", video.mp4" if video else "")

@@ -87,7 +87,7 @@ class Metrics:
     blocked_ticks: int
     wall_time_s: float
     real_time_factor: float
-    controller_tick_us: dict[str, float]  # mean, p50, p99 [us]
+    controller_tick_us: dict[str, float]  # mean, p50, p99, max [us]
     stage_us_per_tick: dict[str, float]  # [us]
     controller: dict[str, Any]  # the settings that change the method's reading
     min_self_distance_m: float | None  # None: no self pairs
@@ -167,6 +167,7 @@ def run_metrics(scenario, log, links, approximation_error, wall, stage_s, radii=
             "mean": float(tick_us.mean()) if done else 0.0,
             "p50": float(np.percentile(tick_us, 50)) if done else 0.0,
             "p99": float(np.percentile(tick_us, 99)) if done else 0.0,
+            "max": float(tick_us.max()) if done else 0.0,
         },
         stage_us_per_tick={k: v / max(done, 1) * 1e6 for k, v in stage_s.items()}
         | {

@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 
 from neuroavoid.control.core import CONSTANTS, LIB, address
 from neuroavoid.control.modes import Status
+from neuroavoid.control.qp import QP_STATUSES, ExactQP
 
 _D = ctypes.c_double
 _L = ctypes.c_longlong
@@ -173,24 +174,6 @@ def kkt_residual(L, b, J, rdot, lo, hi, rho, v):
             address(_f64(v)),
         )  # fmt: skip
     )
-
-
-class ExactQP(NamedTuple):
-    """The exact solution of (8) (``status`` "solved", "infeasible" or "maxiter"): ``v`` and
-    the multipliers with ``v = v_ref - L^T y_in + J^T y_eq - y_box``; when infeasible, the
-    Farkas vector over [J rows, L rows, v <= hi, -v <= -lo] and its margin."""
-
-    status: str
-    v: NDArray[np.float64]
-    y_eq: NDArray[np.float64]
-    y_in: NDArray[np.float64]
-    y_box: NDArray[np.float64]
-    farkas: NDArray[np.float64]
-    margin: float
-    iterations: int
-
-
-QP_STATUSES = ("solved", "infeasible", "maxiter")
 
 
 def qp_solve(J, r, L, b, lo, hi, v_ref=None) -> ExactQP:

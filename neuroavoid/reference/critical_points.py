@@ -118,6 +118,35 @@ class SegmentNetwork:
     def bound(self) -> NDArray[np.float64]:
         raise NotImplementedError
 
+    def _run(self, idx: NDArray[np.intp], c: NDArray[np.float64], n_steps: int) -> None:
+        """``n_steps`` Euler steps of ``h / eps = c`` (per pair) for the pairs ``idx``."""
+        raise NotImplementedError
+
+    def _stable_c(self, idx: NDArray[np.intp]) -> NDArray[np.float64]:
+        """Each pair's stable step ``h / eps`` (the converged mode's step)."""
+        raise NotImplementedError
+
+    def converge(self, tol: float = 1e-10, max_steps: int = 1_000_000, chunk: int = 500):
+        """Converged mode: integrate until every pair's KKT residual is below ``tol`` [m].
+
+        Only the pairs still above ``tol`` are stepped (each with its own stable step), so a few
+        slow pairs do not hold up the batch.
+
+        Returns:
+            (CriticalPoints, steps): ``steps`` is the largest number of Euler steps any pair took.
+            Pairs that did not reach ``tol`` within ``max_steps`` keep their residual (and their
+            certified bound) in the output.
+        """
+        self._require_problem()
+        steps = 0
+        while steps < max_steps:
+            todo = np.flatnonzero(self.residual() > tol)
+            if todo.size == 0:
+                break
+            self._run(todo, self._stable_c(todo), chunk)
+            steps += chunk
+        return self.output(), steps
+
     def output(self) -> CriticalPoints:
         """The network's current O, C, distance ``min(|OC|, bound)`` (certified), residual
         and bound."""

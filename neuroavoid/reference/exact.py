@@ -79,6 +79,9 @@ class ExactGPNN(SegmentNetwork):
         return (self._p[idx] - self._a[idx], self._v[idx], self._h[idx], self._r[idx],
                 self._u[idx], self._len[idx])  # fmt: skip
 
+    def _stable_c(self, idx) -> NDArray[np.float64]:
+        return np.full(len(idx), self.step_scale)
+
     def _run(self, idx, c, n_steps: int) -> None:
         w = self._state(idx)
         _exact_euler(w, *self._args(idx), c, n_steps)
@@ -101,22 +104,6 @@ class ExactGPNN(SegmentNetwork):
             self._run(idx, np.full(idx.size, duration / n_steps / self.eps), n_steps)
         self.network_time += duration
         return self.output()
-
-    def converge(self, tol: float = 1e-10, max_steps: int = 1_000_000, chunk: int = 500):
-        """Converged mode: step (``c = step_scale``) the pairs whose residual is above ``tol``.
-
-        Returns:
-            (CriticalPoints, steps), as :meth:`neuroavoid.reference.gpnn.GPNN.converge`.
-        """
-        self._require_problem()
-        steps = 0
-        while steps < max_steps:
-            todo = np.flatnonzero(self.residual() > tol)
-            if todo.size == 0:
-                break
-            self._run(todo, np.full(todo.size, self.step_scale), chunk)
-            steps += chunk
-        return self.output(), steps
 
 
 def capsule_project(x, p, v, h, r) -> NDArray[np.float64]:

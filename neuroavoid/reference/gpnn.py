@@ -215,37 +215,18 @@ class GPNN(SegmentNetwork):
             if n_steps == 0:
                 continue
             idx = np.flatnonzero(counts == n_steps)
-            w, nu = self._state(idx), self.nu[idx].copy()
-            c = np.full(len(idx), duration / n_steps / self.eps)
-            A, e, u, length = self._problem(idx)
-            _euler(w, nu, A, e, u, length, c, int(n_steps))
-            self._store_all(idx, w, nu)
+            self._run(idx, np.full(len(idx), duration / n_steps / self.eps), int(n_steps))
         self.network_time += duration
         return self.output()
 
-    def converge(self, tol: float = 1e-10, max_steps: int = 1_000_000, chunk: int = 500):
-        """Converged mode: integrate until every pair's KKT residual is below ``tol`` [m].
+    def _stable_c(self, idx) -> NDArray[np.float64]:
+        return self._h_over_eps[idx]
 
-        Only the pairs still above ``tol`` are stepped (each with its own stable step), so a few
-        slow pairs do not hold up the batch.
-
-        Returns:
-            (CriticalPoints, steps): ``steps`` is the largest number of Euler steps any pair took.
-            Pairs that did not reach ``tol`` within ``max_steps`` keep their residual (and their
-            certified bound) in the output.
-        """
-        self._require_problem()
-        steps = 0
-        while steps < max_steps:
-            todo = np.flatnonzero(self.residual() > tol)
-            if todo.size == 0:
-                break
-            w, nu = self._state(todo), self.nu[todo].copy()
-            A, e, u, length = self._problem(todo)
-            _euler(w, nu, A, e, u, length, self._h_over_eps[todo], chunk)
-            self._store_all(todo, w, nu)
-            steps += chunk
-        return self.output(), steps
+    def _run(self, idx, c, n_steps: int) -> None:
+        w, nu = self._state(idx), self.nu[idx].copy()
+        A, e, u, length = self._problem(idx)
+        _euler(w, nu, A, e, u, length, c, n_steps)
+        self._store_all(idx, w, nu)
 
 
 def _residual_parts(w, nu, A, e, u, length):

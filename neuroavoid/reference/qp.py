@@ -12,10 +12,11 @@ header's comments for the method; here each step names its C counterpart.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
+
+from neuroavoid.control.qp import ExactQP
 
 __all__ = ["ExactQP", "qp_solve"]
 
@@ -23,22 +24,6 @@ _TOL_FEAS = 1e-12
 _TOL_DEP = 1e-14
 _TOL_RAY = 1e-11
 _FREE, _ACTIVE, _OFF, _SKIPPED = 0, 1, 2, 3  # per-row flags
-STATUSES = ("solved", "infeasible", "maxiter")
-
-
-class ExactQP(NamedTuple):
-    """The exact solution of the QP (``status`` "solved", "infeasible" or "maxiter"): ``v`` and
-    the multipliers with ``v = v_ref - L^T y_in + J^T y_eq - y_box``; when infeasible, the
-    Farkas vector over [J rows, L rows, v <= hi, -v <= -lo] and its margin."""
-
-    status: str
-    v: NDArray[np.float64]
-    y_eq: NDArray[np.float64]
-    y_in: NDArray[np.float64]
-    y_box: NDArray[np.float64]
-    farkas: NDArray[np.float64]
-    margin: float
-    iterations: int
 
 
 class _State:

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from neuroavoid.errors import GeometryError, NeuroavoidError, UnknownNameError
+from neuroavoid.geometry.polytope import Polytope
 
 __all__ = ["LinkSpec", "ArmAdapter", "find_end_effector"]
 
@@ -35,7 +36,12 @@ class LinkSpec:
         radius: capsule radius around the segment, in [m]; clearance = distance - radius.
         body: body the segment is rigidly fixed to, whose Jacobian moves its points; defaults to
             the body of ``start``.
-        geom: the link's collision geom, used for ground-truth distances (optional).
+        geom: the link's collision geom (a name, or ``"#N"`` for geom id N of an unnamed one),
+            used for ground-truth distances (optional).
+        hull: a hull piece (needs ``geom``): obstacle distances are measured to the geom's
+            convex hull itself (:mod:`neuroavoid.arm.pieces`); ``start``, ``end`` and
+            ``radius`` are then a capsule that covers the geom, for the broad phase and the
+            self pairs, and the thresholds apply to the hull's surface (no radius).
     """
 
     name: str
@@ -44,6 +50,7 @@ class LinkSpec:
     radius: float = 0.0
     body: str | None = None
     geom: str | None = None
+    hull: bool = False
 
 
 def _names(model: mujoco.MjModel, objtype: mujoco.mjtObj, count: int) -> list[str]:
@@ -125,17 +132,23 @@ class ArmAdapter:
             ],
             dtype=int,
         )
-        self.link_geom_ids = [
-            None
-            if spec.geom is None
-            else _lookup(model, mujoco.mjtObj.mjOBJ_GEOM, "geom", model.ngeom, spec.geom)
-            for spec in links
-        ]
-        self.radii = np.array([spec.radius for spec in links], dtype=float)
-        if np.any(~np.isfinite(self.radii)) or np.any(self.radii < 0):
-            raise GeometryError(f"link radii must be finite and >= 0, got {self.radii.tolist()}")
+        self.link_geom_ids = [None if spec.geom is None else self._geom_id(spec.geom)
+                              for spec in links]  # fmt: skip
+        #: Per link: True for a hull piece (distances to its geom's convex hull).
+        self.link_hull = np.array([bool(spec.hull) for spec in links], dtype=bool)
+        #: Per link: the radius of the capsule that covers it (a hull piece's covering capsule).
+        self.envelope_radii = np.array([spec.radius for spec in links], dtype=float)
+        if np.any(~np.isfinite(self.envelope_radii)) or np.any(self.envelope_radii < 0):
+            raise GeometryError(
+                f"link radii must be finite and >= 0, got {self.envelope_radii.tolist()}"
+            )
+        #: Per link: the radius the surface reading subtracts (0 for a hull piece, whose
+        #: distance is to its surface already).
+        self.radii = np.where(self.link_hull, 0.0, self.envelope_radii)
         self._jacp = np.zeros((3, model.nv))
         self._check_link_lengths()
+        #: Per link: a hull piece's polytope in its body's frame (None for other links).
+        self.hulls = self._hulls()
 
     @property
     def n(self) -> int:
@@ -197,6 +210,30 @@ class ArmAdapter:
             self.model, mujoco.mjtObj.mjOBJ_BODY, self.model.nbody
         )
         raise UnknownNameError("site or body", name, valid)
+
+    def _geom_id(self, name: str) -> int:
+        if name.startswith("#") and name[1:].isdigit() and int(name[1:]) < self.model.ngeom:
+            return int(name[1:])
+        return _lookup(self.model, mujoco.mjtObj.mjOBJ_GEOM, "geom", self.model.ngeom, name)
+
+    def _hulls(self) -> list[Polytope | None]:
+        from neuroavoid.arm.hulls import hull_in_body
+
+        if not self.link_hull.any():
+            return [None] * len(self.links)
+        data = mujoco.MjData(self.model)
+        mujoco.mj_kinematics(self.model, data)
+        out: list[Polytope | None] = []
+        for spec, g, body in zip(self.links, self.link_geom_ids, self.link_body_ids, strict=True):
+            if not spec.hull:
+                out.append(None)
+                continue
+            if g is None:
+                raise GeometryError(
+                    f"link {spec.name!r} is a hull piece but names no geom; give geom=<name>"
+                )
+            out.append(hull_in_body(self.model, data, int(g), int(body)))
+        return out
 
     def _endpoint_body(self, end: tuple) -> int:
         return int(self.model.site_bodyid[end[1]]) if end[0] == "site" else int(end[1])

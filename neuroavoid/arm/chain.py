@@ -14,7 +14,7 @@ and a list of what it changed.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import mujoco
@@ -71,12 +71,15 @@ def prepare_arm(
     source: str | Path | mujoco.MjSpec,
     ee: str,
     joints: Sequence[str] | None = None,
-    links: Sequence[LinkSpec] | None = None,
+    links: Sequence[LinkSpec] | str | None = None,
     velocity_limits: Sequence[float] | None = None,
     kv: float = 400.0,
     exclude_geoms: Sequence[str] = (),
 ) -> PreparedArm:
     """Derive the chain of ``ee`` (a site or body name) and rewrite the arm for velocity control.
+
+    ``links``: ``"geoms"`` (one piece per collision geom, the geom itself), ``"capsules"`` (one
+    fitted capsule per rigid piece) or the link specs; None: ``"capsules"``.
 
     Raises:
         UnknownNameError: ``ee`` or a given joint is not in the model.
@@ -132,13 +135,14 @@ def prepare_arm(
                 )
     joint_ids = [model.joint(name).id for name in joints]
 
-    if links is None:
-        links = _derive_links(spec, model, data, joint_ids, changes, exclude_geoms)
+    if links is None or isinstance(links, str):
+        pieces = links or "capsules"
+        specs = _derive_links(spec, model, data, joint_ids, changes, exclude_geoms, pieces)
         for name in exclude_geoms:
-            changes.append(f"geom {name!r} left out of the link capsules (exclude_geoms)")
+            changes.append(f"geom {name!r} left out of the link pieces (exclude_geoms)")
     else:
-        links = list(links)
-        changes.append(f"{len(links)} link capsules given, none derived")
+        specs = list(links)
+        changes.append(f"{len(specs)} link capsules given, none derived")
 
     limits = _velocity_servos(spec, model, joints, velocity_limits, kv, changes)
     moving = moving_bodies(model, joint_ids)
@@ -150,15 +154,24 @@ def prepare_arm(
     if spec.option.integrator != mujoco.mjtIntegrator.mjINT_IMPLICITFAST:
         spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
         changes.append("integrator set to implicitfast (stable stiff velocity servos)")
-    return PreparedArm(spec, tuple(joints), ee_site, tuple(links), limits, tuple(changes))
+    return PreparedArm(spec, tuple(joints), ee_site, tuple(specs), limits, tuple(changes))
 
 
-def derive_links(model, data, joint_ids, exclude_geoms=()) -> list[LinkSpec]:
-    """Link capsules fitted to the arm's collision geoms (:mod:`neuroavoid.arm.capsules`): one per
-    rigid piece the joints move (or one per geom where a single one would be much larger), with
-    its ends as points fixed in the piece's body (``(body, offset)``).  ``data``: kinematics
-    current.  ``exclude_geoms``: geom names left out of the fit."""
+def derive_links(model, data, joint_ids, exclude_geoms=(), pieces="capsules") -> list[LinkSpec]:
+    """The arm's link pieces, with ends as points fixed in their bodies (``(body, offset)``;
+    ``data``: kinematics current; ``exclude_geoms``: geom names left out).
+
+    ``pieces = "capsules"``: capsules fitted to the collision geoms
+    (:mod:`neuroavoid.arm.capsules`), one per rigid piece the joints move (or one per geom
+    where a single one would be much larger).  ``pieces = "geoms"``: one piece per collision
+    geom, the geom itself (:mod:`neuroavoid.arm.pieces`)."""
     from neuroavoid.arm.capsules import fit_arm_capsules
+    from neuroavoid.arm.pieces import geom_links
+
+    if pieces not in ("capsules", "geoms"):
+        raise NeuroavoidError(
+            f'links must be "geoms", "capsules" or a list of LinkSpec, got {pieces!r}'
+        )
 
     exclude = []
     for name in exclude_geoms:  # a name, or "#N" for an unnamed geom (as `neuroavoid arm` lists)
@@ -169,6 +182,8 @@ def derive_links(model, data, joint_ids, exclude_geoms=()) -> list[LinkSpec]:
             raise UnknownNameError("geom to exclude", name, _names(model, mujoco.mjtObj.mjOBJ_GEOM,
                                                                    model.ngeom))  # fmt: skip
         exclude.append(int(g))
+    if pieces == "geoms":
+        return geom_links(model, data, joint_ids, exclude)
     fitted = fit_arm_capsules(model, data, joint_ids, exclude)
     per_body: dict[int, int] = {}
     for body, _ in fitted:
@@ -193,10 +208,17 @@ def derive_links(model, data, joint_ids, exclude_geoms=()) -> list[LinkSpec]:
     return links
 
 
-def _derive_links(spec, model, data, joint_ids, changes, exclude_geoms=()) -> list[LinkSpec]:
-    """:func:`derive_links`, with a site added to the spec at each segment end."""
+def _derive_links(spec, model, data, joint_ids, changes, exclude_geoms=(), pieces="capsules"):
+    """:func:`derive_links`, with a site added to the spec at each segment end (and a name given
+    to each unnamed geom a piece stands for: ids change when the spec is rewritten)."""
     links = []
-    for link in derive_links(model, data, joint_ids, exclude_geoms):
+    for link in derive_links(model, data, joint_ids, exclude_geoms, pieces):
+        if link.geom is not None and link.geom.startswith("#"):
+            g = int(link.geom[1:])
+            body = int(model.geom_bodyid[g])
+            geom = spec.body(model.body(body).name).geoms[g - int(model.body_geomadr[body])]
+            geom.name = f"neuroavoid_{link.name}_geom"
+            link = replace(link, geom=geom.name)
         names: list[str | None] = []
         for end, point in (("start", link.start), ("end", link.end)):
             if point is None:  # a sphere: no second end
@@ -213,12 +235,11 @@ def _derive_links(spec, model, data, joint_ids, changes, exclude_geoms=()) -> li
             names.append(name)
         start = names[0]
         assert start is not None
-        links.append(LinkSpec(link.name, start, names[1], link.radius, link.body))
+        links.append(replace(link, start=start, end=names[1]))
     sites = sum(1 + (link.end is not None) for link in links)
-    changes.append(
-        f"added {sites} sites at the ends of {len(links)} link capsules fitted to the "
-        "collision geoms"
-    )
+    what = ("pieces, one per collision geom" if pieces == "geoms"
+            else "capsules fitted to the collision geoms")  # fmt: skip
+    changes.append(f"added {sites} sites at the ends of {len(links)} link {what}")
     return links
 
 

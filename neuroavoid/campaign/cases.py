@@ -62,7 +62,7 @@ def _nominal_motion(base_name: str = BASE_SCENARIO):
         segs.append(sim.arm.segments(sim.data))
     # Start margins per link: 0.15 m from the segment, plus the link's radius when the
     # thresholds apply to the surface distance (thick third-party links).
-    margin = 0.15 + sim.arm.radii * (base.controller.distance == "surface")
+    margin = 0.15 + sim.arm.envelope_radii * (base.controller.distance == "surface")
     return res.log["t"][::100], np.array(segs), margin
 
 

@@ -25,6 +25,7 @@
  *     _segments.h/.c     link segments: frame, segment-segment distance and closest points
  *     _gpnn.h/.c         the GPNN on a polytope: steps, residual, dual and primal bounds, pruning
  *     _exact.h/.c        the projection network on an exact sphere or capsule, exact distance
+ *     _hull.h/.c         the GPNN between a hull piece (an arm geom's convex hull) and an obstacle
  *     _linalg.h/.c       small dense linear algebra: minimum-norm velocity, pinv, rotation vector
  *     _qp.h              the exact dense QP (Goldfarb-Idnani), also compiled alone by the tests
  *     _idnn.h/.c         the IDNN, its KKT residual, the exact check and fallback, its stage
@@ -45,6 +46,7 @@
 #include "_segments.c"
 #include "_gpnn.c"
 #include "_exact.c"
+#include "_hull.c"
 #include "_linalg.c"
 #include "_idnn.c"
 #include "_kinematics.c"

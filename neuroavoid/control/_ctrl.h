@@ -22,6 +22,13 @@
     P(long long, end_body) P(double, end_off) P(unsigned char, link_mask) P(double, radii)     \
     /* per link: 1 for a sphere (a point piece: both ends at one point, length 0) */          \
     P(unsigned char, link_point)                                                               \
+    /* per link: 1 for a hull piece (its obstacle pairs measure to the convex hull of its geom:  \
+     * facets B_local, f_local (n_lfacets, padded to qb) and vertices W_local (n_lverts, padded  \
+     * to nvb) in the frame of link_body, b_norms = ||B||_2; its segment and radius are then a   \
+     * capsule that covers the hull, for the broad phase and the self pairs) */                 \
+    P(unsigned char, link_hull) P(long long, link_body) P(double, B_local) P(double, f_local)  \
+    P(long long, n_lfacets) I(qb) P(double, W_local) P(long long, n_lverts) I(nvb)             \
+    P(double, b_norms)                                                                         \
     P(double, vel_limits) P(double, q_range) P(unsigned char, q_limited)                       \
     P(long long, pair_link) P(long long, pair_obst) P(double, a_norms) P(long long, actuator)  \
     /* the obstacles: polytopes in their frames (body or geom) */                              \
@@ -40,6 +47,8 @@
     D(time) P(double, target) I(vel_given) P(double, vel_in)                                   \
     /* state */                                                                                \
     I(started) P(double, gw) P(double, gnu) P(double, rho_pair)                                \
+    /* hull pairs: the link point, the link facets' multipliers, the best separating direction */ \
+    P(double, gx) P(double, gmu) P(double, gdir)                                               \
     P(unsigned char, rho_present) P(double, sigma) P(double, last_v) P(long long, off_ticks)   \
     I(has_last_v) I(has_prev) D(prev_time) P(double, prev_pos) P(double, prev_mat)             \
     /* outputs */                                                                              \
@@ -55,6 +64,8 @@
     P(double, gseg) P(double, ge) P(double, rn)                                                \
     P(double, A_world) P(double, e_world) P(double, frame_rot) P(double, Jc) P(double, rho)    \
     P(double, Jc2)                                                                             \
+    P(double, B_world) P(double, f_world) P(double, W_world) P(unsigned char, hull_fresh)      \
+    P(double, rm) I(hull_steps_done)                                                           \
     P(double, dr) P(double, ds) P(double, v) P(double, qp_work) P(double, v_star)             \
     P(double, y_eq) P(double, y_in) P(double, y_box) P(double, farkas) D(idnn_error)           \
     D(infeasibility_margin) I(qp_iterations)

@@ -111,14 +111,25 @@ static double gpnn_h_over_eps(double a_norm, double step_scale) {
 /* The kept facets of nf (nf > NA_PRUNE_ABOVE) in idx, ascending; returns their number. */
 NA_EXPORT long long na_prune_select(const double *A, const double *e, const double *nu,
                                     const double *u, double s, long long nf, long long *idx) {
-    double heap[NA_PRUNE_LOCAL], C[3] = {s * u[0], s * u[1], s * u[2]};
+    double C[3] = {s * u[0], s * u[1], s * u[2]};
+    return prune_at(A, e, nu, C, nf, NA_PRUNE_SKELETON, NA_PRUNE_LOCAL, 0, idx);
+}
+
+/* The same selection around any point C, of n_skel + n_local facets; violated_first: facets
+ * that C lies outside of come first (a hull pair chooses each side's facets at its own point:
+ * an equilibrium outside a dropped facet is then never kept). */
+static long long prune_at(const double *A, const double *e, const double *nu, const double *C,
+                          long long nf, long long n_skel, long long n_local, int violated_first,
+                          long long *idx) {
+    double heap[NA_PRUNE_LOCAL];
     long long hid[NA_PRUNE_LOCAL], k = 0;
-    for (long long i = NA_PRUNE_SKELETON; i < nf; i++) { /* a min-heap of the best scores */
+    for (long long i = n_skel; i < nf; i++) { /* a min-heap of the best scores */
         const double *row = A + 3 * i;
         double v = row[0] * C[0] + row[1] * C[1] + row[2] * C[2] - e[i];
+        if (violated_first && v > NA_HULL_FEAS) v += 2e6; /* C outside it: it must enter */
         if (nu[i] < 0.0) v += 1e6;
         long long j;
-        if (k < NA_PRUNE_LOCAL) {
+        if (k < n_local) {
             j = k++;
             while (j > 0 && heap[(j - 1) / 2] > v) {
                 heap[j] = heap[(j - 1) / 2], hid[j] = hid[(j - 1) / 2];
@@ -140,10 +151,10 @@ NA_EXPORT long long na_prune_select(const double *A, const double *e, const doub
         }
     }
     long long n = 0;
-    for (long long i = 0; i < NA_PRUNE_SKELETON; i++) idx[n++] = i;
+    for (long long i = 0; i < n_skel; i++) idx[n++] = i;
     for (long long i = 0; i < k; i++) idx[n++] = hid[i];
-    for (long long i = NA_PRUNE_SKELETON + 1; i < n; i++) /* a fixed order of rows */
-        for (long long j = i; j > NA_PRUNE_SKELETON && idx[j - 1] > idx[j]; j--) {
+    for (long long i = n_skel + 1; i < n; i++) /* a fixed order of rows */
+        for (long long j = i; j > n_skel && idx[j - 1] > idx[j]; j--) {
             long long t = idx[j];
             idx[j] = idx[j - 1], idx[j - 1] = t;
         }

@@ -4,6 +4,7 @@
 #define NA_GPNN_H
 
 #include "_base.h"
+#include "_hull.h"
 
 static void gpnn_steps(double *restrict w, double *restrict nu, const double *restrict A,
                        const double *restrict e, const double *restrict u, double len,
@@ -21,5 +22,8 @@ static double gpnn_h_over_eps(double a_norm, double step_scale);
 #define NA_PRUNE_KEEP (NA_PRUNE_SKELETON + NA_PRUNE_LOCAL)
 NA_EXPORT long long na_prune_select(const double *A, const double *e, const double *nu,
                                     const double *u, double s, long long nf, long long *idx);
+static long long prune_at(const double *A, const double *e, const double *nu, const double *C,
+                          long long nf, long long n_skel, long long n_local, int violated_first,
+                          long long *idx);
 
 #endif /* NA_GPNN_H */

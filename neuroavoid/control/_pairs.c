@@ -5,6 +5,9 @@
  * ====================================================================================== */
 #include "_exact.h"
 #include "_gpnn.h"
+#include "_hull.h"
+#include "_kinematics.h"
+#include "_linalg.h"
 #include "_pairs.h"
 #include "_segments.h"
 
@@ -88,30 +91,271 @@ static void exact_pair(na_ctrl *c, long long p, const double *a, const double *u
     c->dist[p] = fmin(oc, bound);
 }
 
+/* Hull piece `link` in the world this tick (once per tick): its facets and vertices. */
+static void hull_world(na_ctrl *c, long long link) {
+    if (c->hull_fresh[link]) return;
+    long long qb = c->qb, nvb = c->nvb, body = c->link_body[link];
+    const double *x = c->xpos + 3 * body, *R = c->xmat + 9 * body;
+    for (long long i = 0; i < c->n_lfacets[link]; i++) {
+        const double *b = c->B_local + 3 * (qb * link + i);
+        double *bw = c->B_world + 3 * (qb * link + i), f = c->f_local[qb * link + i];
+        for (int r = 0; r < 3; r++) {
+            bw[r] = R[3 * r] * b[0] + R[3 * r + 1] * b[1] + R[3 * r + 2] * b[2];
+            f += bw[r] * x[r];
+        }
+        c->f_world[qb * link + i] = f;
+    }
+    for (long long k = 0; k < c->n_lverts[link]; k++)
+        body_point(c, body, c->W_local + 3 * (nvb * link + k), c->W_world + 3 * (nvb * link + k));
+    c->hull_fresh[link] = 1;
+}
+
+/* Facets of one side for this tick: all of them, or (more than NA_PRUNE_ABOVE) the kept
+ * subset around the other side's point (na_prune_select), gathered into As, es, nus. */
+static ptrdiff_t gather_facets(const double *A, const double *e, const double *nu, long long nf,
+                               long long above, long long n_skel, long long n_local,
+                               const double *pt, double *As, double *es, double *nus,
+                               long long *idx, const double **Au, const double **eu,
+                               double **nuu, double *nu_full) {
+    if (nf <= above) {
+        *Au = A, *eu = e, *nuu = nu_full;
+        return (ptrdiff_t)nf;
+    }
+    long long k = prune_at(A, e, nu, pt, nf, n_skel, n_local, 1, idx);
+    for (long long i = 0; i < k; i++) {
+        memcpy(As + 3 * i, A + 3 * idx[i], 3 * sizeof(double));
+        es[i] = e[idx[i]], nus[i] = nu[idx[i]];
+    }
+    *Au = As, *eu = es, *nuu = nus;
+    return (ptrdiff_t)k;
+}
+
+/* ||A||_2 of k unit rows (the square root of the largest eigenvalue of the 3 x 3 A^T A,
+ * by Jacobi, rounded up): the Euler step of the rows the network runs on this tick. */
+static double rows_norm(const double *A, ptrdiff_t k) {
+    double G[9] = {0}, V[9], eig[3];
+    for (ptrdiff_t i = 0; i < k; i++)
+        for (int a = 0; a < 3; a++)
+            for (int b = 0; b < 3; b++) G[3 * a + b] += A[3 * i + a] * A[3 * i + b];
+    na_jacobi(G, V, 3, eig);
+    return sqrt(fmax(fmax(eig[0], eig[1]), fmax(eig[2], 0.0))) * (1.0 + 1e-9);
+}
+
+/* Only the kept facets carry multipliers to the next tick. */
+static void scatter_facets(double *nu, long long nf, long long above, const double *nus,
+                           const long long *idx, ptrdiff_t k) {
+    if (nf <= above) return;
+    memset(nu, 0, (size_t)nf * sizeof(double));
+    for (ptrdiff_t i = 0; i < k; i++) nu[idx[i]] = nus[i];
+}
+
+/* How far the network's points may be from the critical ones: |OC| less the certified bound
+ * when O lies in the obstacle and C in the piece (every facet, not only the kept ones, within
+ * NA_HULL_FEAS): then |OC| >= the distance >= the bound.  Infinite while either is outside. */
+static double hull_gap(const na_ctrl *c, long long link, long long ob, const double *z,
+                       const double *x, const double *W, long long nw, const double *V,
+                       long long nv, const double *R, const double *pos, const hull_problem *hp) {
+    long long q = c->q, qb = c->qb;
+    const double *B = c->B_world + 3 * qb * link, *f = c->f_world + qb * link;
+    for (long long i = 0; i < c->n_lfacets[link]; i++)
+        if (B[3 * i] * x[0] + B[3 * i + 1] * x[1] + B[3 * i + 2] * x[2] - f[i] > NA_HULL_FEAS)
+            return INFINITY;
+    if (hp->nf > 0) {
+        const double *A = c->A_world + 3 * q * ob, *e = c->e_world + q * ob;
+        for (long long i = 0; i < c->n_facets[ob]; i++)
+            if (A[3 * i] * z[0] + A[3 * i + 1] * z[1] + A[3 * i + 2] * z[2] - e[i] > NA_HULL_FEAS)
+                return INFINITY;
+    } else {
+        double pz[3], dz = 0.0;
+        capsule_project(z, hp->p, hp->v, hp->h, hp->r, pz);
+        for (int j = 0; j < 3; j++) dz += (pz[j] - z[j]) * (pz[j] - z[j]);
+        if (sqrt(dz) > NA_HULL_FEAS) return INFINITY;
+    }
+    double dd = 0.0;
+    for (int j = 0; j < 3; j++) dd += (x[j] - z[j]) * (x[j] - z[j]);
+    return sqrt(dd) - hull_bound(z, x, W, nw, V, nv, R, pos, hp);
+}
+
+/* A hull pair certainly beyond the broad phase's reach along its carried separating
+ * direction (exact for a pair that moved little since it was last run) pauses like a culled
+ * pair, with that bound as its distance.  Returns 1 when paused. */
+static int hull_paused(na_ctrl *c, long long p) {
+    if (!c->started) return 0;
+    long long link = c->pair_link[p], ob = c->pair_obst[p];
+    hull_world(c, link);
+    const double *R = c->frame_rot + 9 * ob, *pos = c->frame_pos + 3 * ob;
+    double v[3] = {R[2], R[5], R[8]}, zero[3] = {0.0, 0.0, 0.0};
+    hull_problem hp = {NULL, NULL, 0, pos, v, 0.0, c->obst_size[2 * ob], NULL, NULL, 0};
+    if (c->obst_shape[ob] == NA_SHAPE_CAPSULE) hp.h = c->obst_size[2 * ob + 1];
+    if (c->obst_shape[ob] == NA_SHAPE_POLYTOPE) hp.nf = c->n_facets[ob];
+    double lb = hull_bound(zero, c->gdir + 3 * p, c->W_world + 3 * c->nvb * link,
+                           c->n_lverts[link], c->V_local + 3 * c->nv * ob, c->n_verts[ob], R,
+                           pos, &hp);
+    if (!(lb > c->cull_distance)) return 0;
+    c->culled[p] = 1;
+    c->dist[p] = c->gpnn_bound[p] = lb;
+    c->gpnn_res[p] = NAN;
+    for (int j = 0; j < 3; j++) c->O[3 * p + j] = c->gw[4 * p + j], c->C[3 * p + j] = c->gx[3 * p + j];
+    return 1;
+}
+
+static void nearest_point(const double *V, long long nv, const double *R, const double *pos,
+                          const double *y, double *out);
+
+/* The facets a hull pair's network runs on for a while (gathered: all of them, or the kept
+ * subsets around the network's own points) and their multipliers. */
+typedef struct {
+    double As[3 * NA_PRUNE_KEEP], es[NA_PRUNE_KEEP], nus[NA_PRUNE_KEEP];
+    double Bs[3 * NA_PRUNE_KEEP], fs[NA_PRUNE_KEEP], mus[NA_PRUNE_KEEP], *nuu, *muu;
+    long long ia[NA_PRUNE_KEEP], ib[NA_PRUNE_KEEP];
+} hull_rows;
+
+static void hull_gather(na_ctrl *c, long long p, hull_problem *hp, hull_rows *hr) {
+    long long link = c->pair_link[p], ob = c->pair_obst[p], q = c->q, qb = c->qb;
+    long long nf = c->obst_shape[ob] == NA_SHAPE_POLYTOPE ? c->n_facets[ob] : 0;
+    const double *z = c->gw + 4 * p, *x = c->gx + 3 * p;
+    double *nu = c->gnu + q * p, *mu = c->gmu + qb * p;
+    hr->nuu = nu;
+    hp->nf = nf ? gather_facets(c->A_world + 3 * q * ob, c->e_world + q * ob, nu, nf,
+                                NA_PRUNE_ABOVE, NA_PRUNE_SKELETON, NA_PRUNE_LOCAL, z, hr->As,
+                                hr->es, hr->nus, hr->ia, &hp->A, &hp->e, &hr->nuu, nu)
+                : 0;
+    hp->nb = gather_facets(c->B_world + 3 * qb * link, c->f_world + qb * link, mu,
+                           c->n_lfacets[link], NA_HULL_SKELETON + NA_HULL_LOCAL,
+                           NA_HULL_SKELETON, NA_HULL_LOCAL, x, hr->Bs, hr->fs, hr->mus, hr->ib,
+                           &hp->B, &hp->f, &hr->muu, mu);
+}
+
+static void hull_scatter(na_ctrl *c, long long p, const hull_problem *hp, const hull_rows *hr) {
+    long long link = c->pair_link[p], ob = c->pair_obst[p];
+    if (hp->nf) scatter_facets(c->gnu + c->q * p, c->n_facets[ob], NA_PRUNE_ABOVE, hr->nuu, hr->ia,
+                               hp->nf);
+    scatter_facets(c->gmu + c->qb * p, c->n_lfacets[link], NA_HULL_SKELETON + NA_HULL_LOCAL,
+                   hr->muu, hr->ib, hp->nb);
+}
+
+/* Pair p of a hull piece: the network (_hull.c) on the obstacle's facets (or exact shape) and
+ * the piece's facets, from the carried state, its points and certified bound.  Cold start:
+ * the piece's vertex nearest the obstacle's ball centre, and the obstacle's vertex nearest
+ * that (an exact shape: its projection), run to the equilibrium in rounds of 500 steps, the
+ * kept facets chosen anew each round (as each tick chooses them). */
+static void hull_pair(na_ctrl *c, long long p) {
+    long long link = c->pair_link[p], ob = c->pair_obst[p], q = c->q, qb = c->qb;
+    hull_world(c, link);
+    const double *R = c->frame_rot + 9 * ob, *pos = c->frame_pos + 3 * ob;
+    const double *Wl = c->W_world + 3 * c->nvb * link, *Vo = c->V_local + 3 * c->nv * ob;
+    long long nwl = c->n_lverts[link], nvo = c->n_verts[ob];
+    double *z = c->gw + 4 * p, *x = c->gx + 3 * p, v[3] = {R[2], R[5], R[8]};
+    hull_problem hp = {NULL, NULL, 0, pos, v, 0.0, c->obst_size[2 * ob], NULL, NULL, 0};
+    if (c->obst_shape[ob] == NA_SHAPE_CAPSULE) hp.h = c->obst_size[2 * ob + 1];
+    hull_rows hr;
+    if (!c->started) {
+        const double *b = c->ball_local + 4 * ob;
+        double centre[3];
+        for (int j = 0; j < 3; j++)
+            centre[j] = pos[j] + R[3 * j] * b[0] + R[3 * j + 1] * b[1] + R[3 * j + 2] * b[2];
+        nearest_point(Wl, nwl, NULL, NULL, centre, x);
+        if (c->obst_shape[ob] == NA_SHAPE_POLYTOPE)
+            nearest_point(Vo, nvo, R, pos, x, z);
+        else
+            capsule_project(x, hp.p, hp.v, hp.h, hp.r, z);
+        memset(c->gnu + q * p, 0, (size_t)q * sizeof(double));
+        memset(c->gmu + qb * p, 0, (size_t)qb * sizeof(double));
+        for (long long steps = 0; steps < c->prime_steps; steps += 500) {
+            hull_gather(c, p, &hp, &hr);
+            double k_norm = fmax(rows_norm(hp.A, hp.nf), rows_norm(hp.B, hp.nb));
+            int rests = !(hull_residual(&hp, z, x, hr.nuu, hr.muu, c->rn, c->rm) > c->prime_tol);
+            if (rests && hull_gap(c, link, ob, z, x, Wl, nwl, Vo, nvo, R, pos, &hp) < NA_HULL_GAP)
+                break;
+            hull_steps(&hp, z, x, hr.nuu, hr.muu, gpnn_h_over_eps(k_norm, c->step_scale), 500,
+                       c->rn, c->rm);
+            hull_scatter(c, p, &hp, &hr);
+        }
+    }
+    hull_gather(c, p, &hp, &hr);
+    double k_norm = fmax(rows_norm(hp.A, hp.nf), rows_norm(hp.B, hp.nb)); /* ||K||_2 */
+    double h = gpnn_h_over_eps(k_norm, c->step_scale) * c->eps_gpnn;
+    long long n_steps = (long long)ceil(c->dt / h - 1e-9);
+    double cstep = n_steps ? c->dt / (double)n_steps / c->eps_gpnn : 0.0;
+    /* The network's flow over the control period, stopped once its points are certified (the
+     * bound within NA_HULL_GAP of |OC|, both points inside; checked every NA_HULL_CHECK steps):
+     * the rest of the flow could move them by no more than that. */
+    for (long long done = 0; done < n_steps; done += NA_HULL_CHECK) {
+        if (hull_gap(c, link, ob, z, x, Wl, nwl, Vo, nvo, R, pos, &hp) < NA_HULL_GAP) break;
+        long long k = n_steps - done < NA_HULL_CHECK ? n_steps - done : NA_HULL_CHECK;
+        hull_steps(&hp, z, x, hr.nuu, hr.muu, cstep, k, c->rn, c->rm);
+        c->hull_steps_done += k;
+    }
+    c->gpnn_res[p] = hull_residual(&hp, z, x, hr.nuu, hr.muu, c->rn, c->rm);
+    hull_scatter(c, p, &hp, &hr);
+    double dd = 0.0;
+    for (int j = 0; j < 3; j++) {
+        c->O[3 * p + j] = z[j], c->C[3 * p + j] = x[j];
+        dd += (x[j] - z[j]) * (x[j] - z[j]);
+    }
+    /* The certified bound along the network's direction x - z, or along the direction that
+     * certified the most at the last tick (carried in gdir; any direction gives a valid bound),
+     * whichever certifies more; the better one is carried on. */
+    double bound = hull_bound(z, x, Wl, nwl, Vo, nvo, R, pos, &hp), *gd = c->gdir + 3 * p;
+    double zero[3] = {0.0, 0.0, 0.0};
+    double carried = c->started ? hull_bound(zero, gd, Wl, nwl, Vo, nvo, R, pos, &hp) : 0.0;
+    if (carried > bound)
+        bound = carried;
+    else
+        for (int j = 0; j < 3; j++) gd[j] = x[j] - z[j];
+    c->gpnn_bound[p] = bound;
+    c->dist[p] = fmin(sqrt(dd), bound);
+}
+
+/* The point of a vertex set (nv x 3; in the frame R, pos, or the world when R is NULL)
+ * nearest to y. */
+static void nearest_point(const double *V, long long nv, const double *R, const double *pos,
+                          const double *y, double *out) {
+    double best = INFINITY;
+    for (long long k = 0; k < nv; k++) {
+        double w[3], dd = 0.0;
+        for (int j = 0; j < 3; j++)
+            w[j] = R ? pos[j] + R[3 * j] * V[3 * k] + R[3 * j + 1] * V[3 * k + 1] +
+                           R[3 * j + 2] * V[3 * k + 2]
+                     : V[3 * k + j];
+        for (int j = 0; j < 3; j++) dd += (w[j] - y[j]) * (w[j] - y[j]);
+        if (dd < best) best = dd, out[0] = w[0], out[1] = w[1], out[2] = w[2];
+    }
+}
+
 static int gpnn_tick(na_ctrl *c) {
     long long P = c->n_pairs, q = c->q;
     for (long long p = 0; p < P; p++) {
         int err = gpnn_problem(c, p);
         if (err) return err;
     }
+    memset(c->hull_fresh, 0, (size_t)c->n_links);
     for (long long p = 0; p < P; p++) {
         long long ob = c->pair_obst[p], nf = c->n_facets[ob];
         const double *a = c->seg + 6 * c->pair_link[p], *A = c->A_world + 3 * q * ob;
         const double *u = c->gseg + 4 * p, *e = c->ge + q * p;
         double len = u[3], *gw = c->gw + 4 * p, *gnu = c->gnu + q * p, w[4];
         c->culled[p] = 0;
+        long long link = c->pair_link[p];
         if (c->started) { /* far beyond the thresholds: the network pauses, the ball bound */
             double lb = ball_bound(c, p, a, u, len);
-            if (lb - (c->surface ? c->radii[c->pair_link[p]] : 0.0) > c->cull_distance) {
+            /* a hull piece lies inside its covering capsule: lb - radius bounds its distance */
+            if (c->link_hull[link]) lb = fmax(0.0, lb - c->radii[link]);
+            if (lb - (c->surface && !c->link_hull[link] ? c->radii[link] : 0.0) >
+                c->cull_distance) {
                 c->culled[p] = 1;
                 c->dist[p] = c->gpnn_bound[p] = lb;
                 c->gpnn_res[p] = NAN;
                 for (int j = 0; j < 3; j++) { /* the paused state's points */
                     c->O[3 * p + j] = gw[j];
-                    c->C[3 * p + j] = a[j] + gw[3] * u[j];
+                    c->C[3 * p + j] = c->link_hull[link] ? c->gx[3 * p + j] : a[j] + gw[3] * u[j];
                 }
                 continue;
             }
+        }
+        if (c->link_hull[link]) {
+            if (!hull_paused(c, p)) hull_pair(c, p);
+            continue;
         }
         if (c->obst_shape[ob] != NA_SHAPE_POLYTOPE) {
             exact_pair(c, p, a, u, len);

@@ -115,7 +115,7 @@ static long long rows_tick(na_ctrl *c) {
         min_norm(c->J, c->rdot_cmd, c->m_task, n, ref);
     for (long long p = 0; p < c->n_pairs; p++) {
         long long link = c->pair_link[p], ob = c->pair_obst[p];
-        double radius = c->surface ? c->radii[link] : 0.0;
+        double radius = c->surface && !c->link_hull[link] ? c->radii[link] : 0.0;
         const double *O = c->O + 3 * p, *fv = c->frame_vel + 6 * ob, *fp = c->frame_pos + 3 * ob;
         double *pv = c->point_vel + 3 * p, rel[3] = {O[0] - fp[0], O[1] - fp[1], O[2] - fp[2]};
         pv[0] = fv[0] + fv[4] * rel[2] - fv[5] * rel[1]; /* v + w x (O - frame) */

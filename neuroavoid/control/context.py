@@ -95,8 +95,9 @@ def build_context(
     put("end_off", end_off)
     link_mask = [[int(b) in bodies for bodies in moved] for b in arm.link_body_ids]
     put("link_mask", link_mask, u8)
-    put("radii", arm.radii)
+    put("radii", arm.envelope_radii)  # a hull piece's covering capsule
     put("link_point", arm.link_point, u8)
+    _put_hulls(c, put, arm)
     put("vel_limits", velocity_limits)
     put("q_range", model.jnt_range[arm.joint_ids])
     put("q_limited", model.jnt_limited[arm.joint_ids].astype(bool), u8)
@@ -135,7 +136,10 @@ def build_context(
     zeros("target", 18)
     zeros("vel_in", max(n_obst, 1), 3)
     for name, shape in (
-        ("gw", (P, 4)), ("gnu", (P, q)), ("rho_pair", (R,)), ("gpnn_bound", (P,)),
+        ("gw", (P, 4)), ("gnu", (P, q)), ("gx", (P, 3)), ("gmu", (P, c.qb)),
+        ("gdir", (P, 3)), ("rm", (c.qb,)),
+        ("B_world", (n_links, c.qb, 3)), ("f_world", (n_links, c.qb)),
+        ("W_world", (n_links, c.nvb, 3)), ("rho_pair", (R,)), ("gpnn_bound", (P,)),
         ("sigma", (m_task,)), ("last_v", (n,)), ("prev_pos", (n_obst, 3)),
         ("prev_mat", (n_obst, 9)), ("qdot", (n,)), ("O", (P, 3)), ("C", (P, 3)),
         ("dist", (P,)), ("gpnn_res", (P,)), ("L", (R, n)), ("b", (R,)), ("lo", (n,)),
@@ -152,6 +156,7 @@ def build_context(
     ):  # fmt: skip
         zeros(name, *shape)
     zeros("rho_present", R, dtype=u8)
+    zeros("hull_fresh", n_links, dtype=u8)
     zeros("culled", P, dtype=u8)
     zeros("off_ticks", n, dtype=i64)
     zeros("row_pair", R, dtype=i64)
@@ -164,3 +169,31 @@ def build_context(
     if unset:
         raise NeuroavoidError(f"internal: the compiled context has no arrays for {unset}")
     return c, arrays
+
+
+def _put_hulls(c: Any, put, arm: ArmAdapter) -> None:
+    """The hull pieces' facets (the skeleton first, as for obstacles: the C tick prunes) and
+    vertices in their bodies' frames, padded to ``qb`` facets and ``nvb`` vertices."""
+    hulls = arm.hulls
+    c.qb = max((h.n_facets for h in hulls if h is not None), default=1)
+    verts = [np.zeros((0, 3)) if h is None else h.vertex_array() for h in hulls]
+    c.nvb = max((len(v) for v in verts), default=1) or 1
+    B, f = np.zeros((len(hulls), c.qb, 3)), np.ones((len(hulls), c.qb))
+    W = np.zeros((len(hulls), c.nvb, 3))
+    norms = np.zeros(len(hulls))
+    for i, h in enumerate(hulls):
+        if h is None:
+            continue
+        above = _C["HULL_SKELETON"] + _C["HULL_LOCAL"]
+        order = skeleton_order(h.A, _C["HULL_SKELETON"], above)
+        B[i, : h.n_facets], f[i, : h.n_facets] = h.A[order], h.e[order]
+        W[i, : len(verts[i])] = verts[i]
+        norms[i] = np.linalg.norm(h.A, ord=2)
+    put("link_hull", arm.link_hull, np.uint8)
+    put("link_body", arm.link_body_ids, np.int64)
+    put("B_local", B)
+    put("f_local", f)
+    put("n_lfacets", [0 if h is None else h.n_facets for h in hulls], np.int64)
+    put("W_local", W)
+    put("n_lverts", [len(v) for v in verts], np.int64)
+    put("b_norms", norms)

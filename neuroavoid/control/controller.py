@@ -90,19 +90,18 @@ class Controller:
     ) -> None:
         if not isinstance(model, mujoco.MjModel):
             raise ParameterError(f"model must be a compiled mujoco.MjModel, got {type(model)}")
-        if joints is None or links is None:
-            if joints is None:
-                ids = chain_joints(model, find_end_effector(model, ee)[1])
-                if not ids:
-                    raise NeuroavoidError(
-                        f"no hinge or slide joints between the root and the end effector {ee!r}"
-                    )
-                joints = [model.joint(j).name for j in ids]
-            if links is None:
-                data = mujoco.MjData(model)
-                mujoco.mj_kinematics(model, data)
-                ids = [model.joint(j).id for j in joints]
-                links = derive_links(model, data, ids, exclude_geoms)
+        if joints is None:
+            ids = chain_joints(model, find_end_effector(model, ee)[1])
+            if not ids:
+                raise NeuroavoidError(
+                    f"no hinge or slide joints between the root and the end effector {ee!r}"
+                )
+            joints = [model.joint(j).name for j in ids]
+        if links is None or isinstance(links, str):
+            data = mujoco.MjData(model)
+            mujoco.mj_kinematics(model, data)
+            ids = [model.joint(j).id for j in joints]
+            links = derive_links(model, data, ids, exclude_geoms, pieces=links or "capsules")
         arm = ArmAdapter(model, list(joints), ee, list(links))
         frames = resolve_obstacles(model, obstacles, max_error, exact_shapes)
         self._setup(arm, frames, config or ControllerConfig(), velocity_limits, actuators)
@@ -320,7 +319,7 @@ class Controller:
         a = self._arrays
         if c.n_self:
             pairs = self.self_pairs
-            radii = self.arm.radii[pairs[:, 0]] + self.arm.radii[pairs[:, 1]]
+            radii = self.arm.envelope_radii[pairs[:, 0]] + self.arm.envelope_radii[pairs[:, 1]]
             self_distance = a["self_dist"][: len(pairs)] - radii
         else:
             self_distance = np.zeros(0)

@@ -83,7 +83,7 @@ def build_simulation(scenario: Scenario) -> Simulation:
     """
     if scenario.preset not in PRESETS:
         raise NeuroavoidError(f"unknown arm preset {scenario.preset!r}; choose one of {PRESETS}")
-    if scenario.preset == "pa10" and (scenario.links or scenario.exclude_geoms):
+    if scenario.preset == "pa10" and (scenario.links is not None or scenario.exclude_geoms):
         raise NeuroavoidError(
             f"scenario {scenario.name!r}: links and exclude_geoms apply to preset 'auto' (the "
             'PA10 preset has its own capsules); set preset = "auto" and ee = "ee"'
@@ -102,11 +102,13 @@ def build_simulation(scenario: Scenario) -> Simulation:
         prepared = prepare_arm(
             spec,
             scenario.ee,
-            links=list(scenario.links) or None,
+            links=scenario.links if not isinstance(scenario.links, tuple) else list(scenario.links),
             exclude_geoms=scenario.exclude_geoms,
         )
         spec = prepared.spec
         for link, (a, b) in zip(prepared.links, ends_in_body(prepared), strict=True):
+            if link.hull:  # a hull piece's ground truth is its geom itself
+                continue
             # The probe along the segment (a sphere at the point of a point piece).
             shape = (
                 {"type": mujoco.mjtGeom.mjGEOM_SPHERE, "pos": a}
@@ -156,8 +158,15 @@ def build_simulation(scenario: Scenario) -> Simulation:
         collision = [[g] for g in geom_ids]
     else:
         arm = prepared.adapter(model)
-        probes = [(model.geom(f"neuroavoid_{k.name}_probe").id, _PROBE_RADIUS) for k in arm.links]
-        collision = [link_collision_geoms(model, int(b)) for b in arm.link_body_ids]
+        probes = [  # a hull piece's probe is its geom (no radius)
+            (g, 0.0) if k.hull and g is not None else (model.geom(f"neuroavoid_{k.name}_probe").id,
+                                                       _PROBE_RADIUS)
+            for k, g in zip(arm.links, arm.link_geom_ids, strict=True)
+        ]  # fmt: skip
+        collision = [  # a piece of one geom (links = "geoms"): that geom
+            [int(g)] if g is not None else link_collision_geoms(model, int(b))
+            for g, b in zip(arm.link_geom_ids, arm.link_body_ids, strict=True)
+        ]
     if scenario.initial_q:
         q = np.asarray(scenario.initial_q, dtype=float)
         if q.shape != (arm.n,):

@@ -55,7 +55,9 @@ class Scenario:
     keyframe: str | None = None  # None: "home" for the PA10 preset, none for "auto"
     ee: str = ""
     initial_q: tuple[float, ...] = ()
-    links: tuple[LinkSpec, ...] = ()  # preset "auto": given link capsules (empty: fitted)
+    # preset "auto": "geoms" (a piece per collision geom), "capsules" (a fitted capsule per
+    # body) or given link specs; None: prepare_arm's default
+    links: tuple[LinkSpec, ...] | str | None = None
     exclude_geoms: tuple[str, ...] = ()  # preset "auto": collision geoms left out of the fit
     duration: float = 10.0
     task: str = "paper-circle"
@@ -310,7 +312,7 @@ def _from_checked(raw: dict[str, Any], path: Path) -> Scenario:
         value = (raw if table is None else raw.get(table, {})).get(key, _ABSENT)
         if value is not _ABSENT:
             given[attr] = value
-    if "links" in given:
+    if isinstance(given.get("links"), list):
         given["links"] = tuple(_link(entry) for entry in given["links"])
     return Scenario(**given, obstacles=tuple(obstacles), controller=controller, source=str(path))
 

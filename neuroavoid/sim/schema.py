@@ -243,11 +243,15 @@ class Tables:
 
     table: Table
     label: str = field(default="name")
+    texts: tuple[str, ...] = ()  # or one of these words
 
     def describe(self) -> str:
-        return f"an array of tables [[{self.table.name}]]"
+        words = " or ".join(repr(t) for t in self.texts)
+        return f"{words + ', or ' if words else ''}an array of tables [[{self.table.name}]]"
 
-    def check(self, value: Any, where: str) -> list[dict[str, Any]]:
+    def check(self, value: Any, where: str) -> list[dict[str, Any]] | str:
+        if isinstance(value, str) and value in self.texts:
+            return value
         if not isinstance(value, list) or not all(isinstance(t, dict) for t in value):
             _fail(where, value, self.describe())
         out = []
@@ -273,6 +277,8 @@ def _controller_keys() -> dict[str, Any]:
 
 
 _POINT = Numbers(count=3, unit="m")
+#: ``[arm] links`` as a word: the arm's own collision geoms, or one fitted capsule per body.
+LINK_PIECES = ("geoms", "capsules")
 LINK = Table(
     {
         "name": Text(nonempty=True),
@@ -314,7 +320,7 @@ SCENARIO = Table(
                 "keyframe": Text(),
                 "ee": Text(),
                 "initial_q": Numbers(min_count=1, unit="rad or m"),
-                "links": Tables(LINK),
+                "links": Tables(LINK, texts=LINK_PIECES),
                 "exclude_geoms": Names(),
             },
             name="arm",

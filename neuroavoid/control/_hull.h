@@ -1,0 +1,35 @@
+/* Hull pieces: problem (1) between a link piece that is a convex polytope (the convex hull of
+ * one of the arm's own collision geoms) and an obstacle, both points free (_hull.c). */
+#ifndef NA_HULL_H
+#define NA_HULL_H
+
+#include "_base.h"
+
+/* One pair's problem: the obstacle as facets A z <= e (nf > 0) or as an exact capsule S
+ * (nf == 0: centre p, unit axis v, half length h, radius r; a sphere has h = 0); the link
+ * piece as facets B x <= f (nb); world frame, unit rows. */
+/* [m] a hull pair's tick stops once its certified bound is this close to |OC|; checked every
+ * NA_HULL_CHECK steps. */
+#define NA_HULL_GAP 1e-6
+#define NA_HULL_FEAS 1e-8 /* [m] a point this far outside a facet counts as inside */
+#define NA_HULL_CHECK 20
+
+typedef struct {
+    const double *A, *e;
+    ptrdiff_t nf;
+    const double *p, *v;
+    double h, r;
+    const double *B, *f;
+    ptrdiff_t nb;
+} hull_problem;
+
+static void hull_steps(const hull_problem *hp, double *restrict z, double *restrict x,
+                       double *restrict nu, double *restrict mu, double c, ptrdiff_t n_steps,
+                       double *restrict rn, double *restrict rm);
+static double hull_residual(const hull_problem *hp, const double *z, const double *x,
+                            const double *nu, const double *mu, double *rn, double *rm);
+static double hull_bound(const double *z, const double *x, const double *W, ptrdiff_t nw,
+                         const double *V, ptrdiff_t nv, const double *R, const double *pos,
+                         const hull_problem *hp);
+
+#endif /* NA_HULL_H */

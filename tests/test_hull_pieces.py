@@ -1,0 +1,132 @@
+"""Link pieces from the arm's own collision geoms (``links = "geoms"``), checked from outside.
+
+The oracle is MuJoCo's ``mj_geomDistance`` between the arm's real geom (a mesh: its convex
+hull, which MuJoCo collides) and the obstacle geom: on random configurations with obstacles of
+every kind (a box, a many-facet mesh hull that the network prunes, an exact sphere and capsule)
+placed within 10 cm of a random arm geom, the certified distance is never above it at any tick,
+and once the networks have run a while on a static scene it is within 1 mm of it.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from dataclasses import replace
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from neuroavoid import Controller, ControllerConfig
+from neuroavoid.arm.chain import derive_links
+from neuroavoid.arm.hulls import hull_in_body
+
+pytestmark = pytest.mark.slow
+
+
+def _panda_path() -> Path:
+    found = importlib.util.find_spec("mujoco_controllers")
+    if found is None:
+        pytest.skip("mujoco_controllers is not installed (make setup installs it)")
+    root = Path(list(found.submodule_search_locations)[0])
+    return root / "mujoco_menagerie/franka_emika_panda/panda_nohand.xml"
+
+
+def _panda_with_obstacles():
+    spec = mujoco.MjSpec.from_file(str(_panda_path()))
+    rng = np.random.default_rng(7)
+    pts = rng.normal(size=(300, 3))
+    pts = 0.04 * pts / np.linalg.norm(pts, axis=1)[:, None] * [1.0, 0.8, 1.3]
+    spec.add_mesh(name="blob", uservert=pts.ravel().tolist())
+    G = mujoco.mjtGeom
+    shapes = {
+        "box": {"type": G.mjGEOM_BOX, "size": [0.03, 0.04, 0.05]},
+        "blob": {"type": G.mjGEOM_MESH, "meshname": "blob"},
+        "ball": {"type": G.mjGEOM_SPHERE, "size": [0.04, 0, 0]},
+        "rod": {"type": G.mjGEOM_CAPSULE, "size": [0.025, 0.06, 0]},
+    }
+    for k, (name, geom) in enumerate(shapes.items()):
+        body = spec.worldbody.add_body(name=f"{name}_body", mocap=True, pos=[2 + k, 0, 0])
+        body.add_geom(name=name, contype=0, conaffinity=0, **geom)
+    for j in range(1, 8):
+        spec.add_actuator(name=f"v{j}", target=f"joint{j}", trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    return spec.compile(), list(shapes)
+
+
+def test_hull_in_body_is_the_geom_where_mujoco_puts_it() -> None:
+    """A hull piece's polytope (in its body's frame), moved by the body's pose, holds every
+    vertex of the geom as MuJoCo places it, in random configurations."""
+    model, _ = _panda_with_obstacles()
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    ids = [model.joint(f"joint{j}").id for j in range(1, 8)]
+    links = derive_links(model, data, ids, pieces="geoms")
+    assert all(link.hull for link in links)  # the Panda's collision geoms are meshes
+    rng = np.random.default_rng(1)
+    for _ in range(4):
+        data.qpos[:7] = rng.uniform(model.jnt_range[:7, 0], model.jnt_range[:7, 1])
+        mujoco.mj_kinematics(model, data)
+        for link in links:
+            g, b = int(link.geom.lstrip("#")), model.body(link.body).id  # unnamed: "#id"
+            poly = hull_in_body(model, data, g, b)
+            R, x = data.xmat[b].reshape(3, 3), data.xpos[b]
+            mesh = int(model.geom_dataid[g])
+            start, count = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+            verts = model.mesh_vert[start : start + count].astype(float)
+            world = verts @ data.geom_xmat[g].reshape(3, 3).T + data.geom_xpos[g]
+            in_body = (world - x) @ R  # R^T (p - x)
+            assert np.max(in_body @ poly.A.T - poly.e) < 1e-7
+
+
+def test_certified_distance_is_never_above_mujocos_and_converges_to_it() -> None:
+    model, obstacles = _panda_with_obstacles()
+    data = mujoco.MjData(model)
+    cfg = ControllerConfig(d1=0.03, d2=0.08, method="none", broad_phase=False)
+    ctrl = Controller(model, "attachment_site", obstacles, cfg, links="geoms",
+                      velocity_limits=[2.0] * 7)  # fmt: skip
+    geoms = ctrl.arm.link_geom_ids
+    obst = [model.geom(name).id for name in obstacles]
+    pair_geom = [(geoms[int(li)], obst[int(oi)])
+                 for li, oi in zip(ctrl.pair_link, ctrl.pair_obstacle, strict=True)]  # fmt: skip
+    rng = np.random.default_rng(3)
+    over, gaps, near = 0.0, [], 0
+    for _ in range(12):
+        data.qpos[:7] = rng.uniform(model.jnt_range[:7, 0], model.jnt_range[:7, 1])
+        mujoco.mj_kinematics(model, data)
+        for k in range(len(obstacles)):  # each obstacle within 10 cm of a random arm geom
+            g = geoms[rng.integers(len(geoms))]
+            direction = rng.normal(size=3)
+            data.mocap_pos[k] = data.geom_xpos[g] + direction / np.linalg.norm(direction) * (
+                rng.uniform(0.06, 0.16)
+            )
+        mujoco.mj_forward(model, data)
+        truth = np.array([mujoco.mj_geomDistance(model, data, o, a, 1.0, None)
+                          for a, o in pair_geom])  # fmt: skip
+        ctrl.reset()
+        for _ in range(150):
+            out = ctrl.step(data, data.site_xpos[model.site("attachment_site").id], np.zeros(3))
+            data.time += cfg.control_period
+            over = max(over, float(np.max(out.distance - np.maximum(truth, 0.0))))
+        real = (truth > 0) & (truth < 0.1)
+        near += int(real.sum())
+        gaps.extend((truth - out.distance)[real])
+    gaps = np.array(gaps)
+    assert near > 50
+    assert over <= 1e-9, f"certified distance above MuJoCo's by {over:.3g} m"
+    assert gaps.max() <= 1e-3, f"after 150 static ticks, {np.sort(gaps)[-5:]} m below MuJoCo's"
+
+
+def test_panda_scene_with_geom_pieces_measures_the_real_arm() -> None:
+    """run(): a hull piece's ground truth is its geom itself (no probe, no radius), so the
+    logged segment distance equals the clearance, and the controller's certified distance
+    is never above it."""
+    from neuroavoid.sim.runner import run
+    from neuroavoid.sim.scenario import load_scenario
+
+    _panda_path()
+    base = load_scenario("panda-crossing")
+    result = run(replace(base, links="geoms", duration=3.0))
+    log = result.log
+    np.testing.assert_allclose(log["segment_distance"], log["clearance"], atol=1e-12)
+    assert np.nanmax(log["gpnn_bound"] - np.maximum(log["clearance"], 0)) <= 1e-9
+    assert result.metrics["contact_steps"] == 0

@@ -19,7 +19,9 @@ Scenes:
   (``scripts/bench_mink.py``'s scene, the same compiled model for both), following its 20 cm
   circle; both controllers' velocities are integrated kinematically (``mj_integratePos``), as
   mink does.  neuroavoid runs with surface distances, d1 = 0.03 m, d2 = 0.08 m (mink: minimum
-  distance 0.03 m, detection distance 0.08 m).
+  distance 0.03 m, detection distance 0.08 m).  "neuroavoid geoms" is the same with
+  ``links="geoms"`` (one piece per collision geom, the geom itself; mink's collision pairs are
+  those geoms too).
 
 Only the controller call is timed (neuroavoid: ``step``, which includes ``mj_kinematics``;
 mink: ``solve_ik`` + ``Configuration.integrate_inplace``).  The two run alternately, ``--repeat``
@@ -83,7 +85,7 @@ def pa10_times(n_ticks: int, scenario: str = "pa10-crossing", exact: bool = True
             "max_rows": rows, "near_ticks": int(near.sum())}  # fmt: skip
 
 
-def panda_times(n_obstacles: int, n_ticks: int, seed: int = 0) -> dict:
+def panda_times(n_obstacles: int, n_ticks: int, seed: int = 0, links: str = "capsules") -> dict:
     import bench_mink
 
     model, boxes = bench_mink.build_model(n_obstacles, seed)
@@ -97,6 +99,7 @@ def panda_times(n_obstacles: int, n_ticks: int, seed: int = 0) -> dict:
         bench_mink.EE_SITE,
         [f"{b}_geom" for b in boxes],
         cfg,
+        links=links,
         velocity_limits=bench_mink.VELOCITY_LIMITS,
     )
     dt = bench_mink.DT
@@ -145,6 +148,9 @@ def main() -> None:
         )
         for n in args.obstacles:
             runs.setdefault(f"panda-{n} neuroavoid", []).append(panda_times(n, args.ticks))
+            runs.setdefault(f"panda-{n} neuroavoid geoms", []).append(
+                panda_times(n, args.ticks, links="geoms")
+            )
             if mink_ok:
                 runs.setdefault(f"panda-{n} mink", []).append(
                     bench_mink.mink_step_times(n, args.ticks)
@@ -173,8 +179,9 @@ def main() -> None:
         )
     for n in args.obstacles:
         if f"panda-{n} mink" in medians:
-            ratio = medians[f"panda-{n} neuroavoid"] / medians[f"panda-{n} mink"]
-            print(f"panda-{n}: neuroavoid p50 / mink p50 = {ratio:.2f}")
+            for links in ("", " geoms"):
+                ratio = medians[f"panda-{n} neuroavoid{links}"] / medians[f"panda-{n} mink"]
+                print(f"panda-{n}: neuroavoid{links} p50 / mink p50 = {ratio:.2f}")
 
 
 if __name__ == "__main__":

@@ -22,13 +22,15 @@ NA_INLINE void hull_parts(const hull_problem *restrict hp, const double *restric
         const double *row = hp->A + 3 * i;
         double kz = row[0] * z[0] + row[1] * z[1] + row[2] * z[2];
         an[0] += row[0] * nu[i], an[1] += row[1] * nu[i], an[2] += row[2] * nu[i];
-        rn[i] = fmin(kz - nu[i], hp->e[i]) - kz;
+        double t = kz - nu[i];
+        rn[i] = (t < hp->e[i] ? t : hp->e[i]) - kz;
     }
     for (ptrdiff_t i = 0; i < hp->nb; i++) {
         const double *row = hp->B + 3 * i;
         double kx = row[0] * x[0] + row[1] * x[1] + row[2] * x[2];
         bm[0] += row[0] * mu[i], bm[1] += row[1] * mu[i], bm[2] += row[2] * mu[i];
-        rm[i] = fmin(kx - mu[i], hp->f[i]) - kx;
+        double t = kx - mu[i];
+        rm[i] = (t < hp->f[i] ? t : hp->f[i]) - kx;
     }
     /* w - Q w + K^T nu = (x + A^T nu, z + B^T mu); z projected onto S for an exact shape. */
     if (hp->nf > 0) {

@@ -176,9 +176,11 @@ static double hull_gap(const na_ctrl *c, long long link, long long ob, const dou
     return sqrt(dd) - hull_bound(z, x, W, nw, V, nv, R, pos, hp);
 }
 
-/* A hull pair certainly beyond the broad phase's reach along its carried separating
- * direction (exact for a pair that moved little since it was last run) pauses like a culled
- * pair, with that bound as its distance.  Returns 1 when paused. */
+/* A hull pair certainly beyond its threshold by NA_HULL_PAUSE (or beyond the broad phase's
+ * reach) along its carried separating direction pauses like a culled pair, with that bound as
+ * its distance: checked every tick, the bound (exact for a pair that moved little since it
+ * last ran) resumes the network before the pair is within its threshold.  Returns 1 when
+ * paused. */
 static int hull_paused(na_ctrl *c, long long p) {
     if (!c->started) return 0;
     long long link = c->pair_link[p], ob = c->pair_obst[p];
@@ -191,7 +193,8 @@ static int hull_paused(na_ctrl *c, long long p) {
     double lb = hull_bound(zero, c->gdir + 3 * p, c->W_world + 3 * c->nvb * link,
                            c->n_lverts[link], c->V_local + 3 * c->nv * ob, c->n_verts[ob], R,
                            pos, &hp);
-    if (!(lb > c->cull_distance)) return 0;
+    double thr = c->method == NA_METHOD_SMOOTH ? c->d2 : c->hard_threshold;
+    if (!(lb > fmin(c->cull_distance, thr + NA_HULL_PAUSE))) return 0;
     c->culled[p] = 1;
     c->dist[p] = c->gpnn_bound[p] = lb;
     c->gpnn_res[p] = NAN;
@@ -277,6 +280,7 @@ static void hull_pair(na_ctrl *c, long long p) {
     double h = gpnn_h_over_eps(k_norm, c->step_scale) * c->eps_gpnn;
     long long n_steps = (long long)ceil(c->dt / h - 1e-9);
     double cstep = n_steps ? c->dt / (double)n_steps / c->eps_gpnn : 0.0;
+    if (n_steps > NA_HULL_MAX_STEPS) n_steps = NA_HULL_MAX_STEPS;
     /* The network's flow over the control period, stopped once its points are certified (the
      * bound within NA_HULL_GAP of |OC|, both points inside; checked every NA_HULL_CHECK steps):
      * the rest of the flow could move them by no more than that. */

@@ -35,7 +35,8 @@ def main() -> None:
             result = run(replace(base, links=links))
             log, m = result.log, result.metrics
             err = float(np.linalg.norm(log["r_des"] - log["r"], axis=1).max()) * 1e3
-            clearance = float(np.nanmin(log["clearance"])) * 1e3
+            gap = log["clearance"]
+            clearance = float(np.nanmin(gap)) * 1e3 if gap.size else float("nan")
             print(f"{name:22s} {links:9s} {m['contact_steps']:8d} {clearance:12.1f} "
                   f"{m['infeasible_ticks']:10d} {err:11.1f} "
                   f"{m['controller_tick_us']['p50']:11.0f}", flush=True)  # fmt: skip

@@ -113,8 +113,10 @@ def test_three_obstacles_of_other_shapes():
 
 @pytest.mark.slow
 def test_plug_in_arm():
-    """The Panda: extra finger dofs, link ends at bodies, covering capsules, surface distance."""
-    sc = dataclasses.replace(load_scenario("panda-crossing"), duration=0.6)
+    """The Panda: extra finger dofs, link ends at bodies, covering capsules, surface distance
+    (the numpy reference loop has segment and point pieces; hull pieces are checked against
+    MuJoCo in tests/test_hull_pieces.py)."""
+    sc = dataclasses.replace(load_scenario("panda-crossing"), duration=0.6, links="capsules")
     python, fused = _both(sc)
     assert python.log["active_rows"].max() > 0
     _assert_same(python, fused)

@@ -280,11 +280,14 @@ def test_segment_reading_warns_when_d1_lies_inside_a_link():
 
 @pytest.mark.slow
 def test_default_thresholds_keep_a_thick_arm_clear():
-    """The Menagerie Panda (capsules 5-10 cm thick) with a user's d1 = 3 cm, d2 = 8 cm: measured
-    from the surface (the default) the tetrahedron never touches the arm; the same numbers on
-    the segments lie inside the links and it does (measured: 3438 contact steps)."""
+    """The Menagerie Panda's capsules (5-10 cm thick) with a user's d1 = 3 cm, d2 = 8 cm:
+    measured from the surface (the default) the tetrahedron never touches the arm; the same
+    numbers on the segments lie inside the links and it does (measured: 3438 contact steps).
+    With the arm's own geoms (the default pieces) both readings are the hulls' surface."""
     sc = load_scenario("panda-crossing")
     surface = neuroavoid.ControllerConfig(d1=0.03, d2=0.08)
+    assert run(dataclasses.replace(sc, controller=surface)).metrics["contact_steps"] == 0
+    sc = dataclasses.replace(sc, links="capsules")
     assert run(dataclasses.replace(sc, controller=surface)).metrics["contact_steps"] == 0
     segment = dataclasses.replace(surface, distance="segment")
     with pytest.warns(neuroavoid.ThresholdInsideLinkWarning):

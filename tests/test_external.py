@@ -91,7 +91,7 @@ def test_third_party_chain_matches_the_kinematic_tree(name):
         np.testing.assert_allclose(
             np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1), lengths, atol=1e-9
         )
-    assert np.all((arm.radii > 0.02) & (arm.radii < 0.15))
+    assert np.all((arm.envelope_radii > 0.02) & (arm.envelope_radii < 0.15))
     assert any("velocity servo" in line for line in prepared.changes)
 
 
@@ -249,12 +249,15 @@ d2 = 0.08
     out = tmp_path / "out"
     assert main(["run", str(toml), "--out", str(out), "--quiet"]) == 0
     metrics = json.loads((out / "metrics.json").read_text())
-    assert set(metrics["min_distance_m"]) == {f"link{i}" for i in range(1, 8)}
+    pieces = [link.name for link in prepare_arm(_package_file(
+        "robotblockset", "mujoco/mjcf_models/iiwa14.xml"), "flange").links]  # fmt: skip
+    assert set(metrics["min_distance_m"]) == set(pieces)  # one piece per collision geom
+    assert len(pieces) > 7
     assert metrics["obstacle_approximation_error_m"]["cube"] == 0.0
     assert metrics["obstacle_approximation_error_m"]["ball"] == 0.0  # a sphere: exact
     assert metrics["max_position_error_m"] < 1e-3
     log = np.load(out / "log.npz")
-    assert log["clearance"].shape == (500, 7, 2)
+    assert log["clearance"].shape == (500, len(pieces), 2)
     for name in FIGURES:
         assert (out / "figures" / name).stat().st_size > 10_000
     reader = imageio.get_reader(out / "video.mp4")
@@ -336,6 +339,11 @@ def test_arm_command_lists_the_capsules_and_draws_them(tmp_path, capsys):
     text = capsys.readouterr().out
     links = [line for line in text.splitlines() if line.startswith("link ")]
     assert len(links) == len(prepare_arm(path, "attachment_site").links)
+    # one hull piece per collision geom, each covering its own geom (named for it)
+    assert all(" hull " in line and "covers neuroavoid_" in line for line in links)
+    assert main(["arm", str(path), "--ee", "attachment_site", "--links", "capsules"]) == 0
+    links = [line for line in capsys.readouterr().out.splitlines() if line.startswith("link ")]
+    assert len(links) == len(prepare_arm(path, "attachment_site", links="capsules").links)
     assert all("covers #" in line for line in links)  # every capsule covers some geom
     image = imageio.imread(picture)
     assert image.shape == (480, 640, 3) and image.std() > 5  # something was drawn

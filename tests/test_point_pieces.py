@@ -70,17 +70,23 @@ def _model() -> tuple[mujoco.MjModel, mujoco.MjData]:
     return model, data
 
 
-def test_a_body_holding_one_sphere_is_a_sphere_link():
+#: The wrist's piece: the fitted capsule of its body (a sphere: a point piece), or its geom.
+WRIST = {"capsules": "wrist", "geoms": "wrist_ball"}
+
+
+@pytest.mark.parametrize("links", list(WRIST))
+def test_a_body_holding_one_sphere_is_a_sphere_link(links):
     model, _ = _model()
-    ctrl = neuroavoid.Controller(model, "tcp", ["box_geom"])
+    ctrl = neuroavoid.Controller(model, "tcp", ["box_geom"], links=links)
     names = list(ctrl.arm.link_names)
-    wrist = names.index("wrist")
+    wrist = names.index(WRIST[links])
     assert ctrl.arm.links[wrist].end is None and ctrl.arm.link_point[wrist]
     assert ctrl.arm.radii[wrist] == pytest.approx(WRIST_RADIUS, abs=1e-12)
     assert not ctrl.arm.link_point[[i for i in range(len(names)) if i != wrist]].any()
 
 
-def test_the_distance_to_a_sphere_link_is_mujocos():
+@pytest.mark.parametrize("links", list(WRIST))
+def test_the_distance_to_a_sphere_link_is_mujocos(links):
     """Box 0.03 m half size near the wrist ball: the controller's certified distance to the
     ball (segment distance: to its centre) is never above MuJoCo's distance from the ball geom
     plus its radius, and equals it once the network has converged (the box is held still)."""
@@ -89,8 +95,9 @@ def test_the_distance_to_a_sphere_link_is_mujocos():
     tcp = data.site("tcp").xpos.copy()
     data.mocap_pos[0] = tcp + [0.03, 0.04, 0.1]
     mujoco.mj_forward(model, data)
-    ctrl = neuroavoid.Controller(model, "tcp", ["box_geom"])
-    pair = int(np.flatnonzero(ctrl.pair_link == list(ctrl.arm.link_names).index("wrist"))[0])
+    ctrl = neuroavoid.Controller(model, "tcp", ["box_geom"], links=links)
+    wrist = list(ctrl.arm.link_names).index(WRIST[links])
+    pair = int(np.flatnonzero(ctrl.pair_link == wrist)[0])
     truth = mujoco.mj_geomDistance(model, data, wrist_ball, box, 1.0, None) + WRIST_RADIUS
     assert 0.02 < truth < 0.2
     for _ in range(300):  # data.time does not advance: the networks converge on one state
@@ -100,7 +107,8 @@ def test_the_distance_to_a_sphere_link_is_mujocos():
     np.testing.assert_allclose(out.link_point[pair], tcp, atol=1e-12)  # the ball's centre
 
 
-def test_a_run_with_a_sphere_link_avoids_and_logs_its_distance():
+@pytest.mark.parametrize("links", list(WRIST))
+def test_a_run_with_a_sphere_link_avoids_and_logs_its_distance(links):
     """Through run(): the probe of the wrist is a sphere, the ground truth's clearance of the
     wrist is MuJoCo's distance from the ball.  A box crossing at the wrist's height (the hand
     held still) hits the ball without avoidance and does not touch the arm with it."""
@@ -113,13 +121,13 @@ def test_a_run_with_a_sphere_link_avoids_and_logs_its_distance():
         name="sphere-wrist", model=spec, preset="auto", ee="tcp", obstacles=(crossing,),
         initial_q=(0.0, 0.3, 0.0, -0.6, 0.0, 0.3, 0.0), duration=3.0, task="points",
         points=((0.0, 0.0, 0.0, 0.0), (3.0, 0.0, 0.0, 0.0)),
-        controller=neuroavoid.ControllerConfig(d1=0.03, d2=0.08),
+        controller=neuroavoid.ControllerConfig(d1=0.03, d2=0.08), links=links,
     )  # fmt: skip
     hit = neuroavoid.run(scenario.with_method("none"))
     assert hit.metrics["contact_steps"] > 0
     result = neuroavoid.run(scenario)
     arm = result.simulation.arm
-    wrist = list(arm.link_names).index("wrist")
+    wrist = list(arm.link_names).index(WRIST[links])
     assert arm.link_point[wrist]
     clearance = result.log["clearance"][:, wrist, 0]
     assert clearance.min() < 0.08  # the box came within d2 of the wrist

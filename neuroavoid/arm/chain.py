@@ -32,9 +32,13 @@ __all__ = [
     "PreparedArm",
     "prepare_arm",
     "derive_links",
+    "DEFAULT_LINKS",
 ]
 
 _DEFAULT_SPEED = 2.0  # [rad/s] or [m/s] when the model gives no velocity limit
+#: Link pieces derived when none are given: the arm's own collision geoms (``"capsules"``: one
+#: fitted capsule per body, which protects an envelope 10-40 mm outside a mesh arm's surface).
+DEFAULT_LINKS = "geoms"
 
 
 @dataclass
@@ -79,7 +83,7 @@ def prepare_arm(
     """Derive the chain of ``ee`` (a site or body name) and rewrite the arm for velocity control.
 
     ``links``: ``"geoms"`` (one piece per collision geom, the geom itself), ``"capsules"`` (one
-    fitted capsule per rigid piece) or the link specs; None: ``"capsules"``.
+    fitted capsule per rigid piece) or the link specs; None: :data:`DEFAULT_LINKS`.
 
     Raises:
         UnknownNameError: ``ee`` or a given joint is not in the model.
@@ -136,7 +140,7 @@ def prepare_arm(
     joint_ids = [model.joint(name).id for name in joints]
 
     if links is None or isinstance(links, str):
-        pieces = links or "capsules"
+        pieces = links or DEFAULT_LINKS
         specs = _derive_links(spec, model, data, joint_ids, changes, exclude_geoms, pieces)
         for name in exclude_geoms:
             changes.append(f"geom {name!r} left out of the link pieces (exclude_geoms)")
@@ -157,7 +161,7 @@ def prepare_arm(
     return PreparedArm(spec, tuple(joints), ee_site, tuple(specs), limits, tuple(changes))
 
 
-def derive_links(model, data, joint_ids, exclude_geoms=(), pieces="capsules") -> list[LinkSpec]:
+def derive_links(model, data, joint_ids, exclude_geoms=(), pieces=DEFAULT_LINKS) -> list[LinkSpec]:
     """The arm's link pieces, with ends as points fixed in their bodies (``(body, offset)``;
     ``data``: kinematics current; ``exclude_geoms``: geom names left out).
 
@@ -208,7 +212,7 @@ def derive_links(model, data, joint_ids, exclude_geoms=(), pieces="capsules") ->
     return links
 
 
-def _derive_links(spec, model, data, joint_ids, changes, exclude_geoms=(), pieces="capsules"):
+def _derive_links(spec, model, data, joint_ids, changes, exclude_geoms=(), pieces=DEFAULT_LINKS):
     """:func:`derive_links`, with a site added to the spec at each segment end (and a name given
     to each unnamed geom a piece stands for: ids change when the spec is rewritten)."""
     links = []

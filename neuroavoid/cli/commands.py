@@ -62,7 +62,7 @@ def _info(args: argparse.Namespace) -> int:
 
 
 def _arm(args: argparse.Namespace) -> int:
-    """The arm neuroavoid derives from a model: joints, link capsules, what each covers."""
+    """The arm neuroavoid derives from a model: joints, link pieces, what each covers."""
     from neuroavoid.arm.chain import prepare_arm
     from neuroavoid.report.arm_view import arm_picture, link_coverage
 
@@ -73,14 +73,16 @@ def _arm(args: argparse.Namespace) -> int:
         raise NeuroavoidError(
             f"--picture {args.picture!r} exists; give a new file name, or --force to replace it"
         )
-    prepared = prepare_arm(args.model, args.ee)
+    prepared = prepare_arm(args.model, args.ee, links=args.links)
     print(f"model      {args.model}  (end effector {args.ee!r})")
     print(f"joints     {', '.join(prepared.joints)}")
     print(f"speeds     {np.round(prepared.velocity_limits, 3).tolist()} rad/s (servo ctrlrange)")
     for row in link_coverage(prepared):
         print(
-            f"link       {row.name:<10} body {row.body:<12} radius {row.radius * 100:5.1f} cm  "
-            f"length {row.length * 100:5.1f} cm  volume {row.ratio}  covers {row.covers}"
+            f"link       {row.name:<10} body {row.body:<12} {row.kind:<16} "
+            f"{'covering capsule' if row.kind.startswith('hull') else 'radius'} "
+            f"{row.radius * 100:5.1f} cm  length {row.length * 100:5.1f} cm  volume {row.ratio}  "
+            f"covers {row.covers}"
         )
     for line in prepared.changes:
         print(f"changed    {line}")

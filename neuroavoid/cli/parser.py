@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from neuroavoid.arm.chain import DEFAULT_LINKS
 from neuroavoid.arm.pa10 import SCENE_XML
 from neuroavoid.cli import commands
 from neuroavoid.control.config import METHODS
@@ -50,7 +51,13 @@ def build_parser() -> argparse.ArgumentParser:
     arm = sub.add_parser("arm", help="the arm neuroavoid derives from an MJCF model")
     arm.add_argument("model", help="MJCF file of the arm")
     arm.add_argument("--ee", required=True, help="end-effector site or body")
-    arm.add_argument("--picture", help="PNG of the link capsules over the arm")
+    arm.add_argument("--picture", help="PNG of the link pieces' capsules over the arm")
+    arm.add_argument(
+        "--links",
+        choices=("geoms", "capsules"),
+        default=DEFAULT_LINKS,
+        help="the pieces: the arm's collision geoms (default) or one capsule per body",
+    )
     arm.add_argument("--force", action="store_true", help="replace an existing --picture file")
     arm.set_defaults(func=commands._arm)
     place = sub.add_parser("place", help="shifts of a scenario's obstacle that cross a link")

@@ -28,7 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from neuroavoid.arm.adapter import ArmAdapter, LinkSpec, find_end_effector
 from neuroavoid.arm.bodies import chain_joints, velocity_actuators
-from neuroavoid.arm.chain import derive_links
+from neuroavoid.arm.chain import DEFAULT_LINKS, derive_links
 from neuroavoid.control import core
 from neuroavoid.control.checks import refuse_arm_obstacles, warn_threshold_inside_links
 from neuroavoid.control.config import ControllerConfig, check_redundancy
@@ -63,10 +63,11 @@ class Controller:
             within ``max_error`` [m].
         config: controller parameters (all checked when the config is built).
         joints: the arm's hinge/slide joints (default: the chain from the root to ``ee``).
-        links: link segments (default: derived between the joint anchors, with capsule radii
-            that contain each link's collision geoms).
+        links: ``"geoms"`` (the default: one piece per collision geom of the moving bodies,
+            the geom itself; :mod:`neuroavoid.arm.pieces`), ``"capsules"`` (one capsule per
+            body that contains its collision geoms) or the link specs.
         velocity_limits: (n,) [rad/s] (default: the ``ctrlrange`` of the velocity actuators).
-        exclude_geoms: collision geoms (names, or ``"#N"``) left out of the derived capsules.
+        exclude_geoms: collision geoms (names, or ``"#N"``) left out of the derived pieces.
         actuators: the velocity actuators written by :meth:`apply`, one per joint; default:
             found on the joints (velocity servos: ``<velocity joint=.../>``).  Without any,
             ``step`` still computes ``qdot`` for the user's own servo (or add velocity servos
@@ -81,7 +82,7 @@ class Controller:
         config: ControllerConfig | None = None,
         *,
         joints: Sequence[str] | None = None,
-        links: Sequence[LinkSpec] | None = None,
+        links: Sequence[LinkSpec] | str | None = None,
         velocity_limits: ArrayLike | None = None,
         actuators: Sequence[int | str] | None = None,
         max_error: float = 0.003,
@@ -101,7 +102,7 @@ class Controller:
             data = mujoco.MjData(model)
             mujoco.mj_kinematics(model, data)
             ids = [model.joint(j).id for j in joints]
-            links = derive_links(model, data, ids, exclude_geoms, pieces=links or "capsules")
+            links = derive_links(model, data, ids, exclude_geoms, pieces=links or DEFAULT_LINKS)
         arm = ArmAdapter(model, list(joints), ee, list(links))
         frames = resolve_obstacles(model, obstacles, max_error, exact_shapes)
         self._setup(arm, frames, config or ControllerConfig(), velocity_limits, actuators)

@@ -17,8 +17,9 @@ __all__ = ["LinkCoverage", "link_coverage", "arm_picture"]
 
 
 class LinkCoverage(NamedTuple):
-    """One link capsule: its name, body, radius and length [m], the volume ratio to the hull
-    of the geoms it covers (text), and the names of those geoms."""
+    """One link piece: its name, body, kind (``capsule``, ``sphere``, or ``hull N facets`` for
+    a hull piece), its (covering) capsule's radius and length [m], that capsule's volume ratio
+    to the hull of the geoms it covers (text), and the names of those geoms."""
 
     name: str
     body: str | None
@@ -26,6 +27,7 @@ class LinkCoverage(NamedTuple):
     length: float
     ratio: str
     covers: str
+    kind: str = "capsule"
 
 
 def link_coverage(prepared: PreparedArm) -> list[LinkCoverage]:
@@ -41,7 +43,8 @@ def link_coverage(prepared: PreparedArm) -> list[LinkCoverage]:
     arm = prepared.adapter(model)
     rows = []
     segments = arm.segments(data)
-    for link, seg, body in zip(arm.links, segments, arm.link_body_ids, strict=True):
+    for link, seg, body, hull in zip(arm.links, segments, arm.link_body_ids, arm.hulls,
+                                     strict=True):  # fmt: skip
         geoms, inside = [], []  # the piece's collision geoms inside this capsule, their points
         for g in link_collision_geoms(model, int(body)):
             centres, radii = geom_balls(model, data, g)
@@ -60,7 +63,9 @@ def link_coverage(prepared: PreparedArm) -> list[LinkCoverage]:
         except (QhullError, ValueError):
             ratio = "- (flat geoms)"
         names = ", ".join(model.geom(g).name or f"#{g}" for g in geoms)
-        rows.append(LinkCoverage(link.name, link.body, link.radius, length, ratio, names))
+        kind = f"hull {hull.n_facets} facets" if hull is not None else (
+            "sphere" if link.end is None else "capsule")  # fmt: skip
+        rows.append(LinkCoverage(link.name, link.body, link.radius, length, ratio, names, kind))
     return rows
 
 

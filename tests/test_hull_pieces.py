@@ -130,3 +130,18 @@ def test_panda_scene_with_geom_pieces_measures_the_real_arm() -> None:
     np.testing.assert_allclose(log["segment_distance"], log["clearance"], atol=1e-12)
     assert np.nanmax(log["gpnn_bound"] - np.maximum(log["clearance"], 0)) <= 1e-9
     assert result.metrics["contact_steps"] == 0
+
+
+def test_panda_clutter_keeps_the_hand_on_its_circle_with_geom_pieces() -> None:
+    """panda-clutter (20 obstacles on loops that come within 4 cm of the nominal arm): on the
+    arm's own geoms no contact and the hand within 5 mm of its circle (measured 0.45 mm; the
+    same scene on capsules: 2,481 infeasible ticks and 177 mm, scripts/compare_pieces.py)."""
+    from neuroavoid.sim.runner import run
+    from neuroavoid.sim.scenario import load_scenario
+
+    _panda_path()
+    result = run(load_scenario("panda-clutter"))
+    log = result.log
+    assert result.simulation.arm.link_hull.all()
+    assert result.metrics["contact_steps"] == 0
+    assert np.linalg.norm(log["r_des"] - log["r"], axis=1).max() < 5e-3

@@ -216,6 +216,40 @@ def test_callback_motion_drives_the_obstacle():
     np.testing.assert_allclose(res.log["obstacle_pos"][:, 0, 2], 0.5 + 0.02 * np.sin(t), atol=1e-12)
 
 
+def test_oscillate_path_is_a_loop_through_its_origin_and_its_velocity_its_derivative(tmp_path):
+    """path = "oscillate": amplitude * (sin(2 pi t / period + phase) - sin(phase)) per axis,
+    from a TOML file: the obstacle starts at its origin, returns there after each period, and
+    the logged velocity is the derivative of the logged position (central differences)."""
+    src = load_scenario("pa10-crossing").source
+    text = (
+        open(src)
+        .read()
+        .replace(
+            'path = "paper-half-circle"',
+            """path = "oscillate"
+amplitude = [0.05, 0.02, 0.03]
+period = 0.25
+phase = [0.0, 1.0, 2.0]""",
+        )
+    )
+    path = tmp_path / "osc.toml"
+    path.write_text(text.replace("duration = 10.0", "duration = 0.5"))
+    sc = load_scenario(path)
+    ob = sc.obstacles[0]
+    times = np.array([0.0, 0.25, 0.5, 0.1])
+    pos, vel = ob.frame_table(times)
+    np.testing.assert_allclose(pos[:3], np.broadcast_to(ob.base(), (3, 3)), atol=1e-12)
+    expected = ob.base() + np.array(ob.amplitude) * (
+        np.sin(2 * np.pi * 0.1 / 0.25 + np.array(ob.phase)) - np.sin(ob.phase)
+    )
+    np.testing.assert_allclose(pos[3], expected, atol=1e-12)
+    h = 1e-6
+    fd = (ob.frame_table([0.1 + h])[0] - ob.frame_table([0.1 - h])[0]) / (2 * h)
+    np.testing.assert_allclose(vel[3], fd[0], atol=1e-6)
+    with pytest.raises(ParameterError, match="period must be > 0 s"):
+        dataclasses.replace(ob, period=0.0)
+
+
 @pytest.fixture(scope="module")
 def three_runs():
     sc = load_scenario("pa10-three")

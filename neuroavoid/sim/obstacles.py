@@ -179,7 +179,9 @@ class ObstacleSpec:
         origin, shift: the obstacle frame's start position is ``origin + shift`` (for a
             ``geom`` obstacle: its body's position in the model + ``shift``).
         quat: orientation of the obstacle frame (w, x, y, z); not for ``geom``.
-        path: ``paper-half-circle``, ``static``, ``line`` (constant ``velocity`` [m/s]) or
+        path: ``paper-half-circle``, ``static``, ``line`` (constant ``velocity`` [m/s]),
+            ``oscillate`` (along each axis ``amplitude`` [m] times ``sin(2 pi t / period +
+            phase) - sin(phase)``: a closed loop through the start, ``period`` [s]) or
             ``callback`` (Python API: ``motion(t)`` returns the frame's world position [m] and
             velocity [m/s]; a function of time only: the fused loop tabulates it before the
             run).
@@ -191,6 +193,9 @@ class ObstacleSpec:
     shift: tuple[float, float, float] = (0.0, 0.0, 0.0)
     path: str = "paper-half-circle"
     velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    amplitude: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    period: float = 1.0
+    phase: tuple[float, float, float] = (0.0, 0.0, 0.0)
     shape: str = "hull"
     size: tuple[float, ...] = ()
     mesh: str = ""
@@ -215,7 +220,9 @@ class ObstacleSpec:
                 f"{where}: path 'callback' and motion=<callable> go together "
                 f"(got path {self.path!r}, motion {self.motion!r})"
             )
-        for key in ("origin", "shift", "velocity"):
+        if not (np.isfinite(self.period) and self.period > 0):
+            raise ParameterError(f"{where}: period must be > 0 s, got {self.period}")
+        for key in ("origin", "shift", "velocity", "amplitude", "phase"):
             v = np.asarray(getattr(self, key), dtype=float)
             if v.shape != (3,) or not np.all(np.isfinite(v)):
                 raise ParameterError(
@@ -247,7 +254,8 @@ class ObstacleSpec:
 
     def _path_state(self, t: float | NDArray[np.float64], base: ArrayLike | None):
         """The built-in path's frame position and velocity at ``t`` (a time or an array)."""
-        off, vel = obstacle_path(self.path, t, self.velocity)
+        off, vel = obstacle_path(self.path, t, self.velocity, self.amplitude, self.period,
+                                 self.phase)  # fmt: skip
         return (self.base() if base is None else np.asarray(base, float)) + off, vel
 
     def frame_table(self, times: ArrayLike, base: ArrayLike | None = None):

@@ -27,14 +27,21 @@ def paper_circle(t, r0: NDArray[np.float64], radius: float = 0.2):
     return pos, vel
 
 
-def obstacle_path(kind: str, t, velocity=(0.0, 0.0, 0.0)):
+def obstacle_path(kind: str, t, velocity=(0.0, 0.0, 0.0), amplitude=(0.0, 0.0, 0.0),
+                  period: float = 1.0, phase=(0.0, 0.0, 0.0)):  # fmt: skip
     """Offset [m] and velocity [m/s] of an obstacle path at ``t`` [s] (a time or an array of
     times: results (..., 3)).
 
     ``paper-half-circle``: the paper's 0.3 m half circle in 10 s; ``static``; ``line``: constant
-    ``velocity`` [m/s].
+    ``velocity`` [m/s]; ``oscillate``: along each axis ``amplitude * (sin(2 pi t / period +
+    phase) - sin(phase))`` [m] (a closed loop through the start, a Lissajous figure).
     """
     t = np.asarray(t, dtype=float)
+    if kind == "oscillate":
+        a, ph = np.asarray(amplitude, dtype=float), np.asarray(phase, dtype=float)
+        w = 2.0 * np.pi / float(period)
+        arg = w * t[..., None] + ph
+        return a * (np.sin(arg) - np.sin(ph)), a * w * np.cos(arg)
     if kind == "static":
         return np.zeros(t.shape + (3,)), np.zeros(t.shape + (3,))
     if kind == "line":

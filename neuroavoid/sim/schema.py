@@ -28,7 +28,7 @@ __all__ = ["SCENARIO", "check", "describe"]
 
 PRESETS = ("pa10", "auto")
 TASKS = ("paper-circle", "points", "callback")
-PATHS = ("paper-half-circle", "static", "line", "callback")
+PATHS = ("paper-half-circle", "static", "line", "oscillate", "callback")
 SHAPES = ("hull", "mesh", "geom", "box", "sphere", "capsule", "cylinder", "ellipsoid")
 
 
@@ -298,6 +298,9 @@ OBSTACLE = Table(
         "shift": _POINT,
         "path": Text(PATHS[:-1]),  # "callback" needs a Python function: API only
         "velocity": Numbers(count=3, unit="m/s"),
+        "amplitude": Numbers(count=3, unit="m"),  # path "oscillate"
+        "period": Number(gt=0, unit="s"),
+        "phase": Numbers(count=3, unit="rad"),
         "shape": Text(SHAPES),
         "size": Numbers(min_count=1, gt=0, unit="m"),
         "mesh": Text(nonempty=True),

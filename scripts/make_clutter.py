@@ -1,0 +1,150 @@
+"""Write the clutter scenarios: 10 spheres and 10 boxes on seeded loops around an arm.
+
+    python scripts/make_clutter.py [panda|iiwa14 ...] [--seed 0]
+
+The arm, its task (the paper's 20 cm circle) and its controller come from the arm's
+``*-crossing`` scenario.  The hand's circle is run once without obstacles (method ``none``: the
+nominal motion); then each obstacle (a sphere of radius 3-5 cm or a box of half sizes 2-4 cm,
+randomly turned) gets a seeded ``oscillate`` path (amplitude 3-10 cm per axis, period 4-8 s)
+around an origin drawn near a random collision geom, redrawn until its distance from every arm
+geom (``mj_geomDistance``) is 9-35 cm at the start and at least 4 cm along the nominal motion
+(every 50 ms: obstacles come within the thresholds of the nominal arm, which must make way),
+and it stays 2 cm clear of the obstacles already placed.  Writes ``scenarios/<arm>-clutter.toml``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import replace
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from neuroavoid.sim.build import build_simulation
+from neuroavoid.sim.obstacles import ObstacleSpec
+from neuroavoid.sim.runner import run
+from neuroavoid.sim.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+START = (0.09, 0.35)  # [m] distance from the arm at the start
+NEAREST = 0.04  # [m] smallest distance from the arm along the nominal motion
+SAMPLE = 0.05  # [s] between checked instants
+
+
+def _shapes(rng) -> list[dict]:
+    out = []
+    for i in range(20):
+        quat = rng.normal(size=4)
+        quat = quat / np.linalg.norm(quat)
+        if i < 10:
+            out.append({"name": f"ball{i}", "shape": "sphere",
+                        "size": (round(float(rng.uniform(0.03, 0.05)), 4),)})  # fmt: skip
+        else:
+            out.append({"name": f"box{i - 10}", "shape": "box",
+                        "size": tuple(np.round(rng.uniform(0.02, 0.04, 3), 4).tolist()),
+                        "quat": tuple(np.round(quat, 4).tolist())})  # fmt: skip
+    return out
+
+
+def make(arm: str, seed: int) -> Path:
+    base = load_scenario(f"{arm}-crossing")
+    rng = np.random.default_rng(seed)
+    nominal = run(replace(base.with_method("none"), obstacles=()))
+    t_log, q_log = nominal.log["t"], nominal.log["q"]
+    times = np.arange(0.0, base.duration + 1e-9, SAMPLE)
+    rows = np.searchsorted(t_log, times).clip(0, len(t_log) - 1)
+    shapes = _shapes(rng)
+    parked = tuple(ObstacleSpec(origin=(5.0 + i, 5.0, 5.0), path="static", **s)
+                   for i, s in enumerate(shapes))  # fmt: skip
+    sim = build_simulation(replace(base, obstacles=parked))
+    model, data, qadr = sim.model, mujoco.MjData(sim.model), sim.arm.qpos_adr
+    arm_geoms = sorted({g for gs in sim.link_collision for g in gs})
+    placed: list[ObstacleSpec] = []
+    for i, shape in enumerate(shapes):
+        geom, mocap = sim.obstacle_geoms[i], sim.mocap_ids[i]
+        for _ in range(20_000):
+            k = rows[rng.integers(len(rows))]
+            data.qpos[qadr] = q_log[k]
+            mujoco.mj_kinematics(model, data)
+            g = arm_geoms[rng.integers(len(arm_geoms))]
+            d = rng.normal(size=3)
+            origin = data.geom_xpos[g] + d / np.linalg.norm(d) * rng.uniform(0.15, 0.3)
+            spec = ObstacleSpec(
+                origin=tuple(np.round(origin, 4).tolist()), path="oscillate",
+                amplitude=tuple(np.round(rng.uniform(0.03, 0.10, 3), 4).tolist()),
+                period=round(float(rng.uniform(4.0, 8.0)), 3),
+                phase=tuple(np.round(rng.uniform(0.0, 2 * np.pi, 3), 4).tolist()), **shape,
+            )  # fmt: skip
+            pos, _ = spec.frame_table(times)
+            if np.min(pos[:, 2]) < 0.05:  # above the floor
+                continue
+            ok = True
+            for j, row in enumerate(rows):
+                data.qpos[qadr] = q_log[row]
+                data.mocap_pos[mocap] = pos[j]
+                data.mocap_quat[mocap] = shape.get("quat", (1.0, 0.0, 0.0, 0.0))
+                for other, ob in enumerate(placed):
+                    data.mocap_pos[sim.mocap_ids[other]] = ob.frame_table(times[j : j + 1])[0][0]
+                mujoco.mj_kinematics(model, data)
+                near = min(mujoco.mj_geomDistance(model, data, geom, a, 1.0, None)
+                           for a in arm_geoms)  # fmt: skip
+                others = sim.obstacle_geoms[: len(placed)]
+                clear = min((mujoco.mj_geomDistance(model, data, geom, o, 1.0, None)
+                             for o in others), default=1.0)  # fmt: skip
+                low = START[0] if j == 0 else NEAREST
+                if not (low <= near and (j > 0 or near <= START[1])) or clear < 0.02:
+                    ok = False
+                    break
+            if ok:
+                placed.append(spec)
+                break
+        else:
+            raise RuntimeError(f"{arm}: could not place {shape['name']} (seed {seed})")
+    return _write(arm, base, placed, seed)
+
+
+def _write(arm: str, base, placed: list[ObstacleSpec], seed: int) -> Path:
+    src = (ROOT / "scenarios" / f"{arm}-crossing.toml").read_text()
+    arm_table = src[src.index("[arm]") : src.index("[task]")].strip()
+    ctrl_table = src[src.index("[controller]") :].strip()  # and [physics]
+    lines = [
+        f"# Written by scripts/make_clutter.py {arm} --seed {seed}: 10 spheres and 10 boxes on",
+        "# seeded closed loops around the arm, each 9-35 cm from every collision geom at the",
+        "# start and at least 4 cm from it along the arm's nominal motion (the circle without",
+        "# obstacles: they come within d2, the arm must make way); the hand follows the circle.",
+        f'name = "{arm}-clutter"',
+        f'description = "{arm}: the paper\'s circle among 10 spheres and 10 boxes moving on loops"',
+        f"duration = {base.duration}",
+        "",
+        arm_table,
+        "",
+        "[task]",
+        'kind = "paper-circle"',
+        f"radius = {base.radius}",
+    ]
+    for ob in placed:
+        lines += ["", "[[obstacles]]", f'name = "{ob.name}"', f'shape = "{ob.shape}"',
+                  f"size = {list(ob.size)}"]  # fmt: skip
+        if ob.shape == "box":
+            lines.append(f"quat = {list(ob.quat)}")
+        lines += [f"origin = {list(ob.origin)}", 'path = "oscillate"',
+                  f"amplitude = {list(ob.amplitude)}", f"period = {ob.period}",
+                  f"phase = {list(ob.phase)}"]  # fmt: skip
+    lines += ["", ctrl_table, ""]
+    out = ROOT / "scenarios" / f"{arm}-clutter.toml"
+    out.write_text("\n".join(lines))
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("arms", nargs="*", default=["panda", "iiwa14"])
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    for arm in args.arms:
+        print(make(arm, args.seed))
+
+
+if __name__ == "__main__":
+    main()

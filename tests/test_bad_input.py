@@ -229,3 +229,39 @@ def test_a_task_below_the_ground_plane_is_refused(tmp_path):
     sc = dataclasses.replace(load_scenario("pa10-paper"), task="points", points=points)
     with pytest.raises(ParameterError, match="below the ground plane"):
         run(sc)
+
+
+@pytest.mark.parametrize(
+    ("edit", "match"),
+    [
+        ('preset = "auto"\n', r"links\]\] = 'spheres': expected 'geoms' or 'capsules', or an"),
+        ('preset = "auto"\n', None),  # the path below
+    ],
+)
+def test_link_pieces_given_wrongly_are_refused(tmp_path, edit, match):
+    """`links` in a scenario is "geoms", "capsules" or tables; in the API a word of those or
+    LinkSpecs; a hull piece needs its geom; an oscillating path needs a positive period."""
+    from neuroavoid import Controller, LinkSpec
+    from neuroavoid.sim.build import build_simulation as build
+
+    text = load_scenario("panda-crossing").source
+    src = open(text).read()
+    if match is not None:
+        path = tmp_path / "s.toml"
+        path.write_text(src.replace(edit, edit + 'links = "spheres"\n'))
+        with pytest.raises(NeuroavoidError, match=match):
+            load_scenario(path)
+        return
+    sim = build(dataclasses.replace(load_scenario("panda-crossing"), duration=0.1))
+    model = sim.model
+    with pytest.raises(NeuroavoidError, match=r'links must be "geoms", "capsules" or a list of'):
+        Controller(model, "attachment_site", ["tetrahedron_geom"], links="spheres",
+                   velocity_limits=[2.0] * 7)  # fmt: skip
+    joints = list(sim.arm.joint_names)
+    bad = [LinkSpec("x", ("link4", (0.0, 0.0, 0.0)), ("link4", (0.0, 0.0, 0.1)), 0.05,
+                    "link4", hull=True)]  # fmt: skip
+    with pytest.raises(NeuroavoidError, match=r"link 'x' is a hull piece but names no geom"):
+        Controller(model, "attachment_site", ["tetrahedron_geom"], joints=joints, links=bad,
+                   velocity_limits=[2.0] * 7)  # fmt: skip
+    with pytest.raises(ParameterError, match=r"obstacle 'o': period must be > 0 s, got -1"):
+        ObstacleSpec("o", shape="sphere", size=(0.05,), path="oscillate", period=-1.0)

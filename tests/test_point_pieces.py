@@ -140,3 +140,21 @@ def test_a_zero_length_link_given_by_the_user_is_still_refused():
     links = [LinkSpec("w", "tcp", "tcp", 0.05, body="wrist")]
     with pytest.raises(GeometryError, match=r"has length 0 m .* or give end=None"):
         neuroavoid.Controller(model, "tcp", ["box_geom"], joints=joints, links=links)
+
+
+def test_clearance_is_the_distance_to_the_pieces_surface():
+    """StepResult.clearance is MuJoCo's distance between the box and the wrist ball (and the
+    capsule links), whichever pieces: distance less the radius, or a hull's distance."""
+    model, data = _model()
+    box = model.geom("box_geom").id
+    tcp = data.site("tcp").xpos.copy()
+    data.mocap_pos[0] = tcp + [0.03, 0.04, 0.1]
+    mujoco.mj_forward(model, data)
+    for links in WRIST:
+        ctrl = neuroavoid.Controller(model, "tcp", ["box_geom"], links=links)
+        for _ in range(300):
+            out = ctrl.step(data, tcp, kinematics=False)
+        wrist = list(ctrl.arm.link_names).index(WRIST[links])
+        truth = mujoco.mj_geomDistance(model, data, model.geom("wrist_ball").id, box, 1.0, None)
+        assert out.clearance[wrist] == pytest.approx(truth, abs=1e-6)
+        np.testing.assert_allclose(out.clearance, np.maximum(out.distance - ctrl.arm.radii, 0))

@@ -174,6 +174,7 @@ class Controller:
         self.self_pairs = self_pairs(
             model, arm.link_names, arm.link_body_ids, config.self_pairs, config.self_exclude
         )
+        self._pair_radius = arm.radii[self.pair_link]  # a capsule piece's radius, 0 for hulls
         self.q_range = model.jnt_range[arm.joint_ids].copy()
         self.q_limited = model.jnt_limited[arm.joint_ids].astype(bool)
         self._ctx, self._arrays = build_context(
@@ -324,11 +325,12 @@ class Controller:
             self_distance = a["self_dist"][: len(pairs)] - radii
         else:
             self_distance = np.zeros(0)
+        dist = a["dist"].copy()
         return StepResult(
-            a["qdot"].copy(), Status.of(c.status), c.idnn_residual, a["dist"].copy(),
+            a["qdot"].copy(), Status.of(c.status), c.idnn_residual, dist,
             a["O"].copy(), a["C"].copy(), int(c.rows), bool(c.blocked),
             a["gpnn_bound"].copy(), c.idnn_error, c.infeasibility_margin, self_distance,
-            c.fallback_kkt,
+            c.fallback_kkt, np.maximum(dist - self._pair_radius, 0.0),
         )  # fmt: skip
 
     def _check_period(self, elapsed: float) -> None:

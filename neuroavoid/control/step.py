@@ -21,8 +21,9 @@ class StepResult(NamedTuple):
             fallback: escape rows and box kept, the task followed as closely as they allow) or
             ``unsafe`` (not even the escape rows could be kept).
         residual: the IDNN's largest KKT residual of problem (8) after its Euler steps.
-        distance: the certified segment distance per (link, obstacle) pair the controller
-            acted on, ``min(|OC|, distance_bound)``, (pairs,) [m].
+        distance: the certified distance per (link, obstacle) pair the controller acted on,
+            ``min(|OC|, distance_bound)``, (pairs,) [m]: to a capsule piece's segment, to a
+            hull piece's surface.
         obstacle_point, link_point: the critical points O and C per pair, (pairs, 3) [m].
         active_rows: escape rows in this tick's problem.
         blocked: a joint has not followed the command for ``config.blocked_time``.
@@ -37,6 +38,9 @@ class StepResult(NamedTuple):
         self_distance: with ``config.self_collision``, the surface distance of each self pair
             (:attr:`Controller.self_pairs`), segment distance minus both radii [m] (empty
             otherwise).
+        clearance: ``distance`` less each pair's link radius: the certified distance to the
+            link piece's surface, what the thresholds apply to under ``distance =
+            "surface"``, (pairs,) [m] (a hull piece has no radius: its ``distance``).
     """
 
     qdot: NDArray[np.float64]
@@ -52,3 +56,4 @@ class StepResult(NamedTuple):
     infeasibility_margin: float
     self_distance: NDArray[np.float64] = np.zeros(0)
     fallback_residual: float = float("nan")
+    clearance: NDArray[np.float64] = np.zeros(0)

@@ -269,6 +269,9 @@ class AvoidanceController:
         rows = self._rows(data, J, rdot_cmd, points, obstacle_velocities)
         rows = self._self_rows(data, J, rdot_cmd, spoints, rows)
         lo, hi = self.velocity_box(q)
+        if np.isfinite(cfg.max_joint_accel):  # within a dt of the last (first: measured) command
+            v0 = self._last_v if self._last_v is not None else arm.qdot(data)
+            lo, hi = accel_window(v0, cfg.max_joint_accel * cfg.control_period, lo, hi)
         t3 = clock()
         result = self.solver.step(J, rdot_cmd, rows.L, rows.b, lo, hi, dt, pairs=rows.pairs)
         data.ctrl[self.actuators] = result.v
@@ -421,3 +424,14 @@ class _PairNetworks:
             O[mask], C[mask], dist[mask] = out.obstacle_point, out.critical_point, out.distance
             res[mask], bound[mask] = out.residual, out.bound
         return CriticalPoints(O, C, dist, res, bound)
+
+
+def accel_window(v0, a_dt, lo, hi):
+    """The box ``[lo, hi]`` within ``a_dt`` of ``v0``; where they do not meet, the end of the
+    window nearer to the box."""
+    low, high = v0 - a_dt, v0 + a_dt
+    new_lo, new_hi = np.maximum(lo, low), np.minimum(hi, high)
+    below, above = hi < low, lo > high
+    new_lo[below] = new_hi[below] = low[below]
+    new_lo[above] = new_hi[above] = high[above]
+    return new_lo, new_hi

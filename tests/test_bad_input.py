@@ -139,6 +139,9 @@ def test_controller_parameters_are_checked():
         ({"reading": "guess"}, "unknown reading 'guess'"),
         ({"distance": "mesh"}, "unknown distance 'mesh'"),
         ({"blocked_time": 0.0}, "blocked_time"),
+        ({"max_joint_accel": 0.0}, r"max_joint_accel must be > 0 rad/s\^2 \(inf: no limit\)"),
+        ({"max_joint_accel": float("nan")}, "max_joint_accel must be finite"),
+        ({"max_joint_accel": float("-inf")}, "max_joint_accel must be finite"),
     ],
 )
 def test_every_invalid_parameter_is_refused_at_construction(options, match, pa10_model):

@@ -70,6 +70,20 @@ def test_hard_threshold_with_contacts():
 
 
 @pytest.mark.slow
+def test_acceleration_limit_in_the_reference_loop():
+    """max_joint_accel: the compiled box narrowed around the last command is the reference's;
+    the hard threshold's escape (a jump of several rad/s per tick without the limit) is spread
+    over ticks of at most a T."""
+    a = 5.0
+    free = run(_crossing(4.3, "hard-threshold"))
+    python, fused = _both(_crossing(4.3, "hard-threshold", max_joint_accel=a))
+    step = np.abs(np.diff(fused.log["qdot_cmd"], axis=0)).max()
+    assert np.abs(np.diff(free.log["qdot_cmd"], axis=0)).max() > 2 * a * 1e-3
+    assert step <= a * 1e-3 + 1e-12
+    _assert_same(python, fused)
+
+
+@pytest.mark.slow
 def test_hard_threshold_with_an_escape_speed():
     """c > 0 (its units are the row's: m/s for normalised rows; a past C loop scaled it by
     1/|OC| where the reference did not)."""

@@ -237,13 +237,36 @@ static void hull_scatter(na_ctrl *c, long long p, const hull_problem *hp, const 
                    hr->muu, hr->ib, hp->nb);
 }
 
+/* A hull pair's cold state: the piece's vertex nearest the obstacle's ball centre, and the
+ * obstacle's vertex nearest that (an exact shape: its projection), no multipliers; the carried
+ * direction between them. */
+static void hull_cold(na_ctrl *c, long long p) {
+    long long link = c->pair_link[p], ob = c->pair_obst[p], q = c->q, qb = c->qb;
+    hull_world(c, link);
+    const double *R = c->frame_rot + 9 * ob, *pos = c->frame_pos + 3 * ob;
+    const double *b = c->ball_local + 4 * ob;
+    double *z = c->gw + 4 * p, *x = c->gx + 3 * p, centre[3], v[3] = {R[2], R[5], R[8]};
+    for (int j = 0; j < 3; j++)
+        centre[j] = pos[j] + R[3 * j] * b[0] + R[3 * j + 1] * b[1] + R[3 * j + 2] * b[2];
+    nearest_point(c->W_world + 3 * c->nvb * link, c->n_lverts[link], NULL, NULL, centre, x);
+    if (c->obst_shape[ob] == NA_SHAPE_POLYTOPE) {
+        nearest_point(c->V_local + 3 * c->nv * ob, c->n_verts[ob], R, pos, x, z);
+    } else {
+        double h = c->obst_shape[ob] == NA_SHAPE_CAPSULE ? c->obst_size[2 * ob + 1] : 0.0;
+        capsule_project(x, pos, v, h, c->obst_size[2 * ob], z);
+    }
+    memset(c->gnu + q * p, 0, (size_t)q * sizeof(double));
+    memset(c->gmu + qb * p, 0, (size_t)qb * sizeof(double));
+    for (int j = 0; j < 3; j++) c->gdir[3 * p + j] = x[j] - z[j];
+}
+
 /* Pair p of a hull piece: the network (_hull.c) on the obstacle's facets (or exact shape) and
  * the piece's facets, from the carried state, its points and certified bound.  Cold start:
  * the piece's vertex nearest the obstacle's ball centre, and the obstacle's vertex nearest
  * that (an exact shape: its projection), run to the equilibrium in rounds of 500 steps, the
  * kept facets chosen anew each round (as each tick chooses them). */
 static void hull_pair(na_ctrl *c, long long p) {
-    long long link = c->pair_link[p], ob = c->pair_obst[p], q = c->q, qb = c->qb;
+    long long link = c->pair_link[p], ob = c->pair_obst[p];
     hull_world(c, link);
     const double *R = c->frame_rot + 9 * ob, *pos = c->frame_pos + 3 * ob;
     const double *Wl = c->W_world + 3 * c->nvb * link, *Vo = c->V_local + 3 * c->nv * ob;
@@ -253,17 +276,7 @@ static void hull_pair(na_ctrl *c, long long p) {
     if (c->obst_shape[ob] == NA_SHAPE_CAPSULE) hp.h = c->obst_size[2 * ob + 1];
     hull_rows hr;
     if (!c->started) {
-        const double *b = c->ball_local + 4 * ob;
-        double centre[3];
-        for (int j = 0; j < 3; j++)
-            centre[j] = pos[j] + R[3 * j] * b[0] + R[3 * j + 1] * b[1] + R[3 * j + 2] * b[2];
-        nearest_point(Wl, nwl, NULL, NULL, centre, x);
-        if (c->obst_shape[ob] == NA_SHAPE_POLYTOPE)
-            nearest_point(Vo, nvo, R, pos, x, z);
-        else
-            capsule_project(x, hp.p, hp.v, hp.h, hp.r, z);
-        memset(c->gnu + q * p, 0, (size_t)q * sizeof(double));
-        memset(c->gmu + qb * p, 0, (size_t)qb * sizeof(double));
+        hull_cold(c, p);
         for (long long steps = 0; steps < c->prime_steps; steps += 500) {
             hull_gather(c, p, &hp, &hr);
             double k_norm = fmax(rows_norm(hp.A, hp.nf), rows_norm(hp.B, hp.nb));
@@ -292,11 +305,7 @@ static void hull_pair(na_ctrl *c, long long p) {
     }
     c->gpnn_res[p] = hull_residual(&hp, z, x, hr.nuu, hr.muu, c->rn, c->rm);
     hull_scatter(c, p, &hp, &hr);
-    double dd = 0.0;
-    for (int j = 0; j < 3; j++) {
-        c->O[3 * p + j] = z[j], c->C[3 * p + j] = x[j];
-        dd += (x[j] - z[j]) * (x[j] - z[j]);
-    }
+    for (int j = 0; j < 3; j++) c->O[3 * p + j] = z[j], c->C[3 * p + j] = x[j];
     /* The certified bound along the network's direction x - z, or along the direction that
      * certified the most at the last tick (carried in gdir; any direction gives a valid bound),
      * whichever certifies more; the better one is carried on. */
@@ -308,7 +317,9 @@ static void hull_pair(na_ctrl *c, long long p) {
     else
         for (int j = 0; j < 3; j++) gd[j] = x[j] - z[j];
     c->gpnn_bound[p] = bound;
-    c->dist[p] = fmin(sqrt(dd), bound);
+    /* The certified bound itself: with pruned facets the network's points may lie outside
+     * their sets and |OC| below the true distance (never above the bound when both are in). */
+    c->dist[p] = bound;
 }
 
 /* The point of a vertex set (nv x 3; in the frame R, pos, or the world when R is NULL)
@@ -341,7 +352,9 @@ static int gpnn_tick(na_ctrl *c) {
         double len = u[3], *gw = c->gw + 4 * p, *gnu = c->gnu + q * p, w[4];
         c->culled[p] = 0;
         long long link = c->pair_link[p];
-        if (c->started) { /* far beyond the thresholds: the network pauses, the ball bound */
+        /* far beyond the thresholds: the network pauses, the ball bound (a hull pair from its
+         * first tick on: its priming is costly; it starts unprimed where it resumes) */
+        if (c->started || c->link_hull[link]) {
             double lb = ball_bound(c, p, a, u, len);
             /* a hull piece lies inside its covering capsule: lb - radius bounds its distance */
             if (c->link_hull[link]) lb = fmax(0.0, lb - c->radii[link]);
@@ -350,6 +363,7 @@ static int gpnn_tick(na_ctrl *c) {
                 c->culled[p] = 1;
                 c->dist[p] = c->gpnn_bound[p] = lb;
                 c->gpnn_res[p] = NAN;
+                if (!c->started) hull_cold(c, p);
                 for (int j = 0; j < 3; j++) { /* the paused state's points */
                     c->O[3 * p + j] = gw[j];
                     c->C[3 * p + j] = c->link_hull[link] ? c->gx[3 * p + j] : a[j] + gw[3] * u[j];

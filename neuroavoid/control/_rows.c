@@ -74,6 +74,22 @@ static void velocity_box(ptrdiff_t n, const double *q, const double *vel_limits,
     }
 }
 
+/* The velocity box narrowed to within a dt of the last command v0 (acceleration limit): so no
+ * command differs from the last by more than a dt.  Where the two intervals do not meet (the
+ * joint-limit box moved away faster than a dt allows), the end of the window nearer to the box. */
+static void accel_window(ptrdiff_t n, const double *v0, double a_dt, double *lo, double *hi) {
+    for (ptrdiff_t i = 0; i < n; i++) {
+        double l = v0[i] - a_dt, h = v0[i] + a_dt;
+        if (hi[i] < l) {
+            lo[i] = hi[i] = l;
+        } else if (lo[i] > h) {
+            lo[i] = hi[i] = h;
+        } else {
+            lo[i] = fmax(lo[i], l), hi[i] = fmin(hi[i], h);
+        }
+    }
+}
+
 /* Self rows after the obstacle rows (ids n_pairs + k): the escape row with C = a, O = b and
  * the relative Jacobian J_a - J_b, the smooth bound on the surface distance (radius: both
  * radii), no obstacle velocity. */

@@ -77,6 +77,11 @@ class ControllerConfig:
             happens.  The velocity servos follow a command within a few ms (measured: at
             most 12 ms of larger deviations after a contact or a hard-threshold step), so
             the default 25 ms does not fire on servo lag.
+        max_joint_accel: [rad/s^2] the most a joint's command may change per second: each
+            tick's velocity box is narrowed to within ``max_joint_accel * control_period`` of
+            the last command (the first tick: of the measured velocity), so no command differs
+            from the last by more than that; where the escape rows then cannot be met the tick
+            is ``unsafe`` (least violation).  Default inf: no limit.
         self_collision: add escape rows between pairs of the arm's own link capsules
             (``neuroavoid.control.self_pairs``): closest points of the two segments in closed
             form, the row on their relative Jacobian, smoothed by s(d) between ``self_d1``
@@ -117,6 +122,7 @@ class ControllerConfig:
     self_exclude: tuple[tuple[str, str], ...] = ()
     self_d1: float = 0.02
     self_d2: float = 0.06
+    max_joint_accel: float = float("inf")
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -137,7 +143,7 @@ class ControllerConfig:
                 raise ParameterError(
                     f"{f.name} must be a number, got {value!r} ({type(value).__name__})"
                 )
-            elif not math.isfinite(value):
+            elif not math.isfinite(value) and not (f.name == "max_joint_accel" and value > 0):
                 raise ParameterError(f"{f.name} must be finite, got {value}")
         check_thresholds(self.d1, self.d2)
         try:
@@ -155,6 +161,10 @@ class ControllerConfig:
         if not 0 < self.joint_limit_margin <= 1:
             raise ParameterError(
                 f"joint_limit_margin must be in (0, 1], got {self.joint_limit_margin}"
+            )
+        if not self.max_joint_accel > 0:  # inf: no limit; NaN fails too
+            raise ParameterError(
+                f"max_joint_accel must be > 0 rad/s^2 (inf: no limit), got {self.max_joint_accel}"
             )
         if not (self.blocked_tolerance > 0 and self.blocked_time > 0):
             raise ParameterError(

@@ -76,6 +76,7 @@ def build_context(
     )
     c.blocked_tolerance, c.blocked_time = config.blocked_tolerance, config.blocked_time
     c.prime_tol, c.prime_steps = 1e-10, 200_000
+    c.max_accel = config.max_joint_accel
     c.n_self = S if config.self_collision else 0
     c.self_d1, c.self_d2 = config.self_d1, config.self_d2
     put("self_pair", self_pairs if S else np.zeros((1, 2)), i64)

@@ -22,8 +22,9 @@ class StepResult(NamedTuple):
             ``unsafe`` (not even the escape rows could be kept).
         residual: the IDNN's largest KKT residual of problem (8) after its Euler steps.
         distance: the certified distance per (link, obstacle) pair the controller acted on,
-            ``min(|OC|, distance_bound)``, (pairs,) [m]: to a capsule piece's segment, to a
-            hull piece's surface.
+            (pairs,) [m]: to a capsule piece's segment ``min(|OC|, distance_bound)``, to a
+            hull piece's surface ``distance_bound`` (its network's points may lie outside
+            pruned facets).
         obstacle_point, link_point: the critical points O and C per pair, (pairs, 3) [m].
         active_rows: escape rows in this tick's problem.
         blocked: a joint has not followed the command for ``config.blocked_time``.

@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
+import pytest
+
 from neuroavoid.sim.metrics import Metrics
 from neuroavoid.sim.runner import run
 from neuroavoid.sim.scenario import load_scenario
@@ -15,3 +18,19 @@ def test_run_metrics_are_the_declared_record():
     metrics = run(scenario).metrics
     declared = [f.name for f in dataclasses.fields(Metrics)]
     assert list(metrics) == [*declared, "null_reasons", "loop"]
+
+
+def test_recovery_time_after_an_infeasible_stretch():
+    """The longest time from the end of a stretch of infeasible or unsafe ticks until the hand
+    error is below 1 mm: one tick here (3 mm at the stretch's end, 0.5 mm a tick later); inf
+    when it never comes back; 0 without a stretch."""
+    from neuroavoid.sim.metrics import _recovery_time
+
+    bad = np.array([False, True, True, False, False, False])
+    err = np.array([0.0, 5.0, 5.0, 3.0, 0.5, 0.0]) * 1e-3
+    assert _recovery_time(bad, err, 0.001) == pytest.approx(0.001)
+    assert _recovery_time(bad, np.full(6, 2e-3), 0.001) == float("inf")
+    assert _recovery_time(np.zeros(6, dtype=bool), err, 0.001) == 0.0
+    two = np.array([True, False, False, True, False, False, False])
+    errs = np.array([9, 0.2, 0, 9, 5, 4, 0.1]) * 1e-3
+    assert _recovery_time(two, errs, 0.01) == pytest.approx(0.02)  # the second, longer one

@@ -294,6 +294,11 @@ def _summary(metrics: dict, out: Path, video: bool = True) -> None:
         f" mm, under by {metrics['max_certified_distance_deficit_m'] * 1e3:.3f} mm at worst"
     )
     print(f"infeasible ticks    {metrics['infeasible_ticks']}  (unsafe {metrics['unsafe_ticks']})")
+    if metrics["infeasible_ticks"] or metrics["unsafe_ticks"]:
+        back = metrics["recovery_time_s"]
+        back_text = "never back" if back is None else f"back within 1 mm {back:.3f} s after"
+        print(f"  task meanwhile    hand error up to "
+              f"{metrics['infeasible_position_error_m'] * 1e3:.2f} mm; {back_text}")  # fmt: skip
     print(
         f"lagging ticks       {metrics['lagging_ticks']}  (network farther than idnn_tol "
         f"from the exact QP: exact sent; worst {metrics['max_idnn_error_radps']:.1e} rad/s)"

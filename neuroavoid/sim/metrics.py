@@ -81,6 +81,10 @@ class Metrics:
     max_certified_distance_deficit_m: float  # how much closer it was put at worst
     infeasible_ticks: int  # (8) had no solution: escape rows and box kept
     unsafe_ticks: int  # not even the rows and the box had a common point
+    infeasible_position_error_m: float  # the largest hand error on infeasible or unsafe ticks
+    #: the longest time from the end of an infeasible or unsafe stretch until the hand is back
+    #: within 1 mm of its target (inf: it never was; 0: no such stretch)
+    recovery_time_s: float
     lagging_ticks: int  # the network farther than idnn_tol: the exact command sent
     max_idnn_error_radps: float
     obstacle_approximation_error_m: dict[str, float]  # per obstacle (0: exact)
@@ -106,10 +110,27 @@ class Metrics:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
-def run_metrics(scenario, log, links, approximation_error, wall, stage_s, radii=None) -> Metrics:
+def _recovery_time(bad: NDArray[np.bool_], pos_err: NDArray[np.float64], dt: float) -> float:
+    """The longest time from the end of a stretch of ``bad`` ticks until ``pos_err`` is below
+    1 mm (inf: never; 0: no stretch ends)."""
+    ends = np.flatnonzero(bad[:-1] & ~bad[1:]) + 1
+    back = np.flatnonzero(pos_err < RECOVERED)
+    worst = 0.0
+    for k in ends:
+        later = back[back >= k]
+        worst = max(worst, (later[0] - k) * dt if len(later) else math.inf)
+    return worst
+
+
+#: [m] the hand error below which the task counts as recovered after an infeasible stretch
+RECOVERED = 1e-3
+
+
+def run_metrics(scenario, log, links, approximation_error, wall, stage_s, radii=None,
+                hull=None) -> Metrics:  # fmt: skip
     """The metrics of a run: a function of its log (and the scenario, the link names, the
-    obstacles' approximation errors, the wall time, the per-stage seconds and the links'
-    capsule radii)."""
+    obstacles' approximation errors, the wall time, the per-stage seconds, the links' capsule
+    radii and which links are hull pieces)."""
     done = len(log["t"])
     contact_steps = int(log["contact_steps"].sum())
     seg, clear = log["segment_distance"], log["clearance"]
@@ -126,7 +147,11 @@ def run_metrics(scenario, log, links, approximation_error, wall, stage_s, radii=
     gerr = np.where(near, np.abs(log["gpnn_distance"] - seg), np.nan)
     # The distance the controller acted on: the network's, capped by its certified bound;
     # judged where it can act, as the error above (the ground truth is capped far away).
-    certified = np.where(near, np.minimum(log["gpnn_distance"], log["gpnn_bound"]) - seg, np.nan)
+    acted = np.minimum(log["gpnn_distance"], log["gpnn_bound"])
+    if hull is not None and len(hull):  # a hull piece acts on its bound alone
+        acted = np.where(np.asarray(hull, dtype=bool)[None, :, None], log["gpnn_bound"], acted)
+    certified = np.where(near, acted - seg, np.nan)
+    bad = log["status"] >= 2  # infeasible or unsafe
     tick_us = log["tick_s"] * 1e6
     self_d = log.get("self_distance", np.zeros((done, 0)))
     sim_time = done * scenario.controller.control_period
@@ -155,6 +180,8 @@ def run_metrics(scenario, log, links, approximation_error, wall, stage_s, radii=
         # not (unsafe: even the rows and the box had no common point).
         infeasible_ticks=int(np.sum(log["status"] == 2)),
         unsafe_ticks=int(np.sum(log["status"] == 3)),
+        infeasible_position_error_m=float(pos_err[bad].max(initial=0.0)),
+        recovery_time_s=_recovery_time(bad, pos_err, cfg.control_period) if done else 0.0,
         # The network's command was more than idnn_tol [rad/s] from the exact solution of (8):
         # the exact one was sent (the IDNN's dual dynamics too slow for this problem at eps).
         lagging_ticks=int(np.sum(log["status"] == 1)),

@@ -186,7 +186,8 @@ def finish(
     logs["blocked"] = logs["blocked"].astype(bool)
     names = tuple(ob.name for ob in scenario.obstacles)
     errors = dict(zip(names, sim.approximation_error, strict=True))
-    base = run_metrics(scenario, logs, arm.link_names, errors, wall, stage_s, arm.radii)
+    base = run_metrics(scenario, logs, arm.link_names, errors, wall, stage_s, arm.radii,
+                       arm.link_hull)  # fmt: skip
     metrics = dataclasses.replace(
         base,
         self_pairs=[[arm.link_names[i] for i in p] for p in sim.controller.self_pairs],

@@ -380,6 +380,8 @@ def describe() -> str:
                 lines.append(f"[{prefix}{key}]")
                 walk(spec, f"{prefix}{key}.")
             elif isinstance(spec, Tables):
+                if spec.texts:
+                    lines.append(f"  {prefix}{key}: {spec.describe()}")
                 lines.append(f"[[{prefix}{key}]]")
                 walk(spec.table, f"{prefix}{key}.")
             else:

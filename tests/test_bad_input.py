@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -268,3 +269,17 @@ def test_link_pieces_given_wrongly_are_refused(tmp_path, edit, match):
                    velocity_limits=[2.0] * 7)  # fmt: skip
     with pytest.raises(ParameterError, match=r"obstacle 'o': period must be > 0 s, got -1"):
         ObstacleSpec("o", shape="sphere", size=(0.05,), path="oscillate", period=-1.0)
+
+
+def test_a_missing_model_package_gets_the_install_command_that_works():
+    """A scenario whose model is in a package that is not installed: the message gives the
+    --no-deps install (a plain install of the bundled arms' packages downgrades mujoco and
+    numpy), with the tested version for the bundled ones."""
+    from neuroavoid.sim.scenario import MODEL_PACKAGES, Scenario
+
+    sc = Scenario(name="x", model="package:no_such_arm_pkg/arm.xml", preset="auto", ee="tcp")
+    with pytest.raises(NeuroavoidError, match=r"pip install --no-deps no_such_arm_pkg"):
+        sc.model_path  # noqa: B018
+    assert MODEL_PACKAGES["mujoco_controllers"] == "mujoco-controllers==0.0.2"
+    makefile = (Path(__file__).resolve().parent.parent / "Makefile").read_text()
+    assert all(dist in makefile for dist in MODEL_PACKAGES.values())  # the same versions

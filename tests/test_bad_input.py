@@ -283,3 +283,33 @@ def test_a_missing_model_package_gets_the_install_command_that_works():
     assert MODEL_PACKAGES["mujoco_controllers"] == "mujoco-controllers==0.0.2"
     makefile = (Path(__file__).resolve().parent.parent / "Makefile").read_text()
     assert all(dist in makefile for dist in MODEL_PACKAGES.values())  # the same versions
+
+
+def test_api_inputs_give_package_errors_not_foreign_exceptions(pa10_model):
+    """Controller and step given wrong types, shapes, NaN, unknown names, duplicated joints,
+    or pickled: each a NeuroavoidError naming the value (#28 items 14, 15)."""
+    import pickle
+
+    from neuroavoid import Controller
+
+    data = mujoco.MjData(pa10_model)
+    ctrl = Controller(pa10_model, "ee", [])
+    cases = [
+        (lambda: ctrl.step(data, {"x": 1}, np.zeros(3)), r"target_pos must be 3 finite numbers"),
+        (lambda: ctrl.step(data, np.array([1j, 0, 0])), r"target_pos must be 3 finite"),
+        (lambda: ctrl.step(data, 0.5), r"target_pos must be 3 finite numbers .* got 0\.5"),
+        (lambda: ctrl.step(data, np.zeros(3), [np.nan, 0, 0]), r"target_vel must be 3 finite"),
+        (lambda: Controller(pa10_model, "ee", None), r"obstacles must be a list .* give \[\]"),
+        (lambda: Controller(pa10_model, "ee", "floor"), r"\['floor'\] for one"),
+        (lambda: Controller(pa10_model, "ee", [], actuators=["nosuch"] * 7),
+         r"actuator 'nosuch' does not exist in the model. Available actuator names"),
+        (lambda: Controller(pa10_model, "ee", [], joints=["nosuch"]),
+         r"joint 'nosuch' does not exist"),
+        (lambda: Controller(pa10_model, "ee", [], joints=["j1"] * 7),
+         r"joints \['j1'\] are given more than once"),
+        (lambda: ctrl.array("nosuch"), r"context array 'nosuch' does not exist.*'qdot'"),
+        (lambda: pickle.dumps(ctrl), r"cannot be pickled or copied; build a new one"),
+    ]  # fmt: skip
+    for call, match in cases:
+        with pytest.raises(NeuroavoidError, match=match):
+            call()

@@ -102,6 +102,12 @@ class ArmAdapter:
         if len(joints) == 0:
             raise NeuroavoidError("an arm needs at least one joint; got an empty joint list")
         self.joint_names = tuple(joints)
+        twice = sorted({j for j in self.joint_names if self.joint_names.count(j) > 1})
+        if twice:
+            raise NeuroavoidError(
+                f"joints {twice} are given more than once in {list(self.joint_names)}; name each "
+                "of the arm's joints once, root to end effector"
+            )
         self.joint_ids = np.array(
             [_lookup(model, mujoco.mjtObj.mjOBJ_JOINT, "joint", model.njnt, j) for j in joints]
         )

@@ -7,13 +7,25 @@ import warnings
 
 import mujoco
 import numpy as np
+from numpy.typing import NDArray
 
 from neuroavoid.arm.adapter import ArmAdapter
 from neuroavoid.arm.bodies import moving_bodies
 from neuroavoid.control.config import ControllerConfig
-from neuroavoid.errors import GeometryError, ThresholdInsideLinkWarning
+from neuroavoid.errors import (
+    GeometryError,
+    ParameterError,
+    ThresholdInsideLinkWarning,
+    UnknownNameError,
+)
 
-__all__ = ["warn_threshold_inside_links", "refuse_arm_obstacles"]
+__all__ = [
+    "warn_threshold_inside_links",
+    "refuse_arm_obstacles",
+    "named_id",
+    "vec3",
+    "check_obstacle_list",
+]
 
 
 def warn_threshold_inside_links(arm: ArmAdapter, config: ControllerConfig) -> None:
@@ -46,3 +58,47 @@ def refuse_arm_obstacles(model: mujoco.MjModel, arm: ArmAdapter, obstacles) -> N
                 "is moved by the arm's joints; an obstacle must be outside the arm (keep the "
                 "arm's own links apart with ControllerConfig(self_collision=True))"
             )
+
+
+def named_id(model: mujoco.MjModel, objtype, kind: str, count: int, name) -> int:
+    """The id of a named model object, or the list of valid names."""
+    idx = mujoco.mj_name2id(model, objtype, str(name))
+    if idx < 0:
+        valid = [mujoco.mj_id2name(model, objtype, i) or "" for i in range(count)]
+        raise UnknownNameError(kind, str(name), valid)
+    return int(idx)
+
+
+def vec3(value, what: str) -> NDArray[np.float64]:
+    """Three finite real numbers, or a ParameterError naming the value."""
+    try:
+        arr = np.asarray(value)
+        ok = arr.dtype.kind in "iuf" and arr.shape == (3,)
+        out = arr.astype(float) if ok else None
+    except (TypeError, ValueError):
+        ok, out = False, None
+    if out is None or not np.all(np.isfinite(out)):
+        shown = repr(value)[:80]
+        raise ParameterError(f"{what} must be 3 finite numbers [m or m/s], got {shown}")
+    return out
+
+
+def check_obstacle_list(obstacles) -> None:
+    """``obstacles`` must be a sequence (of names, pairs or frames), not None or one string."""
+    if obstacles is None or isinstance(obstacles, str | bytes):
+        raise ParameterError(
+            f"obstacles must be a list of geom or body names, (body, vertices) pairs or "
+            f"ObstacleFrames, got {obstacles!r}; give [] for none, [{obstacles!r}] for one"
+        )
+
+
+def actuator_ids(model: mujoco.MjModel, actuators) -> NDArray[np.intp]:
+    """Actuator ids from ids or names (an unknown name: the list of valid ones)."""
+    act = mujoco.mjtObj.mjOBJ_ACTUATOR
+    return np.array(
+        [
+            a if isinstance(a, int | np.integer) else named_id(model, act, "actuator", model.nu, a)
+            for a in actuators
+        ],  # fmt: skip
+        dtype=np.intp,
+    )

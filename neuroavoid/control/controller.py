@@ -30,7 +30,14 @@ from neuroavoid.arm.adapter import ArmAdapter, LinkSpec, find_end_effector
 from neuroavoid.arm.bodies import chain_joints, velocity_actuators
 from neuroavoid.arm.chain import DEFAULT_LINKS, derive_links
 from neuroavoid.control import core
-from neuroavoid.control.checks import refuse_arm_obstacles, warn_threshold_inside_links
+from neuroavoid.control.checks import (
+    actuator_ids,
+    check_obstacle_list,
+    named_id,
+    refuse_arm_obstacles,
+    vec3,
+    warn_threshold_inside_links,
+)
 from neuroavoid.control.config import ControllerConfig, check_redundancy
 from neuroavoid.control.context import build_context
 from neuroavoid.control.modes import Status
@@ -40,6 +47,7 @@ from neuroavoid.errors import (
     GeometryError,
     NeuroavoidError,
     ParameterError,
+    UnknownNameError,
 )
 from neuroavoid.geometry.frames import ObstacleFrame, geom_frame, resolve_obstacles
 
@@ -47,6 +55,8 @@ __all__ = ["Controller", "StepResult", "ObstacleFrame", "ControllerConfig", "geo
 
 _C = core.CONSTANTS
 _MAX_JOINTS = _C["MAX_JOINTS"]
+
+_JOINT = mujoco.mjtObj.mjOBJ_JOINT
 
 
 class Controller:
@@ -91,6 +101,7 @@ class Controller:
     ) -> None:
         if not isinstance(model, mujoco.MjModel):
             raise ParameterError(f"model must be a compiled mujoco.MjModel, got {type(model)}")
+        check_obstacle_list(obstacles)
         if joints is None:
             ids = chain_joints(model, find_end_effector(model, ee)[1])
             if not ids:
@@ -101,7 +112,7 @@ class Controller:
         if links is None or isinstance(links, str):
             data = mujoco.MjData(model)
             mujoco.mj_kinematics(model, data)
-            ids = [model.joint(j).id for j in joints]
+            ids = [named_id(model, _JOINT, "joint", model.njnt, j) for j in joints]
             links = derive_links(model, data, ids, exclude_geoms, pieces=links or DEFAULT_LINKS)
         arm = ArmAdapter(model, list(joints), ee, list(links))
         frames = resolve_obstacles(model, obstacles, max_error, exact_shapes)
@@ -138,10 +149,7 @@ class Controller:
         if actuators is None:
             self.actuators = velocity_actuators(model, arm.joint_ids)
         else:
-            self.actuators = np.array(
-                [a if isinstance(a, int | np.integer) else model.actuator(a).id for a in actuators],
-                dtype=np.intp,
-            )
+            self.actuators = actuator_ids(model, actuators)
             if self.actuators.shape != (n,):
                 raise ParameterError(f"give one actuator per joint ({n}), got {actuators!r}")
         if velocity_limits is None:
@@ -209,7 +217,16 @@ class Controller:
 
     def array(self, name: str) -> NDArray[Any]:
         """An array of the compiled context (state, outputs) by name, e.g. ``"L"``, ``"b"``."""
+        if name not in self._arrays:
+            raise UnknownNameError("context array", str(name), self._arrays)
         return self._arrays[name]
+
+    def __reduce__(self):
+        raise NeuroavoidError(
+            "a Controller holds its compiled state and pointers into one MjData, so it cannot be "
+            "pickled or copied; build a new one from the model where it is needed "
+            "(neuroavoid.Controller(model, ee, obstacles, config))"
+        )
 
     def farkas(self) -> NDArray[np.float64] | None:
         """The last tick's certificate that (8) had no solution, or None: ``y`` over the rows
@@ -291,6 +308,8 @@ class Controller:
                 "ControllerConfig(orientation=True), or leave them out"
             )
         t = self._target
+        target_pos = vec3(target_pos, "target_pos")
+        target_vel = None if target_vel is None else vec3(target_vel, "target_vel")
         try:
             t[0:3] = target_pos
             t[3:6] = 0.0 if target_vel is None else target_vel

@@ -295,10 +295,10 @@ def test_api_inputs_give_package_errors_not_foreign_exceptions(pa10_model):
     data = mujoco.MjData(pa10_model)
     ctrl = Controller(pa10_model, "ee", [])
     cases = [
-        (lambda: ctrl.step(data, {"x": 1}, np.zeros(3)), r"target_pos must be 3 finite numbers"),
-        (lambda: ctrl.step(data, np.array([1j, 0, 0])), r"target_pos must be 3 finite"),
-        (lambda: ctrl.step(data, 0.5), r"target_pos must be 3 finite numbers .* got 0\.5"),
-        (lambda: ctrl.step(data, np.zeros(3), [np.nan, 0, 0]), r"target_vel must be 3 finite"),
+        (lambda: ctrl.step(data, {"x": 1}, np.zeros(3)), r"target_pos \(t = 0\.0000 s\) must be 3"),
+        (lambda: ctrl.step(data, np.array([1j, 0, 0])), r"target_pos .* must be 3 finite"),
+        (lambda: ctrl.step(data, 0.5), r"target_pos .* must be 3 finite numbers .* got 0\.5"),
+        (lambda: ctrl.step(data, np.zeros(3), [np.nan, 0, 0]), r"target_vel .* must be 3 finite"),
         (lambda: Controller(pa10_model, "ee", None), r"obstacles must be a list .* give \[\]"),
         (lambda: Controller(pa10_model, "ee", "floor"), r"\['floor'\] for one"),
         (lambda: Controller(pa10_model, "ee", [], actuators=["nosuch"] * 7),

@@ -187,7 +187,8 @@ def test_reset_and_bad_data():
 def test_nan_target_is_refused_with_the_time():
     model, data = _scene()
     ctrl = _controller(model)
-    with pytest.raises(neuroavoid.GeometryError, match=r"NaN or infinite .* t = 0\.0000 s"):
+    match = r"target_pos \(t = 0\.0000 s\) must be 3 finite numbers \[m or m/s\], got \[nan"
+    with pytest.raises(neuroavoid.ParameterError, match=match):
         ctrl.step(data, [np.nan, 0.0, 0.0], np.zeros(3))
 
 

@@ -308,8 +308,9 @@ class Controller:
                 "ControllerConfig(orientation=True), or leave them out"
             )
         t = self._target
-        target_pos = vec3(target_pos, "target_pos")
-        target_vel = None if target_vel is None else vec3(target_vel, "target_vel")
+        when = f" (t = {data.time:.4f} s)"
+        target_pos = vec3(target_pos, "target_pos" + when)
+        target_vel = None if target_vel is None else vec3(target_vel, "target_vel" + when)
         try:
             t[0:3] = target_pos
             t[3:6] = 0.0 if target_vel is None else target_vel

@@ -279,3 +279,21 @@ def test_three_obstacles_of_different_shapes_at_once(three_runs):
     assert m["obstacle_approximation_error_m"]["brick"] == 0.0
     assert m["obstacle_approximation_error_m"]["ball"] == 0.0  # a sphere: exact
     assert 0 < m["obstacle_approximation_error_m"]["can"] <= 0.005
+
+
+def test_an_obstacle_through_the_pedestal_is_a_contact_of_the_base():
+    """A cube passing 40 mm deep through the PA10's pedestal (a world-fixed body: MuJoCo
+    collides no two world-fixed bodies, and no joint can move it away) counts as contact steps,
+    and the safety check labels the case unavoidable, naming the pedestal (#27 item 1)."""
+    from neuroavoid.campaign.cases import _classify
+
+    cube = ObstacleSpec("cube", shape="box", size=(0.03, 0.03, 0.03), origin=(-0.5, 0.0, 0.1),
+                        path="line", velocity=(0.25, 0.0, 0.0))  # fmt: skip
+    res = run(dataclasses.replace(_pa10([cube], duration=3.0), obstacle_collides=False))
+    hit = np.flatnonzero(res.log["contact_steps"] > 0)
+    assert res.metrics["contact_steps"] > 0 and hit.size
+    # inside the pedestal (a cylinder of radius 0.09 m at the origin) while the cube overlaps it
+    t = res.log["t"][hit]
+    assert t.min() > (0.5 - 0.09 - 0.03) / 0.25 - 0.01 and t.max() < (0.5 + 0.09 + 0.03) / 0.25
+    case = _classify(res)
+    assert case.outcome == "unavoidable" and "base_pedestal" in case.reason

@@ -11,6 +11,7 @@ __all__ = [
     "chain_joints",
     "moving_bodies",
     "arm_collision_geoms",
+    "base_collision_geoms",
     "link_collision_geoms",
     "velocity_actuators",
 ]
@@ -53,6 +54,32 @@ def arm_collision_geoms(model: mujoco.MjModel, joint_ids) -> list[int]:
         if int(model.geom_bodyid[g]) in moving
         and (model.geom_contype[g] or model.geom_conaffinity[g])
     ]
+
+
+def base_collision_geoms(model: mujoco.MjModel, joint_ids) -> list[int]:
+    """Colliding geoms of the arm's fixed base: the bodies between the world and the first
+    joint's body (a pedestal, a base link), not the world body itself (the floor) and not the
+    bodies the joints move.  No joint can move them out of the way."""
+    if len(joint_ids) == 0:
+        return []
+    first = min((int(model.jnt_bodyid[j]) for j in joint_ids), key=lambda b: _depth(model, b))
+    base, node = set(), int(model.body_parentid[first])
+    while node > 0:
+        base.add(node)
+        node = int(model.body_parentid[node])
+    return [
+        g
+        for g in range(model.ngeom)
+        if int(model.geom_bodyid[g]) in base
+        and (model.geom_contype[g] or model.geom_conaffinity[g])
+    ]
+
+
+def _depth(model: mujoco.MjModel, body: int) -> int:
+    depth = 0
+    while body > 0:
+        body, depth = int(model.body_parentid[body]), depth + 1
+    return depth
 
 
 def link_collision_geoms(model: mujoco.MjModel, body: int) -> list[int]:

@@ -131,12 +131,14 @@ def task_table(reference, R0: NDArray[np.float64], n_ticks: int) -> NDArray[np.f
 
 
 def _truth_geoms(sim) -> dict[str, Any]:
-    """Probe and collision geoms per link, and every colliding geom the arm moves."""
-    from neuroavoid.arm.bodies import arm_collision_geoms
+    """Probe and collision geoms per link, and every colliding geom of the arm: those the
+    joints move and those of its fixed base (a pedestal: MuJoCo collides no two world-fixed
+    bodies, so only these distances see an obstacle pass through it)."""
+    from neuroavoid.arm.bodies import arm_collision_geoms, base_collision_geoms
 
-    arm_geoms = [
-        g for g in arm_collision_geoms(sim.model, sim.arm.joint_ids) if g not in sim.obstacle_geoms
-    ]
+    joints = sim.arm.joint_ids
+    found = arm_collision_geoms(sim.model, joints) + base_collision_geoms(sim.model, joints)
+    arm_geoms = [g for g in found if g not in sim.obstacle_geoms]
     coll = [g for geoms in sim.link_collision for g in geoms]
     return {
         "probe_geom": np.array([g for g, _ in sim.link_probes], dtype=np.int64),

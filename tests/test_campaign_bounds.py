@@ -95,3 +95,28 @@ def test_workers_die_with_a_killed_campaign(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+@pytest.mark.parametrize(
+    ("statuses", "options", "code", "text"),
+    [
+        (["pass"] * 4, [], 0, "gate: passed, no silent failure"),
+        (["fail"] * 4, [], 1, "gate: FAILED, 4 silent failures"),
+        (["pass", "fail", "pass", "pass"], ["--max-fail-rate", "0.9"], 0, "is within"),
+        (["pass", "fail", "pass", "pass"], ["--max-fail-rate", "0.1"], 1, "is above"),
+        (["pass", "error", "pass", "pass"], [], 1, "1 cases could not be tested"),
+    ],
+)
+def test_campaign_exit_status_gates_on_silent_failures(tmp_path, monkeypatch, capsys, statuses,
+                                                       options, code, text):  # fmt: skip
+    """A CI job can gate on `neuroavoid campaign`: exit 1 on a silent failure (or above
+    --max-fail-rate, by the 95 % upper bound), and on cases that tested nothing (#27 item 6)."""
+
+    def fake_run_one(spec, seed):
+        return {"seed": seed, "status": statuses[seed], "version": "test"}
+
+    monkeypatch.setattr(engine, "run_one", fake_run_one)
+    args = ["campaign", "pa10-crossing", "--cases", "4", "--workers", "0",
+            "--db", str(tmp_path / "c.db"), "--quiet", *options]  # fmt: skip
+    assert main(args) == code
+    assert text in capsys.readouterr().out

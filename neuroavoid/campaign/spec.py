@@ -11,7 +11,7 @@ from pathlib import Path
 
 from neuroavoid.errors import ParameterError
 
-__all__ = ["CampaignSpec", "STATUSES", "spec_of", "wilson_interval"]
+__all__ = ["CampaignSpec", "STATUSES", "spec_of", "wilson_interval", "campaign_gate"]
 
 #: Outcomes of a case: the classifier's (neuroavoid.campaign.cases) and ``error`` (the case raised).
 STATUSES = ("pass", "infeasible", "unsafe", "unavoidable", "blocked", "physics", "fail", "error")
@@ -79,3 +79,18 @@ def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
     return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def campaign_gate(fails: int, tested: int, upper: float, errors: int, limit: float | None):
+    """``(exit code, text)`` a CI job can gate on: 1 when cases could not be tested (error
+    rows), or when silent failures are above what ``limit`` allows (the largest 95 % upper
+    bound on their rate; None: no silent failure at all), else 0."""
+    if errors:
+        return 1, f"FAILED, {errors} cases could not be tested (error rows)"
+    if limit is None:
+        if fails:
+            return 1, f"FAILED, {fails} silent failures (--max-fail-rate R allows a rate)"
+        return 0, "passed, no silent failure"
+    verdict = "above" if not tested or upper > limit else "within"
+    text = f"the 95 % upper bound {upper:.2e} is {verdict} --max-fail-rate {limit:g}"
+    return (1, "FAILED, " + text) if verdict == "above" else (0, "passed, " + text)

@@ -148,7 +148,7 @@ def _check(args: argparse.Namespace) -> int:
 
 def _campaign(args: argparse.Namespace) -> int:
     from neuroavoid.campaign.engine import CampaignSpec, run_campaign, wilson_interval
-    from neuroavoid.campaign.spec import tested_cases
+    from neuroavoid.campaign.spec import campaign_gate, tested_cases
 
     spec = CampaignSpec(args.scenario, args.shapes, tuple(args.speed))
     result = run_campaign(
@@ -180,7 +180,9 @@ def _campaign(args: argparse.Namespace) -> int:
 
         report = write_report(args.db, args.report, result.campaign, force=args.force)
         print(f"  report: {report}")
-    return exit_code(result.interrupted)
+    code, text = campaign_gate(fails, tested, upper, errors, args.max_fail_rate)
+    print(f"  gate: {text}")
+    return exit_code(result.interrupted) or code
 
 
 def _campaign_report(args: argparse.Namespace) -> int:

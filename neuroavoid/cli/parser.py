@@ -93,6 +93,12 @@ def build_parser() -> argparse.ArgumentParser:
     camp.add_argument("--cluster", help="Dask scheduler address (tcp://host:8786)")
     camp.add_argument("--first-seed", type=int, default=0)
     camp.add_argument("--report", help="write the campaign's report into this folder")
+    camp.add_argument(
+        "--max-fail-rate",
+        type=_rate,
+        help="exit 1 unless the 95 %% upper bound "
+        "on the silent-failure rate is within this (default: exit 1 on any)",
+    )
     camp.add_argument("--force", action="store_true", help="replace an existing report")
     camp.add_argument("--quiet", action="store_true", help="no progress bar")
     rep = sub.add_parser("campaign-report", help="report or export a campaign's database")
@@ -148,3 +154,10 @@ def build_parser() -> argparse.ArgumentParser:
         _video_options(p)
         p.set_defaults(func=func)
     return parser
+
+
+def _rate(text: str) -> float:
+    value = float(text)
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a rate in [0, 1]")
+    return value

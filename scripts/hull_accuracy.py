@@ -80,10 +80,10 @@ def measure(name: str, configs: int, ticks: int) -> None:
             if links == "geoms":
                 groups = [[g] for g in ctrl.arm.link_geom_ids]
             else:
-                groups = [sim_geoms(model, b) for b in ctrl.arm.link_body_ids]
+                groups = covered(model, data, ctrl.arm)
             pairs = zip(ctrl.pair_link, ctrl.pair_obstacle, strict=True)
             truth = np.array([
-                min(mujoco.mj_geomDistance(model, data, obst[int(o)], g, 1.0, None)
+                min(mujoco.mj_geomDistance(model, data, obst[int(o)], g, 10.0, None)
                     for g in groups[int(li)])
                 for li, o in pairs
             ])  # fmt: skip
@@ -111,10 +111,25 @@ def measure(name: str, configs: int, ticks: int) -> None:
               f"max {p[3]:7.3f}  (> 1 mm: {np.mean(v > 1) * 100:.2f} %)")  # fmt: skip
 
 
-def sim_geoms(model: mujoco.MjModel, body: int) -> list[int]:
+def covered(model: mujoco.MjModel, data: mujoco.MjData, arm) -> list[list[int]]:
+    """Per capsule link: the collision geoms of its body inside it (a body whose one capsule
+    would be much larger than one per geom has a capsule per geom)."""
     from neuroavoid.arm.bodies import link_collision_geoms
+    from neuroavoid.arm.capsules import geom_balls
 
-    return link_collision_geoms(model, int(body))
+    out = []
+    for seg, body, radius in zip(arm.segments(data), arm.link_body_ids, arm.envelope_radii,
+                                 strict=True):  # fmt: skip
+        inside = []
+        for g in link_collision_geoms(model, int(body)):
+            centres, radii = geom_balls(model, data, g)
+            d = seg[1] - seg[0]
+            t = np.clip((centres - seg[0]) @ d / max(float(d @ d), 1e-300), 0.0, 1.0)
+            reach = np.linalg.norm(centres - (seg[0] + t[:, None] * d), axis=1) + radii
+            if np.all(reach <= radius + 1e-9):
+                inside.append(g)
+        out.append(inside or link_collision_geoms(model, int(body)))
+    return out
 
 
 def main() -> None:

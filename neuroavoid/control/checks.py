@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import mujoco
@@ -69,8 +70,18 @@ def named_id(model: mujoco.MjModel, objtype, kind: str, count: int, name) -> int
     return int(idx)
 
 
-def vec3(value, what: str) -> NDArray[np.float64]:
-    """Three finite real numbers, or a ParameterError naming the value."""
+def vec3(value, what: str, t: float | None = None):
+    """Three finite real numbers (returned as given), or a ParameterError naming the value (and
+    the time ``t`` [s] of the step)."""
+    if type(value) is np.ndarray and value.shape == (3,) and value.dtype.kind in "iuf":
+        x, y, z = value.tolist()  # the fast paths of a control loop: no new array
+        if math.isfinite(x) and math.isfinite(y) and math.isfinite(z):
+            return value
+    elif type(value) in (list, tuple) and len(value) == 3:
+        if all(type(v) in (float, int) and math.isfinite(v) for v in value):
+            return value
+    if t is not None:
+        what = f"{what} (t = {t:.4f} s)"
     try:
         arr = np.asarray(value)
         ok = arr.dtype.kind in "iuf" and arr.shape == (3,)

@@ -308,9 +308,8 @@ class Controller:
                 "ControllerConfig(orientation=True), or leave them out"
             )
         t = self._target
-        when = f" (t = {data.time:.4f} s)"
-        target_pos = vec3(target_pos, "target_pos" + when)
-        target_vel = None if target_vel is None else vec3(target_vel, "target_vel" + when)
+        target_pos = vec3(target_pos, "target_pos", data.time)
+        target_vel = None if target_vel is None else vec3(target_vel, "target_vel", data.time)
         try:
             t[0:3] = target_pos
             t[3:6] = 0.0 if target_vel is None else target_vel
@@ -350,7 +349,7 @@ class Controller:
             a["qdot"].copy(), Status.of(c.status), c.idnn_residual, dist,
             a["O"].copy(), a["C"].copy(), int(c.rows), bool(c.blocked),
             a["gpnn_bound"].copy(), c.idnn_error, c.infeasibility_margin, self_distance,
-            c.fallback_kkt, np.maximum(dist - self._pair_radius, 0.0),
+            c.fallback_kkt, self._pair_radius,
         )  # fmt: skip
 
     def _check_period(self, elapsed: float) -> None:

@@ -39,9 +39,8 @@ class StepResult(NamedTuple):
         self_distance: with ``config.self_collision``, the surface distance of each self pair
             (:attr:`Controller.self_pairs`), segment distance minus both radii [m] (empty
             otherwise).
-        clearance: ``distance`` less each pair's link radius: the certified distance to the
-            link piece's surface, what the thresholds apply to under ``distance =
-            "surface"``, (pairs,) [m] (a hull piece has no radius: its ``distance``).
+        pair_radius: each pair's link radius, (pairs,) [m] (0 for a hull piece); see
+            :attr:`clearance`.
     """
 
     qdot: NDArray[np.float64]
@@ -57,4 +56,11 @@ class StepResult(NamedTuple):
     infeasibility_margin: float
     self_distance: NDArray[np.float64] = np.zeros(0)
     fallback_residual: float = float("nan")
-    clearance: NDArray[np.float64] = np.zeros(0)
+    pair_radius: NDArray[np.float64] = np.zeros(0)
+
+    @property
+    def clearance(self) -> NDArray[np.float64]:
+        """``distance`` less each pair's link radius: the certified distance to the link
+        piece's surface, what the thresholds apply to under ``distance = "surface"``, (pairs,)
+        [m] (a hull piece has no radius: its ``distance``)."""
+        return np.maximum(self.distance - self.pair_radius, 0.0)

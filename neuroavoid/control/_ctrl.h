@@ -25,11 +25,10 @@
     P(unsigned char, link_point)                                                               \
     /* per link: 1 for a hull piece (its obstacle pairs measure to the convex hull of its geom:  \
      * facets B_local, f_local (n_lfacets, padded to qb) and vertices W_local (n_lverts, padded  \
-     * to nvb) in the frame of link_body, b_norms = ||B||_2; its segment and radius are then a   \
+     * to nvb) in the frame of link_body; its segment and radius are then a                      \
      * capsule that covers the hull, for the broad phase and the self pairs) */                 \
     P(unsigned char, link_hull) P(long long, link_body) P(double, B_local) P(double, f_local)  \
     P(long long, n_lfacets) I(qb) P(double, W_local) P(long long, n_lverts) I(nvb)             \
-    P(double, b_norms)                                                                         \
     P(double, vel_limits) P(double, q_range) P(unsigned char, q_limited)                       \
     P(long long, pair_link) P(long long, pair_obst) P(double, a_norms) P(long long, actuator)  \
     /* the obstacles: polytopes in their frames (body or geom) */                              \

@@ -13,9 +13,7 @@
 #define NA_HULL_GAP 1e-6
 #define NA_HULL_FEAS 1e-8 /* [m] a point this far outside a facet counts as inside */
 #define NA_HULL_CHECK 20
-#ifndef NA_HULL_MAX_STEPS
-#define NA_HULL_MAX_STEPS 60
-#endif
+#define NA_HULL_MAX_STEPS 60 /* Euler steps per tick at most (the bound holds whatever the lag) */
 /* [m] a hull pair whose certified bound is this far beyond its threshold pauses (_pairs.c) */
 #define NA_HULL_PAUSE 0.01
 

@@ -12,6 +12,24 @@ static void body_point(const na_ctrl *c, long long body, const double *off, doub
         out[i] = x[i] + R[3 * i] * off[0] + R[3 * i + 1] * off[1] + R[3 * i + 2] * off[2];
 }
 
+/* Half-spaces a x <= e given in a frame (rotation R, origin pos) moved to the world: n unit
+ * rows A_local, offsets e_local into A_world, e_world.  Returns 1 when one is not finite. */
+static int world_halfspaces(const double *R, const double *pos, const double *A_local,
+                            const double *e_local, long long n, double *A_world,
+                            double *e_world) {
+    for (long long i = 0; i < n; i++) {
+        const double *a = A_local + 3 * i;
+        double *aw = A_world + 3 * i, e = e_local[i];
+        for (int r = 0; r < 3; r++) {
+            aw[r] = R[3 * r] * a[0] + R[3 * r + 1] * a[1] + R[3 * r + 2] * a[2];
+            e += aw[r] * pos[r];
+        }
+        e_world[i] = e;
+        if (!isfinite(e) || !isfinite(aw[0] + aw[1] + aw[2])) return 1;
+    }
+    return 0;
+}
+
 /* Translational (and rotational) Jacobian of a world point moved by the joints in mask, built
  * from joint axes and anchors (hinge: axis x (p - anchor), slide: axis): (3 or 6) x n. */
 static void point_jacobian(const na_ctrl *c, const unsigned char *mask, const double *pt,
@@ -49,16 +67,9 @@ static int obstacles_tick(na_ctrl *c) {
                                                            : c->xmat + 9 * id;
         for (int i = 0; i < 3; i++) c->frame_pos[3 * j + i] = pos[i];
         memcpy(c->frame_rot + 9 * j, R, 9 * sizeof(double));
-        for (long long i = 0; i < c->n_facets[j]; i++) {
-            const double *a = c->A_local + 3 * (q * j + i);
-            double *aw = c->A_world + 3 * (q * j + i), e = c->e_local[q * j + i];
-            for (int r = 0; r < 3; r++) {
-                aw[r] = R[3 * r] * a[0] + R[3 * r + 1] * a[1] + R[3 * r + 2] * a[2];
-                e += aw[r] * pos[r];
-            }
-            if (!isfinite(e) || !isfinite(aw[0] + aw[1] + aw[2])) return NA_ERR_NONFINITE;
-            c->e_world[q * j + i] = e;
-        }
+        if (world_halfspaces(R, pos, c->A_local + 3 * q * j, c->e_local + q * j, c->n_facets[j],
+                             c->A_world + 3 * q * j, c->e_world + q * j))
+            return NA_ERR_NONFINITE;
         double *fv = c->frame_vel + 6 * j;
         if (c->vel_given) {
             for (int i = 0; i < 3; i++) fv[i] = c->vel_in[3 * j + i], fv[3 + i] = 0.0;

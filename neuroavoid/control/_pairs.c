@@ -23,6 +23,7 @@ static int gpnn_problem(na_ctrl *c, long long p) {
         c->error_index = link;
         return err;
     }
+    if (c->link_hull[link]) return NA_ERR_OK; /* its network works on the world facets */
     for (long long i = 0; i < c->n_facets[ob]; i++)
         c->ge[q * p + i] = c->e_world[q * ob + i] -
                            (A[3 * i] * p1[0] + A[3 * i + 1] * p1[1] + A[3 * i + 2] * p1[2]);
@@ -95,16 +96,10 @@ static void exact_pair(na_ctrl *c, long long p, const double *a, const double *u
 static void hull_world(na_ctrl *c, long long link) {
     if (c->hull_fresh[link]) return;
     long long qb = c->qb, nvb = c->nvb, body = c->link_body[link];
-    const double *x = c->xpos + 3 * body, *R = c->xmat + 9 * body;
-    for (long long i = 0; i < c->n_lfacets[link]; i++) {
-        const double *b = c->B_local + 3 * (qb * link + i);
-        double *bw = c->B_world + 3 * (qb * link + i), f = c->f_local[qb * link + i];
-        for (int r = 0; r < 3; r++) {
-            bw[r] = R[3 * r] * b[0] + R[3 * r + 1] * b[1] + R[3 * r + 2] * b[2];
-            f += bw[r] * x[r];
-        }
-        c->f_world[qb * link + i] = f;
-    }
+    /* finite: gpnn_problem refused a non-finite segment of this link's body first */
+    (void)world_halfspaces(c->xmat + 9 * body, c->xpos + 3 * body, c->B_local + 3 * qb * link,
+                           c->f_local + qb * link, c->n_lfacets[link], c->B_world + 3 * qb * link,
+                           c->f_world + qb * link);
     for (long long k = 0; k < c->n_lverts[link]; k++)
         body_point(c, body, c->W_local + 3 * (nvb * link + k), c->W_world + 3 * (nvb * link + k));
     c->hull_fresh[link] = 1;
@@ -176,6 +171,17 @@ static double hull_gap(const na_ctrl *c, long long link, long long ob, const dou
     return sqrt(dd) - hull_bound(z, x, W, nw, V, nv, R, pos, hp);
 }
 
+/* The obstacle side of a hull pair's problem: its facets (a polytope: all of them; the network
+ * gathers the kept ones) or its exact shape, its frame's z axis in v (3). */
+static hull_problem hull_obstacle(const na_ctrl *c, long long ob, double *v) {
+    const double *R = c->frame_rot + 9 * ob, *pos = c->frame_pos + 3 * ob;
+    v[0] = R[2], v[1] = R[5], v[2] = R[8];
+    hull_problem hp = {NULL, NULL, 0, pos, v, 0.0, c->obst_size[2 * ob], NULL, NULL, 0};
+    if (c->obst_shape[ob] == NA_SHAPE_CAPSULE) hp.h = c->obst_size[2 * ob + 1];
+    if (c->obst_shape[ob] == NA_SHAPE_POLYTOPE) hp.nf = c->n_facets[ob];
+    return hp;
+}
+
 /* A hull pair certainly beyond its threshold by NA_HULL_PAUSE (or beyond the broad phase's
  * reach) along its carried separating direction pauses like a culled pair, with that bound as
  * its distance: checked every tick, the bound (exact for a pair that moved little since it
@@ -185,14 +191,11 @@ static int hull_paused(na_ctrl *c, long long p) {
     if (!c->started) return 0;
     long long link = c->pair_link[p], ob = c->pair_obst[p];
     hull_world(c, link);
-    const double *R = c->frame_rot + 9 * ob, *pos = c->frame_pos + 3 * ob;
-    double v[3] = {R[2], R[5], R[8]}, zero[3] = {0.0, 0.0, 0.0};
-    hull_problem hp = {NULL, NULL, 0, pos, v, 0.0, c->obst_size[2 * ob], NULL, NULL, 0};
-    if (c->obst_shape[ob] == NA_SHAPE_CAPSULE) hp.h = c->obst_size[2 * ob + 1];
-    if (c->obst_shape[ob] == NA_SHAPE_POLYTOPE) hp.nf = c->n_facets[ob];
+    double v[3], zero[3] = {0.0, 0.0, 0.0};
+    hull_problem hp = hull_obstacle(c, ob, v);
     double lb = hull_bound(zero, c->gdir + 3 * p, c->W_world + 3 * c->nvb * link,
-                           c->n_lverts[link], c->V_local + 3 * c->nv * ob, c->n_verts[ob], R,
-                           pos, &hp);
+                           c->n_lverts[link], c->V_local + 3 * c->nv * ob, c->n_verts[ob],
+                           c->frame_rot + 9 * ob, hp.p, &hp);
     double thr = c->method == NA_METHOD_SMOOTH ? c->d2 : c->hard_threshold;
     if (!(lb > fmin(c->cull_distance, thr + NA_HULL_PAUSE))) return 0;
     c->culled[p] = 1;
@@ -245,16 +248,15 @@ static void hull_cold(na_ctrl *c, long long p) {
     hull_world(c, link);
     const double *R = c->frame_rot + 9 * ob, *pos = c->frame_pos + 3 * ob;
     const double *b = c->ball_local + 4 * ob;
-    double *z = c->gw + 4 * p, *x = c->gx + 3 * p, centre[3], v[3] = {R[2], R[5], R[8]};
+    double *z = c->gw + 4 * p, *x = c->gx + 3 * p, centre[3], v[3];
+    hull_problem hp = hull_obstacle(c, ob, v);
     for (int j = 0; j < 3; j++)
         centre[j] = pos[j] + R[3 * j] * b[0] + R[3 * j + 1] * b[1] + R[3 * j + 2] * b[2];
     nearest_point(c->W_world + 3 * c->nvb * link, c->n_lverts[link], NULL, NULL, centre, x);
-    if (c->obst_shape[ob] == NA_SHAPE_POLYTOPE) {
+    if (hp.nf > 0)
         nearest_point(c->V_local + 3 * c->nv * ob, c->n_verts[ob], R, pos, x, z);
-    } else {
-        double h = c->obst_shape[ob] == NA_SHAPE_CAPSULE ? c->obst_size[2 * ob + 1] : 0.0;
-        capsule_project(x, pos, v, h, c->obst_size[2 * ob], z);
-    }
+    else
+        capsule_project(x, hp.p, hp.v, hp.h, hp.r, z);
     memset(c->gnu + q * p, 0, (size_t)q * sizeof(double));
     memset(c->gmu + qb * p, 0, (size_t)qb * sizeof(double));
     for (int j = 0; j < 3; j++) c->gdir[3 * p + j] = x[j] - z[j];
@@ -271,9 +273,8 @@ static void hull_pair(na_ctrl *c, long long p) {
     const double *R = c->frame_rot + 9 * ob, *pos = c->frame_pos + 3 * ob;
     const double *Wl = c->W_world + 3 * c->nvb * link, *Vo = c->V_local + 3 * c->nv * ob;
     long long nwl = c->n_lverts[link], nvo = c->n_verts[ob];
-    double *z = c->gw + 4 * p, *x = c->gx + 3 * p, v[3] = {R[2], R[5], R[8]};
-    hull_problem hp = {NULL, NULL, 0, pos, v, 0.0, c->obst_size[2 * ob], NULL, NULL, 0};
-    if (c->obst_shape[ob] == NA_SHAPE_CAPSULE) hp.h = c->obst_size[2 * ob + 1];
+    double *z = c->gw + 4 * p, *x = c->gx + 3 * p, v[3];
+    hull_problem hp = hull_obstacle(c, ob, v); /* the kept facets: hull_gather */
     hull_rows hr;
     if (!c->started) {
         hull_cold(c, p);

@@ -181,7 +181,6 @@ def _put_hulls(c: Any, put, arm: ArmAdapter) -> None:
     c.nvb = max((len(v) for v in verts), default=1) or 1
     B, f = np.zeros((len(hulls), c.qb, 3)), np.ones((len(hulls), c.qb))
     W = np.zeros((len(hulls), c.nvb, 3))
-    norms = np.zeros(len(hulls))
     for i, h in enumerate(hulls):
         if h is None:
             continue
@@ -189,7 +188,6 @@ def _put_hulls(c: Any, put, arm: ArmAdapter) -> None:
         order = skeleton_order(h.A, _C["HULL_SKELETON"], above)
         B[i, : h.n_facets], f[i, : h.n_facets] = h.A[order], h.e[order]
         W[i, : len(verts[i])] = verts[i]
-        norms[i] = np.linalg.norm(h.A, ord=2)
     put("link_hull", arm.link_hull, np.uint8)
     put("link_body", arm.link_body_ids, np.int64)
     put("B_local", B)
@@ -197,4 +195,3 @@ def _put_hulls(c: Any, put, arm: ArmAdapter) -> None:
     put("n_lfacets", [0 if h is None else h.n_facets for h in hulls], np.int64)
     put("W_local", W)
     put("n_lverts", [len(v) for v in verts], np.int64)
-    put("b_norms", norms)

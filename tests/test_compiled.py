@@ -46,8 +46,24 @@ def _assert_same(python, fused):
         assert python.metrics[key] == fused.metrics[key], key
 
 
+# pa10-crossing's tetrahedron (centred) on a straight line across the forearm: 25 cm from its
+# axis at t = 0, 0.25 m/s, so the approach the paper's half circle makes in 3-4 s comes in
+# well under 1 s (the numpy reference costs ~6 ms a tick).  Measured with the smooth method:
+# rows from 0.38 s, (8) infeasible from 0.78 s; without avoidance or with the hard threshold:
+# contacts from 0.65 s.
+_QUICK = ObstacleSpec(
+    name="tetrahedron",
+    vertices=((-0.05, 0.0375, -0.05), (0.05, 0.0375, -0.05), (0.0, -0.0625, -0.05),
+              (0.0, -0.0125, 0.15)),
+    origin=(-0.15, 0.254, 0.81),
+    path="line",
+    velocity=(0.0, -0.25, 0.0),
+)  # fmt: skip
+
+
 def _crossing(duration, method="smooth", **controller):
-    sc = dataclasses.replace(load_scenario("pa10-crossing"), duration=duration)
+    """pa10-crossing with the quick crossing above, run for ``duration`` [s]."""
+    sc = dataclasses.replace(load_scenario("pa10-crossing"), duration=duration, obstacles=(_QUICK,))
     sc = sc.with_method(method)
     if controller:
         sc = dataclasses.replace(sc, controller=dataclasses.replace(sc.controller, **controller))
@@ -56,15 +72,15 @@ def _crossing(duration, method="smooth", **controller):
 
 @pytest.mark.slow
 def test_smooth_rows_active():
-    """Rows appear at 2.88 s; 3.3 s covers the approach."""
-    python, fused = _both(_crossing(3.3))
+    """Rows appear at 0.38 s; 0.75 s covers the approach (and stays feasible)."""
+    python, fused = _both(_crossing(0.75))
     assert python.log["active_rows"].max() > 0
     _assert_same(python, fused)
 
 
 @pytest.mark.slow
 def test_hard_threshold_with_contacts():
-    python, fused = _both(_crossing(4.3, "hard-threshold"))
+    python, fused = _both(_crossing(0.9, "hard-threshold"))
     assert python.metrics["contact_steps"] > 0
     _assert_same(python, fused)
 
@@ -75,8 +91,8 @@ def test_acceleration_limit_in_the_reference_loop():
     the hard threshold's escape (a jump of several rad/s per tick without the limit) is spread
     over ticks of at most a T."""
     a = 5.0
-    free = run(_crossing(4.3, "hard-threshold"))
-    python, fused = _both(_crossing(4.3, "hard-threshold", max_joint_accel=a))
+    free = run(_crossing(0.9, "hard-threshold"))
+    python, fused = _both(_crossing(0.9, "hard-threshold", max_joint_accel=a))
     step = np.abs(np.diff(fused.log["qdot_cmd"], axis=0)).max()
     assert np.abs(np.diff(free.log["qdot_cmd"], axis=0)).max() > 2 * a * 1e-3
     assert step <= a * 1e-3 + 1e-12
@@ -87,14 +103,14 @@ def test_acceleration_limit_in_the_reference_loop():
 def test_hard_threshold_with_an_escape_speed():
     """c > 0 (its units are the row's: m/s for normalised rows; a past C loop scaled it by
     1/|OC| where the reference did not)."""
-    python, fused = _both(_crossing(3.3, "hard-threshold", hard_escape_speed=0.02))
+    python, fused = _both(_crossing(0.75, "hard-threshold", hard_escape_speed=0.02))
     assert python.log["active_rows"].max() > 0
     _assert_same(python, fused)
 
 
 @pytest.mark.slow
 def test_no_avoidance_with_contacts():
-    python, fused = _both(_crossing(3.9, "none"))
+    python, fused = _both(_crossing(0.9, "none"))
     assert python.metrics["contact_steps"] > 0 and python.log["contact_geom"].max() >= 0
     _assert_same(python, fused)
 
@@ -111,7 +127,7 @@ def test_no_avoidance_with_contacts():
     ids=["orientation-measured-surface-substeps", "self-unnormalised"],
 )  # fmt: skip
 def test_switches(options):
-    sc = _crossing(3.3, **options)
+    sc = _crossing(0.75, **options)
     python, fused = _both(sc)
     assert python.log["active_rows"].max() > 0
     _assert_same(python, fused)
@@ -176,7 +192,7 @@ def test_physics_error_stops_both_loops_alike():
 def test_mujoco_error_stops_both_loops_alike():
     """An error inside MuJoCo (here its stack overflows when the first contact needs more
     memory than the model allows) stops the run at that tick and keeps the ticks before it."""
-    sc = dataclasses.replace(load_scenario("pa10-crossing").with_method("none"), duration=4.0)
+    sc = _crossing(0.9, "none")
     dt = sc.controller.control_period
     # Where the first contact comes: the same run with the model's own memory.
     whole = run(sc)
@@ -252,7 +268,10 @@ def test_exact_sphere_and_capsule():
 def test_runs_in_threads_match_runs_one_after_the_other():
     """Runs in two threads share MuJoCo's control callback, each bound to its own context: they
     give the logs of the same runs made one after the other, bit for bit."""
-    scenarios = [_crossing(3.3), dataclasses.replace(load_scenario("panda-crossing"), duration=1.0)]
+    scenarios = [
+        _crossing(0.75),
+        dataclasses.replace(load_scenario("panda-crossing"), duration=1.0),
+    ]
     alone = [run(sc) for sc in scenarios]
     together: list = [None, None]
 

@@ -25,10 +25,11 @@ import dataclasses
 from functools import lru_cache
 from typing import NamedTuple
 
+import mujoco
 import numpy as np
 
 from neuroavoid.sim.runner import run
-from neuroavoid.sim.scenario import ObstacleSpec, Scenario, load_scenario
+from neuroavoid.sim.scenario import ObstacleSpec, Scenario, load_scenario, scenario_from_text
 
 __all__ = ["SafetyCase", "classify", "random_case", "run_case"]
 
@@ -46,12 +47,18 @@ class SafetyCase(NamedTuple):
     infeasible_ticks: int
 
 
+def _load_base(base_name: str, text: str = "") -> Scenario:
+    """The base scenario: bundled or a file by name, or from ``text`` (a file's TOML, read
+    elsewhere) with ``base_name`` its path."""
+    return scenario_from_text(text, base_name) if text else load_scenario(base_name)
+
+
 @lru_cache(maxsize=4)
-def _nominal_motion(base_name: str = BASE_SCENARIO):
+def _nominal_motion(base_name: str = BASE_SCENARIO, text: str = ""):
     """Link segments over the circle task without obstacles (the arm the obstacles aim at)."""
     from neuroavoid.sim.runner import build_simulation
 
-    base = load_scenario(base_name)
+    base = _load_base(base_name, text)
     sc = dataclasses.replace(base.with_method("none"), obstacles=())
     res = run(sc)
     sim = build_simulation(sc)
@@ -63,7 +70,35 @@ def _nominal_motion(base_name: str = BASE_SCENARIO):
     # Start margins per link: 0.15 m from the segment, plus the link's radius when the
     # thresholds apply to the surface distance (thick third-party links).
     margin = 0.15 + sim.arm.envelope_radii * (base.controller.distance == "surface")
-    return res.log["t"][::100], np.array(segs), margin
+    return res.log["t"][::100], np.array(segs), margin, _base_boxes(sim)
+
+
+def _base_boxes(sim) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """(centre, rotation, half sizes) in the world of each colliding geom of the arm's fixed
+    base (a pedestal, a column): its bounding box, which covers it."""
+    from neuroavoid.arm.bodies import base_collision_geoms
+
+    mujoco.mj_forward(sim.model, sim.data)
+    boxes = []
+    for g in base_collision_geoms(sim.model, sim.arm.joint_ids):
+        rot = sim.data.geom_xmat[g].reshape(3, 3)
+        centre = sim.data.geom_xpos[g] + rot @ sim.model.geom_aabb[g, :3]
+        boxes.append((centre, rot.copy(), sim.model.geom_aabb[g, 3:].copy()))
+    return boxes
+
+
+def _box_distance(p: np.ndarray, box) -> float:
+    """Distance from point ``p`` to a box (centre, rotation, half sizes); 0 inside."""
+    centre, rot, half = box
+    local = rot.T @ (p - centre)
+    return float(np.linalg.norm(np.maximum(np.abs(local) - half, 0.0)))
+
+
+def _reach(verts: np.ndarray, curved: dict) -> float:
+    """Radius about the obstacle's origin that holds the whole obstacle [m]."""
+    if curved:
+        return float(sum(curved["size"]))  # a sphere's radius; a capsule's radius + half length
+    return float(np.linalg.norm(verts, axis=1).max())
 
 
 def _shape(rng: np.random.Generator) -> np.ndarray:
@@ -92,21 +127,24 @@ def random_case(
     base_name: str = BASE_SCENARIO,
     shapes: str = "polytopes",
     speeds: tuple[float, float] = (0.03, 0.1),
+    text: str = "",
 ) -> Scenario:
     """A seeded scenario: the arm and settings of the crossing scenario ``base_name`` (the
     PA10's by default; ``panda-crossing``, ``iiwa14-crossing`` for the plug-in arms), one
     random obstacle whose straight path passes through a point of a random link at a random
     time (2-8 s), at a speed drawn from ``speeds`` (default 0.03-0.1 m/s), starting at least
-    0.15 m from every link.
+    0.15 m from every link and clear of the arm's fixed base (a draw that starts in it is
+    drawn again).
 
     ``shapes``: ``polytopes`` (a tetrahedron, box or hull) or ``curved`` (a sphere of radius
     3-6 cm or a capsule of radius 2-4 cm and half length 3-8 cm, randomly oriented: avoided
-    exactly, checked against the exact shapes by MuJoCo)."""
+    exactly, checked against the exact shapes by MuJoCo).  ``text``: the base scenario's
+    TOML when ``base_name`` is the path of a file read elsewhere (a campaign's workers)."""
     if shapes not in SHAPES:
         raise ValueError(f"unknown shapes {shapes!r}; choose one of {SHAPES}")
     rng = np.random.default_rng(seed)
-    times, segs, margin = _nominal_motion(base_name)
-    base = load_scenario(base_name)
+    times, segs, margin, base_boxes = _nominal_motion(base_name, text)
+    base = _load_base(base_name, text)
     verts = _shape(rng)
     curved: dict = {}
     if shapes == "curved":
@@ -118,6 +156,7 @@ def random_case(
             q = shape_rng.normal(size=4)
             curved = {"shape": "capsule", "size": (float(radius), float(half)),
                       "quat": tuple(float(x) for x in q / np.linalg.norm(q))}  # fmt: skip
+    reach = _reach(verts, curved)
     while True:
         k = int(rng.integers(np.searchsorted(times, 2.0), np.searchsorted(times, 8.0)))
         link = int(rng.integers(0, segs.shape[1]))
@@ -130,7 +169,9 @@ def random_case(
         apart = all(
             _point_segment(start, a, b) > m for (a, b), m in zip(segs[0], margin, strict=True)
         )
-        if apart and start[2] > 0.05:
+        # Not inside (nor touching) the fixed base at t = 0 either: no case starts in contact.
+        clear = all(_box_distance(start, box) > reach for box in base_boxes)
+        if apart and clear and start[2] > 0.05:
             break
     ob = ObstacleSpec(
         name="random",

@@ -148,6 +148,11 @@ def register(con: sqlite3.Connection, spec: CampaignSpec, cid: str) -> None:
 def insert(con: sqlite3.Connection, cid: str, row: dict[str, Any], scenario_hash: str) -> bool:
     row = {**row, "scenario_hash": scenario_hash}
     values = [cid] + [row.get(c) for c in CASE_COLUMNS]
+    # A stored error row gives way to the case's new row; any other stored row stands.
+    con.execute(
+        "DELETE FROM cases WHERE campaign = ? AND seed = ? AND status = 'error'",
+        (cid, row["seed"]),
+    )
     cur = con.execute(
         f"INSERT OR IGNORE INTO cases (campaign, {', '.join(CASE_COLUMNS)}) VALUES "
         f"({', '.join('?' * (len(CASE_COLUMNS) + 1))})",

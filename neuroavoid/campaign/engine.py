@@ -81,7 +81,7 @@ def run_one(spec: CampaignSpec, seed: int) -> dict[str, Any]:
     start = time.perf_counter()
     row: dict[str, Any] = {"seed": seed, "version": __version__}
     try:
-        scenario = random_case(seed, spec.scenario, spec.shapes, spec.speed)
+        scenario = random_case(seed, spec.scenario, spec.shapes, spec.speed, spec.text)
         ob = scenario.obstacles[0]
         shape, size = _shape_of(ob)
         speed = float(np.linalg.norm(ob.velocity))
@@ -305,10 +305,11 @@ def run_campaign(
     cid, digest = spec.campaign_id(), spec.scenario_hash()
     register(con, spec, cid)
     seeds = range(first_seed, first_seed + cases)
-    have = {
+    have = {  # an error row is no result: its case runs again
         s
         for (s,) in con.execute(
-            "SELECT seed FROM cases WHERE campaign = ? AND seed >= ? AND seed < ?",
+            "SELECT seed FROM cases WHERE campaign = ? AND seed >= ? AND seed < ?"
+            " AND status != 'error'",
             (cid, first_seed, first_seed + cases),
         )
     }
@@ -318,7 +319,7 @@ def run_campaign(
     if len(seeds) > len(have) and cluster is None:
         from neuroavoid.campaign.cases import _nominal_motion
 
-        _nominal_motion(spec.scenario)  # once here: forked workers inherit it
+        _nominal_motion(spec.scenario, spec.text)  # once here: forked workers inherit it
     window = max(1, workers) * IN_FLIGHT_PER_WORKER if cluster is None else 256
     with _executor(workers, cluster) as (submit, wait_one):
         pending: set[Any] = set()

@@ -6,7 +6,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from neuroavoid.errors import ParameterError
@@ -25,9 +25,17 @@ class CampaignSpec:
     scenario: str = "pa10-crossing"  # bundled crossing scenario or a .toml path
     shapes: str = "polytopes"  # or "curved" (spheres and capsules)
     speed: tuple[float, float] = (0.03, 0.1)  # obstacle speed range [m/s]
+    #: A scenario file's TOML text, read where the spec is made: it travels to the workers
+    #: with each case (a cluster's workers need not see this machine's files).
+    text: str = field(default="", compare=False, repr=False)
 
     def __post_init__(self) -> None:
         from neuroavoid.campaign.cases import SHAPES
+
+        if not self.text and Path(self.scenario).suffix and Path(self.scenario).is_file():
+            source = Path(self.scenario).resolve()
+            object.__setattr__(self, "scenario", str(source))
+            object.__setattr__(self, "text", source.read_bytes().decode("utf-8"))
 
         if self.shapes not in SHAPES:
             raise ParameterError(f"unknown shapes {self.shapes!r}; choose one of {SHAPES}")
@@ -40,8 +48,18 @@ class CampaignSpec:
     def scenario_hash(self) -> str:
         from neuroavoid.sim.scenario import load_scenario
 
+        if self.text:
+            return hashlib.sha256(self.text.encode("utf-8")).hexdigest()[:16]
         source = load_scenario(self.scenario).source
         return hashlib.sha256(Path(source).read_bytes()).hexdigest()[:16]
+
+    def base(self):
+        """The base scenario (from the text the spec carries, if it is a file's)."""
+        from neuroavoid.sim.scenario import load_scenario, scenario_from_text
+
+        if self.text:
+            return scenario_from_text(self.text, self.scenario)
+        return load_scenario(self.scenario)
 
     def campaign_id(self) -> str:
         from neuroavoid.version import __version__

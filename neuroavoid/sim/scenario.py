@@ -27,6 +27,7 @@ __all__ = [
     "Scenario",
     "list_scenarios",
     "load_scenario",
+    "scenario_from_text",
     "paper_circle",
     "obstacle_path",
     "OBSTACLE_SHAPES",
@@ -281,6 +282,14 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             f"{path}: not UTF-8 text (byte {data[exc.start]:#04x} at offset {exc.start}); "
             "save the scenario as UTF-8"
         ) from exc
+    return scenario_from_text(text, path)
+
+
+def scenario_from_text(text: str, path: str | Path) -> Scenario:
+    """A scenario from its TOML text; ``path``: where it was read (for the messages, and the
+    folder a relative model path is looked up in first).  What a campaign's workers load: the
+    text travels with the task, so they need not see the submitting machine's files."""
+    path = Path(path)
     try:
         parsed = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

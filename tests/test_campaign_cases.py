@@ -1,0 +1,73 @@
+"""A campaign's cases: none starts in the arm's fixed base, a scenario file's text travels with
+each case to the workers (they need not see the submitting machine's files), and a case that
+could not run (an ``error`` row) runs again on the next call."""
+
+from __future__ import annotations
+
+import pickle
+import shutil
+import sqlite3
+
+import mujoco
+import numpy as np
+import pytest
+
+from neuroavoid.arm.bodies import base_collision_geoms
+from neuroavoid.campaign import engine
+from neuroavoid.campaign.cases import random_case
+from neuroavoid.campaign.engine import CampaignSpec, run_campaign, run_one
+from neuroavoid.sim.build import build_simulation
+from neuroavoid.sim.scenario import SCENARIO_DIR
+
+
+@pytest.mark.parametrize("seed", [456, 602, 0, 1, 2, 3])
+def test_no_case_starts_inside_the_base(seed):
+    """Seeds 456 and 602 once started inside the PA10's pedestal (a contact at t = 0 that no
+    controller can avoid); every drawn case now starts clear of the base, by MuJoCo's own
+    distance between the obstacle's geom and each base geom."""
+    sim = build_simulation(random_case(seed))
+    mujoco.mj_forward(sim.model, sim.data)
+    base = base_collision_geoms(sim.model, sim.arm.joint_ids)
+    assert base, "the PA10 has a pedestal"
+    fromto = np.zeros(6)
+    for ob in sim.obstacle_geoms:
+        for g in base:
+            assert mujoco.mj_geomDistance(sim.model, sim.data, ob, g, 1.0, fromto) > 0.0
+
+
+@pytest.mark.slow
+def test_the_scenario_text_travels_with_the_case(tmp_path):
+    """A spec of a scenario file carries its text: a worker that cannot see the file (here: it
+    is gone) runs the case from the text, and the pickled spec (what a process pool or a Dask
+    worker receives) holds it."""
+    path = tmp_path / "mine.toml"
+    shutil.copy(SCENARIO_DIR / "pa10-crossing.toml", path)
+    spec = CampaignSpec(str(path))
+    cid = spec.campaign_id()
+    path.unlink()
+    shipped = pickle.loads(pickle.dumps(spec))
+    assert shipped.text == spec.text and shipped.campaign_id() == cid
+    row = run_one(shipped, 3)
+    assert row["status"] != "error", row["reason"]
+
+
+def test_error_rows_run_again(tmp_path, monkeypatch):
+    """A case stored as ``error`` is no result: the next call runs it again and its new row
+    replaces the error; the other rows stay as they are."""
+    calls = []
+
+    def flaky(spec, seed):
+        calls.append(seed)
+        bad = seed == 1 and calls.count(1) == 1
+        return {"seed": seed, "status": "error" if bad else "pass", "version": "test",
+                "reason": "worker could not start" if bad else ""}  # fmt: skip
+
+    monkeypatch.setattr(engine, "run_one", flaky)
+    db = tmp_path / "c.db"
+    first = run_campaign(CampaignSpec("pa10-crossing"), 3, db, workers=0)
+    assert first.counts == {"pass": 2, "error": 1}
+    again = run_campaign(CampaignSpec("pa10-crossing"), 3, db, workers=0)
+    assert calls == [0, 1, 2, 1] and again.ran == 1
+    assert again.counts == {"pass": 3}
+    con = sqlite3.connect(str(db))
+    assert con.execute("SELECT COUNT(*) FROM cases").fetchone()[0] == 3

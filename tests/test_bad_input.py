@@ -294,6 +294,9 @@ def test_api_inputs_give_package_errors_not_foreign_exceptions(pa10_model):
 
     data = mujoco.MjData(pa10_model)
     ctrl = Controller(pa10_model, "ee", [])
+    tetra = [[1.0, 1.0, 1.0], [1.1, 1.0, 1.0], [1.0, 1.1, 1.0], [1.0, 1.0, 1.1]]
+    one = Controller(pa10_model, "ee", [("world", tetra)])
+    turning = Controller(pa10_model, "ee", [], config=ControllerConfig(orientation=True))
     cases = [
         (lambda: ctrl.step(data, {"x": 1}, np.zeros(3)), r"target_pos \(t = 0\.0000 s\) must be 3"),
         (lambda: ctrl.step(data, np.array([1j, 0, 0])), r"target_pos .* must be 3 finite"),
@@ -309,7 +312,27 @@ def test_api_inputs_give_package_errors_not_foreign_exceptions(pa10_model):
          r"joints \['j1'\] are given more than once"),
         (lambda: ctrl.array("nosuch"), r"context array 'nosuch' does not exist.*'qdot'"),
         (lambda: pickle.dumps(ctrl), r"cannot be pickled or copied; build a new one"),
+        (lambda: one.step(data, np.zeros(3), obstacle_vel=[[np.nan, 0, 0]]),
+         r"obstacle_vel \(t = 0\.0000 s\) has NaN or infinite values"),
+        (lambda: turning.step(data, np.zeros(3), target_rot=np.full((3, 3), np.inf)),
+         r"target_rot and target_angvel .* NaN or infinite"),
+        (lambda: one.step(data, np.zeros(3), obstacle_vel=[[0, 0]]), r"obstacle_vel as \(1, 3\)"),
     ]  # fmt: skip
     for call, match in cases:
         with pytest.raises(NeuroavoidError, match=match):
             call()
+
+
+def test_no_obstacles_give_no_pairs(pa10_model):
+    """An empty obstacle list has no (link, obstacle) pair: every per-pair output is empty (it
+    was one pair at distance 0)."""
+    from neuroavoid import Controller
+
+    data = mujoco.MjData(pa10_model)
+    mujoco.mj_forward(pa10_model, data)
+    ctrl = Controller(pa10_model, "ee", [])
+    out = ctrl.step(data, data.site("ee").xpos.copy(), np.zeros(3))
+    assert ctrl.n_pairs == 0 and ctrl.pairs == []
+    assert out.distance.shape == (0,) and out.distance_bound.shape == (0,)
+    assert out.obstacle_point.shape == (0, 3) and out.link_point.shape == (0, 3)
+    assert out.clearance.shape == (0,)

@@ -113,3 +113,44 @@ def actuator_ids(model: mujoco.MjModel, actuators) -> NDArray[np.intp]:
         ],  # fmt: skip
         dtype=np.intp,
     )
+
+
+def write_targets(
+    t, vel_in, n_obst: int, orientation: bool, time: float,
+    target_pos, target_vel, target_rot, target_angvel, obstacle_vel,
+) -> int:  # fmt: skip
+    """Check a step's targets and write them into the core's views: ``t`` (r, rdot, R, omega:
+    18) and ``vel_in`` (obstacle velocities, (n_obst, 3) and more).  Returns ``vel_given``."""
+    if (target_rot is not None or target_angvel is not None) and not orientation:
+        raise ParameterError(
+            "step was given target_rot/target_angvel, but config.orientation is False: "
+            "the orientation is not tracked; build the controller with "
+            "ControllerConfig(orientation=True), or leave them out"
+        )
+    target_pos = vec3(target_pos, "target_pos", time)
+    target_vel = None if target_vel is None else vec3(target_vel, "target_vel", time)
+    try:
+        t[0:3] = target_pos
+        t[3:6] = 0.0 if target_vel is None else target_vel
+        if orientation:
+            if target_rot is None:
+                raise ParameterError("orientation tracking needs target_rot (3x3) each step")
+            t[6:15] = np.asarray(target_rot, dtype=float).reshape(9)
+            t[15:18] = 0.0 if target_angvel is None else target_angvel
+        if obstacle_vel is not None:
+            vel_in[:n_obst] = obstacle_vel
+    except (ValueError, TypeError) as exc:
+        raise ParameterError(
+            f"step targets: {exc}; give target_pos and target_vel as 3 numbers, "
+            f"target_rot as 3x3, obstacle_vel as ({n_obst}, 3)"
+        ) from None
+    checked = [("target_rot and target_angvel", t[6:18])] if orientation else []
+    if obstacle_vel is not None:
+        checked.append(("obstacle_vel", vel_in[:n_obst]))
+    for name, value in checked:
+        if not np.isfinite(value).all():
+            raise ParameterError(
+                f"{name} (t = {time:.4f} s) has NaN or infinite values: {np.asarray(value)!r}"
+                "; give finite numbers"
+            )
+    return int(obstacle_vel is not None)

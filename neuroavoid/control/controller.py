@@ -35,8 +35,8 @@ from neuroavoid.control.checks import (
     check_obstacle_list,
     named_id,
     refuse_arm_obstacles,
-    vec3,
     warn_threshold_inside_links,
+    write_targets,
 )
 from neuroavoid.control.config import ControllerConfig, check_redundancy
 from neuroavoid.control.context import build_context
@@ -300,35 +300,11 @@ class Controller:
             self.bind(data)
         if kinematics:
             mujoco.mj_kinematics(self.model, data)
-        rotation_given = target_rot is not None or target_angvel is not None
-        if rotation_given and not self.config.orientation:
-            raise ParameterError(
-                "step was given target_rot/target_angvel, but config.orientation is False: "
-                "the orientation is not tracked; build the controller with "
-                "ControllerConfig(orientation=True), or leave them out"
-            )
-        t = self._target
-        target_pos = vec3(target_pos, "target_pos", data.time)
-        target_vel = None if target_vel is None else vec3(target_vel, "target_vel", data.time)
-        try:
-            t[0:3] = target_pos
-            t[3:6] = 0.0 if target_vel is None else target_vel
-            if self.config.orientation:
-                if target_rot is None:
-                    raise ParameterError("orientation tracking needs target_rot (3x3) each step")
-                t[6:15] = np.asarray(target_rot, dtype=float).reshape(9)
-                t[15:18] = 0.0 if target_angvel is None else target_angvel
-            c = self._ctx
-            if obstacle_vel is None:
-                c.vel_given = 0
-            else:
-                self._vel_in[: len(self.obstacles)] = obstacle_vel
-                c.vel_given = 1
-        except ValueError as exc:
-            raise ParameterError(
-                f"step targets: {exc}; give target_pos and target_vel as 3 numbers, "
-                f"target_rot as 3x3, obstacle_vel as ({len(self.obstacles)}, 3)"
-            ) from None
+        c = self._ctx
+        c.vel_given = write_targets(
+            self._target, self._vel_in, len(self.obstacles), self.config.orientation, data.time,
+            target_pos, target_vel, target_rot, target_angvel, obstacle_vel,
+        )  # fmt: skip
         if c.has_prev and data.time < c.prev_time:  # the simulation was reset: a new episode
             self.reset()
         elif c.has_prev and data.time > c.prev_time:
@@ -344,11 +320,11 @@ class Controller:
             self_distance = a["self_dist"][: len(pairs)] - radii
         else:
             self_distance = np.zeros(0)
-        dist = a["dist"].copy()
+        p = self.n_pairs  # (the core's arrays hold at least one pair)
         return StepResult(
-            a["qdot"].copy(), Status.of(c.status), c.idnn_residual, dist,
-            a["O"].copy(), a["C"].copy(), int(c.rows), bool(c.blocked),
-            a["gpnn_bound"].copy(), c.idnn_error, c.infeasibility_margin, self_distance,
+            a["qdot"].copy(), Status.of(c.status), c.idnn_residual, a["dist"][:p].copy(),
+            a["O"][:p].copy().reshape(p, 3), a["C"][:p].copy().reshape(p, 3), int(c.rows), bool(c.blocked),
+            a["gpnn_bound"][:p].copy(), c.idnn_error, c.infeasibility_margin, self_distance,
             c.fallback_kkt, self._pair_radius,
         )  # fmt: skip
 

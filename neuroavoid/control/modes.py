@@ -76,7 +76,10 @@ class Status(StrEnum):
     """A tick's status (``StepResult.status``): ``ok`` (the network's command, within
     ``idnn_tol`` of the exact solution of (8)), ``lagging`` (farther: the exact one was sent),
     ``infeasible`` ((8) has no solution, certified: the safe fallback) or ``unsafe`` (not even
-    the escape rows could be kept)."""
+    the escape rows could be kept).  Without escape rows (``method = "none"``, or no pair
+    near) ``infeasible`` says the task alone is out of the velocity box: faster than the joint
+    speed limits allow, or against a joint-limit margin; the command is then the task's least
+    squares inside the box."""
 
     OK = "ok"
     LAGGING = "lagging"

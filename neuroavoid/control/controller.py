@@ -323,9 +323,9 @@ class Controller:
         p = self.n_pairs  # (the core's arrays hold at least one pair)
         return StepResult(
             a["qdot"].copy(), Status.of(c.status), c.idnn_residual, a["dist"][:p].copy(),
-            a["O"][:p].copy().reshape(p, 3), a["C"][:p].copy().reshape(p, 3), int(c.rows), bool(c.blocked),
-            a["gpnn_bound"][:p].copy(), c.idnn_error, c.infeasibility_margin, self_distance,
-            c.fallback_kkt, self._pair_radius,
+            a["O"][:p].copy().reshape(p, 3), a["C"][:p].copy().reshape(p, 3), int(c.rows),
+            bool(c.blocked), a["gpnn_bound"][:p].copy(), c.idnn_error, c.infeasibility_margin,
+            self_distance, c.fallback_kkt, self._pair_radius,
         )  # fmt: skip
 
     def _check_period(self, elapsed: float) -> None:

@@ -26,7 +26,8 @@ def strict_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
             reasons[path] = (
                 "not a number: nothing was measured"
                 if math.isnan(float(value))
-                else "infinite: no geometry within range to measure it against"
+                else "infinite: no geometry within range to measure it against (the ground "
+                f"truth measures up to {TRUTH_RANGE_M:g} m)"
             )
             return None
         return value
@@ -46,11 +47,22 @@ def _angle(Ra: NDArray[np.float64], Rb: NDArray[np.float64]) -> float:
     return math.atan2(sin2, float(np.trace(M)) - 1.0)
 
 
+#: [m] The ground truth's range: run() asks ``mj_geomDistance`` for distances up to 10 m
+#: (``distmax`` in ``control/_run.c``); a farther geom reads 10 m.
+TRUTH_RANGE_M = 10.0
+
+
 def _per_link_min(values: NDArray[np.float64], links) -> dict[str, float | None]:
-    """Minimum over time and obstacles per link; None where there is nothing to measure."""
+    """Minimum over time and obstacles per link; None where there is nothing to measure, inf
+    (null in metrics.json, with its reason) where every obstacle stayed beyond the ground
+    truth's range (the log holds the capped value, 10 m plus a link's radius)."""
     if values.size == 0:
         return {name: None for name in links}
-    return {name: float(values[:, i].min()) for i, name in enumerate(links)}
+    low = values.reshape(len(values), len(links), -1).min(axis=(0, 2))
+    return {
+        name: float(v) if v < TRUTH_RANGE_M else math.inf
+        for name, v in zip(links, low, strict=True)
+    }
 
 
 def _nanmax(x) -> float:

@@ -41,3 +41,18 @@ def pytest_collection_modifyitems(config, items) -> None:
     """The tests marked slow first (otherwise in their order): with pytest-xdist, the long ones
     then start early and the short ones fill the processes up at the end."""
     items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+
+
+def pytest_addoption(parser) -> None:
+    parser.addoption(
+        "--neuroavoid-cases",
+        type=int,
+        default=2,
+        help="number of seeded random cases in this project's safety suite (default 2)",
+    )
+
+
+@pytest.fixture
+def neuroavoid_cases(request) -> int:
+    """The number of randomised cases of tests/test_safety_suite.py (``--neuroavoid-cases``)."""
+    return int(request.config.getoption("--neuroavoid-cases"))

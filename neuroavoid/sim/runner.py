@@ -52,6 +52,15 @@ class RunResult:
         """MuJoCo's warning that stopped the run (diverging physics), or None."""
         return self.metrics.get("physics_error")
 
+    def __repr__(self) -> str:  # a line, not every log array (pytest prints it on failure)
+        ticks = len(self.log.get("t", ()))
+        m = self.metrics
+        return (
+            f"RunResult({self.scenario.name!r}, method {m.get('method')!r}, {ticks} ticks, "
+            f"contact steps {m.get('contact_steps')}, infeasible ticks "
+            f"{m.get('infeasible_ticks')}{', interrupted' if self.interrupted else ''})"
+        )
+
 
 LOGS = ("default", "full")
 

@@ -59,6 +59,7 @@ def write_artifacts(
 
 
 def _fail(result: RunResult, message: str, artifacts) -> None:
+    __tracebackhide__ = True  # pytest shows the caller's assertion, not these frames
     folder = write_artifacts(result, artifacts)
     raise AssertionError(f"{message}\n  figures and log of this run: {folder}")
 
@@ -72,6 +73,7 @@ def assert_collision_free(
     """No arm-obstacle contact, every link's surface clearance stays >= ``clearance`` [m], and
     no two links of a self pair (``metrics["self_pairs"]``) come closer than
     ``self_clearance`` [m] (their collision geoms, from MuJoCo; 0: no self contact)."""
+    __tracebackhide__ = True
     clear = result.log["clearance"]  # (T, links, obstacles)
     t = result.log["t"]
     bad = clear < clearance
@@ -122,6 +124,7 @@ def assert_tracks(
     result: RunResult, position_tol: float = 1e-3, artifacts: str | Path | None = None
 ) -> None:
     """The end effector stays within ``position_tol`` [m] of the desired path throughout."""
+    __tracebackhide__ = True
     err = np.linalg.norm(result.log["r_des"] - result.log["r"], axis=1)
     if err.size and err.max() > position_tol:
         k = int(np.argmax(err > position_tol))
@@ -137,6 +140,7 @@ def assert_tracks(
 
 def assert_smooth(result: RunResult, max_step: float, artifacts: str | Path | None = None) -> None:
     """The joint-velocity command changes by at most ``max_step`` [rad/s] between ticks."""
+    __tracebackhide__ = True
     cmd = result.log["qdot_cmd"]
     if len(cmd) < 2:
         return

@@ -6,8 +6,7 @@ Fixtures:
         returns the :class:`~neuroavoid.sim.runner.RunResult`.
     ``neuroavoid_artifacts``: a folder for figures and logs of failing runs (under
         ``--neuroavoid-artifacts`` if given, else pytest's tmp_path; videos too with
-        ``--neuroavoid-video``).
-    ``neuroavoid_cases``: the number of randomised cases (``--neuroavoid-cases``, default 2).
+        ``--neuroavoid-video``); made only when a failing assertion writes into it.
 """
 
 from __future__ import annotations
@@ -23,12 +22,6 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 def pytest_addoption(parser: pytest.Parser) -> None:
     group = parser.getgroup("neuroavoid")
-    group.addoption(
-        "--neuroavoid-cases",
-        type=int,
-        default=2,
-        help="number of seeded random cases in neuroavoid's safety suite (default 2)",
-    )
     group.addoption(
         "--neuroavoid-artifacts",
         default=None,
@@ -47,17 +40,10 @@ def pytest_configure(config: pytest.Config) -> None:
 
 
 @pytest.fixture
-def neuroavoid_cases(request: pytest.FixtureRequest) -> int:
-    return int(request.config.getoption("--neuroavoid-cases"))
-
-
-@pytest.fixture
 def neuroavoid_artifacts(request: pytest.FixtureRequest, tmp_path: Path) -> Path:
     base = request.config.getoption("--neuroavoid-artifacts")
     if base:
-        folder = Path(base) / request.node.name
-        folder.mkdir(parents=True, exist_ok=True)
-        return folder
+        return Path(base) / request.node.name  # a passing test leaves no empty folder
     return tmp_path / "neuroavoid-artifacts"
 
 

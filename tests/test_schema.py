@@ -12,7 +12,7 @@ import pytest
 from neuroavoid.cli import main
 from neuroavoid.sim.runner import InfeasibleTaskWarning, run
 from neuroavoid.sim.scenario import load_scenario
-from neuroavoid.sim.schema import describe
+from neuroavoid.sim.schema_doc import describe
 
 ARM3 = """<mujoco model="arm3">
   <worldbody>
@@ -88,7 +88,7 @@ PROBES = [
     ("callback path in a file", ('path = "paper-half-circle"', 'path = "callback"'),
      r"path = 'callback': expected one of \"paper-half-circle\", \"static\", \"line\""),
     ("unknown key", ("d2 = 0.10", "dd2 = 0.10"),
-     r"unknown keys \['dd2'\] in .* \[controller\]; valid keys"),
+     r"unknown keys \['dd2'\] in .* \[controller\] \(did you mean 'd2' for 'dd2'\?\); valid keys"),
     ("arm a string", ('[arm]\nmodel = "pa10/scene.xml"\npreset = "pa10"\nkeyframe = "home"',
                       'arm = "pa10"'), r"arm = 'pa10': expected a table \[arm\]"),
     ("obstacle named world", ('name = "tetrahedron"', 'name = "world"'),
@@ -261,6 +261,30 @@ def test_schema_lists_every_key():
     keys += ["controller.feedback_gain", "physics.obstacle_collides", "task.points"]
     for key in keys:
         assert f"  {key}: " in text
+
+
+def test_schema_says_defaults_required_keys_and_where_models_are_found(capsys):
+    """What a key left out becomes (the preset once defaulted to "pa10" without a word), which
+    keys a table needs, and how a relative model path resolves."""
+    assert main(["check", "--schema"]) == 0
+    text = capsys.readouterr().out
+    assert '  arm.preset: one of "pa10", "auto" (default: "pa10")' in text
+    assert "  controller.d1: a number (default: 0.05)" in text
+    assert '  controller.distance: one of "segment", "surface" (default: "surface")' in text
+    assert "  controller.normalise: true or false (default: true)" in text
+    assert "  arm.links.name: a non-empty string (required)" in text
+    assert "next to the scenario file, then in the bundled models/" in text
+
+
+def test_a_misspelt_key_gets_the_key_it_resembles(tmp_path, capsys):
+    path = tmp_path / "s.toml"
+    path.write_text('name = "x"\nduratoin = 3.0\n[controller]\n')
+    assert main(["check", str(path)]) == 2
+    assert "(did you mean 'duration' for 'duratoin'?)" in capsys.readouterr().err
+    path.write_text('name = "x"\n[controller]\nd_1 = 0.05\nzzz = 1\n')
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "(did you mean 'd1' for 'd_1'?)" in err and "'zzz'" in err and "for 'zzz'" not in err
 
 
 def test_gain_infeasible_from_the_start_warns(base, tmp_path):

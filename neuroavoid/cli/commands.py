@@ -124,10 +124,12 @@ def _list(args: argparse.Namespace) -> int:
 def _check(args: argparse.Namespace) -> int:
     """Validate a scenario as ``run`` would (the schema, the model, names, joint ranges, reach,
     memory) without running it."""
-    from neuroavoid.sim.schema import describe
+    from neuroavoid.sim.schema_doc import describe
 
     if args.schema:
-        print(describe())
+        from neuroavoid.sim.scenario import scenario_defaults
+
+        print(describe(scenario_defaults()))
         return 0
     if not args.scenario:
         raise NeuroavoidError("check needs a scenario (a bundled name or a .toml path)")

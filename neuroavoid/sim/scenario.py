@@ -355,3 +355,37 @@ _FILE_KEYS = (
     ("physics", "timestep", "timestep"),
     ("physics", "obstacle_collides", "obstacle_collides"),
 )
+
+
+def scenario_defaults() -> dict[str, str]:
+    """What each scenario-file key defaults to when the file leaves it out (by key path, as
+    ``neuroavoid check --schema`` prints them): the dataclasses' own defaults."""
+
+    def default(cls, name: str) -> Any:
+        f = next(f for f in dataclasses.fields(cls) if f.name == name)
+        if f.default is not dataclasses.MISSING:
+            return f.default
+        return f.default_factory() if f.default_factory is not dataclasses.MISSING else _ABSENT
+
+    def toml(value: Any) -> str:
+        if isinstance(value, bool):
+            return str(value).lower()
+        if isinstance(value, str):
+            return f'"{value}"'
+        if isinstance(value, tuple | list):
+            return f"[{', '.join(toml(v) for v in value)}]"
+        return repr(value)
+
+    out = {"name": "the file's name without .toml"}
+    for table, key, attr in _FILE_KEYS:
+        out[f"{table}.{key}" if table else key] = toml(default(Scenario, attr))
+    out["arm.keyframe"] = '"home" with preset "pa10", none (the model\'s qpos0) with "auto"'
+    out["arm.links"] = '"geoms" (a piece per collision geom of each moving body)'
+    for f in dataclasses.fields(ControllerConfig):
+        out[f"controller.{f.name}"] = toml(default(ControllerConfig, f.name))
+    for f in dataclasses.fields(ObstacleSpec):
+        value = default(ObstacleSpec, f.name)
+        if value is not _ABSENT:
+            out[f"obstacles.{f.name}"] = toml(value)
+    out["obstacles.name"] = '"obstacle<i>" (its index in the file)'
+    return out

@@ -24,7 +24,7 @@ from typing import Any
 from neuroavoid.control.config import _BOOLS, _PAIRS, _TEXT, ControllerConfig
 from neuroavoid.errors import ParameterError
 
-__all__ = ["SCENARIO", "check", "describe"]
+__all__ = ["SCENARIO", "check"]
 
 PRESETS = ("pa10", "auto")
 TASKS = ("paper-circle", "points", "callback")
@@ -220,7 +220,8 @@ class Table:
         unknown = sorted(set(value) - set(self.keys))
         if unknown:
             raise ParameterError(
-                f"unknown keys {unknown} in {where}; valid keys: {sorted(self.keys)}"
+                f"unknown keys {unknown} in {where}{_did_you_mean(unknown, self.keys)}; valid "
+                f"keys: {sorted(self.keys)}"
             )
         missing = [k for k in self.required if k not in value]
         if missing:
@@ -345,6 +346,15 @@ SCENARIO = Table(
 )
 
 
+def _did_you_mean(unknown: list[str], keys) -> str:
+    """`` (did you mean 'duration'?)`` for the unknown keys close to a valid one, else ''."""
+    import difflib
+
+    close = {k: difflib.get_close_matches(k, list(keys), n=1, cutoff=0.75) for k in unknown}
+    hints = [f"{m[0]!r} for {k!r}" for k, m in close.items() if m]
+    return f" (did you mean {', '.join(hints)}?)" if hints else ""
+
+
 def _where(file: str, table: str) -> str:
     return f"{file} [{table}]" if table else file
 
@@ -356,7 +366,8 @@ def check(raw: dict[str, Any], file: str) -> dict[str, Any]:
     unknown = sorted(set(raw) - set(SCENARIO.keys))
     if unknown:
         raise ParameterError(
-            f"unknown keys {unknown} in {file}; valid keys: {sorted(SCENARIO.keys)}"
+            f"unknown keys {unknown} in {file}{_did_you_mean(unknown, SCENARIO.keys)}; valid "
+            f"keys: {sorted(SCENARIO.keys)}"
         )
     for key, value in raw.items():
         spec = SCENARIO.keys[key]
@@ -368,24 +379,3 @@ def check(raw: dict[str, Any], file: str) -> dict[str, Any]:
         else:
             out[key] = spec.check(value, f"{file} {key}")
     return out
-
-
-def describe() -> str:
-    """The schema as text: one line per key (``neuroavoid check --schema``)."""
-    lines = []
-
-    def walk(table: Table, prefix: str) -> None:
-        for key, spec in table.keys.items():
-            if isinstance(spec, Table):
-                lines.append(f"[{prefix}{key}]")
-                walk(spec, f"{prefix}{key}.")
-            elif isinstance(spec, Tables):
-                if spec.texts:
-                    lines.append(f"  {prefix}{key}: {spec.describe()}")
-                lines.append(f"[[{prefix}{key}]]")
-                walk(spec.table, f"{prefix}{key}.")
-            else:
-                lines.append(f"  {prefix}{key}: {spec.describe()}")
-
-    walk(SCENARIO, "")
-    return "\n".join(lines)

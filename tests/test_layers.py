@@ -37,6 +37,8 @@ def _rank(module: str) -> int:
     parts = module.split(".")
     if len(parts) == 1:
         return len(LAYERS)  # neuroavoid/__init__.py: the public API, above everything
+    if parts[1] == "examples":
+        return len(LAYERS) + 1  # users of the public API; nothing imports them
     for rank, names in enumerate(LAYERS):
         if parts[1] in names:
             return rank

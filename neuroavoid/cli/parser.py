@@ -132,6 +132,8 @@ def build_parser() -> argparse.ArgumentParser:
     vw.set_defaults(func=commands._view)
     lst = sub.add_parser("list", help="list the bundled scenarios")
     lst.set_defaults(func=commands._list)
+    ex = sub.add_parser("examples", help="list the examples that ship with the package")
+    ex.set_defaults(func=commands._examples)
     for name, func, text in (
         ("run", commands._run, "run a scenario: metrics, log, figures, video"),
         ("compare", commands._compare, "run all methods on a scenario and compare them"),

@@ -1,7 +1,7 @@
 """neuroavoid in your own loop: the Menagerie Panda holds its hand on a mocap target while a
 ball, a free body under gravity, is thrown at its forearm.
 
-    python scripts/example_own_loop.py [--video out/own_loop.mp4] [--method smooth|none]
+    python -m neuroavoid.examples.own_loop [--video out/own_loop.mp4] [--method smooth|none]
 
 Nothing about the ball's motion is scripted: it is released once (the keyframe's velocity) and
 MuJoCo's physics moves it; the controller reads its pose from ``MjData`` every tick and its
@@ -14,7 +14,7 @@ velocity from the pose's change.  The loop is a plain ``mj_step`` loop::
         mujoco.mj_step(model, data)
 
 Without ``--method`` both runs are made (avoidance, then none) and their metrics printed.
-The scene (``scripts/own_loop_scene.py``) rewrites the Panda with velocity servos through
+The scene (``neuroavoid.examples.scene``) rewrites the Panda with velocity servos through
 ``neuroavoid.prepare_arm`` (the Menagerie model itself has position actuators).
 """
 
@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import time
 from pathlib import Path
 
@@ -31,11 +30,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # headless video; read when mujoco is
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from own_loop_scene import build_scene  # noqa: E402
-
 import neuroavoid  # noqa: E402
+from neuroavoid.examples.scene import build_scene  # noqa: E402
 
 DURATION = 1.2  # [s]
 THROW_TIME = 0.3  # [s] from release to the aim point (the top of its arc)
@@ -60,9 +56,8 @@ def run(method: str, video: str | None = None) -> dict:
         if int(model.geom_bodyid[g]) in arm_bodies
         and (model.geom_contype[g] or model.geom_conaffinity[g])
     ]
-    renderer = frames = None
-    if video:
-        renderer, frames = mujoco.Renderer(model, 480, 640), []
+    renderer = mujoco.Renderer(model, 480, 640) if video else None
+    frames: list = []
     contact_steps, worst, clearance = 0, 0.0, np.inf
     statuses: dict[str, int] = {}
     times = []
@@ -89,7 +84,7 @@ def run(method: str, video: str | None = None) -> dict:
         if renderer is not None and len(frames) < data.time * 30:
             renderer.update_scene(data)
             frames.append(renderer.render())
-    if renderer is not None:
+    if renderer is not None and video:
         import imageio
 
         Path(video).parent.mkdir(parents=True, exist_ok=True)

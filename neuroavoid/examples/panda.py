@@ -1,7 +1,7 @@
 """Example: the Franka Emika Panda of MuJoCo Menagerie (PyPI package mujoco-controllers) avoids
 the paper's tetrahedron crossing its forearm while it draws the paper's 20 cm circle.
 
-    python scripts/example_panda.py [--out DIR]
+    python -m neuroavoid.examples.panda [--out DIR]
 
 Uses only the public API: a scenario built in Python (the same arm, task and settings as the
 bundled ``panda-crossing.toml``), ``neuroavoid.run``, and the assertions of

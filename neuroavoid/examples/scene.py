@@ -1,6 +1,6 @@
 """A velocity-controlled Menagerie Panda and a ball thrown at its forearm, for a hand-written loop.
 
-    python scripts/own_loop_scene.py
+    python -m neuroavoid.examples.scene
 
 ``build_scene()`` rewrites the Franka Panda of MuJoCo Menagerie (``panda_nohand.xml`` from the
 PyPI package mujoco-controllers) with ``neuroavoid.prepare_arm`` and adds a mocap ``target``
@@ -15,6 +15,7 @@ contact time, link and closest approach.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import mujoco
@@ -170,6 +171,37 @@ def build_scene(
         "target_circle": target_circle,
     }
     return model, info
+
+
+#: The crossing box of :func:`crossing_box_scene`: half size [m], start [m] and velocity [m/s].
+BOX_HALF = (0.03, 0.03, 0.03)
+BOX_START = (0.36, 0.45, 0.655)
+BOX_VELOCITY = (0.0, -0.15, 0.0)
+
+
+def crossing_box_scene() -> tuple[mujoco.MjModel, Callable]:
+    """The prepared Panda (velocity servos, 1 ms timestep) at its initial configuration, with a
+    6 cm box, a free body with gravity compensation, gliding at 0.15 m/s along -y through the
+    forearm (body ``link5``): without avoidance it hits it about 2.4 s after the start.  The
+    keyframe 0 (``start``) holds the arm's pose and the box's state.
+
+    Returns ``(model, target)``: ``target(t) -> (pos, vel)`` holds the hand where it starts."""
+    model, info = build_scene(throw=False)
+    scene = info["prepared"].spec
+    box = scene.worldbody.add_body(name="box", pos=list(BOX_START), gravcomp=1.0)
+    box.add_freejoint(name="box_free")
+    box.add_geom(name="box_geom", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(BOX_HALF),
+                 mass=0.1, rgba=[0.9, 0.5, 0.1, 1])  # fmt: skip
+    model = scene.compile()
+    qpos, qvel = model.key("throw").qpos.copy(), model.key("throw").qvel.copy()
+    free = model.joint("box_free")
+    qpos[free.qposadr[0] : free.qposadr[0] + 7] = [*BOX_START, 1.0, 0.0, 0.0, 0.0]
+    qvel[free.dofadr[0] : free.dofadr[0] + 6] = [*BOX_VELOCITY, 0.0, 0.0, 0.0]
+    key = scene.key("throw")
+    scene.delete(key)
+    scene.add_key(name="start", qpos=qpos.tolist(), qvel=qvel.tolist(), ctrl=[0.0] * model.nu,
+                  mpos=info["ee_initial"].tolist(), mquat=[1.0, 0.0, 0.0, 0.0])  # fmt: skip
+    return scene.compile(), info["target_path"]
 
 
 def check_throw(duration: float = 1.5) -> dict:

@@ -26,6 +26,7 @@ from neuroavoid.arm.bodies import (
     chain_joints,
     moving_bodies,
 )
+from neuroavoid.arm.models import PACKAGE_PREFIX, package_model_path
 from neuroavoid.errors import NeuroavoidError, UnknownNameError
 
 __all__ = [
@@ -92,7 +93,10 @@ def prepare_arm(
     if isinstance(source, mujoco.MjSpec):
         spec = source.copy()
     else:
-        path = Path(source)
+        text = str(source)
+        path = (
+            package_model_path(text, "the arm") if text.startswith(PACKAGE_PREFIX) else Path(text)
+        )
         if not path.is_file():
             what = "is a folder" if path.is_dir() else "does not exist"
             raise NeuroavoidError(f"arm model file {str(path)!r} {what}; give the MJCF (.xml) file")

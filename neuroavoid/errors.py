@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import functools
+from collections.abc import Callable, Iterable
+from typing import Any, TypeVar
 
 __all__ = [
     "NeuroavoidError",
@@ -10,6 +12,8 @@ __all__ = [
     "GeometryError",
     "ParameterError",
     "ThresholdInsideLinkWarning",
+    "refuse_foreign",
+    "name_to_id",
 ]
 
 
@@ -40,3 +44,44 @@ class ParameterError(NeuroavoidError):
 class ThresholdInsideLinkWarning(UserWarning):
     """Under ``distance = "segment"``, the inner threshold d1 is smaller than a link's radius:
     an obstacle reaches the link's surface before the escape rows hold it at d1."""
+
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+#: What a bad argument makes numpy, MuJoCo or Python raise deep inside a call.
+_FOREIGN = (TypeError, ValueError, AttributeError, IndexError, KeyError, OverflowError,
+            ArithmeticError)  # fmt: skip
+
+
+def refuse_foreign(call: str) -> Callable[[_F], _F]:
+    """Decorator for the public entry points: an argument that makes the call fail inside
+    numpy, MuJoCo or Python (a wrong type or shape the checks did not foresee) becomes a
+    :class:`ParameterError` naming ``call`` and the cause, so that callers catch one kind of
+    error (a ``numpy.linalg.LinAlgError`` is a ValueError)."""
+
+    def wrap(fn: _F) -> _F:
+        @functools.wraps(fn)
+        def checked(*args: Any, **kwargs: Any) -> Any:
+            try:
+                return fn(*args, **kwargs)
+            except NeuroavoidError:
+                raise
+            except _FOREIGN as exc:
+                raise ParameterError(
+                    f"{call}: an argument could not be used ({type(exc).__name__}: {exc}); "
+                    f"check each argument's type and shape against help({call})"
+                ) from exc
+
+        return checked  # type: ignore[return-value]
+
+    return wrap
+
+
+def name_to_id(model: Any, objtype: Any, name: Any, what: str = "name") -> int:
+    """``mujoco.mj_name2id`` for a name a caller gave: anything but a string is refused first
+    (MuJoCo 4.2 crashes the process on ``None``).  -1 when the model has no such object."""
+    import mujoco
+
+    if not isinstance(name, str):
+        raise ParameterError(f"{what} must be a string (a name in the model), got {name!r}")
+    return int(mujoco.mj_name2id(model, objtype, name))

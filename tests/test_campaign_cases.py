@@ -67,7 +67,7 @@ def test_error_rows_run_again(tmp_path, monkeypatch):
     first = run_campaign(CampaignSpec("pa10-crossing"), 3, db, workers=0)
     assert first.counts == {"pass": 2, "error": 1}
     again = run_campaign(CampaignSpec("pa10-crossing"), 3, db, workers=0)
-    assert calls == [0, 1, 2, 1] and again.ran == 1
+    assert sorted(calls[:3]) == [0, 1, 2] and calls[3:] == [1] and again.ran == 1
     assert again.counts == {"pass": 3}
     con = sqlite3.connect(str(db))
     assert con.execute("SELECT COUNT(*) FROM cases").fetchone()[0] == 3

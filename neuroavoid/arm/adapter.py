@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from neuroavoid.errors import GeometryError, NeuroavoidError, UnknownNameError
+from neuroavoid.errors import GeometryError, NeuroavoidError, UnknownNameError, name_to_id
 from neuroavoid.geometry.polytope import Polytope
 
 __all__ = ["LinkSpec", "ArmAdapter", "find_end_effector"]
@@ -59,10 +59,10 @@ def _names(model: mujoco.MjModel, objtype: mujoco.mjtObj, count: int) -> list[st
 
 def find_end_effector(model: mujoco.MjModel, ee: str) -> tuple[int, int]:
     """``(site id or -1, body id)`` of an end effector named by a site or a body."""
-    sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, ee)
+    sid = name_to_id(model, mujoco.mjtObj.mjOBJ_SITE, ee, "ee")
     if sid >= 0:
         return int(sid), int(model.site_bodyid[sid])
-    bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, ee)
+    bid = name_to_id(model, mujoco.mjtObj.mjOBJ_BODY, ee)
     if bid < 0:
         valid = _names(model, mujoco.mjtObj.mjOBJ_SITE, model.nsite)
         valid += _names(model, mujoco.mjtObj.mjOBJ_BODY, model.nbody)
@@ -71,7 +71,7 @@ def find_end_effector(model: mujoco.MjModel, ee: str) -> tuple[int, int]:
 
 
 def _lookup(model: mujoco.MjModel, objtype: mujoco.mjtObj, kind: str, count: int, name: str) -> int:
-    idx = mujoco.mj_name2id(model, objtype, name)
+    idx = name_to_id(model, objtype, name, f"{kind} name")
     if idx < 0:
         raise UnknownNameError(kind, name, _names(model, objtype, count))
     return int(idx)
@@ -206,10 +206,10 @@ class ArmAdapter:
                     f"link end offset in body {body!r} must be 3 finite numbers [m], got {offset!r}"
                 )
             return ("point", int(bid), off)
-        sid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, name)
+        sid = name_to_id(self.model, mujoco.mjtObj.mjOBJ_SITE, name)
         if sid >= 0:
             return ("site", int(sid))
-        bid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)
+        bid = name_to_id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)
         if bid >= 0:
             return ("body", int(bid))
         valid = _names(self.model, mujoco.mjtObj.mjOBJ_SITE, self.model.nsite) + _names(

@@ -27,7 +27,7 @@ from neuroavoid.arm.bodies import (
     moving_bodies,
 )
 from neuroavoid.arm.models import PACKAGE_PREFIX, package_model_path
-from neuroavoid.errors import NeuroavoidError, UnknownNameError
+from neuroavoid.errors import NeuroavoidError, UnknownNameError, name_to_id, refuse_foreign
 
 __all__ = [
     "PreparedArm",
@@ -72,6 +72,7 @@ def _names(model: mujoco.MjModel, objtype: mujoco.mjtObj, count: int) -> list[st
     return [mujoco.mj_id2name(model, objtype, i) or "" for i in range(count)]
 
 
+@refuse_foreign("neuroavoid.prepare_arm")
 def prepare_arm(
     source: str | Path | mujoco.MjSpec,
     ee: str,
@@ -137,7 +138,7 @@ def prepare_arm(
         joints = [model.joint(j).name for j in chain]
     else:
         for name in joints:
-            if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name) < 0:
+            if name_to_id(model, mujoco.mjtObj.mjOBJ_JOINT, name, "joints entry") < 0:
                 raise UnknownNameError(
                     "joint", name, _names(model, mujoco.mjtObj.mjOBJ_JOINT, model.njnt)
                 )
@@ -183,7 +184,7 @@ def derive_links(model, data, joint_ids, exclude_geoms=(), pieces=DEFAULT_LINKS)
 
     exclude = []
     for name in exclude_geoms:  # a name, or "#N" for an unnamed geom (as `neuroavoid arm` lists)
-        g = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
+        g = name_to_id(model, mujoco.mjtObj.mjOBJ_GEOM, name, "exclude_geoms entry")
         if name.startswith("#") and name[1:].isdigit() and int(name[1:]) < model.ngeom:
             g = int(name[1:])
         if g < 0:

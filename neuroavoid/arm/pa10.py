@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from neuroavoid.arm.adapter import ArmAdapter, LinkSpec
-from neuroavoid.errors import UnknownNameError
+from neuroavoid.errors import UnknownNameError, name_to_id
 
 __all__ = [
     "DH_ALPHA",
@@ -118,7 +118,7 @@ def pa10_arm(model: mujoco.MjModel) -> ArmAdapter:
     """
     specs = []
     for name, start, end in LINKS:
-        gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
+        gid = name_to_id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
         if gid < 0:
             raise UnknownNameError("geom", name, [model.geom(i).name for i in range(model.ngeom)])
         specs.append(LinkSpec(name, start, end, radius=float(model.geom_size[gid, 0]), geom=name))

@@ -48,6 +48,7 @@ from neuroavoid.errors import (
     NeuroavoidError,
     ParameterError,
     UnknownNameError,
+    refuse_foreign,
 )
 from neuroavoid.geometry.frames import ObstacleFrame, geom_frame, resolve_obstacles
 
@@ -84,6 +85,7 @@ class Controller:
             with :func:`neuroavoid.prepare_arm`).
     """
 
+    @refuse_foreign("neuroavoid.Controller")
     def __init__(
         self,
         model: mujoco.MjModel,
@@ -215,6 +217,7 @@ class Controller:
         """The compiled tick's context (``neuroavoid.control.core.Ctrl``)."""
         return self._ctx
 
+    @refuse_foreign("neuroavoid.Controller.array")
     def array(self, name: str) -> NDArray[Any]:
         """An array of the compiled context (state, outputs) by name, e.g. ``"L"``, ``"b"``."""
         if name not in self._arrays:
@@ -296,8 +299,10 @@ class Controller:
             kinematics: run ``mj_kinematics`` first (set False if ``data``'s kinematics are
                 current, e.g. right after ``mj_forward``).
         """
-        if data is not self._data:
+        if data is not self._data or data is None:
             self.bind(data)
+        if kinematics is not True and kinematics is not False:
+            raise ParameterError(f"kinematics must be True or False, got {kinematics!r}")
         if kinematics:
             mujoco.mj_kinematics(self.model, data)
         c = self._ctx
@@ -343,6 +348,7 @@ class Controller:
                 f"calls) or set ControllerConfig(control_period={elapsed:.6g})"
             )
 
+    @refuse_foreign("neuroavoid.Controller.apply")
     def apply(self, data: mujoco.MjData, out: StepResult) -> None:
         """Write the command to the velocity actuators."""
         if self.actuators is None:

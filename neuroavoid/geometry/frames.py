@@ -9,7 +9,13 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from neuroavoid.errors import GeometryError, ParameterError, UnknownNameError
+from neuroavoid.errors import (
+    GeometryError,
+    ParameterError,
+    UnknownNameError,
+    name_to_id,
+    refuse_foreign,
+)
 from neuroavoid.geometry.polytope import Polytope
 from neuroavoid.geometry.shapes import geom_exact, geom_polytope
 
@@ -35,6 +41,7 @@ class ObstacleFrame:
     shape: str = "polytope"
     size: tuple[float, float] = (0.0, 0.0)  # sphere or capsule: radius, half length [m]
 
+    @refuse_foreign("ObstacleFrame")
     def __post_init__(self) -> None:
         if self.shape not in OBSTACLE_KINDS:
             raise ParameterError(
@@ -127,7 +134,7 @@ def resolve_obstacles(
             continue
         if isinstance(item, tuple) and len(item) == 2:
             body, vertices = item
-            bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, str(body))
+            bid = name_to_id(model, mujoco.mjtObj.mjOBJ_BODY, str(body))
             if bid < 0:
                 names = [model.body(i).name for i in range(model.nbody)]
                 raise UnknownNameError("obstacle body", str(body), names)
@@ -137,11 +144,11 @@ def resolve_obstacles(
             raise ParameterError(
                 f"an obstacle is a geom or body name or (body, vertices); got {item!r}"
             )
-        g = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, item)
+        g = name_to_id(model, mujoco.mjtObj.mjOBJ_GEOM, item)
         if g >= 0:
             out.append(geom_frame(model, int(g), item, max_error, exact))
             continue
-        b = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, item)
+        b = name_to_id(model, mujoco.mjtObj.mjOBJ_BODY, item)
         if b < 0:
             names = [model.geom(i).name for i in range(model.ngeom) if model.geom(i).name]
             names += [model.body(i).name for i in range(model.nbody) if model.body(i).name]

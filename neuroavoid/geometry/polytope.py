@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from neuroavoid.errors import GeometryError
+from neuroavoid.errors import GeometryError, refuse_foreign
 
 __all__ = ["Polytope", "pad_polytopes", "pad_vertices"]
 
@@ -41,6 +41,7 @@ class Polytope:
         return int(self.A.shape[0])
 
     @classmethod
+    @refuse_foreign("Polytope.from_vertices")
     def from_vertices(cls, points: ArrayLike) -> Polytope:
         """Convex hull of points, shape (k, 3) with k >= 4 not all coplanar.
 
@@ -71,6 +72,7 @@ class Polytope:
         return cls(A=eq[:, :3].copy(), e=-eq[:, 3].copy(), vertices=pts[hull.vertices].copy())
 
     @classmethod
+    @refuse_foreign("Polytope.from_halfspaces")
     def from_halfspaces(cls, A: ArrayLike, e: ArrayLike) -> Polytope:
         """Polytope from ``A x <= e``; rows are normalised.
 
@@ -114,6 +116,7 @@ class Polytope:
         return cls(A=A_arr, e=e_arr)
 
     @classmethod
+    @refuse_foreign("Polytope.box")
     def box(cls, half_sizes: ArrayLike, pos: ArrayLike = (0, 0, 0), rot: ArrayLike | None = None):
         """Box with the given half sizes [m], centred at ``pos``, axes the columns of ``rot``."""
         half = np.asarray(half_sizes, dtype=float)
@@ -124,6 +127,7 @@ class Polytope:
         return local.transformed(np.eye(3) if rot is None else rot, pos)
 
     @classmethod
+    @refuse_foreign("Polytope.from_geom_frame")
     def from_geom_frame(cls, model: mujoco.MjModel, geom: int) -> Polytope:
         """A MuJoCo ``box`` or ``mesh`` geom (a mesh: its convex hull) in the geom's own frame.
 
@@ -144,6 +148,7 @@ class Polytope:
         )
 
     @classmethod
+    @refuse_foreign("Polytope.from_geom")
     def from_geom(cls, model: mujoco.MjModel, data: mujoco.MjData, geom: int) -> Polytope:
         """A MuJoCo ``box`` or ``mesh`` geom at its current world pose (``data.geom_x*``).
 

@@ -21,7 +21,7 @@ from neuroavoid.arm.chain import prepare_arm
 from neuroavoid.arm.pa10 import pa10_arm
 from neuroavoid.control.config import check_redundancy
 from neuroavoid.control.controller import Controller
-from neuroavoid.errors import NeuroavoidError, ParameterError
+from neuroavoid.errors import NeuroavoidError, ParameterError, name_to_id
 from neuroavoid.geometry.frames import ObstacleFrame, geom_frame
 from neuroavoid.geometry.polytope import Polytope
 from neuroavoid.sim import checks, schema
@@ -144,7 +144,7 @@ def build_simulation(scenario: Scenario) -> Simulation:
     data = mujoco.MjData(model)
     keyframe = scenario.start_keyframe
     if keyframe:
-        key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, keyframe)
+        key = name_to_id(model, mujoco.mjtObj.mjOBJ_KEY, keyframe)
         if key < 0:
             names = [model.key(i).name for i in range(model.nkey)]
             raise NeuroavoidError(f"keyframe {keyframe!r} not in the model; have {names}")

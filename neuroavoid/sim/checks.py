@@ -13,7 +13,13 @@ import numpy as np
 
 from neuroavoid.arm.adapter import ArmAdapter
 from neuroavoid.arm.bodies import arm_collision_geoms
-from neuroavoid.errors import GeometryError, NeuroavoidError, ParameterError, UnknownNameError
+from neuroavoid.errors import (
+    GeometryError,
+    NeuroavoidError,
+    ParameterError,
+    UnknownNameError,
+    name_to_id,
+)
 from neuroavoid.sim.scenario import ObstacleSpec, Scenario
 
 
@@ -51,8 +57,8 @@ def check_pa10_names(model: mujoco.MjModel, scenario: Scenario) -> None:
     ``auto``."""
     from neuroavoid.arm.pa10 import JOINTS, LINKS
 
-    missing = [j for j in JOINTS if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) < 0]
-    missing += [g for g, _, _ in LINKS if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, g) < 0]
+    missing = [j for j in JOINTS if name_to_id(model, mujoco.mjtObj.mjOBJ_JOINT, j) < 0]
+    missing += [g for g, _, _ in LINKS if name_to_id(model, mujoco.mjtObj.mjOBJ_GEOM, g) < 0]
     if missing:
         raise NeuroavoidError(
             f"scenario {scenario.name!r}: preset 'pa10' needs the bundled PA10's joints and "
@@ -112,7 +118,7 @@ def filtered_geoms(model: mujoco.MjModel, arm: ArmAdapter, obstacle_geoms) -> tu
 
 def obstacle_geom(model: mujoco.MjModel, ob: ObstacleSpec) -> int:
     name = ob.geometry.geom_name
-    g = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
+    g = name_to_id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
     if g < 0:
         names = [model.geom(i).name for i in range(model.ngeom) if model.geom(i).name]
         raise UnknownNameError(f"obstacle {ob.name!r}: geom", name, names)

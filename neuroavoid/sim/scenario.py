@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -249,6 +250,10 @@ def _link(entry: dict[str, Any]) -> LinkSpec:
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load a bundled scenario by name (``neuroavoid list``) or a TOML file by path."""
+    if not isinstance(name_or_path, str | os.PathLike):
+        raise ParameterError(
+            f"load_scenario needs a bundled scenario's name or a .toml path, got {name_or_path!r}"
+        )
     path = Path(name_or_path)
     if not path.suffix:
         path = SCENARIO_DIR / f"{name_or_path}.toml"

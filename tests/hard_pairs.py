@@ -108,13 +108,12 @@ def _hull(points: np.ndarray) -> _Hull:
     nrm = np.linalg.norm(h.equations[:, :3], axis=1)
     normals = h.equations[:, :3] / nrm[:, None]
     offsets = -h.equations[:, 3] / nrm
+    same = (np.abs(normals[:, None] - normals[None]).max(axis=2) <= MERGE_TOL) & (
+        np.abs(offsets[:, None] - offsets[None]) <= MERGE_TOL
+    )  # (m, m) triangles i and k on the same plane
     keep: list[int] = []
-    for i in range(len(normals)):
-        if not any(
-            np.abs(normals[i] - normals[k]).max() <= MERGE_TOL
-            and abs(offsets[i] - offsets[k]) <= MERGE_TOL
-            for k in keep
-        ):
+    for i in range(len(normals)):  # the first triangle of each plane
+        if not same[i, keep].any():
             keep.append(i)
     A = normals[keep]
     A = A / np.linalg.norm(A, axis=1)[:, None]
@@ -141,6 +140,14 @@ def _dot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.einsum("...i,...i->...", x, y)
 
 
+def _cross(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``np.cross`` of 3-vectors (broadcast), the same products and differences in the same
+    order (so bit for bit the same) without its axis handling (1.4 s of hard_pairs(1200))."""
+    x0, x1, x2 = x[..., 0], x[..., 1], x[..., 2]
+    y0, y1, y2 = y[..., 0], y[..., 1], y[..., 2]
+    return np.stack([x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0], axis=-1)
+
+
 def _seg_seg(
     p: np.ndarray, u: np.ndarray, q0: np.ndarray, dq: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -158,11 +165,11 @@ def _seg_seg(
     for t0 in (0.0, 1.0):
         S.append(np.clip(_dot(r + t0 * dq, u) / (u @ u), 0.0, 1.0))
         T.append(np.full(k, t0))
-    n = np.cross(u, dq)
+    n = _cross(u, dq)
     nn = _dot(n, n)
     with np.errstate(divide="ignore", invalid="ignore"):
-        s = _dot(np.cross(r, dq), n) / nn
-        t = _dot(np.cross(r, u), n) / nn
+        s = _dot(_cross(r, dq), n) / nn
+        t = _dot(_cross(r, u), n) / nn
     ok = (nn > 0) & (s >= 0) & (s <= 1) & (t >= 0) & (t <= 1)
     S.append(np.where(ok, s, 0.0))
     T.append(np.where(ok, t, 0.0))
@@ -178,9 +185,9 @@ def _in_triangle(
 ) -> np.ndarray:
     """x (k, 3) projected along n lies in the triangle (inclusive)."""
     return (
-        (_dot(np.cross(v1 - v0, x - v0), n) >= 0)
-        & (_dot(np.cross(v2 - v1, x - v1), n) >= 0)
-        & (_dot(np.cross(v0 - v2, x - v2), n) >= 0)
+        (_dot(_cross(v1 - v0, x - v0), n) >= 0)
+        & (_dot(_cross(v2 - v1, x - v1), n) >= 0)
+        & (_dot(_cross(v0 - v2, x - v2), n) >= 0)
     )
 
 
@@ -209,7 +216,7 @@ def _combinatorial(
         y = a + 0.5 * (lo + hi) * u
         return 0.0, y.copy(), y
     v0, v1, v2 = V[tri[:, 0]], V[tri[:, 1]], V[tri[:, 2]]
-    n = np.cross(v1 - v0, v2 - v0)
+    n = _cross(v1 - v0, v2 - v0)
     sa, sb = _dot(a - v0, n), _dot(b - v0, n)
     cross = (sa * sb <= 0) & (sa != sb)
     if cross.any():
@@ -262,10 +269,11 @@ def _qp(A: np.ndarray, e: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[flo
     def value(t: float) -> tuple[float, float]:
         y = a + t * u
         x = _project(C, be, y)
-        dist = float(np.linalg.norm(y - x))
+        gap = y - x
+        dist = math.sqrt(gap @ gap)  # np.linalg.norm of a vector, without its overhead
         if dist == 0.0:
             return 0.0, 0.0
-        nrm = (y - x) / dist
+        nrm = gap / dist
         return dist, max(0.0, float(min(nrm @ a, nrm @ b) - nrm @ x))
 
     t_best = float(np.clip(z[3], 0.0, 1.0))

@@ -10,6 +10,8 @@ touching, crossing, parallel and nearly parallel cases among them.
 
 from __future__ import annotations
 
+import inspect
+
 import mujoco
 import numpy as np
 import pytest
@@ -202,19 +204,36 @@ def test_converged_distance_and_bound_against_mujoco_and_closed_form(capsule, ba
     assert np.all((s >= 0) & (s <= np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1)))
 
 
+PARALLEL_STEPS = 200_000
+PARALLEL_NUMPY_STEPS = 10_000
+
+
 @pytest.mark.slow
-def test_parallel_capsules():
+def test_parallel_capsules(monkeypatch):
     """Parallel and nearly parallel capsules: the bound is exact whatever the tilt; the network
     flows along the valley of nearly equal distances at a speed proportional to the tilt (as
     the polytope GPNN does near a face), so after 200000 steps its distance error is within
-    the valley's depth, tilt x segment length (at most 8e-6 m measured, tilts 1e-5..1e-4)."""
+    the valley's depth, tilt x segment length (at most 4.8e-7 m measured, tilts 1e-5..1e-4).
+
+    The 200000 steps are the compiled kernel's (the 26 pairs that never settle make the numpy
+    reference take 24 s, its per-step overhead); the numpy reference runs the first 10000 of
+    them on the same pairs and must give the same state (measured: 2.4e-14 m apart; after all
+    200000 steps the two are 2.4e-13 m apart and meet every assertion below alike)."""
     seg, centre, axis, h, r, tilt = _parallel_pairs(21)
     truth = _mujoco_truth(seg, centre, axis, h, r, True)
     closed = _closed_form(seg, centre, axis, h, r)
     np.testing.assert_allclose(truth, closed, rtol=0, atol=1e-8)
+    ref = ExactGPNN(len(seg))  # numpy steps
+    ref.set_problem(centre, axis, h, r, seg)
+    ref_out, _ = ref.converge(tol=1e-12, max_steps=PARALLEL_NUMPY_STEPS)
+    monkeypatch.setattr(exact, "_exact_euler", _compiled_euler)
     net = ExactGPNN(len(seg))
     net.set_problem(centre, axis, h, r, seg)
-    out, _ = net.converge(tol=1e-12, max_steps=200_000)
+    early, _ = net.converge(tol=1e-12, max_steps=PARALLEL_NUMPY_STEPS)
+    np.testing.assert_allclose(early.obstacle_point, ref_out.obstacle_point, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(net.s, ref.s, rtol=0, atol=1e-12)
+    # The same schedule as one converge(max_steps=200000) call: the state carries over.
+    out, _ = net.converge(tol=1e-12, max_steps=PARALLEL_STEPS - PARALLEL_NUMPY_STEPS)
     assert np.all(out.bound <= closed + 1e-12)
     np.testing.assert_allclose(out.bound, closed, rtol=0, atol=1e-12)
     oc = np.linalg.norm(out.critical_point - out.obstacle_point, axis=1)
@@ -290,7 +309,7 @@ def test_sphere_and_capsule_geoms_become_exact_obstacles():
     assert frames[1].bounding_ball()[1] == pytest.approx(0.15)
     old = resolve_obstacles(m, ["sphere"], 0.003, exact=False)[0]
     assert old.shape == "polytope" and 0 < old.approximation_error <= 0.003
-    assert Controller.__init__.__kwdefaults__["exact_shapes"] is True
+    assert inspect.signature(Controller).parameters["exact_shapes"].default is True
 
 
 def test_controller_tick_against_mujoco():

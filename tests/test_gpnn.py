@@ -17,10 +17,23 @@ from neuroavoid.reference.gpnn import GPNN, build_problem, segment_frame
 def compiled_steps(monkeypatch):
     """The reference network with its Euler steps done by the compiled kernel (the network the
     controller runs; test_kernels checks that the numpy steps equal it), for the property tests
-    whose thousands of steps on a thousand pairs take minutes in numpy."""
+    whose thousands of steps on a thousand pairs take minutes in numpy.
+
+    Each pair is stepped on its own facets only (the kernel's ``n_facets``, as the controller
+    runs it): the padding rows of ``pad_polytopes`` (``0 . x <= 1``, multiplier 0) never change
+    a step, so the states are bit for bit those of stepping all q rows (checked on the hard set:
+    identical distances, bounds, residuals and points), at a fraction of the cost when a few
+    many-faceted hulls pad the batch (the hard set: 28 rows, 1006 of its 1200 polytopes have
+    4 to 6 facets)."""
 
     def euler(w, nu, A, e, u, length, h_over_eps, n_steps):
-        kernels.gpnn_steps(w, nu, A, e, u, length, h_over_eps, nu.shape[1], n_steps)
+        # Padding rows are trailing and zero; a real facet row is a unit vector.
+        n_facets = np.count_nonzero(np.any(A != 0.0, axis=2), axis=1)
+        for nf in np.unique(n_facets):
+            i = np.flatnonzero(n_facets == nf)
+            wi, nui, c = w[i], nu[i], h_over_eps[i]
+            kernels.gpnn_steps(wi, nui, A[i], e[i], u[i], length[i], c, int(nf), n_steps)
+            w[i], nu[i] = wi, nui
 
     monkeypatch.setattr(gpnn, "_euler", euler)
 
@@ -190,9 +203,15 @@ def test_build_problem_is_problem_one(tilt):
 
 
 @pytest.mark.slow
-def test_bound_is_a_lower_bound_in_any_state_and_tight_at_equilibrium():
+def test_bound_is_a_lower_bound_in_any_state_and_tight_at_equilibrium(compiled_steps):
     """The certified bound never exceeds the exact distance, for random network states (not
-    just converged ones), and equals |OC| once the network has settled."""
+    just converged ones), and equals |OC| once the network has settled.
+
+    The bound is the reference's (numpy) whatever steps the network took; the 245500 steps to
+    the equilibrium are the compiled kernel's (one pair alone runs the last 225500 of them,
+    3.5 s of numpy overhead; measured against the numpy steps: all 200 pairs settled in both,
+    bounds within 1.5e-16 m).  test_converged_gpnn_matches_mj_geom_distance converges the numpy
+    steps."""
     import quadprog
 
     rng = np.random.default_rng(11)
@@ -261,9 +280,9 @@ def test_bad_input_is_rejected():
 def _well_conditioned(pair) -> bool:
     """A pair whose problem (1) is well-conditioned, judged from its exact solution only: a
     polytope of shape quality >= 0.01 (a tetrahedron of quality 0.01 settles in 4241 eps,
-    docs/reproduction.md; this test gives 1e4), the link at least 1 mm clear of it (1000 times
-    the 1e-6 m asked), and multipliers no larger than at a box's corner: the facets active at the
-    exact obstacle point O take C - O as A_act^T lambda with lambda >= 0 and
+    docs/reproduction.md; this test gives at least 1e4), the link at least 1 mm clear of it
+    (1000 times the 1e-6 m asked), and multipliers no larger than at a box's corner: the facets
+    active at the exact obstacle point O take C - O as A_act^T lambda with lambda >= 0 and
     sum(lambda) <= 2 |C - O| (a face: 1, a box's edge: sqrt 2, its corner: sqrt 3)."""
     from scipy.optimize import nnls
 
@@ -279,7 +298,11 @@ def _well_conditioned(pair) -> bool:
 def test_hard_pairs_never_report_more_than_the_true_distance(compiled_steps):
     """The compiled network on 1200 hard pairs (tests/hard_pairs.py: flat slivers to quality
     1e-4, needles, wedges, links within 1e-6 rad of an axis, ends on vertices and edges) with
-    exact distances, after 1e4 eps of network time from a cold start.
+    exact distances, after at least 1e4 eps of network time from a cold start (every pair runs
+    the stiffest pair's count, 296,848 Euler steps rounded up to 298,000 by the 2000-step
+    chunks: 1e4 to 2.6e4 eps; measured, at exactly 1e4 eps each, 4 well-conditioned pairs, two
+    slivers of quality 0.011-0.013, a near-axis box and a 6-facet plain one, are not yet within
+    1e-6 m).
 
     Every pair's reported distance (and its certified bound) is at most the exact distance
     (measured: 1.4e-13 m over at worst).  Every well-conditioned pair (``_well_conditioned``:

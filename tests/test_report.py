@@ -59,12 +59,12 @@ def _check_page(out: Path, shot: Path) -> str:
     base = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
             "--allow-file-access-from-files", "--no-first-run"]  # fmt: skip
     url = page.resolve().as_uri()
-    dom = subprocess.run([*base, "--dump-dom", url], capture_output=True, text=True, timeout=120)
-    assert dom.returncode == 0, dom.stderr[-2000:]
-    assert "<h2>Metrics</h2>" in dom.stdout or "<h2>Summary</h2>" in dom.stdout
-    run = subprocess.run([*base, "--window-size=1100,1600", f"--screenshot={shot}", url],
-                         capture_output=True, text=True, timeout=120)  # fmt: skip
+    # One browser start for both: the DOM after the page loaded (on stdout) and a screenshot.
+    run = subprocess.run([*base, "--window-size=1100,1600", f"--screenshot={shot}",
+                          "--dump-dom", url], capture_output=True, text=True,
+                         timeout=120)  # fmt: skip
     assert run.returncode == 0 and shot.is_file(), run.stderr[-2000:]
+    assert "<h2>Metrics</h2>" in run.stdout or "<h2>Summary</h2>" in run.stdout
     import imageio.v2 as imageio
 
     image = imageio.imread(shot)
@@ -81,7 +81,8 @@ def _skip_note() -> None:
 @pytest.mark.slow
 def test_run_report(tmp_path):
     out = tmp_path / "out"
-    args = ["run", str(_short(tmp_path)), "--out", str(out), "--quiet", "--video-size", "320x240"]
+    args = ["run", str(_short(tmp_path)), "--out", str(out), "--quiet", "--video-size", "320x240",
+            "--video-fps", "10"]  # fmt: skip
     assert main(args) == 0
     text = _check_page(out, tmp_path / "run.png")
     assert '<video controls preload="metadata" src="video.mp4">' in text

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -26,20 +27,30 @@ def _long_scenario(tmp_path, duration=400.0):
 
 @pytest.mark.slow
 def test_sigterm_keeps_the_ticks_done_and_exits_143(tmp_path):
+    """SIGTERM as soon as the progress bar shows the first ticks (on stderr, written after
+    each chunk of ticks): the outputs are those ticks, not the 400 s run."""
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "neuroavoid.cli", "run", str(_long_scenario(tmp_path)),
-           "--no-video", "--quiet", "--out", str(out)]  # fmt: skip
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(6.0)  # import, setup and a few seconds of simulation
-    assert proc.poll() is None, proc.communicate()
+           "--no-video", "--out", str(out)]  # fmt: skip
+    errors = tmp_path / "stderr.txt"
+    with errors.open("w") as stderr_file:
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=stderr_file, text=True)
+    deadline = time.monotonic() + 120
+    while not re.search(r"\]\s+\d+\.\d%", errors.read_text()):  # ticks are being done
+        assert proc.poll() is None, (proc.communicate(), errors.read_text())
+        assert time.monotonic() < deadline, "no progress bar: the ticks did not start"
+        time.sleep(0.05)
+    assert proc.poll() is None, (proc.communicate(), errors.read_text())
     proc.send_signal(signal.SIGTERM)
-    stdout, stderr = proc.communicate(timeout=120)
+    stdout, _ = proc.communicate(timeout=120)
+    stderr = errors.read_text()
     assert proc.returncode == 143, (stdout, stderr)
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["interrupted"] is True
     log = np.load(out / "log.npz")
     done = len(log["t"])
     assert 0 < done < 400_000  # the ticks before the signal, not the whole run
+    assert f"interrupted: keeping the first {done} ticks" in stderr, stderr
     assert np.all(np.isfinite(log["q"]))
     assert (out / ".neuroavoid-run.json").exists()
 

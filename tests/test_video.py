@@ -84,8 +84,11 @@ def test_cli_video_options(tmp_path):
 
 @pytest.mark.slow
 def test_ctrl_c_while_rendering_removes_the_partial_video_and_keeps_the_rest(tmp_path):
+    """Ctrl-C once the first frames are written: 4 s at 30 fps is 120 frames (rendered by the
+    worker processes, as MIN_POOL_FRAMES is 90), seconds of rendering left at the signal."""
+    assert video.frame_count(4.0, 30) >= video.MIN_POOL_FRAMES
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "neuroavoid.cli", "run", str(_short(tmp_path, 10.0)),
+    cmd = [sys.executable, "-m", "neuroavoid.cli", "run", str(_short(tmp_path, 4.0)),
            "--out", str(out), "--quiet"]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120

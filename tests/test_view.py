@@ -53,7 +53,7 @@ def _scene_shown(display: str, shot: Path, deadline: float, proc: subprocess.Pop
     """Screenshots until the viewer's middle (between its panels) shows the scene; fails at once
     where the view ended before (its window is gone)."""
     while time.monotonic() < deadline:
-        time.sleep(1.0)
+        time.sleep(0.5)
         if proc.poll() is not None:
             stdout, stderr = proc.communicate()
             raise AssertionError(f"the view ended (exit {proc.returncode}) before a screenshot "
@@ -82,28 +82,35 @@ def test_view_live_and_replay_under_xvfb(xvfb, tmp_path):
     toml = tmp_path / "short.toml"
     toml.write_text(text)
     env = _env(DISPLAY=xvfb)
-    # --seconds counts from the window's opening; the scene showed about 2 s after it (5 s
-    # after the start) on a 2-core machine with software OpenGL at load 2.4, and the window
-    # draws on one core until it closes.
-    seconds = "20"
-    for name, args in (
-        ("live", ["view", str(toml), "--seconds", seconds]),
-        ("replay", ["view", "--log", str(tmp_path / "run"), str(toml), "--seconds", seconds,
-                    "--loop"]),
-    ):  # fmt: skip
-        if name == "replay":
-            saved = [*CLI, "run", str(toml), "--out", str(tmp_path / "run"), "--no-video",
-                     "--quiet"]  # fmt: skip
-            assert subprocess.run(saved, env=env, timeout=120).returncode == 0
-        proc = subprocess.Popen([*CLI, *args], env=env, stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True)  # fmt: skip
-        try:
-            image = _scene_shown(xvfb, tmp_path / f"{name}.png", time.monotonic() + 70, proc)
-            assert image.std() > 10
-            stdout, stderr = proc.communicate(timeout=120)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.communicate()
-        assert proc.returncode == 0, (stdout, stderr)
-        assert ("viewed" if name == "live" else "replayed") in stdout
+    # --seconds counts from the window's opening; the scene showed about 1 s after it (4 to 6 s
+    # after the start) on a 2-core machine with software OpenGL and two other busy processes,
+    # 4.6 s after it at load 8, and the window draws on one core until it closes.
+    seconds = "10"
+    saved = [*CLI, "run", str(toml), "--out", str(tmp_path / "run"), "--no-video", "--quiet"]
+    save = None  # the run the replay shows: saved while the live window stays open
+    try:
+        for name, args in (
+            ("live", ["view", str(toml), "--seconds", seconds]),
+            ("replay", ["view", "--log", str(tmp_path / "run"), str(toml), "--seconds", seconds,
+                        "--loop"]),
+        ):  # fmt: skip
+            if name == "replay":
+                assert save is not None and save.wait(timeout=120) == 0
+            proc = subprocess.Popen([*CLI, *args], env=env, stdout=subprocess.PIPE,
+                                    stderr=subprocess.PIPE, text=True)  # fmt: skip
+            try:
+                image = _scene_shown(xvfb, tmp_path / f"{name}.png", time.monotonic() + 70, proc)
+                assert image.std() > 10
+                if name == "live":
+                    save = subprocess.Popen(saved, env=env)
+                stdout, stderr = proc.communicate(timeout=120)
+            finally:
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.communicate()
+            assert proc.returncode == 0, (stdout, stderr)
+            assert ("viewed" if name == "live" else "replayed") in stdout
+    finally:
+        if save is not None and save.poll() is None:
+            save.kill()
+            save.wait()

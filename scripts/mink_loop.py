@@ -9,76 +9,32 @@ effector, position only, ``position_cost`` 1), with ``ConfigurationLimit``, ``Ve
 (the servos' ctrlrange) and ``CollisionAvoidanceLimit`` over every (arm collision geom,
 obstacle geom) pair with the scenario's ``d1`` as its minimum distance and ``d2`` as its
 detection distance; the returned velocity is the servos' command, and MuJoCo steps the
-physics.  The ground truth is run()'s: the smallest ``mj_geomDistance`` between every arm
-collision geom and every obstacle at every physics step.  The same scenario through ``run()``
-is printed beside it (``--links``: the controller's link pieces).  Needs the ``bench`` extra.
+physics (``neuroavoid.campaign.peers``, what ``neuroavoid campaign --controller mink`` runs).
+The ground truth is run()'s: the smallest ``mj_geomDistance`` between every arm collision geom
+(the fixed base's too) and every obstacle at every physics step.  The same scenario through
+``run()`` is printed beside it (``--links``: the controller's link pieces).  Needs the ``bench``
+extra.
 """
 
 from __future__ import annotations
 
 import argparse
-import time
 from dataclasses import replace
 
-import mujoco
 import numpy as np
 
-from neuroavoid.sim.build import build_simulation
+from neuroavoid.campaign.peers import mink_case
 from neuroavoid.sim.runner import run
 from neuroavoid.sim.scenario import load_scenario
 
 
 def mink_run(scenario) -> dict:
-    import mink
-
-    sim = build_simulation(scenario)
-    model, data, arm = sim.model, sim.data, sim.arm
-    cfg = scenario.controller
-    substeps = int(round(cfg.control_period / model.opt.timestep))
-    arm_geoms = sorted({g for gs in sim.link_collision for g in gs})
-    configuration = mink.Configuration(model)
-    task = mink.FrameTask(arm.ee_site, "site", position_cost=1.0, orientation_cost=0.0)
-    collision = mink.CollisionAvoidanceLimit(
-        model=model, geom_pairs=[(arm_geoms, list(sim.obstacle_geoms))],
-        minimum_distance_from_collisions=cfg.d1, collision_detection_distance=cfg.d2,
-    )  # fmt: skip
-    limits = dict(zip(arm.joint_names, sim.controller.velocity_limits, strict=True))
-    limits_all = [mink.ConfigurationLimit(model), mink.VelocityLimit(model, limits), collision]
-    mujoco.mj_forward(model, data)
-    r0 = data.site(arm.ee_site).xpos.copy()
-    reference = scenario.reference(r0)
-    n_ticks = int(round(scenario.duration / cfg.control_period))
-    actuators = sim.controller.actuators
-    errors, steps, ticks, clearance, contact_steps = [], [], [], np.inf, 0
-    last = np.zeros(arm.n)
-    for k in range(n_ticks):
-        t = k * cfg.control_period
-        target = np.asarray(reference(t + cfg.control_period)[0], dtype=float)
-        configuration.update(data.qpos.copy())
-        rot = configuration.get_transform_frame_to_world(arm.ee_site, "site").rotation()
-        task.set_target(mink.SE3.from_rotation_and_translation(rot, target))
-        tic = time.perf_counter()
-        v = mink.solve_ik(configuration, [task], cfg.control_period, "daqp", damping=1e-3,
-                          limits=limits_all)  # fmt: skip
-        ticks.append(time.perf_counter() - tic)
-        qdot = v[arm.dof_adr]
-        data.ctrl[actuators] = qdot
-        steps.append(float(np.abs(qdot - last).max()))
-        last = qdot
-        pos, _ = sim.obstacle_state(t)
-        for j, m in enumerate(sim.mocap_ids):
-            if m >= 0:
-                data.mocap_pos[m] = pos[j]
-        for _ in range(substeps):
-            mujoco.mj_step(model, data)
-            d = min(mujoco.mj_geomDistance(model, data, a, o, 0.5, None)
-                    for a in arm_geoms for o in sim.obstacle_geoms)  # fmt: skip
-            clearance = min(clearance, d)
-            contact_steps += int(d < 0)
-        errors.append(float(np.linalg.norm(data.site(arm.ee_site).xpos - target)))
-    return {"contact_steps": contact_steps, "clearance_mm": clearance * 1e3,
-            "hand_error_mm": max(errors) * 1e3, "command_step": max(steps),
-            "tick_p50_us": float(np.median(ticks)) * 1e6}  # fmt: skip
+    """mink in run()'s place (neuroavoid.campaign.peers.mink_case), in this script's units."""
+    row = mink_case(scenario)
+    return {"contact_steps": row["contact_steps"], "clearance_mm": row["min_clearance_m"] * 1e3,
+            "hand_error_mm": row["max_position_error_m"] * 1e3,
+            "command_step": row["max_command_step_radps"],
+            "tick_p50_us": row["tick_p50_us"]}  # fmt: skip
 
 
 def main() -> None:

@@ -38,6 +38,11 @@ CREATE TABLE IF NOT EXISTS cases (
     contact_steps INTEGER, shape TEXT, size_m REAL, speed_mps REAL, params TEXT, wall_s REAL,
     version TEXT, scenario_hash TEXT, PRIMARY KEY (campaign, seed));
 """
+#: Columns added since the first databases (added to an older one when it is opened to write).
+ADDED_COLUMNS = {
+    "campaigns": (("controller", "TEXT DEFAULT 'neuroavoid'"),),
+    "cases": (("max_command_step_radps", "REAL"), ("tick_p50_us", "REAL")),
+}
 CASE_COLUMNS = (
     "seed",
     "status",
@@ -59,7 +64,11 @@ CASE_COLUMNS = (
     "wall_s",
     "version",
     "scenario_hash",
+    "max_command_step_radps",
+    "tick_p50_us",
 )
+#: The columns a database must have to be read (those of the first version).
+REQUIRED_COLUMNS = CASE_COLUMNS[:-2]
 
 
 def connect(db: str | Path) -> sqlite3.Connection:
@@ -83,6 +92,11 @@ def connect(db: str | Path) -> sqlite3.Connection:
     try:
         con = sqlite3.connect(str(db), timeout=30)
         con.executescript(SCHEMA)
+        for table, columns in ADDED_COLUMNS.items():
+            have = {row[1] for row in con.execute(f"PRAGMA table_info({table})")}
+            for name, kind in columns:
+                if name not in have:
+                    con.execute(f"ALTER TABLE {table} ADD COLUMN {name} {kind}")
         if str(db) != ":memory:":
             con.execute("PRAGMA journal_mode=WAL")
     except sqlite3.DatabaseError as exc:
@@ -115,7 +129,7 @@ def open_existing(db: str | Path) -> sqlite3.Connection:
             f"--db {str(db)!r} is not a readable campaign database ({exc}); give the file a "
             "campaign wrote"
         ) from exc
-    missing = {"cases": set(CASE_COLUMNS) | {"campaign"}, "campaigns": {"id", "scenario"}}
+    missing = {"cases": set(REQUIRED_COLUMNS) | {"campaign"}, "campaigns": {"id", "scenario"}}
     lacking = {name: sorted(cols - tables[name]) for name, cols in missing.items()}
     if any(lacking.values()):
         con.close()
@@ -130,7 +144,8 @@ def register(con: sqlite3.Connection, spec: CampaignSpec, cid: str) -> None:
     from neuroavoid.version import __version__
 
     con.execute(
-        "INSERT OR IGNORE INTO campaigns VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+        "INSERT OR IGNORE INTO campaigns (id, scenario, scenario_hash, shapes, speed_lo, "
+        "speed_hi, version, created, controller) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
         (
             cid,
             spec.scenario,
@@ -140,6 +155,7 @@ def register(con: sqlite3.Connection, spec: CampaignSpec, cid: str) -> None:
             spec.speed[1],
             __version__,
             time.strftime("%Y-%m-%dT%H:%M:%S"),
+            spec.controller,
         ),
     )
     con.commit()

@@ -95,6 +95,12 @@ def run_one(spec: CampaignSpec, seed: int) -> dict[str, Any]:
                 "vertices": [list(v) for v in ob.vertices],
             }
         )
+        if spec.controller == "mink":
+            from neuroavoid.campaign.peers import mink_case
+
+            row.update(mink_case(scenario))
+            row["wall_s"] = time.perf_counter() - start
+            return row
         res = run(scenario)
         if res.interrupted:
             raise KeyboardInterrupt  # an interrupted run is not a result
@@ -110,6 +116,8 @@ def run_one(spec: CampaignSpec, seed: int) -> dict[str, Any]:
             unsafe_ticks=m["unsafe_ticks"],
             lagging_ticks=m["lagging_ticks"],
             contact_steps=m["contact_steps"],
+            max_command_step_radps=m["max_joint_velocity_step_radps"],
+            tick_p50_us=m["controller_tick_us"]["p50"],
         )
         row.update(_first_contact(res, log))
     except NeuroavoidError as exc:

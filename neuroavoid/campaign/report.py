@@ -201,3 +201,48 @@ def write_report(
     path.write_text("\n".join(lines) + "\n")
     (out / "report.json").write_text(json.dumps({"campaign": info, **s}, indent=2) + "\n")
     return path
+
+
+def compare_campaigns(db) -> str:
+    """Every campaign of ``db`` side by side (a markdown table): its controller, the cases it
+    tested, the rate of cases with any contact and of silent failures (95 % Wilson intervals),
+    the median over cases of the largest hand error, the largest command step and the median
+    controller cost per tick; and how many seeds all the campaigns share."""
+    from neuroavoid.campaign.db import open_existing
+
+    con = open_existing(db)
+    ids = [r[0] for r in con.execute("SELECT id FROM campaigns ORDER BY created, id")]
+    con.close()
+    lines = [
+        "| campaign | controller | scenario | tested | any contact (95 %) | silent failures "
+        "(95 %) | hand error, median of max [mm] | command step, max [rad/s] | tick p50, "
+        "median [us] |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    seeds = None
+    for cid in ids:
+        info, rows = campaign_rows(db, cid)
+        s = summary(rows)
+        tested = [r for r in rows if r["status"] != "error"]
+        seeds = (
+            {r["seed"] for r in tested} if seeds is None else seeds & {r["seed"] for r in tested}
+        )
+
+        def med(key, scale=1.0, rows=tested):
+            vals = [r.get(key) for r in rows if r.get(key) is not None]
+            return f"{np.median(vals) * scale:.3g}" if vals else "-"
+
+        steps = [float(r["max_command_step_radps"]) for r in tested
+                 if r.get("max_command_step_radps") is not None]  # fmt: skip
+        step = f"{max(steps):.3g}" if steps and len(steps) == len(tested) else "-"
+        k_any = s["tested"] - s["counts"]["pass"] - s["counts"]["physics"]
+        lo, hi = s["contact_rate_95"]
+        flo, fhi = s["silent_failure_rate_95"]
+        lines.append(
+            f"| {cid} | {info.get('controller') or 'neuroavoid'} | "
+            f"{Path(info['scenario']).stem} ({info['shapes']}) | {s['tested']} | {k_any} "
+            f"[{lo:.3f}, {hi:.3f}] | {s['counts']['fail']} [{flo:.3f}, {fhi:.3f}] | "
+            f"{med('max_position_error_m', 1e3)} | {step} | {med('tick_p50_us')} |"
+        )
+    lines.append(f"\nseeds tested by every campaign: {len(seeds or ())}")
+    return "\n".join(lines)

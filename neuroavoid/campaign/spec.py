@@ -28,9 +28,16 @@ class CampaignSpec:
     #: A scenario file's TOML text, read where the spec is made: it travels to the workers
     #: with each case (a cluster's workers need not see this machine's files).
     text: str = field(default="", compare=False, repr=False)
+    controller: str = "neuroavoid"  # or "mink" in its place (neuroavoid.campaign.peers)
 
     def __post_init__(self) -> None:
         from neuroavoid.campaign.cases import SHAPES
+        from neuroavoid.campaign.peers import CONTROLLERS
+
+        if self.controller not in CONTROLLERS:
+            raise ParameterError(
+                f"unknown controller {self.controller!r}; choose one of {CONTROLLERS}"
+            )
 
         if not self.text and Path(self.scenario).suffix and Path(self.scenario).is_file():
             source = Path(self.scenario).resolve()
@@ -64,13 +71,17 @@ class CampaignSpec:
     def campaign_id(self) -> str:
         from neuroavoid.version import __version__
 
-        key = json.dumps([self.scenario_hash(), self.shapes, list(self.speed), __version__])
-        return hashlib.sha256(key.encode()).hexdigest()[:12]
+        key = [self.scenario_hash(), self.shapes, list(self.speed), __version__]
+        if self.controller != "neuroavoid":  # (the ids of earlier campaigns stay)
+            key.append(self.controller)
+        return hashlib.sha256(json.dumps(key).encode()).hexdigest()[:12]
 
     def replay_command(self, seed: int) -> str:
         extra = f" --shapes {self.shapes}" if self.shapes != "polytopes" else ""
         if tuple(self.speed) != (0.03, 0.1):
             extra += f" --speed {self.speed[0]:g} {self.speed[1]:g}"
+        if self.controller != "neuroavoid":
+            extra += f" --controller {self.controller}"
         return f"neuroavoid case {self.scenario} --seed {seed}{extra} --out case-{seed}"
 
 
@@ -79,6 +90,7 @@ def spec_of(campaign_row: dict) -> CampaignSpec:
         campaign_row["scenario"],
         campaign_row["shapes"],
         (campaign_row["speed_lo"], campaign_row["speed_hi"]),
+        controller=campaign_row.get("controller") or "neuroavoid",
     )
 
 

@@ -159,9 +159,11 @@ def _check(args: argparse.Namespace) -> int:
 
 def _campaign(args: argparse.Namespace) -> int:
     from neuroavoid.campaign.engine import CampaignSpec, run_campaign, wilson_interval
+    from neuroavoid.campaign.peers import require
     from neuroavoid.campaign.spec import campaign_gate, tested_cases
 
-    spec = CampaignSpec(args.scenario, args.shapes, tuple(args.speed))
+    require(args.controller)
+    spec = CampaignSpec(args.scenario, args.shapes, tuple(args.speed), controller=args.controller)
     result = run_campaign(
         spec,
         args.cases,
@@ -200,8 +202,14 @@ def _campaign_report(args: argparse.Namespace) -> int:
     from neuroavoid.campaign.engine import campaign_rows, export_csv
     from neuroavoid.campaign.report import write_report
 
+    if args.compare:
+        from neuroavoid.campaign.report import compare_campaigns
+
+        print(compare_campaigns(args.db))
+        if not (args.csv or args.out):
+            return 0
     if not (args.csv or args.out):
-        raise NeuroavoidError("campaign-report needs --out DIR and/or --csv FILE")
+        raise NeuroavoidError("campaign-report needs --out DIR, --csv FILE or --compare")
     if args.csv:
         rows = campaign_rows(args.db, args.campaign)[1]
         export_csv(rows, args.csv, force=args.force, db=args.db)
@@ -219,6 +227,13 @@ def _case(args: argparse.Namespace) -> int:
     if not 0 <= args.seed <= MAX_SEED:
         raise NeuroavoidError(f"--seed {args.seed}: a case's seed is between 0 and {MAX_SEED}")
     scenario = random_case(args.seed, args.scenario, args.shapes, tuple(args.speed))
+    if args.controller == "mink":
+        from neuroavoid.campaign.peers import mink_case, require
+
+        require("mink")
+        row = mink_case(scenario)
+        print("\n".join(f"{k:24s} {v}" for k, v in row.items()))
+        return 0
     return _run_scenario(args, scenario)
 
 

@@ -107,6 +107,9 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", help="folder for report.md, report.json, campaign.png")
     rep.add_argument("--csv", help="export the cases to this CSV file")
     rep.add_argument("--force", action="store_true", help="replace an existing CSV or report")
+    rep.add_argument("--compare", action="store_true",
+                     help="every campaign of the database side by side (e.g. neuroavoid and "
+                     "mink on the same cases)")  # fmt: skip
     rep.set_defaults(func=commands._campaign_report)
     case = sub.add_parser("case", help="run one seeded case of a campaign (with video)")
     case.add_argument("scenario", help="crossing scenario of the campaign")
@@ -117,6 +120,8 @@ def build_parser() -> argparse.ArgumentParser:
     case.add_argument("--quiet", action="store_true", help="no progress bar")
     _video_options(case)
     for p in (camp, case):
+        p.add_argument("--controller", choices=("neuroavoid", "mink"), default="neuroavoid",
+                       help="mink: mink 1.3 in neuroavoid's place (bench extra)")  # fmt: skip
         p.add_argument("--shapes", choices=("polytopes", "curved"), default="polytopes")
         p.add_argument("--speed", type=float, nargs=2, default=[0.03, 0.1],
                        metavar=("LO", "HI"), help="obstacle speed range [m/s]")  # fmt: skip

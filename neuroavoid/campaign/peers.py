@@ -1,0 +1,130 @@
+"""A peer controller in ``run()``'s place, for campaigns that compare: mink (the ``bench``
+extra: ``pip install 'neuroavoid[bench]'``).
+
+The scenario is built as ``run()`` builds it (the rewritten arm with velocity servos, the
+obstacles as mocap bodies on their paths).  Every control period mink's ``solve_ik`` (daqp,
+damping 1e-3) gets the measured configuration and the task's target one period ahead
+(``FrameTask`` on the end effector, position only, cost 1), with ``ConfigurationLimit``,
+``VelocityLimit`` (the servos' limits) and ``CollisionAvoidanceLimit`` over every (arm collision
+geom, obstacle geom) pair, the scenario's ``d1`` as its minimum distance and ``d2`` as its
+detection distance, both on the geoms' surfaces; its velocity is the servos' command and
+MuJoCo steps the physics.  The ground truth is ``run()``'s: ``mj_geomDistance`` between every
+colliding geom of the arm (those of its fixed base too) and every obstacle at every physics
+step.  mink reports nothing about its constraints, so every contact of a moving link is a
+silent failure (``fail``); a contact of the base alone is ``unavoidable``.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from neuroavoid.errors import NeuroavoidError
+
+__all__ = ["CONTROLLERS", "TRUTH_RANGE_M", "mink_case", "require"]
+
+#: The controllers a campaign can run: this package's, or mink in its place.
+CONTROLLERS = ("neuroavoid", "mink")
+#: [m] The peer loop's ground truth reads distances up to this (the minimum clearance of a
+#: case that never came nearer is this value).
+TRUTH_RANGE_M = 0.5
+
+
+def require(controller: str) -> None:
+    """Refuse an unknown controller, or mink when it is not installed (with the command)."""
+    if controller not in CONTROLLERS:
+        raise NeuroavoidError(f"unknown controller {controller!r}; choose one of {CONTROLLERS}")
+    if controller == "mink":
+        try:
+            import mink  # noqa: F401
+        except ImportError as exc:
+            raise NeuroavoidError(
+                f"--controller mink needs mink ({exc}); install the bench extra: pip install "
+                "'neuroavoid[bench]' (mink==1.3.0 with daqp and qpsolvers)"
+            ) from exc
+
+
+def mink_case(scenario) -> dict[str, Any]:
+    """Run ``scenario`` with mink in the controller's place; the campaign row's results."""
+    import mink
+
+    from neuroavoid.arm.bodies import base_collision_geoms
+    from neuroavoid.sim.build import build_simulation
+
+    sim = build_simulation(scenario)
+    model, data, arm, cfg = sim.model, sim.data, sim.arm, scenario.controller
+    substeps = int(round(cfg.control_period / model.opt.timestep))
+    link_geoms = sorted({g for gs in sim.link_collision for g in gs})
+    base = [g for g in base_collision_geoms(model, arm.joint_ids) if g not in link_geoms]
+    obstacles = list(sim.obstacle_geoms)
+    configuration = mink.Configuration(model)
+    task = mink.FrameTask(arm.ee_site, "site", position_cost=1.0, orientation_cost=0.0)
+    collision = mink.CollisionAvoidanceLimit(
+        model=model, geom_pairs=[(link_geoms, obstacles)],
+        minimum_distance_from_collisions=cfg.d1, collision_detection_distance=cfg.d2,
+    )  # fmt: skip
+    limits = dict(zip(arm.joint_names, sim.controller.velocity_limits, strict=True))
+    constraints = [mink.ConfigurationLimit(model), mink.VelocityLimit(model, limits), collision]
+    mujoco.mj_forward(model, data)
+    reference = scenario.reference(data.site(arm.ee_site).xpos.copy())
+    n_ticks = int(round(scenario.duration / cfg.control_period))
+    actuators = sim.controller.actuators
+    errors, ticks, last, step = np.zeros(n_ticks), np.zeros(n_ticks), np.zeros(arm.n), 0.0
+    clearance, contact_steps, first = TRUTH_RANGE_M, 0, None
+    for k in range(n_ticks):
+        t = k * cfg.control_period
+        target = np.asarray(reference(t + cfg.control_period)[0], dtype=float)
+        configuration.update(data.qpos.copy())
+        rot = configuration.get_transform_frame_to_world(arm.ee_site, "site").rotation()
+        task.set_target(mink.SE3.from_rotation_and_translation(rot, target))
+        tic = time.perf_counter()
+        v = mink.solve_ik(configuration, [task], cfg.control_period, "daqp", damping=1e-3,
+                          limits=constraints)  # fmt: skip
+        ticks[k] = time.perf_counter() - tic
+        qdot = v[arm.dof_adr]
+        data.ctrl[actuators] = qdot
+        step, last = max(step, float(np.abs(qdot - last).max())) if k else 0.0, qdot
+        pos, _ = sim.obstacle_state(t)
+        for j, m in enumerate(sim.mocap_ids):
+            if m >= 0:
+                data.mocap_pos[m] = pos[j]
+        for _ in range(substeps):
+            mujoco.mj_step(model, data)
+            hit = None
+            for g in link_geoms + base:
+                for o in obstacles:
+                    d = mujoco.mj_geomDistance(model, data, g, o, TRUTH_RANGE_M, None)
+                    if g in link_geoms:
+                        clearance = min(clearance, d)
+                    if d < 0 and (hit is None or hit[0] in base):
+                        hit = (g, o)
+            if hit is not None:
+                contact_steps += 1
+                if first is None or (first[1] in base and hit[0] in link_geoms):
+                    first = (float(data.time), hit[0], hit[1])
+        errors[k] = np.linalg.norm(data.site(arm.ee_site).xpos - target)
+    row: dict[str, Any] = {
+        "min_clearance_m": float(clearance),
+        "max_position_error_m": float(errors.max(initial=0.0)),
+        "infeasible_ticks": 0, "unsafe_ticks": 0, "lagging_ticks": 0,
+        "contact_steps": contact_steps,
+        "max_command_step_radps": step,
+        "tick_p50_us": float(np.median(ticks)) * 1e6 if n_ticks else 0.0,
+    }  # fmt: skip
+    row["status"], row["reason"] = "pass", ""
+    if first is not None:
+        when, g, o = first
+        name = model.geom(g).name or f"#{g}"
+        row.update(first_contact_t=when, first_contact_link=name,
+                   first_contact_obstacle=model.geom(o).name or f"#{o}")  # fmt: skip
+        moving = g in link_geoms
+        row["status"] = "fail" if moving else "unavoidable"
+        row["reason"] = (
+            f"contact of geom {name!r} at t = {when:.3f} s (mink flags nothing)"
+            if moving
+            else f"contact of the base geom {name!r} at t = {when:.3f} s only"
+        )
+    return row

@@ -1,0 +1,82 @@
+"""mink in the controller's place in a campaign (``--controller mink``): its rows go into the
+same database under their own campaign id (neuroavoid's ids stay those of earlier databases),
+and ``campaign-report --compare`` puts the controllers side by side; a database written before
+these columns existed still opens and reports."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sqlite3
+
+import pytest
+
+from neuroavoid.campaign.db import connect
+from neuroavoid.campaign.engine import CampaignSpec, run_campaign
+from neuroavoid.cli import main
+from neuroavoid.version import __version__
+
+
+def test_neuroavoids_campaign_ids_are_those_of_earlier_databases():
+    spec = CampaignSpec("pa10-crossing")
+    old = json.dumps([spec.scenario_hash(), "polytopes", [0.03, 0.1], __version__])
+    assert spec.campaign_id() == hashlib.sha256(old.encode()).hexdigest()[:12]
+    assert CampaignSpec("pa10-crossing", controller="mink").campaign_id() != spec.campaign_id()
+
+
+@pytest.mark.slow
+def test_mink_cases_go_beside_neuroavoids(tmp_path, capsys):
+    pytest.importorskip("mink", reason="mink is the bench extra: pip install -e '.[bench]'")
+    db = tmp_path / "c.db"
+    ours = run_campaign(CampaignSpec("pa10-crossing"), 2, db, workers=0)
+    theirs = run_campaign(CampaignSpec("pa10-crossing", controller="mink"), 2, db, workers=0)
+    assert ours.campaign != theirs.campaign
+    assert sum(theirs.counts.values()) == 2 and "error" not in theirs.counts, theirs.counts
+    con = sqlite3.connect(str(db))
+    rows = con.execute(
+        "SELECT status, contact_steps, first_contact_t, tick_p50_us, max_command_step_radps "
+        "FROM cases WHERE campaign = ?",
+        (theirs.campaign,),
+    ).fetchall()
+    for status, contacts, first, tick, step in rows:
+        assert status in ("pass", "fail", "unavoidable")
+        assert (contacts > 0) == (status != "pass") == (first is not None)
+        assert tick > 0 and step >= 0
+    assert con.execute("SELECT controller FROM campaigns ORDER BY controller").fetchall() == [
+        ("mink",), ("neuroavoid",)]  # fmt: skip
+    assert main(["campaign-report", "--db", str(db), "--compare"]) == 0
+    out = capsys.readouterr().out
+    assert f"| {ours.campaign} | neuroavoid | pa10-crossing" in out
+    assert f"| {theirs.campaign} | mink | pa10-crossing" in out
+    assert "seeds tested by every campaign: 2" in out
+
+
+def test_a_database_from_before_the_new_columns_opens_and_reports(tmp_path, capsys):
+    """The first schema (no controller, command-step or tick columns): writing to it adds
+    them, and its rows read as neuroavoid's."""
+    db = tmp_path / "old.db"
+    con = sqlite3.connect(str(db))
+    con.executescript(
+        "CREATE TABLE campaigns (id TEXT PRIMARY KEY, scenario TEXT, scenario_hash TEXT, "
+        "shapes TEXT, speed_lo REAL, speed_hi REAL, version TEXT, created TEXT);"
+        "CREATE TABLE cases (campaign TEXT NOT NULL REFERENCES campaigns(id), seed INTEGER NOT "
+        "NULL, status TEXT, reason TEXT, first_contact_t REAL, first_contact_link TEXT, "
+        "first_contact_obstacle TEXT, min_clearance_m REAL, min_clearance_per_link TEXT, "
+        "max_position_error_m REAL, infeasible_ticks INTEGER, unsafe_ticks INTEGER, "
+        "lagging_ticks INTEGER, contact_steps INTEGER, shape TEXT, size_m REAL, speed_mps "
+        "REAL, params TEXT, wall_s REAL, version TEXT, scenario_hash TEXT, PRIMARY KEY "
+        "(campaign, seed));"
+        "INSERT INTO campaigns VALUES ('abc', 'pa10-crossing', 'h', 'polytopes', 0.03, 0.1, "
+        "'0', 't');"
+        "INSERT INTO cases (campaign, seed, status, max_position_error_m, wall_s) VALUES "
+        "('abc', 0, 'pass', 0.001, 1.0);"
+    )
+    con.commit()
+    con.close()
+    assert main(["campaign-report", "--db", str(db), "--compare"]) == 0
+    assert "| abc | neuroavoid | pa10-crossing (polytopes) | 1 |" in capsys.readouterr().out
+    connect(db).close()  # opened to write: the new columns are added
+    con = sqlite3.connect(str(db))
+    cols = {row[1] for row in con.execute("PRAGMA table_info(cases)")}
+    assert {"max_command_step_radps", "tick_p50_us"} <= cols
+    assert con.execute("SELECT controller FROM campaigns").fetchall() == [("neuroavoid",)]

@@ -38,6 +38,8 @@ __all__ = [
     "ShapePolytope",
     "shape_polytope",
     "geom_polytope",
+    "outer_polytope",
+    "MAX_MESH_FACETS",
     "check_convex_mesh",
 ]
 
@@ -159,7 +161,17 @@ def geom_polytope(model: mujoco.MjModel, geom: int, max_error: float = 0.003) ->
     gtype = mujoco.mjtGeom(int(model.geom_type[geom]))
     name = model.geom(geom).name or f"#{geom}"
     if gtype == mujoco.mjtGeom.mjGEOM_MESH:
-        check_convex_mesh(model, int(model.geom_dataid[geom]), f"geom {name!r}")
+        from scipy.spatial import ConvexHull
+
+        mesh = int(model.geom_dataid[geom])
+        start, count = int(model.mesh_vertadr[mesh]), int(model.mesh_vertnum[mesh])
+        points = model.mesh_vert[start : start + count].astype(float)
+        hull = ConvexHull(points)
+        check_convex_mesh(model, mesh, f"geom {name!r}", hull.volume)
+        if len(hull.simplices) > 2 * MAX_MESH_FACETS:  # (coplanar triangles merge later)
+            outer = outer_polytope(points[hull.vertices], max_error)
+            if outer is not None:
+                return outer
         return ShapePolytope(Polytope.from_geom_frame(model, geom), 0.0)
     kinds = {
         mujoco.mjtGeom.mjGEOM_BOX: "box",
@@ -177,9 +189,41 @@ def geom_polytope(model: mujoco.MjModel, geom: int, max_error: float = 0.003) ->
     return shape_polytope(kind, model.geom_size[geom][: SHAPE_SIZES[kind]], max_error)
 
 
-def check_convex_mesh(model: mujoco.MjModel, mesh: int, what: str) -> float:
+#: A mesh whose hull has more facets than this (a scanned part, 100,000 vertices) is avoided by
+#: an outer polytope of support planes instead where that is certified within ``max_error``
+#: (:func:`outer_polytope`, its error stated): the controller's cost grows with an obstacle's
+#: facets, and merging the hull's own planes costs seconds.
+MAX_MESH_FACETS = 512
+
+
+def outer_polytope(points: NDArray[np.float64], max_error: float) -> ShapePolytope | None:
+    """A polytope that contains the convex hull of ``points`` (n, 3): the support planes of the
+    hull along 32, 64, ... nearly uniform directions (at most :data:`MAX_MESH_FACETS`), as few
+    as keep it within ``max_error`` [m] of the hull; None if even the most do not certify that.
+    Its error is certified: the distance from the polytope to the hull is largest at a polytope
+    vertex, and there it is at most the distance to the nearest hull vertex (a bound that is
+    tight for dense point clouds, loose where the hull has large faces)."""
+    from scipy.spatial import HalfspaceIntersection, cKDTree
+
+    tree, centre = cKDTree(points), points.mean(axis=0)
+    k = 32
+    while True:
+        A = _sphere_directions(k)
+        e = (points @ A.T).max(axis=0)  # each plane touches the hull: the hull is inside
+        corners = HalfspaceIntersection(np.hstack([A, -e[:, None]]), centre).intersections
+        error = float(tree.query(corners)[0].max())
+        if error <= max_error:
+            return ShapePolytope(Polytope(A=A, e=e, vertices=corners), error)
+        if 2 * k > MAX_MESH_FACETS:
+            return None
+        k *= 2
+
+
+def check_convex_mesh(
+    model: mujoco.MjModel, mesh: int, what: str, hull_volume: float | None = None
+) -> float:
     """Warn (:class:`NonConvexMeshWarning`) when mesh ``mesh`` is not convex; return the
-    fraction of its hull's volume that the mesh leaves empty."""
+    fraction of its hull's volume (computed here unless given) that the mesh leaves empty."""
     from scipy.spatial import ConvexHull
 
     vstart, vcount = int(model.mesh_vertadr[mesh]), int(model.mesh_vertnum[mesh])
@@ -188,7 +232,7 @@ def check_convex_mesh(model: mujoco.MjModel, mesh: int, what: str) -> float:
     faces = model.mesh_face[fstart : fstart + fcount]
     a, b, c = verts[faces[:, 0]], verts[faces[:, 1]], verts[faces[:, 2]]
     volume = abs(float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum()) / 6)
-    hull = ConvexHull(verts).volume
+    hull = ConvexHull(verts).volume if hull_volume is None else hull_volume
     gap = 1.0 - volume / hull if hull > 0 else 0.0
     if gap > 1e-3:
         mname = model.mesh(mesh).name or f"#{mesh}"

@@ -6,10 +6,12 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from neuroavoid.arm.pa10 import SCENE_XML
+from neuroavoid.errors import GeometryError
 from neuroavoid.geometry.polytope import Polytope
+from neuroavoid.geometry.shapes import MAX_MESH_FACETS
 
 __all__ = [
     "OBSTACLE_GEOM",
@@ -42,7 +44,11 @@ def add_mocap_polytope(
     The geom's collision and look are :data:`OBSTACLE_GEOM`.  Returns the polytope in the body
     frame; move it with ``Polytope.transformed(R, data.mocap_pos[...])``.
     """
-    poly = Polytope.from_vertices(vertices)
+    pts = np.asarray(vertices, dtype=float)
+    if pts.ndim == 2 and len(pts) > MAX_MESH_FACETS and np.isfinite(pts).all():
+        poly = _hull_of_many(pts)  # the geom's polytope is built from the model (reduced)
+    else:
+        poly = Polytope.from_vertices(pts)
     spec.add_mesh(name=f"{name}_mesh", uservert=np.asarray(poly.vertices).ravel().tolist())
     body = spec.worldbody.add_body(
         name=name,
@@ -80,3 +86,17 @@ def ends_in_body(prepared) -> list[tuple[list[float], list[float]]]:
         R, x = data.xmat[body].reshape(3, 3), data.xpos[body]
         out.append(((R.T @ (seg[0] - x)).tolist(), (R.T @ (seg[1] - x)).tolist()))
     return out
+
+
+def _hull_of_many(points: NDArray[np.float64]) -> Polytope:
+    """The hull of a large point cloud as its triangles' planes and its vertices (no merging of
+    coplanar triangles: seconds for 100,000 points), or a GeometryError for a flat cloud."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        hull = ConvexHull(points)
+    except QhullError as exc:
+        raise GeometryError(f"obstacle vertices are flat or degenerate: {exc}") from None
+    return Polytope(
+        A=hull.equations[:, :3], e=-hull.equations[:, 3], vertices=points[hull.vertices]
+    )

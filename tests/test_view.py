@@ -16,6 +16,7 @@ import imageio.v2 as imageio
 import numpy as np
 import pytest
 
+from neuroavoid.errors import NeuroavoidError
 from neuroavoid.sim.scenario import load_scenario
 
 CLI = [sys.executable, "-m", "neuroavoid.cli"]
@@ -114,3 +115,19 @@ def test_view_live_and_replay_under_xvfb(xvfb, tmp_path):
         if save is not None and save.poll() is None:
             save.kill()
             save.wait()
+
+
+def test_a_log_is_not_replayed_on_another_scenario(tmp_path):
+    """A PA10 run's log given with the Panda's scenario (both arms have 7 joints, so the joint
+    count let it through): refused with the scenario the log names."""
+    import json
+
+    from neuroavoid.report.view import scenario_of_log
+
+    out = tmp_path / "run"  # what `run` writes of a PA10 run, as far as the replay reads it
+    out.mkdir()
+    (out / "metrics.json").write_text(json.dumps({"scenario": "pa10-crossing", "method": "smooth"}))
+    with pytest.raises(NeuroavoidError, match=r"is of scenario 'pa10-crossing', not 'panda-cr"):
+        scenario_of_log(out, "panda-crossing")
+    assert scenario_of_log(out, "pa10-crossing").name == "pa10-crossing"
+    assert scenario_of_log(out, None).name == "pa10-crossing"

@@ -184,6 +184,13 @@ def scenario_of_log(folder: Path, scenario_arg: str | None):
             f"the run in {str(folder)!r} names scenario {name!r}, which is not found ({exc}); "
             "give its file: neuroavoid view SCENARIO.toml --log DIR"
         ) from None
+    logged = metrics.get("scenario")
+    if scenario_arg and logged and scenario.name != logged:
+        raise NeuroavoidError(
+            f"the run in {str(folder)!r} is of scenario {logged!r}, not {scenario.name!r}: "
+            f"replaying it on another scene shows wrong motions; give {logged!r} (or its file), "
+            "or leave SCENARIO out"
+        )
     method = metrics.get("method")
     return scenario.with_method(method) if method else scenario
 

@@ -205,7 +205,9 @@ def test_a_run_too_big_for_memory_is_refused_before_anything_is_allocated(tmp_pa
     sc = dataclasses.replace(load_scenario("pa10-crossing"), duration=1e5)
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     t0 = time.perf_counter()
-    with pytest.raises(ParameterError, match=r"need about \d+\.\d GiB, above the 4\.0 GiB limit"):
+    with pytest.raises(
+        ParameterError, match=r"need about \d+\.\d GiB at their peak, above the 4\.0 GiB limit"
+    ):
         run(sc)
     assert time.perf_counter() - t0 < 30
     grown_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before
@@ -352,3 +354,33 @@ def test_no_obstacles_give_no_pairs(pa10_model):
     assert out.distance.shape == (0,) and out.distance_bound.shape == (0,)
     assert out.obstacle_point.shape == (0, 3) and out.link_point.shape == (0, 3)
     assert out.clearance.shape == (0,)
+
+
+MEMORY_PROBE = """
+import dataclasses, resource, sys, tempfile
+from pathlib import Path
+from neuroavoid.report.save import write_log
+from neuroavoid.sim.build import build_simulation
+from neuroavoid.sim.runner import check_memory, run
+from neuroavoid.sim.scenario import load_scenario
+sc = dataclasses.replace(load_scenario("pa10-crossing"), duration=40.0)
+need = check_memory(build_simulation(sc), "full")
+base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+result = run(sc, log="full")
+write_log(Path(tempfile.mkdtemp()) / "log.npz", result.log)
+print(need, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 - base)
+"""
+
+
+@pytest.mark.slow
+def test_the_memory_check_covers_the_runs_peak():
+    """The estimate the 4 GiB check compares is the peak a run and its saved log reach (it was
+    the log alone: a 2,600 s --log full run passed the check and peaked at 5.8 GiB)."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", MEMORY_PROBE], capture_output=True, text=True,
+                          timeout=300)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    need, grown = map(int, done.stdout.split())
+    assert grown <= need, (grown, need)

@@ -153,7 +153,10 @@ def _check(args: argparse.Namespace) -> int:
     print(f"scenario {scenario.name!r} is valid")
     print(f"  arm         {arm.n} joints, links {[k.name for k in arm.links]}")
     print(f"  obstacles   {[ob.name for ob in scenario.obstacles]}")
-    print(f"  run         {scenario.duration:g} s, {ticks} ticks, log about {need / 2**20:.0f} MiB")
+    print(
+        f"  run         {scenario.duration:g} s, {ticks} ticks, peak memory about "
+        f"{need / 2**20:.0f} MiB"
+    )
     return 0
 
 

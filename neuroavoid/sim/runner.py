@@ -75,9 +75,16 @@ def _self_sizes(sim: Simulation) -> tuple[int, int]:
     return len(sim.controller.self_pairs), int(sim.controller.context.n_self)
 
 
+#: The run's peak memory over its log and inputs: the metrics' temporaries and the log's
+#: saving add to them (measured: 1.28x with log="full" and 1.33x by default for run() and
+#: write_log, pa10-crossing 60 s; about 1.5x for a `neuroavoid run --log full` of 2,600 s).
+PEAK_FACTOR = 1.6
+
+
 def check_memory(sim: Simulation, log: str = "default") -> int:
-    """The bytes a run of ``sim`` will hold (its log and its tabulated inputs), refused above
-    :data:`MAX_RUN_BYTES` before anything is allocated.  Returns the estimate."""
+    """The peak bytes a run of ``sim`` will need (its log and tabulated inputs, times
+    :data:`PEAK_FACTOR`), refused above :data:`MAX_RUN_BYTES` before anything is allocated.
+    Returns the estimate."""
     sc, cfg = sim.scenario, sim.scenario.controller
     n_ticks = int(round(sc.duration / cfg.control_period))
     substeps = int(round(cfg.control_period / sim.model.opt.timestep))
@@ -86,12 +93,14 @@ def check_memory(sim: Simulation, log: str = "default") -> int:
                         log == "full", *_self_sizes(sim))  # fmt: skip
     per_tick = sum(a.nbytes for a in one.values()) + 8 * 18  # the log and the task table
     per_tick += 8 * 6 * len(sim.obstacles) * substeps  # obstacle poses and velocities
+    per_tick = int(per_tick * PEAK_FACTOR)
     total = per_tick * n_ticks
     limit = int(os.environ.get("NEUROAVOID_MAX_RUN_BYTES", MAX_RUN_BYTES))
     if total > limit:
         raise ParameterError(
             f"scenario {sc.name!r}: duration = {sc.duration:g} s is {n_ticks} ticks, whose log "
-            f"and inputs need about {total / 2**30:.1f} GiB, above the {limit / 2**30:.1f} GiB "
+            f"and inputs need about {total / 2**30:.1f} GiB at their peak, above the "
+            f"{limit / 2**30:.1f} GiB "
             f"limit; shorten duration (at most about {limit / per_tick * cfg.control_period:.0f}"
             " s here), use the default log instead of --log full, or raise "
             "NEUROAVOID_MAX_RUN_BYTES"

@@ -103,3 +103,25 @@ def test_comparison_report(tmp_path):
         assert (out / method / "report.html").is_file()
     assert "figures/fig4_compare.png" in text
     _skip_note()
+
+
+def test_fig4_of_an_arm_of_many_pieces_has_at_most_eight_panels(tmp_path):
+    """An arm of one piece per collision geom (the iiwa14's 20-obstacle scene: more pieces than
+    panels): the pieces that came nearest get a panel each, the rest one panel of their
+    minimum; no piece's minimum is lost."""
+    import dataclasses
+
+    from neuroavoid.report.figures import MAX_PANELS, _panels
+    from neuroavoid.sim.runner import run
+    from neuroavoid.sim.scenario import load_scenario
+
+    result = run(dataclasses.replace(load_scenario("iiwa14-clutter"), duration=0.05))
+    seg = result.log["segment_distance"].min(axis=2)
+    assert seg.shape[1] > MAX_PANELS
+    panels = _panels(seg, result.link_names)
+    assert len(panels) == MAX_PANELS
+    cols = sorted(c for _, group in panels for c in group)
+    assert cols == list(range(seg.shape[1]))  # every piece in exactly one panel
+    nearest = sorted(np.argsort(seg.min(axis=0))[: MAX_PANELS - 1].tolist())
+    assert [group for _, group in panels[:-1]] == [[c] for c in nearest]
+    assert panels[-1][0] == f"{seg.shape[1] - MAX_PANELS + 1} others"

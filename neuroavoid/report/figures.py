@@ -29,6 +29,22 @@ def _save(fig, path: Path) -> None:
     tmp.replace(path)
 
 
+#: Fig. 4 draws a panel per link up to this many; an arm of more pieces (one per collision
+#: geom) gets the pieces that came nearest an obstacle and one panel with the others' minimum.
+MAX_PANELS = 8
+
+
+def _panels(seg, names) -> list[tuple[str, list[int]]]:
+    """(label, link columns) per panel of Fig. 4."""
+    n = len(names)
+    if n <= MAX_PANELS:
+        return [(names[i], [i]) for i in range(n)]
+    order = [int(i) for i in np.argsort(np.min(seg, axis=0, initial=np.inf), kind="stable")]
+    near = sorted(order[: MAX_PANELS - 1])
+    rest = sorted(order[MAX_PANELS - 1 :])
+    return [(names[i], [i]) for i in near] + [(f"{len(rest)} others", rest)]
+
+
 def draw_figures(result, out_dir: Path) -> list[Path]:
     """Write Figs. 2-7 of the paper for one run into ``out_dir``; returns the paths."""
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -59,18 +75,19 @@ def draw_figures(result, out_dir: Path) -> list[Path]:
     ax.legend(fontsize=7, ncol=4)
     _save(fig, paths[1])
 
-    n_links = log["segment_distance"].shape[1]
     # no obstacles: no distance to draw (inf); culled pairs are NaN in the GPNN's column
     seg = np.fmin.reduce(log["segment_distance"], axis=2, initial=np.inf)
-    fig, axes = plt.subplots(n_links, 1, figsize=(7, 2.2 * n_links), sharex=True)
-    for i, ax in enumerate(np.atleast_1d(axes)):
-        ax.plot(t, seg[:, i], "C0", label="ground truth (mj_geomDistance + radius)")
+    gpnn_all = np.fmin.reduce(log["gpnn_distance"], axis=2, initial=np.inf)
+    panels = _panels(seg, result.link_names)
+    fig, axes = plt.subplots(len(panels), 1, figsize=(7, 2.2 * len(panels)), sharex=True)
+    for i, (ax, (name, cols)) in enumerate(zip(np.atleast_1d(axes), panels, strict=True)):
+        ax.plot(t, seg[:, cols].min(axis=1), "C0", label="ground truth (mj_geomDistance + radius)")
         if np.isfinite(log["gpnn_distance"]).any():
-            gpnn = np.fmin.reduce(log["gpnn_distance"][:, i], axis=1)
-            ax.plot(t, gpnn, "C1--", lw=1, label="GPNN")
+            gpnn = gpnn_all[:, cols].min(axis=1)
+            ax.plot(t, np.where(np.isfinite(gpnn), gpnn, np.nan), "C1--", lw=1, label="GPNN")
         ax.axhline(cfg.d1, color="r", lw=0.8, ls=":", label="d1")
         ax.axhline(cfg.d2, color="g", lw=0.8, ls=":", label="d2")
-        ax.set_ylabel(f"{result.link_names[i]} [m]")
+        ax.set_ylabel(f"{name} [m]")
         if i == 0:
             ax.set_title(f"Fig. 4  minimum link-obstacle distance  ({title})")
             ax.legend(fontsize=7)
@@ -105,16 +122,17 @@ def draw_comparison(results: dict, out_dir: Path) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     first = next(iter(results.values()))
     cfg = first.scenario.controller
-    n_links = len(first.link_names)
-    fig, axes = plt.subplots(n_links, 1, figsize=(7, 2.2 * n_links), sharex=True)
+    segs = {m: np.fmin.reduce(r.log["segment_distance"], axis=2, initial=np.inf)
+            for m, r in results.items()}  # fmt: skip
+    panels = _panels(np.minimum.reduce(list(segs.values())), first.link_names)
+    fig, axes = plt.subplots(len(panels), 1, figsize=(7, 2.2 * len(panels)), sharex=True)
     for method, res in results.items():
-        seg = res.log["segment_distance"].min(axis=2)
-        for i, ax in enumerate(np.atleast_1d(axes)):
-            ax.plot(res.log["t"], seg[:, i], lw=1.2, label=method)
-    for i, ax in enumerate(np.atleast_1d(axes)):
+        for ax, (_, cols) in zip(np.atleast_1d(axes), panels, strict=True):
+            ax.plot(res.log["t"], segs[method][:, cols].min(axis=1), lw=1.2, label=method)
+    for i, (ax, (name, _)) in enumerate(zip(np.atleast_1d(axes), panels, strict=True)):
         ax.axhline(cfg.d1, color="r", lw=0.8, ls=":", label="d1" if i == 0 else None)
         ax.axhline(cfg.d2, color="g", lw=0.8, ls=":", label="d2" if i == 0 else None)
-        ax.set_ylabel(f"{first.link_names[i]} [m]")
+        ax.set_ylabel(f"{name} [m]")
     np.atleast_1d(axes)[0].set_title(
         f"Fig. 4  minimum distance, methods compared ({first.scenario.name})"
     )

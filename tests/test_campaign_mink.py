@@ -39,7 +39,7 @@ def test_mink_cases_go_beside_neuroavoids(tmp_path, capsys):
         (theirs.campaign,),
     ).fetchall()
     for status, contacts, first, tick, step in rows:
-        assert status in ("pass", "fail", "unavoidable")
+        assert status in ("pass", "fail", "infeasible", "unavoidable")
         assert (contacts > 0) == (status != "pass") == (first is not None)
         assert tick > 0 and step >= 0
     assert con.execute("SELECT controller FROM campaigns ORDER BY controller").fetchall() == [

@@ -10,8 +10,11 @@ geom, obstacle geom) pair, the scenario's ``d1`` as its minimum distance and ``d
 detection distance, both on the geoms' surfaces; its velocity is the servos' command and
 MuJoCo steps the physics.  The ground truth is ``run()``'s: ``mj_geomDistance`` between every
 colliding geom of the arm (those of its fixed base too) and every obstacle at every physics
-step.  mink reports nothing about its constraints, so every contact of a moving link is a
-silent failure (``fail``); a contact of the base alone is ``unavoidable``.
+step.  Where mink's problem has no solution it raises ``NoSolutionFound``: the arm is stopped
+for that tick (zero velocity, what a loop around it would do), the tick is counted in
+``infeasible_ticks``, and a contact of a moving link within ``FLAG_WINDOW_S`` after it is
+flagged (``infeasible``), as this package's flagged contacts are; any other contact of a
+moving link is a silent failure (``fail``), a contact of the base alone ``unavoidable``.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from neuroavoid.campaign.cases import FLAG_WINDOW_S
 from neuroavoid.errors import NeuroavoidError
 
 __all__ = ["CONTROLLERS", "TRUTH_RANGE_M", "mink_case", "require"]
@@ -50,6 +54,7 @@ def require(controller: str) -> None:
 def mink_case(scenario) -> dict[str, Any]:
     """Run ``scenario`` with mink in the controller's place; the campaign row's results."""
     import mink
+    from mink.exceptions import NoSolutionFound
 
     from neuroavoid.arm.bodies import base_collision_geoms
     from neuroavoid.sim.build import build_simulation
@@ -73,7 +78,8 @@ def mink_case(scenario) -> dict[str, Any]:
     n_ticks = int(round(scenario.duration / cfg.control_period))
     actuators = sim.controller.actuators
     errors, ticks, last, step = np.zeros(n_ticks), np.zeros(n_ticks), np.zeros(arm.n), 0.0
-    clearance, contact_steps, first = TRUTH_RANGE_M, 0, None
+    clearance, contact_steps, first, no_solution = TRUTH_RANGE_M, 0, None, 0
+    raised: list[float] = []  # times of the ticks mink raised NoSolutionFound
     for k in range(n_ticks):
         t = k * cfg.control_period
         target = np.asarray(reference(t + cfg.control_period)[0], dtype=float)
@@ -81,10 +87,14 @@ def mink_case(scenario) -> dict[str, Any]:
         rot = configuration.get_transform_frame_to_world(arm.ee_site, "site").rotation()
         task.set_target(mink.SE3.from_rotation_and_translation(rot, target))
         tic = time.perf_counter()
-        v = mink.solve_ik(configuration, [task], cfg.control_period, "daqp", damping=1e-3,
-                          limits=constraints)  # fmt: skip
+        try:
+            v = mink.solve_ik(configuration, [task], cfg.control_period, "daqp", damping=1e-3,
+                              limits=constraints)  # fmt: skip
+            qdot = v[arm.dof_adr]
+        except NoSolutionFound:  # its limits have no common point: the arm is stopped
+            qdot, no_solution = np.zeros(arm.n), no_solution + 1
+            raised.append(t)
         ticks[k] = time.perf_counter() - tic
-        qdot = v[arm.dof_adr]
         data.ctrl[actuators] = qdot
         step, last = max(step, float(np.abs(qdot - last).max())) if k else 0.0, qdot
         pos, _ = sim.obstacle_state(t)
@@ -109,7 +119,7 @@ def mink_case(scenario) -> dict[str, Any]:
     row: dict[str, Any] = {
         "min_clearance_m": float(clearance),
         "max_position_error_m": float(errors.max(initial=0.0)),
-        "infeasible_ticks": 0, "unsafe_ticks": 0, "lagging_ticks": 0,
+        "infeasible_ticks": no_solution, "unsafe_ticks": 0, "lagging_ticks": 0,
         "contact_steps": contact_steps,
         "max_command_step_radps": step,
         "tick_p50_us": float(np.median(ticks)) * 1e6 if n_ticks else 0.0,
@@ -121,9 +131,13 @@ def mink_case(scenario) -> dict[str, Any]:
         row.update(first_contact_t=when, first_contact_link=name,
                    first_contact_obstacle=model.geom(o).name or f"#{o}")  # fmt: skip
         moving = g in link_geoms
-        row["status"] = "fail" if moving else "unavoidable"
+        flagged = [r for r in raised if when - FLAG_WINDOW_S <= r <= when]
+        row["status"] = ("infeasible" if flagged else "fail") if moving else "unavoidable"
         row["reason"] = (
-            f"contact of geom {name!r} at t = {when:.3f} s (mink flags nothing)"
+            f"mink raised NoSolutionFound from t = {flagged[0]:.3f} s; contact of geom "
+            f"{name!r} at t = {when:.3f} s"
+            if moving and flagged
+            else f"unflagged contact of geom {name!r} at t = {when:.3f} s"
             if moving
             else f"contact of the base geom {name!r} at t = {when:.3f} s only"
         )

@@ -71,3 +71,14 @@ def test_error_rows_run_again(tmp_path, monkeypatch):
     assert again.counts == {"pass": 3}
     con = sqlite3.connect(str(db))
     assert con.execute("SELECT COUNT(*) FROM cases").fetchone()[0] == 3
+
+
+def test_a_contact_of_the_base_alone_is_drawn_as_a_contact():
+    """A case whose only contact was the base (its links stayed 40 mm clear) is drawn at 0 on
+    the clearance axis, not at +40 mm among the passes; the others where they are."""
+    from neuroavoid.campaign.report import _drawn
+
+    base_only = {"status": "unavoidable", "min_clearance_m": 0.04, "contact_steps": 12}
+    link = {"status": "fail", "min_clearance_m": -0.003, "contact_steps": 5}
+    clear = {"status": "pass", "min_clearance_m": 0.02, "contact_steps": 0}
+    assert (_drawn(base_only), _drawn(link), _drawn(clear)) == (0.0, -0.003, 0.02)

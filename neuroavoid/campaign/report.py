@@ -46,6 +46,14 @@ def summary(rows: list[dict]) -> dict:
     }
 
 
+def _drawn(row: dict) -> float:
+    """Where a case is drawn [m]: its links' min clearance, at most 0 for a case with a
+    contact (one of the fixed base alone leaves the links clear: drawn at 0, not among the
+    passes)."""
+    contact = row["status"] not in ("pass", "physics", "error") or bool(row.get("contact_steps"))
+    return min(row["min_clearance_m"], 0.0) if contact else row["min_clearance_m"]
+
+
 def _figure(rows: list[dict], path: Path, title: str) -> None:
     import matplotlib
 
@@ -55,11 +63,7 @@ def _figure(rows: list[dict], path: Path, title: str) -> None:
     fig, axes = plt.subplots(1, 3, figsize=(14, 4))
     statuses = [s for s in STATUSES if any(r["status"] == s for r in rows)]
     clear = {
-        s: [
-            r["min_clearance_m"] * 1e3
-            for r in rows
-            if r["status"] == s and r["min_clearance_m"] is not None
-        ]
+        s: [_drawn(r) * 1e3 for r in rows if r["status"] == s and r["min_clearance_m"] is not None]
         for s in statuses
     }
     values = [v for vs in clear.values() for v in vs]
@@ -72,7 +76,7 @@ def _figure(rows: list[dict], path: Path, title: str) -> None:
         label=statuses,
     )
     axes[0].axvline(0, color="r", lw=0.8)
-    axes[0].set_xlabel("min clearance of the case [mm] (< 0: contact)")
+    axes[0].set_xlabel("min clearance of the case [mm] (<= 0: contact; the base's alone at 0)")
     axes[0].set_ylabel("cases")
     axes[0].legend(fontsize=7)
     for ax, key, label, scale in (
@@ -81,7 +85,7 @@ def _figure(rows: list[dict], path: Path, title: str) -> None:
     ):
         for s in statuses:
             pts = [
-                (r[key] * scale, r["min_clearance_m"] * 1e3)
+                (r[key] * scale, _drawn(r) * 1e3)
                 for r in rows
                 if r["status"] == s and r[key] is not None and r["min_clearance_m"] is not None
             ]

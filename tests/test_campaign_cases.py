@@ -82,3 +82,21 @@ def test_a_contact_of_the_base_alone_is_drawn_as_a_contact():
     link = {"status": "fail", "min_clearance_m": -0.003, "contact_steps": 5}
     clear = {"status": "pass", "min_clearance_m": 0.02, "contact_steps": 0}
     assert (_drawn(base_only), _drawn(link), _drawn(clear)) == (0.0, -0.003, 0.02)
+
+
+def test_rows_hold_the_degradation_metrics(tmp_path):
+    """Each neuroavoid row holds the command step, the tick cost, the hand's error while (8)
+    had no solution and the time back within 1 mm, as the run's metrics give them."""
+    from neuroavoid.campaign.cases import random_case
+    from neuroavoid.sim.runner import run
+
+    db = tmp_path / "c.db"
+    run_campaign(CampaignSpec("pa10-crossing"), 1, db, workers=0, first_seed=1)
+    con = sqlite3.connect(str(db))
+    row = con.execute(
+        "SELECT max_command_step_radps, tick_p50_us, infeasible_position_error_m, "
+        "recovery_time_s FROM cases WHERE seed = 1"
+    ).fetchone()
+    m = run(random_case(1)).metrics
+    assert row[0] == m["max_joint_velocity_step_radps"] and row[1] > 0
+    assert row[2] == m["infeasible_position_error_m"] and row[3] == m["recovery_time_s"]

@@ -78,5 +78,6 @@ def test_a_database_from_before_the_new_columns_opens_and_reports(tmp_path, caps
     connect(db).close()  # opened to write: the new columns are added
     con = sqlite3.connect(str(db))
     cols = {row[1] for row in con.execute("PRAGMA table_info(cases)")}
-    assert {"max_command_step_radps", "tick_p50_us"} <= cols
+    assert {"max_command_step_radps", "tick_p50_us", "infeasible_position_error_m",
+            "recovery_time_s"} <= cols  # fmt: skip
     assert con.execute("SELECT controller FROM campaigns").fetchall() == [("neuroavoid",)]

@@ -41,7 +41,12 @@ CREATE TABLE IF NOT EXISTS cases (
 #: Columns added since the first databases (added to an older one when it is opened to write).
 ADDED_COLUMNS = {
     "campaigns": (("controller", "TEXT DEFAULT 'neuroavoid'"),),
-    "cases": (("max_command_step_radps", "REAL"), ("tick_p50_us", "REAL")),
+    "cases": (
+        ("max_command_step_radps", "REAL"),
+        ("tick_p50_us", "REAL"),
+        ("infeasible_position_error_m", "REAL"),
+        ("recovery_time_s", "REAL"),
+    ),
 }
 CASE_COLUMNS = (
     "seed",
@@ -66,9 +71,11 @@ CASE_COLUMNS = (
     "scenario_hash",
     "max_command_step_radps",
     "tick_p50_us",
+    "infeasible_position_error_m",
+    "recovery_time_s",
 )
 #: The columns a database must have to be read (those of the first version).
-REQUIRED_COLUMNS = CASE_COLUMNS[:-2]
+REQUIRED_COLUMNS = CASE_COLUMNS[:-4]
 
 
 def connect(db: str | Path) -> sqlite3.Connection:

@@ -118,6 +118,10 @@ def run_one(spec: CampaignSpec, seed: int) -> dict[str, Any]:
             contact_steps=m["contact_steps"],
             max_command_step_radps=m["max_joint_velocity_step_radps"],
             tick_p50_us=m["controller_tick_us"]["p50"],
+            # the hand's error while (8) had no solution, and the longest time back within
+            # 1 mm after such a stretch (None: never back)
+            infeasible_position_error_m=m["infeasible_position_error_m"],
+            recovery_time_s=m["recovery_time_s"],
         )
         row.update(_first_contact(res, log))
     except NeuroavoidError as exc:

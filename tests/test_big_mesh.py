@@ -1,8 +1,8 @@
 """A mesh obstacle of 100,000 vertices: the hull is replaced by an outer polytope of support
 planes within max_error (a superset: every vertex inside; its error certified, never below the
 true distance from the polytope to the hull), so the Controller builds in seconds and steps on
-at most 512 facets; a sparse mesh, where the bound cannot certify max_error, keeps its exact
-hull."""
+at most 512 facets; the stated error never below MuJoCo's distance from a corner to the
+mesh."""
 
 from __future__ import annotations
 
@@ -35,8 +35,33 @@ def test_the_outer_polytope_contains_the_hull_and_states_its_error():
     assert 0 < error <= 0.003
 
 
-def test_a_sparse_cloud_keeps_its_exact_hull():
-    assert outer_polytope(_sphere_points(2000), 0.003) is None
+def test_the_stated_error_bounds_mujocos_distance_to_the_hull():
+    """A sparse cloud (2000 points: 8 mm apart on the sphere): the nearest-vertex bound cannot
+    certify 3 mm, the bound on the hull's triangles can.  Oracle: MuJoCo's distance from a
+    small sphere at each corner of the outer polytope to the mesh (its convex hull) is never
+    above the stated error."""
+    from scipy.spatial import ConvexHull
+
+    points = _sphere_points(2000)
+    assert outer_polytope(points, 0.003) is None  # vertices alone: not certified
+    shape = outer_polytope(points, 0.003, ConvexHull(points).simplices)
+    assert shape is not None
+    poly, error = shape
+    assert np.all(points @ poly.A.T <= poly.e + 1e-12) and error <= 0.003
+    spec = mujoco.MjSpec()
+    spec.add_mesh(name="cloud", uservert=points.ravel().tolist())
+    spec.worldbody.add_geom(name="m", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="cloud")
+    probe = spec.worldbody.add_body(name="p", mocap=True)
+    probe.add_geom(name="s", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[1e-4, 0, 0])
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    m, s = model.geom("m").id, model.geom("s").id
+    worst = 0.0
+    for corner in poly.vertices:
+        data.mocap_pos[0] = corner
+        mujoco.mj_forward(model, data)
+        worst = max(worst, mujoco.mj_geomDistance(model, data, s, m, 1.0, None) + 1e-4)
+    assert 0.0 < worst <= error + 1e-6, (worst, error)  # float32 mesh vertices: 1e-6 m
 
 
 def test_a_controller_on_a_100000_vertex_mesh():

@@ -169,7 +169,7 @@ def geom_polytope(model: mujoco.MjModel, geom: int, max_error: float = 0.003) ->
         hull = ConvexHull(points)
         check_convex_mesh(model, mesh, f"geom {name!r}", hull.volume)
         if len(hull.simplices) > 2 * MAX_MESH_FACETS:  # (coplanar triangles merge later)
-            outer = outer_polytope(points[hull.vertices], max_error)
+            outer = outer_polytope(points, max_error, hull.simplices)
             if outer is not None:
                 return outer
         return ShapePolytope(Polytope.from_geom_frame(model, geom), 0.0)
@@ -196,27 +196,67 @@ def geom_polytope(model: mujoco.MjModel, geom: int, max_error: float = 0.003) ->
 MAX_MESH_FACETS = 512
 
 
-def outer_polytope(points: NDArray[np.float64], max_error: float) -> ShapePolytope | None:
+def outer_polytope(
+    points: NDArray[np.float64], max_error: float, triangles: NDArray[np.intp] | None = None
+) -> ShapePolytope | None:
     """A polytope that contains the convex hull of ``points`` (n, 3): the support planes of the
     hull along 32, 64, ... nearly uniform directions (at most :data:`MAX_MESH_FACETS`), as few
     as keep it within ``max_error`` [m] of the hull; None if even the most do not certify that.
     Its error is certified: the distance from the polytope to the hull is largest at a polytope
-    vertex, and there it is at most the distance to the nearest hull vertex (a bound that is
-    tight for dense point clouds, loose where the hull has large faces)."""
+    vertex, and there it is at most its distance to any point of the hull: the nearest hull
+    vertex, or with the hull's ``triangles`` (indices into ``points``) the nearest point of the
+    triangles around its 8 nearest hull vertices (tight where the hull has large faces)."""
     from scipy.spatial import HalfspaceIntersection, cKDTree
 
-    tree, centre = cKDTree(points), points.mean(axis=0)
+    used = np.unique(triangles) if triangles is not None else np.arange(len(points))
+    tree, centre = cKDTree(points[used]), points[used].mean(axis=0)
     k = 32
     while True:
         A = _sphere_directions(k)
-        e = (points @ A.T).max(axis=0)  # each plane touches the hull: the hull is inside
+        e = (points[used] @ A.T).max(axis=0)  # each plane touches the hull: the hull is inside
         corners = HalfspaceIntersection(np.hstack([A, -e[:, None]]), centre).intersections
-        error = float(tree.query(corners)[0].max())
+        near, idx = tree.query(corners, k=min(8, len(used)))
+        error = float(np.atleast_2d(near.T).T[:, 0].max())
+        if triangles is not None and error > max_error:
+            error = _triangle_bound(corners, points, triangles, used[np.atleast_2d(idx.T).T])
         if error <= max_error:
             return ShapePolytope(Polytope(A=A, e=e, vertices=corners), error)
         if 2 * k > MAX_MESH_FACETS:
             return None
         k *= 2
+
+
+def _triangle_bound(corners, points, triangles, nearest) -> float:
+    """Max over ``corners`` of the distance to the nearest point of the triangles that touch
+    one of each corner's ``nearest`` vertices (points of the hull: an upper bound on the
+    corner's distance to it)."""
+    order = np.argsort(triangles, axis=None, kind="stable") // 3  # triangles by vertex
+    starts = np.searchsorted(np.sort(triangles, axis=None), np.arange(len(points) + 1))
+    worst = 0.0
+    for c, verts in zip(corners, nearest, strict=True):
+        tris = np.unique(np.concatenate([order[starts[v] : starts[v + 1]] for v in verts]))
+        worst = max(worst, float(_point_triangles(c, points[triangles[tris]]).min()))
+    return worst
+
+
+def _point_triangles(p: NDArray[np.float64], tri: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Distance from point ``p`` (3,) to each triangle of ``tri`` (m, 3, 3)."""
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    n = np.cross(b - a, c - a)
+    area2 = np.einsum("ij,ij->i", n, n)
+    t = np.einsum("ij,ij->i", p - a, n) / np.where(area2 > 0, area2, 1.0)
+    q = p - t[:, None] * n  # the projection onto each plane
+    inside = area2 > 0
+    for u, v in ((a, b), (b, c), (c, a)):  # on the inner side of each edge
+        inside &= np.einsum("ij,ij->i", np.cross(v - u, q - u), n) >= 0
+    plane = np.abs(t) * np.sqrt(area2)
+    edges = []
+    for u, v in ((a, b), (b, c), (c, a)):
+        d = v - u
+        dd = np.einsum("ij,ij->i", d, d)
+        s = np.clip(np.einsum("ij,ij->i", p - u, d) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+        edges.append(np.linalg.norm(p - (u + s[:, None] * d), axis=1))
+    return np.where(inside, plane, np.min(edges, axis=0))
 
 
 def check_convex_mesh(

@@ -84,6 +84,7 @@ def test_a_contact_of_the_base_alone_is_drawn_as_a_contact():
     assert (_drawn(base_only), _drawn(link), _drawn(clear)) == (0.0, -0.003, 0.02)
 
 
+@pytest.mark.slow
 def test_rows_hold_the_degradation_metrics(tmp_path):
     """Each neuroavoid row holds the command step, the tick cost, the hand's error while (8)
     had no solution and the time back within 1 mm, as the run's metrics give them."""

@@ -91,7 +91,7 @@ def test_acceleration_limit_in_the_reference_loop():
     the hard threshold's escape (a jump of several rad/s per tick without the limit) is spread
     over ticks of at most a T."""
     a = 5.0
-    free = run(_crossing(0.9, "hard-threshold"))
+    free = run(_crossing(0.9, "hard-threshold", max_joint_accel=float("inf")))
     python, fused = _both(_crossing(0.9, "hard-threshold", max_joint_accel=a))
     step = np.abs(np.diff(fused.log["qdot_cmd"], axis=0)).max()
     assert np.abs(np.diff(free.log["qdot_cmd"], axis=0)).max() > 2 * a * 1e-3

@@ -50,6 +50,14 @@ def test_full_log_rebuilds_problem_8(tmp_path):
         np.testing.assert_allclose(log["rdot_cmd"][k], rdot, atol=1e-12)
         hi = np.minimum(VELOCITY_LIMITS, 0.99 * JOINT_LIMITS - log["q"][k])
         lo = np.maximum(-VELOCITY_LIMITS, -0.99 * JOINT_LIMITS - log["q"][k])
+        a_dt = cfg.max_joint_accel * cfg.control_period
+        if np.isfinite(a_dt):  # within a_dt of the last command (the first tick: measured)
+            prev = log["qdot_cmd"][k - 1] if k else log["qdot"][0]
+            low, high = prev - a_dt, prev + a_dt
+            miss_below, miss_above = hi < low, lo > high  # then: the window's nearer end
+            lo, hi = np.maximum(lo, low), np.minimum(hi, high)
+            lo = np.where(miss_below, low, np.where(miss_above, high, lo))
+            hi = np.where(miss_below, low, np.where(miss_above, high, hi))
         np.testing.assert_allclose(log["hi"][k], hi, atol=1e-12)
         np.testing.assert_allclose(log["lo"][k], lo, atol=1e-12)
         rows = int(log["active_rows"][k])

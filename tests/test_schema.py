@@ -323,3 +323,21 @@ def test_a_far_obstacle_does_not_enter_the_distance_metrics(base, tmp_path):
     assert m["max_gpnn_distance_error_m"] < 1e-6
     assert abs(m["max_certified_distance_excess_m"]) < 1e-6
     assert abs(m["max_certified_distance_deficit_m"]) < 1e-6
+
+
+def test_max_joint_accel_may_be_inf_in_a_file(tmp_path):
+    """The acceleration limit's default is finite, so a file must be able to turn it off:
+    ``max_joint_accel = inf`` is accepted (every other number must be finite), -inf is not."""
+    from neuroavoid.errors import ParameterError
+    from neuroavoid.sim.scenario import load_scenario
+
+    path = tmp_path / "s.toml"
+    path.write_text('name = "x"\n[controller]\nmax_joint_accel = inf\n')
+    assert load_scenario(path).controller.max_joint_accel == float("inf")
+    assert load_scenario("pa10-crossing").controller.max_joint_accel == 50.0  # the default
+    path.write_text('name = "x"\n[controller]\nmax_joint_accel = -inf\n')
+    with pytest.raises(ParameterError, match="max_joint_accel"):
+        load_scenario(path)
+    path.write_text('name = "x"\n[controller]\nd1 = inf\n')
+    with pytest.raises(ParameterError, match="d1 = inf: expected a finite number"):
+        load_scenario(path)

@@ -44,7 +44,9 @@ def test_six_joint_arm_tracks_a_position_task_and_warns_for_a_full_pose_task():
         mujoco.mj_step(model, data)
         if k > 100:
             worst = max(worst, float(np.linalg.norm(data.site("flange").xpos - target)))
-        assert out.status in ("ok", "lagging")
+        # The task's velocity jumps at 0 and 1 s: within the default acceleration limit no
+        # joint velocity follows it in that one tick, so (8) is infeasible there (flagged).
+        assert out.status in ("ok", "lagging") or k in (0, 1000), (k, out.status)
     assert worst < 1e-3, worst
     with pytest.warns(NoRedundancyWarning, match="6 joints .* no redundancy is left"):
         neuroavoid.Controller(model, "flange", links=prepared.links,

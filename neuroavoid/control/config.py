@@ -81,7 +81,11 @@ class ControllerConfig:
             tick's velocity box is narrowed to within ``max_joint_accel * control_period`` of
             the last command (the first tick: of the measured velocity), so no command differs
             from the last by more than that; where the escape rows then cannot be met the tick
-            is ``unsafe`` (least violation).  Default inf: no limit.
+            is ``unsafe`` (least violation).  Default 50 rad/s^2 (0.05 rad/s per 1 ms tick),
+            measured: on 20 random PA10 crossings and every bundled scenario but the two
+            cluttered ones the outcomes are those without a limit, while the escapes'
+            one-tick jumps of up to 8.8 rad/s are spread over ticks (docs/reproduction.md);
+            inf: no limit.
         self_collision: add escape rows between pairs of the arm's own link capsules
             (``neuroavoid.control.self_pairs``): closest points of the two segments in closed
             form, the row on their relative Jacobian, smoothed by s(d) between ``self_d1``
@@ -122,7 +126,7 @@ class ControllerConfig:
     self_exclude: tuple[tuple[str, str], ...] = ()
     self_d1: float = 0.02
     self_d2: float = 0.06
-    max_joint_accel: float = float("inf")
+    max_joint_accel: float = 50.0
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -52,9 +52,10 @@ class Number:
     gt: float | None = None
     ge: float | None = None
     unit: str = ""
+    inf_ok: bool = False  # +inf accepted (max_joint_accel = inf: no limit)
 
     def describe(self) -> str:
-        text = "a number"
+        text = "a number" + (" (inf: no limit)" if self.inf_ok else "")
         if self.gt is not None:
             text += f" > {self.gt:g}"
         if self.ge is not None:
@@ -64,7 +65,7 @@ class Number:
     def check(self, value: Any, where: str) -> float:
         if isinstance(value, str):
             _fail(where, value, self.describe() + " (a TOML number, not a string)")
-        if not _is_number(value) or not math.isfinite(value):
+        if not _is_number(value) or not (math.isfinite(value) or (self.inf_ok and value > 0)):
             _fail(where, value, "a finite " + self.describe().removeprefix("a "))
         if (self.gt is not None and not value > self.gt) or (
             self.ge is not None and not value >= self.ge
@@ -273,7 +274,7 @@ def _controller_keys() -> dict[str, Any]:
         elif f.name in _PAIRS:
             keys[f.name] = Pairs()
         else:  # ranges: ControllerConfig's own checks, with the same words for the Python API
-            keys[f.name] = Number()
+            keys[f.name] = Number(inf_ok=f.name == "max_joint_accel")
     return keys
 
 

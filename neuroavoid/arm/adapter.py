@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from neuroavoid.errors import GeometryError, NeuroavoidError, UnknownNameError, name_to_id
 from neuroavoid.geometry.polytope import Polytope
 
-__all__ = ["LinkSpec", "ArmAdapter", "find_end_effector"]
+__all__ = ["LinkSpec", "ArmAdapter", "find_end_effector", "lookup_id"]
 
 _MIN_LINK_LENGTH = 1e-6  # [m]
 
@@ -70,7 +70,11 @@ def find_end_effector(model: mujoco.MjModel, ee: str) -> tuple[int, int]:
     return -1, int(bid)
 
 
-def _lookup(model: mujoco.MjModel, objtype: mujoco.mjtObj, kind: str, count: int, name: str) -> int:
+def lookup_id(
+    model: mujoco.MjModel, objtype: mujoco.mjtObj, kind: str, count: int, name: str
+) -> int:
+    """The id of the ``kind`` named ``name`` (``count``: how many the model has), or an
+    :class:`UnknownNameError` listing the valid names."""
     idx = name_to_id(model, objtype, name, f"{kind} name")
     if idx < 0:
         raise UnknownNameError(kind, name, _names(model, objtype, count))
@@ -109,7 +113,7 @@ class ArmAdapter:
                 "of the arm's joints once, root to end effector"
             )
         self.joint_ids = np.array(
-            [_lookup(model, mujoco.mjtObj.mjOBJ_JOINT, "joint", model.njnt, j) for j in joints]
+            [lookup_id(model, mujoco.mjtObj.mjOBJ_JOINT, "joint", model.njnt, j) for j in joints]
         )
         for name, jid in zip(joints, self.joint_ids, strict=True):
             jtype = int(model.jnt_type[jid])
@@ -131,7 +135,7 @@ class ArmAdapter:
         ]
         self.link_body_ids = np.array(
             [
-                _lookup(model, mujoco.mjtObj.mjOBJ_BODY, "body", model.nbody, spec.body)
+                lookup_id(model, mujoco.mjtObj.mjOBJ_BODY, "body", model.nbody, spec.body)
                 if spec.body is not None
                 else self._endpoint_body(end[0])
                 for spec, end in zip(links, self._ends, strict=True)
@@ -199,7 +203,7 @@ class ArmAdapter:
     def _endpoint(self, name) -> tuple:
         if not isinstance(name, str):
             body, offset = name
-            bid = _lookup(self.model, mujoco.mjtObj.mjOBJ_BODY, "body", self.model.nbody, body)
+            bid = lookup_id(self.model, mujoco.mjtObj.mjOBJ_BODY, "body", self.model.nbody, body)
             off = np.asarray(offset, dtype=float)
             if off.shape != (3,) or not np.all(np.isfinite(off)):
                 raise GeometryError(
@@ -220,7 +224,7 @@ class ArmAdapter:
     def _geom_id(self, name: str) -> int:
         if name.startswith("#") and name[1:].isdigit() and int(name[1:]) < self.model.ngeom:
             return int(name[1:])
-        return _lookup(self.model, mujoco.mjtObj.mjOBJ_GEOM, "geom", self.model.ngeom, name)
+        return lookup_id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "geom", self.model.ngeom, name)
 
     def _hulls(self) -> list[Polytope | None]:
         from neuroavoid.arm.hulls import hull_in_body

@@ -10,22 +10,18 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from neuroavoid.arm.adapter import ArmAdapter
+from neuroavoid.arm.adapter import ArmAdapter, lookup_id
 from neuroavoid.arm.bodies import moving_bodies
 from neuroavoid.control.config import ControllerConfig
-from neuroavoid.errors import (
-    GeometryError,
-    ParameterError,
-    ThresholdInsideLinkWarning,
-    UnknownNameError,
-)
+from neuroavoid.errors import GeometryError, ParameterError, ThresholdInsideLinkWarning
 
 __all__ = [
     "warn_threshold_inside_links",
     "refuse_arm_obstacles",
-    "named_id",
     "vec3",
     "check_obstacle_list",
+    "actuator_ids",
+    "write_targets",
 ]
 
 
@@ -59,15 +55,6 @@ def refuse_arm_obstacles(model: mujoco.MjModel, arm: ArmAdapter, obstacles) -> N
                 "is moved by the arm's joints; an obstacle must be outside the arm (keep the "
                 "arm's own links apart with ControllerConfig(self_collision=True))"
             )
-
-
-def named_id(model: mujoco.MjModel, objtype, kind: str, count: int, name) -> int:
-    """The id of a named model object, or the list of valid names."""
-    idx = mujoco.mj_name2id(model, objtype, str(name))
-    if idx < 0:
-        valid = [mujoco.mj_id2name(model, objtype, i) or "" for i in range(count)]
-        raise UnknownNameError(kind, str(name), valid)
-    return int(idx)
 
 
 def vec3(value, what: str, t: float | None = None):
@@ -108,7 +95,7 @@ def actuator_ids(model: mujoco.MjModel, actuators) -> NDArray[np.intp]:
     act = mujoco.mjtObj.mjOBJ_ACTUATOR
     return np.array(
         [
-            a if isinstance(a, int | np.integer) else named_id(model, act, "actuator", model.nu, a)
+            a if isinstance(a, int | np.integer) else lookup_id(model, act, "actuator", model.nu, a)
             for a in actuators
         ],  # fmt: skip
         dtype=np.intp,

@@ -26,14 +26,13 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from neuroavoid.arm.adapter import ArmAdapter, LinkSpec, find_end_effector
+from neuroavoid.arm.adapter import ArmAdapter, LinkSpec, find_end_effector, lookup_id
 from neuroavoid.arm.bodies import chain_joints, velocity_actuators
 from neuroavoid.arm.chain import DEFAULT_LINKS, derive_links
 from neuroavoid.control import core
 from neuroavoid.control.checks import (
     actuator_ids,
     check_obstacle_list,
-    named_id,
     refuse_arm_obstacles,
     warn_threshold_inside_links,
     write_targets,
@@ -114,7 +113,7 @@ class Controller:
         if links is None or isinstance(links, str):
             data = mujoco.MjData(model)
             mujoco.mj_kinematics(model, data)
-            ids = [named_id(model, _JOINT, "joint", model.njnt, j) for j in joints]
+            ids = [lookup_id(model, _JOINT, "joint", model.njnt, j) for j in joints]
             links = derive_links(model, data, ids, exclude_geoms, pieces=links or DEFAULT_LINKS)
         arm = ArmAdapter(model, list(joints), ee, list(links))
         frames = resolve_obstacles(model, obstacles, max_error, exact_shapes)

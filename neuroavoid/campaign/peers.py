@@ -28,19 +28,16 @@ import numpy as np
 from neuroavoid.campaign.cases import FLAG_WINDOW_S
 from neuroavoid.errors import NeuroavoidError
 
-__all__ = ["CONTROLLERS", "TRUTH_RANGE_M", "mink_case", "require"]
+__all__ = ["TRUTH_RANGE_M", "mink_case", "require"]
 
-#: The controllers a campaign can run: this package's, or mink in its place.
-CONTROLLERS = ("neuroavoid", "mink")
 #: [m] The peer loop's ground truth reads distances up to this (the minimum clearance of a
 #: case that never came nearer is this value).
 TRUTH_RANGE_M = 0.5
 
 
 def require(controller: str) -> None:
-    """Refuse an unknown controller, or mink when it is not installed (with the command)."""
-    if controller not in CONTROLLERS:
-        raise NeuroavoidError(f"unknown controller {controller!r}; choose one of {CONTROLLERS}")
+    """Refuse mink where it is not installed, with the command that installs it (an unknown
+    controller: :class:`neuroavoid.campaign.spec.CampaignSpec` refuses it)."""
     if controller == "mink":
         try:
             import mink  # noqa: F401

@@ -41,6 +41,7 @@ def summary(rows: list[dict]) -> dict:
         "tested": tested,
         "counts": {s: counts[s] for s in STATUSES},
         "silent_failure_rate_95": [fail_lo, fail_hi],
+        "contact_cases": contact,
         "contact_rate_95": [any_lo, any_hi],
         "mean_case_wall_s": float(np.mean(walls)) if walls else None,
     }
@@ -239,14 +240,14 @@ def compare_campaigns(db) -> str:
         steps = [float(r["max_command_step_radps"]) for r in tested
                  if r.get("max_command_step_radps") is not None]  # fmt: skip
         step = f"{max(steps):.3g}" if steps and len(steps) == len(tested) else "-"
-        k_any = s["tested"] - s["counts"]["pass"] - s["counts"]["physics"]
         lo, hi = s["contact_rate_95"]
         flo, fhi = s["silent_failure_rate_95"]
+        contact = f"{s['contact_cases']} [{lo:.3f}, {hi:.3f}]"
+        silent = f"{s['counts']['fail']} [{flo:.3f}, {fhi:.3f}]"
         lines.append(
             f"| {cid} | {info.get('controller') or 'neuroavoid'} | "
-            f"{Path(info['scenario']).stem} ({info['shapes']}) | {s['tested']} | {k_any} "
-            f"[{lo:.3f}, {hi:.3f}] | {s['counts']['fail']} [{flo:.3f}, {fhi:.3f}] | "
-            f"{med('max_position_error_m', 1e3)} | {step} | {med('tick_p50_us')} |"
+            f"{Path(info['scenario']).stem} ({info['shapes']}) | {s['tested']} | {contact} | "
+            f"{silent} | {med('max_position_error_m', 1e3)} | {step} | {med('tick_p50_us')} |"
         )
     lines.append(f"\nseeds tested by every campaign: {len(seeds or ())}")
     return "\n".join(lines)

@@ -11,7 +11,11 @@ from pathlib import Path
 
 from neuroavoid.errors import ParameterError
 
-__all__ = ["CampaignSpec", "STATUSES", "spec_of", "wilson_interval", "campaign_gate"]
+__all__ = ["CampaignSpec", "CONTROLLERS", "STATUSES", "spec_of", "wilson_interval", "campaign_gate"]
+
+#: The controllers a campaign can run: this package's, or mink in its place
+#: (:mod:`neuroavoid.campaign.peers`).
+CONTROLLERS = ("neuroavoid", "mink")
 
 #: Outcomes of a case: the classifier's (neuroavoid.campaign.cases) and ``error`` (the case raised).
 STATUSES = ("pass", "infeasible", "unsafe", "unavoidable", "blocked", "physics", "fail", "error")
@@ -32,7 +36,6 @@ class CampaignSpec:
 
     def __post_init__(self) -> None:
         from neuroavoid.campaign.cases import SHAPES
-        from neuroavoid.campaign.peers import CONTROLLERS
 
         if self.controller not in CONTROLLERS:
             raise ParameterError(
@@ -59,14 +62,6 @@ class CampaignSpec:
             return hashlib.sha256(self.text.encode("utf-8")).hexdigest()[:16]
         source = load_scenario(self.scenario).source
         return hashlib.sha256(Path(source).read_bytes()).hexdigest()[:16]
-
-    def base(self):
-        """The base scenario (from the text the spec carries, if it is a file's)."""
-        from neuroavoid.sim.scenario import load_scenario, scenario_from_text
-
-        if self.text:
-            return scenario_from_text(self.text, self.scenario)
-        return load_scenario(self.scenario)
 
     def campaign_id(self) -> str:
         from neuroavoid.version import __version__

@@ -6,6 +6,7 @@ import argparse
 
 from neuroavoid.arm.chain import DEFAULT_LINKS
 from neuroavoid.arm.pa10 import SCENE_XML
+from neuroavoid.campaign.spec import CONTROLLERS
 from neuroavoid.cli import commands
 from neuroavoid.control.config import METHODS
 from neuroavoid.errors import NeuroavoidError
@@ -120,7 +121,7 @@ def build_parser() -> argparse.ArgumentParser:
     case.add_argument("--quiet", action="store_true", help="no progress bar")
     _video_options(case)
     for p in (camp, case):
-        p.add_argument("--controller", choices=("neuroavoid", "mink"), default="neuroavoid",
+        p.add_argument("--controller", choices=CONTROLLERS, default="neuroavoid",
                        help="mink: mink 1.3 in neuroavoid's place (bench extra)")  # fmt: skip
         p.add_argument("--shapes", choices=("polytopes", "curved"), default="polytopes")
         p.add_argument("--speed", type=float, nargs=2, default=[0.03, 0.1],

@@ -159,34 +159,11 @@ def test_packaging_wheel_ships_models_and_scenarios(tmp_path: Path) -> None:
     _check_installed(python, _purelib(python) / "neuroavoid", tmp_path / "work")
     # A newcomer's first hour: the README's own-loop snippet, as written, with the installed
     # wheel, from a folder outside the checkout: the box never touches the arm.
-    from test_readme_loop import readme_loop
+    from test_readme_loop import readme_loop, run_snippet
 
-    script = tmp_path / "work" / "readme_loop.py"
-    script.write_text(README_LOOP_RUNNER.replace("SNIPPET", repr(readme_loop())))
-    answer = _run([python, script], tmp_path / "work").split()
-    assert answer[0] == "contact-steps" and answer[1] == "0", answer
-    assert Path(answer[2]).resolve().is_relative_to(_purelib(python).resolve()), answer
-
-
-#: Runs the README's snippet and counts the physics steps with a box-arm contact.
-README_LOOP_RUNNER = """
-import mujoco
-step, hits = mujoco.mj_step, [0]
-def counting_step(model, data, *args):
-    step(model, data, *args)
-    box = model.geom("box_geom").id
-    for c in data.contact[: data.ncon]:
-        other = c.geom2 if c.geom1 == box else c.geom1 if c.geom2 == box else -1
-        if other >= 0 and model.body(int(model.geom_bodyid[other])).name.startswith("link"):
-            hits[0] += 1
-            break
-mujoco.mj_step = counting_step
-scope = {}
-exec(SNIPPET, scope)
-assert scope["data"].time >= 3.0
-import neuroavoid
-print("contact-steps", hits[0], neuroavoid.__file__)
-"""
+    hits, _, used = run_snippet(readme_loop(), python, tmp_path / "work")
+    assert hits == 0
+    assert Path(used).resolve().is_relative_to(_purelib(python).resolve()), used
 
 
 @pytest.mark.slow

@@ -150,7 +150,7 @@ static void truth_and_log(na_run *r, const void *m, const void *d, long long k) 
     for (long long l = 0; l < nl; l++)
         for (long long j = 0; j < no; j++) {
             int og = (int)r->obst_geom[j], probe = (int)r->probe_geom[l];
-            double dp = dist(m, d, og, probe, 10.0, NULL), clear = INFINITY;
+            double dp = dist(m, d, og, probe, NA_TRUTH_RANGE_M, NULL), clear = INFINITY;
             /* The smallest distance to the link's collision geoms, each capped at 10 m: the
              * geom nearest by its bounding sphere first, then only the geoms whose bounding
              * sphere comes nearer than the smallest distance so far (the others cannot be
@@ -161,13 +161,13 @@ static void truth_and_log(na_run *r, const void *m, const void *d, long long k) 
                 double gap = sphere_gap(r, og, (int)r->coll_geom[g]);
                 if (gap < best_gap) best_gap = gap, near = g;
             }
-            if (g1 > g0) clear = 10.0; /* what MuJoCo returns for every geom beyond 10 m */
+            if (g1 > g0) clear = NA_TRUTH_RANGE_M; /* what MuJoCo returns beyond its range */
             for (long long i = g0 - 1; i < g1; i++) {
                 long long g = i < g0 ? near : i;
                 if (i >= g0 && g == near) continue;
                 int cg = (int)r->coll_geom[g];
                 if (cg != probe && sphere_gap(r, og, cg) >= clear) continue;
-                clear = fmin(clear, cg == probe ? dp : dist(m, d, og, cg, 10.0, NULL));
+                clear = fmin(clear, cg == probe ? dp : dist(m, d, og, cg, NA_TRUTH_RANGE_M, NULL));
             }
             r->log_segment_distance[no * nl * k + no * l + j] = fmax(0.0, dp + r->probe_radius[l]);
             r->log_clearance[no * nl * k + no * l + j] = clear;

@@ -9,6 +9,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from neuroavoid.control.core import CONSTANTS
+
 __all__ = ["Metrics", "run_metrics", "strict_metrics"]
 
 
@@ -47,9 +49,9 @@ def _angle(Ra: NDArray[np.float64], Rb: NDArray[np.float64]) -> float:
     return math.atan2(sin2, float(np.trace(M)) - 1.0)
 
 
-#: [m] The ground truth's range: run() asks ``mj_geomDistance`` for distances up to 10 m
-#: (``distmax`` in ``control/_run.c``); a farther geom reads 10 m.
-TRUTH_RANGE_M = 10.0
+#: [m] The ground truth's range: run() asks ``mj_geomDistance`` for distances up to this
+#: (``NA_TRUTH_RANGE_M``, ``distmax`` in ``control/_run.c``); a farther geom reads it.
+TRUTH_RANGE_M = float(CONSTANTS["TRUTH_RANGE_M"])
 
 
 def _per_link_min(values: NDArray[np.float64], links) -> dict[str, float | None]:

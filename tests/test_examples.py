@@ -43,3 +43,14 @@ def test_examples_run_from_outside_the_checkout(tmp_path):
     done = _example("scene", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert "first arm contact at t = " in done.stdout and "'link5'" in done.stdout, done.stdout
+
+
+@pytest.mark.slow
+def test_the_iiwa_example_passes_its_own_assertion(tmp_path):
+    """The iiwa example ends with ``assert_collision_free`` (self-contact included): its start
+    pose is far enough from the model's link5/link7 self-contact (joint 6 at about 1.79 rad)
+    that the free null-space motion does not fold the wrist into link5 (from joint 6 at
+    1.0 rad it did: 941 self-contact ticks)."""
+    done = _example("iiwa", cwd=tmp_path)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "collision-free" in done.stdout and "contact steps 0," in done.stdout, done.stdout

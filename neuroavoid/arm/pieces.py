@@ -10,7 +10,8 @@ frame of its rigid piece's body (the jointed body it hangs from):
   a circumscribed polytope within ``max_error``), by the two-sided GPNN of the compiled core
   (``_hull.c``), whose certified bound is never above the distance to the hull.  The piece's
   segment and radius are a capsule that covers the geom, used only where a cheap bound is
-  enough (the broad phase) and for the self pairs.
+  enough (the broad phase of the obstacle pairs and of the self pairs, whose nearer pairs run
+  the same network between the two pieces: ``neuroavoid/control/_self.c``).
 
 :func:`neuroavoid.arm.hulls.hull_in_body` gives a hull piece's polytope in its body's frame.
 """

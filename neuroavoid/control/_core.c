@@ -51,6 +51,7 @@
 #include "_idnn.c"
 #include "_kinematics.c"
 #include "_pairs.c"
+#include "_self.c"
 #include "_rows.c"
 #include "_tick.c"
 #include "_run.c"

@@ -26,7 +26,7 @@
     /* per link: 1 for a hull piece (its obstacle pairs measure to the convex hull of its geom:  \
      * facets B_local, f_local (n_lfacets, padded to qb) and vertices W_local (n_lverts, padded  \
      * to nvb) in the frame of link_body; its segment and radius are then a                      \
-     * capsule that covers the hull, for the broad phase and the self pairs) */                 \
+     * capsule that covers the hull, for the broad phases) */                                                    \
     P(unsigned char, link_hull) P(long long, link_body) P(double, B_local) P(double, f_local)  \
     P(long long, n_lfacets) I(qb) P(double, W_local) P(long long, n_lverts) I(nvb)             \
     P(double, vel_limits) P(double, q_range) P(unsigned char, q_limited)                       \
@@ -49,6 +49,10 @@
     I(started) P(double, gw) P(double, gnu) P(double, rho_pair)                                \
     /* hull pairs: the link point, the link facets' multipliers, the best separating direction */ \
     P(double, gx) P(double, gmu) P(double, gdir)                                               \
+    /* self pairs with a hull piece: the points on the other piece (z) and on the hull piece (x), \
+     * the facets' multipliers (qb each side), the carried direction, whether the state is live */ \
+    P(double, self_z) P(double, self_x) P(double, self_nu) P(double, self_mu) P(double, self_dir) \
+    P(unsigned char, self_warm)                                                                \
     P(unsigned char, rho_present) P(double, sigma) P(double, last_v) P(long long, off_ticks)   \
     I(has_last_v) I(has_prev) D(prev_time) P(double, prev_pos) P(double, prev_mat)             \
     /* outputs */                                                                              \
@@ -58,7 +62,8 @@
     P(double, hi) P(double, J) P(double, rdot_cmd) P(double, r) P(double, R) P(double, qd)     \
     P(double, q_now) P(double, seg) P(double, frame_pos) P(double, frame_vel)                  \
     P(double, point_vel) I(blocked) I(error_index)                                             \
-    P(double, self_points) P(double, self_dist)                                                \
+    /* per self pair: its points (a, b), distance, and what to subtract for the surface one */ \
+    P(double, self_points) P(double, self_dist) P(double, self_offset)                         \
     D(stage_kinematics) D(stage_gpnn) D(stage_rows) D(stage_idnn)                              \
     /* work */                                                                                 \
     P(double, gseg) P(double, ge) P(double, rn)                                                \

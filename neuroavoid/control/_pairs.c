@@ -145,30 +145,40 @@ static void scatter_facets(double *nu, long long nf, long long above, const doub
 }
 
 /* How far the network's points may be from the critical ones: |OC| less the certified bound
- * when O lies in the obstacle and C in the piece (every facet, not only the kept ones, within
- * NA_HULL_FEAS): then |OC| >= the distance >= the bound.  Infinite while either is outside. */
-static double hull_gap(const na_ctrl *c, long long link, long long ob, const double *z,
-                       const double *x, const double *W, long long nw, const double *V,
-                       long long nv, const double *R, const double *pos, const hull_problem *hp) {
-    long long q = c->q, qb = c->qb;
-    const double *B = c->B_world + 3 * qb * link, *f = c->f_world + qb * link;
-    for (long long i = 0; i < c->n_lfacets[link]; i++)
-        if (B[3 * i] * x[0] + B[3 * i + 1] * x[1] + B[3 * i + 2] * x[2] - f[i] > NA_HULL_FEAS)
+ * when O lies in its set and C in the piece (every facet, not only the kept ones, within
+ * feas): then |OC| >= the distance >= the bound.  Infinite while either is outside.
+ * Bf (nbf facets): all of the piece's facets; Ae (naf): all of the other side's (a polytope,
+ * hp->nf > 0; else its exact shape in hp). */
+static double hull_gap_sets(const double *B, const double *f, long long nbf, const double *A,
+                            const double *e, long long naf, const double *z, const double *x,
+                            const double *W, long long nw, const double *V, long long nv,
+                            const double *R, const double *pos, const hull_problem *hp,
+                            double feas) {
+    for (long long i = 0; i < nbf; i++)
+        if (B[3 * i] * x[0] + B[3 * i + 1] * x[1] + B[3 * i + 2] * x[2] - f[i] > feas)
             return INFINITY;
     if (hp->nf > 0) {
-        const double *A = c->A_world + 3 * q * ob, *e = c->e_world + q * ob;
-        for (long long i = 0; i < c->n_facets[ob]; i++)
-            if (A[3 * i] * z[0] + A[3 * i + 1] * z[1] + A[3 * i + 2] * z[2] - e[i] > NA_HULL_FEAS)
+        for (long long i = 0; i < naf; i++)
+            if (A[3 * i] * z[0] + A[3 * i + 1] * z[1] + A[3 * i + 2] * z[2] - e[i] > feas)
                 return INFINITY;
     } else {
         double pz[3], dz = 0.0;
         capsule_project(z, hp->p, hp->v, hp->h, hp->r, pz);
         for (int j = 0; j < 3; j++) dz += (pz[j] - z[j]) * (pz[j] - z[j]);
-        if (sqrt(dz) > NA_HULL_FEAS) return INFINITY;
+        if (sqrt(dz) > feas) return INFINITY;
     }
     double dd = 0.0;
     for (int j = 0; j < 3; j++) dd += (x[j] - z[j]) * (x[j] - z[j]);
     return sqrt(dd) - hull_bound(z, x, W, nw, V, nv, R, pos, hp);
+}
+
+/* hull_gap_sets of (link, obstacle) pair: the link's facets, the obstacle's. */
+static double hull_gap(const na_ctrl *c, long long link, long long ob, const double *z,
+                       const double *x, const double *W, long long nw, const double *V,
+                       long long nv, const double *R, const double *pos, const hull_problem *hp) {
+    return hull_gap_sets(c->B_world + 3 * c->qb * link, c->f_world + c->qb * link,
+                         c->n_lfacets[link], c->A_world + 3 * c->q * ob, c->e_world + c->q * ob,
+                         c->n_facets[ob], z, x, W, nw, V, nv, R, pos, hp, NA_HULL_FEAS);
 }
 
 /* The obstacle side of a hull pair's problem: its facets (a polytope: all of them; the network
@@ -345,7 +355,6 @@ static int gpnn_tick(na_ctrl *c) {
         int err = gpnn_problem(c, p);
         if (err) return err;
     }
-    memset(c->hull_fresh, 0, (size_t)c->n_links);
     for (long long p = 0; p < P; p++) {
         long long ob = c->pair_obst[p], nf = c->n_facets[ob];
         const double *a = c->seg + 6 * c->pair_link[p], *A = c->A_world + 3 * q * ob;
@@ -434,23 +443,5 @@ static int gpnn_tick(na_ctrl *c) {
         c->gpnn_bound[p] = bound;
         c->dist[p] = fmin(oc, bound); /* never more than the certified bound */
     }
-    c->started = 1;
     return NA_ERR_OK;
-}
-
-/* Closest points of the self pairs' segments (self_points: a, b per pair; self_dist: the
- * segment distance), every tick, whether or not a row is built. */
-static void self_points_tick(na_ctrl *c) {
-    for (long long k = 0; k < c->n_self; k++) {
-        const double *sa = c->seg + 6 * c->self_pair[2 * k], *sb = c->seg + 6 * c->self_pair[2 * k + 1];
-        double da[3], db[3], s = 0.0, t = 0.0, *pa = c->self_points + 6 * k, *pb = pa + 3;
-        for (int j = 0; j < 3; j++) da[j] = sa[3 + j] - sa[j], db[j] = sb[3 + j] - sb[j];
-        segment_closest(sa, da, sb, db, &s, &t);
-        double dd = 0.0;
-        for (int j = 0; j < 3; j++) {
-            pa[j] = sa[j] + s * da[j], pb[j] = sb[j] + t * db[j];
-            dd += (pa[j] - pb[j]) * (pa[j] - pb[j]);
-        }
-        c->self_dist[k] = sqrt(dd);
-    }
 }

@@ -6,6 +6,6 @@
 #include "_ctrl.h"
 
 static int gpnn_tick(na_ctrl *c);
-static void self_points_tick(na_ctrl *c);
+static void self_points_tick(na_ctrl *c, int first); /* _self.c */
 
 #endif /* NA_PAIRS_H */

@@ -91,21 +91,23 @@ static void accel_window(ptrdiff_t n, const double *v0, double a_dt, double *lo,
 }
 
 /* Self rows after the obstacle rows (ids n_pairs + k): the escape row with C = a, O = b and
- * the relative Jacobian J_a - J_b, the smooth bound on the surface distance (radius: both
- * radii), no obstacle velocity. */
+ * the relative Jacobian J_a - J_b, the smooth bound on the surface distance (self_dist less
+ * self_offset: both radii, or 0 where a hull pair's bound is the distance), no obstacle
+ * velocity. */
 static long long self_rows_tick(na_ctrl *c, const double *ref, long long rows) {
     long long n = c->n;
     for (long long k = 0; k < c->n_self; k++) {
         long long la = c->self_pair[2 * k], lb = c->self_pair[2 * k + 1];
-        double radius = c->radii[la] + c->radii[lb];
+        double radius = c->self_offset[k]; /* both radii, or 0 for a hull pair's bound */
         const double *pa = c->self_points + 6 * k, *pb = pa + 3;
         if (!(c->self_dist[k] - radius < c->self_d2)) continue;
         point_jacobian(c, c->link_mask + n * la, pa, c->Jc, 0);
         point_jacobian(c, c->link_mask + n * lb, pb, c->Jc2, 0);
         for (long long i = 0; i < 3 * n; i++) c->Jc[i] -= c->Jc2[i];
         /* A pair whose distance no joint changes (rigidly linked points) gives no row. */
-        double nn = 0.0, un[3];
-        for (int j = 0; j < 3; j++) un[j] = (pa[j] - pb[j]) / fmax(c->self_dist[k], NA_CONTACT);
+        double nn = 0.0, un[3], ab = 0.0;
+        for (int j = 0; j < 3; j++) ab += (pa[j] - pb[j]) * (pa[j] - pb[j]);
+        for (int j = 0; j < 3; j++) un[j] = (pa[j] - pb[j]) / fmax(sqrt(ab), NA_CONTACT);
         for (long long j = 0; j < n; j++) {
             double g = un[0] * c->Jc[j] + un[1] * c->Jc[n + j] + un[2] * c->Jc[2 * n + j];
             nn += g * g;

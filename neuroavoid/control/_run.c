@@ -30,7 +30,8 @@ typedef double (*na_geom_distance_fn)(const void *m, const void *d, int g1, int 
     P(double, log_physics_s) P(double, log_truth_s)                                            \
     P(double, log_J) P(double, log_rdot_cmd) P(double, log_L) P(double, log_b)                 \
     P(long long, log_row_pair) P(double, log_lo) P(double, log_hi) P(double, log_O)            \
-    P(double, log_C) P(double, log_point_vel) P(double, log_farkas) P(double, log_self_points)
+    P(double, log_C) P(double, log_point_vel) P(double, log_farkas) P(double, log_self_points) \
+    P(double, log_self_surface)
 
 typedef struct {
     NA_RUN_FIELDS(NA_PTR, NA_INT, NA_DBL)
@@ -201,6 +202,8 @@ static void truth_and_log(na_run *r, const void *m, const void *d, long long k) 
         memcpy(r->log_point_vel + 3 * P * k, c->point_vel, sizeof(double) * (size_t)(3 * P));
         memcpy(r->log_self_points + 6 * c->n_self * k, c->self_points,
                sizeof(double) * (size_t)(6 * c->n_self));
+        for (long long q = 0; q < c->n_self; q++)
+            r->log_self_surface[c->n_self * k + q] = c->self_dist[q] - c->self_offset[q];
         /* The Farkas vector of an infeasible tick over [J (mt), L (R, zero beyond the tick's
          * rows), v <= hi (n), -v <= -lo (n)]; NaN on other ticks.  R: the most rows a tick
          * can have (one per (link, obstacle) pair, then one per self pair). */

@@ -46,11 +46,14 @@ NA_EXPORT long long na_tick(na_ctrl *c) {
     int err = obstacles_tick(c);
     if (err) return err;
     double c1 = now();
+    int first = !c->started;
+    memset(c->hull_fresh, 0, (size_t)c->n_links);
     if (c->n_pairs) {
-        err = gpnn_tick(c);
+        err = gpnn_tick(c); /* (it refuses a non-finite link segment) */
         if (err) return err;
     }
-    self_points_tick(c);
+    self_points_tick(c, first);
+    c->started = 1;
     double c2 = now();
     const double *t = c->target; /* r (3), rdot (3), R (9), omega (3) */
     for (int j = 0; j < 3; j++) c->rdot_cmd[j] = t[3 + j] + c->feedback_gain * (t[j] - c->r[j]);

@@ -86,17 +86,20 @@ class ControllerConfig:
             cluttered ones the outcomes are those without a limit, while the escapes'
             one-tick jumps of up to 8.8 rad/s are spread over ticks (docs/reproduction.md);
             inf: no limit.
-        self_collision: add escape rows between pairs of the arm's own link capsules
+        self_collision: add escape rows between pairs of the arm's own link pieces
             (``neuroavoid.control.self_pairs``): closest points of the two segments in closed
-            form, the row on their relative Jacobian, smoothed by s(d) between ``self_d1``
-            and ``self_d2``.  Off by default.  The rows use the smooth bound with the same
-            ``reading`` and ``normalise`` as the obstacle rows, also with the hard-threshold
-            method; none with method ``none``.
+            form (a pair with a hull piece: the hull network's points on the two pieces and
+            its certified distance, ``neuroavoid/control/_self.c``), the row on their
+            relative Jacobian, smoothed by s(d) between ``self_d1`` and ``self_d2``.  Off by
+            default.  The rows use the smooth bound with the same ``reading`` and
+            ``normalise`` as the obstacle rows, also with the hard-threshold method; none
+            with method ``none``.
         self_pairs: the pairs, as ``(link name, link name)``; empty (default): every pair of
             links that are not adjacent in the chain.
         self_exclude: pairs left out (of ``self_pairs`` or of the default).
         self_d1, self_d2: thresholds [m] of the self rows, on the *surface* distance of the
-            two capsules (segment distance minus both radii), whatever ``distance`` says.
+            two pieces (segment distance minus both radii; a hull pair's certified distance),
+            whatever ``distance`` says.
     """
 
     method: str = "smooth"

@@ -147,17 +147,20 @@ def build_context(
         ("hi", (n,)), ("J", (m_task, n)), ("rdot_cmd", (m_task,)), ("r", (3,)),
         ("R", (9,)), ("qd", (n,)), ("q_now", (n,)), ("seg", (n_links, 6)),
         ("frame_pos", (n_obst, 3)), ("frame_vel", (n_obst, 6)), ("point_vel", (P, 3)),
-        ("gseg", (P, 4)), ("ge", (P, q)), ("rn", (q,)), ("A_world", (n_obst, q, 3)),
+        ("gseg", (P, 4)), ("ge", (P, q)), ("rn", (max(q, c.qb),)), ("A_world", (n_obst, q, 3)),
         ("e_world", (n_obst, q)),
         ("frame_rot", (n_obst, 9)), ("Jc", (3, n)), ("rho", (R,)), ("dr", (R,)),
         ("ds", (m_task,)), ("v", (n,)), ("qp_work", (core.exact_work_size(n, m_task, R),)),
         ("v_star", (n,)), ("y_eq", (m_task,)), ("y_in", (max(R, 1),)), ("y_box", (n,)),
         ("farkas", (2 * (m_task + R + 2 * n),)), ("Jc2", (3, n)),
-        ("self_points", (S, 6)), ("self_dist", (S,)),
+        ("self_points", (S, 6)), ("self_dist", (S,)), ("self_offset", (S,)),
+        ("self_z", (S, 3)), ("self_x", (S, 3)), ("self_nu", (S, c.qb)), ("self_mu", (S, c.qb)),
+        ("self_dir", (S, 3)),
     ):  # fmt: skip
         zeros(name, *shape)
     zeros("rho_present", R, dtype=u8)
     zeros("hull_fresh", n_links, dtype=u8)
+    zeros("self_warm", S, dtype=u8)
     zeros("culled", P, dtype=u8)
     zeros("off_ticks", n, dtype=i64)
     zeros("row_pair", R, dtype=i64)

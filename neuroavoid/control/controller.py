@@ -247,7 +247,7 @@ class Controller:
         backwards (``mj_resetData``)."""
         c = self._ctx
         c.started = c.has_last_v = c.has_prev = 0
-        for name in ("rho_present", "sigma", "off_ticks", "rho_pair", "last_v"):
+        for name in ("rho_present", "sigma", "off_ticks", "rho_pair", "last_v", "self_warm"):
             self._arrays[name][:] = 0
 
     def bind(self, data: mujoco.MjData) -> None:
@@ -319,9 +319,8 @@ class Controller:
             raise self.error(code, data.time)
         a = self._arrays
         if c.n_self:
-            pairs = self.self_pairs
-            radii = self.arm.envelope_radii[pairs[:, 0]] + self.arm.envelope_radii[pairs[:, 1]]
-            self_distance = a["self_dist"][: len(pairs)] - radii
+            S = len(self.self_pairs)
+            self_distance = a["self_dist"][:S] - a["self_offset"][:S]
         else:
             self_distance = np.zeros(0)
         p = self.n_pairs  # (the core's arrays hold at least one pair)

@@ -37,8 +37,8 @@ class StepResult(NamedTuple):
             stage (min |J v - rdot|^2 + 1e-6 |v|^2 under the escape rows and the box; NaN on
             other ticks and when even the rows and the box do not meet).
         self_distance: with ``config.self_collision``, the surface distance of each self pair
-            (:attr:`Controller.self_pairs`), segment distance minus both radii [m] (empty
-            otherwise).
+            (:attr:`Controller.self_pairs`), segment distance minus both radii, or a hull
+            pair's certified distance [m] (empty otherwise).
         pair_radius: each pair's link radius, (pairs,) [m] (0 for a hull piece); see
             :attr:`clearance`.
     """

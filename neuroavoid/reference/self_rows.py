@@ -45,7 +45,8 @@ class SelfPoints(NamedTuple):
 
     Attributes:
         a, b: the points on the first and the second link's segment, (S, 3) [m].
-        distance: segment distance ``|a - b|``, (S,) [m].
+        distance: segment distance ``|a - b|``, (S,) [m]; the distance the thresholds apply
+            to (less ``radii_sum`` in :func:`self_rows`): a hull pair's certified bound.
         surface: ``distance - r_a - r_b`` (negative: the capsules overlap), (S,) [m].
     """
 
@@ -140,7 +141,8 @@ def self_rows(
     """
     J_rel = np.asarray(Ja, dtype=float) - np.asarray(Jb, dtype=float)
     # A pair whose distance no joint changes (rigidly linked points) gives no row.
-    unit = (points.a - points.b) / np.maximum(points.distance, _CONTACT)[:, None]
+    ab = np.linalg.norm(points.a - points.b, axis=1)
+    unit = (points.a - points.b) / np.maximum(ab, _CONTACT)[:, None]
     moving = np.flatnonzero(np.linalg.norm(np.einsum("pj,pjn->pn", unit, J_rel), axis=1)
                             >= MIN_ROW)  # fmt: skip
     rows = escape_rows(

@@ -106,7 +106,11 @@ LOG_FIELDS: tuple[Field, ...] = (
           "on infeasible ticks, the Farkas vector over [J, L, v <= hi, -v <= -lo] (NaN "
           "otherwise)", True),
     Field("self_points", _F, ("self_rows", 6), 0, "m",
-          "per self pair with rows, its closest points on the two segments (a, b)", True),
+          "per self pair with rows, its closest points (a, b): on the two segments, or a hull "
+          "pair's network points on the two pieces", True),
+    Field("self_surface", _F, ("self_rows",), 0, "m",
+          "per self pair with rows, the surface distance its row used: the segment distance "
+          "less both radii, or a hull pair's certified bound", True),
 )  # fmt: skip
 
 #: Per-tick arrays of every run's log.

@@ -1,0 +1,193 @@
+/* ======================================================================================
+ * The self pairs' closest points, every tick, whether or not a row is built.
+ *
+ * Two segment or point pieces (capsules, spheres): the closest points of their segments in
+ * closed form; the surface distance is their distance less both radii (self_offset).
+ *
+ * A pair with a hull piece: the covering capsules' closest points first (the hull lies inside
+ * its covering capsule, so their surface distance is a lower bound on the pieces' distance);
+ * a pair whose bound is beyond self_d2 by NA_HULL_PAUSE keeps it.  Nearer pairs run the hull
+ * network of _hull.c between the two pieces themselves: the hull piece is the network's
+ * x side, the other piece its z side (the other hull's facets and vertices in the world, or
+ * the exact capsule or sphere of a segment piece), from its carried state (cold: the vertices
+ * nearest the capsules' closest points, primed on the first tick), and the pair's distance is
+ * its certified bound (self_offset 0).  A live pair whose bound along its carried direction is
+ * beyond self_d2 by NA_HULL_PAUSE pauses with that bound, as a paused obstacle hull pair does.  As for the obstacle pairs, the bound is never above the
+ * distance of the two convex pieces, whatever the network's lag.
+ * ====================================================================================== */
+#include "_hull.h"
+#include "_pairs.h"
+#include "_segments.h"
+
+/* [m] a self pair's network rests once its points are within NA_SELF_FEAS of their pieces
+ * and its bound within NA_SELF_GAP of their distance (the obstacle pairs ask 1e-8 and 1e-6:
+ * held to those, a self pair at a static pose ran its 60 steps every tick with its points
+ * 1e-7 m outside).  The bound is certified either way; this only decides when the network
+ * rests.  Measured on panda-crossing with self rows: 1e-4 / 1e-4 rested more but gave 150
+ * unsafe ticks (0 with these); 20 steps a tick at most instead of 60 missed 1 mm. */
+#define NA_SELF_FEAS 1e-6
+#define NA_SELF_GAP 1e-5
+
+static const double NA_EYE3[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1}, NA_ORIGIN[3] = {0, 0, 0};
+
+/* The z side of a self hull pair: link lz's world facets and vertices (a hull piece) or its
+ * exact capsule (a segment or point piece: centre, unit axis v (3), half length, radius). */
+static hull_problem self_side(na_ctrl *c, long long lz, double *centre, double *v,
+                              const double **V, long long *nv) {
+    hull_problem hp = {NULL, NULL, 0, centre, v, 0.0, c->radii[lz], NULL, NULL, 0};
+    if (c->link_hull[lz]) {
+        hull_world(c, lz);
+        hp.A = c->B_world + 3 * c->qb * lz, hp.e = c->f_world + c->qb * lz;
+        hp.nf = c->n_lfacets[lz];
+        *V = c->W_world + 3 * c->nvb * lz, *nv = c->n_lverts[lz];
+        return hp;
+    }
+    const double *s = c->seg + 6 * lz;
+    double dd = 0.0;
+    for (int j = 0; j < 3; j++) {
+        centre[j] = 0.5 * (s[j] + s[3 + j]);
+        v[j] = s[3 + j] - s[j];
+        dd += v[j] * v[j];
+    }
+    double len = sqrt(dd);
+    if (len > 0.0)
+        for (int j = 0; j < 3; j++) v[j] /= len;
+    else
+        v[0] = 0.0, v[1] = 0.0, v[2] = 1.0;
+    hp.h = 0.5 * len;
+    *V = NULL, *nv = 0;
+    return hp;
+}
+
+/* The facets the network runs on this tick (each side's gathered at its own point, as for
+ * the obstacle hull pairs) and where their multipliers live. */
+static void self_gather(na_ctrl *c, long long k, long long lx, long long lz, hull_problem *hp,
+                        hull_rows *hr) {
+    long long qb = c->qb, above = NA_HULL_SKELETON + NA_HULL_LOCAL;
+    double *z = c->self_z + 3 * k, *x = c->self_x + 3 * k;
+    double *nu = c->self_nu + qb * k, *mu = c->self_mu + qb * k;
+    hr->nuu = nu;
+    if (c->link_hull[lz])
+        hp->nf = gather_facets(c->B_world + 3 * qb * lz, c->f_world + qb * lz, nu,
+                               c->n_lfacets[lz], above, NA_HULL_SKELETON, NA_HULL_LOCAL, z,
+                               hr->As, hr->es, hr->nus, hr->ia, &hp->A, &hp->e, &hr->nuu, nu);
+    hp->nb = gather_facets(c->B_world + 3 * qb * lx, c->f_world + qb * lx, mu, c->n_lfacets[lx],
+                           above, NA_HULL_SKELETON, NA_HULL_LOCAL, x, hr->Bs, hr->fs, hr->mus,
+                           hr->ib, &hp->B, &hp->f, &hr->muu, mu);
+}
+
+static void self_scatter(na_ctrl *c, long long k, long long lx, long long lz,
+                         const hull_problem *hp, const hull_rows *hr) {
+    long long qb = c->qb, above = NA_HULL_SKELETON + NA_HULL_LOCAL;
+    if (c->link_hull[lz])
+        scatter_facets(c->self_nu + qb * k, c->n_lfacets[lz], above, hr->nuu, hr->ia, hp->nf);
+    scatter_facets(c->self_mu + qb * k, c->n_lfacets[lx], above, hr->muu, hr->ib, hp->nb);
+}
+
+/* Self pair k with a hull piece lx (the other piece lz); cap_z: the covering capsules'
+ * closest point on lz.  Writes the pair's points on lx and lz and returns its certified
+ * distance. */
+static double self_hull_pair(na_ctrl *c, long long k, long long lx, long long lz, int first,
+                             const double *cap_z, double *px, double *pz) {
+    long long qb = c->qb, nv = 0;
+    hull_world(c, lx);
+    double centre[3], v[3], *z = c->self_z + 3 * k, *x = c->self_x + 3 * k;
+    double *gd = c->self_dir + 3 * k;
+    const double *V = NULL, *W = c->W_world + 3 * c->nvb * lx;
+    long long nw = c->n_lverts[lx];
+    hull_problem hp = self_side(c, lz, centre, v, &V, &nv);
+    const double *Afull = hp.A, *efull = hp.e;
+    long long naf = hp.nf;
+    const double *Bfull = c->B_world + 3 * qb * lx, *ffull = c->f_world + qb * lx;
+    long long nbf = c->n_lfacets[lx];
+    hull_rows hr;
+    int cold = first || !c->self_warm[k];
+    if (!cold) { /* certainly beyond self_d2 by NA_HULL_PAUSE along the carried direction */
+        double lb = hull_bound(NA_ORIGIN, gd, W, nw, V, nv, NA_EYE3, NA_ORIGIN, &hp);
+        if (lb > c->self_d2 + NA_HULL_PAUSE) {
+            memcpy(px, x, 3 * sizeof(double));
+            memcpy(pz, z, 3 * sizeof(double));
+            return lb;
+        }
+    }
+    if (cold) {
+        nearest_point(W, nw, NULL, NULL, cap_z, x);
+        if (c->link_hull[lz])
+            nearest_point(V, nv, NULL, NULL, x, z);
+        else
+            capsule_project(x, hp.p, hp.v, hp.h, hp.r, z);
+        memset(c->self_nu + qb * k, 0, (size_t)qb * sizeof(double));
+        memset(c->self_mu + qb * k, 0, (size_t)qb * sizeof(double));
+        for (int j = 0; j < 3; j++) gd[j] = x[j] - z[j];
+        c->self_warm[k] = 1;
+    }
+    if (first) /* the first tick: run to the equilibrium, as the obstacle pairs do */
+        for (long long steps = 0; steps < c->prime_steps; steps += 500) {
+            self_gather(c, k, lx, lz, &hp, &hr);
+            double kn = fmax(rows_norm(hp.A, hp.nf), rows_norm(hp.B, hp.nb));
+            int rests = !(hull_residual(&hp, z, x, hr.nuu, hr.muu, c->rn, c->rm) > c->prime_tol);
+            if (rests && hull_gap_sets(Bfull, ffull, nbf, Afull, efull, naf, z, x, W, nw, V, nv,
+                                       NA_EYE3, NA_ORIGIN, &hp, NA_SELF_FEAS) < NA_SELF_GAP)
+                break;
+            hull_steps(&hp, z, x, hr.nuu, hr.muu, gpnn_h_over_eps(kn, c->step_scale), 500, c->rn,
+                       c->rm);
+            self_scatter(c, k, lx, lz, &hp, &hr);
+        }
+    self_gather(c, k, lx, lz, &hp, &hr);
+    double kn = fmax(rows_norm(hp.A, hp.nf), rows_norm(hp.B, hp.nb));
+    double h = gpnn_h_over_eps(kn, c->step_scale) * c->eps_gpnn;
+    long long n_steps = (long long)ceil(c->dt / h - 1e-9);
+    double cstep = n_steps ? c->dt / (double)n_steps / c->eps_gpnn : 0.0;
+    if (n_steps > NA_HULL_MAX_STEPS) n_steps = NA_HULL_MAX_STEPS;
+    for (long long done = 0; done < n_steps; done += NA_HULL_CHECK) {
+        if (hull_gap_sets(Bfull, ffull, nbf, Afull, efull, naf, z, x, W, nw, V, nv, NA_EYE3,
+                          NA_ORIGIN, &hp, NA_SELF_FEAS) < NA_SELF_GAP)
+            break;
+        long long s = n_steps - done < NA_HULL_CHECK ? n_steps - done : NA_HULL_CHECK;
+        hull_steps(&hp, z, x, hr.nuu, hr.muu, cstep, s, c->rn, c->rm);
+        c->hull_steps_done += s;
+    }
+    self_scatter(c, k, lx, lz, &hp, &hr);
+    /* the bound along the network's direction or the carried one, whichever certifies more */
+    double bound = hull_bound(z, x, W, nw, V, nv, NA_EYE3, NA_ORIGIN, &hp);
+    double carried = cold ? 0.0 : hull_bound(NA_ORIGIN, gd, W, nw, V, nv, NA_EYE3, NA_ORIGIN, &hp);
+    if (carried > bound)
+        bound = carried;
+    else
+        for (int j = 0; j < 3; j++) gd[j] = x[j] - z[j];
+    memcpy(px, x, 3 * sizeof(double));
+    memcpy(pz, z, 3 * sizeof(double));
+    return bound;
+}
+
+/* Closest points of the self pairs (self_points: a, b per pair; self_dist less self_offset:
+ * the surface distance), every tick.  first: the controller's first tick. */
+static void self_points_tick(na_ctrl *c, int first) {
+    for (long long k = 0; k < c->n_self; k++) {
+        long long la = c->self_pair[2 * k], lb = c->self_pair[2 * k + 1];
+        const double *sa = c->seg + 6 * la, *sb = c->seg + 6 * lb;
+        double da[3], db[3], s = 0.0, t = 0.0, *pa = c->self_points + 6 * k, *pb = pa + 3;
+        for (int j = 0; j < 3; j++) da[j] = sa[3 + j] - sa[j], db[j] = sb[3 + j] - sb[j];
+        segment_closest(sa, da, sb, db, &s, &t);
+        double dd = 0.0;
+        for (int j = 0; j < 3; j++) {
+            pa[j] = sa[j] + s * da[j], pb[j] = sb[j] + t * db[j];
+            dd += (pa[j] - pb[j]) * (pa[j] - pb[j]);
+        }
+        double radius = c->radii[la] + c->radii[lb];
+        c->self_dist[k] = sqrt(dd);
+        c->self_offset[k] = radius;
+        int hull_a = c->link_hull[la], hull_b = c->link_hull[lb];
+        if (!(hull_a || hull_b)) continue;
+        if (c->self_dist[k] - radius > c->self_d2 + NA_HULL_PAUSE) { /* far: the capsules' bound */
+            c->self_warm[k] = 0;
+            continue;
+        }
+        double cap_a[3], cap_b[3];
+        memcpy(cap_a, pa, sizeof cap_a);
+        memcpy(cap_b, pb, sizeof cap_b);
+        c->self_dist[k] = hull_a ? self_hull_pair(c, k, la, lb, first, cap_b, pa, pb)
+                                 : self_hull_pair(c, k, lb, la, first, cap_a, pb, pa);
+        c->self_offset[k] = 0.0;
+    }
+}

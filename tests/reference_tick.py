@@ -113,6 +113,8 @@ class AvoidanceController:
         self.self_pairs = pairs if cfg.self_collision else np.zeros((0, 2), dtype=np.intp)
         self._last_v: NDArray[np.float64] | None = None
         self._off_ticks = np.zeros(arm.n, dtype=int)
+        # self_release: the pairs inside self_d2 at the first tick, until they have left it
+        self._released: NDArray[np.bool_] | None = None
 
     @property
     def n_pairs(self) -> int:
@@ -123,6 +125,7 @@ class AvoidanceController:
             self.gpnn.reset()
         self.solver.reset()
         self._last_v = None
+        self._released = None
         self._off_ticks[:] = 0
 
     def _blocked(self, data: mujoco.MjData) -> NDArray[np.intp]:
@@ -290,7 +293,11 @@ class AvoidanceController:
             return rows
         pairs = self.self_pairs
         radii = self.arm.radii[pairs[:, 0]] + self.arm.radii[pairs[:, 1]]
-        near = np.flatnonzero(spoints.distance - radii < cfg.self_d2)
+        inside = spoints.distance - radii < cfg.self_d2
+        if self._released is None:
+            self._released = inside & cfg.self_release
+        self._released &= inside
+        near = np.flatnonzero(inside & ~self._released)
         if not near.size:
             return rows
         Ja = self.arm.point_jacobians(data, pairs[near, 0], spoints.a[near])

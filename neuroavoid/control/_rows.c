@@ -100,7 +100,7 @@ static long long self_rows_tick(na_ctrl *c, const double *ref, long long rows) {
         long long la = c->self_pair[2 * k], lb = c->self_pair[2 * k + 1];
         double radius = c->self_offset[k]; /* both radii, or 0 for a hull pair's bound */
         const double *pa = c->self_points + 6 * k, *pb = pa + 3;
-        if (!(c->self_dist[k] - radius < c->self_d2)) continue;
+        if (!(c->self_dist[k] - radius < c->self_d2) || (c->self_hold[k] & 1)) continue;
         point_jacobian(c, c->link_mask + n * la, pa, c->Jc, 0);
         point_jacobian(c, c->link_mask + n * lb, pb, c->Jc2, 0);
         for (long long i = 0; i < 3 * n; i++) c->Jc[i] -= c->Jc2[i];

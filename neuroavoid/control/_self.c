@@ -178,16 +178,22 @@ static void self_points_tick(na_ctrl *c, int first) {
         c->self_dist[k] = sqrt(dd);
         c->self_offset[k] = radius;
         int hull_a = c->link_hull[la], hull_b = c->link_hull[lb];
-        if (!(hull_a || hull_b)) continue;
-        if (c->self_dist[k] - radius > c->self_d2 + NA_HULL_PAUSE) { /* far: the capsules' bound */
+        if ((hull_a || hull_b) && !(c->self_dist[k] - radius > c->self_d2 + NA_HULL_PAUSE)) {
+            double cap_a[3], cap_b[3];
+            memcpy(cap_a, pa, sizeof cap_a);
+            memcpy(cap_b, pb, sizeof cap_b);
+            c->self_dist[k] = hull_a ? self_hull_pair(c, k, la, lb, first, cap_b, pa, pb)
+                                     : self_hull_pair(c, k, lb, la, first, cap_a, pb, pa);
+            c->self_offset[k] = 0.0;
+        } else if (hull_a || hull_b) { /* far: the covering capsules' bound */
             c->self_warm[k] = 0;
-            continue;
         }
-        double cap_a[3], cap_b[3];
-        memcpy(cap_a, pa, sizeof cap_a);
-        memcpy(cap_b, pb, sizeof cap_b);
-        c->self_dist[k] = hull_a ? self_hull_pair(c, k, la, lb, first, cap_b, pa, pb)
-                                 : self_hull_pair(c, k, lb, la, first, cap_a, pb, pa);
-        c->self_offset[k] = 0.0;
+        /* A pair inside self_d2 at the first tick is released (no row) until it has been
+         * outside self_d2 once; then it is kept apart like any other. */
+        int inside = c->self_dist[k] - c->self_offset[k] < c->self_d2;
+        if (first) /* bit 0: released now; bit 1: released at the first tick */
+            c->self_hold[k] = (unsigned char)(c->self_release && inside ? 3 : 0);
+        else if (!inside)
+            c->self_hold[k] &= (unsigned char)~1u;
     }
 }

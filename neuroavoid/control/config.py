@@ -26,7 +26,7 @@ READINGS = tuple(r.value for r in Reading)
 DISTANCES = ("segment", "surface")
 _BOOLS = (
     "normalise", "obstacle_velocity", "joint_limits", "orientation", "broad_phase",
-    "self_collision",
+    "self_collision", "self_release",
 )  # fmt: skip
 #: Keys whose value is a list of [link, link] name pairs.
 _PAIRS = ("self_pairs", "self_exclude")
@@ -100,6 +100,11 @@ class ControllerConfig:
         self_d1, self_d2: thresholds [m] of the self rows, on the *surface* distance of the
             two pieces (segment distance minus both radii; a hull pair's certified distance),
             whatever ``distance`` says.
+        self_release: a self pair already inside ``self_d2`` at the first tick (two pieces
+            close by construction, across a short link) gives no row until it has been outside
+            ``self_d2`` once, so that it does not hold the arm from the start; then it is kept
+            apart like any other (:attr:`Controller.self_released` names them; the ground
+            truth still measures every pair).  False: every pair has its row from the start.
     """
 
     method: str = "smooth"
@@ -129,6 +134,7 @@ class ControllerConfig:
     self_exclude: tuple[tuple[str, str], ...] = ()
     self_d1: float = 0.02
     self_d2: float = 0.06
+    self_release: bool = True
     max_joint_accel: float = 50.0
 
     def __post_init__(self) -> None:

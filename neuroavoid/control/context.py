@@ -79,6 +79,7 @@ def build_context(
     c.max_accel = config.max_joint_accel
     c.n_self = S if config.self_collision else 0
     c.self_d1, c.self_d2 = config.self_d1, config.self_d2
+    c.self_release = int(config.self_release)
     put("self_pair", self_pairs if S else np.zeros((1, 2)), i64)
     put("qpos_adr", arm.qpos_adr, i64)
     put("dof_adr", arm.dof_adr, i64)
@@ -161,6 +162,7 @@ def build_context(
     zeros("rho_present", R, dtype=u8)
     zeros("hull_fresh", n_links, dtype=u8)
     zeros("self_warm", S, dtype=u8)
+    zeros("self_hold", S, dtype=u8)
     zeros("culled", P, dtype=u8)
     zeros("off_ticks", n, dtype=i64)
     zeros("row_pair", R, dtype=i64)

@@ -211,6 +211,16 @@ class Controller:
             for i, j in zip(self.pair_link, self.pair_obstacle, strict=True)
         ]
 
+    def self_released(self, at_start: bool = False) -> list[tuple[str, str]]:
+        """The self pairs released (``config.self_release``): inside ``self_d2`` since the
+        first tick, so without a row (``at_start``: those released at the first tick, whether
+        or not they have left ``self_d2`` since); empty without ``self_collision``."""
+        bit = 2 if at_start else 1
+        hold = self._arrays["self_hold"][: int(self._ctx.n_self)]
+        names = self.arm.link_names
+        return [(names[int(i)], names[int(j)])
+                for (i, j), h in zip(self.self_pairs, hold, strict=False) if h & bit]  # fmt: skip
+
     @property
     def context(self) -> Any:
         """The compiled tick's context (``neuroavoid.control.core.Ctrl``)."""
@@ -247,7 +257,9 @@ class Controller:
         backwards (``mj_resetData``)."""
         c = self._ctx
         c.started = c.has_last_v = c.has_prev = 0
-        for name in ("rho_present", "sigma", "off_ticks", "rho_pair", "last_v", "self_warm"):
+        state = ("rho_present", "sigma", "off_ticks", "rho_pair", "last_v", "self_warm",
+                 "self_hold")  # fmt: skip
+        for name in state:
             self._arrays[name][:] = 0
 
     def bind(self, data: mujoco.MjData) -> None:

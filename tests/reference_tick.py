@@ -113,8 +113,9 @@ class AvoidanceController:
         self.self_pairs = pairs if cfg.self_collision else np.zeros((0, 2), dtype=np.intp)
         self._last_v: NDArray[np.float64] | None = None
         self._off_ticks = np.zeros(arm.n, dtype=int)
-        # self_release: the pairs inside self_d2 at the first tick, until they have left it
-        self._released: NDArray[np.bool_] | None = None
+        # self_narrow: the pairs inside self_d2 at the first tick, and their outer thresholds
+        self._narrowed: NDArray[np.bool_] | None = None
+        self._band_d2 = np.zeros(0)
 
     @property
     def n_pairs(self) -> int:
@@ -125,7 +126,7 @@ class AvoidanceController:
             self.gpnn.reset()
         self.solver.reset()
         self._last_v = None
-        self._released = None
+        self._narrowed = None
         self._off_ticks[:] = 0
 
     def _blocked(self, data: mujoco.MjData) -> NDArray[np.intp]:
@@ -293,11 +294,14 @@ class AvoidanceController:
             return rows
         pairs = self.self_pairs
         radii = self.arm.radii[pairs[:, 0]] + self.arm.radii[pairs[:, 1]]
-        inside = spoints.distance - radii < cfg.self_d2
-        if self._released is None:
-            self._released = inside & cfg.self_release
-        self._released &= inside
-        near = np.flatnonzero(inside & ~self._released)
+        gap = spoints.distance - radii
+        if self._narrowed is None:  # the first tick: a pair inside self_d2 is narrowed
+            self._narrowed = (gap < cfg.self_d2) & cfg.self_narrow
+            self._band_d2 = np.minimum(np.maximum(gap, 0.0), cfg.self_d1)
+        self._narrowed &= gap < cfg.self_d2
+        d2 = np.where(self._narrowed, self._band_d2, cfg.self_d2)
+        d1 = np.where(self._narrowed, d2 * (cfg.self_d1 / cfg.self_d2), cfg.self_d1)
+        near = np.flatnonzero(np.maximum(gap, 0.0) < d2)
         if not near.size:
             return rows
         Ja = self.arm.point_jacobians(data, pairs[near, 0], spoints.a[near])
@@ -307,15 +311,15 @@ class AvoidanceController:
             ref = self.arm.qdot(data)
         elif cfg.reading == "nominal":
             ref = _min_norm(J, rdot_cmd)
-        picked = SelfPoints(*(x[near] for x in spoints))
-        srows = self_rows(
-            picked, Ja, Jb, radii[near], cfg.self_d1, cfg.self_d2, cfg.reading, ref, cfg.normalise
-        )
-        ids = self.n_pairs + near[srows.pairs]
-        return EscapeRows(
-            np.vstack([rows.L, srows.L]), np.concatenate([rows.b, srows.b]),
-            np.concatenate([rows.pairs, ids]), rows.contact,
-        )  # fmt: skip
+        L, b, ids = [rows.L], [rows.b], [rows.pairs]
+        for i, k in enumerate(near):  # each pair with its own band
+            one = SelfPoints(*(x[[k]] for x in spoints))
+            srow = self_rows(one, Ja[[i]], Jb[[i]], radii[[k]], d1[k], d2[k], cfg.reading, ref,
+                             cfg.normalise)  # fmt: skip
+            L.append(srow.L)
+            b.append(srow.b)
+            ids.append(self.n_pairs + np.full(len(srow.pairs), k, dtype=np.intp))
+        return EscapeRows(np.vstack(L), np.concatenate(b), np.concatenate(ids), rows.contact)
 
     def _rows(self, data, J, rdot_cmd, points: CriticalPoints, obstacle_velocities) -> EscapeRows:
         cfg = self.config

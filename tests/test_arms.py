@@ -393,6 +393,10 @@ def hold_smooth(key: str):
 
 
 KEYS = list(ARMS)
+#: [m] the hand's worst error on an arm's crossing where it is not 1 mm: the iiwa 14 folds its
+#: wrist into link5 without the (default) self rows (1,220 self-contact ticks) and tracks within
+#: 3.3 mm with them (docs/reproduction.md, "Self-collision on by default").
+CROSSING_TRACKING_M = {"iiwa14": 5e-3}
 
 
 # -- 1, 2: the capsules ----------------------------------------------------------------------
@@ -465,14 +469,15 @@ def test_crossing_without_avoidance_hits_and_the_replay_counts_the_same_ticks(ke
 def test_crossing_with_avoidance_has_no_contact_and_tracks_within_1mm(key):
     arm, sc = ARMS[key], scenario(ARMS[key].crossing)
     res = crossing_smooth(key)
-    assert res.metrics["contact_steps"] == 0
+    tolerance = CROSSING_TRACKING_M.get(key, 1e-3)
+    assert res.metrics["contact_steps"] == 0 and res.metrics["self_contact_steps"] == 0
     assert not replay_contacts(arm, sc, res.log).any()
-    assert res.metrics["max_position_error_m"] <= 1e-3
+    assert res.metrics["max_position_error_m"] <= tolerance
     # The same error from the user's model and the paper's circle, outside the controller.
     ee = replay_ee(arm, sc, res.log)
     target, _ = neuroavoid.sim.scenario.paper_circle(res.log["t"], ee[0], sc.radius)
     error = np.linalg.norm(ee - target, axis=1).max()
-    assert error <= 1e-3
+    assert error <= tolerance
     assert abs(error - res.metrics["max_position_error_m"]) < 1e-6
 
 

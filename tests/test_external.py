@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import importlib.util
 import json
@@ -185,16 +186,35 @@ def test_third_party_arm_without_avoidance_is_hit(crossing_runs):
 
 
 def test_third_party_arm_with_avoidance_is_safe_and_tracks(crossing_runs):
-    """The same with avoidance: zero contacts and end-effector error below 1 mm along the
-    20 cm circle, with the obstacle inside the outer threshold of the arm's meshes at some
-    time, and no blocked tick (the Panda run has one infeasible tick, handled by the fallback)."""
+    """The same with avoidance: zero contacts (obstacle and self) and end-effector error below
+    1 mm along the 20 cm circle (the iiwa 14: 5 mm, its self rows holding the wrist: see the
+    next test), with the obstacle inside the outer threshold of the arm's meshes at some time,
+    and no blocked tick."""
     res = crossing_runs["smooth"]
     m, cfg = res.metrics, res.scenario.controller
-    assert m["contact_steps"] == 0
-    assert m["max_position_error_m"] < 1e-3
+    assert m["contact_steps"] == 0 and m["self_contact_steps"] == 0
+    assert m["max_position_error_m"] < (5e-3 if res.scenario.name == "iiwa14-crossing" else 1e-3)
     assert m["blocked_ticks"] == 0
     # Avoidance was exercised: the real meshes came within the outer threshold.
     assert min(m["min_clearance_m"].values()) < cfg.d2
+
+
+@pytest.mark.slow
+def test_iiwa14_crossing_folds_into_itself_without_self_rows():
+    """Why the iiwa 14's crossing tracks within 5 mm, not 1: with the self rows off it tracks
+    within 1 mm, but its flange sphere (link7) enters link5's capsules (this model's coarse
+    collision geoms meet at about 1.79 rad of joint 6) for more than 1,000 ticks."""
+    from neuroavoid.sim.runner import run
+    from neuroavoid.sim.scenario import load_scenario
+
+    _package_file(THIRD_PARTY["iiwa14"][0], "")
+    sc = load_scenario("iiwa14-crossing")
+    sc = dataclasses.replace(
+        sc, controller=dataclasses.replace(sc.controller, self_collision=False)
+    )
+    m = run(sc).metrics
+    assert m["contact_steps"] == 0 and m["max_position_error_m"] < 1e-3
+    assert m["self_contact_steps"] > 1000 and m["min_self_distance_m"] < 0
 
 
 @pytest.mark.slow

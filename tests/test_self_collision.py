@@ -136,7 +136,7 @@ def test_self_row_is_the_distance_gradient():
     model, arm = _pa10_arm()
     pairs = self_pairs(model, arm.link_names, arm.link_body_ids)
     cfg = ControllerConfig(
-        self_collision=True, self_d1=0.0, self_d2=5.0, reading="self", self_release=False
+        self_collision=True, self_d1=0.0, self_d2=5.0, reading="self", self_narrow=False
     )  # every pair inside self_d2: rows from the start
     ctrl = Controller(model, "ee", (), cfg, joints=list(JOINTS), links=PA10_LINKS)
     rng = np.random.default_rng(3)

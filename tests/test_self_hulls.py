@@ -77,9 +77,9 @@ def test_full_log_rebuilds_the_hull_self_rows():
     """log="full" on panda-crossing with self rows: each self row is rebuilt from the logged
     joint angles, the logged points of its pair, the surface distance its row used
     (``self_surface``: a hull pair's certified bound), J and the commanded task velocity
-    (``self_release`` off: the pair inside self_d2 from the start has its rows)."""
+    (``self_narrow`` off: the pair inside self_d2 from the start has the full band)."""
     sc = _self_on("panda-crossing", duration=1.0)
-    sc = dataclasses.replace(sc, controller=dataclasses.replace(sc.controller, self_release=False))
+    sc = dataclasses.replace(sc, controller=dataclasses.replace(sc.controller, self_narrow=False))
     result = run(sc, log="full")
     sim, log, cfg = result.simulation, result.log, sc.controller
     arm, pairs, P = sim.arm, sim.controller.self_pairs, sim.controller.n_pairs
@@ -119,50 +119,61 @@ def _row_pairs(ctrl) -> set[int]:
     return {int(i) - ctrl.n_pairs for i in ctrl.array("row_pair")[:rows] if i >= ctrl.n_pairs}
 
 
-@pytest.mark.parametrize("release", [True, False])
-def test_a_pair_inside_self_d2_at_the_start_is_released_until_it_has_left(release):
-    """The Panda's link5_3-link7_1 pair is 22.0 mm apart with joint 6 at 1.05 rad and 23.6 mm
-    at 0.8 rad (MuJoCo's mesh distance); with self_d2 = 22.5 mm: started at 1.05 rad it gives
-    no row (released), and after 30 ticks at 0.8 rad (outside) it has its row again at
-    1.05 rad.  With self_release = False it has its row from the first tick."""
+@pytest.mark.parametrize("narrow", [True, False])
+def test_a_pair_inside_self_d2_at_the_start_has_its_band_narrowed(narrow):
+    """The Panda's link2_1-link7_1 pair against joint 4 (MuJoCo's mesh distance: about 120 mm
+    at -3.0 rad, 170 mm at -2.9, 260 mm at -2.6), with self_d1 = 150 mm and self_d2 = 200 mm.
+    Started at -2.9 rad its band is narrowed to (112.5, 150) mm (no row there); closing in
+    (-3.0 rad) gives it a row; once outside self_d2 (-2.6 rad) the band is the full one again,
+    and back at -2.9 rad it has its row.  With self_narrow = False it has its row at once."""
     sc = load_scenario("panda-crossing")
-    cfg = dataclasses.replace(sc.controller, self_collision=True, self_d1=0.005, self_d2=0.0225,
-                              self_release=release)  # fmt: skip
+    cfg = dataclasses.replace(sc.controller, self_collision=True, self_d1=0.15, self_d2=0.2,
+                              self_narrow=narrow)  # fmt: skip
     sim = build_simulation(dataclasses.replace(sc, obstacles=(), controller=cfg))
     ctrl, data, arm = sim.controller, sim.data, sim.arm
     names = arm.link_names
-    k = [(names[i], names[j]) for i, j in ctrl.self_pairs].index(("link5_3", "link7_1"))
+    k = [(names[i], names[j]) for i, j in ctrl.self_pairs].index(("link2_1", "link7_1"))
     geoms = [_geom(sim.model, arm.links[i].geom) for i in ctrl.self_pairs[k]]
-
     ticks = iter(range(1000))
 
-    def hold(q6: float, count: int) -> float:  # count ticks at joint 6 = q6
-        data.qpos[arm.qpos_adr[5]] = q6
+    def hold(q4: float, count: int) -> float:  # count ticks at joint 4 = q4
+        data.qpos[arm.qpos_adr[3]] = q4
         mujoco.mj_forward(sim.model, data)
         for _ in range(count):
             data.time = next(ticks) * cfg.control_period
             ctrl.step(data, target_pos=arm.ee_position(data), target_vel=np.zeros(3))
         return mujoco.mj_geomDistance(sim.model, data, *geoms, 1.0, None)
 
-    assert hold(1.05, 1) < cfg.self_d2
-    assert (k in _row_pairs(ctrl)) == (not release)
-    assert (("link5_3", "link7_1") in ctrl.self_released(at_start=True)) == release
-    assert hold(0.8, 30) > cfg.self_d2
-    assert k not in _row_pairs(ctrl) and ctrl.self_released() == []
-    assert hold(1.05, 30) < cfg.self_d2
+    s0 = hold(-2.9, 1)
+    assert s0 < cfg.self_d2
+    assert (k in _row_pairs(ctrl)) == (not narrow)
+    assert (("link2_1", "link7_1") in ctrl.self_narrowed(at_start=True)) == narrow
+    band = ctrl.array("self_band")[k]
+    if narrow:  # narrowed: (min(s0, self_d1) self_d1 / self_d2, min(s0, self_d1))
+        assert s0 > cfg.self_d1 and band[1] == cfg.self_d1
+        assert band[0] == pytest.approx(cfg.self_d1**2 / cfg.self_d2, rel=1e-12)
+    else:
+        assert tuple(band) == (cfg.self_d1, cfg.self_d2)
+    assert hold(-3.0, 30) < s0 - 0.02
+    assert k in _row_pairs(ctrl)  # closing in: its row, narrowed or not
+    assert hold(-2.6, 30) > cfg.self_d2
+    assert ("link2_1", "link7_1") not in ctrl.self_narrowed()
+    assert tuple(ctrl.array("self_band")[k]) == (0.15, 0.2)
+    assert hold(-2.9, 30) < cfg.self_d2
     assert k in _row_pairs(ctrl)
 
 
-def test_released_pairs_are_named_and_the_task_is_kept():
+def test_narrowed_pairs_are_named_and_the_task_is_kept():
     """panda-crossing with self rows: the pair inside self_d2 at the start (link5_3-link7_1,
-    22 mm) is released and named in the metrics; the crossing is then tracked as without self
-    rows (0 infeasible ticks).  Without the release, that pair's row holds the wrist and (8)
-    loses its solution on hundreds of ticks."""
-    released = run(_self_on("panda-crossing", duration=4.0)).metrics
-    assert released["self_released"] == [["link5_3", "link7_1"]]
-    assert released["infeasible_ticks"] == 0 and released["self_contact_steps"] == 0
+    22 mm) is narrowed and named in the metrics; the crossing is then tracked within 1 mm
+    (without self rows: 0.1 mm; with them, 1 infeasible tick where the wrist's row meets an
+    obstacle row), no self contact.  With the full band from the start (20-60 mm), that pair's
+    row holds the wrist and (8) loses its solution on hundreds of ticks."""
+    narrowed = run(_self_on("panda-crossing", duration=4.0)).metrics
+    assert narrowed["self_narrowed"] == [["link5_3", "link7_1"]]
+    assert narrowed["infeasible_ticks"] <= 5 and narrowed["self_contact_steps"] == 0
+    assert narrowed["max_position_error_m"] < 1e-3
     sc = _self_on("panda-crossing", duration=4.0)
-    held = run(
-        dataclasses.replace(sc, controller=dataclasses.replace(sc.controller, self_release=False))
-    ).metrics
-    assert held["self_released"] == [] and held["infeasible_ticks"] > 100
+    full = dataclasses.replace(sc.controller, self_narrow=False, self_d1=0.02, self_d2=0.06)
+    held = run(dataclasses.replace(sc, controller=full)).metrics
+    assert held["self_narrowed"] == [] and held["infeasible_ticks"] > 100

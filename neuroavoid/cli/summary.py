@@ -23,9 +23,9 @@ def _summary(metrics: dict, out: Path, video: bool = True) -> None:
             f"self distance [mm]  min {_mm(metrics['min_self_distance_m'])}, "
             f"{metrics['self_contact_steps']} self-contact ticks"
         )
-    if metrics.get("self_released"):
-        pairs = ", ".join("-".join(p) for p in metrics["self_released"])
-        print(f"self pairs released {pairs} (inside self_d2 at the start: no row until clear)")
+    if metrics.get("self_narrowed"):
+        pairs = ", ".join("-".join(p) for p in metrics["self_narrowed"])
+        print(f"self band narrowed  {pairs} (inside self_d2 at the start)")
     print(
         f"position error      max {metrics['max_position_error_m'] * 1e3:.3f} mm, "
         f"rms {metrics['rms_position_error_m'] * 1e3:.3f} mm"

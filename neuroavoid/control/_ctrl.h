@@ -40,8 +40,9 @@
     P(long long, obst_shape) P(double, obst_size)                                              \
     /* self pairs: link indices (2 per pair), thresholds on the surface distance */            \
     I(n_self) P(long long, self_pair) D(self_d1) D(self_d2)                                    \
-    /* 1: a pair within self_d2 at the first tick gives no row until it has left self_d2 */    \
-    I(self_release)                                                                            \
+    /* 1: a pair within self_d2 at the first tick has its band narrowed (self_band) until it \
+     * has been outside self_d2 */                                                             \
+    I(self_narrow)                                                                             \
     /* views of MjData fields (bound per MjData) */                                            \
     P(double, qpos) P(double, qvel) P(double, xpos) P(double, xmat) P(double, xanchor)         \
     P(double, xaxis) P(double, geom_xpos) P(double, geom_xmat) P(double, ctrl)                 \
@@ -55,9 +56,9 @@
      * the facets' multipliers (qb each side), the carried direction, whether the state is live */ \
     P(double, self_z) P(double, self_x) P(double, self_nu) P(double, self_mu) P(double, self_dir) \
     P(unsigned char, self_warm)                                                                \
-    /* per self pair (self_release): bit 0 while it is released (inside self_d2 since the     \
-     * first tick), bit 1 when it was released at the first tick */                            \
-    P(unsigned char, self_hold)                                                                \
+    /* per self pair (self_narrow): bit 0 while its band is narrowed, bit 1 when it was     \
+     * narrowed at the first tick; its band (d1, d2) [m] */                                    \
+    P(unsigned char, self_hold) P(double, self_band)                                           \
     P(unsigned char, rho_present) P(double, sigma) P(double, last_v) P(long long, off_ticks)   \
     I(has_last_v) I(has_prev) D(prev_time) P(double, prev_pos) P(double, prev_mat)             \
     /* outputs */                                                                              \

@@ -100,7 +100,8 @@ static long long self_rows_tick(na_ctrl *c, const double *ref, long long rows) {
         long long la = c->self_pair[2 * k], lb = c->self_pair[2 * k + 1];
         double radius = c->self_offset[k]; /* both radii, or 0 for a hull pair's bound */
         const double *pa = c->self_points + 6 * k, *pb = pa + 3;
-        if (!(c->self_dist[k] - radius < c->self_d2) || (c->self_hold[k] & 1)) continue;
+        const double *band = c->self_band + 2 * k; /* (self_d1, self_d2), or narrowed */
+        if (!(c->self_dist[k] - radius < band[1])) continue;
         point_jacobian(c, c->link_mask + n * la, pa, c->Jc, 0);
         point_jacobian(c, c->link_mask + n * lb, pb, c->Jc2, 0);
         for (long long i = 0; i < 3 * n; i++) c->Jc[i] -= c->Jc2[i];
@@ -114,7 +115,7 @@ static long long self_rows_tick(na_ctrl *c, const double *ref, long long rows) {
         }
         if (!(sqrt(nn) >= NA_SELF_MIN_ROW)) continue;
         if (escape_row(pb, pa, c->self_dist[k], c->Jc, n, NA_METHOD_SMOOTH, (int)c->reading,
-                       (int)c->normalise, c->self_d1, c->self_d2, 0.0, 0.0, radius, ref, NULL,
+                       (int)c->normalise, band[0], band[1], 0.0, 0.0, radius, ref, NULL,
                        c->L + n * rows, c->b + rows)) {
             c->row_pair[rows] = c->n_pairs + k;
             rows++;

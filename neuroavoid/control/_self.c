@@ -188,12 +188,20 @@ static void self_points_tick(na_ctrl *c, int first) {
         } else if (hull_a || hull_b) { /* far: the covering capsules' bound */
             c->self_warm[k] = 0;
         }
-        /* A pair inside self_d2 at the first tick is released (no row) until it has been
-         * outside self_d2 once; then it is kept apart like any other. */
-        int inside = c->self_dist[k] - c->self_offset[k] < c->self_d2;
-        if (first) /* bit 0: released now; bit 1: released at the first tick */
-            c->self_hold[k] = (unsigned char)(c->self_release && inside ? 3 : 0);
-        else if (!inside)
-            c->self_hold[k] &= (unsigned char)~1u;
+        /* A pair inside self_d2 at the first tick (close by construction) has its band
+         * narrowed until it has been outside self_d2: d2 = min(s0, self_d1) (s0: its distance
+         * at the first tick), d1 = d2 self_d1 / self_d2, so that its row neither holds it where
+         * it starts nor lets it close in to contact. */
+        double gap = c->self_dist[k] - c->self_offset[k], *band = c->self_band + 2 * k;
+        if (first) { /* bit 0: narrowed now; bit 1: narrowed at the first tick */
+            int narrow = c->self_narrow && gap < c->self_d2;
+            c->self_hold[k] = (unsigned char)(narrow ? 3 : 0);
+            band[1] = narrow ? fmin(fmax(gap, 0.0), c->self_d1) : c->self_d2;
+        }
+        if ((c->self_hold[k] & 1) && gap >= c->self_d2) c->self_hold[k] &= (unsigned char)~1u;
+        if (c->self_hold[k] & 1)
+            band[0] = band[1] * (c->self_d1 / c->self_d2);
+        else
+            band[0] = c->self_d1, band[1] = c->self_d2;
     }
 }

@@ -26,7 +26,7 @@ READINGS = tuple(r.value for r in Reading)
 DISTANCES = ("segment", "surface")
 _BOOLS = (
     "normalise", "obstacle_velocity", "joint_limits", "orientation", "broad_phase",
-    "self_collision", "self_release",
+    "self_collision", "self_narrow",
 )  # fmt: skip
 #: Keys whose value is a list of [link, link] name pairs.
 _PAIRS = ("self_pairs", "self_exclude")
@@ -90,21 +90,25 @@ class ControllerConfig:
             (``neuroavoid.control.self_pairs``): closest points of the two segments in closed
             form (a pair with a hull piece: the hull network's points on the two pieces and
             its certified distance, ``neuroavoid/control/_self.c``), the row on their
-            relative Jacobian, smoothed by s(d) between ``self_d1`` and ``self_d2``.  Off by
-            default.  The rows use the smooth bound with the same ``reading`` and
-            ``normalise`` as the obstacle rows, also with the hard-threshold method; none
-            with method ``none``.
+            relative Jacobian, smoothed by s(d) between ``self_d1`` and ``self_d2``.  On by
+            default (docs/reproduction.md, "Self-collision on by default": the bundled
+            scenarios measured both ways); the PA10 cannot fold into itself, so its runs are
+            the same either way.  The rows use the smooth bound with the same ``reading``
+            and ``normalise`` as the obstacle rows, also with the hard-threshold method;
+            none with method ``none``.
         self_pairs: the pairs, as ``(link name, link name)``; empty (default): every pair of
             links that are not adjacent in the chain.
         self_exclude: pairs left out (of ``self_pairs`` or of the default).
         self_d1, self_d2: thresholds [m] of the self rows, on the *surface* distance of the
             two pieces (segment distance minus both radii; a hull pair's certified distance),
             whatever ``distance`` says.
-        self_release: a self pair already inside ``self_d2`` at the first tick (two pieces
-            close by construction, across a short link) gives no row until it has been outside
-            ``self_d2`` once, so that it does not hold the arm from the start; then it is kept
-            apart like any other (:attr:`Controller.self_released` names them; the ground
-            truth still measures every pair).  False: every pair has its row from the start.
+        self_narrow: a self pair already inside ``self_d2`` at the first tick (two pieces
+            close by construction, across a short link) has its band narrowed until it has
+            been outside ``self_d2``: outer threshold ``d = min(s0, self_d1)`` (``s0`` its
+            distance at the first tick), inner ``d self_d1 / self_d2``, so that its row
+            neither holds the arm where it starts nor lets the pair close in to contact
+            (:meth:`Controller.self_narrowed` names them).  False: every pair has the full
+            band from the start.
     """
 
     method: str = "smooth"
@@ -129,12 +133,12 @@ class ControllerConfig:
     blocked_time: float = 0.025
     broad_phase: bool = True
     broad_phase_margin: float = 0.05
-    self_collision: bool = False
+    self_collision: bool = True
     self_pairs: tuple[tuple[str, str], ...] = ()
     self_exclude: tuple[tuple[str, str], ...] = ()
-    self_d1: float = 0.02
-    self_d2: float = 0.06
-    self_release: bool = True
+    self_d1: float = 0.01
+    self_d2: float = 0.03
+    self_narrow: bool = True
     max_joint_accel: float = 50.0
 
     def __post_init__(self) -> None:

@@ -79,7 +79,7 @@ def build_context(
     c.max_accel = config.max_joint_accel
     c.n_self = S if config.self_collision else 0
     c.self_d1, c.self_d2 = config.self_d1, config.self_d2
-    c.self_release = int(config.self_release)
+    c.self_narrow = int(config.self_narrow)
     put("self_pair", self_pairs if S else np.zeros((1, 2)), i64)
     put("qpos_adr", arm.qpos_adr, i64)
     put("dof_adr", arm.dof_adr, i64)
@@ -156,7 +156,7 @@ def build_context(
         ("farkas", (2 * (m_task + R + 2 * n),)), ("Jc2", (3, n)),
         ("self_points", (S, 6)), ("self_dist", (S,)), ("self_offset", (S,)),
         ("self_z", (S, 3)), ("self_x", (S, 3)), ("self_nu", (S, c.qb)), ("self_mu", (S, c.qb)),
-        ("self_dir", (S, 3)),
+        ("self_dir", (S, 3)), ("self_band", (S, 2)),
     ):  # fmt: skip
         zeros(name, *shape)
     zeros("rho_present", R, dtype=u8)

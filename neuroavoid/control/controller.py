@@ -211,10 +211,11 @@ class Controller:
             for i, j in zip(self.pair_link, self.pair_obstacle, strict=True)
         ]
 
-    def self_released(self, at_start: bool = False) -> list[tuple[str, str]]:
-        """The self pairs released (``config.self_release``): inside ``self_d2`` since the
-        first tick, so without a row (``at_start``: those released at the first tick, whether
-        or not they have left ``self_d2`` since); empty without ``self_collision``."""
+    def self_narrowed(self, at_start: bool = False) -> list[tuple[str, str]]:
+        """The self pairs whose band is narrowed (``config.self_narrow``): inside
+        ``self_d2`` at the first tick and not yet back outside it (``at_start``: those
+        narrowed at the first tick, whether or not they have been outside ``self_d2``
+        since); their bands are ``array("self_band")``.  Empty without ``self_collision``."""
         bit = 2 if at_start else 1
         hold = self._arrays["self_hold"][: int(self._ctx.n_self)]
         names = self.arm.link_names

@@ -7,19 +7,21 @@ Uses only the public API: the user's ``MjSpec`` (never edited: neuroavoid works 
 an obstacle selected by geom name, a sphere (avoided as the exact sphere: the printed
 approximation error is 0), a callable obstacle path, and ``assert_collision_free``.  Tracking
 is printed, not asserted: problem (8) can lose its solution near obstacles (flagged; the
-fallback keeps the arm clear and gives up some tracking).  Measured: 0 infeasible ticks and
-0.12 mm worst position error; with ``--orientation`` 3,979 infeasible ticks and 80 mm (the
-6-D task leaves one redundant joint: the circle brings the elbow, joint 4, within 0.07 rad of
-its limit and joints 1, 3 and 7 to their 2 rad/s; 1,903 of those ticks have no escape row at
-all, the task alone being out of the velocity box).
+fallback keeps the arm clear and gives up some tracking).  Measured: 694 infeasible ticks and
+3.96 mm worst position error (the default self rows hold the wrist: ``link5``'s pieces against
+the flange sphere, 14-30 mm apart; 0 ticks and 0.12 mm with ``self_collision=False``); with
+``--orientation`` 4,099 infeasible ticks and 80 mm (the 6-D task leaves one redundant joint:
+the circle brings the elbow, joint 4, within 0.07 rad of its limit and joints 1, 3 and 7 to
+their 2 rad/s; measured with the self rows off, 1,903 of 3,979 such ticks had no escape row
+at all, the task alone being out of the velocity box).
 ``--orientation`` also holds the flange's orientation (m = 6).
 
 The start pose keeps the wrist (joint 6) at 0.6 rad.  This model's collision geoms are coarse:
 its flange sphere (``link7``) meets ``link5``'s capsules at about 1.79 rad of joint 6, within
 the joint's range (2.09 rad), and at 1.0 rad they are only 19 mm apart.  From a start at
-1.0 rad the free null-space motion of the position task folds the wrist into ``link5``
-(self-contact, which ``assert_collision_free`` reports), and the self rows at their default
-thresholds (20-60 mm) would hold the wrist from the first tick.
+1.0 rad, without self rows, the free null-space motion of the position task folds the wrist
+into ``link5`` (941 self-contact ticks, which ``assert_collision_free`` reports); the default
+self rows prevent it there too (0), at 8.2 mm of tracking.
 """
 
 from __future__ import annotations

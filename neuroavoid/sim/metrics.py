@@ -113,9 +113,9 @@ class Metrics:
     #: The pairs of links whose self distance is logged (log["self_distance"], one column
     #: each), MuJoCo-filtered arm geoms, geoms left out of the link capsules.
     self_pairs: list[list[str]] = field(default_factory=list)
-    #: With self rows and ``self_release``: the self pairs inside ``self_d2`` at the first tick
-    #: (released: no row until they had left it).
-    self_released: list[list[str]] = field(default_factory=list)
+    #: With self rows and ``self_narrow``: the self pairs inside ``self_d2`` at the first tick
+    #: (their band narrowed to their distance then, widening with it).
+    self_narrowed: list[list[str]] = field(default_factory=list)
     filtered_contact_geoms: list[str] = field(default_factory=list)
     excluded_geoms: list[str] = field(default_factory=list)
     interrupted: bool = False

@@ -209,7 +209,7 @@ def finish(
     metrics = dataclasses.replace(
         base,
         self_pairs=[[arm.link_names[i] for i in p] for p in sim.controller.self_pairs],
-        self_released=[list(p) for p in sim.controller.self_released(at_start=True)],
+        self_narrowed=[list(p) for p in sim.controller.self_narrowed(at_start=True)],
         filtered_contact_geoms=list(sim.filtered_geoms),
         excluded_geoms=list(scenario.exclude_geoms),
         interrupted=interrupted,

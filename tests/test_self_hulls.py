@@ -57,7 +57,7 @@ def test_certified_self_distance_is_never_above_mujocos(panda):
     over, near_gap, capsule_gap = [], [], []
     for data in _random_poses(panda, 40, seed=7):
         ctrl.reset()
-        truth = np.array([mujoco.mj_geomDistance(model, data, geoms[i], geoms[j], 1.0, None)
+        truth = np.array([mujoco.mj_geomDistance(model, data, geoms[i], geoms[j], 10.0, None)
                           for i, j in pairs]).clip(min=0.0)  # fmt: skip
         for tick in range(20):
             data.time = tick * ctrl.config.control_period

@@ -107,8 +107,9 @@ class AvoidanceController:
         self.solver = JointVelocitySolver(eps=self.config.eps_idnn, tol=self.config.idnn_tol)
         cfg = self.config
         pairs = self_pairs(
-            model, arm.link_names, arm.link_body_ids, cfg.self_pairs, cfg.self_exclude
-        )
+            model, arm.link_names, arm.link_body_ids, cfg.self_pairs, cfg.self_exclude,
+            arm.joint_ids,
+        )  # fmt: skip
         # Self pairs with rows (self_collision); their row ids follow the obstacle pairs'.
         self.self_pairs = pairs if cfg.self_collision else np.zeros((0, 2), dtype=np.intp)
         self._last_v: NDArray[np.float64] | None = None

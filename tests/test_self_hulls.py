@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from neuroavoid.errors import ParameterError
 from neuroavoid.reference.self_rows import SelfPoints, self_points, self_rows
 from neuroavoid.sim.build import build_simulation
 from neuroavoid.sim.loop import SELF_TRUTH_CAP
@@ -177,3 +178,19 @@ def test_narrowed_pairs_are_named_and_the_task_is_kept():
     full = dataclasses.replace(sc.controller, self_narrow=False, self_d1=0.02, self_d2=0.06)
     held = run(dataclasses.replace(sc, controller=full)).metrics
     assert held["self_narrowed"] == [] and held["infeasible_ticks"] > 100
+
+
+def test_links_no_arm_joint_moves_apart_are_not_paired():
+    """The robotblockset Panda's fingers are siblings on the hand, moved by no joint of the arm:
+    the default pairs leave their 36 piece pairs out (162 pairs with them: each finger pair
+    ran its hull network every tick, 509 us against 84 without), and naming one is refused."""
+    sc = load_scenario("rbs-panda-crossing")
+    sim = build_simulation(sc)
+    names = sim.arm.link_names
+    pairs = [(names[i], names[j]) for i, j in sim.controller.self_pairs]
+    fingers = [p for p in pairs if all("finger" in n for n in p)]
+    assert fingers == [] and len(pairs) == 126
+    assert any("finger" in a or "finger" in b for a, b in pairs)  # against the arm: kept
+    cfg = dataclasses.replace(sc.controller, self_pairs=(("left_finger_1", "right_finger_1"),))
+    with pytest.raises(ParameterError, match="no joint of the arm moves links 'left_finger_1'"):
+        build_simulation(dataclasses.replace(sc, controller=cfg))

@@ -181,8 +181,9 @@ class Controller:
         #: The self pairs (link indices, (S, 2)): those the self rows keep apart with
         #: ``config.self_collision``, and whose distances run() logs either way.
         self.self_pairs = self_pairs(
-            model, arm.link_names, arm.link_body_ids, config.self_pairs, config.self_exclude
-        )
+            model, arm.link_names, arm.link_body_ids, config.self_pairs, config.self_exclude,
+            arm.joint_ids,
+        )  # fmt: skip
         self._pair_radius = arm.radii[self.pair_link]  # a capsule piece's radius, 0 for hulls
         self.q_range = model.jnt_range[arm.joint_ids].copy()
         self.q_limited = model.jnt_limited[arm.joint_ids].astype(bool)

@@ -6,7 +6,9 @@ thresholds with an escape row on the relative Jacobian of their closest points; 
 reference of those rows, and the reasoning, is :mod:`neuroavoid.reference.self_rows`.
 
 Adjacent links (the same body, or no other link's body between their bodies along the chain)
-always touch at their joint and are never paired.
+always touch at their joint and are never paired; nor are two links that no joint of the arm
+moves relative to each other (:func:`rigid_links`: a gripper's two fingers, siblings on the
+hand): their distance is what it is, no row could change it.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from neuroavoid.errors import ParameterError
 
-__all__ = ["adjacent_links", "self_pairs"]
+__all__ = ["adjacent_links", "rigid_links", "self_pairs"]
 
 
 def adjacent_links(model: mujoco.MjModel, link_bodies: ArrayLike) -> NDArray[np.bool_]:
@@ -49,22 +51,57 @@ def adjacent_links(model: mujoco.MjModel, link_bodies: ArrayLike) -> NDArray[np.
     return adj
 
 
+def rigid_links(
+    model: mujoco.MjModel, link_bodies: ArrayLike, joint_ids: ArrayLike
+) -> NDArray[np.bool_]:
+    """``(p, p)`` True where no joint of ``joint_ids`` lies on the tree path between two
+    links' bodies (from each up to, not including, their lowest common ancestor): the arm's
+    joints cannot change their distance."""
+    bodies = [int(b) for b in np.asarray(link_bodies, dtype=np.intp).reshape(-1)]
+    arm = {int(j) for j in np.asarray(joint_ids, dtype=np.intp).reshape(-1)}
+
+    def chain(body: int) -> list[int]:  # body, its parent, ..., the world
+        out = [body]
+        while out[-1] != 0:
+            out.append(int(model.body_parentid[out[-1]]))
+        return out
+
+    def moved(body: int) -> bool:  # one of the arm's joints on this body
+        start = int(model.body_jntadr[body])
+        return any(j in arm for j in range(start, start + int(model.body_jntnum[body])))
+
+    chains = [chain(b) for b in bodies]
+    p = len(bodies)
+    rigid = np.zeros((p, p), dtype=bool)
+    for i in range(p):
+        for j in range(p):
+            common = next(b for b in chains[i] if b in chains[j])
+            path = chains[i][: chains[i].index(common)] + chains[j][: chains[j].index(common)]
+            rigid[i, j] = not any(moved(b) for b in path)
+    return rigid
+
+
 def self_pairs(
     model: mujoco.MjModel,
     link_names: Sequence[str],
     link_bodies: ArrayLike,
     pairs: Sequence[tuple[str, str]] = (),
     exclude: Sequence[tuple[str, str]] = (),
+    joint_ids: ArrayLike | None = None,
 ) -> NDArray[np.intp]:
     """The self pairs as link indices, (S, 2): ``pairs`` (link names) or, when empty, every
-    pair of links that are not adjacent (:func:`adjacent_links`); less ``exclude``.
+    pair of links that are not adjacent (:func:`adjacent_links`) and, given the arm's
+    ``joint_ids``, not rigidly linked (:func:`rigid_links`); less ``exclude``.
 
     Raises:
-        ParameterError: a name that is not one of the links, or a pair of two adjacent links
-            (they touch at their joint: a row would hold the arm still).
+        ParameterError: a name that is not one of the links, a pair of two adjacent links
+            (they touch at their joint: a row would hold the arm still), or a given pair no
+            joint of the arm moves relative to each other.
     """
     names = list(link_names)
     adj = adjacent_links(model, link_bodies)
+    rigid = (np.zeros_like(adj) if joint_ids is None
+             else rigid_links(model, link_bodies, joint_ids))  # fmt: skip
 
     def index(pair, key: str) -> tuple[int, int]:
         out = []
@@ -86,10 +123,16 @@ def self_pairs(
                     "(they meet at a joint, so they always touch); pair links with at least "
                     "one link between them"
                 )
+            if rigid[i, j]:
+                raise ParameterError(
+                    f"self_pairs: no joint of the arm moves links {pair[0]!r} and {pair[1]!r} "
+                    "relative to each other, so no row could change their distance; pair links "
+                    "with one of the arm's joints between them"
+                )
             chosen.append((min(i, j), max(i, j)))
     else:
         chosen = [(i, j) for i in range(len(names)) for j in range(i + 1, len(names))]
-        chosen = [(i, j) for i, j in chosen if not adj[i, j]]
+        chosen = [(i, j) for i, j in chosen if not adj[i, j] and not rigid[i, j]]
     dropped = set()
     for pair in exclude:
         i, j = index(pair, "self_exclude")

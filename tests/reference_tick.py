@@ -298,7 +298,10 @@ class AvoidanceController:
         gap = spoints.distance - radii
         if self._narrowed is None:  # the first tick: a pair inside self_d2 is narrowed
             self._narrowed = (gap < cfg.self_d2) & cfg.self_narrow
-            self._band_d2 = np.minimum(np.maximum(gap, 0.0), cfg.self_d1)
+            self._band_d2 = np.zeros(len(gap))
+        cap = max(cfg.self_d1, cfg.self_d2 / 3.0)  # the band: the largest distance, capped
+        self._band_d2 = np.where(self._narrowed, np.minimum(np.maximum(self._band_d2, gap), cap),
+                                 self._band_d2)  # fmt: skip
         self._narrowed &= gap < cfg.self_d2
         d2 = np.where(self._narrowed, self._band_d2, cfg.self_d2)
         d1 = np.where(self._narrowed, d2 * (cfg.self_d1 / cfg.self_d2), cfg.self_d1)

@@ -287,3 +287,18 @@ def test_full_log_rebuilds_the_self_rows():
         np.testing.assert_allclose(log["b"][k, :rows][ids >= P], built.b, atol=1e-9)
         checked += 1
     assert checked >= 5
+
+
+@pytest.mark.slow
+def test_compiled_narrowed_self_rows_equal_the_reference():
+    """The Panda on its fitted capsules (no hull pieces, which the numpy reference lacks),
+    self thresholds of 50 and 200 mm: 10 of its 23 self pairs start inside self_d2 and are
+    narrowed, and their rows act (1,196 rows over the 0.6 s); the compiled loop's log equals
+    the reference loop's, tick by tick."""
+    sc = load_scenario("panda-crossing")
+    cfg = dataclasses.replace(sc.controller, self_d1=0.05, self_d2=0.2)
+    sc = dataclasses.replace(sc, duration=0.6, links="capsules", controller=cfg)
+    python, fused = reference_run(sc), run(sc)
+    assert len(fused.metrics["self_narrowed"]) == 10
+    assert (fused.log["active_rows"] > 0).any()
+    assert_same_log(python, fused, atol=1e-9)

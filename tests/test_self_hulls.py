@@ -32,7 +32,9 @@ def _geom(model, ref: str) -> int:
 
 @pytest.fixture(scope="module")
 def panda():
-    sim = build_simulation(_self_on("panda-crossing", obstacles=()))
+    sc = _self_on("panda-crossing", obstacles=())
+    cfg = dataclasses.replace(sc.controller, self_narrow=False)  # accuracy: every pair's band
+    sim = build_simulation(dataclasses.replace(sc, controller=cfg))
     assert sim.arm.link_hull.all() and len(sim.controller.self_pairs) > 0
     return sim
 
@@ -122,8 +124,8 @@ def _row_pairs(ctrl) -> set[int]:
 
 @pytest.mark.parametrize("narrow", [True, False])
 def test_a_pair_inside_self_d2_at_the_start_has_its_band_narrowed(narrow):
-    """The Panda's link2_1-link7_1 pair against joint 4 (MuJoCo's mesh distance: about 120 mm
-    at -3.0 rad, 170 mm at -2.9, 260 mm at -2.6), with self_d1 = 150 mm and self_d2 = 200 mm.
+    """The Panda's link2_1-link7_1 pair against joint 4 (MuJoCo's mesh distance: 138 mm at
+    -3.0 rad, 168 mm at -2.9, about 260 mm at -2.6), with self_d1 = 150 mm and self_d2 = 200 mm.
     Started at -2.9 rad its band is narrowed to (112.5, 150) mm (no row there); closing in
     (-3.0 rad) gives it a row; once outside self_d2 (-2.6 rad) the band is the full one again,
     and back at -2.9 rad it has its row.  With self_narrow = False it has its row at once."""
@@ -194,3 +196,38 @@ def test_links_no_arm_joint_moves_apart_are_not_paired():
     cfg = dataclasses.replace(sc.controller, self_pairs=(("left_finger_1", "right_finger_1"),))
     with pytest.raises(ParameterError, match="no joint of the arm moves links 'left_finger_1'"):
         build_simulation(dataclasses.replace(sc, controller=cfg))
+
+
+def test_a_narrowed_band_follows_the_largest_distance_since_the_start():
+    """A first tick's bound comes from the priming alone and can be far below the distance
+    (at 600 random Panda poses, seeds 0, 1 and 3: 3 pairs read 0 against 47-72 mm): a narrowed
+    band widens with the pair's distance, up to max(self_d1, self_d2 / 3).  The pair of the
+    test above, started at joint 4 = -3.0 rad (138 mm), is narrowed to 138 mm; at -2.9 rad
+    (168 mm, still inside self_d2 = 200 mm) its band is 150 mm, and a pose between (-2.98 rad,
+    144 mm) gives it a row."""
+    sc = load_scenario("panda-crossing")
+    cfg = dataclasses.replace(sc.controller, self_d1=0.15, self_d2=0.2)
+    sim = build_simulation(dataclasses.replace(sc, obstacles=(), controller=cfg))
+    ctrl, data, arm = sim.controller, sim.data, sim.arm
+    names = arm.link_names
+    k = [(names[i], names[j]) for i, j in ctrl.self_pairs].index(("link2_1", "link7_1"))
+    geoms = [_geom(sim.model, arm.links[i].geom) for i in ctrl.self_pairs[k]]
+    ticks = iter(range(1000))
+
+    def hold(q4: float, count: int) -> float:
+        data.qpos[arm.qpos_adr[3]] = q4
+        mujoco.mj_forward(sim.model, data)
+        for _ in range(count):
+            data.time = next(ticks) * cfg.control_period
+            ctrl.step(data, target_pos=arm.ee_position(data), target_vel=np.zeros(3))
+        return mujoco.mj_geomDistance(sim.model, data, *geoms, 1.0, None)
+
+    s0 = hold(-3.0, 30)
+    band = ctrl.array("self_band")[k]
+    assert ("link2_1", "link7_1") in ctrl.self_narrowed() and s0 < 0.15
+    assert s0 - 1e-3 < band[1] <= s0 + 1e-9
+    assert 0.15 < hold(-2.9, 30) < cfg.self_d2
+    assert ("link2_1", "link7_1") in ctrl.self_narrowed()
+    assert ctrl.array("self_band")[k][1] == pytest.approx(0.15)
+    between = hold(-2.98, 30)
+    assert s0 < between < 0.15 and k in _row_pairs(ctrl)

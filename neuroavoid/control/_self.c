@@ -102,9 +102,11 @@ static double self_hull_pair(na_ctrl *c, long long k, long long lx, long long lz
     long long nbf = c->n_lfacets[lx];
     hull_rows hr;
     int cold = first || !c->self_warm[k];
-    if (!cold) { /* certainly beyond self_d2 by NA_HULL_PAUSE along the carried direction */
+    if (!cold) { /* certainly beyond its outer threshold by NA_HULL_PAUSE along the carried
+                  * direction (a narrowed pair's: its band's, from the last tick) */
         double lb = hull_bound(NA_ORIGIN, gd, W, nw, V, nv, NA_EYE3, NA_ORIGIN, &hp);
-        if (lb > c->self_d2 + NA_HULL_PAUSE) {
+        double outer = (c->self_hold[k] & 1) ? c->self_band[2 * k + 1] : c->self_d2;
+        if (lb > outer + NA_HULL_PAUSE) {
             memcpy(px, x, 3 * sizeof(double));
             memcpy(pz, z, 3 * sizeof(double));
             return lb;
@@ -189,15 +191,20 @@ static void self_points_tick(na_ctrl *c, int first) {
             c->self_warm[k] = 0;
         }
         /* A pair inside self_d2 at the first tick (close by construction) has its band
-         * narrowed until it has been outside self_d2: d2 = min(s0, self_d1) (s0: its distance
-         * at the first tick), d1 = d2 self_d1 / self_d2, so that its row neither holds it where
-         * it starts nor lets it close in to contact. */
+         * narrowed until it has been outside self_d2: outer threshold min(s, cap), s the
+         * largest distance it has had since the first tick (a first tick's bound may be far
+         * below the distance: the priming need not have converged), cap = max(self_d1,
+         * self_d2 / 3), inner threshold that times self_d1 / self_d2; so that its row neither
+         * holds it where it starts nor lets it close in to contact.  No rows (method none):
+         * nothing is narrowed. */
         double gap = c->self_dist[k] - c->self_offset[k], *band = c->self_band + 2 * k;
+        double cap = fmax(c->self_d1, c->self_d2 / 3.0);
         if (first) { /* bit 0: narrowed now; bit 1: narrowed at the first tick */
-            int narrow = c->self_narrow && gap < c->self_d2;
+            int narrow = c->self_narrow && c->method != NA_METHOD_NONE && gap < c->self_d2;
             c->self_hold[k] = (unsigned char)(narrow ? 3 : 0);
-            band[1] = narrow ? fmin(fmax(gap, 0.0), c->self_d1) : c->self_d2;
+            band[1] = 0.0;
         }
+        if (c->self_hold[k] & 1) band[1] = fmin(fmax(band[1], gap), cap);
         if ((c->self_hold[k] & 1) && gap >= c->self_d2) c->self_hold[k] &= (unsigned char)~1u;
         if (c->self_hold[k] & 1)
             band[0] = band[1] * (c->self_d1 / c->self_d2);

@@ -104,11 +104,11 @@ class ControllerConfig:
             whatever ``distance`` says.
         self_narrow: a self pair already inside ``self_d2`` at the first tick (two pieces
             close by construction, across a short link) has its band narrowed until it has
-            been outside ``self_d2``: outer threshold ``d = min(s0, self_d1)`` (``s0`` its
-            distance at the first tick), inner ``d self_d1 / self_d2``, so that its row
-            neither holds the arm where it starts nor lets the pair close in to contact
-            (:meth:`Controller.self_narrowed` names them).  False: every pair has the full
-            band from the start.
+            been outside ``self_d2``: outer threshold ``d = min(s, max(self_d1, self_d2 /
+            3))`` (``s`` the largest distance the pair has had since the first tick), inner
+            ``d self_d1 / self_d2``, so that its row neither holds the arm where it starts
+            nor lets the pair close in to contact (:meth:`Controller.self_narrowed` names
+            them).  False: every pair has the full band from the start.
     """
 
     method: str = "smooth"

@@ -1,8 +1,9 @@
-"""Self-collision pairs: which of the arm's own link capsules are kept apart like obstacles.
+"""Self-collision pairs: which of the arm's own link pieces are kept apart like obstacles.
 
-For two links that are not adjacent in the chain, the compiled tick (``self_rows_tick`` in
-``neuroavoid/control/_core.c``) keeps the surface distance of their capsules above the self
-thresholds with an escape row on the relative Jacobian of their closest points; the numpy
+For two links that are not adjacent in the chain, the compiled tick (``self_points_tick`` in
+``neuroavoid/control/_self.c``, ``self_rows_tick`` in ``_rows.c``) keeps the surface distance
+of the two pieces (capsules and spheres in closed form, hull pieces by the hull network) above
+the self thresholds with an escape row on the relative Jacobian of their closest points; the numpy
 reference of those rows, and the reasoning, is :mod:`neuroavoid.reference.self_rows`.
 
 Adjacent links (the same body, or no other link's body between their bodies along the chain)

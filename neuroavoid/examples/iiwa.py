@@ -9,7 +9,8 @@ approximation error is 0), a callable obstacle path, and ``assert_collision_free
 is printed, not asserted: problem (8) can lose its solution near obstacles (flagged; the
 fallback keeps the arm clear and gives up some tracking).  Measured: 694 infeasible ticks and
 3.96 mm worst position error (the default self rows hold the wrist: ``link5``'s pieces against
-the flange sphere, 14-30 mm apart; 0 ticks and 0.12 mm with ``self_collision=False``); with
+the flange sphere, 14-30 mm apart, ``link5_8``-``link7_1`` narrowed from the start; 0 ticks and
+0.12 mm with ``self_collision=False``); with
 ``--orientation`` 4,099 infeasible ticks and 80 mm (the 6-D task leaves one redundant joint:
 the circle brings the elbow, joint 4, within 0.07 rad of its limit and joints 1, 3 and 7 to
 their 2 rad/s; measured with the self rows off, 1,903 of 3,979 such ticks had no escape row

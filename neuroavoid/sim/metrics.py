@@ -114,7 +114,7 @@ class Metrics:
     #: each), MuJoCo-filtered arm geoms, geoms left out of the link capsules.
     self_pairs: list[list[str]] = field(default_factory=list)
     #: With self rows and ``self_narrow``: the self pairs inside ``self_d2`` at the first tick
-    #: (their band narrowed to their distance then, widening with it).
+    #: (their band narrowed until they had been outside it; ControllerConfig.self_narrow).
     self_narrowed: list[list[str]] = field(default_factory=list)
     filtered_contact_geoms: list[str] = field(default_factory=list)
     excluded_geoms: list[str] = field(default_factory=list)

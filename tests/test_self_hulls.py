@@ -122,16 +122,12 @@ def _row_pairs(ctrl) -> set[int]:
     return {int(i) - ctrl.n_pairs for i in ctrl.array("row_pair")[:rows] if i >= ctrl.n_pairs}
 
 
-@pytest.mark.parametrize("narrow", [True, False])
-def test_a_pair_inside_self_d2_at_the_start_has_its_band_narrowed(narrow):
-    """The Panda's link2_1-link7_1 pair against joint 4 (MuJoCo's mesh distance: 138 mm at
-    -3.0 rad, 168 mm at -2.9, about 260 mm at -2.6), with self_d1 = 150 mm and self_d2 = 200 mm.
-    Started at -2.9 rad its band is narrowed to (112.5, 150) mm (no row there); closing in
-    (-3.0 rad) gives it a row; once outside self_d2 (-2.6 rad) the band is the full one again,
-    and back at -2.9 rad it has its row.  With self_narrow = False it has its row at once."""
+def _joint4_pair(**changes):
+    """The Panda without obstacles (controller ``changes``), the index of its link2_1-link7_1
+    self pair and ``hold(q4, count)``: count ticks at joint 4 = q4 [rad], returning MuJoCo's
+    distance of the pair's meshes [m]."""
     sc = load_scenario("panda-crossing")
-    cfg = dataclasses.replace(sc.controller, self_collision=True, self_d1=0.15, self_d2=0.2,
-                              self_narrow=narrow)  # fmt: skip
+    cfg = dataclasses.replace(sc.controller, **changes)
     sim = build_simulation(dataclasses.replace(sc, obstacles=(), controller=cfg))
     ctrl, data, arm = sim.controller, sim.data, sim.arm
     names = arm.link_names
@@ -139,7 +135,7 @@ def test_a_pair_inside_self_d2_at_the_start_has_its_band_narrowed(narrow):
     geoms = [_geom(sim.model, arm.links[i].geom) for i in ctrl.self_pairs[k]]
     ticks = iter(range(1000))
 
-    def hold(q4: float, count: int) -> float:  # count ticks at joint 4 = q4
+    def hold(q4: float, count: int) -> float:
         data.qpos[arm.qpos_adr[3]] = q4
         mujoco.mj_forward(sim.model, data)
         for _ in range(count):
@@ -147,6 +143,18 @@ def test_a_pair_inside_self_d2_at_the_start_has_its_band_narrowed(narrow):
             ctrl.step(data, target_pos=arm.ee_position(data), target_vel=np.zeros(3))
         return mujoco.mj_geomDistance(sim.model, data, *geoms, 1.0, None)
 
+    return ctrl, k, hold
+
+
+@pytest.mark.parametrize("narrow", [True, False])
+def test_a_pair_inside_self_d2_at_the_start_has_its_band_narrowed(narrow):
+    """The Panda's link2_1-link7_1 pair against joint 4 (MuJoCo's mesh distance: 138 mm at
+    -3.0 rad, 168 mm at -2.9, about 260 mm at -2.6), with self_d1 = 150 mm and self_d2 = 200 mm.
+    Started at -2.9 rad its band is narrowed to (112.5, 150) mm (no row there); closing in
+    (-3.0 rad) gives it a row; once outside self_d2 (-2.6 rad) the band is the full one again,
+    and back at -2.9 rad it has its row.  With self_narrow = False it has its row at once."""
+    ctrl, k, hold = _joint4_pair(self_d1=0.15, self_d2=0.2, self_narrow=narrow)
+    cfg = ctrl.config
     s0 = hold(-2.9, 1)
     assert s0 < cfg.self_d2
     assert (k in _row_pairs(ctrl)) == (not narrow)
@@ -205,23 +213,8 @@ def test_a_narrowed_band_follows_the_largest_distance_since_the_start():
     test above, started at joint 4 = -3.0 rad (138 mm), is narrowed to 138 mm; at -2.9 rad
     (168 mm, still inside self_d2 = 200 mm) its band is 150 mm, and a pose between (-2.98 rad,
     144 mm) gives it a row."""
-    sc = load_scenario("panda-crossing")
-    cfg = dataclasses.replace(sc.controller, self_d1=0.15, self_d2=0.2)
-    sim = build_simulation(dataclasses.replace(sc, obstacles=(), controller=cfg))
-    ctrl, data, arm = sim.controller, sim.data, sim.arm
-    names = arm.link_names
-    k = [(names[i], names[j]) for i, j in ctrl.self_pairs].index(("link2_1", "link7_1"))
-    geoms = [_geom(sim.model, arm.links[i].geom) for i in ctrl.self_pairs[k]]
-    ticks = iter(range(1000))
-
-    def hold(q4: float, count: int) -> float:
-        data.qpos[arm.qpos_adr[3]] = q4
-        mujoco.mj_forward(sim.model, data)
-        for _ in range(count):
-            data.time = next(ticks) * cfg.control_period
-            ctrl.step(data, target_pos=arm.ee_position(data), target_vel=np.zeros(3))
-        return mujoco.mj_geomDistance(sim.model, data, *geoms, 1.0, None)
-
+    ctrl, k, hold = _joint4_pair(self_d1=0.15, self_d2=0.2)
+    cfg = ctrl.config
     s0 = hold(-3.0, 30)
     band = ctrl.array("self_band")[k]
     assert ("link2_1", "link7_1") in ctrl.self_narrowed() and s0 < 0.15

@@ -135,7 +135,9 @@ def test_panda_scene_with_geom_pieces_measures_the_real_arm() -> None:
 def test_panda_clutter_keeps_the_hand_on_its_circle_with_geom_pieces() -> None:
     """panda-clutter (20 obstacles on loops that come within 4 cm of the nominal arm): on the
     arm's own geoms no contact and the hand within 5 mm of its circle (measured 0.45 mm; the
-    same scene on capsules: 2,481 infeasible ticks and 177 mm, scripts/compare_pieces.py)."""
+    same scene on capsules: 2,481 infeasible ticks and 177 mm, scripts/compare_pieces.py); no
+    self contact; and through its infeasible stretches and the returns to tracking after them
+    no command differs from the last by more than max_joint_accel T (#25's acceptance)."""
     from neuroavoid.sim.runner import run
     from neuroavoid.sim.scenario import load_scenario
 
@@ -143,5 +145,10 @@ def test_panda_clutter_keeps_the_hand_on_its_circle_with_geom_pieces() -> None:
     result = run(load_scenario("panda-clutter"))
     log = result.log
     assert result.simulation.arm.link_hull.all()
-    assert result.metrics["contact_steps"] == 0
+    assert result.metrics["contact_steps"] == 0 and result.metrics["self_contact_steps"] == 0
     assert np.linalg.norm(log["r_des"] - log["r"], axis=1).max() < 5e-3
+    cfg = result.scenario.controller
+    bad = log["infeasible"]
+    assert bad.sum() > 100 and (bad[:-1] & ~bad[1:]).sum() >= 1  # a stretch, and a return
+    step = np.abs(np.diff(log["qdot_cmd"], axis=0)).max()
+    assert step <= cfg.max_joint_accel * cfg.control_period + 1e-12

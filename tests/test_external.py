@@ -361,12 +361,21 @@ def test_arm_command_lists_the_capsules_and_draws_them(tmp_path, capsys):
     assert len(links) == len(prepare_arm(path, "attachment_site").links)
     # one hull piece per collision geom, each covering its own geom (named for it)
     assert all(" hull " in line and "covers neuroavoid_" in line for line in links)
-    assert main(["arm", str(path), "--ee", "attachment_site", "--links", "capsules"]) == 0
+    capsules = tmp_path / "fitted.png"
+    assert main(["arm", str(path), "--ee", "attachment_site", "--links", "capsules",
+                 "--picture", str(capsules)]) == 0  # fmt: skip
     links = [line for line in capsys.readouterr().out.splitlines() if line.startswith("link ")]
     assert len(links) == len(prepare_arm(path, "attachment_site", links="capsules").links)
     assert all("covers #" in line for line in links)  # every capsule covers some geom
-    image = imageio.imread(picture)
+    image, fitted = imageio.imread(picture), imageio.imread(capsules)
     assert image.shape == (480, 640, 3) and image.std() > 5  # something was drawn
+    # a light background (it was black, the meshes inside the capsules hard to see), the arm
+    # framed (4 % of the picture or more differs from the background: 5.0 % measured, 2.9 %
+    # before), and the pieces drawn as they are: the geoms' hulls differ from the capsules
+    corner = image[:20, :20].reshape(-1, 3).mean(axis=0)
+    assert corner.min() > 150
+    assert (np.abs(image.astype(int) - corner).sum(axis=2) > 60).mean() > 0.04
+    assert np.abs(image.astype(int) - fitted.astype(int)).sum(axis=2).astype(bool).mean() > 0.02
     assert main(["info", "--model", str(path)]) == 0
     assert "not the bundled PA10" in capsys.readouterr().out
 

@@ -52,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     arm = sub.add_parser("arm", help="the arm neuroavoid derives from an MJCF model")
     arm.add_argument("model", help="MJCF file of the arm")
     arm.add_argument("--ee", required=True, help="end-effector site or body")
-    arm.add_argument("--picture", help="PNG of the link pieces' capsules over the arm")
+    arm.add_argument("--picture", help="PNG of the link pieces drawn over the arm")
     arm.add_argument(
         "--links",
         choices=("geoms", "capsules"),

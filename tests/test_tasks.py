@@ -27,12 +27,13 @@ def circle_runs():
 
 def test_orientation_tracking_holds_the_start_orientation(circle_runs):
     """The paper's circle with m = 6: position within 1 mm and orientation within 1 mrad of
-    the start orientation; with m = 3 (the paper) the orientation is free and drifts."""
+    the start orientation; with m = 3 (the paper) the orientation is free and drifts (the
+    metrics say it is not tracked)."""
     m6, m3 = circle_runs[True].metrics, circle_runs[False].metrics
     assert m6["max_position_error_m"] < 1e-3
-    assert m6["max_orientation_error_rad"] < 1e-3
+    assert m6["max_orientation_error_rad"] < 1e-3 and m6["orientation_tracked"] is True
     assert m3["max_position_error_m"] < 1e-3
-    assert m3["max_orientation_error_rad"] > 0.05
+    assert m3["max_orientation_error_rad"] > 0.05 and m3["orientation_tracked"] is False
 
 
 def test_orientation_tracking_with_the_crossing_obstacle():

@@ -87,10 +87,11 @@ def main() -> None:
     m = result.metrics
     errors = {k: f"{v * 1e3:.1f} mm" for k, v in m["obstacle_approximation_error_m"].items()}
     print(f"polytope error per obstacle: {errors}")
+    orientation = "error" if m["orientation_tracked"] else "drift (free: not tracked)"
     print(
         f"contact steps {m['contact_steps']}, min clearance "
         f"{min(m['min_clearance_m'].values()) * 1e3:.1f} mm, max position error "
-        f"{m['max_position_error_m'] * 1e3:.3f} mm, max orientation error "
+        f"{m['max_position_error_m'] * 1e3:.3f} mm, max orientation {orientation} "
         f"{m['max_orientation_error_rad'] * 1e3:.3f} mrad, infeasible ticks {m['infeasible_ticks']}"
     )
     assert_collision_free(result)

@@ -88,7 +88,11 @@ class Metrics:
     max_position_error_m: float
     rms_position_error_m: float
     max_velocity_error_mps: float
+    #: the hand's largest angle from its desired orientation; with a position-only task
+    #: (``orientation_tracked`` false) the orientation is free, and this is its drift from the
+    #: start orientation, not an error
     max_orientation_error_rad: float
+    orientation_tracked: bool
     max_joint_velocity_step_radps: float  # largest change of the command in one tick
     max_gpnn_distance_error_m: float  # where a pair's distance can act
     max_certified_distance_excess_m: float  # > 0 would be a distance over-stated
@@ -187,6 +191,7 @@ def run_metrics(scenario, log, links, approximation_error, wall, stage_s, radii=
         rms_position_error_m=float(np.sqrt(np.mean(pos_err**2))) if done else 0.0,
         max_velocity_error_mps=float(vel_err.max(initial=0.0)),
         max_orientation_error_rad=float(log["orientation_error"].max(initial=0.0)),
+        orientation_tracked=bool(scenario.controller.orientation),
         max_joint_velocity_step_radps=float(steps.max(initial=0.0)),
         max_gpnn_distance_error_m=_nanmax(gerr),
         # > 0 would be an obstacle seen farther than it is (never, up to rounding); < 0: how

@@ -172,15 +172,6 @@ static double hull_gap_sets(const double *B, const double *f, long long nbf, con
     return sqrt(dd) - hull_bound(z, x, W, nw, V, nv, R, pos, hp);
 }
 
-/* hull_gap_sets of (link, obstacle) pair: the link's facets, the obstacle's. */
-static double hull_gap(const na_ctrl *c, long long link, long long ob, const double *z,
-                       const double *x, const double *W, long long nw, const double *V,
-                       long long nv, const double *R, const double *pos, const hull_problem *hp) {
-    return hull_gap_sets(c->B_world + 3 * c->qb * link, c->f_world + c->qb * link,
-                         c->n_lfacets[link], c->A_world + 3 * c->q * ob, c->e_world + c->q * ob,
-                         c->n_facets[ob], z, x, W, nw, V, nv, R, pos, hp, NA_HULL_FEAS);
-}
-
 /* The obstacle side of a hull pair's problem: its facets (a polytope: all of them; the network
  * gathers the kept ones) or its exact shape, its frame's z axis in v (3). */
 static hull_problem hull_obstacle(const na_ctrl *c, long long ob, double *v) {
@@ -226,28 +217,90 @@ typedef struct {
     long long ia[NA_PRUNE_KEEP], ib[NA_PRUNE_KEEP];
 } hull_rows;
 
-static void hull_gather(na_ctrl *c, long long p, hull_problem *hp, hull_rows *hr) {
-    long long link = c->pair_link[p], ob = c->pair_obst[p], q = c->q, qb = c->qb;
-    long long nf = c->obst_shape[ob] == NA_SHAPE_POLYTOPE ? c->n_facets[ob] : 0;
-    const double *z = c->gw + 4 * p, *x = c->gx + 3 * p;
-    double *nu = c->gnu + q * p, *mu = c->gmu + qb * p;
-    hr->nuu = nu;
-    hp->nf = nf ? gather_facets(c->A_world + 3 * q * ob, c->e_world + q * ob, nu, nf,
-                                NA_PRUNE_ABOVE, NA_PRUNE_SKELETON, NA_PRUNE_LOCAL, z, hr->As,
-                                hr->es, hr->nus, hr->ia, &hp->A, &hp->e, &hr->nuu, nu)
-                : 0;
-    hp->nb = gather_facets(c->B_world + 3 * qb * link, c->f_world + qb * link, mu,
-                           c->n_lfacets[link], NA_HULL_SKELETON + NA_HULL_LOCAL,
-                           NA_HULL_SKELETON, NA_HULL_LOCAL, x, hr->Bs, hr->fs, hr->mus, hr->ib,
-                           &hp->B, &hp->f, &hr->muu, mu);
+/* One hull network, whichever its two sides (an obstacle pair's or a self pair's): its state
+ * (the points z, x, the full multipliers nu, mu of each side's facets, the carried direction),
+ * the z side's facets in full (na of them, pruned above a_above to a_skel + a_local; na == 0:
+ * its exact shape in the hull_problem) and vertices V (in the frame R, pos), the x side's
+ * (a piece: nb facets, pruned as NA_HULL_*) and world vertices W, and when the network rests
+ * (points within feas of their sets, the bound within gap of |OC|). */
+typedef struct {
+    double *z, *x, *nu, *mu, *dir;
+    const double *A, *e;
+    long long na, a_above, a_skel, a_local;
+    const double *B, *f;
+    long long nb;
+    const double *W, *V, *R, *pos;
+    long long nw, nv;
+    double feas, gap;
+} hull_flow;
+
+static void flow_gather(const hull_flow *fl, hull_problem *hp, hull_rows *hr) {
+    hr->nuu = fl->nu;
+    hp->nf = fl->na ? gather_facets(fl->A, fl->e, fl->nu, fl->na, fl->a_above, fl->a_skel,
+                                    fl->a_local, fl->z, hr->As, hr->es, hr->nus, hr->ia, &hp->A,
+                                    &hp->e, &hr->nuu, fl->nu)
+                    : 0;
+    hp->nb = gather_facets(fl->B, fl->f, fl->mu, fl->nb, NA_HULL_SKELETON + NA_HULL_LOCAL,
+                           NA_HULL_SKELETON, NA_HULL_LOCAL, fl->x, hr->Bs, hr->fs, hr->mus,
+                           hr->ib, &hp->B, &hp->f, &hr->muu, fl->mu);
 }
 
-static void hull_scatter(na_ctrl *c, long long p, const hull_problem *hp, const hull_rows *hr) {
-    long long link = c->pair_link[p], ob = c->pair_obst[p];
-    if (hp->nf) scatter_facets(c->gnu + c->q * p, c->n_facets[ob], NA_PRUNE_ABOVE, hr->nuu, hr->ia,
-                               hp->nf);
-    scatter_facets(c->gmu + c->qb * p, c->n_lfacets[link], NA_HULL_SKELETON + NA_HULL_LOCAL,
-                   hr->muu, hr->ib, hp->nb);
+static void flow_scatter(const hull_flow *fl, const hull_problem *hp, const hull_rows *hr) {
+    if (hp->nf) scatter_facets(fl->nu, fl->na, fl->a_above, hr->nuu, hr->ia, hp->nf);
+    scatter_facets(fl->mu, fl->nb, NA_HULL_SKELETON + NA_HULL_LOCAL, hr->muu, hr->ib, hp->nb);
+}
+
+static double flow_gap(const hull_flow *fl, const hull_problem *hp) {
+    return hull_gap_sets(fl->B, fl->f, fl->nb, fl->A, fl->e, fl->na, fl->z, fl->x, fl->W, fl->nw,
+                         fl->V, fl->nv, fl->R, fl->pos, hp, fl->feas);
+}
+
+/* The network's flow for one tick from its state: with prime, first run to the equilibrium
+ * in rounds of 500 steps, the kept facets chosen anew each round (as each tick chooses
+ * them); then the control period's flow, stopped once its points are certified (flow_gap
+ * below fl->gap, checked every NA_HULL_CHECK steps: the rest of the flow could move them by
+ * no more than that).  residual (NULL: not wanted): the KKT residual of the kept facets.
+ * Returns the certified bound along the network's direction x - z or, with carry, along the
+ * direction that certified the most at the last tick (fl->dir; any direction gives a valid
+ * bound), whichever certifies more; the better one is carried on. */
+static double flow_run(na_ctrl *c, const hull_flow *fl, hull_problem *hp, int prime, int carry,
+                       double *residual) {
+    double *z = fl->z, *x = fl->x;
+    hull_rows hr;
+    if (prime)
+        for (long long steps = 0; steps < c->prime_steps; steps += 500) {
+            flow_gather(fl, hp, &hr);
+            double k_norm = fmax(rows_norm(hp->A, hp->nf), rows_norm(hp->B, hp->nb));
+            int rests = !(hull_residual(hp, z, x, hr.nuu, hr.muu, c->rn, c->rm) > c->prime_tol);
+            if (rests && flow_gap(fl, hp) < fl->gap) break;
+            hull_steps(hp, z, x, hr.nuu, hr.muu, gpnn_h_over_eps(k_norm, c->step_scale), 500,
+                       c->rn, c->rm);
+            flow_scatter(fl, hp, &hr);
+        }
+    flow_gather(fl, hp, &hr);
+    double k_norm = fmax(rows_norm(hp->A, hp->nf), rows_norm(hp->B, hp->nb)); /* ||K||_2 */
+    double h = gpnn_h_over_eps(k_norm, c->step_scale) * c->eps_gpnn;
+    long long n_steps = (long long)ceil(c->dt / h - 1e-9);
+    double cstep = n_steps ? c->dt / (double)n_steps / c->eps_gpnn : 0.0;
+    if (n_steps > NA_HULL_MAX_STEPS) n_steps = NA_HULL_MAX_STEPS;
+    for (long long done = 0; done < n_steps; done += NA_HULL_CHECK) {
+        if (flow_gap(fl, hp) < fl->gap) break;
+        long long k = n_steps - done < NA_HULL_CHECK ? n_steps - done : NA_HULL_CHECK;
+        hull_steps(hp, z, x, hr.nuu, hr.muu, cstep, k, c->rn, c->rm);
+        c->hull_steps_done += k;
+    }
+    if (residual) *residual = hull_residual(hp, z, x, hr.nuu, hr.muu, c->rn, c->rm);
+    flow_scatter(fl, hp, &hr);
+    double bound = hull_bound(z, x, fl->W, fl->nw, fl->V, fl->nv, fl->R, fl->pos, hp);
+    double zero[3] = {0.0, 0.0, 0.0};
+    double carried = carry ? hull_bound(zero, fl->dir, fl->W, fl->nw, fl->V, fl->nv, fl->R,
+                                        fl->pos, hp)
+                           : 0.0;
+    if (carried > bound)
+        bound = carried;
+    else
+        for (int j = 0; j < 3; j++) fl->dir[j] = x[j] - z[j];
+    return bound;
 }
 
 /* A hull pair's cold state: the piece's vertex nearest the obstacle's ball centre, and the
@@ -278,55 +331,21 @@ static void hull_cold(na_ctrl *c, long long p) {
  * that (an exact shape: its projection), run to the equilibrium in rounds of 500 steps, the
  * kept facets chosen anew each round (as each tick chooses them). */
 static void hull_pair(na_ctrl *c, long long p) {
-    long long link = c->pair_link[p], ob = c->pair_obst[p];
+    long long link = c->pair_link[p], ob = c->pair_obst[p], q = c->q, qb = c->qb;
     hull_world(c, link);
-    const double *R = c->frame_rot + 9 * ob, *pos = c->frame_pos + 3 * ob;
-    const double *Wl = c->W_world + 3 * c->nvb * link, *Vo = c->V_local + 3 * c->nv * ob;
-    long long nwl = c->n_lverts[link], nvo = c->n_verts[ob];
-    double *z = c->gw + 4 * p, *x = c->gx + 3 * p, v[3];
-    hull_problem hp = hull_obstacle(c, ob, v); /* the kept facets: hull_gather */
-    hull_rows hr;
-    if (!c->started) {
-        hull_cold(c, p);
-        for (long long steps = 0; steps < c->prime_steps; steps += 500) {
-            hull_gather(c, p, &hp, &hr);
-            double k_norm = fmax(rows_norm(hp.A, hp.nf), rows_norm(hp.B, hp.nb));
-            int rests = !(hull_residual(&hp, z, x, hr.nuu, hr.muu, c->rn, c->rm) > c->prime_tol);
-            if (rests && hull_gap(c, link, ob, z, x, Wl, nwl, Vo, nvo, R, pos, &hp) < NA_HULL_GAP)
-                break;
-            hull_steps(&hp, z, x, hr.nuu, hr.muu, gpnn_h_over_eps(k_norm, c->step_scale), 500,
-                       c->rn, c->rm);
-            hull_scatter(c, p, &hp, &hr);
-        }
-    }
-    hull_gather(c, p, &hp, &hr);
-    double k_norm = fmax(rows_norm(hp.A, hp.nf), rows_norm(hp.B, hp.nb)); /* ||K||_2 */
-    double h = gpnn_h_over_eps(k_norm, c->step_scale) * c->eps_gpnn;
-    long long n_steps = (long long)ceil(c->dt / h - 1e-9);
-    double cstep = n_steps ? c->dt / (double)n_steps / c->eps_gpnn : 0.0;
-    if (n_steps > NA_HULL_MAX_STEPS) n_steps = NA_HULL_MAX_STEPS;
-    /* The network's flow over the control period, stopped once its points are certified (the
-     * bound within NA_HULL_GAP of |OC|, both points inside; checked every NA_HULL_CHECK steps):
-     * the rest of the flow could move them by no more than that. */
-    for (long long done = 0; done < n_steps; done += NA_HULL_CHECK) {
-        if (hull_gap(c, link, ob, z, x, Wl, nwl, Vo, nvo, R, pos, &hp) < NA_HULL_GAP) break;
-        long long k = n_steps - done < NA_HULL_CHECK ? n_steps - done : NA_HULL_CHECK;
-        hull_steps(&hp, z, x, hr.nuu, hr.muu, cstep, k, c->rn, c->rm);
-        c->hull_steps_done += k;
-    }
-    c->gpnn_res[p] = hull_residual(&hp, z, x, hr.nuu, hr.muu, c->rn, c->rm);
-    hull_scatter(c, p, &hp, &hr);
+    double v[3], *z = c->gw + 4 * p, *x = c->gx + 3 * p;
+    hull_problem hp = hull_obstacle(c, ob, v); /* the kept facets: flow_gather */
+    hull_flow fl = {z, x, c->gnu + q * p, c->gmu + qb * p, c->gdir + 3 * p,
+                    c->A_world + 3 * q * ob, c->e_world + q * ob,
+                    c->obst_shape[ob] == NA_SHAPE_POLYTOPE ? c->n_facets[ob] : 0,
+                    NA_PRUNE_ABOVE, NA_PRUNE_SKELETON, NA_PRUNE_LOCAL,
+                    c->B_world + 3 * qb * link, c->f_world + qb * link, c->n_lfacets[link],
+                    c->W_world + 3 * c->nvb * link, c->V_local + 3 * c->nv * ob,
+                    c->frame_rot + 9 * ob, c->frame_pos + 3 * ob, c->n_lverts[link],
+                    c->n_verts[ob], NA_HULL_FEAS, NA_HULL_GAP};
+    if (!c->started) hull_cold(c, p);
+    double bound = flow_run(c, &fl, &hp, !c->started, c->started, c->gpnn_res + p);
     for (int j = 0; j < 3; j++) c->O[3 * p + j] = z[j], c->C[3 * p + j] = x[j];
-    /* The certified bound along the network's direction x - z, or along the direction that
-     * certified the most at the last tick (carried in gdir; any direction gives a valid bound),
-     * whichever certifies more; the better one is carried on. */
-    double bound = hull_bound(z, x, Wl, nwl, Vo, nvo, R, pos, &hp), *gd = c->gdir + 3 * p;
-    double zero[3] = {0.0, 0.0, 0.0};
-    double carried = c->started ? hull_bound(zero, gd, Wl, nwl, Vo, nvo, R, pos, &hp) : 0.0;
-    if (carried > bound)
-        bound = carried;
-    else
-        for (int j = 0; j < 3; j++) gd[j] = x[j] - z[j];
     c->gpnn_bound[p] = bound;
     /* The certified bound itself: with pruned facets the network's points may lie outside
      * their sets and |OC| below the true distance (never above the bound when both are in). */

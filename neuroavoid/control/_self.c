@@ -12,8 +12,9 @@
  * the exact capsule or sphere of a segment piece), from its carried state (cold: the vertices
  * nearest the capsules' closest points, primed on the first tick), and the pair's distance is
  * its certified bound (self_offset 0).  A live pair whose bound along its carried direction is
- * beyond self_d2 by NA_HULL_PAUSE pauses with that bound, as a paused obstacle hull pair does.  As for the obstacle pairs, the bound is never above the
- * distance of the two convex pieces, whatever the network's lag.
+ * beyond its outer threshold by NA_HULL_PAUSE pauses with that bound, as a paused obstacle hull
+ * pair does.  The network is the obstacle pairs' (flow_run in _pairs.c); as for them, the
+ * bound is never above the distance of the two convex pieces, whatever the network's lag.
  * ====================================================================================== */
 #include "_hull.h"
 #include "_pairs.h"
@@ -59,48 +60,22 @@ static hull_problem self_side(na_ctrl *c, long long lz, double *centre, double *
     return hp;
 }
 
-/* The facets the network runs on this tick (each side's gathered at its own point, as for
- * the obstacle hull pairs) and where their multipliers live. */
-static void self_gather(na_ctrl *c, long long k, long long lx, long long lz, hull_problem *hp,
-                        hull_rows *hr) {
-    long long qb = c->qb, above = NA_HULL_SKELETON + NA_HULL_LOCAL;
-    double *z = c->self_z + 3 * k, *x = c->self_x + 3 * k;
-    double *nu = c->self_nu + qb * k, *mu = c->self_mu + qb * k;
-    hr->nuu = nu;
-    if (c->link_hull[lz])
-        hp->nf = gather_facets(c->B_world + 3 * qb * lz, c->f_world + qb * lz, nu,
-                               c->n_lfacets[lz], above, NA_HULL_SKELETON, NA_HULL_LOCAL, z,
-                               hr->As, hr->es, hr->nus, hr->ia, &hp->A, &hp->e, &hr->nuu, nu);
-    hp->nb = gather_facets(c->B_world + 3 * qb * lx, c->f_world + qb * lx, mu, c->n_lfacets[lx],
-                           above, NA_HULL_SKELETON, NA_HULL_LOCAL, x, hr->Bs, hr->fs, hr->mus,
-                           hr->ib, &hp->B, &hp->f, &hr->muu, mu);
-}
-
-static void self_scatter(na_ctrl *c, long long k, long long lx, long long lz,
-                         const hull_problem *hp, const hull_rows *hr) {
-    long long qb = c->qb, above = NA_HULL_SKELETON + NA_HULL_LOCAL;
-    if (c->link_hull[lz])
-        scatter_facets(c->self_nu + qb * k, c->n_lfacets[lz], above, hr->nuu, hr->ia, hp->nf);
-    scatter_facets(c->self_mu + qb * k, c->n_lfacets[lx], above, hr->muu, hr->ib, hp->nb);
-}
-
 /* Self pair k with a hull piece lx (the other piece lz); cap_z: the covering capsules'
  * closest point on lz.  Writes the pair's points on lx and lz and returns its certified
  * distance. */
 static double self_hull_pair(na_ctrl *c, long long k, long long lx, long long lz, int first,
                              const double *cap_z, double *px, double *pz) {
-    long long qb = c->qb, nv = 0;
+    long long qb = c->qb, nv = 0, above = NA_HULL_SKELETON + NA_HULL_LOCAL;
     hull_world(c, lx);
     double centre[3], v[3], *z = c->self_z + 3 * k, *x = c->self_x + 3 * k;
     double *gd = c->self_dir + 3 * k;
     const double *V = NULL, *W = c->W_world + 3 * c->nvb * lx;
     long long nw = c->n_lverts[lx];
     hull_problem hp = self_side(c, lz, centre, v, &V, &nv);
-    const double *Afull = hp.A, *efull = hp.e;
-    long long naf = hp.nf;
-    const double *Bfull = c->B_world + 3 * qb * lx, *ffull = c->f_world + qb * lx;
-    long long nbf = c->n_lfacets[lx];
-    hull_rows hr;
+    hull_flow fl = {z, x, c->self_nu + qb * k, c->self_mu + qb * k, gd, hp.A, hp.e, hp.nf,
+                    above, NA_HULL_SKELETON, NA_HULL_LOCAL, c->B_world + 3 * qb * lx,
+                    c->f_world + qb * lx, c->n_lfacets[lx], W, V, NA_EYE3, NA_ORIGIN, nw, nv,
+                    NA_SELF_FEAS, NA_SELF_GAP};
     int cold = first || !c->self_warm[k];
     if (!cold) { /* certainly beyond its outer threshold by NA_HULL_PAUSE along the carried
                   * direction (a narrowed pair's: its band's, from the last tick) */
@@ -123,40 +98,8 @@ static double self_hull_pair(na_ctrl *c, long long k, long long lx, long long lz
         for (int j = 0; j < 3; j++) gd[j] = x[j] - z[j];
         c->self_warm[k] = 1;
     }
-    if (first) /* the first tick: run to the equilibrium, as the obstacle pairs do */
-        for (long long steps = 0; steps < c->prime_steps; steps += 500) {
-            self_gather(c, k, lx, lz, &hp, &hr);
-            double kn = fmax(rows_norm(hp.A, hp.nf), rows_norm(hp.B, hp.nb));
-            int rests = !(hull_residual(&hp, z, x, hr.nuu, hr.muu, c->rn, c->rm) > c->prime_tol);
-            if (rests && hull_gap_sets(Bfull, ffull, nbf, Afull, efull, naf, z, x, W, nw, V, nv,
-                                       NA_EYE3, NA_ORIGIN, &hp, NA_SELF_FEAS) < NA_SELF_GAP)
-                break;
-            hull_steps(&hp, z, x, hr.nuu, hr.muu, gpnn_h_over_eps(kn, c->step_scale), 500, c->rn,
-                       c->rm);
-            self_scatter(c, k, lx, lz, &hp, &hr);
-        }
-    self_gather(c, k, lx, lz, &hp, &hr);
-    double kn = fmax(rows_norm(hp.A, hp.nf), rows_norm(hp.B, hp.nb));
-    double h = gpnn_h_over_eps(kn, c->step_scale) * c->eps_gpnn;
-    long long n_steps = (long long)ceil(c->dt / h - 1e-9);
-    double cstep = n_steps ? c->dt / (double)n_steps / c->eps_gpnn : 0.0;
-    if (n_steps > NA_HULL_MAX_STEPS) n_steps = NA_HULL_MAX_STEPS;
-    for (long long done = 0; done < n_steps; done += NA_HULL_CHECK) {
-        if (hull_gap_sets(Bfull, ffull, nbf, Afull, efull, naf, z, x, W, nw, V, nv, NA_EYE3,
-                          NA_ORIGIN, &hp, NA_SELF_FEAS) < NA_SELF_GAP)
-            break;
-        long long s = n_steps - done < NA_HULL_CHECK ? n_steps - done : NA_HULL_CHECK;
-        hull_steps(&hp, z, x, hr.nuu, hr.muu, cstep, s, c->rn, c->rm);
-        c->hull_steps_done += s;
-    }
-    self_scatter(c, k, lx, lz, &hp, &hr);
-    /* the bound along the network's direction or the carried one, whichever certifies more */
-    double bound = hull_bound(z, x, W, nw, V, nv, NA_EYE3, NA_ORIGIN, &hp);
-    double carried = cold ? 0.0 : hull_bound(NA_ORIGIN, gd, W, nw, V, nv, NA_EYE3, NA_ORIGIN, &hp);
-    if (carried > bound)
-        bound = carried;
-    else
-        for (int j = 0; j < 3; j++) gd[j] = x[j] - z[j];
+    /* the first tick runs to the equilibrium, as the obstacle pairs do */
+    double bound = flow_run(c, &fl, &hp, first, !cold, NULL);
     memcpy(px, x, 3 * sizeof(double));
     memcpy(pz, z, 3 * sizeof(double));
     return bound;

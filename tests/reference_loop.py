@@ -15,12 +15,13 @@ import mujoco
 import numpy as np
 from reference_tick import AvoidanceController
 
+from neuroavoid.reference.self_rows import SelfPoints, self_rows
 from neuroavoid.sim import loop
 from neuroavoid.sim.divergence import FATAL_INDEX, new_warning, warning_counts
 from neuroavoid.sim.runner import build_simulation, finish
 from neuroavoid.sim.scenario import Scenario
 
-__all__ = ["reference_run"]
+__all__ = ["assert_same_log", "assert_self_rows_rebuilt", "reference_run"]
 
 
 def _angle(Ra, Rb) -> float:
@@ -177,3 +178,39 @@ def assert_same_log(python, fused, atol: float = 1e-9) -> None:
             assert np.array_equal(a, b), (key, np.flatnonzero(a != b)[:5])
         else:
             np.testing.assert_allclose(b, a, rtol=1e-12, atol=atol, err_msg=key)
+
+
+def assert_self_rows_rebuilt(result, stride: int, distance: str) -> tuple[int, int]:
+    """Rebuild the self rows of every ``stride``-th tick with rows of a ``log="full"`` run from
+    the logged joint angles, the logged points of each self pair, J and the commanded task
+    velocity (the nominal reading), and assert they are the logged ones (pairs, L, b within
+    1e-9).  ``distance``: ``"points"``, the thresholds on ``|a - b|`` less both radii (segment
+    pieces); ``"logged"``, on the logged ``self_surface`` (a hull pair's certified bound).
+    Returns the ticks and the rows checked."""
+    sim, log, cfg = result.simulation, result.log, result.scenario.controller
+    arm, pairs, P = sim.arm, sim.controller.self_pairs, sim.controller.n_pairs
+    data = mujoco.MjData(sim.model)
+    radii = arm.radii[pairs[:, 0]] + arm.radii[pairs[:, 1]]
+    ticks = rows_checked = 0
+    for k in np.flatnonzero(log["active_rows"] > 0)[::stride]:
+        rows = int(log["active_rows"][k])
+        data.qpos[arm.qpos_adr] = log["q"][k]
+        arm.update(data)
+        a, b = log["self_points"][k, :, :3], log["self_points"][k, :, 3:]
+        if distance == "points":
+            dist = np.linalg.norm(a - b, axis=1)
+            pts, offset = SelfPoints(a, b, dist, dist - radii), radii
+        else:
+            surface = log["self_surface"][k]
+            pts, offset = SelfPoints(a, b, surface, surface), np.zeros(len(pairs))
+        J, rdot = log["J"][k], log["rdot_cmd"][k]
+        ref = J.T @ np.linalg.solve(J @ J.T + 1e-12 * np.eye(len(J)), rdot)
+        Ja = arm.point_jacobians(data, pairs[:, 0], a)
+        Jb = arm.point_jacobians(data, pairs[:, 1], b)
+        built = self_rows(pts, Ja, Jb, offset, cfg.self_d1, cfg.self_d2, cfg.reading, ref)
+        ids = log["row_pair"][k, :rows]
+        assert list(ids[ids >= P] - P) == list(built.pairs)
+        np.testing.assert_allclose(log["L"][k, :rows][ids >= P], built.L, atol=1e-9)
+        np.testing.assert_allclose(log["b"][k, :rows][ids >= P], built.b, atol=1e-9)
+        ticks, rows_checked = ticks + 1, rows_checked + len(built.pairs)
+    return ticks, rows_checked

@@ -9,7 +9,7 @@ import dataclasses
 import mujoco
 import numpy as np
 import pytest
-from reference_loop import assert_same_log, reference_run
+from reference_loop import assert_same_log, assert_self_rows_rebuilt, reference_run
 
 from neuroavoid.arm.adapter import ArmAdapter, LinkSpec
 from neuroavoid.arm.pa10 import JOINTS, SCENE_XML, THETA0
@@ -19,7 +19,6 @@ from neuroavoid.control.controller import Controller
 from neuroavoid.control.self_pairs import adjacent_links, self_pairs
 from neuroavoid.errors import ParameterError
 from neuroavoid.reference.self_rows import (
-    SelfPoints,
     segment_closest_points,
     self_points,
     self_rows,
@@ -261,32 +260,8 @@ def test_full_log_rebuilds_the_self_rows():
     """log="full": each self row (row_pair >= P) is rebuilt from the logged joint angles, the
     logged closest points, J and the commanded task velocity (the nominal reading)."""
     sc = dataclasses.replace(load_scenario("ur5e-self"), duration=2.4)
-    result = run(sc, log="full")
-    sim, log, cfg = result.simulation, result.log, sc.controller
-    arm, pairs = sim.arm, sim.controller.self_pairs
-    P = sim.controller.n_pairs
-    data = mujoco.MjData(sim.model)
-    radii = arm.radii[pairs[:, 0]] + arm.radii[pairs[:, 1]]
-    checked = 0
-    for k in np.flatnonzero(log["active_rows"] > 0)[::50]:
-        rows = int(log["active_rows"][k])
-        data.qpos[arm.qpos_adr] = log["q"][k]
-        arm.update(data)
-        a, b = log["self_points"][k, :, :3], log["self_points"][k, :, 3:]
-        dist = np.linalg.norm(a - b, axis=1)
-        pts = SelfPoints(a, b, dist, dist - radii)
-        J, rdot = log["J"][k], log["rdot_cmd"][k]
-        ref = J.T @ np.linalg.solve(J @ J.T + 1e-12 * np.eye(len(J)), rdot)
-        Ja = arm.point_jacobians(data, pairs[:, 0], a)
-        Jb = arm.point_jacobians(data, pairs[:, 1], b)
-        built = self_rows(pts, Ja, Jb, radii, cfg.self_d1, cfg.self_d2, cfg.reading, ref)
-        ids = log["row_pair"][k, :rows]
-        self_ids = ids[ids >= P] - P
-        assert list(self_ids) == list(built.pairs)
-        np.testing.assert_allclose(log["L"][k, :rows][ids >= P], built.L, atol=1e-9)
-        np.testing.assert_allclose(log["b"][k, :rows][ids >= P], built.b, atol=1e-9)
-        checked += 1
-    assert checked >= 5
+    ticks, _ = assert_self_rows_rebuilt(run(sc, log="full"), 50, "points")
+    assert ticks >= 5
 
 
 @pytest.mark.slow

@@ -9,9 +9,10 @@ import dataclasses
 import mujoco
 import numpy as np
 import pytest
+from reference_loop import assert_self_rows_rebuilt
 
 from neuroavoid.errors import ParameterError
-from neuroavoid.reference.self_rows import SelfPoints, self_points, self_rows
+from neuroavoid.reference.self_rows import self_points
 from neuroavoid.sim.build import build_simulation
 from neuroavoid.sim.loop import SELF_TRUTH_CAP
 from neuroavoid.sim.runner import run
@@ -84,29 +85,9 @@ def test_full_log_rebuilds_the_hull_self_rows():
     sc = _self_on("panda-crossing", duration=1.0)
     sc = dataclasses.replace(sc, controller=dataclasses.replace(sc.controller, self_narrow=False))
     result = run(sc, log="full")
-    sim, log, cfg = result.simulation, result.log, sc.controller
-    arm, pairs, P = sim.arm, sim.controller.self_pairs, sim.controller.n_pairs
-    data = mujoco.MjData(sim.model)
-    checked = 0
-    for k in np.flatnonzero(log["active_rows"] > 0)[::40]:
-        rows = int(log["active_rows"][k])
-        data.qpos[arm.qpos_adr] = log["q"][k]
-        arm.update(data)
-        a, b = log["self_points"][k, :, :3], log["self_points"][k, :, 3:]
-        surface = log["self_surface"][k]
-        pts = SelfPoints(a, b, surface, surface)
-        J, rdot = log["J"][k], log["rdot_cmd"][k]
-        ref = J.T @ np.linalg.solve(J @ J.T + 1e-12 * np.eye(len(J)), rdot)
-        Ja = arm.point_jacobians(data, pairs[:, 0], a)
-        Jb = arm.point_jacobians(data, pairs[:, 1], b)
-        built = self_rows(pts, Ja, Jb, np.zeros(len(pairs)), cfg.self_d1, cfg.self_d2,
-                          cfg.reading, ref)  # fmt: skip
-        ids = log["row_pair"][k, :rows]
-        assert list(ids[ids >= P] - P) == list(built.pairs)
-        np.testing.assert_allclose(log["L"][k, :rows][ids >= P], built.L, atol=1e-9)
-        np.testing.assert_allclose(log["b"][k, :rows][ids >= P], built.b, atol=1e-9)
-        checked += len(built.pairs)
-    assert checked >= 5
+    log, cfg = result.log, sc.controller
+    _, rows = assert_self_rows_rebuilt(result, 40, "logged")
+    assert rows >= 5
     # the surface distances the rows used are certified: never above the geoms' own (logged
     # up to SELF_TRUTH_CAP), and the pair held in the band is within 1 mm of it
     truth = log["self_distance"]

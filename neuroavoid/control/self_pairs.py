@@ -20,23 +20,25 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from neuroavoid.arm.bodies import chain_joints
 from neuroavoid.errors import ParameterError
 
 __all__ = ["adjacent_links", "rigid_links", "self_pairs"]
+
+
+def _chain(model: mujoco.MjModel, body: int) -> list[int]:
+    """The body, its parent, ..., the world."""
+    out = [body]
+    while out[-1] != 0:
+        out.append(int(model.body_parentid[out[-1]]))
+    return out
 
 
 def adjacent_links(model: mujoco.MjModel, link_bodies: ArrayLike) -> NDArray[np.bool_]:
     """``(p, p)`` True where two links are adjacent in the chain: the same body, or one body
     an ancestor of the other with no other link's body between them."""
     bodies = [int(b) for b in np.asarray(link_bodies, dtype=np.intp).reshape(-1)]
-
-    def ancestors(body: int) -> list[int]:  # body, its parent, ..., the world
-        out = [body]
-        while out[-1] != 0:
-            out.append(int(model.body_parentid[out[-1]]))
-        return out
-
-    chains = [ancestors(b) for b in bodies]
+    chains = [_chain(model, b) for b in bodies]
     p = len(bodies)
     adj = np.zeros((p, p), dtype=bool)
     for i in range(p):
@@ -56,30 +58,15 @@ def rigid_links(
     model: mujoco.MjModel, link_bodies: ArrayLike, joint_ids: ArrayLike
 ) -> NDArray[np.bool_]:
     """``(p, p)`` True where no joint of ``joint_ids`` lies on the tree path between two
-    links' bodies (from each up to, not including, their lowest common ancestor): the arm's
+    links' bodies: the joints above their common ancestor are on both root chains
+    (:func:`neuroavoid.arm.bodies.chain_joints`), those on the path on one only; the arm's
     joints cannot change their distance."""
-    bodies = [int(b) for b in np.asarray(link_bodies, dtype=np.intp).reshape(-1)]
     arm = {int(j) for j in np.asarray(joint_ids, dtype=np.intp).reshape(-1)}
-
-    def chain(body: int) -> list[int]:  # body, its parent, ..., the world
-        out = [body]
-        while out[-1] != 0:
-            out.append(int(model.body_parentid[out[-1]]))
-        return out
-
-    def moved(body: int) -> bool:  # one of the arm's joints on this body
-        start = int(model.body_jntadr[body])
-        return any(j in arm for j in range(start, start + int(model.body_jntnum[body])))
-
-    chains = [chain(b) for b in bodies]
-    p = len(bodies)
-    rigid = np.zeros((p, p), dtype=bool)
-    for i in range(p):
-        for j in range(p):
-            common = next(b for b in chains[i] if b in chains[j])
-            path = chains[i][: chains[i].index(common)] + chains[j][: chains[j].index(common)]
-            rigid[i, j] = not any(moved(b) for b in path)
-    return rigid
+    chains = [set(chain_joints(model, int(b))) & arm
+              for b in np.asarray(link_bodies, dtype=np.intp).reshape(-1)]  # fmt: skip
+    return np.array([[not (a ^ b) for b in chains] for a in chains], dtype=bool).reshape(
+        len(chains), len(chains)
+    )
 
 
 def self_pairs(

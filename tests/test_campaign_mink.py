@@ -1,12 +1,10 @@
 """mink in the controller's place in a campaign (``--controller mink``): its rows go into the
-same database under their own campaign id (neuroavoid's ids stay those of earlier databases),
-and ``campaign-report --compare`` puts the controllers side by side; a database written before
-these columns existed still opens and reports."""
+same database under their own campaign id (which names the controller and its resolved
+configuration), and ``campaign-report --compare`` puts the controllers side by side; a database
+written before these columns existed still opens and reports."""
 
 from __future__ import annotations
 
-import hashlib
-import json
 import sqlite3
 
 import pytest
@@ -14,14 +12,31 @@ import pytest
 from neuroavoid.campaign.db import connect
 from neuroavoid.campaign.engine import CampaignSpec, run_campaign
 from neuroavoid.cli import main
-from neuroavoid.version import __version__
 
 
-def test_neuroavoids_campaign_ids_are_those_of_earlier_databases():
+def test_a_campaigns_id_follows_the_controllers_resolved_defaults(monkeypatch):
+    """The id names what was tested: the same spec gives the same id; mink's differs; and a
+    default changed in the code (not in the scenario's file) gives a new id, so that rows of
+    the old defaults never join the new campaign's."""
+    from dataclasses import replace
+
+    import neuroavoid.campaign.cases as cases
+
     spec = CampaignSpec("pa10-crossing")
-    old = json.dumps([spec.scenario_hash(), "polytopes", [0.03, 0.1], __version__])
-    assert spec.campaign_id() == hashlib.sha256(old.encode()).hexdigest()[:12]
-    assert CampaignSpec("pa10-crossing", controller="mink").campaign_id() != spec.campaign_id()
+    before = spec.campaign_id()
+    assert CampaignSpec("pa10-crossing").campaign_id() == before
+    assert CampaignSpec("pa10-crossing", controller="mink").campaign_id() != before
+    assert spec.scenario_hash() == CampaignSpec("pa10-crossing").scenario_hash()
+
+    load = cases._load_base
+
+    def other_default(name, text=""):
+        base = load(name, text)
+        return replace(base, controller=replace(base.controller, self_d2=0.04))
+
+    monkeypatch.setattr(cases, "_load_base", other_default)
+    assert spec.scenario_hash() == CampaignSpec("pa10-crossing").scenario_hash()
+    assert spec.campaign_id() != before
 
 
 @pytest.mark.slow

@@ -63,12 +63,34 @@ class CampaignSpec:
         source = load_scenario(self.scenario).source
         return hashlib.sha256(Path(source).read_bytes()).hexdigest()[:16]
 
+    def controller_digest(self) -> str:
+        """A digest of what decides the controller's behaviour besides the scenario's text:
+        its configuration as the base scenario resolves it (the code's defaults for every
+        setting the file leaves out), and for mink its installed version.  A default changed
+        in the code changes the campaign's id, so its rows never join those of the old one."""
+        from dataclasses import asdict
+
+        from neuroavoid.campaign.cases import _load_base
+
+        config = asdict(_load_base(self.scenario, self.text).controller)
+        key: list = [sorted(config.items())]
+        if self.controller == "mink":
+            from importlib.metadata import PackageNotFoundError, version
+
+            try:
+                key.append(version("mink"))
+            except PackageNotFoundError:
+                key.append(None)
+        text = json.dumps(key, default=repr)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
     def campaign_id(self) -> str:
+        """The campaign's id: the scenario's text, the shapes and speeds, the package version,
+        the controller and its resolved configuration (:meth:`controller_digest`)."""
         from neuroavoid.version import __version__
 
         key = [self.scenario_hash(), self.shapes, list(self.speed), __version__]
-        if self.controller != "neuroavoid":  # (the ids of earlier campaigns stay)
-            key.append(self.controller)
+        key += [self.controller, self.controller_digest()]
         return hashlib.sha256(json.dumps(key).encode()).hexdigest()[:12]
 
     def replay_command(self, seed: int) -> str:

@@ -373,7 +373,8 @@ def crossing_none(key: str):
     path = SCENARIOS / f"{ARMS[key].crossing}.toml"
     with tempfile.TemporaryDirectory(prefix=f"arms-{key}-") as tmp:
         out = Path(tmp) / "none"
-        args = ["run", str(path), "--method", "none", "--out", str(out), "--no-video", "--quiet"]
+        args = ["run", str(path), "--method", "none", "--out", str(out), "--no-video"]
+        args += ["--no-figures", "--quiet"]
         assert main(args) == 0
         with np.load(out / "log.npz") as npz:
             log = {k: npz[k] for k in npz.files}

@@ -315,7 +315,8 @@ def test_collision_filtering_does_not_hide_penetration(tmp_path):
     "path", list_scenarios(), ids=lambda p: Path(p).stem
 )  # one case per bundled scenario, so the processes share them
 def test_metrics_are_strict_json(tmp_path, path):
-    """metrics.json of every bundled scenario parses with NaN and Infinity refused."""
+    """metrics.json of every bundled scenario parses with NaN and Infinity refused (run with
+    --no-figures: no figures folder, the report says so)."""
     import json
 
     from neuroavoid.cli import main
@@ -331,9 +332,11 @@ def test_metrics_are_strict_json(tmp_path, path):
     ]
     short.write_text("\n".join(lines) + "\n")
     out = tmp_path / f"out-{Path(path).stem}"
-    assert main(["run", str(short), "--out", str(out), "--no-video", "--quiet"]) == 0
+    args = ["run", str(short), "--out", str(out), "--no-video", "--no-figures", "--quiet"]
+    assert main(args) == 0
     metrics = json.loads((out / "metrics.json").read_text(), parse_constant=refuse)
     assert isinstance(metrics["null_reasons"], dict)
+    assert not (out / "figures").exists() and "No figures." in (out / "report.html").read_text()
 
 
 def test_strict_metrics_replace_non_finite_numbers_with_null_and_a_reason():

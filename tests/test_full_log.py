@@ -28,9 +28,8 @@ def test_full_log_rebuilds_problem_8(tmp_path):
     path = tmp_path / "short.toml"
     path.write_text(toml.replace("duration = 10.0", "duration = 3.3"))
     out = tmp_path / "out"
-    assert (
-        main(["run", str(path), "--out", str(out), "--no-video", "--quiet", "--log", "full"]) == 0
-    )
+    args = ["run", str(path), "--out", str(out), "--no-video", "--no-figures", "--quiet"]
+    assert main([*args, "--log", "full"]) == 0
     log = np.load(out / "log.npz")
     cfg = load_scenario(str(path)).controller
     model = mujoco.MjModel.from_xml_path(str(SCENE_XML))

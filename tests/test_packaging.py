@@ -126,7 +126,7 @@ def _check_installed(python: Path, package_root: Path, work: Path) -> dict:
     short = work / "short-crossing.toml"
     short.write_text(text.replace("\nduration = 10.0\n", "\nduration = 1.0\n"))
     out = work / "run-out"
-    _run([command, "run", short, "--out", out, "--no-video", "--quiet"], work)
+    _run([command, "run", short, "--out", out, "--no-video", "--no-figures", "--quiet"], work)
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["max_position_error_m"] < 1e-3, metrics
     return probe

@@ -88,6 +88,7 @@ def test_view_live_and_replay_under_xvfb(xvfb, tmp_path):
     # 4.6 s after it at load 8, and the window draws on one core until it closes.
     seconds = "10"
     saved = [*CLI, "run", str(toml), "--out", str(tmp_path / "run"), "--no-video", "--quiet"]
+    saved.append("--no-figures")  # the replay reads the log
     save = None  # the run the replay shows: saved while the live window stays open
     try:
         for name, args in (

@@ -317,7 +317,8 @@ def _run_locked(args: argparse.Namespace, scenario, out: Path) -> int:
 
     result = run(scenario, progress=not args.quiet, log=getattr(args, "log", "default"))
     video = None if result.interrupted else _video(args)
-    metrics = save_run_folder(result, out, video, command_line(args.argv), _note(args))
+    figures = not getattr(args, "no_figures", False)
+    metrics = save_run_folder(result, out, video, command_line(args.argv), _note(args), figures)
     _summary(metrics, out, video=video is not None and metrics.get("video") != "interrupted")
     print(f"report              {out / 'report.html'}")
     if result.physics_error:

@@ -14,6 +14,7 @@ from neuroavoid.errors import NeuroavoidError
 __all__ = ["build_parser", "DESCRIPTION"]
 
 DESCRIPTION = "Command line: ``neuroavoid run | compare | list | info | arm | place``."
+NO_FIGURES = "skip Figs. 2-7 (about 0.3-0.8 s each): log, metrics and report only"
 
 
 def _fps(text: str) -> int:
@@ -117,6 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
     case.add_argument("--seed", type=int, required=True)
     case.add_argument("--out", required=True, help="output folder")
     case.add_argument("--no-video", action="store_true", help="skip the MP4")
+    case.add_argument("--no-figures", action="store_true", help=NO_FIGURES)
     case.add_argument("--force", action="store_true", help="overwrite a previous run's outputs")
     case.add_argument("--quiet", action="store_true", help="no progress bar")
     _video_options(case)
@@ -149,6 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--out", required=True, help="output folder")
         if name == "run":
             p.add_argument("--method", choices=METHODS, help="override the scenario's method")
+            p.add_argument("--no-figures", action="store_true", help=NO_FIGURES)
             p.add_argument(
                 "--log",
                 choices=("default", "full"),

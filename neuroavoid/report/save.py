@@ -53,11 +53,15 @@ def write_log(path: Path, log: dict) -> None:
 
 
 def save_runs(
-    items: Sequence[tuple[Any, Path]], video: VideoOptions | None, written: list[Path]
+    items: Sequence[tuple[Any, Path]],
+    video: VideoOptions | None,
+    written: list[Path],
+    figures: bool = True,
 ) -> list[dict]:
-    """Log and figures of each (result, folder), then their videos (rendered together, in
-    worker processes; none when ``video`` is None), then each metrics.json.  Every file
-    written is appended to ``written`` (the manifest lists those, nothing else)."""
+    """Log and figures of each (result, folder; no figures when ``figures`` is false), then
+    their videos (rendered together, in worker processes; none when ``video`` is None), then
+    each metrics.json.  Every file written is appended to ``written`` (the manifest lists
+    those, nothing else)."""
     from neuroavoid.report.figures import draw_figures
 
     for result, out in items:
@@ -65,7 +69,8 @@ def save_runs(
         with signals_deferred():  # a signal now waits until the log and figures are written
             write_log(out / "log.npz", result.log)
             written.append(out / "log.npz")
-            written.extend(draw_figures(result, out / "figures"))
+            if figures:
+                written.extend(draw_figures(result, out / "figures"))
     if video is not None:
         jobs = _render_videos(
             [(r, o) for r, o in items if len(r.log["t"]) and not r.interrupted], video
@@ -121,14 +126,19 @@ def _run_report(out: Path, metrics: dict, scenario: Any, command: str, note: str
 
 
 def save_run_folder(
-    result: Any, out: Path, video: VideoOptions | None, command: str, note: str = ""
+    result: Any,
+    out: Path,
+    video: VideoOptions | None,
+    command: str,
+    note: str = "",
+    figures: bool = True,
 ) -> dict:
     """Replace an earlier run's outputs in ``out`` by ``result``'s (the folder was checked and
-    locked by the caller); returns the metrics."""
+    locked by the caller; no figures when ``figures`` is false); returns the metrics."""
     with signals_deferred():
         clear_previous(out)  # only what an earlier run listed in its manifest
     written: list[Path] = []
-    metrics = save_runs([(result, out)], video, written)[0]
+    metrics = save_runs([(result, out)], video, written, figures)[0]
     with signals_deferred():
         written.append(_run_report(out, metrics, result.scenario, command, note))
         _finish_out(out, written)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -105,6 +106,8 @@ def test_view_live_and_replay_under_xvfb(xvfb, tmp_path):
                 assert image.std() > 10
                 if name == "live":
                     save = subprocess.Popen(saved, env=env)
+                    time.sleep(1.0)  # the window stays open while the run is saved
+                proc.send_signal(signal.SIGINT)  # Ctrl-C: the viewer closes and says what it did
                 stdout, stderr = proc.communicate(timeout=120)
             finally:
                 if proc.poll() is None:

@@ -1,4 +1,4 @@
-"""Packaging: a wheel, ``pip install .`` and ``pip install -e .`` ship the bundled models and
+"""Packaging: ``pip install .`` (pip's wheel) and ``pip install -e .`` ship the bundled models and
 scenarios (the top-level ``models/`` and ``scenarios/``, mapped into the package at build time).
 
 Each install goes into a fresh virtual environment in a temporary folder, made from a copy of the
@@ -133,13 +133,14 @@ def _check_installed(python: Path, package_root: Path, work: Path) -> dict:
 
 
 @pytest.mark.slow
-def test_packaging_wheel_ships_models_and_scenarios(tmp_path: Path) -> None:
-    """`python -m build --wheel`: the wheel holds models/ and scenarios/ as neuroavoid/models and
-    neuroavoid/scenarios and the compiled core; installed into a fresh environment, its command
-    lists and runs them."""
+def test_packaging_pip_install_dot_ships_models_and_scenarios(tmp_path: Path) -> None:
+    """`pip install .` (not editable) is pip's wheel of the tree, installed: built here with
+    `pip wheel` (build isolation, as `pip install .` does), the wheel holds models/ and
+    scenarios/ as neuroavoid/models and neuroavoid/scenarios and the compiled core; installed
+    into a fresh environment, its command lists and runs them, and the README's own-loop
+    snippet runs as written."""
     source = _copy_tree(tmp_path / "src")
-    _run([sys.executable, "-m", "build", "--wheel", "--outdir", str(tmp_path / "dist"), source],
-         tmp_path)  # fmt: skip
+    _pip(sys.executable, "wheel", "--no-deps", "--wheel-dir", tmp_path / "dist", ".", cwd=source)
     (wheel,) = (tmp_path / "dist").glob("neuroavoid-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
     expected = {"neuroavoid/models/pa10/pa10.xml", "neuroavoid/models/pa10/scene.xml"}
@@ -164,17 +165,6 @@ def test_packaging_wheel_ships_models_and_scenarios(tmp_path: Path) -> None:
     hits, _, used = run_snippet(readme_loop(), python, tmp_path / "work")
     assert hits == 0
     assert Path(used).resolve().is_relative_to(_purelib(python).resolve()), used
-
-
-@pytest.mark.slow
-def test_packaging_pip_install_dot_ships_models_and_scenarios(tmp_path: Path) -> None:
-    """`pip install --no-deps .` (not editable) into a fresh environment: its command lists and
-    runs the bundled scenarios on the bundled PA10 model."""
-    source = _copy_tree(tmp_path / "src")
-    python = _fresh_venv(tmp_path / "venv")
-    _pip(python, "install", "--no-deps", ".", cwd=source)
-    _lend_dependencies(python)
-    _check_installed(python, _purelib(python) / "neuroavoid", tmp_path / "work")
 
 
 @pytest.mark.slow

@@ -22,9 +22,18 @@ FIGURES = (
 )
 
 
-def _save(fig, path: Path) -> None:
+def _save(fig, path: Path, fixed: bool = True) -> None:
+    """Write ``fig`` to ``path`` (atomically).  ``fixed``: margins set in inches (one draw);
+    else cropped to the drawn content (``bbox_inches="tight"`` draws twice, for the 3-D
+    figure whose projection leaves uneven white space)."""
     tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
+    if fixed:
+        w, h = fig.get_size_inches()
+        left, right, bottom, top = 1.1, 0.15, 0.5, 0.35  # [in]: tick labels, label, title
+        fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h)
+        fig.savefig(tmp, dpi=110)
+    else:
+        fig.savefig(tmp, dpi=110, bbox_inches="tight")
     plt.close(fig)
     tmp.replace(path)
 
@@ -64,7 +73,7 @@ def draw_figures(result, out_dir: Path) -> list[Path]:
     ax.set_zlabel("z [m]")
     ax.set_title(f"Fig. 2  paths  ({title})")
     ax.legend(fontsize=7)
-    _save(fig, paths[0])
+    _save(fig, paths[0], fixed=False)
 
     fig, ax = plt.subplots(figsize=(7, 4))
     for i in range(log["qdot_cmd"].shape[1]):

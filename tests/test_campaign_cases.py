@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from neuroavoid.arm.bodies import base_collision_geoms
+from neuroavoid.arm.bodies import arm_collision_geoms, base_collision_geoms
 from neuroavoid.campaign import engine
 from neuroavoid.campaign.cases import random_case
 from neuroavoid.campaign.engine import CampaignSpec, run_campaign, run_one
@@ -33,6 +33,24 @@ def test_no_case_starts_inside_the_base(seed):
     for ob in sim.obstacle_geoms:
         for g in base:
             assert mujoco.mj_geomDistance(sim.model, sim.data, ob, g, 1.0, fromto) > 0.0
+
+
+@pytest.mark.parametrize("seed", [8636, 366, 0, 1])
+def test_no_case_starts_inside_or_touching_a_link(seed):
+    """Seed 8636 once drew a 14 cm hull 15 cm from the upper arm's axis, 11.2 mm inside it at
+    t = 0 (an error row that failed the campaign's gate); 366 was another draw that near.  Every
+    drawn case now starts clear of every collision geom of the arm, by MuJoCo's distance."""
+    sim = build_simulation(random_case(seed))
+    mujoco.mj_forward(sim.model, sim.data)
+    arm = arm_collision_geoms(sim.model, sim.arm.joint_ids)
+    assert len(arm) >= 3  # the PA10: upper arm, forearm, wrist and hand
+    fromto = np.zeros(6)
+    nearest = min(
+        mujoco.mj_geomDistance(sim.model, sim.data, ob, g, 1.0, fromto)
+        for ob in sim.obstacle_geoms
+        for g in arm
+    )
+    assert nearest > 0.0, nearest
 
 
 @pytest.mark.slow

@@ -70,7 +70,8 @@ def _nominal_motion(base_name: str = BASE_SCENARIO, text: str = ""):
     # Start margins per link: 0.15 m from the segment, plus the link's radius when the
     # thresholds apply to the surface distance (thick third-party links).
     margin = 0.15 + sim.arm.envelope_radii * (base.controller.distance == "surface")
-    return res.log["t"][::100], np.array(segs), margin, _base_boxes(sim)
+    radii = np.asarray(sim.arm.envelope_radii, float)  # each covers its link's geoms
+    return res.log["t"][::100], np.array(segs), margin, _base_boxes(sim), radii
 
 
 def _base_boxes(sim) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
@@ -133,8 +134,8 @@ def random_case(
     PA10's by default; ``panda-crossing``, ``iiwa14-crossing`` for the plug-in arms), one
     random obstacle whose straight path passes through a point of a random link at a random
     time (2-8 s), at a speed drawn from ``speeds`` (default 0.03-0.1 m/s), starting at least
-    0.15 m from every link and clear of the arm's fixed base (a draw that starts in it is
-    drawn again).
+    0.15 m from every link, with the whole obstacle clear of every link's covering capsule and
+    of the arm's fixed base (a draw that could start in either is drawn again).
 
     ``shapes``: ``polytopes`` (a tetrahedron, box or hull) or ``curved`` (a sphere of radius
     3-6 cm or a capsule of radius 2-4 cm and half length 3-8 cm, randomly oriented: avoided
@@ -143,7 +144,7 @@ def random_case(
     if shapes not in SHAPES:
         raise ValueError(f"unknown shapes {shapes!r}; choose one of {SHAPES}")
     rng = np.random.default_rng(seed)
-    times, segs, margin, base_boxes = _nominal_motion(base_name, text)
+    times, segs, margin, base_boxes, radii = _nominal_motion(base_name, text)
     base = _load_base(base_name, text)
     verts = _shape(rng)
     curved: dict = {}
@@ -166,8 +167,11 @@ def random_case(
         direction /= np.linalg.norm(direction)
         speed = rng.uniform(*speeds)
         start = target - direction * speed * times[k]
+        # Beyond the start margin, and beyond the reach of the obstacle from the link's
+        # covering capsule: no case starts inside (nor touching) a link.
         apart = all(
-            _point_segment(start, a, b) > m for (a, b), m in zip(segs[0], margin, strict=True)
+            _point_segment(start, a, b) > max(m, r + reach)
+            for (a, b), m, r in zip(segs[0], margin, radii, strict=True)
         )
         # Not inside (nor touching) the fixed base at t = 0 either: no case starts in contact.
         clear = all(_box_distance(start, box) > reach for box in base_boxes)

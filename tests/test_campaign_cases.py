@@ -43,7 +43,7 @@ def test_no_case_starts_inside_or_touching_a_link(seed):
     sim = build_simulation(random_case(seed))
     mujoco.mj_forward(sim.model, sim.data)
     arm = arm_collision_geoms(sim.model, sim.arm.joint_ids)
-    assert len(arm) >= 3  # the PA10: upper arm, forearm, wrist and hand
+    assert len(arm) >= 3  # the PA10's moving collision geoms
     fromto = np.zeros(6)
     nearest = min(
         mujoco.mj_geomDistance(sim.model, sim.data, ob, g, 1.0, fromto)

@@ -16,8 +16,8 @@ from neuroavoid.cli import main
 
 def test_a_campaigns_id_follows_the_controllers_resolved_defaults(monkeypatch):
     """The id names what was tested: the same spec gives the same id; mink's differs; and a
-    default changed in the code (not in the scenario's file) gives a new id, so that rows of
-    the old defaults never join the new campaign's."""
+    default changed in the code (not in the scenario's file), or a new version of the case
+    generator, gives a new id, so that rows of the old code never join the new campaign's."""
     from dataclasses import replace
 
     import neuroavoid.campaign.cases as cases
@@ -36,6 +36,10 @@ def test_a_campaigns_id_follows_the_controllers_resolved_defaults(monkeypatch):
 
     monkeypatch.setattr(cases, "_load_base", other_default)
     assert spec.scenario_hash() == CampaignSpec("pa10-crossing").scenario_hash()
+    assert spec.campaign_id() != before
+    monkeypatch.undo()
+    assert spec.campaign_id() == before
+    monkeypatch.setattr(cases, "GENERATOR", cases.GENERATOR + 1)  # other cases for some seeds
     assert spec.campaign_id() != before
 
 

@@ -125,3 +125,37 @@ def test_fig4_of_an_arm_of_many_pieces_has_at_most_eight_panels(tmp_path):
     nearest = sorted(np.argsort(seg.min(axis=0))[: MAX_PANELS - 1].tolist())
     assert [group for _, group in panels[:-1]] == [[c] for c in nearest]
     assert panels[-1][0] == f"{seg.shape[1] - MAX_PANELS + 1} others"
+
+
+def test_a_title_too_long_for_the_fixed_margins_gets_the_cropped_layout(tmp_path):
+    """The 2-D figures are drawn once with margins in inches (770 px wide at 7 in).  Under
+    those margins a title of FIXED_TITLE_CHARS fits inside the figure and a campaign case's
+    long one does not; so a figure with a longer title is cropped to its drawn content instead
+    (not 770 px wide), which holds it."""
+    import imageio.v2 as imageio
+    import matplotlib.pyplot as plt
+
+    from neuroavoid.report.figures import FIXED_TITLE_CHARS, _save, fixed_margins
+
+    short = "Fig. 4  minimum link-obstacle distance  (panda-clutter / smooth)"
+    long = "Fig. 5  end-effector velocity error  (random-iiwa14-crossing-8636 / hard-threshold)"
+    assert len(short) <= FIXED_TITLE_CHARS < len(long)
+
+    def figure(title):
+        fig, ax = plt.subplots(figsize=(7, 3.5))
+        ax.plot([0, 1], [0, 1])
+        ax.set_title(title)
+        return fig, ax
+
+    for title, fits in ((short, True), (long, False)):
+        fig, ax = figure(title)
+        fixed_margins(fig)
+        fig.canvas.draw()
+        extent = ax.title.get_window_extent()
+        assert (extent.x0 >= 0 and extent.x1 <= fig.bbox.x1) == fits, (title, extent)
+        plt.close(fig)
+    widths = {}
+    for name, title in (("short", short), ("long", long)):
+        _save(figure(title)[0], tmp_path / f"{name}.png")
+        widths[name] = imageio.imread(tmp_path / f"{name}.png").shape[1]
+    assert widths["short"] == 770 and widths["long"] != 770, widths

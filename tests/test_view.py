@@ -1,7 +1,7 @@
 """neuroavoid view: one line and exit 2 without a display; under Xvfb (skipped, with the
 reason, where Xvfb or ImageMagick's `import` is missing) the live run and the replay of a
-saved run open MuJoCo's viewer, whose window a screenshot shows drawn, and close it after
-``--seconds`` (exit 0)."""
+saved run open MuJoCo's viewer, whose window a screenshot shows drawn, and Ctrl-C then closes
+it (exit 0, and the summary line)."""
 
 from __future__ import annotations
 
@@ -87,7 +87,7 @@ def test_view_live_and_replay_under_xvfb(xvfb, tmp_path):
     # --seconds counts from the window's opening; the scene showed about 1 s after it (4 to 6 s
     # after the start) on a 2-core machine with software OpenGL and two other busy processes,
     # 4.6 s after it at load 8, and the window draws on one core until it closes.
-    seconds = "10"
+    seconds = "60"  # an upper bound: Ctrl-C closes each window once the scene is seen
     saved = [*CLI, "run", str(toml), "--out", str(tmp_path / "run"), "--no-video", "--quiet"]
     saved.append("--no-figures")  # the replay reads the log
     save = None  # the run the replay shows: saved while the live window stays open
@@ -106,7 +106,7 @@ def test_view_live_and_replay_under_xvfb(xvfb, tmp_path):
                 assert image.std() > 10
                 if name == "live":
                     save = subprocess.Popen(saved, env=env)
-                    time.sleep(1.0)  # the window stays open while the run is saved
+                    time.sleep(1.0)  # the run to replay starts while the live window is open
                 proc.send_signal(signal.SIGINT)  # Ctrl-C: the viewer closes and says what it did
                 stdout, stderr = proc.communicate(timeout=120)
             finally:

@@ -122,6 +122,10 @@ def _shape(rng: np.random.Generator) -> np.ndarray:
 
 SHAPES = ("polytopes", "curved")
 
+#: The generator's version, in every campaign's id: raised whenever random_case draws another
+#: case for some seed (2: a start from which the obstacle could touch a link is drawn again).
+GENERATOR = 2
+
 
 def random_case(
     seed: int,

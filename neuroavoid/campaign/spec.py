@@ -86,10 +86,12 @@ class CampaignSpec:
 
     def campaign_id(self) -> str:
         """The campaign's id: the scenario's text, the shapes and speeds, the package version,
-        the controller and its resolved configuration (:meth:`controller_digest`)."""
+        the case generator's version, the controller and its resolved configuration
+        (:meth:`controller_digest`)."""
+        from neuroavoid.campaign.cases import GENERATOR
         from neuroavoid.version import __version__
 
-        key = [self.scenario_hash(), self.shapes, list(self.speed), __version__]
+        key = [self.scenario_hash(), self.shapes, list(self.speed), __version__, GENERATOR]
         key += [self.controller, self.controller_digest()]
         return hashlib.sha256(json.dumps(key).encode()).hexdigest()[:12]
 

@@ -14,7 +14,10 @@ from neuroavoid.errors import NeuroavoidError
 __all__ = ["build_parser", "DESCRIPTION"]
 
 DESCRIPTION = "Command line: ``neuroavoid run | compare | list | info | arm | place``."
-NO_FIGURES = "skip Figs. 2-7 (about 0.3-0.8 s each): log, metrics and report only"
+NO_FIGURES = (
+    "skip Figs. 2-7 (about 0.3-0.8 s each): the log, metrics and report (and the video with its "
+    "still frame, unless --no-video)"
+)
 
 
 def _fps(text: str) -> int:

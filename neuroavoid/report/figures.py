@@ -22,15 +22,27 @@ FIGURES = (
 )
 
 
+def fixed_margins(fig) -> None:
+    """Margins in inches: room for the tick labels and label on the left, the x label below
+    and the title above."""
+    w, h = fig.get_size_inches()
+    left, right, bottom, top = 1.1, 0.15, 0.5, 0.35  # [in]
+    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h)
+
+
+#: The longest axes title the fixed margins hold on a 7 in figure (a longer one, e.g. of a
+#: campaign case's scenario name, gets the cropped layout, which fits it).
+FIXED_TITLE_CHARS = 64
+
+
 def _save(fig, path: Path, fixed: bool = True) -> None:
-    """Write ``fig`` to ``path`` (atomically).  ``fixed``: margins set in inches (one draw);
-    else cropped to the drawn content (``bbox_inches="tight"`` draws twice, for the 3-D
-    figure whose projection leaves uneven white space)."""
+    """Write ``fig`` to ``path`` (atomically).  ``fixed``: margins set in inches (one draw),
+    unless a title is too long for them; else cropped to the drawn content
+    (``bbox_inches="tight"`` draws twice; the 3-D figure's projection leaves uneven white
+    space)."""
     tmp = path.with_suffix(".tmp.png")
-    if fixed:
-        w, h = fig.get_size_inches()
-        left, right, bottom, top = 1.1, 0.15, 0.5, 0.35  # [in]: tick labels, label, title
-        fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h)
+    if fixed and all(len(ax.get_title()) <= FIXED_TITLE_CHARS for ax in fig.axes):
+        fixed_margins(fig)
         fig.savefig(tmp, dpi=110)
     else:
         fig.savefig(tmp, dpi=110, bbox_inches="tight")

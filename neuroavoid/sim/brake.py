@@ -68,5 +68,6 @@ def rows_within_reach(log: dict[str, Any], a_dt: float) -> tuple[NDArray, NDArra
     ticks, rows = np.nonzero(active)
     rows_l = L[1:][ticks, rows]
     lever = np.abs(rows_l).sum(axis=1)
-    nearest = np.einsum("ij,ij->i", rows_l, cmd[:-1][ticks]) - a_dt * lever
+    reach = np.where(lever > 0, a_dt * lever, 0.0)  # a_dt = inf (no limit): a zero row stays
+    nearest = np.einsum("ij,ij->i", rows_l, cmd[:-1][ticks]) - reach
     return ticks + 1, b[1:][ticks, rows] - nearest, lever

@@ -67,10 +67,10 @@ def _nominal_motion(base_name: str = BASE_SCENARIO, text: str = ""):
         sim.data.qpos[sim.arm.qpos_adr] = q
         sim.arm.update(sim.data)
         segs.append(sim.arm.segments(sim.data))
-    # Start margins per link: 0.15 m from the segment, plus the link's radius when the
-    # thresholds apply to the surface distance (thick third-party links).
-    margin = 0.15 + sim.arm.envelope_radii * (base.controller.distance == "surface")
-    radii = np.asarray(sim.arm.envelope_radii, float)  # each covers its link's geoms
+    # Start margins per link: 0.15 m from the segment, plus the link's radius (its covering
+    # capsule's) when the thresholds apply to the surface distance (thick third-party links).
+    radii = np.asarray(sim.arm.envelope_radii, float)
+    margin = 0.15 + radii * (base.controller.distance == "surface")
     return res.log["t"][::100], np.array(segs), margin, _base_boxes(sim), radii
 
 

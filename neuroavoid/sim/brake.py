@@ -9,19 +9,20 @@ of that window::
 
 The smooth bound of (5)-(8) lets a pair close at ``s(g) u`` (``u``: its closing speed under the
 reference velocity, with the obstacle's own).  Following it while the distance ``g`` falls
-through the band asks for a deceleration of the closing speed of ``u^2 s(g) s'(g)``, largest at
-two thirds of the band::
+through the band asks for a deceleration of the closing speed of ``u^2 s(g) s'(g)``, largest a
+third of the way into the band from d2 (``(g - d1)/(d2 - d1) = 2/3``)::
 
     u^2 max s s' = (3 sqrt(3) pi / 16) u^2 / (d2 - d1)  ~=  1.02 u^2 / (d2 - d1)
 
 and the window gives at most ``a_max ||l||_1``, ``l`` the pair's row normalised by ``|OC|`` (its
-closing speed per unit of joint velocity: the pair's lever).  So the rows act early enough for a
-pair where::
+closing speed per unit of joint velocity: the pair's lever).  So, as an estimate for one pair
+alone (the velocity box's clipping and rows competing for the same joints left out; the reach
+test is the exact check), the rows act early enough for a pair where::
 
     1.02 u^2 / (d2 - d1) <= a_max ||l||_1,   i.e.   u <= band_speed(a_max, ||l||_1, d1, d2)
 
-Where a pair breaks the rule the window cannot follow its ramp: the row falls out of reach and
-the tick is ``unsafe`` (the least violation is sent).  With the defaults (50 rad/s^2, a band of
+Where a pair breaks the rule the window may not follow its ramp: a row out of reach makes the
+tick ``unsafe`` (the least violation is sent).  With the defaults (50 rad/s^2, a band of
 50 mm) a pair closing at 0.1 m/s needs a lever of 4 mm: only points next to the first joint's
 axis, which no joint moves away, have less.
 """

@@ -17,7 +17,8 @@ from neuroavoid.cli import main
 def test_a_campaigns_id_follows_the_controllers_resolved_defaults(monkeypatch):
     """The id names what was tested: the same spec gives the same id; mink's differs; and a
     default changed in the code (not in the scenario's file), or a new version of the case
-    generator, gives a new id, so that rows of the old code never join the new campaign's."""
+    generator, gives a new id, so that rows of the old code never join the new campaign's.
+    mink's id follows only the settings mink reads (d1, d2, the period)."""
     from dataclasses import replace
 
     import neuroavoid.campaign.cases as cases
@@ -34,9 +35,19 @@ def test_a_campaigns_id_follows_the_controllers_resolved_defaults(monkeypatch):
         base = load(name, text)
         return replace(base, controller=replace(base.controller, self_d2=0.04))
 
+    mink = CampaignSpec("pa10-crossing", controller="mink")
+    mink_before = mink.campaign_id()
     monkeypatch.setattr(cases, "_load_base", other_default)
     assert spec.scenario_hash() == CampaignSpec("pa10-crossing").scenario_hash()
     assert spec.campaign_id() != before
+    assert mink.campaign_id() == mink_before  # mink reads no self-collision setting
+
+    def other_d2(name, text=""):
+        base = load(name, text)
+        return replace(base, controller=replace(base.controller, d2=base.controller.d2 + 0.01))
+
+    monkeypatch.setattr(cases, "_load_base", other_d2)
+    assert mink.campaign_id() != mink_before  # its detection distance
     monkeypatch.undo()
     assert spec.campaign_id() == before
     monkeypatch.setattr(cases, "GENERATOR", cases.GENERATOR + 1)  # other cases for some seeds

@@ -64,10 +64,13 @@ class CampaignSpec:
         return hashlib.sha256(Path(source).read_bytes()).hexdigest()[:16]
 
     def controller_digest(self) -> str:
-        """A digest of what decides the controller's behaviour besides the scenario's text:
-        its configuration as the base scenario resolves it (the code's defaults for every
-        setting the file leaves out), and for mink its installed version.  A default changed
-        in the code changes the campaign's id, so its rows never join those of the old one."""
+        """A digest of what decides the controller's behaviour besides the scenario's text.
+        For neuroavoid: its configuration as the base scenario resolves it (the code's
+        defaults for every setting the file leaves out), so a default changed in the code
+        changes the campaign's id and its rows never join those of the old one.  For mink:
+        only what the peer loop reads of that configuration (``d1``, ``d2``, the control
+        period; :func:`neuroavoid.campaign.peers.mink_case`) and the installed versions of
+        mink and its solver, so mink's rows stay valid while neuroavoid's defaults move."""
         from dataclasses import asdict
 
         from neuroavoid.campaign.cases import _load_base
@@ -77,10 +80,12 @@ class CampaignSpec:
         if self.controller == "mink":
             from importlib.metadata import PackageNotFoundError, version
 
-            try:
-                key.append(version("mink"))
-            except PackageNotFoundError:
-                key.append(None)
+            key = [[config[name] for name in ("d1", "d2", "control_period")]]
+            for package in ("mink", "daqp", "qpsolvers"):
+                try:
+                    key.append(version(package))
+                except PackageNotFoundError:
+                    key.append(None)
         text = json.dumps(key, default=repr)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 

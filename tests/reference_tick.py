@@ -104,7 +104,9 @@ class AvoidanceController:
         # ||A||_2 is invariant under rigid motion: computed once per obstacle.
         norms = np.array([np.linalg.norm(p.A, ord=2) for p in self.obstacles])
         self.a_norms = norms[self.pair_obstacle] if n_obst else np.zeros(0)
-        self.solver = JointVelocitySolver(eps=self.config.eps_idnn, tol=self.config.idnn_tol)
+        self.solver = JointVelocitySolver(
+            eps=self.config.eps_idnn, tol=self.config.idnn_tol, predict=self.config.idnn_predict
+        )
         cfg = self.config
         pairs = self_pairs(
             model, arm.link_names, arm.link_body_ids, cfg.self_pairs, cfg.self_exclude,

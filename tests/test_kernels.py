@@ -206,12 +206,13 @@ def test_exact_qp_matches_numpy():
 @pytest.mark.parametrize("seed", range(8))
 def test_checked_tick_matches_numpy(seed):
     """Euler steps + the exact check (ok / lagging / infeasible, the fallback, the state it
-    leaves) over 4 held ticks: the compiled tick and velocity.JointVelocitySolver agree."""
+    leaves) over 4 held ticks: the compiled tick and velocity.JointVelocitySolver agree (the
+    kernel steps from the state it is given: the solver without its prediction)."""
     rng = np.random.default_rng(10 + seed)
     L, b, J, rdot, lo, hi = _qp(rng, p=2 + seed % 3)
     if seed % 2:
         rdot = rdot * 40  # far beyond the box: infeasible, the fallback
-    solver = JointVelocitySolver()
+    solver = JointVelocitySolver(predict=False)
     r1, s1 = np.zeros(len(b)), np.zeros(3)
     statuses = set()
     for _ in range(4):

@@ -43,6 +43,8 @@
     /* 1: a pair within self_d2 at the first tick has its band narrowed (self_band) until it \
      * has been outside self_d2 */                                                             \
     I(self_narrow)                                                                             \
+    /* 1: each tick's network starts from the linear prediction 2 x_k - x_{k-1} of its state */ \
+    I(idnn_predict)                                                                            \
     /* views of MjData fields (bound per MjData) */                                            \
     P(double, qpos) P(double, qvel) P(double, xpos) P(double, xmat) P(double, xanchor)         \
     P(double, xaxis) P(double, geom_xpos) P(double, geom_xmat) P(double, ctrl)                 \
@@ -61,6 +63,10 @@
     P(unsigned char, self_hold) P(double, self_band)                                           \
     P(unsigned char, rho_present) P(double, sigma) P(double, last_v) P(long long, off_ticks)   \
     I(has_last_v) I(has_prev) D(prev_time) P(double, prev_pos) P(double, prev_mat)             \
+    /* the IDNN's state at the end of the tick before the last (idnn_predict), and how many \
+     * ticks in a row (8) was solved (ok or lagging; counted up to 2) */                    \
+    P(double, rho_prev) P(unsigned char, rho_prev_present) P(double, sigma_prev)              \
+    I(solved_ticks)                                                                            \
     /* outputs */                                                                              \
     P(double, qdot) I(status) D(idnn_residual) D(fallback_kkt) P(double, O) P(double, C)       \
     P(double, dist)                                                                            \

@@ -234,9 +234,20 @@ static int idnn_tick(na_ctrl *c) {
     if (!isfinite(norm2)) return NA_ERR_NONFINITE;
     for (long long i = 0; i < m; i++)
         if (!isfinite(c->rdot_cmd[i])) return NA_ERR_NONFINITE;
+    /* The start: the last tick's state, or its linear prediction (idnn_predict) where the
+     * two ticks before were solved: rho of a row whose pair had rows in both, and sigma. */
+    int predict = c->idnn_predict && c->solved_ticks >= 2;
     for (long long i = 0; i < rows; i++) {
         long long p = c->row_pair[i];
-        c->rho[i] = c->rho_present[p] ? c->rho_pair[p] : 0.0;
+        double r = c->rho_present[p] ? c->rho_pair[p] : 0.0;
+        if (predict && c->rho_present[p] && c->rho_prev_present[p])
+            r = fmax(0.0, 2.0 * r - c->rho_prev[p]);
+        c->rho[i] = r;
+    }
+    for (long long i = 0; i < m; i++) {
+        double s = c->sigma[i];
+        if (predict) c->sigma[i] = 2.0 * s - c->sigma_prev[i];
+        c->sigma_prev[i] = s;
     }
     na_qp qp = {c->L, c->b, c->J, c->rdot_cmd, c->lo, c->hi, rows, m, n};
     na_exact x = {c->qp_work, c->v_star, c->y_eq, c->y_in, c->y_box, c->farkas, 0.0, 0.0, 0};
@@ -246,7 +257,13 @@ static int idnn_tick(na_ctrl *c) {
     c->infeasibility_margin = x.margin;
     c->fallback_kkt = x.fallback_kkt;
     c->qp_iterations = x.iterations;
-    for (long long p = 0; p < c->n_pairs + c->n_self; p++) c->rho_present[p] = 0;
+    int solved = c->status == NA_STATUS_OK || c->status == NA_STATUS_LAGGING;
+    c->solved_ticks = solved ? (c->solved_ticks < 2 ? c->solved_ticks + 1 : 2) : 0;
+    for (long long p = 0; p < c->n_pairs + c->n_self; p++) {
+        c->rho_prev[p] = c->rho_pair[p];
+        c->rho_prev_present[p] = c->rho_present[p];
+        c->rho_present[p] = 0;
+    }
     for (long long i = 0; i < rows; i++) {
         c->rho_pair[c->row_pair[i]] = c->rho[i];
         c->rho_present[c->row_pair[i]] = 1;

@@ -26,7 +26,7 @@ READINGS = tuple(r.value for r in Reading)
 DISTANCES = ("segment", "surface")
 _BOOLS = (
     "normalise", "obstacle_velocity", "joint_limits", "orientation", "broad_phase",
-    "self_collision", "self_narrow",
+    "self_collision", "self_narrow", "idnn_predict",
 )  # fmt: skip
 #: Keys whose value is a list of [link, link] name pairs.
 _PAIRS = ("self_pairs", "self_exclude")
@@ -65,6 +65,14 @@ class ControllerConfig:
             output is checked against the exact solution of (8) (a dense active-set solve);
             within ``idnn_tol`` (inf-norm) the network's command stands (``ok``), farther the
             exact one is sent (``lagging``) and the network restarts from its multipliers.
+        idnn_predict: start each tick's network from a linear prediction of its state,
+            ``2 x_k - x_{k-1}`` (``x`` the multipliers ``rho`` of the rows present in both
+            previous ticks, clipped at 0, and ``sigma``), where the two previous ticks were
+            solved (ok or lagging); else from ``x_k``, as the paper's network does.  The
+            carried equilibrium moves every tick as the obstacles and the task do, and a
+            first-order network started from the last one stays behind it; the prediction
+            halves the lagging ticks of the cluttered scenes (docs/reproduction.md).  The
+            exact check is the same either way.  False: the paper's network.
         broad_phase: a pair whose distance is certainly more than its threshold (d2, or the
             hard threshold) plus ``broad_phase_margin`` [m] (a bound from the obstacle's
             bounding ball) does not run its GPNN that tick: it cannot give an escape row, and
@@ -128,6 +136,7 @@ class ControllerConfig:
     hard_escape_speed: float = 0.0
     distance: str = "surface"
     idnn_tol: float = field(default=1e-3)
+    idnn_predict: bool = True
     orientation: bool = False
     blocked_tolerance: float = 0.05
     blocked_time: float = 0.025

@@ -80,6 +80,7 @@ def build_context(
     c.n_self = S if config.self_collision else 0
     c.self_d1, c.self_d2 = config.self_d1, config.self_d2
     c.self_narrow = int(config.self_narrow)
+    c.idnn_predict = int(config.idnn_predict)
     put("self_pair", self_pairs if S else np.zeros((1, 2)), i64)
     put("qpos_adr", arm.qpos_adr, i64)
     put("dof_adr", arm.dof_adr, i64)
@@ -141,7 +142,8 @@ def build_context(
         ("gw", (P, 4)), ("gnu", (P, q)), ("gx", (P, 3)), ("gmu", (P, c.qb)),
         ("gdir", (P, 3)), ("rm", (c.qb,)),
         ("B_world", (n_links, c.qb, 3)), ("f_world", (n_links, c.qb)),
-        ("W_world", (n_links, c.nvb, 3)), ("rho_pair", (R,)), ("gpnn_bound", (P,)),
+        ("W_world", (n_links, c.nvb, 3)), ("rho_pair", (R,)), ("rho_prev", (R,)),
+        ("gpnn_bound", (P,)), ("sigma_prev", (m_task,)),
         ("sigma", (m_task,)), ("last_v", (n,)), ("prev_pos", (n_obst, 3)),
         ("prev_mat", (n_obst, 9)), ("qdot", (n,)), ("O", (P, 3)), ("C", (P, 3)),
         ("dist", (P,)), ("gpnn_res", (P,)), ("L", (R, n)), ("b", (R,)), ("lo", (n,)),
@@ -160,6 +162,7 @@ def build_context(
     ):  # fmt: skip
         zeros(name, *shape)
     zeros("rho_present", R, dtype=u8)
+    zeros("rho_prev_present", R, dtype=u8)
     zeros("hull_fresh", n_links, dtype=u8)
     zeros("self_warm", S, dtype=u8)
     zeros("self_hold", S, dtype=u8)

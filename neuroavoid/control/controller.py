@@ -258,9 +258,9 @@ class Controller:
         ``step`` does this itself when it is given another ``MjData`` or ``data.time`` goes
         backwards (``mj_resetData``)."""
         c = self._ctx
-        c.started = c.has_last_v = c.has_prev = 0
+        c.started = c.has_last_v = c.has_prev = c.solved_ticks = 0
         state = ("rho_present", "sigma", "off_ticks", "rho_pair", "last_v", "self_warm",
-                 "self_hold")  # fmt: skip
+                 "self_hold", "rho_prev", "rho_prev_present", "sigma_prev")  # fmt: skip
         for name in state:
             self._arrays[name][:] = 0
 

@@ -62,16 +62,20 @@ class JointVelocitySolver:
         tol: accepted command error [rad/s].
     """
 
-    def __init__(self, eps: float = 1e-4, tol: float = 1e-4) -> None:
+    def __init__(self, eps: float = 1e-4, tol: float = 1e-4, predict: bool = True) -> None:
         if not tol > 0:
             raise ParameterError(f"tol must be > 0, got {tol}")
         self.net = IDNN(eps=eps)
         self.tol = float(tol)
-        self._rho: dict[int, float] = {}
+        self.predict = bool(predict)
+        self._rho: dict[int, float] = {}  # by pair id, the end of the last tick
+        self._rho_prev: dict[int, float] = {}  # the end of the tick before
+        self._sigma_prev: NDArray[np.float64] | None = None
+        self._solved = 0  # ticks in a row whose (8) was solved, up to 2
 
     def reset(self) -> None:
         self.net = IDNN(eps=self.net.eps)
-        self._rho.clear()
+        self._rho, self._rho_prev, self._sigma_prev, self._solved = {}, {}, None, 0
 
     def step(
         self,
@@ -84,7 +88,11 @@ class JointVelocitySolver:
         dt: float,
         pairs: ArrayLike | None = None,
     ) -> TickResult:
-        """Advance one control period ``dt`` [s]; ``pairs`` (k,) identifies the rows of ``L``."""
+        """Advance one control period ``dt`` [s]; ``pairs`` (k,) identifies the rows of ``L``.
+
+        With ``predict`` (ControllerConfig.idnn_predict) the network starts from ``2 x_k -
+        x_{k-1}`` where the two previous ticks were solved: ``rho`` of the rows whose pair had
+        rows in both (clipped at 0), and ``sigma``."""
         J = np.asarray(J, dtype=float)
         n = J.shape[1]
         L = np.asarray(L, dtype=float).reshape(-1, n)
@@ -93,14 +101,26 @@ class JointVelocitySolver:
         net = self.net
         sigma = None if net.sigma is None else net.sigma.copy()
         net.set_problem(J, rdot, L, b, lower, upper)
-        net.rho = np.array([[self._rho.get(int(i), 0.0) for i in ids]]).reshape(1, len(ids))
+        predict = self.predict and self._solved >= 2
+        rho = []
+        for i in map(int, ids):
+            r = self._rho.get(i, 0.0)
+            if predict and i in self._rho and i in self._rho_prev:
+                r = max(0.0, 2.0 * r - self._rho_prev[i])
+            rho.append(r)
+        net.rho = np.array([rho]).reshape(1, len(ids))
         if sigma is not None:
-            net.sigma = sigma
+            last = self._sigma_prev
+            net.sigma = 2.0 * sigma - last if predict and last is not None else sigma.copy()
+        self._sigma_prev = sigma
+        self._rho_prev = self._rho
         v = net.advance(dt)[0]
         residual = float(net.residuals().max()[0])
         out = self._check(J, np.asarray(rdot, float), L, b, np.asarray(lower, float),
                           np.asarray(upper, float), v, residual)  # fmt: skip
         self._rho = {int(i): float(r) for i, r in zip(ids, net.rho[0], strict=True)}
+        solved = out.status in ("ok", "lagging")
+        self._solved = min(self._solved + 1, 2) if solved else 0
         return out
 
     def _check(self, J, rdot, L, b, lower, upper, v, residual) -> TickResult:

@@ -264,3 +264,40 @@ def test_infeasible_ticks_follow_the_task_as_closely_as_the_rows_allow():
         if checked == 30:
             break
     assert checked == 30, checked
+
+
+def test_unsafe_ticks_relax_only_the_rows_no_velocity_meets():
+    """A row no velocity of the box meets even alone (a link point no joint moves along its
+    normal, L_i = 0, while the obstacle closes in: b_i < 0) makes every tick unsafe.  Only that
+    row is relaxed, to the least violation the box allows it; the other rows hold exactly and
+    the task follows as closely as they allow: quadprog's least-squares task under the other
+    rows (a uniform relaxation of every row by the deficit, the earlier rule, let them go by as
+    much).  A lever too small for the box (1e-3) is relaxed to its best the same way: the
+    compiled tick and the numpy reference agree."""
+    from neuroavoid.reference.velocity import FALLBACK_MU, JointVelocitySolver
+
+    rng = np.random.default_rng(300)
+    for case in range(40):
+        J = rng.normal(size=(M, N)) / np.sqrt(N)
+        lo, hi = -0.3 * LIM, 0.3 * LIM
+        rdot = J @ rng.uniform(0.3 * lo, 0.3 * hi)
+        L = np.vstack([_rows(rng, 2), np.zeros((1, N))])
+        tiny = case % 2 == 1
+        if tiny:
+            L[2] = _rows(rng, 1)[0] * 1e-3
+        deficit = rng.uniform(0.01, 0.1)
+        v0 = rng.uniform(0.2 * lo, 0.2 * hi)
+        b = np.concatenate([L[:2] @ v0 + rng.uniform(0.0, 0.01, 2), [-deficit]])
+        best = float(np.where(L[2] > 0, L[2] * lo, L[2] * hi).sum())
+        assert best > b[2]  # the row alone has no velocity in the box
+        tick = kernels.qp_tick(L, b, J, rdot, lo, hi, np.zeros(3), np.zeros(M), 1e-3, 1e-4, 1e-4)
+        assert tick.status == "unsafe", (case, tick.status)
+        ref = JointVelocitySolver(predict=False).step(J, rdot, L, b, lo, hi, 1e-3)
+        assert ref.status == "unsafe"
+        np.testing.assert_allclose(ref.v, tick.v, atol=1e-10)
+        if tiny:
+            continue
+        want = _least_squares_under_rows(L[:2], b[:2], J, rdot, lo, hi, FALLBACK_MU)
+        np.testing.assert_allclose(tick.v, want, atol=1e-7)
+        assert np.all(L[:2] @ tick.v <= b[:2] + 1e-9), case  # the rows that can be met are
+        assert tick.fallback_kkt <= 1e-9

@@ -73,7 +73,7 @@ static size_t fallback_work_size(ptrdiff_t n, ptrdiff_t m, ptrdiff_t p) {
 }
 
 NA_EXPORT long long na_exact_work_size(long long n, long long m, long long p) {
-    return (long long)na_qp_work_size(n, m, p) + 2 * p + 4 * n + 1 +
+    return (long long)na_qp_work_size(n, m, p) + 3 * p + 4 * n + 1 +
            (long long)fallback_work_size(n, m, p);
 }
 
@@ -136,16 +136,21 @@ static int fallback_task(const na_qp *q, double *work, double *v, double *kkt, i
  *   velocity), then the smallest joint speed (fallback_task: min |J v - r|^2 + mu |v|^2 under
  *   the rows and the box, exact, with its KKT residual in x->fallback_kkt); sigma restarts
  *   from zero (there is no equality multiplier to wind up towards).  If even the rows and the
- *   box have no common point, every row is relaxed by the least uniform amount that leaves
- *   a velocity (b -> b + t, by bisection; then the velocity closest to the clipped J^+ rdot):
- *   unsafe.
+ *   box have no common point (unsafe): first each row that no velocity of the box meets even
+ *   alone (a point the joints cannot move along its normal while an obstacle closes in) is
+ *   relaxed to the least violation the box allows it, b_i -> min over the box of L_i v, the
+ *   other rows kept as they are, and the task follows as closely as those allow (the same
+ *   stages).  Where the rows still have no common point, every row is relaxed on top of that
+ *   by the least uniform amount that leaves a velocity (b -> b' + t, by bisection; then the
+ *   velocity closest to the clipped J^+ rdot).
  * Bounded cost: a few active-set changes per row (no iteration to a tolerance).  Returns the
  * status. */
 static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, double *v,
                       na_exact *x) {
     ptrdiff_t p = q->p, m = q->m, n = q->n;
     double *qw = x->work, *scratch = qw + na_qp_work_size(n, m, p);
-    double *bs = scratch, *yfall = bs + p, *v_ref = yfall + p, *ybox = v_ref + n;
+    double *bs = scratch, *yfall = bs + p, *base = yfall + p, *v_ref = base + p;
+    double *ybox = v_ref + n;
     double *ffall = x->farkas + m + p + 2 * n, mfall;
     int it2;
     x->fallback_kkt = NAN;
@@ -169,21 +174,40 @@ static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, do
     it2 = 0;
     int fb = fallback_task(q, ybox + n, v, &x->fallback_kkt, &it2);
     if (fb != NA_QP_SOLVED) {
-        /* Unsafe: the rows are relaxed by the least uniform amount t that leaves a velocity
-         * (bisection; t = max(-b) always does: v = 0 is in the box), then the projection. */
+        /* Unsafe.  The rows no velocity of the box meets alone, relaxed to their best. */
+        int relaxed = 0;
+        for (ptrdiff_t i = 0; i < p; i++) {
+            double best = 0.0;
+            for (ptrdiff_t j = 0; j < n; j++) {
+                double l = q->L[i * n + j];
+                best += l > 0.0 ? l * q->lo[j] : l * q->hi[j];
+            }
+            base[i] = q->b[i];
+            if (best > q->b[i]) base[i] = best, relaxed = 1;
+        }
+        if (relaxed) {
+            na_qp q2 = *q;
+            q2.b = base;
+            fb = fallback_task(&q2, ybox + n, v, &x->fallback_kkt, &it2);
+        }
+    }
+    if (fb != NA_QP_SOLVED) {
+        /* The rows relaxed by the least uniform amount t that leaves a velocity (bisection;
+         * t = max(-b') always does: v = 0 is in the box), then the projection. */
+        x->fallback_kkt = NAN;
         double t_lo = 0.0, t_hi = 0.0;
-        for (ptrdiff_t i = 0; i < p; i++) t_hi = fmax(t_hi, -q->b[i]);
+        for (ptrdiff_t i = 0; i < p; i++) t_hi = fmax(t_hi, -base[i]);
         for (ptrdiff_t j = 0; j < n; j++) v[j] = na_clip(0.0, q->lo[j], q->hi[j]);
         for (int k = 0; k < 30 && t_hi - t_lo > 1e-9 * (1.0 + t_hi); k++) {
             double t = 0.5 * (t_lo + t_hi);
-            for (ptrdiff_t i = 0; i < p; i++) bs[i] = q->b[i] + t;
+            for (ptrdiff_t i = 0; i < p; i++) bs[i] = base[i] + t;
             if (na_qp_solve(n, 0, p, NULL, NULL, q->L, bs, q->lo, q->hi, v_ref, ybox + n, NULL,
                             yfall, ybox, ffall, &mfall, qw, &it2) == NA_QP_SOLVED)
                 t_hi = t;
             else
                 t_lo = t;
         }
-        for (ptrdiff_t i = 0; i < p; i++) bs[i] = q->b[i] + t_hi;
+        for (ptrdiff_t i = 0; i < p; i++) bs[i] = base[i] + t_hi;
         if (na_qp_solve(n, 0, p, NULL, NULL, q->L, bs, q->lo, q->hi, v_ref, ybox + n, NULL,
                         yfall, ybox, ffall, &mfall, qw, &it2) == NA_QP_SOLVED)
             memcpy(v, ybox + n, sizeof(double) * (size_t)n);

@@ -12,9 +12,13 @@ reference of ``neuroavoid/control/_qp.h``):
 - (8) has no solution (a Farkas certificate with positive margin): **infeasible**, the command
   keeps every escape row and the box and, within them, follows the task as closely as it can
   (:func:`task_fallback`: the least-squares task velocity, then the smallest joint speed), and
-  ``sigma`` restarts from zero; if not even the rows and the box meet, every row is relaxed by
-  the least uniform amount that leaves a velocity (bisection; then the velocity closest to the
-  clipped ``J^+ rdot``): **unsafe**.
+  ``sigma`` restarts from zero; if not even the rows and the box meet (**unsafe**), each row
+  that no velocity of the box meets even alone (a point the joints cannot move along its
+  normal while an obstacle closes in) is relaxed to the least violation the box allows it
+  (``b_i -> min over the box of L_i v``), the other rows kept, and the task follows as closely
+  as those allow (the same stages); where the rows still do not meet, every row is relaxed on
+  top of that by the least uniform amount that leaves a velocity (bisection; then the velocity
+  closest to the clipped ``J^+ rdot``).
 
 This is the numpy reference of ``idnn_check`` and ``qp_tick`` in ``neuroavoid/control/_core.c``.
 """
@@ -140,20 +144,27 @@ class JointVelocitySolver:
         net.sigma[:] = 0.0
         v_ref = np.clip(np.linalg.pinv(J) @ rdot, lower, upper)
         fallback = task_fallback(J, rdot, L, b, lower, upper)
+        base = b
+        if fallback is None and len(b):  # the rows no velocity of the box meets alone
+            best = np.array([sum(w * (lower[j] if w > 0.0 else upper[j])
+                                 for j, w in enumerate(row)) for row in L])  # fmt: skip
+            if np.any(best > b):
+                base = np.where(best > b, best, b)
+                fallback = task_fallback(J, rdot, L, base, lower, upper)
         if fallback is not None:
             v = fallback
         else:  # the least uniform relaxation of the rows that leaves a velocity (bisection)
             v = np.clip(0.0, lower, upper)
-            t_lo, t_hi = 0.0, max(0.0, float(np.max(-b)))
+            t_lo, t_hi = 0.0, max(0.0, float(np.max(-base)))
             for _ in range(30):
                 if not t_hi - t_lo > 1e-9 * (1.0 + t_hi):
                     break
                 t = 0.5 * (t_lo + t_hi)
-                if qp_solve(None, None, L, b + t, lower, upper, v_ref).status == "solved":
+                if qp_solve(None, None, L, base + t, lower, upper, v_ref).status == "solved":
                     t_hi = t
                 else:
                     t_lo = t
-            relaxed = qp_solve(None, None, L, b + t_hi, lower, upper, v_ref)
+            relaxed = qp_solve(None, None, L, base + t_hi, lower, upper, v_ref)
             if relaxed.status == "solved":
                 v = relaxed.v
         v = np.clip(v, lower, upper)  # rounding: the box is the servos' limit

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import functools
+import os
+import platform
 from collections.abc import Callable, Iterable
 from typing import Any, TypeVar
 
@@ -14,6 +16,7 @@ __all__ = [
     "ThresholdInsideLinkWarning",
     "refuse_foreign",
     "name_to_id",
+    "check_gl_backend",
 ]
 
 
@@ -85,3 +88,19 @@ def name_to_id(model: Any, objtype: Any, name: Any, what: str = "name") -> int:
     if not isinstance(name, str):
         raise ParameterError(f"{what} must be a string (a name in the model), got {name!r}")
     return int(mujoco.mj_name2id(model, objtype, name))
+
+
+def check_gl_backend() -> None:
+    """Refuse a ``MUJOCO_GL`` that MuJoCo's Python bindings would refuse at import (they raise
+    there, before any command could say why), naming the values this platform accepts."""
+    raw = os.environ.get("MUJOCO_GL", "")
+    value = raw.lower().strip()
+    valid = ["disable", "disabled", "off", "false", "0", "enable", "enabled", "on", "true", "1"]
+    valid += ["glfw", "", *{"Linux": ("glx", "egl", "osmesa"), "Windows": ("wgl",),
+                            "Darwin": ("cgl",)}.get(platform.system(), ())]  # fmt: skip
+    if value not in valid:
+        backends = ", ".join(v for v in valid[10:] if v)
+        raise NeuroavoidError(
+            f"MUJOCO_GL={raw!r} is not a backend MuJoCo accepts ({backends}, or disable); unset "
+            "it (neuroavoid then renders with egl) or set one of those"
+        )

@@ -102,3 +102,83 @@ def test_a_signal_after_the_simulation_keeps_the_run(tmp_path, monkeypatch):
     assert main(["run", str(path), "--out", str(out), "--no-video", "--quiet"]) == 130
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["interrupted"] is True and len(np.load(out / "log.npz")["t"]) == 50
+
+
+def _start(tmp_path, out, *extra, duration=10.0):
+    """A `run` subprocess with its stderr in a file (the progress bar); returns both."""
+    cmd = [sys.executable, "-m", "neuroavoid.cli", "run",
+           str(_long_scenario(tmp_path, duration)), "--out", str(out), *extra]  # fmt: skip
+    errors = tmp_path / f"stderr-{len(list(tmp_path.iterdir()))}.txt"
+    with errors.open("w") as stderr_file:
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=stderr_file, text=True)
+    return proc, errors
+
+
+def _wait_for(proc, errors, pattern: str, timeout: float = 120.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not re.search(pattern, errors.read_text()):
+        assert proc.poll() is None, (proc.communicate(), errors.read_text())
+        assert time.monotonic() < deadline, f"no {pattern!r} on stderr"
+        time.sleep(0.02)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_once_the_ticks_are_done_keeps_the_whole_run(tmp_path, sig, code):
+    """The signal as the progress bar reaches 100 %: whatever it lands in (the metrics, the
+    log, the figures, the video), the run is saved whole and the video, which it stops or
+    skips, is the only part missing; the command ends soon after, with the signal's code."""
+    out = tmp_path / "out"
+    proc, errors = _start(tmp_path, out, "--video-fps", "10")
+    _wait_for(proc, errors, r"100\.0%")
+    time.sleep(0.1)
+    proc.send_signal(sig)
+    start = time.monotonic()
+    stdout, _ = proc.communicate(timeout=120)
+    stderr = errors.read_text()
+    assert proc.returncode == code, (stdout, stderr)
+    assert "nothing was written" not in stderr, stderr
+    assert time.monotonic() - start < 30, "the signal waited for the whole video"
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["interrupted"] is False and metrics["video"] == "interrupted"
+    assert len(np.load(out / "log.npz")["t"]) == 10_000  # every tick
+    assert (out / ".neuroavoid-run.json").exists()
+
+
+@pytest.mark.slow
+def test_ctrl_c_during_a_forced_rerun_keeps_the_previous_complete_run(tmp_path):
+    """A complete run in --out, then `--force` and Ctrl-C halfway: the complete run stays as
+    it was (the partial one is not written over it), and the command says so."""
+    out = tmp_path / "out"
+    first, _ = _start(tmp_path, out, "--no-video", "--no-figures", duration=2.0)
+    assert first.wait(timeout=120) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    proc, errors = _start(tmp_path, out, "--no-video", "--force", duration=400.0)
+    _wait_for(proc, errors, r"\]\s+\d+\.\d%")
+    proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=120)
+    stderr = errors.read_text()
+    assert proc.returncode == 130, stderr
+    assert "keeps its previous complete run" in stderr, stderr
+    after = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    assert after == before
+
+
+@pytest.mark.slow
+def test_two_ctrl_c_keep_the_ticks_the_first_one_stopped(tmp_path):
+    """Ctrl-C in the loop, and again 0.4 s later (while the ticks so far are saved): the first
+    keeps the ticks done, the second does not throw them away."""
+    out = tmp_path / "out"
+    proc, errors = _start(tmp_path, out, "--no-video", duration=400.0)
+    _wait_for(proc, errors, r"\]\s+\d+\.\d%")
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.4)
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=120)
+    stderr = errors.read_text()
+    assert proc.returncode == 130, stderr
+    assert "nothing was written" not in stderr, stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["interrupted"] is True
+    assert len(np.load(out / "log.npz")["t"]) > 0

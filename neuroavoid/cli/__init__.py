@@ -4,14 +4,16 @@
 
 from __future__ import annotations
 
+import contextlib
+import errno
+import os
 import signal
 import sys
 import threading
 import warnings
 from collections.abc import Sequence
 
-from neuroavoid.cli.parser import build_parser
-from neuroavoid.errors import NeuroavoidError
+from neuroavoid.errors import NeuroavoidError, check_gl_backend
 from neuroavoid.report.signals import SIGNALS, exit_code, on_terminate, show_warning
 
 __all__ = ["main"]
@@ -19,8 +21,19 @@ __all__ = ["main"]
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command (``argv``: the arguments after ``neuroavoid``; default ``sys.argv``);
-    returns its exit code (2 for a refused input, 130/143 after Ctrl-C/SIGTERM)."""
-    parser = build_parser()
+    returns its exit code (2 for a refused input, 130/143 after Ctrl-C/SIGTERM).  MuJoCo and
+    the commands load here, after ``MUJOCO_GL`` was checked and with Ctrl-C handled."""
+    try:
+        check_gl_backend()
+        from neuroavoid.cli.parser import build_parser
+
+        parser = build_parser()
+    except NeuroavoidError as exc:
+        print(f"neuroavoid: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("neuroavoid: interrupted while loading; nothing was run", file=sys.stderr)
+        return exit_code(True)
     args = parser.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)  # for the report's command line
     SIGNALS.clear()
@@ -36,6 +49,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("neuroavoid: interrupted before the run started; nothing was written",
               file=sys.stderr)  # fmt: skip
         return exit_code(True)
+    except BrokenPipeError:  # the reader of stdout went away (`neuroavoid list | head`)
+        with contextlib.suppress(OSError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, as a shell reports a command whose pipe closed
+    except OSError as exc:  # the file system refused: a full disk, a path below a file, ...
+        where = f" {exc.filename!r}" if exc.filename else ""
+        fix = "free space on its disk or" if exc.errno == errno.ENOSPC else ""
+        print(f"neuroavoid: error: cannot use{where}: {exc.strerror or exc}; {fix} choose "
+              "another path".replace(";  ", "; "), file=sys.stderr)  # fmt: skip
+        return 2
     finally:
         warnings.showwarning = shown
         if main_thread:

@@ -8,6 +8,7 @@ import math
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -17,9 +18,9 @@ from neuroavoid.cli.summary import _mm, _summary
 from neuroavoid.control.config import METHODS
 from neuroavoid.errors import NeuroavoidError
 from neuroavoid.report.html import command_line
-from neuroavoid.report.outputs import check_out, locked
+from neuroavoid.report.outputs import check_out, holds_complete_run, locked
 from neuroavoid.report.save import VideoOptions, save_comparison, save_run_folder
-from neuroavoid.report.signals import exit_code
+from neuroavoid.report.signals import SIGNALS, exit_code, signals_deferred
 
 
 def _info(args: argparse.Namespace) -> int:
@@ -316,11 +317,18 @@ def _run_locked(args: argparse.Namespace, scenario, out: Path) -> int:
     from neuroavoid.sim.runner import run
 
     result = run(scenario, progress=not args.quiet, log=getattr(args, "log", "default"))
-    video = None if result.interrupted else _video(args)
-    figures = not getattr(args, "no_figures", False)
-    metrics = save_run_folder(result, out, video, command_line(args.argv), _note(args), figures)
-    _summary(metrics, out, video=video is not None and metrics.get("video") != "interrupted")
-    print(f"report              {out / 'report.html'}")
+    with signals_deferred():  # from here a signal is recorded: the run is saved whole
+        if result.interrupted and holds_complete_run(out):  # a --force rerun, stopped
+            print(f"neuroavoid: interrupted: {str(out)!r} keeps its previous complete run; "
+                  f"this run's {len(result.log['t'])} ticks were not written",
+                  file=sys.stderr)  # fmt: skip
+            return exit_code(True)
+        video = None if result.interrupted or SIGNALS else _video(args)
+        figures = not getattr(args, "no_figures", False)
+        command = command_line(args.argv)
+        metrics = save_run_folder(result, out, video, command, _note(args), figures)
+        _summary(metrics, out, video=video is not None and metrics.get("video") != "interrupted")
+        print(f"report              {out / 'report.html'}")
     if result.physics_error:
         return 3
     return exit_code(result.interrupted)
@@ -340,19 +348,25 @@ def _compare(args: argparse.Namespace) -> int:
 def _compare_locked(args: argparse.Namespace, scenario, out: Path) -> int:
     from neuroavoid.sim.runner import run
 
-    results = {}
+    results: dict[str, Any] = {}
     for method in METHODS:
         print(f"--- {method}")
-        res = run(scenario.with_method(method), progress=not args.quiet)
+        try:
+            res = run(scenario.with_method(method), progress=not args.quiet)
+        except KeyboardInterrupt:  # before this method's loop: the methods run so far stay
+            if not results:
+                raise
+            break
         results[method] = res
         if res.physics_error:
             print(f"{method}: {res.physics_error}", file=sys.stderr)
         if res.interrupted:
             break
-    missing = [m for m in METHODS if m not in results or results[m].interrupted]
-    if missing:
-        print(f"interrupted: {', '.join(missing)} did not run to the end", file=sys.stderr)
-    return _write_comparison(args, out, results, missing)
+    with signals_deferred():  # from here a signal is recorded: the comparison is saved whole
+        missing = [m for m in METHODS if m not in results or results[m].interrupted]
+        if missing:
+            print(f"interrupted: {', '.join(missing)} did not run to the end", file=sys.stderr)
+        return _write_comparison(args, out, results, missing)
 
 
 def _write_comparison(args, out: Path, results, missing) -> int:

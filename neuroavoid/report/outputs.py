@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import stat
 import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -22,8 +23,8 @@ try:
 except ImportError:  # not POSIX: no lock (the other checks still apply)
     fcntl = None  # type: ignore[assignment]
 
-__all__ = ["MANIFEST", "LOCK", "check_out", "clear_previous", "locked", "write_manifest",
-           "atomic_path"]  # fmt: skip
+__all__ = ["MANIFEST", "LOCK", "check_out", "clear_previous", "holds_complete_run", "locked",
+           "write_manifest", "atomic_path"]  # fmt: skip
 
 MANIFEST = ".neuroavoid-run.json"
 #: Held (flock) by the command writing into a folder; released when it ends, however it ends.
@@ -151,6 +152,18 @@ def _probe_writable(out: Path) -> None:
                 folder.rmdir()
 
 
+def holds_complete_run(out: Path) -> bool:
+    """Whether ``out`` holds a previous run that ran to its end (its manifest lists
+    ``metrics.json``, written last, and that says it was not interrupted)."""
+    listed = _listed(out)
+    if not listed or "metrics.json" not in listed:
+        return False
+    try:
+        return json.loads((out / "metrics.json").read_text()).get("interrupted") is False
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
 def clear_previous(out: Path) -> None:
     """Remove the files a previous run listed in its manifest (and folders left empty)."""
     listed = _listed(out)
@@ -181,6 +194,27 @@ def write_manifest(out: Path, files: Iterable[Path]) -> None:
         tmp.write_text(json.dumps({"files": names}, indent=1) + "\n")
 
 
+def refuse_special(path: Path) -> None:
+    """Refuse to write over anything but a plain file: a device (``/dev/full``), a folder, a
+    link or a pipe would be replaced by the renamed file, not written into."""
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return
+    except OSError:
+        return  # the write itself reports what is wrong with the path
+    if not stat.S_ISREG(mode):
+        kind = (
+            "a symbolic link"
+            if stat.S_ISLNK(mode)
+            else ("a folder" if stat.S_ISDIR(mode) else "a device or special file")
+        )
+        raise NeuroavoidError(
+            f"{str(path)!r} is {kind}, not a plain file: neuroavoid writes plain files only "
+            "(and would replace it); give the name of a file"
+        )
+
+
 class atomic_path:
     """``with atomic_path(path) as tmp:`` write ``tmp`` (a unique name beside ``path``), which
     replaces ``path`` when the block ends without an error (and is removed otherwise)."""
@@ -189,6 +223,7 @@ class atomic_path:
         self.path = Path(path)
 
     def __enter__(self) -> Path:
+        refuse_special(self.path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         fd, name = tempfile.mkstemp(
             dir=self.path.parent, prefix=f".{self.path.stem}.", suffix=self.path.suffix

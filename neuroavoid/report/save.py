@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from neuroavoid.report.outputs import atomic_path, clear_previous, write_manifest
-from neuroavoid.report.signals import SIGNALS, signals_deferred
+from neuroavoid.report.signals import SIGNALS, signals_deferred, signals_raising
 
 __all__ = [
     "VideoOptions",
@@ -71,6 +71,10 @@ def save_runs(
             written.append(out / "log.npz")
             if figures:
                 written.extend(draw_figures(result, out / "figures"))
+    if video is not None and SIGNALS:  # a signal came while the log was saved: no video
+        for result, _ in items:
+            result.metrics["video"] = "interrupted"
+        video = None
     if video is not None:
         jobs = _render_videos(
             [(r, o) for r, o in items if len(r.log["t"]) and not r.interrupted], video
@@ -88,25 +92,21 @@ def _render_videos(items: Sequence[tuple[Any, Path]], options: VideoOptions) -> 
     from neuroavoid.sim.build import build_simulation
 
     width, height = options.size
-    jobs = [
-        video_job(
-            result.simulation or build_simulation(result.scenario),
-            result.log,
-            out / "video.mp4",
-            options.fps,
-            width,
-            height,
-            still=out / "figures" / "still.png",
-        )
-        for result, out in items
-    ]
+    jobs: list[Any] = []
     try:
-        render_videos(jobs, progress=not options.quiet)
+        with signals_raising():  # the one part of a save that a signal stops
+            for result, out in items:
+                sim = result.simulation or build_simulation(result.scenario)
+                still = out / "figures" / "still.png"
+                jobs.append(video_job(sim, result.log, out / "video.mp4", options.fps, width,
+                                      height, still=still))  # fmt: skip
+            render_videos(jobs, progress=not options.quiet)
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM while rendering: no video, the rest kept
         if not SIGNALS:
             SIGNALS.append(int(signal.SIGINT))
-        for (result, _), job in zip(items, jobs, strict=True):
-            if not job.path.exists():
+        done = {id(r): job.path.exists() for (r, _), job in zip(items, jobs, strict=False)}
+        for result, _ in items:
+            if not done.get(id(result), False):
                 result.metrics["video"] = "interrupted"
         print("neuroavoid: video interrupted; log, metrics and figures kept",
               file=sys.stderr)  # fmt: skip

@@ -9,7 +9,8 @@ import sys
 import threading
 from collections.abc import Iterator
 
-__all__ = ["Terminated", "SIGNALS", "on_terminate", "signals_deferred", "exit_code", "show_warning"]
+__all__ = ["Terminated", "SIGNALS", "on_terminate", "signals_deferred", "signals_raising",
+           "exit_code", "show_warning"]  # fmt: skip
 
 
 class Terminated(KeyboardInterrupt):
@@ -40,6 +41,29 @@ def signals_deferred() -> Iterator[None]:
     previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
     for sig in previous:
         signal.signal(sig, lambda signum, frame: SIGNALS.append(signum))
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _on_interrupt(signum, frame) -> None:
+    SIGNALS.append(signum)
+    raise KeyboardInterrupt()
+
+
+@contextlib.contextmanager
+def signals_raising() -> Iterator[None]:
+    """Inside :func:`signals_deferred`: SIGINT and SIGTERM raise again (KeyboardInterrupt,
+    :class:`Terminated`; both recorded), for work that stops on them and keeps the rest (the
+    video)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    signal.signal(signal.SIGINT, _on_interrupt)
+    signal.signal(signal.SIGTERM, on_terminate)
     try:
         yield
     finally:

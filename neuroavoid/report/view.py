@@ -13,6 +13,7 @@ import os
 import sys
 import threading
 import time
+import zipfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -164,6 +165,14 @@ def view_live(
     return result.metrics
 
 
+def _logged_digest(folder: Path) -> str:
+    path = folder / "metrics.json"
+    try:
+        return str(json.loads(path.read_text()).get("scene_digest") or "")
+    except (OSError, ValueError, AttributeError):
+        return ""  # no or unreadable metrics: scenario_of_log has spoken
+
+
 def scenario_of_log(folder: Path, scenario_arg: str | None):
     """The scenario of a saved run: the one given, else the bundled one its metrics name (with
     the method it ran)."""
@@ -204,6 +213,7 @@ def view_log(
     on_start: Callable | None = None,
 ) -> int:
     """Replay ``folder/log.npz`` in the viewer at real time; returns the frames shown."""
+    from neuroavoid.sim.build import scene_digest
     from neuroavoid.sim.runner import build_simulation
 
     folder = Path(folder)
@@ -211,10 +221,24 @@ def view_log(
     if not path.is_file():
         raise NeuroavoidError(f"no log.npz in {str(folder)!r} (a folder written by `run`)")
     scenario = scenario_of_log(folder, scenario_arg)
-    log = np.load(path)
-    t, q = log["t"], log["q"]
+    try:  # every array now: a damaged file fails here, not in the middle of the replay
+        with np.load(path) as npz:
+            log = {key: npz[key] for key in npz.files}
+        t, q = log["t"], log["q"]
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+        raise NeuroavoidError(
+            f"{str(path)!r} cannot be read ({type(exc).__name__}: {exc}): it is damaged or "
+            "not a run's log; run the scenario again"
+        ) from None
     sim = build_simulation(scenario)
     model, data, arm = sim.model, sim.data, sim.arm
+    logged = _logged_digest(folder)
+    if logged and logged != scene_digest(model):
+        raise NeuroavoidError(
+            f"the run in {str(folder)!r} was made on another model than scenario "
+            f"{scenario.name!r} builds now (its scene digest {logged} differs): replaying it "
+            "would show wrong motions; give the scenario file it was run with"
+        )
     if q.shape[1:] != (len(arm.qpos_adr),):
         raise NeuroavoidError(
             f"the log in {str(folder)!r} has {q.shape[1]} joints, scenario "

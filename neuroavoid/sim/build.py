@@ -227,3 +227,17 @@ def build_simulation(scenario: Scenario) -> Simulation:
         checks.check_start_apart(model, data, scenario, arm, geoms, collision)
         checks.warn_start_within_d1(model, data, scenario, arm, geoms, probes)
     return sim
+
+
+def scene_digest(model: mujoco.MjModel) -> str:
+    """A digest of a compiled scene: its names, the sizes of its arrays and its bodies' and
+    geoms' frames, sizes and masses (what a replay needs to be the same model), 16 hex."""
+    import hashlib
+
+    h = hashlib.sha256(bytes(model.names))
+    for name in ("nq", "nv", "nbody", "njnt", "ngeom", "nmocap"):
+        h.update(str(int(getattr(model, name))).encode())
+    for array in (model.body_pos, model.body_quat, model.body_mass, model.geom_size,
+                  model.geom_pos, model.jnt_axis):  # fmt: skip
+        h.update(np.ascontiguousarray(array, dtype=np.float64).tobytes())
+    return h.hexdigest()[:16]

@@ -124,6 +124,9 @@ class Metrics:
     excluded_geoms: list[str] = field(default_factory=list)
     interrupted: bool = False
     physics_error: str | None = None  # MuJoCo's warning that stopped the run
+    #: A digest of the compiled scene (its names, sizes, masses and frames: scene_digest in
+    #: neuroavoid.sim.build): `view --log` refuses to replay a run on another model.
+    scene_digest: str = ""
 
     def as_dict(self) -> dict[str, Any]:
         """The metrics as the JSON-ready dict of ``RunResult.metrics`` (before

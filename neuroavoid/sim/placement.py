@@ -73,6 +73,14 @@ def find_crossings(
             raise NeuroavoidError(
                 f"--grid: the {axis} range [{lo:g}, {hi:g}] m needs low <= high (finite)"
             )
+    if window is not None:
+        t0, t1 = (float(w) for w in window)
+        if not (np.isfinite(t0) and np.isfinite(t1) and 0.0 <= t0 < t1 <= scenario.duration):
+            raise NeuroavoidError(
+                f"--window {t0:g} {t1:g}: give 0 <= start < end <= the scenario's duration "
+                f"({scenario.duration:g} s), e.g. --window {0.3 * scenario.duration:g} "
+                f"{0.8 * scenario.duration:g}"
+            )
     points = int(np.prod([np.floor((hi - lo) / step) + 1 for lo, hi in grid]))
     if points > MAX_SHIFTS:
         raise NeuroavoidError(

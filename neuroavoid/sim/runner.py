@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from neuroavoid.errors import NeuroavoidError, ParameterError
 from neuroavoid.sim import loop as _loop
-from neuroavoid.sim.build import Simulation, build_simulation
+from neuroavoid.sim.build import Simulation, build_simulation, scene_digest
 from neuroavoid.sim.metrics import run_metrics, strict_metrics
 from neuroavoid.sim.scenario import Scenario
 
@@ -141,12 +141,11 @@ def run(scenario: Scenario, progress: bool = False, log: str = "default") -> Run
             if progress and interrupted:
                 sys.stderr.write(f"\ninterrupted: keeping the first {done} ticks\n")
             result = finish(sim, logs, done, stage_s, wall, physics_error, interrupted)
-            break
+            result.metrics["loop"] = "compiled"
+            _warn_infeasible_task(result)
+            return result
         except KeyboardInterrupt:
             interrupted = True
-    result.metrics["loop"] = "compiled"
-    _warn_infeasible_task(result)
-    return result
 
 
 class InfeasibleTaskWarning(UserWarning):
@@ -214,6 +213,7 @@ def finish(
         excluded_geoms=list(scenario.exclude_geoms),
         interrupted=interrupted,
         physics_error=physics_error,
+        scene_digest=scene_digest(sim.model),
     ).as_dict()
     strict_metrics(metrics)
     return RunResult(scenario, logs, metrics, arm.link_names, names, interrupted, sim)

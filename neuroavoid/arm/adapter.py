@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from neuroavoid.arm.bodies import refuse_ball_joints
 from neuroavoid.errors import GeometryError, NeuroavoidError, UnknownNameError, name_to_id
 from neuroavoid.geometry.polytope import Polytope
 
@@ -92,6 +93,7 @@ class ArmAdapter:
 
     Raises:
         UnknownNameError: a joint, site or body name is not in the model.
+        ParameterError: a ball or free joint between the root and the end effector.
         GeometryError: a link has zero length at the model's reference pose.
     """
 
@@ -127,6 +129,7 @@ class ArmAdapter:
         self.ee_site = ee_site
         #: The end-effector site (-1 when the end effector is a body's frame) and its body.
         self.ee_site_id, self.ee_body_id = find_end_effector(model, ee_site)
+        refuse_ball_joints(model, self.ee_body_id, ee_site)
         self.links = tuple(links)
         #: Per link: True for a sphere (``end`` None: both ends at ``start``, a point piece).
         self.link_point = np.array([spec.end is None for spec in links], dtype=bool)

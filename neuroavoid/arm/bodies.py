@@ -7,8 +7,11 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from neuroavoid.errors import ParameterError
+
 __all__ = [
     "chain_joints",
+    "refuse_ball_joints",
     "moving_bodies",
     "arm_collision_geoms",
     "base_collision_geoms",
@@ -30,6 +33,30 @@ def chain_joints(model: mujoco.MjModel, body: int) -> list[int]:
                 found.append(j)
         body = int(model.body_parentid[body])
     return found[::-1]
+
+
+_MULTI_DOF = {int(mujoco.mjtJoint.mjJNT_BALL): "ball", int(mujoco.mjtJoint.mjJNT_FREE): "free"}
+
+
+def refuse_ball_joints(model: mujoco.MjModel, body: int, ee: str) -> None:
+    """Refuse a ball or free joint between the root and ``body`` (the end effector's, named
+    ``ee``): the controller commands 1-dof joints only, so such a joint would move the hand
+    with nothing to command or compensate it (it was left out of the chain, and the hand
+    drifted)."""
+    while body > 0:
+        start, count = int(model.body_jntadr[body]), int(model.body_jntnum[body])
+        for j in range(start, start + count):
+            kind = _MULTI_DOF.get(int(model.jnt_type[j]))
+            if kind is not None:
+                name = model.joint(j).name or f"#{j}"
+                raise ParameterError(
+                    f"{kind} joint {name!r} (body {model.body(body).name or body!r}) lies "
+                    f"between the root and the end effector {ee!r}: the controller commands "
+                    "hinge and slide joints only, and a joint it cannot command would let the "
+                    "hand drift; replace it by hinges (one per axis) or lock it (remove the "
+                    "joint from the model: its body then moves rigidly with its parent)"
+                )
+        body = int(model.body_parentid[body])
 
 
 def moving_bodies(model: mujoco.MjModel, joint_ids) -> list[int]:

@@ -25,6 +25,7 @@ from neuroavoid.arm.adapter import ArmAdapter, LinkSpec, find_end_effector
 from neuroavoid.arm.bodies import (
     chain_joints,
     moving_bodies,
+    refuse_ball_joints,
 )
 from neuroavoid.arm.models import PACKAGE_PREFIX, package_model_path
 from neuroavoid.errors import NeuroavoidError, UnknownNameError, name_to_id, refuse_foreign
@@ -90,6 +91,7 @@ def prepare_arm(
     Raises:
         UnknownNameError: ``ee`` or a given joint is not in the model.
         NeuroavoidError: no 1-dof joints between the root and the end effector.
+        ParameterError: a ball or free joint between the root and the end effector.
     """
     if isinstance(source, mujoco.MjSpec):
         spec = source.copy()
@@ -128,6 +130,7 @@ def prepare_arm(
         spec.body(ee).add_site(name=ee_site, pos=[0, 0, 0], size=[0.01, 0, 0])
         changes.append(f"added site {ee_site!r} at the origin of body {ee!r}")
 
+    refuse_ball_joints(model, ee_body, ee)
     chain = chain_joints(model, ee_body)
     if joints is None:
         if not chain:

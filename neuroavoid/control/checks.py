@@ -84,22 +84,52 @@ def vec3(value, what: str, t: float | None = None):
 def check_obstacle_list(obstacles) -> None:
     """``obstacles`` must be a sequence (of names, pairs or frames), not None or one string."""
     if obstacles is None or isinstance(obstacles, str | bytes):
+        name = obstacles.decode(errors="replace") if isinstance(obstacles, bytes) else obstacles
+        one = ("a list of one name, e.g. ['box_geom'], for one" if name is None
+               else f"[{name!r}] for one")  # fmt: skip
         raise ParameterError(
             f"obstacles must be a list of geom or body names, (body, vertices) pairs or "
-            f"ObstacleFrames, got {obstacles!r}; give [] for none, [{obstacles!r}] for one"
+            f"ObstacleFrames, got {obstacles!r}; give [] for no obstacles, {one}"
         )
 
 
 def actuator_ids(model: mujoco.MjModel, actuators) -> NDArray[np.intp]:
-    """Actuator ids from ids or names (an unknown name: the list of valid ones)."""
-    act = mujoco.mjtObj.mjOBJ_ACTUATOR
-    return np.array(
-        [
-            a if isinstance(a, int | np.integer) else lookup_id(model, act, "actuator", model.nu, a)
-            for a in actuators
-        ],  # fmt: skip
-        dtype=np.intp,
-    )
+    """Actuator ids from ids or names (an unknown name: the list of valid ones), each in the
+    model's range and named once; a bool is not an id."""
+    if isinstance(actuators, str | bytes) or not hasattr(actuators, "__len__"):
+        raise ParameterError(
+            f"actuators must be a list of actuator ids or names, one per joint, got {actuators!r}"
+        )
+    ids = [_actuator_id(model, i, a) for i, a in enumerate(actuators)]
+    given = [a if isinstance(a, str) else int(a) for a in actuators]
+    twice = sorted({a for a, k in zip(given, ids, strict=True) if ids.count(k) > 1}, key=str)
+    if twice:
+        raise ParameterError(
+            f"actuators {twice} are given more than once in {given}; give each joint its own "
+            "actuator (apply writes one command to each)"
+        )
+    return np.array(ids, dtype=np.intp)
+
+
+def _actuator_id(model: mujoco.MjModel, i: int, a) -> int:
+    if isinstance(a, str):
+        return lookup_id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, "actuator", model.nu, a)
+    if isinstance(a, bool | np.bool_):
+        raise ParameterError(
+            f"actuators[{i}] = {a!r} is a bool, not an actuator id; give an actuator id (int) "
+            "or name"
+        )
+    if not isinstance(a, int | np.integer):
+        raise ParameterError(
+            f"actuators[{i}] = {a!r} ({type(a).__name__}): give an actuator id (int) or name"
+        )
+    if not 0 <= a < model.nu:
+        has = f"it has {model.nu} actuators, ids 0..{model.nu - 1}" if model.nu else "it has none"
+        raise ParameterError(
+            f"actuators[{i}] = {a!r} is not an actuator id of the model ({has}); give ids in "
+            "that range or actuator names"
+        )
+    return int(a)
 
 
 def write_targets(
@@ -116,6 +146,10 @@ def write_targets(
         )
     target_pos = vec3(target_pos, "target_pos", time)
     target_vel = None if target_vel is None else vec3(target_vel, "target_vel", time)
+    if target_angvel is not None:
+        target_angvel = vec3(target_angvel, "target_angvel", time)
+    if obstacle_vel is not None:
+        obstacle_vel = _obstacle_vel(obstacle_vel, n_obst, time)
     try:
         t[0:3] = target_pos
         t[3:6] = 0.0 if target_vel is None else target_vel
@@ -141,3 +175,24 @@ def write_targets(
                 "; give finite numbers"
             )
     return int(obstacle_vel is not None)
+
+
+def _obstacle_vel(value, n_obst: int, time: float):
+    """``value`` as the (n_obst, 3) real array the docs give: no broadcasting of a scalar or
+    of one velocity to every obstacle (NaN is refused after the write, naming the values)."""
+    if type(value) is np.ndarray and value.shape == (n_obst, 3) and value.dtype.kind in "iuf":
+        return value  # the fast path of a control loop
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):
+        arr = None
+    if arr is not None and n_obst == 0 and arr.size == 0:
+        return np.zeros((0, 3))
+    if arr is None or arr.dtype.kind not in "iuf" or arr.shape != (n_obst, 3):
+        got = f"shape {arr.shape}, dtype {arr.dtype}" if arr is not None else type(value).__name__
+        raise ParameterError(
+            f"obstacle_vel (t = {time:.4f} s) must be ({n_obst}, 3): one linear velocity "
+            f"[m/s] per obstacle, real numbers; got {repr(value)[:80]} ({got}); give "
+            f"obstacle_vel as ({n_obst}, 3), or leave it out to estimate it from the poses"
+        )
+    return arr

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import difflib
+import functools
 import math
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields
+from typing import Any
 
 from neuroavoid.control.modes import Method, Reading
 from neuroavoid.control.smoothing import check_thresholds
@@ -35,7 +38,8 @@ _TEXT = {"method": METHODS, "reading": READINGS, "distance": DISTANCES}
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    """Controller parameters, with the paper's values as defaults where it gives them.
+    """Controller parameters, with the paper's values as defaults where it gives them.  Every
+    value is checked here; an unknown key is a :class:`ParameterError` listing the valid ones.
 
     Attributes:
         method: ``smooth`` (the paper), ``hard-threshold`` (reference [3]) or ``none``.
@@ -232,6 +236,44 @@ class ControllerConfig:
         """[m] :attr:`reach` plus ``broad_phase_margin``: a pair certainly farther does not
         run its GPNN that tick (with ``broad_phase``)."""
         return self.reach + self.broad_phase_margin
+
+
+_FIELDS = tuple(f.name for f in fields(ControllerConfig))
+
+
+def check_config_keys(args: tuple[Any, ...], kwargs: dict[str, Any]) -> None:
+    """Refuse what the dataclass's ``__init__`` would refuse with a TypeError: an unknown key
+    (with the valid ones), too many positional values, a field given twice."""
+    unknown = sorted(set(kwargs) - set(_FIELDS))
+    if unknown:
+        close = [m for u in unknown for m in difflib.get_close_matches(u, _FIELDS, 1)]
+        hint = f" (did you mean {', '.join(map(repr, close))}?)" if close else ""
+        raise ParameterError(
+            f"ControllerConfig: unknown keys {unknown}{hint}; valid keys: {list(_FIELDS)}"
+        )
+    if len(args) > len(_FIELDS):
+        raise ParameterError(
+            f"ControllerConfig takes at most {len(_FIELDS)} positional values ({', '.join(_FIELDS)}"
+            f"), got {len(args)}; give the parameters by name, e.g. ControllerConfig(d1=0.05)"
+        )
+    for name in _FIELDS[: len(args)]:
+        if name in kwargs:
+            raise ParameterError(
+                f"ControllerConfig: {name} is given twice, by position and by name; give it once"
+            )
+
+
+def _checked_init(init: Callable[..., None]) -> Callable[..., None]:
+    @functools.wraps(init)
+    def __init__(self: ControllerConfig, *args: Any, **kwargs: Any) -> None:
+        check_config_keys(args, kwargs)
+        init(self, *args, **kwargs)
+
+    return __init__
+
+
+# The dataclass's own __init__ (its signature kept), with the keys checked first.
+setattr(ControllerConfig, "__init__", _checked_init(ControllerConfig.__init__))  # noqa: B010
 
 
 def check_pairs(value: object, key: str) -> tuple[tuple[str, str], ...]:

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from neuroavoid.arm.adapter import ArmAdapter, LinkSpec, find_end_effector, lookup_id
-from neuroavoid.arm.bodies import chain_joints, velocity_actuators
+from neuroavoid.arm.bodies import chain_joints, refuse_ball_joints, velocity_actuators
 from neuroavoid.arm.chain import DEFAULT_LINKS, derive_links
 from neuroavoid.control import core
 from neuroavoid.control.checks import (
@@ -70,7 +70,10 @@ class Controller:
             bodies, bodies moved by other joints and static geoms all work.  Spheres and
             capsules are avoided exactly (``exact_shapes``); cylinders and ellipsoids (and
             spheres and capsules with ``exact_shapes=False``) become circumscribed polytopes
-            within ``max_error`` [m].
+            within ``max_error`` [m]; a mesh's or a vertex obstacle's hull of more than 1024
+            triangles becomes an outer polytope of at most 512 support planes where that is
+            certified within ``max_error`` (every vertex inside; the certified error in
+            ``ObstacleFrame.approximation_error``), else stays exact.
         config: controller parameters (all checked when the config is built).
         joints: the arm's hinge/slide joints (default: the chain from the root to ``ee``).
         links: ``"geoms"`` (the default: one piece per collision geom of the moving bodies,
@@ -103,8 +106,10 @@ class Controller:
         if not isinstance(model, mujoco.MjModel):
             raise ParameterError(f"model must be a compiled mujoco.MjModel, got {type(model)}")
         check_obstacle_list(obstacles)
+        ee_body = find_end_effector(model, ee)[1]
+        refuse_ball_joints(model, ee_body, ee)
         if joints is None:
-            ids = chain_joints(model, find_end_effector(model, ee)[1])
+            ids = chain_joints(model, ee_body)
             if not ids:
                 raise NeuroavoidError(
                     f"no hinge or slide joints between the root and the end effector {ee!r}"

@@ -6,6 +6,7 @@ its numpy reference in ``neuroavoid.reference``.  Nothing at run time uses this 
 from __future__ import annotations
 
 import ctypes
+import math
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -14,6 +15,7 @@ from numpy.typing import NDArray
 from neuroavoid.control.core import CONSTANTS, LIB, address
 from neuroavoid.control.modes import Status
 from neuroavoid.control.qp import QP_STATUSES, ExactQP
+from neuroavoid.errors import ParameterError
 
 _D = ctypes.c_double
 _L = ctypes.c_longlong
@@ -139,7 +141,7 @@ def rotation_vector(R):
 def _sizes(J) -> None:
     m, n = np.shape(J)
     if n > CONSTANTS["MAX_JOINTS"] or m > CONSTANTS["MAX_TASK"]:
-        raise ValueError(
+        raise ParameterError(
             f"J is {m} x {n}; the core takes at most {CONSTANTS['MAX_TASK']} task rows and "
             f"{CONSTANTS['MAX_JOINTS']} joints"
         )
@@ -216,16 +218,65 @@ class QPTick(NamedTuple):
 
 
 def qp_tick(L, b, J, rdot, lo, hi, rho, sigma, dt, eps, tol) -> QPTick:
-    """One IDNN control period on problem (8) from the state (rho, sigma), updated in place."""
+    """One IDNN control period on problem (8) from the state (rho, sigma), updated in place.
+
+    Raises:
+        ParameterError: a NaN or infinite entry (the C tick's step count, ``ceil(dt / (h
+            eps))``, would be cast from infinity), an array of the wrong shape, a state that
+            is not a float64 array (it is written in place), or ``dt``, ``eps``, ``tol`` not
+            finite and > 0.
+    """
     _sizes(J)
-    J, L = _f64(J), _f64(L).reshape(-1, np.shape(J)[1])
+    J = _finite("J", J, np.shape(J))
     m, n = J.shape
+    L = _finite("L", _f64(L).reshape(-1, n), None)
     p = L.shape[0]
+    b, rdot = _finite("b", b, (p,)), _finite("rdot", rdot, (m,))
+    lo, hi = _finite("lo", lo, (n,)), _finite("hi", hi, (n,))
+    _state("rho", rho, p)
+    _state("sigma", sigma, m)
+    for name, value in (("dt", dt), ("eps", eps), ("tol", tol)):
+        real = isinstance(value, int | float | np.integer | np.floating)
+        if isinstance(value, bool) or not (real and math.isfinite(value) and value > 0):
+            raise ParameterError(f"qp_tick: {name} must be a finite number > 0, got {value!r}")
     v, out, fk = np.zeros(n), np.zeros(6), np.zeros(m + p + 2 * n)
-    st = _qp_tick(address(L), address(_f64(b)), address(J), address(_f64(rdot)),
-                  address(_f64(lo)), address(_f64(hi)), p, m, n, address(rho), address(sigma),
-                  dt, eps, tol, address(v), address(out), address(fk))  # fmt: skip
+    st = _qp_tick(address(L), address(b), address(J), address(rdot), address(lo), address(hi),
+                  p, m, n, address(rho), address(sigma), dt, eps, tol, address(v), address(out),
+                  address(fk))  # fmt: skip
+    if st == -2:
+        raise ParameterError(f"qp_tick: the kernel takes at most 256 rows, got {p}")
     if st < 0:
-        raise MemoryError("the core's IDNN tick could not run (out of memory or too many rows)")
+        raise MemoryError("the core's IDNN tick could not allocate its work arrays")
     return QPTick(Status.of(int(st)), v, float(out[0]), float(out[1]), float(out[2]),
                   int(out[3]), fk, int(out[4]), float(out[5]))  # fmt: skip
+
+
+def _finite(name: str, value, shape: tuple[int, ...] | None) -> NDArray[np.float64]:
+    """``value`` as a contiguous float64 array of ``shape`` (None: any) with finite entries."""
+    arr = _f64(value)
+    if shape is not None and arr.shape != shape:
+        raise ParameterError(f"qp_tick: {name} must have shape {shape}, got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ParameterError(
+            f"qp_tick: {name} has NaN or infinite entries: {arr!r}; the IDNN tick needs a "
+            "finite problem (the compiled controller refuses one too: ERR_NONFINITE)"
+        )
+    return arr
+
+
+def _state(name: str, value, size: int) -> None:
+    """The network state ``value``, updated in place: a C-contiguous float64 array of
+    ``(size,)`` finite entries."""
+    if (
+        not isinstance(value, np.ndarray)
+        or value.dtype != np.float64
+        or value.shape != (size,)
+        or not value.flags.c_contiguous
+    ):
+        shown = f"{value.dtype} {value.shape}" if isinstance(value, np.ndarray) else repr(value)
+        raise ParameterError(
+            f"qp_tick: {name} must be a contiguous float64 array of shape ({size},) (it is "
+            f"updated in place), got {shown}"
+        )
+    if not np.isfinite(value).all():
+        raise ParameterError(f"qp_tick: {name} has NaN or infinite entries: {value!r}")

@@ -17,7 +17,7 @@ from neuroavoid.errors import (
     refuse_foreign,
 )
 from neuroavoid.geometry.polytope import Polytope
-from neuroavoid.geometry.shapes import geom_exact, geom_polytope
+from neuroavoid.geometry.shapes import geom_exact, geom_polytope, vertices_polytope
 
 __all__ = ["ObstacleFrame", "OBSTACLE_KINDS", "geom_frame", "resolve_obstacles"]
 
@@ -124,8 +124,10 @@ def geom_frame(
 def resolve_obstacles(
     model: mujoco.MjModel, obstacles, max_error: float, exact: bool = True
 ) -> list[ObstacleFrame]:
-    """Obstacles given as geom names, body names (each of its geoms) or ``(body, vertices)``;
-    sphere and capsule geoms exactly unless ``exact`` is False."""
+    """Obstacles given as geom names, body names (each of its geoms) or ``(body, vertices)``
+    (the hull of the vertices; a hull of many facets reduced within ``max_error`` as a mesh's
+    is: :func:`neuroavoid.geometry.shapes.vertices_polytope`); sphere and capsule geoms
+    exactly unless ``exact`` is False."""
     out: list[ObstacleFrame] = []
     for item in obstacles:
         if isinstance(item, ObstacleFrame):
@@ -138,7 +140,8 @@ def resolve_obstacles(
             if bid < 0:
                 names = [model.body(i).name for i in range(model.nbody)]
                 raise UnknownNameError("obstacle body", str(body), names)
-            out.append(ObstacleFrame(str(body), "body", int(bid), Polytope.from_vertices(vertices)))
+            shape = vertices_polytope(vertices, max_error)
+            out.append(ObstacleFrame(str(body), "body", int(bid), shape.polytope, shape.error))
             continue
         if not isinstance(item, str):
             raise ParameterError(

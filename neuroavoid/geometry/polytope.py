@@ -7,6 +7,7 @@ box or mesh geom at its current world pose, and moved rigidly with :meth:`Polyto
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -14,7 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from neuroavoid.errors import GeometryError, refuse_foreign
 
-__all__ = ["Polytope", "pad_polytopes", "pad_vertices"]
+__all__ = ["Polytope", "checked_hull", "pad_polytopes", "pad_vertices"]
 
 # Two hull facets closer than this in (unit normal, offset [m]) are one plane.  Qhull splits a
 # face into triangles whose planes differ by rounding; with float32 vertices (MuJoCo meshes) by
@@ -48,28 +49,14 @@ class Polytope:
         Raises:
             GeometryError: NaN or infinite coordinates, fewer than 4 points, or a flat point set.
         """
-        from scipy.spatial import ConvexHull, QhullError
+        return cls.from_hull(*checked_hull(points))
 
-        pts = np.asarray(points, dtype=float)
-        if pts.ndim != 2 or pts.shape[1] != 3:
-            raise GeometryError(f"vertices must have shape (k, 3), got {pts.shape}")
-        if not np.all(np.isfinite(pts)):
-            raise GeometryError("obstacle vertices contain NaN or infinite coordinates")
-        if len(pts) < 4:
-            raise GeometryError(
-                f"a convex obstacle needs at least 4 non-coplanar vertices, got {len(pts)}"
-            )
-        try:
-            hull = ConvexHull(pts)
-        except QhullError as exc:
-            raise GeometryError(
-                "obstacle vertices span no volume (all coplanar or collinear); give at least 4 "
-                "non-coplanar points"
-            ) from exc
-        if hull.volume < 1e-12:
-            raise GeometryError(f"obstacle has no volume ({hull.volume:.3g} m^3)")
+    @classmethod
+    def from_hull(cls, points: NDArray[np.float64], hull: Any) -> Polytope:
+        """The polytope of ``hull`` (a ``scipy.spatial.ConvexHull`` of ``points`` (k, 3)), its
+        coplanar triangles merged into one plane each."""
         eq = _unique_planes(hull.equations)
-        return cls(A=eq[:, :3].copy(), e=-eq[:, 3].copy(), vertices=pts[hull.vertices].copy())
+        return cls(A=eq[:, :3].copy(), e=-eq[:, 3].copy(), vertices=points[hull.vertices].copy())
 
     @classmethod
     @refuse_foreign("Polytope.from_halfspaces")
@@ -188,6 +175,35 @@ class Polytope:
 
     def contains(self, point: ArrayLike, tol: float = 1e-12) -> bool:
         return bool(np.all(self.A @ np.asarray(point, dtype=float) <= self.e + tol))
+
+
+def checked_hull(points: ArrayLike) -> tuple[NDArray[np.float64], Any]:
+    """``(points as a (k, 3) float array, their scipy ConvexHull)``.
+
+    Raises:
+        GeometryError: NaN or infinite coordinates, fewer than 4 points, or a flat point set.
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise GeometryError(f"vertices must have shape (k, 3), got {pts.shape}")
+    if not np.all(np.isfinite(pts)):
+        raise GeometryError("obstacle vertices contain NaN or infinite coordinates")
+    if len(pts) < 4:
+        raise GeometryError(
+            f"a convex obstacle needs at least 4 non-coplanar vertices, got {len(pts)}"
+        )
+    try:
+        hull = ConvexHull(pts)
+    except QhullError as exc:
+        raise GeometryError(
+            "obstacle vertices span no volume (all coplanar or collinear); give at least 4 "
+            "non-coplanar points"
+        ) from exc
+    if hull.volume < 1e-12:
+        raise GeometryError(f"obstacle has no volume ({hull.volume:.3g} m^3)")
+    return pts, hull
 
 
 def _unique_planes(eq: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -23,10 +23,10 @@ from typing import NamedTuple
 
 import mujoco
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from neuroavoid.errors import GeometryError
-from neuroavoid.geometry.polytope import Polytope
+from neuroavoid.geometry.polytope import Polytope, checked_hull
 
 __all__ = [
     "SHAPES",
@@ -39,6 +39,7 @@ __all__ = [
     "shape_polytope",
     "geom_polytope",
     "outer_polytope",
+    "vertices_polytope",
     "MAX_MESH_FACETS",
     "check_convex_mesh",
 ]
@@ -209,21 +210,58 @@ def outer_polytope(
     from scipy.spatial import HalfspaceIntersection, cKDTree
 
     used = np.unique(triangles) if triangles is not None else np.arange(len(points))
-    tree, centre = cKDTree(points[used]), points[used].mean(axis=0)
+    hull_points = points[used]
+    tree, centre = cKDTree(hull_points), hull_points.mean(axis=0)
     k = 32
     while True:
         A = _sphere_directions(k)
-        e = (points[used] @ A.T).max(axis=0)  # each plane touches the hull: the hull is inside
+        e = (hull_points @ A.T).max(axis=0)  # each plane touches the hull: the hull is inside
         corners = HalfspaceIntersection(np.hstack([A, -e[:, None]]), centre).intersections
         near, idx = tree.query(corners, k=min(8, len(used)))
-        error = float(np.atleast_2d(near.T).T[:, 0].max())
-        if triangles is not None and error > max_error:
+        nearest = np.atleast_2d(near.T).T[:, 0]
+        error = float(nearest.max())
+        if (
+            triangles is not None
+            and error > max_error
+            and _separation(corners, hull_points, centre, nearest) <= max_error  # else it fails
+        ):
             error = _triangle_bound(corners, points, triangles, used[np.atleast_2d(idx.T).T])
         if error <= max_error:
             return ShapePolytope(Polytope(A=A, e=e, vertices=corners), error)
         if 2 * k > MAX_MESH_FACETS:
             return None
         k *= 2
+
+
+def vertices_polytope(points: ArrayLike, max_error: float = 0.003) -> ShapePolytope:
+    """The convex hull of ``points`` (k, 3), as a mesh's is taken (:func:`geom_polytope`): a
+    hull of more than ``2 * MAX_MESH_FACETS`` triangles (a scanned cloud) becomes the outer
+    polytope of support planes within ``max_error`` [m] (:func:`outer_polytope`: every point
+    inside, its certified error stated) where that is certified, else the exact hull.
+
+    Raises:
+        GeometryError: NaN or infinite coordinates, fewer than 4 points, a flat point set, or
+            (for a hull to reduce) a ``max_error`` that is not a positive length.
+    """
+    pts, hull = checked_hull(points)
+    if len(hull.simplices) > 2 * MAX_MESH_FACETS:  # (coplanar triangles merge later)
+        if not (np.isfinite(max_error) and max_error > 0):
+            raise GeometryError(f"max_error must be a positive length [m], got {max_error}")
+        outer = outer_polytope(pts, max_error, hull.simplices)
+        if outer is not None:
+            return outer
+    return ShapePolytope(Polytope.from_hull(pts, hull), 0.0)
+
+
+def _separation(corners, points, centre, nearest) -> float:
+    """A lower bound on the largest distance from ``corners`` to the hull of ``points``: the
+    height of the 8 corners farthest from their ``nearest`` hull vertex above the hull's
+    support plane normal to their direction from ``centre`` (the hull lies below that plane).
+    Above ``max_error``, no upper bound can certify."""
+    far = corners[np.argsort(nearest)[-8:]]
+    u = far - centre
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    return float((np.einsum("ij,ij->i", u, far) - (points @ u.T).max(axis=0)).max())
 
 
 def _triangle_bound(corners, points, triangles, nearest) -> float:

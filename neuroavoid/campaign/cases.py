@@ -28,12 +28,17 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
+from neuroavoid.errors import ParameterError
 from neuroavoid.sim.runner import run
 from neuroavoid.sim.scenario import ObstacleSpec, Scenario, load_scenario, scenario_from_text
 
-__all__ = ["SafetyCase", "classify", "random_case", "run_case"]
+__all__ = ["SafetyCase", "classify", "random_case", "run_case", "check_base_scenario"]
 
 BASE_SCENARIO = "pa10-crossing"
+#: A random obstacle crosses a link at a time of the nominal motion in this window [s].
+CROSSING_WINDOW_S = (2.0, 8.0)
+#: The nominal motion is sampled every this many control ticks.
+NOMINAL_STRIDE = 100
 #: A contact counts as reported only if (8) was flagged in this window before it [s].
 FLAG_WINDOW_S = 2.0
 
@@ -63,7 +68,7 @@ def _nominal_motion(base_name: str = BASE_SCENARIO, text: str = ""):
     res = run(sc)
     sim = build_simulation(sc)
     segs = []
-    for q in res.log["q"][::100]:
+    for q in res.log["q"][::NOMINAL_STRIDE]:
         sim.data.qpos[sim.arm.qpos_adr] = q
         sim.arm.update(sim.data)
         segs.append(sim.arm.segments(sim.data))
@@ -71,7 +76,8 @@ def _nominal_motion(base_name: str = BASE_SCENARIO, text: str = ""):
     # capsule's) when the thresholds apply to the surface distance (thick third-party links).
     radii = np.asarray(sim.arm.envelope_radii, float)
     margin = 0.15 + radii * (base.controller.distance == "surface")
-    return res.log["t"][::100], np.array(segs), margin, _base_boxes(sim), radii
+    times = res.log["t"][::NOMINAL_STRIDE]
+    return times, np.array(segs), margin, _base_boxes(sim), radii
 
 
 def _base_boxes(sim) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
@@ -147,9 +153,10 @@ def random_case(
     TOML when ``base_name`` is the path of a file read elsewhere (a campaign's workers)."""
     if shapes not in SHAPES:
         raise ValueError(f"unknown shapes {shapes!r}; choose one of {SHAPES}")
+    base = _load_base(base_name, text)
+    _check_duration(base, base_name)
     rng = np.random.default_rng(seed)
     times, segs, margin, base_boxes, radii = _nominal_motion(base_name, text)
-    base = _load_base(base_name, text)
     verts = _shape(rng)
     curved: dict = {}
     if shapes == "curved":
@@ -163,7 +170,7 @@ def random_case(
                       "quat": tuple(float(x) for x in q / np.linalg.norm(q))}  # fmt: skip
     reach = _reach(verts, curved)
     while True:
-        k = int(rng.integers(np.searchsorted(times, 2.0), np.searchsorted(times, 8.0)))
+        k = int(rng.integers(*np.searchsorted(times, CROSSING_WINDOW_S)))
         link = int(rng.integers(0, segs.shape[1]))
         u = rng.uniform(0.1, 0.9)
         target = segs[k, link, 0] + u * (segs[k, link, 1] - segs[k, link, 0])
@@ -191,6 +198,25 @@ def random_case(
     )
     prefix = "random" if base_name == BASE_SCENARIO else f"random-{base.name}"
     return dataclasses.replace(base, name=f"{prefix}-{seed}", obstacles=(ob,))
+
+
+def check_base_scenario(base_name: str = BASE_SCENARIO, text: str = "") -> None:
+    """Refuse a base scenario that random cases cannot be drawn from (:func:`random_case`)."""
+    _check_duration(_load_base(base_name, text), base_name)
+
+
+def _check_duration(base: Scenario, base_name: str) -> None:
+    """The crossing time is drawn from the nominal motion's samples (every ``NOMINAL_STRIDE``
+    ticks) in ``CROSSING_WINDOW_S``: a run shorter than the window's start and two samples has
+    none there."""
+    start, end = CROSSING_WINDOW_S
+    shortest = start + 2 * NOMINAL_STRIDE * base.controller.control_period
+    if base.duration < shortest:
+        raise ParameterError(
+            f"base scenario {base_name!r} runs {base.duration:g} s: a random case's obstacle "
+            f"crosses a link at a time drawn between {start:g} and {end:g} s, so the base "
+            f"scenario must run at least {shortest:g} s; raise its duration"
+        )
 
 
 def _point_segment(p, a, b) -> float:

@@ -4,13 +4,19 @@
 from __future__ import annotations
 
 import csv
-import os
 import sqlite3
 import time
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from neuroavoid.campaign.dbfile import (
+    check_place,
+    foreign_tables,
+    guarded,
+    open_read_only,
+    read_tables,
+)
 from neuroavoid.campaign.spec import CampaignSpec
 from neuroavoid.errors import NeuroavoidError
 from neuroavoid.report.outputs import atomic_path
@@ -76,73 +82,79 @@ CASE_COLUMNS = (
 )
 #: The columns a database must have to be read (those of the first version).
 REQUIRED_COLUMNS = CASE_COLUMNS[:-4]
+_REQUIRED = {"cases": set(REQUIRED_COLUMNS) | {"campaign"}, "campaigns": {"id", "scenario"}}
 
 
 def connect(db: str | Path) -> sqlite3.Connection:
-    """Open (or create) a campaign database."""
-    path = Path(db)
+    """Open (or create) a campaign database to write.  A file that is not one is refused before
+    a byte of it changes: a damaged one, a SQLite file with other tables or with tables of our
+    names but other columns; a missing or empty file becomes a new database, and one of an
+    older schema gets the columns added since."""
     if str(db) != ":memory:":
-        if path.is_dir():
-            raise NeuroavoidError(f"--db {str(db)!r} is a folder; give a file name (cases.db)")
-        if not path.parent.is_dir():
-            raise NeuroavoidError(
-                f"--db {str(db)!r}: the folder {str(path.parent)!r} does not exist; create it "
-                "or give a file in an existing folder"
-            )
-        if path.exists() and not os.access(path, os.W_OK):
-            raise NeuroavoidError(f"--db {str(db)!r} is read-only; give a file you can write")
-        if not path.exists() and not os.access(path.parent, os.W_OK):
-            raise NeuroavoidError(
-                f"--db {str(db)!r}: the folder {str(path.parent)!r} is read-only; give a file "
-                "in a folder you can write"
-            )
-    try:
+        check_place(db)
+        if Path(db).exists():
+            _check_ours(db)
+    with guarded(db):
         con = sqlite3.connect(str(db), timeout=30)
-        con.executescript(SCHEMA)
-        for table, columns in ADDED_COLUMNS.items():
-            have = {row[1] for row in con.execute(f"PRAGMA table_info({table})")}
-            for name, kind in columns:
-                if name not in have:
-                    con.execute(f"ALTER TABLE {table} ADD COLUMN {name} {kind}")
-        if str(db) != ":memory:":
-            con.execute("PRAGMA journal_mode=WAL")
-    except sqlite3.DatabaseError as exc:
-        raise NeuroavoidError(
-            f"--db {str(db)!r} is not a campaign database ({exc}); give a new file name or one "
-            "written by neuroavoid campaign"
-        ) from exc
+        try:
+            _create(con, wal=str(db) != ":memory:")
+        except BaseException:
+            con.close()
+            raise
     return con
+
+
+def _check_ours(db: str | Path) -> None:
+    """Refuse an existing ``db`` that is damaged or is not a campaign database (read only)."""
+    with guarded(db):
+        con = open_read_only(db)
+    try:
+        problem = foreign_tables(read_tables(con, db), _REQUIRED, to_write=True)
+    finally:
+        con.close()
+    if problem:
+        raise NeuroavoidError(
+            f"--db {str(db)!r} is not a campaign database ({problem}); it was left untouched; "
+            "give a new file name or one written by neuroavoid campaign"
+        )
+
+
+def _create(con: sqlite3.Connection, wal: bool) -> None:
+    """The tables (where missing), the columns added since the first schema, WAL mode."""
+    con.executescript(SCHEMA)
+    for table, columns in ADDED_COLUMNS.items():
+        have = {row[1] for row in con.execute(f"PRAGMA table_info({table})")}
+        for name, kind in columns:
+            if name not in have:
+                con.execute(f"ALTER TABLE {table} ADD COLUMN {name} {kind}")
+    if wal:
+        con.execute("PRAGMA journal_mode=WAL")
 
 
 def open_existing(db: str | Path) -> sqlite3.Connection:
     """Open a campaign database read-only, for reports and exports: a missing file, a folder,
-    or a SQLite file without the campaign tables is refused, and nothing is written to it (no
-    tables added, no journal mode changed)."""
+    a damaged file or a SQLite file without the campaign tables is refused, and nothing is
+    written to it (no tables added, no journal mode changed)."""
     path = Path(db)
     if not path.is_file():
-        what = "is a folder" if path.is_dir() else "does not exist"
+        what = "is a folder" if path.is_dir() else "is not a regular file"
+        what = what if path.exists() else "does not exist"
         raise NeuroavoidError(
             f"--db {str(db)!r} {what}; give the database file a campaign wrote "
             "(neuroavoid campaign ... --db FILE)"
         )
+    with guarded(db):
+        con = open_read_only(path)
     try:
-        con = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True, timeout=30)
-        tables = {
-            name: {row[1] for row in con.execute(f"PRAGMA table_info({name})")}
-            for name in ("campaigns", "cases")
-        }
-    except sqlite3.DatabaseError as exc:
-        raise NeuroavoidError(
-            f"--db {str(db)!r} is not a readable campaign database ({exc}); give the file a "
-            "campaign wrote"
-        ) from exc
-    missing = {"cases": set(REQUIRED_COLUMNS) | {"campaign"}, "campaigns": {"id", "scenario"}}
-    lacking = {name: sorted(cols - tables[name]) for name, cols in missing.items()}
-    if any(lacking.values()):
+        problem = foreign_tables(read_tables(con, db), _REQUIRED, to_write=False)
+    except BaseException:
+        con.close()
+        raise
+    if problem:
         con.close()
         raise NeuroavoidError(
-            f"--db {str(db)!r} is not a campaign database (its tables lack "
-            f"{ {k: v for k, v in lacking.items() if v} }); give the file a campaign wrote"
+            f"--db {str(db)!r} is not a campaign database ({problem}); give the file a "
+            "campaign wrote"
         )
     return con
 
@@ -189,26 +201,27 @@ def campaign_rows(db: str | Path, campaign: str | None = None) -> tuple[dict, li
     """The campaign's row of ``campaigns`` and its cases (the only campaign when ``campaign``
     is None), ordered by seed."""
     con = open_existing(db)
+    try:
+        with guarded(db):
+            return _rows(con, db, campaign)
+    finally:
+        con.close()
+
+
+def _rows(con: sqlite3.Connection, db: str | Path, campaign: str | None):
     con.row_factory = sqlite3.Row
     found = [dict(r) for r in con.execute("SELECT * FROM campaigns")]
     if campaign is not None:
         found = [c for c in found if c["id"] == campaign]
     if len(found) != 1:
         ids = [c["id"] for c in con.execute("SELECT id FROM campaigns")]
-        con.close()
         raise NeuroavoidError(
             f"--db {str(db)!r} holds campaigns {ids}; name one with --campaign"
             if campaign is None and ids
             else f"campaign {campaign!r} is not in {str(db)!r} (it holds {ids})"
         )
-    rows = [
-        dict(r)
-        for r in con.execute(
-            "SELECT * FROM cases WHERE campaign = ? ORDER BY seed", (found[0]["id"],)
-        )
-    ]
-    con.close()
-    return found[0], rows
+    cases = con.execute("SELECT * FROM cases WHERE campaign = ? ORDER BY seed", (found[0]["id"],))
+    return found[0], [dict(r) for r in cases]
 
 
 def export_csv(

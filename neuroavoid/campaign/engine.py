@@ -44,8 +44,18 @@ from neuroavoid.campaign.db import (
     insert,
     register,
 )
-from neuroavoid.campaign.spec import STATUSES, CampaignSpec, spec_of, wilson_interval
-from neuroavoid.errors import NeuroavoidError, ParameterError
+from neuroavoid.campaign.dbfile import guarded
+from neuroavoid.campaign.spec import (
+    MAX_CASES,
+    MAX_SEED,
+    MAX_WORKERS,
+    STATUSES,
+    CampaignSpec,
+    check_counts,
+    spec_of,
+    wilson_interval,
+)
+from neuroavoid.errors import NeuroavoidError
 
 __all__ = [
     "CampaignSpec",
@@ -59,6 +69,9 @@ __all__ = [
     "connect",
     "STATUSES",
     "CASE_COLUMNS",
+    "MAX_CASES",
+    "MAX_SEED",
+    "MAX_WORKERS",
 ]
 
 
@@ -175,31 +188,31 @@ class CampaignResult:
         return self.ran / self.wall_s if self.wall_s > 0 else float("nan")
 
 
-#: The most local worker processes a campaign starts (more is refused: each is a process of
-#: about 115 MB, and the cores, not the processes, bound the rate).
-MAX_WORKERS = max(64, 4 * (os.cpu_count() or 1))
-#: The most cases one call runs, and the largest seed (SQLite's integer).
-MAX_CASES = 10**7
-MAX_SEED = 2**63 - 1
 #: Cases in flight per worker: more are submitted only as rows are written, so a campaign of
 #: millions of seeds starts at once and holds a bounded number of futures.
 IN_FLIGHT_PER_WORKER = 4
+#: prctl's option that sends a signal to this process when its parent dies (Linux).
+_PR_SET_PDEATHSIG = 1
 
 
-def _worker_init() -> None:
+def _worker_init(parent: int) -> None:
     """Each local worker ignores Ctrl-C (the submitting process handles it) and dies with the
-    submitting process (Linux: PR_SET_PDEATHSIG), so a killed campaign leaves no worker behind
-    holding the caller's pipes."""
+    submitting process ``parent`` (Linux: PR_SET_PDEATHSIG), so a killed campaign leaves no
+    worker behind holding the caller's pipes.  SIGKILL, not SIGTERM: a worker forked from the
+    command line inherits its SIGTERM handler (SIGTERM like Ctrl-C), so SIGTERM only stopped
+    the case it ran, and the worker then waited on the dead campaign's pipe for ever."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    if sys.platform == "linux":
-        import ctypes
+    if sys.platform != "linux":
+        return
+    import ctypes
 
-        try:
-            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
-        except (OSError, AttributeError):
-            pass
-        if os.getppid() == 1:  # the parent died before prctl took effect
-            os._exit(1)
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    except (OSError, AttributeError):  # no prctl (another libc): the check below still holds
+        pass
+    if os.getppid() != parent:  # the campaign died before prctl took effect
+        os._exit(1)
 
 
 class _Progress:
@@ -254,7 +267,9 @@ def _executor(workers: int, cluster: Any) -> Iterator[tuple[Any, Any]]:
     # fork (Linux): the workers start with the package imported and the base scenario's
     # nominal motion computed (run_campaign warms it here); elsewhere each worker warms up.
     ctx = multiprocessing.get_context("fork" if sys.platform == "linux" else "spawn")
-    pool = concurrent.futures.ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init)
+    pool = concurrent.futures.ProcessPoolExecutor(
+        workers, mp_context=ctx, initializer=_worker_init, initargs=(os.getpid(),)
+    )
     try:
         yield pool.submit, _first_done
     finally:
@@ -293,36 +308,39 @@ def run_campaign(
     """Run seeds ``first_seed .. first_seed + cases - 1`` of ``spec`` that ``db`` does not hold
     yet, writing each row as it finishes.  ``workers``: local processes (default: the number of
     cores; 0 runs in this process); ``cluster``: a Dask scheduler address or ``Cluster``
-    object instead.  Ctrl-C stops, keeping every finished case (``interrupted`` is set)."""
-    if cases < 0 or first_seed < 0:
-        raise ParameterError(f"--cases and --first-seed must be >= 0, got {cases}, {first_seed}")
-    if cases > MAX_CASES:
-        raise ParameterError(
-            f"--cases {cases} is above the limit of {MAX_CASES:,} per call; run the campaign in "
-            "parts with --first-seed (the rows of one campaign add up in its database)"
-        )
-    if first_seed + cases - 1 > MAX_SEED:
-        raise ParameterError(
-            f"--first-seed {first_seed} with --cases {cases} goes past the largest seed "
-            f"{MAX_SEED} (a 64-bit SQLite integer); give a smaller --first-seed"
-        )
+    object instead.  Ctrl-C stops, keeping every finished case (``interrupted`` is set).
+    Everything is checked before the database is opened: a refusal writes nothing."""
+    from neuroavoid.campaign.cases import check_base_scenario
+
     if workers is None:
         workers = os.cpu_count() or 1
-    if workers < 0 or workers > MAX_WORKERS:
-        raise ParameterError(
-            f"--workers must be between 0 and {MAX_WORKERS} (4 per core, at least 64), got "
-            f"{workers}; the cores bound the rate, not the processes"
-        )
+    workers = check_counts(cases, first_seed, workers)
+    check_base_scenario(spec.scenario, spec.text)
+    with guarded(db):
+        return _run(spec, cases, db, workers, cluster, first_seed, progress)
+
+
+def _run(
+    spec: CampaignSpec,
+    cases: int,
+    db: str | Path,
+    workers: int,
+    cluster: Any,
+    first_seed: int,
+    progress: bool,
+) -> CampaignResult:
+    """:func:`run_campaign` once its arguments are checked."""
     con = connect(db)
     cid, digest = spec.campaign_id(), spec.scenario_hash()
     register(con, spec, cid)
     seeds = range(first_seed, first_seed + cases)
+    last = seeds[-1]  # the bounds in SQL: first_seed + cases may pass SQLite's integer
     have = {  # an error row is no result: its case runs again
         s
         for (s,) in con.execute(
-            "SELECT seed FROM cases WHERE campaign = ? AND seed >= ? AND seed < ?"
+            "SELECT seed FROM cases WHERE campaign = ? AND seed BETWEEN ? AND ?"
             " AND status != 'error'",
-            (cid, first_seed, first_seed + cases),
+            (cid, first_seed, last),
         )
     }
     todo = (s for s in seeds if s not in have)  # lazily: a million seeds start at once
@@ -360,8 +378,8 @@ def run_campaign(
     counts = Counter(
         status
         for (status,) in con.execute(
-            "SELECT status FROM cases WHERE campaign = ? AND seed >= ? AND seed < ?",
-            (cid, first_seed, first_seed + cases),
+            "SELECT status FROM cases WHERE campaign = ? AND seed BETWEEN ? AND ?",
+            (cid, first_seed, last),
         )
     )
     con.close()

@@ -214,10 +214,14 @@ def compare_campaigns(db) -> str:
     the median over cases of the largest hand error, the largest command step and the median
     controller cost per tick; and how many seeds all the campaigns share."""
     from neuroavoid.campaign.db import open_existing
+    from neuroavoid.campaign.dbfile import guarded
 
     con = open_existing(db)
-    ids = [r[0] for r in con.execute("SELECT id FROM campaigns ORDER BY created, id")]
-    con.close()
+    try:
+        with guarded(db):
+            ids = [r[0] for r in con.execute("SELECT id FROM campaigns ORDER BY created, id")]
+    finally:
+        con.close()
     lines = [
         "| campaign | controller | scenario | tested | any contact (95 %) | silent failures "
         "(95 %) | hand error, median of max [mm] | command step, max [rad/s] | tick p50, "

@@ -6,12 +6,21 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from neuroavoid.errors import ParameterError
 
-__all__ = ["CampaignSpec", "CONTROLLERS", "STATUSES", "spec_of", "wilson_interval", "campaign_gate"]
+__all__ = [
+    "CampaignSpec",
+    "CONTROLLERS",
+    "STATUSES",
+    "spec_of",
+    "wilson_interval",
+    "campaign_gate",
+    "check_counts",
+]
 
 #: The controllers a campaign can run: this package's, or mink in its place
 #: (:mod:`neuroavoid.campaign.peers`).
@@ -19,6 +28,14 @@ CONTROLLERS = ("neuroavoid", "mink")
 
 #: Outcomes of a case: the classifier's (neuroavoid.campaign.cases) and ``error`` (the case raised).
 STATUSES = ("pass", "infeasible", "unsafe", "unavoidable", "blocked", "physics", "fail", "error")
+
+
+#: The most local worker processes a campaign starts (more is refused: each is a process of
+#: about 115 MB, and the cores, not the processes, bound the rate).
+MAX_WORKERS = max(64, 4 * (os.cpu_count() or 1))
+#: The most cases one call runs, and the largest seed (SQLite's integer).
+MAX_CASES = 10**7
+MAX_SEED = 2**63 - 1
 
 
 @dataclass(frozen=True)
@@ -148,3 +165,28 @@ def campaign_gate(fails: int, tested: int, upper: float, errors: int, limit: flo
     verdict = "above" if not tested or upper > limit else "within"
     text = f"the 95 % upper bound {upper:.2e} is {verdict} --max-fail-rate {limit:g}"
     return (1, "FAILED, " + text) if verdict == "above" else (0, "passed, " + text)
+
+
+def check_counts(cases: int, first_seed: int, workers: int) -> int:
+    """Refuse counts a campaign cannot run (``workers`` is returned)."""
+    if cases < 1:
+        raise ParameterError(f"--cases must be >= 1, got {cases} (the number of seeds to run)")
+    if first_seed < 0:
+        raise ParameterError(f"--first-seed must be >= 0, got {first_seed} (seeds are 0 ...)")
+    if cases > MAX_CASES:
+        raise ParameterError(
+            f"--cases {cases} is above the limit of {MAX_CASES:,} per call; run the campaign in "
+            "parts with --first-seed (the rows of one campaign add up in its database)"
+        )
+    if first_seed + cases - 1 > MAX_SEED:
+        raise ParameterError(
+            f"--first-seed {first_seed} with --cases {cases} goes past the largest seed "
+            f"{MAX_SEED} (a 64-bit SQLite integer); the largest --first-seed for --cases "
+            f"{cases} is {MAX_SEED - cases + 1}"
+        )
+    if workers < 0 or workers > MAX_WORKERS:
+        raise ParameterError(
+            f"--workers must be between 0 and {MAX_WORKERS} (4 per core, at least 64), got "
+            f"{workers}; the cores bound the rate, not the processes"
+        )
+    return workers

@@ -59,6 +59,23 @@ def test_the_command_line_loads_mujoco_inside_main(monkeypatch, capsys):
     assert main(["list"]) == 130
     assert "interrupted while loading; nothing was run" in capsys.readouterr().err
 
+    def import_interrupted() -> None:  # what MuJoCo's bindings make of a Ctrl-C in their import
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise ImportError("initialization failed") from exc
+
+    monkeypatch.setattr("neuroavoid.cli.check_gl_backend", import_interrupted)
+    assert main(["list"]) == 130
+    assert "interrupted while loading" in capsys.readouterr().err
+
+    def broken() -> None:  # an ImportError of its own is not hidden
+        raise ImportError("no module named x")
+
+    monkeypatch.setattr("neuroavoid.cli.check_gl_backend", broken)
+    with pytest.raises(ImportError, match="no module named x"):
+        main(["list"])
+
 
 def test_a_closed_pipe_ends_the_command_quietly():
     """`neuroavoid list | head -1`: the reader goes away; exit 141 (128 + SIGPIPE), no

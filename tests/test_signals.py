@@ -138,6 +138,7 @@ def test_a_signal_once_the_ticks_are_done_keeps_the_whole_run(tmp_path, sig, cod
     stderr = errors.read_text()
     assert proc.returncode == code, (stdout, stderr)
     assert "nothing was written" not in stderr, stderr
+    assert "the run is saved whole, without its video" in stderr, stderr
     assert time.monotonic() - start < 30, "the signal waited for the whole video"
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["interrupted"] is False and metrics["video"] == "interrupted"
@@ -159,7 +160,7 @@ def test_ctrl_c_during_a_forced_rerun_keeps_the_previous_complete_run(tmp_path):
     proc.communicate(timeout=120)
     stderr = errors.read_text()
     assert proc.returncode == 130, stderr
-    assert "keeps its previous complete run" in stderr, stderr
+    assert "the interrupted rerun was not saved" in stderr, stderr
     after = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
     assert after == before
 

@@ -19,6 +19,18 @@ from neuroavoid.report.signals import SIGNALS, exit_code, on_terminate, show_war
 __all__ = ["main"]
 
 
+def _from_interrupt(exc: BaseException) -> bool:
+    """Whether ``exc`` was raised because of a KeyboardInterrupt (its cause or context)."""
+    seen: set[int] = set()
+    cur: BaseException | None = exc
+    while cur is not None and id(cur) not in seen:
+        if isinstance(cur, KeyboardInterrupt):
+            return True
+        seen.add(id(cur))
+        cur = cur.__cause__ or cur.__context__
+    return False
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command (``argv``: the arguments after ``neuroavoid``; default ``sys.argv``);
     returns its exit code (2 for a refused input, 130/143 after Ctrl-C/SIGTERM).  MuJoCo and
@@ -31,7 +43,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except NeuroavoidError as exc:
         print(f"neuroavoid: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ImportError) as exc:
+        # MuJoCo's bindings turn a Ctrl-C during their own import into an ImportError
+        if not isinstance(exc, KeyboardInterrupt) and not _from_interrupt(exc):
+            raise
         print("neuroavoid: interrupted while loading; nothing was run", file=sys.stderr)
         return exit_code(True)
     args = parser.parse_args(argv)

@@ -319,9 +319,8 @@ def _run_locked(args: argparse.Namespace, scenario, out: Path) -> int:
     result = run(scenario, progress=not args.quiet, log=getattr(args, "log", "default"))
     with signals_deferred():  # from here a signal is recorded: the run is saved whole
         if result.interrupted and holds_complete_run(out):  # a --force rerun, stopped
-            print(f"neuroavoid: interrupted: {str(out)!r} keeps its previous complete run; "
-                  f"this run's {len(result.log['t'])} ticks were not written",
-                  file=sys.stderr)  # fmt: skip
+            print(f"neuroavoid: the interrupted rerun was not saved: {str(out)!r} keeps its "
+                  "previous complete run", file=sys.stderr)  # fmt: skip
             return exit_code(True)
         video = None if result.interrupted or SIGNALS else _video(args)
         figures = not getattr(args, "no_figures", False)
@@ -329,6 +328,9 @@ def _run_locked(args: argparse.Namespace, scenario, out: Path) -> int:
         metrics = save_run_folder(result, out, video, command, _note(args), figures)
         _summary(metrics, out, video=video is not None and metrics.get("video") != "interrupted")
         print(f"report              {out / 'report.html'}")
+        if SIGNALS and not result.interrupted:
+            print("neuroavoid: interrupted after the last tick: the run is saved whole, "
+                  "without its video", file=sys.stderr)  # fmt: skip
     if result.physics_error:
         return 3
     return exit_code(result.interrupted)

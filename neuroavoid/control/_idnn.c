@@ -66,6 +66,9 @@ static double kkt_residual(const na_qp *q, const double *rho, const double *v) {
  * sqrt(mu) lo <= x_v <= sqrt(mu) hi (s free).  mu: the minimum-norm term's weight, small
  * beside the task's (1 mm/s of task velocity weighs as much as 1 rad/s of joint speed). */
 #define NA_FALLBACK_MU 1e-6
+/* [rad/s] how far above its least violation a row that no velocity of the box meets alone is
+ * set on an unsafe tick (RELAX_MARGIN of neuroavoid.reference.velocity) */
+#define NA_RELAX_MARGIN 1e-9
 
 static size_t fallback_work_size(ptrdiff_t n, ptrdiff_t m, ptrdiff_t p) {
     ptrdiff_t k = n + m;
@@ -183,7 +186,9 @@ static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, do
                 best += l > 0.0 ? l * q->lo[j] : l * q->hi[j];
             }
             base[i] = q->b[i];
-            if (best > q->b[i]) base[i] = best, relaxed = 1;
+            /* (a hair above its best: the row alone then leaves a face of the box, not one
+             * corner, which the active-set solver would see as infeasible by a rounding) */
+            if (best > q->b[i]) base[i] = best + NA_RELAX_MARGIN, relaxed = 1;
         }
         if (relaxed) {
             na_qp q2 = *q;

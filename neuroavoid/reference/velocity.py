@@ -38,6 +38,9 @@ __all__ = ["TickResult", "JointVelocitySolver", "task_fallback", "FALLBACK_MU"]
 
 #: The minimum-norm term's weight in the fallback's task stage (the core's NA_FALLBACK_MU).
 FALLBACK_MU = 1e-6
+#: [rad/s] On an unsafe tick, a row no velocity of the box meets alone is moved to its least
+#: violation plus this (the core's NA_RELAX_MARGIN).
+RELAX_MARGIN = 1e-9
 
 
 class TickResult(NamedTuple):
@@ -148,8 +151,8 @@ class JointVelocitySolver:
         if fallback is None and len(b):  # the rows no velocity of the box meets alone
             best = np.array([sum(w * (lower[j] if w > 0.0 else upper[j])
                                  for j, w in enumerate(row)) for row in L])  # fmt: skip
-            if np.any(best > b):
-                base = np.where(best > b, best, b)
+            if np.any(best > b):  # (a hair above: a face of the box, not one corner)
+                base = np.where(best > b, best + RELAX_MARGIN, b)
                 fallback = task_fallback(J, rdot, L, base, lower, upper)
         if fallback is not None:
             v = fallback

@@ -113,9 +113,10 @@ def test_a_special_file_or_a_link_is_never_replaced(tmp_path):
     os.mkfifo(fifo)
     link.symlink_to(tmp_path / "elsewhere.csv")
     for target in (fifo, link):
-        done = _cli("campaign-report", "--db", str(db), "--csv", str(target), "--force")
-        assert done.returncode == 2, done
-        assert "not a plain file" in done.stderr and "Traceback" not in done.stderr
+        for force in (["--force"], []):  # without --force: not the advice to pass it
+            done = _cli("campaign-report", "--db", str(db), "--csv", str(target), *force)
+            assert done.returncode == 2, done
+            assert "not a plain file" in done.stderr and "Traceback" not in done.stderr
     assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
     assert link.is_symlink() and not (tmp_path / "elsewhere.csv").exists()
 

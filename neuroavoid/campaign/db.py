@@ -19,7 +19,7 @@ from neuroavoid.campaign.dbfile import (
 )
 from neuroavoid.campaign.spec import CampaignSpec
 from neuroavoid.errors import NeuroavoidError
-from neuroavoid.report.outputs import atomic_path
+from neuroavoid.report.outputs import atomic_path, refuse_special
 
 __all__ = [
     "SCHEMA",
@@ -236,6 +236,7 @@ def export_csv(
         )
     if target.is_dir():
         raise NeuroavoidError(f"--csv {str(path)!r} is a folder; give a file name (cases.csv)")
+    refuse_special(target)  # a device, pipe or link: --force would not help either
     if target.exists() and not force:
         raise NeuroavoidError(
             f"--csv {str(path)!r} exists; give a new file name, or --force to replace it"

@@ -18,7 +18,7 @@ from neuroavoid.cli.summary import _mm, _summary
 from neuroavoid.control.config import METHODS
 from neuroavoid.errors import NeuroavoidError
 from neuroavoid.report.html import command_line
-from neuroavoid.report.outputs import check_out, holds_complete_run, locked
+from neuroavoid.report.outputs import check_out, holds_complete_run, locked, refuse_special
 from neuroavoid.report.save import VideoOptions, save_comparison, save_run_folder
 from neuroavoid.report.signals import SIGNALS, exit_code, signals_deferred
 
@@ -71,6 +71,8 @@ def _arm(args: argparse.Namespace) -> int:
     picture = Path(args.picture) if args.picture else None
     if picture is not None and (picture.is_dir() or picture.suffix.lower() != ".png"):
         raise NeuroavoidError(f"--picture {args.picture!r}: give a file name ending in .png")
+    if picture is not None:
+        refuse_special(picture)  # a device, pipe or link: --force would not help either
     if picture is not None and picture.exists() and not args.force:
         raise NeuroavoidError(
             f"--picture {args.picture!r} exists; give a new file name, or --force to replace it"

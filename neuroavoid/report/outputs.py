@@ -24,7 +24,7 @@ except ImportError:  # not POSIX: no lock (the other checks still apply)
     fcntl = None  # type: ignore[assignment]
 
 __all__ = ["MANIFEST", "LOCK", "check_out", "clear_previous", "holds_complete_run", "locked",
-           "write_manifest", "atomic_path"]  # fmt: skip
+           "write_manifest", "atomic_path", "refuse_special"]  # fmt: skip
 
 MANIFEST = ".neuroavoid-run.json"
 #: Held (flock) by the command writing into a folder; released when it ends, however it ends.

@@ -94,13 +94,12 @@ def check_gl_backend() -> None:
     """Refuse a ``MUJOCO_GL`` that MuJoCo's Python bindings would refuse at import (they raise
     there, before any command could say why), naming the values this platform accepts."""
     raw = os.environ.get("MUJOCO_GL", "")
-    value = raw.lower().strip()
-    valid = ["disable", "disabled", "off", "false", "0", "enable", "enabled", "on", "true", "1"]
-    valid += ["glfw", "", *{"Linux": ("glx", "egl", "osmesa"), "Windows": ("wgl",),
-                            "Darwin": ("cgl",)}.get(platform.system(), ())]  # fmt: skip
-    if value not in valid:
-        backends = ", ".join(v for v in valid[10:] if v)
+    switches = ("", "disable", "disabled", "off", "false", "0", "enable", "enabled", "on",
+                "true", "1")  # fmt: skip
+    native = {"Linux": ("glx", "egl", "osmesa"), "Windows": ("wgl",), "Darwin": ("cgl",)}
+    backends = ("glfw", *native.get(platform.system(), ()))
+    if raw.lower().strip() not in (*switches, *backends):
         raise NeuroavoidError(
-            f"MUJOCO_GL={raw!r} is not a backend MuJoCo accepts ({backends}, or disable); unset "
-            "it (neuroavoid then renders with egl) or set one of those"
+            f"MUJOCO_GL={raw!r} is not a backend MuJoCo accepts ({', '.join(backends)}, or "
+            "disable); unset it (neuroavoid then renders with egl) or set one of those"
         )

@@ -70,9 +70,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 141  # 128 + SIGPIPE, as a shell reports a command whose pipe closed
     except OSError as exc:  # the file system refused: a full disk, a path below a file, ...
         where = f" {exc.filename!r}" if exc.filename else ""
-        fix = "free space on its disk or" if exc.errno == errno.ENOSPC else ""
-        print(f"neuroavoid: error: cannot use{where}: {exc.strerror or exc}; {fix} choose "
-              "another path".replace(";  ", "; "), file=sys.stderr)  # fmt: skip
+        fix = "choose another path"
+        if exc.errno == errno.ENOSPC:
+            fix = "free space on its disk or " + fix
+        print(f"neuroavoid: error: cannot use{where}: {exc.strerror or exc}; {fix}",
+              file=sys.stderr)  # fmt: skip
         return 2
     finally:
         warnings.showwarning = shown

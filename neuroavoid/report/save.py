@@ -104,9 +104,8 @@ def _render_videos(items: Sequence[tuple[Any, Path]], options: VideoOptions) -> 
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM while rendering: no video, the rest kept
         if not SIGNALS:
             SIGNALS.append(int(signal.SIGINT))
-        done = {id(r): job.path.exists() for (r, _), job in zip(items, jobs, strict=False)}
-        for result, _ in items:
-            if not done.get(id(result), False):
+        for k, (result, _) in enumerate(items):  # jobs[k] is items[k]'s, if it was made
+            if k >= len(jobs) or not jobs[k].path.exists():
                 result.metrics["video"] = "interrupted"
         print("neuroavoid: video interrupted; log, metrics and figures kept",
               file=sys.stderr)  # fmt: skip

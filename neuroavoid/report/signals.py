@@ -31,21 +31,24 @@ def on_terminate(signum, frame) -> None:
 
 
 @contextlib.contextmanager
-def signals_deferred() -> Iterator[None]:
-    """While outputs are written, SIGINT and SIGTERM are recorded, not raised: the save
-    finishes (each file is written to a temporary name and renamed), then the command exits
-    with the signal's code."""
+def _handled(on_int, on_term) -> Iterator[None]:
+    """SIGINT and SIGTERM handled by ``on_int`` and ``on_term`` inside the block, the previous
+    handlers back after it (handlers can be set in the main thread only: elsewhere, as is)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-    for sig in previous:
-        signal.signal(sig, lambda signum, frame: SIGNALS.append(signum))
+    signal.signal(signal.SIGINT, on_int)
+    signal.signal(signal.SIGTERM, on_term)
     try:
         yield
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+def _record(signum, frame) -> None:
+    SIGNALS.append(signum)
 
 
 def _on_interrupt(signum, frame) -> None:
@@ -53,22 +56,18 @@ def _on_interrupt(signum, frame) -> None:
     raise KeyboardInterrupt()
 
 
-@contextlib.contextmanager
-def signals_raising() -> Iterator[None]:
+def signals_deferred() -> contextlib.AbstractContextManager[None]:
+    """While outputs are written, SIGINT and SIGTERM are recorded, not raised: the save
+    finishes (each file is written to a temporary name and renamed), then the command exits
+    with the signal's code."""
+    return _handled(_record, _record)
+
+
+def signals_raising() -> contextlib.AbstractContextManager[None]:
     """Inside :func:`signals_deferred`: SIGINT and SIGTERM raise again (KeyboardInterrupt,
     :class:`Terminated`; both recorded), for work that stops on them and keeps the rest (the
     video)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-    signal.signal(signal.SIGINT, _on_interrupt)
-    signal.signal(signal.SIGTERM, on_terminate)
-    try:
-        yield
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+    return _handled(_on_interrupt, on_terminate)
 
 
 def exit_code(interrupted: bool) -> int:

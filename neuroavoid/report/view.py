@@ -165,21 +165,18 @@ def view_live(
     return result.metrics
 
 
-def _logged_digest(folder: Path) -> str:
+def _run_metrics(folder: Path) -> dict:
+    """A saved run's metrics.json ({} where there is none)."""
     path = folder / "metrics.json"
-    try:
-        return str(json.loads(path.read_text()).get("scene_digest") or "")
-    except (OSError, ValueError, AttributeError):
-        return ""  # no or unreadable metrics: scenario_of_log has spoken
+    return json.loads(path.read_text()) if path.is_file() else {}
 
 
-def scenario_of_log(folder: Path, scenario_arg: str | None):
+def scenario_of_log(folder: Path, scenario_arg: str | None, metrics: dict | None = None):
     """The scenario of a saved run: the one given, else the bundled one its metrics name (with
-    the method it ran)."""
+    the method it ran); ``metrics``: the run's metrics.json, where the caller has read it."""
     from neuroavoid.sim.scenario import load_scenario
 
-    metrics_path = folder / "metrics.json"
-    metrics = json.loads(metrics_path.read_text()) if metrics_path.is_file() else {}
+    metrics = _run_metrics(folder) if metrics is None else metrics
     name = scenario_arg or metrics.get("scenario")
     if not name:
         raise NeuroavoidError(
@@ -220,7 +217,8 @@ def view_log(
     path = folder / "log.npz"
     if not path.is_file():
         raise NeuroavoidError(f"no log.npz in {str(folder)!r} (a folder written by `run`)")
-    scenario = scenario_of_log(folder, scenario_arg)
+    metrics = _run_metrics(folder)
+    scenario = scenario_of_log(folder, scenario_arg, metrics)
     try:  # every array now: a damaged file fails here, not in the middle of the replay
         with np.load(path) as npz:
             log = {key: npz[key] for key in npz.files}
@@ -232,7 +230,7 @@ def view_log(
         ) from None
     sim = build_simulation(scenario)
     model, data, arm = sim.model, sim.data, sim.arm
-    logged = _logged_digest(folder)
+    logged = metrics.get("scene_digest")
     if logged and logged != scene_digest(model):
         raise NeuroavoidError(
             f"the run in {str(folder)!r} was made on another model than scenario "

@@ -277,3 +277,63 @@ def test_compiled_narrowed_self_rows_equal_the_reference():
     assert len(fused.metrics["self_narrowed"]) == 10
     assert (fused.log["active_rows"] > 0).any()
     assert_same_log(python, fused, atol=1e-9)
+
+
+_FILTER_CHAIN = """
+<mujoco>
+  <worldbody>
+    <body name="b1">
+      <joint name="j1" type="hinge" axis="0 0 1"/>
+      <geom name="g1" type="capsule" fromto="0 0 0 0 0 0.2" size="0.03"/>
+      <body name="b2" pos="0 0 0.2">
+        <joint name="j2" type="hinge" axis="0 1 0"/>
+        <geom name="g2" type="capsule" fromto="0 0 0 0.2 0 0" size="0.03"/>
+        <body name="b3" pos="0.2 0 0">
+          <joint name="j3" type="hinge" axis="0 1 0"/>
+          <geom name="g3" type="capsule" fromto="0 0 0 0.2 0 0" size="0.03"
+                contype="2" conaffinity="2"/>
+          <body name="b4" pos="0.2 0 0">
+            <joint name="j4" type="hinge" axis="0 1 0"/>
+            <geom name="g4" type="capsule" fromto="0 0 0 0.2 0 0" size="0.03"/>
+            <site name="tip" pos="0.2 0 0"/>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <contact><exclude body1="b2" body2="b4"/></contact>
+  <actuator>
+    <velocity joint="j1" kv="50" ctrlrange="-2 2"/><velocity joint="j2" kv="50" ctrlrange="-2 2"/>
+    <velocity joint="j3" kv="50" ctrlrange="-2 2"/><velocity joint="j4" kv="50" ctrlrange="-2 2"/>
+  </actuator>
+</mujoco>
+"""
+
+
+def test_default_pairs_follow_the_models_collision_filter():
+    """MuJoCo never collides bodies an ``<exclude>`` names, nor geoms whose contype and
+    conaffinity bits do not meet: the default self pairs leave both out (b1-b3: g3's bit 2
+    meets neither bit 1 of g1; b2-b4: excluded), b1-b4 stays; a pair named in ``self_pairs``
+    is kept, filtered or not."""
+    model = mujoco.MjModel.from_xml_string(_FILTER_CHAIN)
+    names = ["b1", "b2", "b3", "b4"]
+    bodies = [model.body(n).id for n in names]
+    geoms = [model.geom(f"g{k}").id for k in range(1, 5)]
+    joints = [model.joint(f"j{k}").id for k in range(1, 5)]
+
+    def named(pairs):
+        return [tuple(names[i] for i in p) for p in pairs]
+
+    # the <exclude> alone, without the pieces' geoms: b2-b4 leaves
+    assert named(self_pairs(model, names, bodies, joint_ids=joints)) == [("b1", "b3"), ("b1", "b4")]
+    filtered = self_pairs(model, names, bodies, joint_ids=joints, link_geoms=geoms)
+    assert named(filtered) == [("b1", "b4")]
+    chosen = self_pairs(model, names, bodies, [("b2", "b4"), ("b1", "b3")], joint_ids=joints,
+                        link_geoms=geoms)  # fmt: skip
+    assert named(chosen) == [("b2", "b4"), ("b1", "b3")]
+    ends = [(0, 0, 0.2), (0.2, 0, 0), (0.2, 0, 0), (0.2, 0, 0)]
+    links = [LinkSpec(n, (n, (0.0, 0.0, 0.0)), (n, e), 0.03, geom=f"g{k}")
+             for k, (n, e) in enumerate(zip(names, ends, strict=True), 1)]  # fmt: skip
+    ctrl = Controller(model, "tip", (), ControllerConfig(d1=0.02, d2=0.05),
+                      joints=[f"j{k}" for k in range(1, 5)], links=links)  # fmt: skip
+    assert named(ctrl.self_pairs) == [("b1", "b4")]

@@ -9,7 +9,10 @@ reference of those rows, and the reasoning, is :mod:`neuroavoid.reference.self_r
 Adjacent links (the same body, or no other link's body between their bodies along the chain)
 always touch at their joint and are never paired; nor are two links that no joint of the arm
 moves relative to each other (:func:`rigid_links`: a gripper's two fingers, siblings on the
-hand): their distance is what it is, no row could change it.
+hand): their distance is what it is, no row could change it.  Nor, by default, two pieces
+MuJoCo itself never collides (:func:`model_filtered`): bodies the model's ``<contact><exclude>``
+names, or geoms whose ``contype``/``conaffinity`` bits do not meet (a model that excludes
+``link5``/``link7`` states that those bodies may come as close as their joints allow).
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from neuroavoid.arm.bodies import chain_joints
 from neuroavoid.errors import ParameterError
 
-__all__ = ["adjacent_links", "rigid_links", "self_pairs"]
+__all__ = ["adjacent_links", "model_filtered", "rigid_links", "self_pairs"]
 
 
 def _chain(model: mujoco.MjModel, body: int) -> list[int]:
@@ -69,6 +72,31 @@ def rigid_links(
     )
 
 
+def model_filtered(
+    model: mujoco.MjModel, link_bodies: ArrayLike, link_geoms: Sequence[int | None] | None = None
+) -> NDArray[np.bool_]:
+    """``(p, p)`` True where MuJoCo's own collision filter keeps two links' pieces apart: their
+    bodies are named by an ``<exclude>`` of the model, or both pieces are geoms whose
+    ``contype``/``conaffinity`` bits do not meet (``link_geoms``: each piece's geom id, None
+    for a piece that is not one geom)."""
+    bodies = [int(b) for b in np.asarray(link_bodies, dtype=np.intp).reshape(-1)]
+    p = len(bodies)
+    excluded = {(int(s) >> 16, int(s) & 0xFFFF) for s in model.exclude_signature}
+    out = np.zeros((p, p), dtype=bool)
+    geoms = list(link_geoms) if link_geoms is not None else [None] * p
+    for i in range(p):
+        for j in range(p):
+            a, b = bodies[i], bodies[j]
+            out[i, j] = (a, b) in excluded or (b, a) in excluded
+            g, h = geoms[i], geoms[j]
+            if g is not None and h is not None:
+                meet = (model.geom_contype[g] & model.geom_conaffinity[h]) or (
+                    model.geom_contype[h] & model.geom_conaffinity[g]
+                )
+                out[i, j] |= not meet
+    return out
+
+
 def self_pairs(
     model: mujoco.MjModel,
     link_names: Sequence[str],
@@ -76,10 +104,13 @@ def self_pairs(
     pairs: Sequence[tuple[str, str]] = (),
     exclude: Sequence[tuple[str, str]] = (),
     joint_ids: ArrayLike | None = None,
+    link_geoms: Sequence[int | None] | None = None,
 ) -> NDArray[np.intp]:
     """The self pairs as link indices, (S, 2): ``pairs`` (link names) or, when empty, every
-    pair of links that are not adjacent (:func:`adjacent_links`) and, given the arm's
-    ``joint_ids``, not rigidly linked (:func:`rigid_links`); less ``exclude``.
+    pair of links that are not adjacent (:func:`adjacent_links`), not kept apart by the
+    model's own collision filter (:func:`model_filtered`; ``link_geoms`` each piece's geom id)
+    and, given the arm's ``joint_ids``, not rigidly linked (:func:`rigid_links`); less
+    ``exclude``.  A pair the model filters may still be named in ``pairs``.
 
     Raises:
         ParameterError: a name that is not one of the links, a pair of two adjacent links
@@ -120,7 +151,9 @@ def self_pairs(
             chosen.append((min(i, j), max(i, j)))
     else:
         chosen = [(i, j) for i in range(len(names)) for j in range(i + 1, len(names))]
-        chosen = [(i, j) for i, j in chosen if not adj[i, j] and not rigid[i, j]]
+        filtered = model_filtered(model, link_bodies, link_geoms)
+        chosen = [(i, j) for i, j in chosen
+                  if not adj[i, j] and not rigid[i, j] and not filtered[i, j]]  # fmt: skip
     dropped = set()
     for pair in exclude:
         i, j = index(pair, "self_exclude")

@@ -6,7 +6,7 @@ For each bundled derived arm (default: the arm of every ``*-crossing`` scenario 
 ``preset = "auto"``), four obstacles (a box, a 300-vertex mesh hull the network prunes, an exact
 sphere and an exact capsule) are placed, in each of ``--configs`` random configurations, within
 10 cm of a random collision geom of the arm.  A controller with ``links = "geoms"`` (method
-``none``) steps ``--ticks`` times on the static scene from a cold start; its certified pair
+``none``, the default broad phase, which keeps every pair within 10 cm live) steps ``--ticks`` times on the static scene from a cold start; its certified pair
 distance is compared with ``mj_geomDistance`` between the piece's geom and the obstacle (MuJoCo
 collides a mesh's convex hull) at the first tick and at the last.  The same cases with
 ``links = "capsules"``: the capsule's surface distance against the smallest ``mj_geomDistance``
@@ -54,8 +54,11 @@ def measure(name: str, configs: int, ticks: int) -> None:
     model, sim, obstacles = _scene(name)
     arm = sim.arm
     joints, ee, vel = list(arm.joint_names), arm.ee_site, sim.controller.velocity_limits
-    cfg = ControllerConfig(d1=0.03, d2=0.08, method="none", broad_phase=False,
-                           control_period=model.opt.timestep)  # fmt: skip
+    # The broad phase as shipped: a pair is paused only where its obstacle's bounding-ball
+    # bound (never above the true distance) exceeds d2 + broad_phase_margin = 130 mm, so every
+    # pair truly within NEAR = 100 mm runs its network; a paused pair reports that bound.
+    cfg = ControllerConfig(d1=0.03, d2=0.08, method="none", control_period=model.opt.timestep)
+    assert cfg.broad_phase and cfg.d2 + cfg.broad_phase_margin > NEAR
     ctrls = {links: Controller(model, ee, obstacles, cfg, joints=joints, links=links,
                                velocity_limits=vel) for links in ("geoms", "capsules")}  # fmt: skip
     data = mujoco.MjData(model)

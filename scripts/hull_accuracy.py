@@ -6,7 +6,8 @@ For each bundled derived arm (default: the arm of every ``*-crossing`` scenario 
 ``preset = "auto"``), four obstacles (a box, a 300-vertex mesh hull the network prunes, an exact
 sphere and an exact capsule) are placed, in each of ``--configs`` random configurations, within
 10 cm of a random collision geom of the arm.  A controller with ``links = "geoms"`` (method
-``none``, the default broad phase, which keeps every pair within 10 cm live) steps ``--ticks`` times on the static scene from a cold start; its certified pair
+``none``, the default broad phase, which keeps every pair within 10 cm live) steps
+``--ticks`` times on the static scene from a cold start; its certified pair
 distance is compared with ``mj_geomDistance`` between the piece's geom and the obstacle (MuJoCo
 collides a mesh's convex hull) at the first tick and at the last.  The same cases with
 ``links = "capsules"``: the capsule's surface distance against the smallest ``mj_geomDistance``

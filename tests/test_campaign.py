@@ -212,3 +212,27 @@ def test_error_rows_are_no_trials_of_the_bounds():
     assert mixed["tested"] == 2 and mixed["cases"] == 4
     assert mixed["silent_failure_rate_95"] == list(wilson_interval(0, 2))
     assert mixed["silent_failure_rate_95"][1] == pytest.approx(0.658, abs=1e-3)  # 0 of 2
+
+
+def test_the_campaign_row_stores_what_its_id_is_taken_of(reference):
+    """The campaigns row holds the controller's resolved configuration (the scenario's own
+    settings and the code's defaults for the rest), its digest and the generator's version,
+    and the report prints them."""
+    import json
+    import tomllib
+    from pathlib import Path
+
+    db, _ = reference
+    info, _ = campaign_rows(db)
+    scenario = tomllib.loads(
+        (Path(__file__).parent.parent / "scenarios" / "pa10-crossing.toml").read_text()
+    )
+    stored = dict(json.loads(info["controller_config"])[0])
+    assert stored["d1"] == scenario["controller"]["d1"]
+    assert stored["d2"] == scenario["controller"]["d2"]
+    assert "max_joint_accel" not in scenario["controller"]  # a default the file leaves out
+    assert stored["max_joint_accel"] == 50.0
+    assert info["controller_digest"] == SPEC.controller_digest()
+    assert info["generator"] == "2"
+    text = write_report(db, Path(str(db) + "-report"), force=True).read_text()
+    assert info["controller_digest"] in text and '"max_joint_accel", 50.0' in text

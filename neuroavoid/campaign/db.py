@@ -46,7 +46,12 @@ CREATE TABLE IF NOT EXISTS cases (
 """
 #: Columns added since the first databases (added to an older one when it is opened to write).
 ADDED_COLUMNS = {
-    "campaigns": (("controller", "TEXT DEFAULT 'neuroavoid'"),),
+    "campaigns": (
+        ("controller", "TEXT DEFAULT 'neuroavoid'"),
+        ("controller_digest", "TEXT"),
+        ("controller_config", "TEXT"),
+        ("generator", "TEXT"),
+    ),
     "cases": (
         ("max_command_step_radps", "REAL"),
         ("tick_p50_us", "REAL"),
@@ -160,11 +165,18 @@ def open_existing(db: str | Path) -> sqlite3.Connection:
 
 
 def register(con: sqlite3.Connection, spec: CampaignSpec, cid: str) -> None:
+    """The campaign's row: besides its scenario, shapes, speeds and versions, the controller,
+    the digest and the JSON text of its resolved configuration (``controller_config``: for
+    neuroavoid every setting as the base scenario resolves it, for mink what its loop reads
+    and the versions of mink and its solver) and the case generator's version: everything the
+    campaign's id is taken of, so a row says what produced it."""
+    from neuroavoid.campaign.cases import GENERATOR
     from neuroavoid.version import __version__
 
     con.execute(
         "INSERT OR IGNORE INTO campaigns (id, scenario, scenario_hash, shapes, speed_lo, "
-        "speed_hi, version, created, controller) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+        "speed_hi, version, created, controller, controller_digest, controller_config, "
+        "generator) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
         (
             cid,
             spec.scenario,
@@ -175,6 +187,9 @@ def register(con: sqlite3.Connection, spec: CampaignSpec, cid: str) -> None:
             __version__,
             time.strftime("%Y-%m-%dT%H:%M:%S"),
             spec.controller,
+            spec.controller_digest(),
+            spec.controller_key(),
+            str(GENERATOR),
         ),
     )
     con.commit()

@@ -114,6 +114,21 @@ def _figure(rows: list[dict], path: Path, title: str) -> None:
 REPORT_FILES = ("report.md", "report.json", "campaign.png")
 
 
+def _configuration(info: dict) -> list[str]:
+    """The report's lines on the controller's configuration the campaign stored (none for a
+    database written before it was stored)."""
+    if not info.get("controller_config"):
+        return []
+    return [
+        f"Controller `{info.get('controller') or 'neuroavoid'}`, configuration digest "
+        f"{info['controller_digest']}, case generator {info.get('generator')}; its settings "
+        "as resolved (the digest's text):",
+        "",
+        f"    {info['controller_config']}",
+        "",
+    ]
+
+
 def write_report(
     db: str | Path, out: str | Path, campaign: str | None = None, force: bool = False
 ) -> Path:
@@ -149,6 +164,7 @@ def write_report(
         f"{info['version']}; {n} cases (seeds {rows[0]['seed'] if rows else '-'}-"
         f"{rows[-1]['seed'] if rows else '-'}).",
         "",
+        *_configuration(info),
         "| status | cases | share |",
         "|---|---|---|",
     ]

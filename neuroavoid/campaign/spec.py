@@ -80,8 +80,9 @@ class CampaignSpec:
         source = load_scenario(self.scenario).source
         return hashlib.sha256(Path(source).read_bytes()).hexdigest()[:16]
 
-    def controller_digest(self) -> str:
-        """A digest of what decides the controller's behaviour besides the scenario's text.
+    def controller_key(self) -> str:
+        """What decides the controller's behaviour besides the scenario's text, as JSON text
+        (stored with the campaign; :meth:`controller_digest` is its digest).
         For neuroavoid: its configuration as the base scenario resolves it (the code's
         defaults for every setting the file leaves out), so a default changed in the code
         changes the campaign's id and its rows never join those of the old one.  For mink:
@@ -103,8 +104,11 @@ class CampaignSpec:
                     key.append(version(package))
                 except PackageNotFoundError:
                     key.append(None)
-        text = json.dumps(key, default=repr)
-        return hashlib.sha256(text.encode()).hexdigest()[:16]
+        return json.dumps(key, default=repr)
+
+    def controller_digest(self) -> str:
+        """The digest of :meth:`controller_key`."""
+        return hashlib.sha256(self.controller_key().encode()).hexdigest()[:16]
 
     def campaign_id(self) -> str:
         """The campaign's id: the scenario's text, the shapes and speeds, the package version,

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from neuroavoid.arm.adapter import ArmAdapter
-from neuroavoid.control.config import ControllerConfig
+from neuroavoid.control.config import ControllerConfig, accel_limits
 from neuroavoid.control.controller import ObstacleFrame
 from neuroavoid.control.self_pairs import self_pairs
 from neuroavoid.errors import NeuroavoidError, ParameterError
@@ -110,7 +110,7 @@ class AvoidanceController:
         cfg = self.config
         pairs = self_pairs(
             model, arm.link_names, arm.link_body_ids, cfg.self_pairs, cfg.self_exclude,
-            arm.joint_ids,
+            arm.joint_ids, getattr(arm, "link_geom_ids", None),
         )  # fmt: skip
         # Self pairs with rows (self_collision); their row ids follow the obstacle pairs'.
         self.self_pairs = pairs if cfg.self_collision else np.zeros((0, 2), dtype=np.intp)
@@ -276,9 +276,10 @@ class AvoidanceController:
         rows = self._rows(data, J, rdot_cmd, points, obstacle_velocities)
         rows = self._self_rows(data, J, rdot_cmd, spoints, rows)
         lo, hi = self.velocity_box(q)
-        if np.isfinite(cfg.max_joint_accel):  # within a dt of the last (first: measured) command
+        a_max = accel_limits(cfg, arm.joint_names)  # per joint, inf: that joint unlimited
+        if np.isfinite(a_max).any():  # within a dt of the last (first: measured) command
             v0 = self._last_v if self._last_v is not None else arm.qdot(data)
-            lo, hi = accel_window(v0, cfg.max_joint_accel * cfg.control_period, lo, hi)
+            lo, hi = accel_window(v0, a_max * cfg.control_period, lo, hi)
         t3 = clock()
         result = self.solver.step(J, rdot_cmd, rows.L, rows.b, lo, hi, dt, pairs=rows.pairs)
         data.ctrl[self.actuators] = result.v

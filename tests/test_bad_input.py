@@ -143,6 +143,9 @@ def test_controller_parameters_are_checked():
         ({"max_joint_accel": 0.0}, r"max_joint_accel must be > 0 rad/s\^2 \(inf: no limit\)"),
         ({"max_joint_accel": float("nan")}, "max_joint_accel must be finite"),
         ({"max_joint_accel": float("-inf")}, "max_joint_accel must be finite"),
+        ({"max_joint_accel": []}, "max_joint_accel is an empty list; give one number per joint"),
+        ({"max_joint_accel": [5.0, 0.0]}, r"max_joint_accel\[1\] must be > 0 rad/s\^2"),
+        ({"max_joint_accel": [5.0, "7"]}, r"max_joint_accel\[1\] must be a number, got '7'"),
     ],
 )
 def test_every_invalid_parameter_is_refused_at_construction(options, match, pa10_model):
@@ -152,6 +155,17 @@ def test_every_invalid_parameter_is_refused_at_construction(options, match, pa10
     sc = load_scenario("pa10-crossing")
     with pytest.raises(ParameterError, match=match):
         dataclasses.replace(sc, controller=dataclasses.replace(sc.controller, **options))
+
+
+def test_a_list_of_accelerations_must_have_one_per_joint(pa10_model):
+    """A per-joint ``max_joint_accel`` of the wrong length is refused when the controller is
+    built, naming both counts and the joints."""
+    sc = load_scenario("pa10-crossing")
+    bad = dataclasses.replace(sc, controller=dataclasses.replace(
+        sc.controller, max_joint_accel=[10.0] * 6))  # fmt: skip
+    with pytest.raises(ParameterError, match="max_joint_accel has 6 entries but the arm has 7 "
+                       "joints .*j1.*; give one limit per joint"):  # fmt: skip
+        build_simulation(bad)
 
 
 def test_cli_reports_errors_without_a_traceback(capsys):

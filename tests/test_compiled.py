@@ -100,6 +100,21 @@ def test_acceleration_limit_in_the_reference_loop():
 
 
 @pytest.mark.slow
+def test_per_joint_acceleration_limits():
+    """max_joint_accel as a list: each joint's command moves at most its own a_j T per tick
+    (joint 2 held to 2 rad/s^2, joint 4 free), and the compiled box is the reference's."""
+    limits = [5.0, 2.0, 5.0, float("inf"), 5.0, 5.0, 5.0]
+    python, fused = _both(_crossing(0.9, "hard-threshold", max_joint_accel=limits))
+    steps = np.abs(np.diff(fused.log["qdot_cmd"], axis=0)).max(axis=0)
+    a_t = np.array(limits) * 1e-3
+    finite = np.isfinite(a_t)
+    assert np.all(steps[finite] <= a_t[finite] + 1e-12)
+    assert steps[1] > 0.5 * a_t[1]  # joint 2 is held by its own limit, not by 5 rad/s^2
+    assert steps[3] > 5.0 * 1e-3  # joint 4 jumps as without a limit
+    _assert_same(python, fused)
+
+
+@pytest.mark.slow
 def test_hard_threshold_with_an_escape_speed():
     """c > 0 (its units are the row's: m/s for normalised rows; a past C loop scaled it by
     1/|OC| where the reference did not)."""

@@ -338,6 +338,11 @@ def test_max_joint_accel_may_be_inf_in_a_file(tmp_path):
     path.write_text('name = "x"\n[controller]\nmax_joint_accel = -inf\n')
     with pytest.raises(ParameterError, match="max_joint_accel"):
         load_scenario(path)
+    path.write_text('name = "x"\n[controller]\nmax_joint_accel = [15, 7.5, 10, inf]\n')
+    assert load_scenario(path).controller.max_joint_accel == (15.0, 7.5, 10.0, float("inf"))
+    path.write_text('name = "x"\n[controller]\nmax_joint_accel = [15, "fast"]\n')
+    with pytest.raises(ParameterError, match=r"max_joint_accel\[1\] = 'fast': expected a number"):
+        load_scenario(path)
     path.write_text('name = "x"\n[controller]\nd1 = inf\n')
     with pytest.raises(ParameterError, match="d1 = inf: expected a finite number"):
         load_scenario(path)

@@ -16,7 +16,8 @@
     D(d1) D(d2) D(eps_gpnn) D(eps_idnn) D(step_scale) D(dt) D(feedback_gain)                   \
     D(hard_threshold) D(hard_escape_speed) D(idnn_tol) D(jl_gain) D(jl_margin)                 \
     D(blocked_tolerance) D(blocked_time) D(prime_tol) I(prime_steps)                           \
-    D(max_accel) /* [rad/s^2] per joint: the box is kept within max_accel dt of the last command */ \
+    /* [rad/s^2] per joint (inf: none): the box is kept within max_accel dt of the last command */ \
+    P(double, max_accel)                                                                       \
     /* the arm */                                                                              \
     P(long long, qpos_adr) P(long long, dof_adr) P(long long, jnt_id) P(long long, jnt_slide)  \
     I(ee_body) P(double, ee_off) P(double, ee_rot) P(unsigned char, ee_mask)                   \

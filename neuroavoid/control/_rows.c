@@ -74,12 +74,15 @@ static void velocity_box(ptrdiff_t n, const double *q, const double *vel_limits,
     }
 }
 
-/* The velocity box narrowed to within a dt of the last command v0 (acceleration limit): so no
- * command differs from the last by more than a dt.  Where the two intervals do not meet (the
- * joint-limit box moved away faster than a dt allows), the end of the window nearer to the box. */
-static void accel_window(ptrdiff_t n, const double *v0, double a_dt, double *lo, double *hi) {
+/* The velocity box narrowed to within a[i] dt of the last command v0 (acceleration limits, one
+ * per joint; inf leaves that joint's box as it is): so no command differs from the last by more
+ * than a dt.  Where the two intervals do not meet (the joint-limit box moved away faster than a
+ * dt allows), the end of the window nearer to the box. */
+static void accel_window(ptrdiff_t n, const double *v0, const double *a, double dt, double *lo,
+                         double *hi) {
     for (ptrdiff_t i = 0; i < n; i++) {
-        double l = v0[i] - a_dt, h = v0[i] + a_dt;
+        if (!isfinite(a[i])) continue;
+        double l = v0[i] - a[i] * dt, h = v0[i] + a[i] * dt;
         if (hi[i] < l) {
             lo[i] = hi[i] = l;
         } else if (lo[i] > h) {

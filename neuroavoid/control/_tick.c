@@ -69,8 +69,8 @@ NA_EXPORT long long na_tick(na_ctrl *c) {
     c->rows = rows_tick(c);
     velocity_box(n, c->q_now, c->vel_limits, c->q_range, c->q_limited, (int)c->joint_limits,
                  c->jl_gain, c->jl_margin, c->lo, c->hi);
-    if (isfinite(c->max_accel)) /* around the last command (the first tick: the measured one) */
-        accel_window(n, c->has_last_v ? c->last_v : c->qd, c->max_accel * c->dt, c->lo, c->hi);
+    /* around the last command (the first tick: the measured one); inf: that joint unlimited */
+    accel_window(n, c->has_last_v ? c->last_v : c->qd, c->max_accel, c->dt, c->lo, c->hi);
     double c3 = now();
     err = idnn_tick(c);
     if (err) return err;

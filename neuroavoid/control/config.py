@@ -5,6 +5,7 @@ from __future__ import annotations
 import difflib
 import functools
 import math
+import numbers
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields
@@ -20,6 +21,7 @@ __all__ = [
     "DISTANCES",
     "ControllerConfig",
     "NoRedundancyWarning",
+    "accel_limits",
     "check_redundancy",
 ]
 
@@ -97,7 +99,9 @@ class ControllerConfig:
             measured: on 20 random PA10 crossings and every bundled scenario but the two
             cluttered ones the outcomes are those without a limit, while the escapes'
             one-tick jumps of up to 8.8 rad/s are spread over ticks (docs/reproduction.md);
-            inf: no limit.
+            inf: no limit.  A list gives one limit per joint of the arm, in the chain's order
+            (a datasheet's: a Franka arm's are 15, 7.5, 10, 12.5, 15, 20, 20 rad/s^2), each
+            > 0 or inf (:func:`accel_limits`).
         self_collision: add escape rows between pairs of the arm's own link pieces
             (``neuroavoid.control.self_pairs``): closest points of the two segments in closed
             form (a pair with a hull piece: the hull network's points on the two pieces and
@@ -155,12 +159,14 @@ class ControllerConfig:
     self_d1: float = 0.01
     self_d2: float = 0.03
     self_narrow: bool = True
-    max_joint_accel: float = 50.0
+    max_joint_accel: float | tuple[float, ...] = 50.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in _PAIRS:
+            if f.name == "max_joint_accel":
+                object.__setattr__(self, f.name, _check_accel(value))
+            elif f.name in _PAIRS:
                 object.__setattr__(self, f.name, check_pairs(value, f.name))
             elif f.name in _TEXT:
                 if not isinstance(value, str) or value not in _TEXT[f.name]:
@@ -176,7 +182,7 @@ class ControllerConfig:
                 raise ParameterError(
                     f"{f.name} must be a number, got {value!r} ({type(value).__name__})"
                 )
-            elif not math.isfinite(value) and not (f.name == "max_joint_accel" and value > 0):
+            elif not math.isfinite(value):
                 raise ParameterError(f"{f.name} must be finite, got {value}")
         check_thresholds(self.d1, self.d2)
         try:
@@ -194,10 +200,6 @@ class ControllerConfig:
         if not 0 < self.joint_limit_margin <= 1:
             raise ParameterError(
                 f"joint_limit_margin must be in (0, 1], got {self.joint_limit_margin}"
-            )
-        if not self.max_joint_accel > 0:  # inf: no limit; NaN fails too
-            raise ParameterError(
-                f"max_joint_accel must be > 0 rad/s^2 (inf: no limit), got {self.max_joint_accel}"
             )
         if not (self.blocked_tolerance > 0 and self.blocked_time > 0):
             raise ParameterError(
@@ -277,6 +279,49 @@ def _checked_init(init: Callable[..., None]) -> Callable[..., None]:
 
 # The dataclass's own __init__ (its signature kept), with the keys checked first.
 setattr(ControllerConfig, "__init__", _checked_init(ControllerConfig.__init__))  # noqa: B010
+
+
+def _check_accel(value: object) -> float | tuple[float, ...]:
+    """``max_joint_accel``: a number > 0 (inf: no limit), or a non-empty list of them (one per
+    joint); a list becomes a tuple of floats."""
+    if hasattr(value, "tolist") and not isinstance(value, numbers.Real):  # a numpy array
+        value = value.tolist()
+    many = isinstance(value, list | tuple)
+    entries = list(value) if isinstance(value, list | tuple) else [value]
+    if many and not entries:
+        raise ParameterError("max_joint_accel is an empty list; give one number per joint")
+    checked = []
+    for k, a in enumerate(entries):
+        where = f"max_joint_accel[{k}]" if many else "max_joint_accel"
+        if isinstance(a, bool) or not isinstance(a, numbers.Real):
+            raise ParameterError(f"{where} must be a number, got {a!r} ({type(a).__name__})")
+        x = float(a)
+        if math.isnan(x) or x == -math.inf:
+            raise ParameterError(f"{where} must be finite, got {a}")
+        if not x > 0:
+            raise ParameterError(f"{where} must be > 0 rad/s^2 (inf: no limit), got {a}")
+        checked.append(x)
+    return tuple(checked) if many else checked[0]
+
+
+def accel_limits(config: ControllerConfig, joints: Sequence[str]) -> Any:
+    """Each joint's acceleration limit [rad/s^2] (inf: none) from ``max_joint_accel``, a
+    float64 array of one per joint.
+
+    Raises:
+        ParameterError: a list whose length is not the number of the arm's joints.
+    """
+    import numpy as np
+
+    a = config.max_joint_accel
+    if isinstance(a, tuple):
+        if len(a) != len(joints):
+            raise ParameterError(
+                f"max_joint_accel has {len(a)} entries but the arm has {len(joints)} joints "
+                f"{list(joints)}; give one limit per joint, in that order, or a single number"
+            )
+        return np.array(a, dtype=np.float64)
+    return np.full(len(joints), float(a))
 
 
 def check_pairs(value: object, key: str) -> tuple[tuple[str, str], ...]:

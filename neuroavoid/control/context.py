@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from neuroavoid.arm.adapter import ArmAdapter
 from neuroavoid.arm.bodies import moving_bodies
 from neuroavoid.control import core
-from neuroavoid.control.config import ControllerConfig
+from neuroavoid.control.config import ControllerConfig, accel_limits
 from neuroavoid.control.modes import Method, Reading
 from neuroavoid.errors import NeuroavoidError
 from neuroavoid.geometry.frames import ObstacleFrame
@@ -76,11 +76,11 @@ def build_context(
     )
     c.blocked_tolerance, c.blocked_time = config.blocked_tolerance, config.blocked_time
     c.prime_tol, c.prime_steps = 1e-10, 200_000
-    c.max_accel = config.max_joint_accel
     c.n_self = S if config.self_collision else 0
     c.self_d1, c.self_d2 = config.self_d1, config.self_d2
     c.self_narrow = int(config.self_narrow)
     c.idnn_predict = int(config.idnn_predict)
+    put("max_accel", accel_limits(config, arm.joint_names))
     put("self_pair", self_pairs if S else np.zeros((1, 2)), i64)
     put("qpos_adr", arm.qpos_adr, i64)
     put("dof_adr", arm.dof_adr, i64)

@@ -33,7 +33,7 @@ import math
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 __all__ = ["MET", "RAMP_DECELERATION", "band_speed", "ramp_deceleration", "rows_within_reach"]
 
@@ -58,17 +58,19 @@ def band_speed(a_max: float, lever: float, d1: float, d2: float) -> float:
     return math.sqrt(a_max * lever * (d2 - d1) / RAMP_DECELERATION)
 
 
-def rows_within_reach(log: dict[str, Any], a_dt: float) -> tuple[NDArray, NDArray, NDArray]:
+def rows_within_reach(log: dict[str, Any], a_dt: ArrayLike) -> tuple[NDArray, NDArray, NDArray]:
     """For every escape row of a full log (``run(..., log="full")``) at tick k+1, its reach
-    margin ``b - (L qdot_k - a_dt ||L||_1)`` (row units; below ``-MET``: out of reach of the
-    window around tick k's command ``qdot_cmd``), with ``a_dt = max_joint_accel *
-    control_period``.
+    margin ``b - (L qdot_k - sum_j a_dt_j |L_j|)`` (row units; below ``-MET``: out of reach of
+    the window around tick k's command ``qdot_cmd``), with ``a_dt = max_joint_accel *
+    control_period`` (a number, or one per joint).
     Returns (tick k+1, margin, ||L||_1), one entry per row."""
     L, b, cmd = log["L"], log["b"], log["qdot_cmd"]
     active = np.isfinite(b[1:])
     ticks, rows = np.nonzero(active)
     rows_l = L[1:][ticks, rows]
     lever = np.abs(rows_l).sum(axis=1)
-    reach = np.where(lever > 0, a_dt * lever, 0.0)  # a_dt = inf (no limit): a zero row stays
+    a = np.broadcast_to(np.asarray(a_dt, dtype=float), (L.shape[-1],))
+    # a_dt = inf (no limit): a joint the row does not use adds nothing, a zero row stays
+    reach = np.where(np.abs(rows_l) > 0, np.abs(rows_l) * a, 0.0).sum(axis=1)
     nearest = np.einsum("ij,ij->i", rows_l, cmd[:-1][ticks]) - reach
     return ticks + 1, b[1:][ticks, rows] - nearest, lever

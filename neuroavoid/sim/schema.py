@@ -75,6 +75,22 @@ class Number:
 
 
 @dataclass(frozen=True)
+class Accel:
+    """``max_joint_accel``: a number (inf: none) or one per joint (counted at the build)."""
+
+    def describe(self) -> str:
+        return "a number > 0 (inf: no limit) or a list of them, one per joint [rad/s^2]"
+
+    def check(self, value: Any, where: str) -> float | tuple[float, ...]:
+        one = Number(gt=0, unit="rad/s^2", inf_ok=True)
+        if value == []:
+            _fail(where, value, self.describe())
+        if isinstance(value, list):
+            return tuple(one.check(v, f"{where}[{k}]") for k, v in enumerate(value))
+        return one.check(value, where)
+
+
+@dataclass(frozen=True)
 class Bool:
     def describe(self) -> str:
         return "true or false"
@@ -273,8 +289,10 @@ def _controller_keys() -> dict[str, Any]:
             keys[f.name] = Bool()
         elif f.name in _PAIRS:
             keys[f.name] = Pairs()
+        elif f.name == "max_joint_accel":
+            keys[f.name] = Accel()
         else:  # ranges: ControllerConfig's own checks, with the same words for the Python API
-            keys[f.name] = Number(inf_ok=f.name == "max_joint_accel")
+            keys[f.name] = Number()
     return keys
 
 

@@ -19,6 +19,7 @@ import warnings
 
 import numpy as np
 
+from neuroavoid.control.config import accel_limits
 from neuroavoid.control.modes import StatusCode
 from neuroavoid.sim.brake import MET, band_speed, rows_within_reach
 from neuroavoid.sim.runner import run
@@ -43,8 +44,9 @@ def main() -> None:
             start = time.perf_counter()
             res = run(sc, log="full")
             wall = time.perf_counter() - start
-            a = cfg.max_joint_accel
-            ticks, margin, lever = rows_within_reach(res.log, a * cfg.control_period)
+            limits = accel_limits(cfg, res.simulation.arm.joint_names)  # one per joint
+            a = float(limits.min())  # the rule's estimate with the smallest (a list: per joint)
+            ticks, margin, lever = rows_within_reach(res.log, limits * cfg.control_period)
             status = res.log["status"]
             out = np.unique(ticks[margin < -MET])
             unsafe = status == StatusCode.UNSAFE

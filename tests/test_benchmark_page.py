@@ -1,0 +1,32 @@
+"""scripts/benchmark.py's page: a campaign short of the asked cases says so, an arm without a
+database says it was not run, and the versions that produced the rows are named."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+from neuroavoid.campaign.engine import CampaignSpec, run_campaign
+
+SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "benchmark.py"
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("benchmark_script", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_page_states_what_the_databases_hold(tmp_path):
+    bench = _script()
+    result = run_campaign(CampaignSpec("pa10-crossing"), 2, tmp_path / "pa10.db", workers=0)
+    assert result.ran == 2
+    text = bench.page(["pa10", "panda"], tmp_path, 5)
+    cid = CampaignSpec("pa10-crossing").campaign_id()
+    assert f"Not yet 5 cases: {cid} (neuroavoid, 2 of 5)." in text
+    assert f"Not run yet at this scale (no {tmp_path / 'panda.db'})" in text
+    assert "## pa10" in text and "## panda" in text
+    assert "mujoco " in text and "numpy " in text and "Python " in text  # the versions line
+    # asked for what is there, nothing is short
+    assert "Not yet" not in bench.page(["pa10"], tmp_path, 2)

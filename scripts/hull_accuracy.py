@@ -55,11 +55,14 @@ def measure(name: str, configs: int, ticks: int) -> None:
     model, sim, obstacles = _scene(name)
     arm = sim.arm
     joints, ee, vel = list(arm.joint_names), arm.ee_site, sim.controller.velocity_limits
-    # The broad phase as shipped: a pair is paused only where its obstacle's bounding-ball
-    # bound (never above the true distance) exceeds d2 + broad_phase_margin = 130 mm, so every
-    # pair truly within NEAR = 100 mm runs its network; a paused pair reports that bound.
+    # The broad phase as shipped.  A hull pair (links = "geoms") pauses from its second tick
+    # only where a certified lower bound of its distance exceeds min(the broad phase's reach,
+    # its threshold + NA_HULL_PAUSE) (hull_paused, control/_pairs.c); with method "none" the
+    # threshold is hard_threshold, so 0.10 + 0.01 = 110 mm, and every pair truly within
+    # NEAR = 100 mm runs its network.  A paused pair reports its bound (never above the truth).
     cfg = ControllerConfig(d1=0.03, d2=0.08, method="none", control_period=model.opt.timestep)
-    assert cfg.broad_phase and cfg.d2 + cfg.broad_phase_margin > NEAR
+    hull_pause = 0.01  # NA_HULL_PAUSE, control/_hull.h
+    assert min(cfg.broad_phase_reach, cfg.hard_threshold + hull_pause) > NEAR
     ctrls = {links: Controller(model, ee, obstacles, cfg, joints=joints, links=links,
                                velocity_limits=vel) for links in ("geoms", "capsules")}  # fmt: skip
     data = mujoco.MjData(model)

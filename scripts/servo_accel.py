@@ -55,7 +55,9 @@ def main() -> None:
         m_jj = inertia_diagonal(model, data, arm.dof_adr)
         gravity = np.abs(data.qfrc_bias[arm.dof_adr])
         reach = np.where(np.isfinite(tau), (tau - gravity) / m_jj, np.inf)
-        print(f"{name} (max_joint_accel {sim.scenario.controller.max_joint_accel:g} rad/s^2)")
+        a = sim.scenario.controller.max_joint_accel  # a number, or one per joint
+        shown = ", ".join(f"{x:g}" for x in a) if isinstance(a, tuple) else f"{a:g}"
+        print(f"{name} (max_joint_accel {shown} rad/s^2)")
         print(f"  kv            {np.round(kv, 1).tolist()}")
         print(f"  torque limit  {np.round(tau, 1).tolist()} N m")
         print(f"  M_jj          {np.round(m_jj, 3).tolist()} kg m^2")

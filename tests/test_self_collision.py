@@ -296,12 +296,15 @@ _FILTER_CHAIN = """
             <joint name="j4" type="hinge" axis="0 1 0"/>
             <geom name="g4" type="capsule" fromto="0 0 0 0.2 0 0" size="0.03"/>
             <site name="tip" pos="0.2 0 0"/>
+            <body name="tool" pos="0.2 0 0">
+              <geom name="g5" type="sphere" size="0.02"/>
+            </body>
           </body>
         </body>
       </body>
     </body>
   </worldbody>
-  <contact><exclude body1="b2" body2="b4"/></contact>
+  <contact><exclude body1="b2" body2="b4"/>PAIR</contact>
   <actuator>
     <velocity joint="j1" kv="50" ctrlrange="-2 2"/><velocity joint="j2" kv="50" ctrlrange="-2 2"/>
     <velocity joint="j3" kv="50" ctrlrange="-2 2"/><velocity joint="j4" kv="50" ctrlrange="-2 2"/>
@@ -310,12 +313,15 @@ _FILTER_CHAIN = """
 """
 
 
-def test_default_pairs_follow_the_models_collision_filter():
-    """MuJoCo never collides bodies an ``<exclude>`` names, nor geoms whose contype and
-    conaffinity bits do not meet: the default self pairs leave both out (b1-b3: g3's bit 2
-    meets neither bit 1 of g1; b2-b4: excluded), b1-b4 stays; a pair named in ``self_pairs``
-    is kept, filtered or not."""
-    model = mujoco.MjModel.from_xml_string(_FILTER_CHAIN)
+def test_default_pairs_follow_the_models_excludes():
+    """MuJoCo never collides two geoms on bodies an ``<exclude>`` names (unless a ``<pair>``
+    joins them): the default self pairs leave out b2-b4, whose pieces are such geoms; not
+    when b4's piece also covers the welded tool's geom (MuJoCo tests each geom's own body, and
+    the tool still collides with b2), nor when a ``<pair>`` joins g2 and g4.  contype and
+    conaffinity are not read: b1-b3 stays although g3's bits meet none of g1's (a model that
+    turns its links' collisions off leaves the rows the only guard).  A pair named in
+    ``self_pairs`` is kept, excluded or not; the controller passes its pieces' geoms."""
+    model = mujoco.MjModel.from_xml_string(_FILTER_CHAIN.replace("PAIR", ""))
     names = ["b1", "b2", "b3", "b4"]
     bodies = [model.body(n).id for n in names]
     geoms = [model.geom(f"g{k}").id for k in range(1, 5)]
@@ -324,16 +330,30 @@ def test_default_pairs_follow_the_models_collision_filter():
     def named(pairs):
         return [tuple(names[i] for i in p) for p in pairs]
 
-    # the <exclude> alone, without the pieces' geoms: b2-b4 leaves
-    assert named(self_pairs(model, names, bodies, joint_ids=joints)) == [("b1", "b3"), ("b1", "b4")]
-    filtered = self_pairs(model, names, bodies, joint_ids=joints, link_geoms=geoms)
-    assert named(filtered) == [("b1", "b4")]
-    chosen = self_pairs(model, names, bodies, [("b2", "b4"), ("b1", "b3")], joint_ids=joints,
-                        link_geoms=geoms)  # fmt: skip
-    assert named(chosen) == [("b2", "b4"), ("b1", "b3")]
+    every = [("b1", "b3"), ("b1", "b4"), ("b2", "b4")]
+    assert named(self_pairs(model, names, bodies, joint_ids=joints, link_geoms=geoms)) == [
+        ("b1", "b3"), ("b1", "b4")]  # fmt: skip
+    # pieces of whole bodies: b4's covers g4 and the welded tool's g5
+    assert named(self_pairs(model, names, bodies, joint_ids=joints)) == every
+    chosen = self_pairs(model, names, bodies, [("b2", "b4")], joint_ids=joints, link_geoms=geoms)
+    assert named(chosen) == [("b2", "b4")]
+    paired = mujoco.MjModel.from_xml_string(
+        _FILTER_CHAIN.replace("PAIR", '<pair geom1="g2" geom2="g4"/>'))  # fmt: skip
+    assert named(self_pairs(paired, names, bodies, joint_ids=joints, link_geoms=geoms)) == every
     ends = [(0, 0, 0.2), (0.2, 0, 0), (0.2, 0, 0), (0.2, 0, 0)]
     links = [LinkSpec(n, (n, (0.0, 0.0, 0.0)), (n, e), 0.03, geom=f"g{k}")
              for k, (n, e) in enumerate(zip(names, ends, strict=True), 1)]  # fmt: skip
     ctrl = Controller(model, "tip", (), ControllerConfig(d1=0.02, d2=0.05),
                       joints=[f"j{k}" for k in range(1, 5)], links=links)  # fmt: skip
-    assert named(ctrl.self_pairs) == [("b1", "b4")]
+    assert named(ctrl.self_pairs) == [("b1", "b3"), ("b1", "b4")]
+
+
+def test_the_pa10_keeps_its_self_pair():
+    """The PA10 model turns its links' collisions off (contype 2, conaffinity 1: MuJoCo lets
+    them pass through each other), so its one self pair, upper arm and hand, must keep its
+    row: the controller is the only guard there."""
+    from neuroavoid.sim.build import build_simulation
+
+    sim = build_simulation(load_scenario("pa10-crossing"))
+    names = [tuple(sim.arm.link_names[i] for i in p) for p in sim.controller.self_pairs]
+    assert names == [("upper_arm", "hand")] and sim.controller.context.n_self == 1

@@ -113,10 +113,10 @@ class ControllerConfig:
             and ``normalise`` as the obstacle rows, also with the hard-threshold method;
             none with method ``none``.
         self_pairs: the pairs, as ``(link name, link name)``; empty (default): every pair of
-            links that are not adjacent in the chain and that MuJoCo's own collision filter
-            does not keep apart (the model's ``<contact><exclude>`` bodies, geoms whose
-            ``contype``/``conaffinity`` bits do not meet); a pair named here is kept either
-            way.
+            links that are not adjacent in the chain and whose geoms the model's
+            ``<contact><exclude>`` elements do not keep apart (as MuJoCo does; contype and
+            conaffinity bits are not read, since a model that turns its links' collisions off
+            leaves the rows the only guard); a pair named here is kept either way.
         self_exclude: pairs left out (of ``self_pairs`` or of the default).
         self_d1, self_d2: thresholds [m] of the self rows, on the *surface* distance of the
             two pieces (segment distance minus both radii; a hull pair's certified distance),

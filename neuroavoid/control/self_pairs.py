@@ -10,9 +10,9 @@ Adjacent links (the same body, or no other link's body between their bodies alon
 always touch at their joint and are never paired; nor are two links that no joint of the arm
 moves relative to each other (:func:`rigid_links`: a gripper's two fingers, siblings on the
 hand): their distance is what it is, no row could change it.  Nor, by default, two pieces
-MuJoCo itself never collides (:func:`model_filtered`): bodies the model's ``<contact><exclude>``
-names, or geoms whose ``contype``/``conaffinity`` bits do not meet (a model that excludes
-``link5``/``link7`` states that those bodies may come as close as their joints allow).
+whose bodies the model's ``<contact><exclude>`` names (:func:`model_filtered`): a model that
+excludes ``link5``/``link7`` states that those bodies may come as close as their joints allow,
+as MuJoCo lets them.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from neuroavoid.arm.bodies import chain_joints
+from neuroavoid.arm.bodies import chain_joints, link_collision_geoms
 from neuroavoid.errors import ParameterError
 
 __all__ = ["adjacent_links", "model_filtered", "rigid_links", "self_pairs"]
@@ -75,25 +75,37 @@ def rigid_links(
 def model_filtered(
     model: mujoco.MjModel, link_bodies: ArrayLike, link_geoms: Sequence[int | None] | None = None
 ) -> NDArray[np.bool_]:
-    """``(p, p)`` True where MuJoCo's own collision filter keeps two links' pieces apart: their
-    bodies are named by an ``<exclude>`` of the model, or both pieces are geoms whose
-    ``contype``/``conaffinity`` bits do not meet (``link_geoms``: each piece's geom id, None
-    for a piece that is not one geom)."""
+    """``(p, p)`` True where the model's ``<contact><exclude>`` elements keep two links' pieces
+    apart as MuJoCo does: every geom of one piece and every geom of the other sit on bodies an
+    exclude names (each geom's own body, as MuJoCo tests it) and no explicit ``<pair>`` joins
+    them.  A piece's geoms: ``link_geoms[i]`` (its geom id) or, for a piece that is not one
+    geom (None), the colliding geoms of its body and the bodies welded to it.
+
+    ``contype``/``conaffinity`` bits are not read: a model that turns its arm's collisions
+    off that way (the PA10's) lets the links pass through each other in the simulation, and
+    the self rows are then the only thing keeping them apart."""
     bodies = [int(b) for b in np.asarray(link_bodies, dtype=np.intp).reshape(-1)]
     p = len(bodies)
     excluded = {(int(s) >> 16, int(s) & 0xFFFF) for s in model.exclude_signature}
+    explicit = {frozenset((int(a), int(b))) for a, b in zip(model.pair_geom1, model.pair_geom2,
+                                                             strict=True)}  # fmt: skip
+    given = list(link_geoms) if link_geoms is not None else [None] * p
+    geoms = [[g] if g is not None else link_collision_geoms(model, b)
+             for g, b in zip(given, bodies, strict=True)]  # fmt: skip
+
+    def kept_apart(ga: int, gb: int) -> bool:
+        a, b = int(model.geom_bodyid[ga]), int(model.geom_bodyid[gb])
+        return ((a, b) in excluded or (b, a) in excluded) and frozenset((ga, gb)) not in explicit
+
     out = np.zeros((p, p), dtype=bool)
-    geoms = list(link_geoms) if link_geoms is not None else [None] * p
+    if not excluded:
+        return out
     for i in range(p):
-        for j in range(p):
-            a, b = bodies[i], bodies[j]
-            out[i, j] = (a, b) in excluded or (b, a) in excluded
-            g, h = geoms[i], geoms[j]
-            if g is not None and h is not None:
-                meet = (model.geom_contype[g] & model.geom_conaffinity[h]) or (
-                    model.geom_contype[h] & model.geom_conaffinity[g]
-                )
-                out[i, j] |= not meet
+        for j in range(i + 1, p):
+            both = geoms[i] and geoms[j]
+            out[i, j] = out[j, i] = bool(both) and all(
+                kept_apart(ga, gb) for ga in geoms[i] for gb in geoms[j]
+            )
     return out
 
 
@@ -107,10 +119,10 @@ def self_pairs(
     link_geoms: Sequence[int | None] | None = None,
 ) -> NDArray[np.intp]:
     """The self pairs as link indices, (S, 2): ``pairs`` (link names) or, when empty, every
-    pair of links that are not adjacent (:func:`adjacent_links`), not kept apart by the
-    model's own collision filter (:func:`model_filtered`; ``link_geoms`` each piece's geom id)
-    and, given the arm's ``joint_ids``, not rigidly linked (:func:`rigid_links`); less
-    ``exclude``.  A pair the model filters may still be named in ``pairs``.
+    pair of links that are not adjacent (:func:`adjacent_links`), not excluded by the model
+    (:func:`model_filtered`; ``link_geoms`` each piece's geom id) and, given the arm's
+    ``joint_ids``, not rigidly linked (:func:`rigid_links`); less ``exclude``.  A pair the
+    model excludes may still be named in ``pairs``.
 
     Raises:
         ParameterError: a name that is not one of the links, a pair of two adjacent links

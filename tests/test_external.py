@@ -200,20 +200,27 @@ def test_third_party_arm_with_avoidance_is_safe_and_tracks(crossing_runs):
 
 
 @pytest.mark.slow
-def test_iiwa14_crossing_folds_into_itself_without_self_rows():
-    """Why the iiwa 14's crossing tracks within 5 mm, not 1: with the self rows off it tracks
-    within 1 mm, but its flange sphere (link7) enters link5's capsules (this model's coarse
-    collision geoms meet at about 1.79 rad of joint 6) for more than 1,000 ticks."""
+def test_iiwa14_excludes_the_pairs_its_primitives_overlap():
+    """The iiwa 14 model excludes link5/link7 from collision: its flange sphere (link7_1) enters
+    link5's capsules at about 1.79 rad of joint 6 (coarse collision geoms, not the arm).  By
+    default the self pairs follow the model's excludes, so no link5-link7 pair is kept and the
+    crossing tracks within 1 mm; named in ``self_pairs`` (rows off), the run's self ground
+    truth sees the overlap for more than 1,000 ticks."""
+    from neuroavoid.sim.build import build_simulation
     from neuroavoid.sim.runner import run
     from neuroavoid.sim.scenario import load_scenario
 
     _package_file(THIRD_PARTY["iiwa14"][0], "")
     sc = load_scenario("iiwa14-crossing")
-    sc = dataclasses.replace(
-        sc, controller=dataclasses.replace(sc.controller, self_collision=False)
-    )
     m = run(sc).metrics
     assert m["contact_steps"] == 0 and m["max_position_error_m"] < 1e-3
+    assert m["self_contact_steps"] == 0
+    assert not [p for p in m["self_pairs"] if {p[0][:5], p[1][:5]} == {"link5", "link7"}]
+    wrist = [n for n in build_simulation(sc).arm.link_names if n.startswith("link5_")]
+    named = tuple((n, "link7_1") for n in wrist)
+    sc = dataclasses.replace(sc, controller=dataclasses.replace(
+        sc.controller, self_collision=False, self_pairs=named))  # fmt: skip
+    m = run(sc).metrics
     assert m["self_contact_steps"] > 1000 and m["min_self_distance_m"] < 0
 
 

@@ -110,7 +110,7 @@ class AvoidanceController:
         cfg = self.config
         pairs = self_pairs(
             model, arm.link_names, arm.link_body_ids, cfg.self_pairs, cfg.self_exclude,
-            arm.joint_ids, getattr(arm, "link_geom_ids", None),
+            arm.joint_ids, arm.link_geom_ids,
         )  # fmt: skip
         # Self pairs with rows (self_collision); their row ids follow the obstacle pairs'.
         self.self_pairs = pairs if cfg.self_collision else np.zeros((0, 2), dtype=np.intp)

@@ -187,7 +187,7 @@ class Controller:
         #: ``config.self_collision``, and whose distances run() logs either way.
         self.self_pairs = self_pairs(
             model, arm.link_names, arm.link_body_ids, config.self_pairs, config.self_exclude,
-            arm.joint_ids, getattr(arm, "link_geom_ids", None),
+            arm.joint_ids, arm.link_geom_ids,
         )  # fmt: skip
         self._pair_radius = arm.radii[self.pair_link]  # a capsule piece's radius, 0 for hulls
         self.q_range = model.jnt_range[arm.joint_ids].copy()

@@ -86,7 +86,10 @@ def model_filtered(
     the self rows are then the only thing keeping them apart."""
     bodies = [int(b) for b in np.asarray(link_bodies, dtype=np.intp).reshape(-1)]
     p = len(bodies)
+    out = np.zeros((p, p), dtype=bool)
     excluded = {(int(s) >> 16, int(s) & 0xFFFF) for s in model.exclude_signature}
+    if not excluded:  # most models: nothing to look up
+        return out
     explicit = {frozenset((int(a), int(b))) for a, b in zip(model.pair_geom1, model.pair_geom2,
                                                              strict=True)}  # fmt: skip
     given = list(link_geoms) if link_geoms is not None else [None] * p
@@ -97,13 +100,9 @@ def model_filtered(
         a, b = int(model.geom_bodyid[ga]), int(model.geom_bodyid[gb])
         return ((a, b) in excluded or (b, a) in excluded) and frozenset((ga, gb)) not in explicit
 
-    out = np.zeros((p, p), dtype=bool)
-    if not excluded:
-        return out
     for i in range(p):
         for j in range(i + 1, p):
-            both = geoms[i] and geoms[j]
-            out[i, j] = out[j, i] = bool(both) and all(
+            out[i, j] = out[j, i] = bool(geoms[i] and geoms[j]) and all(
                 kept_apart(ga, gb) for ga in geoms[i] for gb in geoms[j]
             )
     return out

@@ -68,9 +68,10 @@ def rows_within_reach(log: dict[str, Any], a_dt: ArrayLike) -> tuple[NDArray, ND
     active = np.isfinite(b[1:])
     ticks, rows = np.nonzero(active)
     rows_l = L[1:][ticks, rows]
-    lever = np.abs(rows_l).sum(axis=1)
+    size = np.abs(rows_l)
+    lever = size.sum(axis=1)
     a = np.broadcast_to(np.asarray(a_dt, dtype=float), (L.shape[-1],))
     # a_dt = inf (no limit): a joint the row does not use adds nothing, a zero row stays
-    reach = np.where(np.abs(rows_l) > 0, np.abs(rows_l) * a, 0.0).sum(axis=1)
+    reach = np.where(size > 0, size * a, 0.0).sum(axis=1)
     nearest = np.einsum("ij,ij->i", rows_l, cmd[:-1][ticks]) - reach
     return ticks + 1, b[1:][ticks, rows] - nearest, lever

@@ -4,16 +4,19 @@
 
 Scene: panda-crossing (the Menagerie Panda, mesh collision geoms) with N static boxes of 6 cm
 placed 15-45 cm from the arm's collision geoms (seeded), 2 s.  Prints, per scene, the median
-microseconds per tick of the controller's tick and of the ground truth (contact scan at every
-physics step, clearance per link and obstacle, self distances) with ``truth="broad"`` (the
-default: pairs whose bounding spheres are beyond the query's cap are not queried) and
-``truth="full"`` (every query), and whether the two logs are equal.
+microseconds per tick of the controller's tick, of the physics and of the ground truth (contact
+scan at every physics step, clearance per link and obstacle, self distances) with
+``truth="broad"`` (the default: pairs whose bounding spheres are beyond the query's cap are not
+queried) and ``truth="full"`` (every query), whether the two logs are equal, and how many
+times real time the loop ran (the scene's simulated seconds over the loop's wall time, the
+model's build left out).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import sys
+import time
 
 import mujoco
 import numpy as np
@@ -49,7 +52,9 @@ def run(scenario, truth: str):
     inputs = loop.prepare_inputs(sim)
     log = loop.new_log(inputs.n_ticks, sim.arm.n, len(sim.arm.links), len(sim.obstacles),
                        scenario.controller.m_task, False, *runner._self_sizes(sim))  # fmt: skip
+    start = time.perf_counter()
     loop.run_loop(sim, log, inputs, truth=truth)
+    log["loop_s"] = np.array(time.perf_counter() - start)
     return log
 
 
@@ -60,13 +65,16 @@ def main(counts: list[int]) -> None:
         same = all(
             np.array_equal(logs["full"][k], logs["broad"][k], equal_nan=True)
             for k in logs["full"]
-            if k not in TIMINGS
+            if k not in (*TIMINGS, "loop_s")
         )
-        tick = np.median(logs["broad"]["tick_s"]) * 1e6
+        b = logs["broad"]
+        tick, physics = (np.median(b[k]) * 1e6 for k in ("tick_s", "physics_s"))
         full, broad = (np.median(logs[t]["truth_s"]) * 1e6 for t in ("full", "broad"))
-        print(f"panda-crossing + {n:2d} boxes: controller tick {tick:4.0f} us; ground truth "
-              f"full {full:4.0f} us, broad {broad:4.0f} us ({broad / full:.2f}x); "
-              f"logs equal: {same}")  # fmt: skip
+        print(f"panda-crossing + {n:2d} boxes: controller tick {tick:4.0f} us (mean "
+              f"{np.mean(b['tick_s']) * 1e6:.0f}, its first tick {b['tick_s'][0] * 1e3:.0f} ms), "
+              f"physics {physics:3.0f} us; ground truth full {full:4.0f} us, broad {broad:4.0f} "
+              f"us ({broad / full:.2f}x); logs equal: {same}; the loop (truth broad) at "
+              f"{scenario.duration / float(b['loop_s']):.1f}x real time")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -52,12 +52,18 @@ def _counts(db: Path) -> list[tuple[str, str, int]]:
         con.close()
 
 
-def _overlap(db: Path, counts: list[tuple[str, str, int]]) -> str:
-    """Seed by seed, where each controller's case had a contact (the first campaign of each
-    controller), and how neuroavoid flagged its own contacts."""
-    ids = {}
+def _overlap(db: Path, counts: list[tuple[str, str, int]], arm: str) -> str:
+    """Seed by seed, where each controller's case had a contact (each controller's campaign
+    as the code now defines it, else its first in the database), and how neuroavoid flagged
+    its own contacts."""
+    ids: dict[str, str] = {}
     for cid, ctrl, _ in counts:
         ids.setdefault(ctrl, cid)
+    present = {cid for cid, _, _ in counts}
+    for ctrl in ("neuroavoid", "mink"):
+        current = CampaignSpec(f"{arm}-crossing", controller=ctrl).campaign_id()
+        if current in present:
+            ids[ctrl] = current
     if not {"neuroavoid", "mink"} <= set(ids):
         return ""
     con = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
@@ -115,7 +121,7 @@ def page(arms: list[str], folder: Path, cases: int) -> str:
             continue
         counts = _counts(db)
         short = [f"{c} ({ctrl}, {n} of {cases})" for c, ctrl, n in counts if n < cases]
-        lines += [compare_campaigns(db), "", _overlap(db, counts), ""]
+        lines += [compare_campaigns(db), "", _overlap(db, counts, arm), ""]
         if short:
             lines += [f"Not yet {cases} cases: {', '.join(short)}.", ""]
         lines += [f"`python scripts/benchmark.py --arms {arm} --cases {cases}` resumes it.", ""]

@@ -105,7 +105,10 @@ class AvoidanceController:
         norms = np.array([np.linalg.norm(p.A, ord=2) for p in self.obstacles])
         self.a_norms = norms[self.pair_obstacle] if n_obst else np.zeros(0)
         self.solver = JointVelocitySolver(
-            eps=self.config.eps_idnn, tol=self.config.idnn_tol, predict=self.config.idnn_predict
+            eps=self.config.eps_idnn,
+            tol=self.config.idnn_tol,
+            predict=self.config.idnn_predict,
+            max_steps=self.config.idnn_max_steps,
         )
         cfg = self.config
         pairs = self_pairs(

@@ -209,7 +209,12 @@ def test_arm_without_velocity_actuators():
     r = data.site(EE_SITE).xpos.copy()
     out = ctrl.step(data, r, [0.01, 0.0, 0.0])
     J = ctrl.array("J")
-    np.testing.assert_allclose(J @ out.qdot, [0.01, 0.0, 0.0], atol=1e-6)
+    # no rows and the box not reached: (8)'s solution is J^+ rdot; the command is the
+    # network's within idnn_tol of it (ok) or that solution itself (lagging)
+    exact = np.linalg.pinv(J) @ [0.01, 0.0, 0.0]
+    assert np.all(np.abs(exact) < 0.05)  # inside the first tick's acceleration window
+    gap = np.abs(out.qdot - exact).max()
+    assert gap <= (ctrl.config.idnn_tol if out.status == "ok" else 1e-9), (out.status, gap)
     with pytest.raises(neuroavoid.NeuroavoidError, match="no velocity actuators"):
         ctrl.apply(data, out)
 

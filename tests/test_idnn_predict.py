@@ -18,7 +18,9 @@ from neuroavoid.sim.scenario import load_scenario
 
 def _lagging(predict: bool, seconds: float = 10.0) -> dict:
     sc = load_scenario("panda-clutter")
-    cfg = dataclasses.replace(sc.controller, idnn_predict=predict)
+    # the period's steps alone (idnn_max_steps = 0): what the start buys, not the rounds
+    # past the period (tests/test_idnn_rounds.py)
+    cfg = dataclasses.replace(sc.controller, idnn_predict=predict, idnn_max_steps=0)
     res = run(dataclasses.replace(sc, controller=cfg, duration=seconds))
     status, error = res.log["status"], res.log["idnn_error"]
     solved = np.isfinite(error)
@@ -61,8 +63,9 @@ def test_reset_forgets_the_predicted_state():
         out = []
         for k in range(10):
             step = ctrl.step(data, start + speed * k * 1e-3, speed)
-            # the network's own command after the cold start (a lagging tick sends v*)
-            assert step.status == ("lagging" if k == 0 else "ok")
+            # the network's own command on every tick (the cold start's network goes on
+            # past its period until within idnn_tol: idnn_max_steps)
+            assert step.status == "ok"
             out.append(step.qdot.copy())
             ctrl.apply(data, step)
             mujoco.mj_step(model, data)

@@ -46,6 +46,9 @@
     I(self_narrow)                                                                             \
     /* 1: each tick's network starts from the linear prediction 2 x_k - x_{k-1} of its state */ \
     I(idnn_predict)                                                                            \
+    /* the most Euler steps of a tick's network: past the period's, while farther than        \
+     * idnn_tol from v* (qp_tick) */                                                           \
+    I(idnn_max_steps)                                                                          \
     /* views of MjData fields (bound per MjData) */                                            \
     P(double, qpos) P(double, qvel) P(double, xpos) P(double, xmat) P(double, xanchor)         \
     P(double, xaxis) P(double, geom_xpos) P(double, geom_xmat) P(double, ctrl)                 \
@@ -86,7 +89,9 @@
     P(double, rm) I(hull_steps_done)                                                           \
     P(double, dr) P(double, ds) P(double, v) P(double, qp_work) P(double, v_star)             \
     P(double, y_eq) P(double, y_in) P(double, y_box) P(double, farkas) D(idnn_error)           \
-    D(infeasibility_margin) I(qp_iterations)
+    D(infeasibility_margin) I(qp_iterations)                                                  \
+    /* the Euler steps the tick's network took */                                              \
+    I(idnn_steps)
 
 typedef struct {
     NA_CTRL_FIELDS(NA_PTR, NA_INT, NA_DBL)

@@ -149,7 +149,7 @@ static int fallback_task(const na_qp *q, double *work, double *v, double *kkt, i
  * Bounded cost: a few active-set changes per row (no iteration to a tolerance).  Returns the
  * status. */
 static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, double *v,
-                      na_exact *x) {
+                      na_exact *x, na_more *more) {
     ptrdiff_t p = q->p, m = q->m, n = q->n;
     double *qw = x->work, *scratch = qw + na_qp_work_size(n, m, p);
     double *bs = scratch, *yfall = bs + p, *base = yfall + p, *v_ref = base + p;
@@ -162,6 +162,22 @@ static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, do
     if (st == NA_QP_SOLVED) {
         double err = 0.0;
         for (ptrdiff_t j = 0; j < n; j++) err = fmax(err, fabs(v[j] - x->v_star[j]));
+        /* Farther than tol: the network goes on, the same Euler steps in rounds of the
+         * period's count, until its command is within tol or max_steps are done in all. */
+        if (more && err > tol && more->done < more->max_steps) {
+            long long chunk = more->chunk > 0 ? more->chunk : 1;
+            while (err > tol && more->done < more->max_steps) {
+                long long k = more->max_steps - more->done < chunk ? more->max_steps - more->done
+                                                                    : chunk;
+                idnn_steps(rho, sigma, q->L, q->b, q->J, q->rdot, q->lo, q->hi, more->cstep,
+                           p, m, n, k, v, more->dr, more->ds);
+                idnn_output(rho, sigma, q->L, q->J, q->lo, q->hi, p, m, n, v);
+                more->done += k;
+                err = 0.0;
+                for (ptrdiff_t j = 0; j < n; j++) err = fmax(err, fabs(v[j] - x->v_star[j]));
+            }
+            *more->residual = kkt_residual(q, rho, v);
+        }
         x->error = err;
         if (err <= tol) return NA_STATUS_OK;
         for (ptrdiff_t j = 0; j < n; j++) v[j] = na_clip(x->v_star[j], q->lo[j], q->hi[j]);
@@ -233,10 +249,13 @@ static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, do
  * (if not NULL): the Euler steps taken.  The stable step h eps shrinks with ||[L; J]||_F^2, so
  * the steps per period are capped at MAX_IDNN_STEPS: past it the network covers less than the
  * period (it lags, and the exact check sends v*), and no tick's cost grows without bound.
+ * max_steps: where the command is then farther than tol from v*, the network goes on at the
+ * same step, in rounds of the period's count, until within tol or max_steps in all (at most
+ * MAX_IDNN_EXTRA; max_steps <= the period's count: the period alone, the paper's network).
  * Returns the status. */
 static int qp_tick(const na_qp *q, double *rho, double *sigma, double dt, double eps, double tol,
-                   double *v, double *dr, double *ds, double *residual, na_exact *x,
-                   long long *steps) {
+                   long long max_steps, double *v, double *dr, double *ds, double *residual,
+                   na_exact *x, long long *steps) {
     ptrdiff_t p = q->p, m = q->m, n = q->n;
     double norm2 = 0.0;
     for (ptrdiff_t i = 0; i < p * n; i++) norm2 += q->L[i] * q->L[i];
@@ -245,12 +264,15 @@ static int qp_tick(const na_qp *q, double *rho, double *sigma, double dt, double
     long long n_steps = (long long)ceil(dt / (h * eps) - 1e-9);
     double cstep = n_steps ? dt / (double)n_steps / eps : 0.0;
     if (n_steps > NA_MAX_IDNN_STEPS) n_steps = NA_MAX_IDNN_STEPS, cstep = h;
-    if (steps) *steps = n_steps;
     idnn_steps(rho, sigma, q->L, q->b, q->J, q->rdot, q->lo, q->hi, cstep, p, m, n, n_steps, v,
                dr, ds);
     idnn_output(rho, sigma, q->L, q->J, q->lo, q->hi, p, m, n, v);
     *residual = kkt_residual(q, rho, v);
-    return idnn_check(q, rho, sigma, tol, v, x);
+    if (max_steps > NA_MAX_IDNN_EXTRA) max_steps = NA_MAX_IDNN_EXTRA;
+    na_more more = {dr, ds, cstep, n_steps, max_steps, n_steps, residual};
+    int st = idnn_check(q, rho, sigma, tol, v, x, n_steps > 0 ? &more : NULL);
+    if (steps) *steps = more.done;
+    return st;
 }
 
 static int idnn_tick(na_ctrl *c) {
@@ -280,8 +302,10 @@ static int idnn_tick(na_ctrl *c) {
     }
     na_qp qp = {c->L, c->b, c->J, c->rdot_cmd, c->lo, c->hi, rows, m, n};
     na_exact x = {c->qp_work, c->v_star, c->y_eq, c->y_in, c->y_box, c->farkas, 0.0, 0.0, 0};
-    c->status = qp_tick(&qp, c->rho, c->sigma, c->dt, c->eps_idnn, c->idnn_tol, c->v, c->dr,
-                        c->ds, &c->idnn_residual, &x, NULL);
+    long long steps = 0;
+    c->status = qp_tick(&qp, c->rho, c->sigma, c->dt, c->eps_idnn, c->idnn_tol,
+                        c->idnn_max_steps, c->v, c->dr, c->ds, &c->idnn_residual, &x, &steps);
+    c->idnn_steps = steps;
     c->idnn_error = x.error;
     c->infeasibility_margin = x.margin;
     c->fallback_kkt = x.fallback_kkt;

@@ -32,9 +32,16 @@ static void idnn_steps(double *r, double *s, const double *L, const double *b, c
                        ptrdiff_t p, ptrdiff_t m, ptrdiff_t n, ptrdiff_t n_steps, double *v,
                        double *dr, double *ds);
 static double kkt_residual(const na_qp *q, const double *rho, const double *v);
+/* The network's rounds past its period (qp_tick's max_steps): scratch, the step, the round's
+ * steps, the most in all, those done, and the KKT residual to update. */
+typedef struct {
+    double *dr, *ds, cstep;
+    long long chunk, max_steps, done;
+    double *residual;
+} na_more;
 static int qp_tick(const na_qp *q, double *rho, double *sigma, double dt, double eps, double tol,
-                   double *v, double *dr, double *ds, double *residual, na_exact *x,
-                   long long *steps);
+                   long long max_steps, double *v, double *dr, double *ds, double *residual,
+                   na_exact *x, long long *steps);
 /* The tick's IDNN stage on the context's rows: c->v, c->status; returns an error code. */
 static int idnn_tick(na_ctrl *c);
 

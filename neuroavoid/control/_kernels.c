@@ -145,8 +145,8 @@ NA_EXPORT long long na_k_idnn_euler(double *rho, double *sig, const double *L, c
 NA_EXPORT long long na_k_qp_tick(const double *L, const double *b, const double *J,
                                  const double *rdot, const double *lo, const double *hi,
                                  long long p, long long m, long long n, double *rho,
-                                 double *sigma, double dt, double eps, double tol, double *v,
-                                 double *out, double *farkas) {
+                                 double *sigma, double dt, double eps, double tol,
+                                 long long max_steps, double *v, double *out, double *farkas) {
     double dr[256], ds[8];
     if (p > 256 || m > 6 || n > NA_MAX_JOINTS) return -2;
     size_t work = (size_t)na_exact_work_size(n, m, p);
@@ -161,7 +161,7 @@ NA_EXPORT long long na_k_qp_tick(const double *L, const double *b, const double 
     na_qp q = {L, b, J, rdot, lo, hi, p, m, n};
     na_exact x = {buf, vs, ye, yi, yb, fk, 0.0, 0.0, 0};
     long long steps = 0;
-    int st = qp_tick(&q, rho, sigma, dt, eps, tol, v, dr, ds, out, &x, &steps);
+    int st = qp_tick(&q, rho, sigma, dt, eps, tol, max_steps, v, dr, ds, out, &x, &steps);
     out[1] = x.error, out[2] = x.margin, out[3] = (double)x.iterations, out[4] = (double)steps;
     out[5] = x.fallback_kkt;
     memcpy(farkas, fk, sizeof(double) * (size_t)(m + p + 2 * n));

@@ -5,12 +5,12 @@ from __future__ import annotations
 import difflib
 import functools
 import math
-import numbers
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+from neuroavoid.control.limits import accel_limits, check_accel, check_max_steps
 from neuroavoid.control.modes import Method, Reading
 from neuroavoid.control.smoothing import check_thresholds
 from neuroavoid.errors import NeuroavoidError, ParameterError
@@ -79,6 +79,15 @@ class ControllerConfig:
             first-order network started from the last one stays behind it; the prediction
             halves the lagging ticks of the cluttered scenes (docs/reproduction.md).  The
             exact check is the same either way.  False: the paper's network.
+        idnn_max_steps: the most Euler steps of one tick's network.  It runs the period's
+            steps (``control_period / eps_idnn`` time constants); where its command is then
+            farther than ``idnn_tol`` from the exact solution, it goes on at the same step,
+            in rounds of the period's count, until it is within ``idnn_tol`` (``ok``) or this
+            many steps are done in all (``lagging``: the exact command is sent, as before).
+            The network, its equilibrium and the check are unchanged; only ticks that would
+            lag pay, up to about 60 ns per step and row (2000: about 100 us on the cluttered
+            scenes, docs/reproduction.md).  0 (or fewer than the period's steps): the period
+            alone, the paper's network.  At most ``limits.MAX_IDNN_EXTRA``.
         broad_phase: a pair whose distance is certainly more than its threshold (d2, or the
             hard threshold) plus ``broad_phase_margin`` [m] (a bound from the obstacle's
             bounding ball) does not run its GPNN that tick: it cannot give an escape row, and
@@ -148,6 +157,7 @@ class ControllerConfig:
     distance: str = "surface"
     idnn_tol: float = field(default=1e-3)
     idnn_predict: bool = True
+    idnn_max_steps: int = 2000
     orientation: bool = False
     blocked_tolerance: float = 0.05
     blocked_time: float = 0.025
@@ -165,7 +175,9 @@ class ControllerConfig:
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name == "max_joint_accel":
-                object.__setattr__(self, f.name, _check_accel(value))
+                object.__setattr__(self, f.name, check_accel(value))
+            elif f.name == "idnn_max_steps":
+                object.__setattr__(self, f.name, check_max_steps(value, f.name))
             elif f.name in _PAIRS:
                 object.__setattr__(self, f.name, check_pairs(value, f.name))
             elif f.name in _TEXT:
@@ -279,49 +291,6 @@ def _checked_init(init: Callable[..., None]) -> Callable[..., None]:
 
 # The dataclass's own __init__ (its signature kept), with the keys checked first.
 setattr(ControllerConfig, "__init__", _checked_init(ControllerConfig.__init__))  # noqa: B010
-
-
-def _check_accel(value: object) -> float | tuple[float, ...]:
-    """``max_joint_accel``: a number > 0 (inf: no limit), or a non-empty list of them (one per
-    joint); a list becomes a tuple of floats."""
-    if hasattr(value, "tolist") and not isinstance(value, numbers.Real):  # a numpy array
-        value = value.tolist()
-    many = isinstance(value, list | tuple)
-    entries = list(value) if isinstance(value, list | tuple) else [value]
-    if many and not entries:
-        raise ParameterError("max_joint_accel is an empty list; give one number per joint")
-    checked = []
-    for k, a in enumerate(entries):
-        where = f"max_joint_accel[{k}]" if many else "max_joint_accel"
-        if isinstance(a, bool) or not isinstance(a, numbers.Real):
-            raise ParameterError(f"{where} must be a number, got {a!r} ({type(a).__name__})")
-        x = float(a)
-        if math.isnan(x) or x == -math.inf:
-            raise ParameterError(f"{where} must be finite, got {a}")
-        if not x > 0:
-            raise ParameterError(f"{where} must be > 0 rad/s^2 (inf: no limit), got {a}")
-        checked.append(x)
-    return tuple(checked) if many else checked[0]
-
-
-def accel_limits(config: ControllerConfig, joints: Sequence[str]) -> Any:
-    """Each joint's acceleration limit [rad/s^2] (inf: none) from ``max_joint_accel``, a
-    float64 array of one per joint.
-
-    Raises:
-        ParameterError: a list whose length is not the number of the arm's joints.
-    """
-    import numpy as np
-
-    a = config.max_joint_accel
-    if isinstance(a, tuple):
-        if len(a) != len(joints):
-            raise ParameterError(
-                f"max_joint_accel has {len(a)} entries but the arm has {len(joints)} joints "
-                f"{list(joints)}; give one limit per joint, in that order, or a single number"
-            )
-        return np.array(a, dtype=np.float64)
-    return np.full(len(joints), float(a))
 
 
 def check_pairs(value: object, key: str) -> tuple[tuple[str, str], ...]:

@@ -80,6 +80,7 @@ def build_context(
     c.self_d1, c.self_d2 = config.self_d1, config.self_d2
     c.self_narrow = int(config.self_narrow)
     c.idnn_predict = int(config.idnn_predict)
+    c.idnn_max_steps = int(config.idnn_max_steps)
     put("max_accel", accel_limits(config, arm.joint_names))
     put("self_pair", self_pairs if S else np.zeros((1, 2)), i64)
     put("qpos_adr", arm.qpos_adr, i64)

@@ -200,7 +200,7 @@ def qp_solve(J, r, L, b, lo, hi, v_ref=None) -> ExactQP:
                    int(its[0]))  # fmt: skip
 
 
-_qp_tick = _proto("na_k_qp_tick", _L, *[_P] * 6, _L, _L, _L, _P, _P, _D, _D, _D, _P, _P, _P)
+_qp_tick = _proto("na_k_qp_tick", _L, *[_P] * 6, _L, _L, _L, _P, _P, _D, _D, _D, _L, _P, _P, _P)
 
 
 class QPTick(NamedTuple):
@@ -213,12 +213,16 @@ class QPTick(NamedTuple):
     margin: float  # the Farkas margin when infeasible (NaN otherwise)
     iterations: int  # active-set changes of the exact check
     farkas: NDArray[np.float64]
-    steps: int = 0  # the network's Euler steps (at most CONSTANTS["MAX_IDNN_STEPS"])
+    steps: int = 0  # the network's Euler steps (the period's, at most MAX_IDNN_STEPS, or more
+    # up to max_steps where it was farther than tol)
     fallback_kkt: float = float("nan")  # infeasible: the KKT residual of the fallback's task stage
 
 
-def qp_tick(L, b, J, rdot, lo, hi, rho, sigma, dt, eps, tol) -> QPTick:
-    """One IDNN control period on problem (8) from the state (rho, sigma), updated in place.
+def qp_tick(L, b, J, rdot, lo, hi, rho, sigma, dt, eps, tol, max_steps=0) -> QPTick:
+    """One IDNN control period on problem (8) from the state (rho, sigma), updated in place;
+    where its command is then farther than ``tol`` from the exact one, the network goes on in
+    rounds of the period's steps up to ``max_steps`` in all (``ControllerConfig
+    .idnn_max_steps``; 0: the period alone).
 
     Raises:
         ParameterError: a NaN or infinite entry (the C tick's step count, ``ceil(dt / (h
@@ -239,16 +243,24 @@ def qp_tick(L, b, J, rdot, lo, hi, rho, sigma, dt, eps, tol) -> QPTick:
         real = isinstance(value, int | float | np.integer | np.floating)
         if isinstance(value, bool) or not (real and math.isfinite(value) and value > 0):
             raise ParameterError(f"qp_tick: {name} must be a finite number > 0, got {value!r}")
+    max_steps = _max_steps(max_steps, "qp_tick: max_steps")
     v, out, fk = np.zeros(n), np.zeros(6), np.zeros(m + p + 2 * n)
     st = _qp_tick(address(L), address(b), address(J), address(rdot), address(lo), address(hi),
-                  p, m, n, address(rho), address(sigma), dt, eps, tol, address(v), address(out),
-                  address(fk))  # fmt: skip
+                  p, m, n, address(rho), address(sigma), dt, eps, tol, max_steps, address(v),
+                  address(out), address(fk))  # fmt: skip
     if st == -2:
         raise ParameterError(f"qp_tick: the kernel takes at most 256 rows, got {p}")
     if st < 0:
         raise MemoryError("the core's IDNN tick could not allocate its work arrays")
     return QPTick(Status.of(int(st)), v, float(out[0]), float(out[1]), float(out[2]),
                   int(out[3]), fk, int(out[4]), float(out[5]))  # fmt: skip
+
+
+def _max_steps(value, name: str) -> int:
+    """``value`` as a whole number of Euler steps in [0, MAX_IDNN_EXTRA]."""
+    from neuroavoid.control.config import check_max_steps
+
+    return check_max_steps(value, name)
 
 
 def _finite(name: str, value, shape: tuple[int, ...] | None) -> NDArray[np.float64]:

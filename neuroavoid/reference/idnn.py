@@ -82,6 +82,7 @@ class IDNN:
         self.eps = float(eps)
         self.rho: NDArray[np.float64] | None = None
         self.sigma: NDArray[np.float64] | None = None
+        self.last_steps = 0  # the Euler steps of the last advance
 
     def set_problem(
         self,
@@ -169,6 +170,15 @@ class IDNN:
         if n_steps:
             _euler(self.rho, self.sigma, self.L, self.b, self.J, self.rdot, self.lower,
                    self.upper, c, n_steps)  # fmt: skip
+        self.last_steps, self._last_c = n_steps, c
+        return self.output()
+
+    def more(self, n_steps: int) -> NDArray[np.float64]:
+        """``n_steps`` more Euler steps at the last :meth:`advance`'s step (the tick's network
+        going on past its period, ``ControllerConfig.idnn_max_steps``); returns v (B, n)."""
+        if n_steps > 0:
+            _euler(self.rho, self.sigma, self.L, self.b, self.J, self.rdot, self.lower,
+                   self.upper, self._last_c, int(n_steps))  # fmt: skip
         return self.output()
 
     def converge(

@@ -30,6 +30,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from neuroavoid.control.limits import check_max_steps
 from neuroavoid.errors import ParameterError
 from neuroavoid.reference.idnn import IDNN
 from neuroavoid.reference.qp import qp_solve
@@ -52,6 +53,8 @@ class TickResult(NamedTuple):
         status: ``"ok"``, ``"lagging"``, ``"infeasible"`` or ``"unsafe"`` (module docstring).
         error: ``|v_network - v*|_inf`` [rad/s] (NaN when (8) has no solution).
         margin: the Farkas margin when (8) is infeasible (NaN otherwise).
+        steps: the network's Euler steps in the tick (the period's, or more up to
+            ``max_steps`` where it was farther than ``tol``).
     """
 
     v: NDArray[np.float64]
@@ -59,6 +62,7 @@ class TickResult(NamedTuple):
     status: str
     error: float = float("nan")
     margin: float = float("nan")
+    steps: int = 0
 
 
 class JointVelocitySolver:
@@ -67,14 +71,21 @@ class JointVelocitySolver:
     Args:
         eps: network time scale [s] (paper: 1e-4).
         tol: accepted command error [rad/s].
+        predict: start from the linear prediction of the state (``idnn_predict``).
+        max_steps: where the network's command is farther than ``tol`` after the period's
+            steps, it goes on at the same step in rounds of the period's count up to this
+            many steps in all (``idnn_max_steps``; 0: the period alone).
     """
 
-    def __init__(self, eps: float = 1e-4, tol: float = 1e-4, predict: bool = True) -> None:
+    def __init__(
+        self, eps: float = 1e-4, tol: float = 1e-4, predict: bool = True, max_steps: int = 0
+    ) -> None:
         if not tol > 0:
             raise ParameterError(f"tol must be > 0, got {tol}")
         self.net = IDNN(eps=eps)
         self.tol = float(tol)
         self.predict = bool(predict)
+        self.max_steps = check_max_steps(max_steps, "max_steps")
         self._rho: dict[int, float] = {}  # by pair id, the end of the last tick
         self._rho_prev: dict[int, float] = {}  # the end of the tick before
         self._sigma_prev: NDArray[np.float64] | None = None
@@ -135,13 +146,21 @@ class JointVelocitySolver:
         needs it."""
         net = self.net
         exact = qp_solve(J, rdot, L, b, lower, upper)
+        steps = net.last_steps
         if exact.status == "solved":
             error = float(np.max(np.abs(v - exact.v)))
+            if error > self.tol and 0 < steps < self.max_steps:  # the network goes on
+                while error > self.tol and steps < self.max_steps:
+                    k = min(net.last_steps, self.max_steps - steps)
+                    v, steps = net.more(k)[0], steps + k
+                    error = float(np.max(np.abs(v - exact.v)))
+                residual = float(net.residuals().max()[0])
             if error <= self.tol:
-                return TickResult(v, residual, "ok", error)
+                return TickResult(v, residual, "ok", error, steps=steps)
             net.rho = exact.y_in[None].copy()
             net.sigma = exact.y_eq[None].copy()
-            return TickResult(np.clip(exact.v, lower, upper), residual, "lagging", error)
+            return TickResult(np.clip(exact.v, lower, upper), residual, "lagging", error,
+                              steps=steps)  # fmt: skip
         margin = exact.margin if exact.status == "infeasible" else float("nan")
         assert net.sigma is not None
         net.sigma[:] = 0.0
@@ -172,7 +191,8 @@ class JointVelocitySolver:
                 v = relaxed.v
         v = np.clip(v, lower, upper)  # rounding: the box is the servos' limit
         unsafe = len(b) and float(np.max(L @ v - b)) > 1e-6
-        return TickResult(v, residual, "unsafe" if unsafe else "infeasible", float("nan"), margin)
+        status = "unsafe" if unsafe else "infeasible"
+        return TickResult(v, residual, status, float("nan"), margin, steps)
 
 
 def task_fallback(J, rdot, L, b, lower, upper) -> NDArray[np.float64] | None:

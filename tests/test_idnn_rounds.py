@@ -1,0 +1,123 @@
+"""The IDNN's rounds past its period (``idnn_max_steps``): where the network's command is
+farther than ``idnn_tol`` from the exact solution of (8) after the period's Euler steps, it goes
+on at the same step, in rounds of the period's count, until within ``idnn_tol`` or the budget
+is spent.  Checked on held problems (the compiled kernel, the numpy reference and quadprog) and
+on the cluttered scene it was built for."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import quadprog
+
+from neuroavoid.control import kernels
+from neuroavoid.control.config import ControllerConfig
+from neuroavoid.control.core import CONSTANTS
+from neuroavoid.control.limits import MAX_IDNN_EXTRA
+from neuroavoid.errors import ParameterError
+from neuroavoid.reference.velocity import JointVelocitySolver
+from neuroavoid.sim.runner import run
+from neuroavoid.sim.scenario import load_scenario
+
+N = 7
+TOL, DT, EPS = 1e-3, 1e-3, 1e-4
+
+
+#: Seeds of _problem whose cold-started network lags after one period (asserted below).
+SEEDS = (0, 1, 2, 3, 4, 7, 8, 10, 12, 13, 14, 16)
+
+
+def _problem(seed: int, apart: float = 0.4):
+    """A 7-joint problem whose first row nearly repeats the task's first rows (``apart``: how
+    far from them; a slow mode of the network, as in clutter), active at the solution; a
+    second row inactive."""
+    rng = np.random.default_rng(seed)
+    J = rng.normal(size=(3, N)) * 0.5
+    L = np.vstack([J[0] + 0.3 * J[1] + apart * rng.normal(size=N), 0.3 * rng.normal(size=N)])
+    rdot = 0.05 * rng.normal(size=3)
+    b = L @ (np.linalg.pinv(J) @ rdot) - np.array([0.01, -0.5])
+    return L, b, J, rdot, -np.full(N, 2.0), np.full(N, 2.0)
+
+
+def _quadprog(L, b, J, rdot, lo, hi) -> np.ndarray:
+    """(8) by quadprog (C^T x >= b form): min |v|^2 / 2, J v = rdot, L v <= b, lo <= v <= hi."""
+    C = np.vstack([J, -L, np.eye(N), -np.eye(N)]).T
+    return quadprog.solve_qp(np.eye(N), np.zeros(N), C, np.concatenate([rdot, -b, lo, -hi]),
+                             meq=3)[0]  # fmt: skip
+
+
+def _tick(problem, max_steps: int):
+    rho, sigma = np.zeros(2), np.zeros(3)
+    return kernels.qp_tick(*problem, rho, sigma, DT, EPS, TOL, max_steps)
+
+
+def _reference(problem, max_steps: int):
+    L, b, J, rdot, lo, hi = problem
+    solver = JointVelocitySolver(eps=EPS, tol=TOL, predict=False, max_steps=max_steps)
+    return solver.step(J, rdot, L, b, lo, hi, DT)
+
+
+@pytest.mark.parametrize("apart", [0.4, 0.02])
+@pytest.mark.parametrize("seed", SEEDS)
+def test_the_network_goes_on_until_within_the_tolerance(seed, apart):
+    """Cold-started on a slow problem: one period lags; with the budget the network's own
+    command is sent where it comes within idnn_tol of quadprog's solution, after a whole
+    number of the period's rounds; the numpy reference takes the same steps to the same
+    command; a problem too slow for the budget (``apart`` 0.02) lags at the budget and sends
+    v*.  Red with the rounds removed (no extra step), with a round's error left stale (the
+    loop runs to the budget), or with the reference's rounds counted differently."""
+    problem = _problem(seed, apart)
+    exact = _quadprog(*problem)
+    period = _tick(problem, 0)
+    assert period.status.value == "lagging" and period.steps > 0  # the case it is for
+    assert np.abs(period.v - exact).max() <= 1e-7  # a lagging tick sends v*
+    more = _tick(problem, 2000)
+    assert more.steps % period.steps == 0 or more.steps == 2000
+    ref = _reference(problem, 2000)
+    assert ref.steps == more.steps and ref.status == more.status.value
+    np.testing.assert_allclose(ref.v, more.v, atol=1e-9)
+    if more.status.value == "ok":
+        assert period.steps < more.steps <= 2000
+        assert np.abs(more.v - exact).max() <= TOL
+        # not one round more than it needed
+        assert _tick(problem, more.steps - period.steps).status.value == "lagging"
+    else:
+        assert more.steps == 2000 and np.abs(more.v - exact).max() <= 1e-7
+
+
+def test_the_budget_turns_the_slow_problems_into_the_networks_own():
+    """Every problem of SEEDS lags after one period and is the network's own with the budget;
+    at least half of the far slower ones still lag at the budget."""
+    assert [_tick(_problem(seed), 2000).status.value for seed in SEEDS] == ["ok"] * len(SEEDS)
+    slow = [_tick(_problem(seed, 0.02), 2000).status.value for seed in SEEDS]
+    assert slow.count("lagging") >= len(SEEDS) // 2, slow  # the budget's other side
+
+
+def test_the_budget_is_checked():
+    assert ControllerConfig().idnn_max_steps == 2000
+    assert ControllerConfig(idnn_max_steps=0).idnn_max_steps == 0
+    assert ControllerConfig(idnn_max_steps=500.0).idnn_max_steps == 500
+    assert MAX_IDNN_EXTRA == CONSTANTS["MAX_IDNN_EXTRA"]
+    for bad in (-1, 1.5, True, "2000", float("nan"), float("inf"), MAX_IDNN_EXTRA + 1):
+        with pytest.raises(ParameterError, match="idnn_max_steps must be a whole number"):
+            ControllerConfig(idnn_max_steps=bad)
+    with pytest.raises(ParameterError, match="qp_tick: max_steps must be a whole number"):
+        _tick(_problem(0), -5)
+
+
+@pytest.mark.slow
+def test_the_cluttered_scene_lags_on_at_most_five_percent_of_ticks():
+    """panda-clutter (10 s, the defaults): the network's own command on all but <= 5 % of the
+    ticks (10.7 % with the period alone, docs/reproduction.md), every such command within
+    idnn_tol of the exact solution, no contact.  Red with idnn_max_steps = 0."""
+    sc = load_scenario("panda-clutter")
+    res = run(sc)
+    status, error = res.log["status"], res.log["idnn_error"]
+    assert np.mean(status == 1) <= 0.05, np.mean(status == 1)
+    assert np.max(error[status == 0]) <= sc.controller.idnn_tol
+    assert res.metrics["contact_steps"] == 0
+    period_alone = dataclasses.replace(sc.controller, idnn_max_steps=0)
+    alone = run(dataclasses.replace(sc, controller=period_alone))
+    assert np.mean(alone.log["status"] == 1) > 2 * np.mean(status == 1)

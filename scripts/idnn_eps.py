@@ -1,5 +1,6 @@
 """The IDNN's lag against its time constant: each scenario with ``eps_idnn`` 1e-4 (the paper's
-and the default), 2e-5, 1e-5, 5e-6 and 2e-6, the predicted start on (the default).
+and the default), 2e-5, 1e-5, 5e-6 and 2e-6, the predicted start on (the default), the
+period's steps alone (``idnn_max_steps = 0``).
 
     python scripts/idnn_eps.py [SCENARIO ...]      (default: panda-clutter iiwa14-clutter)
 
@@ -23,7 +24,8 @@ from neuroavoid.sim.scenario import load_scenario
 def scan(name: str) -> None:
     sc = load_scenario(name)
     for eps in (1e-4, 2e-5, 1e-5, 5e-6, 2e-6):
-        cfg = dataclasses.replace(sc.controller, eps_idnn=eps)
+        # the period alone (idnn_max_steps = 0): what a smaller eps buys without the rounds
+        cfg = dataclasses.replace(sc.controller, eps_idnn=eps, idnn_max_steps=0)
         r = run(dataclasses.replace(sc, controller=cfg))
         st, m = r.log["status"], r.metrics
         print(f"{name} eps {eps:g}: lagging {np.mean(st == 1):.4f} ok {np.mean(st == 0):.4f} "

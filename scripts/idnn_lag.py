@@ -1,7 +1,8 @@
 """How far the IDNN's command lies from the exact solution of (8) in a scenario: the share of
 solvable ticks above each tolerance, and the lagging share for other eps_idnn, with the
 network started from its predicted state (``idnn_predict``, the default) and from its last
-one (the paper's network).
+one (the paper's network); the period's steps alone (``idnn_max_steps = 0``: the rounds past
+the period are measured by ``predict_effect.py --rounds``).
 
     python scripts/idnn_lag.py SCENARIO [--eps 1e-4 2e-5 5e-6]
 """
@@ -25,7 +26,8 @@ def main() -> None:
     sc = load_scenario(args.scenario)
     runs = [(eps, predict) for eps in [sc.controller.eps_idnn, *args.eps] for predict in (1, 0)]
     for eps, predict in runs:
-        cfg = dataclasses.replace(sc.controller, eps_idnn=eps, idnn_predict=bool(predict))
+        cfg = dataclasses.replace(sc.controller, eps_idnn=eps, idnn_predict=bool(predict),
+                                  idnn_max_steps=0)  # the period alone  # fmt: skip
         result = run(dataclasses.replace(sc, controller=cfg))
         st, err, m = result.log["status"], result.log["idnn_error"], result.metrics
         solvable = err[np.isfinite(err)]

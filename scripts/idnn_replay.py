@@ -10,7 +10,9 @@ problems, tick by tick, as the controller does: the rows' multipliers carried by
 many Euler steps as the period holds at the stable step ``1/max(1, ||[L; J]||_F^2)`` (at most
 2000), the command checked against daqp's solution, the state moved to daqp's multipliers when
 it is farther than ``idnn_tol`` (lagging) and ``sigma`` set to 0 where (8) has no solution.
-The paper's replay should count the logged run's lagging ticks exactly.  ``--slow-modes``: on
+The paper's replay should count the logged run's lagging ticks exactly (the logged run
+takes the period's steps alone, ``idnn_max_steps = 0``, as the replay's network does).
+``--slow-modes``: on
 every 50th lagging tick of the predicted replay, the active constraint matrix's conditioning,
 the decay per tick of its slowest mode and the error after twenty times the tick's steps.
 Needs daqp through qpsolvers (the bench extra).
@@ -107,7 +109,8 @@ def main() -> None:
     parser.add_argument("--slow-modes", action="store_true")
     args = parser.parse_args()
     sc = load_scenario(args.scenario)
-    cfg = dataclasses.replace(sc.controller, idnn_predict=False)
+    # the period alone (idnn_max_steps = 0), which this replay's network runs
+    cfg = dataclasses.replace(sc.controller, idnn_predict=False, idnn_max_steps=0)
     log = run(dataclasses.replace(sc, controller=cfg), log="full").log
     n = args.ticks or len(log["t"])
     logged = int(np.sum(log["status"][:n] == 1))

@@ -100,11 +100,31 @@ def test_the_budget_is_checked():
     assert ControllerConfig(idnn_max_steps=0).idnn_max_steps == 0
     assert ControllerConfig(idnn_max_steps=500.0).idnn_max_steps == 500
     assert MAX_IDNN_EXTRA == CONSTANTS["MAX_IDNN_EXTRA"]
-    for bad in (-1, 1.5, True, "2000", float("nan"), float("inf"), MAX_IDNN_EXTRA + 1):
+    assert ControllerConfig(idnn_max_steps=np.int64(7)).idnn_max_steps == 7
+    for bad in (-1, 1.5, True, "2000", float("nan"), float("inf"), MAX_IDNN_EXTRA + 1, 10**400):
         with pytest.raises(ParameterError, match="idnn_max_steps must be a whole number"):
             ControllerConfig(idnn_max_steps=bad)
     with pytest.raises(ParameterError, match="qp_tick: max_steps must be a whole number"):
         _tick(_problem(0), -5)
+
+
+def test_rounds_from_a_carried_state_match_the_reference():
+    """Ten ticks of one slow problem whose task velocity turns a little each tick, the state
+    carried from tick to tick (no prediction): the compiled kernel and the numpy reference
+    take the same steps to the same commands on every tick, rounds or not."""
+    L, b, J, rdot, lo, hi = _problem(3)
+    rho, sigma = np.zeros(2), np.zeros(3)
+    solver = JointVelocitySolver(eps=EPS, tol=TOL, predict=False, max_steps=2000)
+    rounds = 0
+    for k in range(10):
+        rd = rdot + 0.004 * k * np.array([1.0, -0.5, 0.2])
+        tick = kernels.qp_tick(L, b, J, rd, lo, hi, rho, sigma, DT, EPS, TOL, 2000)
+        ref = solver.step(J, rd, L, b, lo, hi, DT)
+        assert (ref.steps, ref.status) == (tick.steps, tick.status.value), k
+        np.testing.assert_allclose(ref.v, tick.v, atol=1e-9)
+        np.testing.assert_allclose(solver.net.rho[0], rho, atol=1e-9)
+        rounds += tick.steps > _tick((L, b, J, rd, lo, hi), 0).steps
+    assert rounds >= 1  # some tick went past its period from a carried state
 
 
 @pytest.mark.slow

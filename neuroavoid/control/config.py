@@ -157,7 +157,6 @@ class ControllerConfig:
     distance: str = "surface"
     idnn_tol: float = field(default=1e-3)
     idnn_predict: bool = True
-    idnn_max_steps: int = 2000
     orientation: bool = False
     blocked_tolerance: float = 0.05
     blocked_time: float = 0.025
@@ -170,6 +169,7 @@ class ControllerConfig:
     self_d2: float = 0.03
     self_narrow: bool = True
     max_joint_accel: float | tuple[float, ...] = 50.0
+    idnn_max_steps: int = 2000
 
     def __post_init__(self) -> None:
         for f in fields(self):

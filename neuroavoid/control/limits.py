@@ -19,15 +19,21 @@ MAX_IDNN_EXTRA = 100_000
 
 def check_max_steps(value: object, name: str = "idnn_max_steps") -> int:
     """``value`` as a whole number of Euler steps in ``[0, MAX_IDNN_EXTRA]``."""
+    fix = (
+        f"give a whole number from 0 to {MAX_IDNN_EXTRA} (0: the network's one control "
+        "period, as the paper's)"
+    )
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ParameterError(f"{name} must be a whole number of Euler steps, got {value!r}")
-    x = float(value)
-    if not (math.isfinite(x) and x.is_integer() and 0 <= x <= MAX_IDNN_EXTRA):
-        raise ParameterError(
-            f"{name} must be a whole number of Euler steps from 0 to {MAX_IDNN_EXTRA}, got "
-            f"{value!r} (0: the network's one control period, as the paper's)"
-        )
-    return int(x)
+        raise ParameterError(f"{name} must be a whole number of Euler steps, got {value!r}; {fix}")
+    if isinstance(value, numbers.Integral):
+        ok, whole = 0 <= int(value) <= MAX_IDNN_EXTRA, int(value)
+    else:
+        x = float(value)
+        ok = math.isfinite(x) and x.is_integer() and 0 <= x <= MAX_IDNN_EXTRA
+        whole = int(x) if ok else 0
+    if not ok:
+        raise ParameterError(f"{name} must be a whole number of Euler steps, got {value!r}; {fix}")
+    return whole
 
 
 def check_accel(value: object) -> float | tuple[float, ...]:

@@ -82,7 +82,8 @@ class IDNN:
         self.eps = float(eps)
         self.rho: NDArray[np.float64] | None = None
         self.sigma: NDArray[np.float64] | None = None
-        self.last_steps = 0  # the Euler steps of the last advance
+        self.last_steps = 0  # the Euler steps of the last advance, and their step h / eps
+        self._last_c = np.zeros(0)
 
     def set_problem(
         self,

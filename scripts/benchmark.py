@@ -120,8 +120,21 @@ def page(arms: list[str], folder: Path, cases: int) -> str:
                       "cases\".", ""]  # fmt: skip
             continue
         counts = _counts(db)
-        short = [f"{c} ({ctrl}, {n} of {cases})" for c, ctrl, n in counts if n < cases]
-        lines += [compare_campaigns(db), "", _overlap(db, counts, arm), ""]
+        current = {ctrl: CampaignSpec(f"{arm}-crossing", controller=ctrl).campaign_id()
+                   for ctrl in ("neuroavoid", "mink")}  # fmt: skip
+        present = {cid for cid, _, _ in counts}
+        short = [f"{c} ({ctrl}, {n} of {cases})" for c, ctrl, n in counts
+                 if n < cases and c in current.values()]  # fmt: skip
+        short += [f"{cid} ({ctrl}, 0 of {cases})" for ctrl, cid in current.items()
+                  if cid not in present]  # fmt: skip
+        earlier = [cid for cid, _, _ in counts if cid not in current.values()]
+        lines += [compare_campaigns(db), ""]
+        if earlier:
+            lines += [f"The code as it is now defines {current['neuroavoid']} (neuroavoid) and "
+                      f"{current['mink']} (mink); {', '.join(earlier)}: campaigns of earlier "
+                      "defaults, kept in the database (each campaign stores the settings it "
+                      "ran with: `neuroavoid campaign-report`).", ""]  # fmt: skip
+        lines += [_overlap(db, counts, arm), ""]
         if short:
             lines += [f"Not yet {cases} cases: {', '.join(short)}.", ""]
         lines += [f"`python scripts/benchmark.py --arms {arm} --cases {cases}` resumes it.", ""]

@@ -1,5 +1,6 @@
-"""scripts/benchmark.py's page: a campaign short of the asked cases says so, an arm without a
-database says it was not run, and the versions that produced the rows are named."""
+"""scripts/benchmark.py's page: a campaign short of the asked cases (or not run at all) says
+so, an arm without a database says it was not run, and the versions that produced the rows
+are named."""
 
 from __future__ import annotations
 
@@ -24,9 +25,20 @@ def test_the_page_states_what_the_databases_hold(tmp_path):
     assert result.ran == 2
     text = bench.page(["pa10", "panda"], tmp_path, 5)
     cid = CampaignSpec("pa10-crossing").campaign_id()
-    assert f"Not yet 5 cases: {cid} (neuroavoid, 2 of 5)." in text
+    mink = CampaignSpec("pa10-crossing", controller="mink").campaign_id()
+    assert f"Not yet 5 cases: {cid} (neuroavoid, 2 of 5), {mink} (mink, 0 of 5)." in text
     assert f"Not run yet at this scale (no {tmp_path / 'panda.db'})" in text
     assert "## pa10" in text and "## panda" in text
     assert "mujoco " in text and "numpy " in text and "Python " in text  # the versions line
-    # asked for what is there, nothing is short
-    assert "Not yet" not in bench.page(["pa10"], tmp_path, 2)
+    # asked for what is there: only the campaign that never ran is short
+    assert f"Not yet 2 cases: {mink} (mink, 0 of 2)." in bench.page(["pa10"], tmp_path, 2)
+    assert "earlier defaults" not in text  # only the current campaign is in the database
+    # a campaign the code no longer defines (here: other scenario text) is named as such
+    from neuroavoid.sim.scenario import SCENARIO_DIR
+
+    other = (SCENARIO_DIR / "pa10-crossing.toml").read_text() + "\n# another campaign\n"
+    old = CampaignSpec("pa10-crossing", text=other)
+    assert run_campaign(old, 1, tmp_path / "pa10.db", workers=0).ran == 1
+    assert f"{old.campaign_id()}: campaigns of earlier defaults" in bench.page(
+        ["pa10"], tmp_path, 2
+    )

@@ -152,3 +152,51 @@ def test_panda_clutter_keeps_the_hand_on_its_circle_with_geom_pieces() -> None:
     assert bad.sum() > 100 and (bad[:-1] & ~bad[1:]).sum() >= 1  # a stretch, and a return
     step = np.abs(np.diff(log["qdot_cmd"], axis=0)).max()
     assert step <= cfg.max_joint_accel * cfg.control_period + 1e-12
+
+
+#: robotblockset Panda (rbs-panda-crossing), joints 1-7 and the fingers, and the centre of a
+#: capsule obstacle (radius 25 mm, half length 60 mm, upright) lying along an edge of the left
+#: finger's hull: configuration 729 of scripts/hull_accuracy.py, where the finger's network
+#: alternated between two kept facet sets and its bound stayed 2.8 mm below MuJoCo's.
+PARALLEL_Q = [-2.6088541129875926, -1.1879938701869883, -0.048088649637088476,
+              -1.6740690863601186, -2.062625866390791, 0.33119360556739935,
+              0.33710460608407367, 0.0, 0.0]  # fmt: skip
+PARALLEL_ROD = (0.16774342974463807, 0.20923973452873323, 0.781670057307724)
+
+
+def test_a_pair_whose_network_alternates_still_certifies_within_a_millimetre() -> None:
+    """The finger and the capsule along its edge: the closest points are a whole segment, the
+    network's kept facets alternate between its two ends, and the separating plane along its
+    points is 2.8 mm loose; the bound's search for a better direction (hull_refine) certifies
+    within 1 mm of mj_geomDistance (and never above it) from the second tick on, and keeps
+    it.  Red with the search off (NA_HULL_REFINE_GAP huge): 2.8 mm low at every tick."""
+    from neuroavoid.sim.build import build_simulation
+    from neuroavoid.sim.obstacles import ObstacleSpec
+    from neuroavoid.sim.scenario import load_scenario
+
+    rod = ObstacleSpec(name="rod", shape="capsule", size=(0.025, 0.06), origin=PARALLEL_ROD,
+                       path="static")  # fmt: skip
+    sim = build_simulation(replace(load_scenario("rbs-panda-crossing"), obstacles=(rod,)))
+    model, arm = sim.model, sim.arm
+    data = mujoco.MjData(model)
+    assert model.nq == len(PARALLEL_Q)  # the arm and its two fingers, nothing else
+    data.qpos[:] = PARALLEL_Q
+    mujoco.mj_forward(model, data)
+    cfg = ControllerConfig(d1=0.03, d2=0.08, method="none", control_period=model.opt.timestep)
+    rod_geom = model.geom(sim.obstacle_geoms[0]).name
+    ctrl = Controller(model, arm.ee_site, [rod_geom], cfg, joints=arm.joint_names,
+                      links="geoms", velocity_limits=sim.controller.velocity_limits)  # fmt: skip
+    names = [ctrl.arm.links[int(li)].name for li in ctrl.pair_link]
+    p = names.index("neuroavoid_left_finger_1_geom")
+    geom = ctrl.arm.link_geom_ids[int(ctrl.pair_link[p])]
+    truth = mujoco.mj_geomDistance(model, data, sim.obstacle_geoms[0], geom, 1.0, None)
+    assert 0.017 < truth < 0.018  # the configuration it was found in
+    target = data.site_xpos[model.site(arm.ee_site).id].copy()
+    deficits = []
+    for _ in range(100):
+        out = ctrl.step(data, target, np.zeros(3))
+        data.time += cfg.control_period
+        deficits.append(truth - out.distance[p])
+    deficits = np.array(deficits)
+    assert deficits.min() >= -1e-12  # never above MuJoCo's
+    assert deficits[1:].max() <= 1e-3, deficits[[1, 2, 50, 99]]

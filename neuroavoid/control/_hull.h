@@ -16,6 +16,10 @@
 #define NA_HULL_MAX_STEPS 60 /* Euler steps per tick at most (the bound holds whatever the lag) */
 /* [m] a hull pair whose certified bound is this far beyond its threshold pauses (_pairs.c) */
 #define NA_HULL_PAUSE 0.01
+/* [m] where |OC| exceeds the certified bound by more than this after a tick's flow, the
+ * bound looks for a better direction (hull_refine, NA_HULL_REFINE_ROUNDS rounds) */
+#define NA_HULL_REFINE_GAP 1e-4
+#define NA_HULL_REFINE_ROUNDS 64
 
 typedef struct {
     const double *A, *e;
@@ -34,5 +38,11 @@ static double hull_residual(const hull_problem *hp, const double *z, const doubl
 static double hull_bound(const double *z, const double *x, const double *W, ptrdiff_t nw,
                          const double *V, ptrdiff_t nv, const double *R, const double *pos,
                          const hull_problem *hp);
+static void hull_support(const double *g, const double *W, ptrdiff_t nw, const double *V,
+                         ptrdiff_t nv, const double *R, const double *pos,
+                         const hull_problem *hp, double *s);
+static double hull_refine(const double *g0, int rounds, const double *W, ptrdiff_t nw,
+                          const double *V, ptrdiff_t nv, const double *R, const double *pos,
+                          const hull_problem *hp, double *best);
 
 #endif /* NA_HULL_H */

@@ -300,6 +300,17 @@ static double flow_run(na_ctrl *c, const hull_flow *fl, hull_problem *hp, int pr
         bound = carried;
     else
         for (int j = 0; j < 3; j++) fl->dir[j] = x[j] - z[j];
+    /* Points that leave a gap (a slow network, or one whose kept facets alternate): a better
+     * separating direction, searched from the best so far, carried on where it is better. */
+    double oc[3] = {x[0] - z[0], x[1] - z[1], x[2] - z[2]}, best[3];
+    if (sqrt(oc[0] * oc[0] + oc[1] * oc[1] + oc[2] * oc[2]) - bound > NA_HULL_REFINE_GAP) {
+        double refined = hull_refine(fl->dir, NA_HULL_REFINE_ROUNDS, fl->W, fl->nw, fl->V,
+                                     fl->nv, fl->R, fl->pos, hp, best);
+        if (refined > bound) {
+            bound = refined;
+            for (int j = 0; j < 3; j++) fl->dir[j] = best[j];
+        }
+    }
     return bound;
 }
 

@@ -89,9 +89,7 @@
     P(double, rm) I(hull_steps_done)                                                           \
     P(double, dr) P(double, ds) P(double, v) P(double, qp_work) P(double, v_star)             \
     P(double, y_eq) P(double, y_in) P(double, y_box) P(double, farkas) D(idnn_error)           \
-    D(infeasibility_margin) I(qp_iterations)                                                  \
-    /* the Euler steps the tick's network took */                                              \
-    I(idnn_steps)
+    D(infeasibility_margin) I(qp_iterations)
 
 typedef struct {
     NA_CTRL_FIELDS(NA_PTR, NA_INT, NA_DBL)

@@ -84,77 +84,69 @@ static double hull_bound(const double *z, const double *x, const double *W, ptrd
                          const double *V, ptrdiff_t nv, const double *R, const double *pos,
                          const hull_problem *hp) {
     double g[3] = {x[0] - z[0], x[1] - z[1], x[2] - z[2]};
-    double gn = sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
-    if (!(gn > 0.0) || nw == 0) return 0.0;
-    double lo = INFINITY, h;
-    for (ptrdiff_t k = 0; k < nw; k++)
-        lo = fmin(lo, g[0] * W[3 * k] + g[1] * W[3 * k + 1] + g[2] * W[3 * k + 2]);
-    if (hp->nf > 0) {
-        if (nv == 0) return 0.0;
-        double gl[3]; /* R^T g */
-        for (int j = 0; j < 3; j++) gl[j] = R[j] * g[0] + R[3 + j] * g[1] + R[6 + j] * g[2];
-        h = -INFINITY;
-        for (ptrdiff_t k = 0; k < nv; k++)
-            h = fmax(h, gl[0] * V[3 * k] + gl[1] * V[3 * k + 1] + gl[2] * V[3 * k + 2]);
-        h += g[0] * pos[0] + g[1] * pos[1] + g[2] * pos[2];
-    } else {
-        const double *p = hp->p, *v = hp->v;
-        h = g[0] * p[0] + g[1] * p[1] + g[2] * p[2] +
-            hp->h * fabs(g[0] * v[0] + g[1] * v[1] + g[2] * v[2]) + hp->r * gn;
-    }
-    return fmax(0.0, (lo - h) / gn);
+    return hull_bound_along(g, W, nw, V, nv, R, pos, hp, NULL);
 }
 
-/* The Minkowski difference's (piece less other side) support point least along g: the
- * piece's vertex least along g less the other side's point farthest along it (a vertex of
- * V in the frame R, pos, or the exact capsule's end and radius). */
-static void hull_support(const double *g, const double *W, ptrdiff_t nw, const double *V,
-                         ptrdiff_t nv, const double *R, const double *pos,
-                         const hull_problem *hp, double *s) {
+/* hull_bound along the direction g; with s (not NULL, and the bound defined: g nonzero, both
+ * sides with vertices or an exact shape), also the Minkowski difference's (piece less other
+ * side) support point least along g, the two points the bound's minimum and maximum met: the
+ * piece's vertex least along g less the other side's point farthest along it. */
+static double hull_bound_along(const double *g, const double *W, ptrdiff_t nw, const double *V,
+                               ptrdiff_t nv, const double *R, const double *pos,
+                               const hull_problem *hp, double *s) {
+    double gn = sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+    if (!(gn > 0.0) || nw == 0) return 0.0;
+    double lo = INFINITY, h, q[3];
     ptrdiff_t kw = 0;
-    double lo = INFINITY, q[3];
     for (ptrdiff_t k = 0; k < nw; k++) {
         double d = g[0] * W[3 * k] + g[1] * W[3 * k + 1] + g[2] * W[3 * k + 2];
         if (d < lo) lo = d, kw = k;
     }
     if (hp->nf > 0) {
-        double gl[3], hi = -INFINITY;
+        if (nv == 0) return 0.0;
+        double gl[3]; /* R^T g */
         ptrdiff_t kv = 0;
         for (int j = 0; j < 3; j++) gl[j] = R[j] * g[0] + R[3 + j] * g[1] + R[6 + j] * g[2];
+        h = -INFINITY;
         for (ptrdiff_t k = 0; k < nv; k++) {
             double d = gl[0] * V[3 * k] + gl[1] * V[3 * k + 1] + gl[2] * V[3 * k + 2];
-            if (d > hi) hi = d, kv = k;
+            if (d > h) h = d, kv = k;
         }
-        for (int j = 0; j < 3; j++)
-            q[j] = pos[j] + R[3 * j] * V[3 * kv] + R[3 * j + 1] * V[3 * kv + 1] +
-                   R[3 * j + 2] * V[3 * kv + 2];
+        h += g[0] * pos[0] + g[1] * pos[1] + g[2] * pos[2];
+        if (s)
+            for (int j = 0; j < 3; j++)
+                q[j] = pos[j] + R[3 * j] * V[3 * kv] + R[3 * j + 1] * V[3 * kv + 1] +
+                       R[3 * j + 2] * V[3 * kv + 2];
     } else {
-        double gv = g[0] * hp->v[0] + g[1] * hp->v[1] + g[2] * hp->v[2];
-        double gn = sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]), sign = gv >= 0.0 ? 1.0 : -1.0;
-        for (int j = 0; j < 3; j++)
-            q[j] = hp->p[j] + sign * hp->h * hp->v[j] + (gn > 0.0 ? hp->r * g[j] / gn : 0.0);
+        const double *p = hp->p, *v = hp->v;
+        double gv = g[0] * v[0] + g[1] * v[1] + g[2] * v[2];
+        h = g[0] * p[0] + g[1] * p[1] + g[2] * p[2] + hp->h * fabs(gv) + hp->r * gn;
+        if (s)
+            for (int j = 0; j < 3; j++)
+                q[j] = p[j] + (gv >= 0.0 ? hp->h : -hp->h) * v[j] + hp->r * g[j] / gn;
     }
-    for (int j = 0; j < 3; j++) s[j] = W[3 * kw + j] - q[j];
+    if (s)
+        for (int j = 0; j < 3; j++) s[j] = W[3 * kw + j] - q[j];
+    return fmax(0.0, (lo - h) / gn);
 }
 
 /* Directions that may certify more than g0 (3): Gilbert's iteration on the Minkowski
  * difference D, from D's support point along g0, `rounds` times y <- the point of the
  * segment [y, s(y)] nearest the origin (s(y): D's support least along y), each y's
- * separating plane measured by hull_bound.  Returns the largest bound met (g0's included),
+ * separating plane measured as hull_bound measures it (hull_bound_along, which gives s(y)
+ * from the same pass).  Returns the largest bound met (g0's included),
  * its direction in best (3).  Any direction's bound is certified; this only looks for a
  * better one where the network's points leave a gap (flow_run). */
 static double hull_refine(const double *g0, int rounds, const double *W, ptrdiff_t nw,
                           const double *V, ptrdiff_t nv, const double *R, const double *pos,
                           const hull_problem *hp, double *best) {
-    static const double zero[3] = {0.0, 0.0, 0.0};
-    double y[3], s[3], top = hull_bound(zero, g0, W, nw, V, nv, R, pos, hp);
+    double y[3] = {0.0, 0.0, 0.0}, s[3];
+    double top = hull_bound_along(g0, W, nw, V, nv, R, pos, hp, y);
     for (int j = 0; j < 3; j++) best[j] = g0[j];
-    if (nw == 0 || (hp->nf > 0 && nv == 0)) return top;
-    hull_support(g0, W, nw, V, nv, R, pos, hp, y);
     for (int k = 0; k < rounds; k++) {
-        double b = hull_bound(zero, y, W, nw, V, nv, R, pos, hp);
+        if (!(y[0] * y[0] + y[1] * y[1] + y[2] * y[2] > 0.0)) break; /* no support point */
+        double b = hull_bound_along(y, W, nw, V, nv, R, pos, hp, s);
         if (b > top) top = b, best[0] = y[0], best[1] = y[1], best[2] = y[2];
-        hull_support(y, W, nw, V, nv, R, pos, hp, s);
         double d[3] = {s[0] - y[0], s[1] - y[1], s[2] - y[2]};
         double dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
         double lam = dd > 0.0 ? -(y[0] * d[0] + y[1] * d[1] + y[2] * d[2]) / dd : 0.0;

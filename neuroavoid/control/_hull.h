@@ -38,9 +38,9 @@ static double hull_residual(const hull_problem *hp, const double *z, const doubl
 static double hull_bound(const double *z, const double *x, const double *W, ptrdiff_t nw,
                          const double *V, ptrdiff_t nv, const double *R, const double *pos,
                          const hull_problem *hp);
-static void hull_support(const double *g, const double *W, ptrdiff_t nw, const double *V,
-                         ptrdiff_t nv, const double *R, const double *pos,
-                         const hull_problem *hp, double *s);
+static double hull_bound_along(const double *g, const double *W, ptrdiff_t nw, const double *V,
+                               ptrdiff_t nv, const double *R, const double *pos,
+                               const hull_problem *hp, double *s);
 static double hull_refine(const double *g0, int rounds, const double *W, ptrdiff_t nw,
                           const double *V, ptrdiff_t nv, const double *R, const double *pos,
                           const hull_problem *hp, double *best);

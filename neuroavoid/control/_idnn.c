@@ -40,6 +40,13 @@ static void idnn_steps(double *r, double *s, const double *L, const double *b, c
     }
 }
 
+/* |a - b|_inf over n entries. */
+static double inf_gap(const double *a, const double *b, ptrdiff_t n) {
+    double worst = 0.0;
+    for (ptrdiff_t j = 0; j < n; j++) worst = fmax(worst, fabs(a[j] - b[j]));
+    return worst;
+}
+
 /* Largest KKT residual of (8) at v with multipliers rho: equality, inequality, dual sign,
  * complementarity, box. */
 static double kkt_residual(const na_qp *q, const double *rho, const double *v) {
@@ -160,8 +167,7 @@ static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, do
     int st = na_qp_solve(n, m, p, q->J, q->rdot, q->L, q->b, q->lo, q->hi, NULL, x->v_star,
                          x->y_eq, x->y_in, x->y_box, x->farkas, &x->margin, qw, &x->iterations);
     if (st == NA_QP_SOLVED) {
-        double err = 0.0;
-        for (ptrdiff_t j = 0; j < n; j++) err = fmax(err, fabs(v[j] - x->v_star[j]));
+        double err = inf_gap(v, x->v_star, n);
         /* Farther than tol: the network goes on, the same Euler steps in rounds of the
          * period's count, until its command is within tol or max_steps are done in all. */
         if (more && err > tol && more->done < more->max_steps) {
@@ -173,8 +179,7 @@ static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, do
                            p, m, n, k, v, more->dr, more->ds);
                 idnn_output(rho, sigma, q->L, q->J, q->lo, q->hi, p, m, n, v);
                 more->done += k;
-                err = 0.0;
-                for (ptrdiff_t j = 0; j < n; j++) err = fmax(err, fabs(v[j] - x->v_star[j]));
+                err = inf_gap(v, x->v_star, n);
             }
             *more->residual = kkt_residual(q, rho, v);
         }
@@ -302,10 +307,8 @@ static int idnn_tick(na_ctrl *c) {
     }
     na_qp qp = {c->L, c->b, c->J, c->rdot_cmd, c->lo, c->hi, rows, m, n};
     na_exact x = {c->qp_work, c->v_star, c->y_eq, c->y_in, c->y_box, c->farkas, 0.0, 0.0, 0};
-    long long steps = 0;
     c->status = qp_tick(&qp, c->rho, c->sigma, c->dt, c->eps_idnn, c->idnn_tol,
-                        c->idnn_max_steps, c->v, c->dr, c->ds, &c->idnn_residual, &x, &steps);
-    c->idnn_steps = steps;
+                        c->idnn_max_steps, c->v, c->dr, c->ds, &c->idnn_residual, &x, NULL);
     c->idnn_error = x.error;
     c->infeasibility_margin = x.margin;
     c->fallback_kkt = x.fallback_kkt;

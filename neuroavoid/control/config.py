@@ -85,8 +85,8 @@ class ControllerConfig:
             in rounds of the period's count, until it is within ``idnn_tol`` (``ok``) or this
             many steps are done in all (``lagging``: the exact command is sent, as before).
             The network, its equilibrium and the check are unchanged; only ticks that would
-            lag pay, up to about 60 ns per step and row (2000: about 100 us on the cluttered
-            scenes, docs/reproduction.md).  0 (or fewer than the period's steps): the period
+            lag pay (the tick's p99 grew by up to about 300 us on the bundled scenes, its
+            p50 not: docs/reproduction.md).  0 (or fewer than the period's steps): the period
             alone, the paper's network.  At most ``limits.MAX_IDNN_EXTRA``.
         broad_phase: a pair whose distance is certainly more than its threshold (d2, or the
             hard threshold) plus ``broad_phase_margin`` [m] (a bound from the obstacle's

@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from neuroavoid.control.core import CONSTANTS, LIB, address
+from neuroavoid.control.limits import check_max_steps
 from neuroavoid.control.modes import Status
 from neuroavoid.control.qp import QP_STATUSES, ExactQP
 from neuroavoid.errors import ParameterError
@@ -243,7 +244,7 @@ def qp_tick(L, b, J, rdot, lo, hi, rho, sigma, dt, eps, tol, max_steps=0) -> QPT
         real = isinstance(value, int | float | np.integer | np.floating)
         if isinstance(value, bool) or not (real and math.isfinite(value) and value > 0):
             raise ParameterError(f"qp_tick: {name} must be a finite number > 0, got {value!r}")
-    max_steps = _max_steps(max_steps, "qp_tick: max_steps")
+    max_steps = check_max_steps(max_steps, "qp_tick: max_steps")
     v, out, fk = np.zeros(n), np.zeros(6), np.zeros(m + p + 2 * n)
     st = _qp_tick(address(L), address(b), address(J), address(rdot), address(lo), address(hi),
                   p, m, n, address(rho), address(sigma), dt, eps, tol, max_steps, address(v),
@@ -254,13 +255,6 @@ def qp_tick(L, b, J, rdot, lo, hi, rho, sigma, dt, eps, tol, max_steps=0) -> QPT
         raise MemoryError("the core's IDNN tick could not allocate its work arrays")
     return QPTick(Status.of(int(st)), v, float(out[0]), float(out[1]), float(out[2]),
                   int(out[3]), fk, int(out[4]), float(out[5]))  # fmt: skip
-
-
-def _max_steps(value, name: str) -> int:
-    """``value`` as a whole number of Euler steps in [0, MAX_IDNN_EXTRA]."""
-    from neuroavoid.control.config import check_max_steps
-
-    return check_max_steps(value, name)
 
 
 def _finite(name: str, value, shape: tuple[int, ...] | None) -> NDArray[np.float64]:

@@ -23,6 +23,7 @@ from neuroavoid.campaign.engine import (
     wilson_interval,
 )
 from neuroavoid.campaign.report import write_report
+from neuroavoid.errors import NeuroavoidError
 
 SPEC = CampaignSpec("pa10-crossing")
 
@@ -236,3 +237,35 @@ def test_the_campaign_row_stores_what_its_id_is_taken_of(reference):
     assert info["generator"] == "2"
     text = write_report(db, Path(str(db) + "-report"), force=True).read_text()
     assert info["controller_digest"] in text and '"max_joint_accel", 50.0' in text
+
+
+def test_a_campaign_whose_cases_moved_is_not_continued(tmp_path, reference):
+    """Where this code draws another case for a stored seed than its row holds (the code that
+    aims the obstacles changed; the id cannot see it), a rerun refuses before it runs or
+    writes anything, naming the seed and the way out; untouched rows continue as before."""
+    import shutil
+
+    db = tmp_path / "c.db"
+    shutil.copy(reference[0], db)
+    assert run_campaign(SPEC, 13, db, workers=0).ran == 1  # the generator's cases: continued
+    con = sqlite3.connect(str(db))
+    with con:
+        # the row of another generator: its obstacle 1 um elsewhere
+        (params,) = con.execute("SELECT params FROM cases WHERE seed = 0").fetchone()
+        con.execute("UPDATE cases SET params = ? WHERE seed = 0", (_moved(params),))
+    before = con.execute("SELECT COUNT(*) FROM cases").fetchone()[0]
+    con.close()
+    with pytest.raises(NeuroavoidError, match=r"seed 0 now draws another case.*--db OTHER"):
+        run_campaign(SPEC, 14, db, workers=0)
+    con = sqlite3.connect(str(db))
+    assert con.execute("SELECT COUNT(*) FROM cases").fetchone()[0] == before
+    con.close()
+
+
+def _moved(params: str) -> str:
+    """``params`` with the obstacle's origin 1 um farther along x."""
+    import json
+
+    p = json.loads(params)
+    p["origin"][0] += 1e-6
+    return json.dumps(p)

@@ -12,13 +12,15 @@ import pytest
 from neuroavoid.campaign.db import connect
 from neuroavoid.campaign.engine import CampaignSpec, run_campaign
 from neuroavoid.cli import main
+from neuroavoid.errors import NeuroavoidError
 
 
 def test_a_campaigns_id_follows_the_controllers_resolved_defaults(monkeypatch):
     """The id names what was tested: the same spec gives the same id; mink's differs; and a
     default changed in the code (not in the scenario's file), or a new version of the case
     generator, gives a new id, so that rows of the old code never join the new campaign's.
-    mink's id follows only the settings mink reads (d1, d2, the period)."""
+    mink's id follows them too: its cases are aimed at the arm's motion without obstacles,
+    which neuroavoid's controller computes with its whole configuration."""
     from dataclasses import replace
 
     import neuroavoid.campaign.cases as cases
@@ -40,7 +42,7 @@ def test_a_campaigns_id_follows_the_controllers_resolved_defaults(monkeypatch):
     monkeypatch.setattr(cases, "_load_base", other_default)
     assert spec.scenario_hash() == CampaignSpec("pa10-crossing").scenario_hash()
     assert spec.campaign_id() != before
-    assert mink.campaign_id() == mink_before  # mink reads no self-collision setting
+    assert mink.campaign_id() != mink_before  # self-collision moves the nominal motion
 
     def other_d2(name, text=""):
         base = load(name, text)
@@ -79,6 +81,25 @@ def test_mink_cases_go_beside_neuroavoids(tmp_path, capsys):
     assert f"| {ours.campaign} | neuroavoid | pa10-crossing" in out
     assert f"| {theirs.campaign} | mink | pa10-crossing" in out
     assert "seeds tested by every campaign: 2" in out
+
+
+@pytest.mark.slow
+def test_the_peer_truths_cull_changes_no_row():
+    """The peer loop's ground truth leaves out the pairs whose bounding spheres are too far
+    apart to matter: its row is the full scan's, field by field (the tick's time aside).
+    iiwa14 seed 1 (46 arm geoms) has contacts of a link while the case's clearance is already
+    below zero: a cull that compares with the clearance alone misses them (974 -> 858 steps)."""
+    pytest.importorskip("mink", reason="mink is the bench extra: pip install -e '.[bench]'")
+    from neuroavoid.campaign.cases import random_case
+    from neuroavoid.campaign.peers import mink_case
+
+    scenario = random_case(1, "iiwa14-crossing")
+    broad, full = mink_case(scenario), mink_case(scenario, truth="full")
+    assert full["contact_steps"] > 0 and full["min_clearance_m"] < 0
+    broad.pop("tick_p50_us"), full.pop("tick_p50_us")
+    assert broad == full
+    with pytest.raises(NeuroavoidError, match="truth must be 'broad' or 'full'"):
+        mink_case(scenario, truth="none")
 
 
 def test_a_database_from_before_the_new_columns_opens_and_reports(tmp_path, capsys):

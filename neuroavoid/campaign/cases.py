@@ -22,17 +22,26 @@ A flag long before the contact does not excuse it: only ticks in the window coun
 from __future__ import annotations
 
 import dataclasses
+import json
 from functools import lru_cache
 from typing import NamedTuple
 
 import mujoco
 import numpy as np
 
-from neuroavoid.errors import ParameterError
+from neuroavoid.errors import NeuroavoidError, ParameterError
 from neuroavoid.sim.runner import run
 from neuroavoid.sim.scenario import ObstacleSpec, Scenario, load_scenario, scenario_from_text
 
-__all__ = ["SafetyCase", "classify", "random_case", "run_case", "check_base_scenario"]
+__all__ = [
+    "SafetyCase",
+    "case_params",
+    "check_base_scenario",
+    "check_same_cases",
+    "classify",
+    "random_case",
+    "run_case",
+]
 
 BASE_SCENARIO = "pa10-crossing"
 #: A random obstacle crosses a link at a time of the nominal motion in this window [s].
@@ -124,6 +133,43 @@ def _shape(rng: np.random.Generator) -> np.ndarray:
         return np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * half
     pts = rng.normal(size=(int(rng.integers(8, 14)), 3))
     return pts / np.abs(pts).max() * size
+
+
+def case_params(scenario: Scenario) -> str:
+    """A case's obstacle as the JSON text its campaign row stores (``params``): the origin,
+    velocity, shape, size and vertices of its one obstacle, every float exactly."""
+    ob = scenario.obstacles[0]
+    return json.dumps(
+        {
+            "origin": list(ob.origin),
+            "velocity": list(ob.velocity),
+            "shape": ob.shape,
+            "size": list(ob.size),
+            "vertices": [list(v) for v in ob.vertices],
+        }
+    )
+
+
+def check_same_cases(con, spec, cid: str, seed: int, db) -> None:
+    """Refuse to continue campaign ``cid`` where this code draws another case for its stored
+    ``seed`` than the one its row holds: the id names the scenario, the settings and the
+    generator's version, not every line of the code that aims the obstacles (the arm's
+    motion without obstacles is this package's controller's), and rows of two generators must
+    not be counted as one campaign.  Nothing is written."""
+    (stored,) = con.execute(
+        "SELECT params FROM cases WHERE campaign = ? AND seed = ?", (cid, seed)
+    ).fetchone()
+    if stored is None:  # an error row from before its case was drawn
+        return
+    now = case_params(random_case(seed, spec.scenario, spec.shapes, spec.speed, spec.text))
+    if now != stored:
+        raise NeuroavoidError(
+            f"campaign {cid} in {db}: seed {seed} now draws another case than its stored row "
+            f"(stored {stored[:120]}...; now {now[:120]}...): the code that generates the "
+            "cases changed since its rows were written, so new rows would not be of the same "
+            "campaign. Keep its rows and start the new code's rows in another database "
+            "(--db OTHER.db)"
+        )
 
 
 SHAPES = ("polytopes", "curved")

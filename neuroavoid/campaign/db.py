@@ -167,8 +167,8 @@ def open_existing(db: str | Path) -> sqlite3.Connection:
 def register(con: sqlite3.Connection, spec: CampaignSpec, cid: str) -> None:
     """The campaign's row: besides its scenario, shapes, speeds and versions, the controller,
     the digest and the JSON text of its resolved configuration (``controller_config``: for
-    neuroavoid every setting as the base scenario resolves it, for mink what its loop reads
-    and the versions of mink and its solver) and the case generator's version: everything the
+    neuroavoid every setting as the base scenario resolves it, for mink the same and the
+    versions of mink and its solver) and the case generator's version: everything the
     campaign's id is taken of, so a row says what produced it."""
     from neuroavoid.campaign.cases import GENERATOR
     from neuroavoid.version import __version__

@@ -87,7 +87,7 @@ def _shape_of(ob) -> tuple[str, float]:
 def run_one(spec: CampaignSpec, seed: int) -> dict[str, Any]:
     """Run case ``seed`` of the campaign and return its row (a case that raises is a row with
     status ``error`` and the message)."""
-    from neuroavoid.campaign.cases import classify, random_case
+    from neuroavoid.campaign.cases import case_params, classify, random_case
     from neuroavoid.sim.runner import run
     from neuroavoid.version import __version__
 
@@ -99,15 +99,7 @@ def run_one(spec: CampaignSpec, seed: int) -> dict[str, Any]:
         shape, size = _shape_of(ob)
         speed = float(np.linalg.norm(ob.velocity))
         row.update(shape=shape, size_m=size, speed_mps=speed)
-        row["params"] = json.dumps(
-            {
-                "origin": list(ob.origin),
-                "velocity": list(ob.velocity),
-                "shape": ob.shape,
-                "size": list(ob.size),
-                "vertices": [list(v) for v in ob.vertices],
-            }
-        )
+        row["params"] = case_params(scenario)
         if spec.controller == "mink":
             from neuroavoid.campaign.peers import mink_case
 
@@ -343,6 +335,10 @@ def _run(
             (cid, first_seed, last),
         )
     }
+    if have and len(seeds) > len(have):
+        from neuroavoid.campaign.cases import check_same_cases
+
+        check_same_cases(con, spec, cid, min(have), db)
     todo = (s for s in seeds if s not in have)  # lazily: a million seeds start at once
     bar = _Progress(len(seeds) - len(have), progress and len(seeds) > len(have))
     start, ran, interrupted = time.perf_counter(), 0, False

@@ -48,8 +48,38 @@ def require(controller: str) -> None:
             ) from exc
 
 
-def mink_case(scenario) -> dict[str, Any]:
-    """Run ``scenario`` with mink in the controller's place; the campaign row's results."""
+#: [m] The truth's cull leaves a pair out only where its bounding spheres are this much
+#: farther apart than what the pair could still change (far beyond ``mj_geomDistance``'s error).
+CULL_SLACK_M = 1e-3
+
+
+def _near(
+    model, data, geoms, obstacles, is_link, clearance: float, cull: bool = True
+) -> list[tuple[int, int]]:
+    """The (index into ``geoms``, obstacle geom) pairs, in scan order, whose distance could
+    lower the case's ``clearance`` (a link geom) or be a contact: the others' bounding spheres
+    are more than that plus :data:`CULL_SLACK_M` apart, so their distance cannot (the scan's
+    result is the full scan's; ``tests/test_campaign_mink.py`` compares the two)."""
+    centres, radii = data.geom_xpos, model.geom_rbound
+    gap = (
+        np.linalg.norm(centres[geoms][:, None, :] - centres[obstacles][None, :, :], axis=2)
+        - radii[geoms][:, None]
+        - radii[obstacles][None, :]
+    )
+    reach = np.where(is_link, max(clearance, 0.0), 0.0)[:, None] + CULL_SLACK_M
+    if not cull:
+        reach = np.full_like(reach, np.inf)
+    rows, cols = np.nonzero(gap <= reach)
+    return [(int(i), obstacles[int(j)]) for i, j in zip(rows, cols, strict=True)]
+
+
+def mink_case(scenario, *, truth: str = "broad") -> dict[str, Any]:
+    """Run ``scenario`` with mink in the controller's place; the campaign row's results.
+
+    ``truth``: ``"broad"`` culls the ground truth's far pairs (:func:`_near`), ``"full"``
+    queries every pair at every step (the same row, slower: for the test that proves it)."""
+    if truth not in ("broad", "full"):
+        raise NeuroavoidError(f"truth must be 'broad' or 'full', got {truth!r}")
     import mink
     from mink.exceptions import NoSolutionFound
 
@@ -77,6 +107,12 @@ def mink_case(scenario) -> dict[str, Any]:
     errors, ticks, last, step = np.zeros(n_ticks), np.zeros(n_ticks), np.zeros(arm.n), 0.0
     clearance, contact_steps, first, no_solution = TRUTH_RANGE_M, 0, None, 0
     raised: list[float] = []  # times of the ticks mink raised NoSolutionFound
+    # The obstacles' path per tick (one table: the same values obstacle_state(t) gives), and
+    # the geoms' bounding spheres for the truth's cull (_near).
+    positions = sim.obstacle_table(np.arange(n_ticks) * cfg.control_period)[0]
+    geoms = np.array(link_geoms + base, dtype=int)
+    is_link = np.arange(len(geoms)) < len(link_geoms)
+    cull = truth == "broad"
     for k in range(n_ticks):
         t = k * cfg.control_period
         target = np.asarray(reference(t + cfg.control_period)[0], dtype=float)
@@ -94,20 +130,19 @@ def mink_case(scenario) -> dict[str, Any]:
         ticks[k] = time.perf_counter() - tic
         data.ctrl[actuators] = qdot
         step, last = max(step, float(np.abs(qdot - last).max())) if k else 0.0, qdot
-        pos, _ = sim.obstacle_state(t)
         for j, m in enumerate(sim.mocap_ids):
             if m >= 0:
-                data.mocap_pos[m] = pos[j]
+                data.mocap_pos[m] = positions[k, j]
         for _ in range(substeps):
             mujoco.mj_step(model, data)
             hit = None
-            for g in link_geoms + base:
-                for o in obstacles:
-                    d = mujoco.mj_geomDistance(model, data, g, o, TRUTH_RANGE_M, None)
-                    if g in link_geoms:
-                        clearance = min(clearance, d)
-                    if d < 0 and (hit is None or hit[0] in base):
-                        hit = (g, o)
+            for i, o in _near(model, data, geoms, obstacles, is_link, clearance, cull):
+                g = int(geoms[i])
+                d = mujoco.mj_geomDistance(model, data, g, o, TRUTH_RANGE_M, None)
+                if is_link[i]:
+                    clearance = min(clearance, d)
+                if d < 0 and (hit is None or hit[0] in base):
+                    hit = (g, o)
             if hit is not None:
                 contact_steps += 1
                 if first is None or (first[1] in base and hit[0] in link_geoms):

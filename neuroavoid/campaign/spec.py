@@ -86,9 +86,13 @@ class CampaignSpec:
         For neuroavoid: its configuration as the base scenario resolves it (the code's
         defaults for every setting the file leaves out), so a default changed in the code
         changes the campaign's id and its rows never join those of the old one.  For mink:
-        only what the peer loop reads of that configuration (``d1``, ``d2``, the control
-        period; :func:`neuroavoid.campaign.peers.mink_case`) and the installed versions of
-        mink and its solver, so mink's rows stay valid while neuroavoid's defaults move."""
+        the same configuration and the installed versions of mink and its solver.  The peer
+        loop reads only ``d1``, ``d2`` and the control period of it
+        (:func:`neuroavoid.campaign.peers.mink_case`), but its cases move with all of it:
+        the generator aims each obstacle at the arm's motion without obstacles, which this
+        package's controller computes (:func:`neuroavoid.campaign.cases.random_case`), and
+        another default can move that motion and so the obstacle (by 3 um on the PA10 when
+        the IDNN's predicted start came in)."""
         from dataclasses import asdict
 
         from neuroavoid.campaign.cases import _load_base
@@ -98,7 +102,6 @@ class CampaignSpec:
         if self.controller == "mink":
             from importlib.metadata import PackageNotFoundError, version
 
-            key = [[config[name] for name in ("d1", "d2", "control_period")]]
             for package in ("mink", "daqp", "qpsolvers"):
                 try:
                     key.append(version(package))

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import json
+import math
 import platform
 import sqlite3
 from importlib.metadata import PackageNotFoundError, version
@@ -79,8 +81,14 @@ def _overlap(db: Path, counts: list[tuple[str, str, int]], arm: str) -> str:
             "BY status ORDER BY status",
             (ids["neuroavoid"],),
         ).fetchall()
+        params = con.execute(
+            "SELECT a.params, b.params FROM cases a JOIN cases b ON a.seed = b.seed WHERE "
+            "a.campaign = ? AND b.campaign = ?",
+            (ids["neuroavoid"], ids["mink"]),
+        ).fetchall()
     finally:
         con.close()
+    moved = [_moved(a, b) for a, b in params if a and b]
     n = {(bool(a), bool(b)): k for a, b, k in pairs}
     by = ", ".join(f"{status} {k}" for status, k in flagged) or "none"
     return (
@@ -88,6 +96,28 @@ def _overlap(db: Path, counts: list[tuple[str, str, int]], arm: str) -> str:
         f"{n.get((True, False), 0)}, only mink {n.get((False, True), 0)}, neither "
         f"{n.get((False, False), 0)}. neuroavoid's contacts by outcome: {by} (`unavoidable`: "
         "the arm's fixed base alone was touched; `infeasible`/`unsafe`: flagged before)."
+    ) + _moved_note(moved, ids)
+
+
+def _moved(a: str, b: str) -> float:
+    """How far apart the two rows' obstacles start [m] (their stored ``params``)."""
+    oa, ob = json.loads(a), json.loads(b)
+    if (oa["velocity"], oa["vertices"], oa["size"]) != (ob["velocity"], ob["vertices"], ob["size"]):
+        return math.inf
+    return math.dist(oa["origin"], ob["origin"])
+
+
+def _moved_note(moved: list[float], ids: dict[str, str]) -> str:
+    """What the comparison is of where the two campaigns' cases are not the same."""
+    if not moved or max(moved) == 0:
+        return " Every seed's case is the same in both campaigns."
+    far = sorted(moved)
+    return (
+        f" The two campaigns' cases are not exactly the same: {ids['mink']} was drawn while "
+        "the arm's motion without obstacles (which the generator aims the obstacles at) "
+        f"was another, and its obstacles start {far[len(far) // 2] * 1e6:.1f} um (median; "
+        f"largest {far[-1] * 1e6:.1f} um) from those of {ids['neuroavoid']}, on the same "
+        "paths, shapes and speeds."
     )
 
 
@@ -132,8 +162,9 @@ def page(arms: list[str], folder: Path, cases: int) -> str:
         if earlier:
             lines += [f"The code as it is now defines {current['neuroavoid']} (neuroavoid) and "
                       f"{current['mink']} (mink); {', '.join(earlier)}: campaigns of earlier "
-                      "defaults, kept in the database (each campaign stores the settings it "
-                      "ran with: `neuroavoid campaign-report`).", ""]  # fmt: skip
+                      "defaults or of mink's earlier id, kept in the database (each "
+                      "campaign stores the settings it ran with: `neuroavoid "
+                      "campaign-report`).", ""]  # fmt: skip
         lines += [_overlap(db, counts, arm), ""]
         if short:
             lines += [f"Not yet {cases} cases: {', '.join(short)}.", ""]

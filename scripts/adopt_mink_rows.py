@@ -48,6 +48,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("old_id")
     ap.add_argument("--replay", type=int, default=3)
     args = ap.parse_args(argv)
+    if args.replay < 1:
+        sys.exit(f"--replay {args.replay}: give 1 or more (the replays are the check)")
     con = sqlite3.connect(args.db)
     con.row_factory = sqlite3.Row
     old = con.execute("SELECT * FROM campaigns WHERE id = ?", (args.old_id,)).fetchone()

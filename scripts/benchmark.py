@@ -109,16 +109,24 @@ def _moved(a: str, b: str) -> float:
 
 def _moved_note(moved: list[float], ids: dict[str, str]) -> str:
     """What the comparison is of where the two campaigns' cases are not the same."""
-    if not moved or max(moved) == 0:
+    if not moved:
+        return " No seed is in both campaigns."
+    if max(moved) == 0:
         return " Every seed's case is the same in both campaigns."
-    far = sorted(moved)
-    return (
-        f" The two campaigns' cases are not exactly the same: {ids['mink']} was drawn while "
-        "the arm's motion without obstacles (which the generator aims the obstacles at) "
-        f"was another, and its obstacles start {far[len(far) // 2] * 1e6:.1f} um (median; "
-        f"largest {far[-1] * 1e6:.1f} um) from those of {ids['neuroavoid']}, on the same "
-        "paths, shapes and speeds."
-    )
+    other = sum(1 for m in moved if math.isinf(m))
+    near = sorted(m for m in moved if not math.isinf(m))
+    note = f" The two campaigns' cases are not exactly the same ({ids['mink']} was drawn while "
+    note += "the arm's motion without obstacles, which the generator aims the obstacles at, "
+    note += "was another):"
+    if near:
+        note += (
+            f" in {len(near)} seeds the obstacles start {near[len(near) // 2] * 1e6:.1f} um "
+            f"(median; largest {near[-1] * 1e6:.1f} um) from those of {ids['neuroavoid']}, on "
+            "the same paths, shapes and speeds"
+        )
+    if other:
+        note += f"{';' if near else ''} in {other} seeds the path, shape or size differ"
+    return note + "."
 
 
 def page(arms: list[str], folder: Path, cases: int) -> str:

@@ -242,7 +242,8 @@ def test_the_campaign_row_stores_what_its_id_is_taken_of(reference):
 def test_a_campaign_whose_cases_moved_is_not_continued(tmp_path, reference):
     """Where this code draws another case for a stored seed than its row holds (the code that
     aims the obstacles changed; the id cannot see it), a rerun refuses before it runs or
-    writes anything, naming the seed and the way out; untouched rows continue as before."""
+    writes anything, naming the seed and the way out, also one that asks only for seeds past
+    the stored ones; untouched rows continue as before."""
     import shutil
 
     db = tmp_path / "c.db"
@@ -257,6 +258,8 @@ def test_a_campaign_whose_cases_moved_is_not_continued(tmp_path, reference):
     con.close()
     with pytest.raises(NeuroavoidError, match=r"seed 0 now draws another case.*--db OTHER"):
         run_campaign(SPEC, 14, db, workers=0)
+    with pytest.raises(NeuroavoidError, match=r"seed 0 now draws another case"):
+        run_campaign(SPEC, 2, db, workers=0, first_seed=13)  # past the stored seeds: too
     con = sqlite3.connect(str(db))
     assert con.execute("SELECT COUNT(*) FROM cases").fetchone()[0] == before
     con.close()

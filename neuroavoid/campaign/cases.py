@@ -150,26 +150,31 @@ def case_params(scenario: Scenario) -> str:
     )
 
 
-def check_same_cases(con, spec, cid: str, seed: int, db) -> None:
-    """Refuse to continue campaign ``cid`` where this code draws another case for its stored
-    ``seed`` than the one its row holds: the id names the scenario, the settings and the
-    generator's version, not every line of the code that aims the obstacles (the arm's
-    motion without obstacles is this package's controller's), and rows of two generators must
-    not be counted as one campaign.  Nothing is written."""
-    (stored,) = con.execute(
-        "SELECT params FROM cases WHERE campaign = ? AND seed = ?", (cid, seed)
-    ).fetchone()
-    if stored is None:  # an error row from before its case was drawn
+def check_same_cases(con, spec, cid: str, db) -> None:
+    """Refuse to continue campaign ``cid`` where this code draws another case for one of its
+    stored seeds (its lowest, its highest and the one between) than the row holds: the id names
+    the scenario, the settings and the generator's version, not every line of the code that
+    aims the obstacles (the arm's motion without obstacles is this package's controller's),
+    and rows of two generators must not be counted as one campaign.  No case is run and no
+    row is written."""
+    seeds = [s for (s,) in con.execute(
+        "SELECT seed FROM cases WHERE campaign = ? AND status != 'error' ORDER BY seed",
+        (cid,))]  # fmt: skip
+    if not seeds:
         return
-    now = case_params(random_case(seed, spec.scenario, spec.shapes, spec.speed, spec.text))
-    if now != stored:
-        raise NeuroavoidError(
-            f"campaign {cid} in {db}: seed {seed} now draws another case than its stored row "
-            f"(stored {stored[:120]}...; now {now[:120]}...): the code that generates the "
-            "cases changed since its rows were written, so new rows would not be of the same "
-            "campaign. Keep its rows and start the new code's rows in another database "
-            "(--db OTHER.db)"
-        )
+    for seed in sorted({seeds[0], seeds[len(seeds) // 2], seeds[-1]}):
+        (stored,) = con.execute(
+            "SELECT params FROM cases WHERE campaign = ? AND seed = ?", (cid, seed)
+        ).fetchone()
+        now = case_params(random_case(seed, spec.scenario, spec.shapes, spec.speed, spec.text))
+        if now != stored:
+            raise NeuroavoidError(
+                f"campaign {cid} in {db}: seed {seed} now draws another case than its stored "
+                f"row (stored {str(stored)[:120]}...; now {now[:120]}...): the code that "
+                "generates the cases changed since its rows were written, so new rows would "
+                "not be of the same campaign. Keep its rows and start the new code's rows in "
+                "another database (--db OTHER.db)"
+            )
 
 
 SHAPES = ("polytopes", "curved")

@@ -335,10 +335,10 @@ def _run(
             (cid, first_seed, last),
         )
     }
-    if have and len(seeds) > len(have):
+    if len(seeds) > len(have):  # rows to add: the stored ones must be this code's cases
         from neuroavoid.campaign.cases import check_same_cases
 
-        check_same_cases(con, spec, cid, min(have), db)
+        check_same_cases(con, spec, cid, db)
     todo = (s for s in seeds if s not in have)  # lazily: a million seeds start at once
     bar = _Progress(len(seeds) - len(have), progress and len(seeds) > len(have))
     start, ran, interrupted = time.perf_counter(), 0, False

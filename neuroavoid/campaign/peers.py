@@ -60,7 +60,8 @@ def _near(
     lower the case's ``clearance`` (a link geom) or be a contact: the others' bounding spheres
     are more than that plus :data:`CULL_SLACK_M` apart, so their distance cannot (the scan's
     result is the full scan's; ``tests/test_campaign_mink.py`` compares the two)."""
-    centres, radii = data.geom_xpos, model.geom_rbound
+    centres = data.geom_xpos
+    radii = np.where(model.geom_rbound > 0, model.geom_rbound, np.inf)  # 0: a plane, unbounded
     gap = (
         np.linalg.norm(centres[geoms][:, None, :] - centres[obstacles][None, :, :], axis=2)
         - radii[geoms][:, None]

@@ -91,8 +91,8 @@ class CampaignSpec:
         (:func:`neuroavoid.campaign.peers.mink_case`), but its cases move with all of it:
         the generator aims each obstacle at the arm's motion without obstacles, which this
         package's controller computes (:func:`neuroavoid.campaign.cases.random_case`), and
-        another default can move that motion and so the obstacle (by 3 um on the PA10 when
-        the IDNN's predicted start came in)."""
+        another default can move that motion and so the obstacle (on the PA10, by 2.6 um
+        median and 10 um at most over 1,000 seeds, when the IDNN's predicted start came in)."""
         from dataclasses import asdict
 
         from neuroavoid.campaign.cases import _load_base

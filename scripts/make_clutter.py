@@ -1,6 +1,6 @@
 """Write the clutter scenarios: 10 spheres and 10 boxes on seeded loops around an arm.
 
-    python scripts/make_clutter.py [panda|iiwa14 ...] [--seed 0]
+    python scripts/make_clutter.py [panda|iiwa14 ...] [--seed 0] [--nearest 0.04]
 
 The arm, its task (the paper's 20 cm circle) and its controller come from the arm's
 ``*-crossing`` scenario.  The hand's circle is run once without obstacles (method ``none``: the
@@ -10,6 +10,10 @@ around an origin drawn near a random collision geom, redrawn until its distance 
 geom (``mj_geomDistance``) is 9-35 cm at the start and at least 4 cm along the nominal motion
 (every 50 ms: obstacles come within the thresholds of the nominal arm, which must make way),
 and it stays 2 cm clear of the obstacles already placed.  Writes ``scenarios/<arm>-clutter.toml``.
+
+``--nearest 0.09`` writes ``<arm>-clutter-nearest9cm.toml`` instead: every obstacle at least
+9 cm from the nominal arm all along (outside ``d2``; not bundled: capsules and geoms both give
+0 infeasible and 0 unsafe ticks there, docs/reproduction.md).
 """
 
 from __future__ import annotations
@@ -47,7 +51,7 @@ def _shapes(rng) -> list[dict]:
     return out
 
 
-def make(arm: str, seed: int) -> Path:
+def make(arm: str, seed: int, nearest: float = NEAREST) -> Path:
     base = load_scenario(f"{arm}-crossing")
     rng = np.random.default_rng(seed)
     nominal = run(replace(base.with_method("none"), obstacles=()))
@@ -92,7 +96,7 @@ def make(arm: str, seed: int) -> Path:
                 others = sim.obstacle_geoms[: len(placed)]
                 clear = min((mujoco.mj_geomDistance(model, data, geom, o, 1.0, None)
                              for o in others), default=1.0)  # fmt: skip
-                low = START[0] if j == 0 else NEAREST
+                low = START[0] if j == 0 else nearest
                 if not (low <= near and (j > 0 or near <= START[1])) or clear < 0.02:
                     ok = False
                     break
@@ -101,10 +105,10 @@ def make(arm: str, seed: int) -> Path:
                 break
         else:
             raise RuntimeError(f"{arm}: could not place {shape['name']} (seed {seed})")
-    return _write(arm, base, placed, seed)
+    return _write(arm, base, placed, seed, nearest)
 
 
-def _write(arm: str, base, placed: list[ObstacleSpec], seed: int) -> Path:
+def _write(arm: str, base, placed: list[ObstacleSpec], seed: int, nearest: float) -> Path:
     src = (ROOT / "scenarios" / f"{arm}-crossing.toml").read_text()
     arm_table = src[src.index("[arm]") : src.index("[task]")].strip()
     ctrl_table = src[src.index("[controller]") :].strip()  # and [physics]
@@ -132,7 +136,16 @@ def _write(arm: str, base, placed: list[ObstacleSpec], seed: int) -> Path:
                   f"amplitude = {list(ob.amplitude)}", f"period = {ob.period}",
                   f"phase = {list(ob.phase)}"]  # fmt: skip
     lines += ["", ctrl_table, ""]
-    out = ROOT / "scenarios" / f"{arm}-clutter.toml"
+    name = f"{arm}-clutter" + ("" if nearest == NEAREST else f"-nearest{nearest * 100:g}cm")
+    if nearest != NEAREST:
+        lines[:5] = [
+            f"# Written by scripts/make_clutter.py {arm} --seed {seed} --nearest {nearest:g}:",
+            "# 10 spheres and 10 boxes on seeded loops, each 9-35 cm from every collision geom",
+            f"# at the start and at least {nearest * 100:g} cm from it along the nominal motion.",
+            "# Not bundled (docs/reproduction.md).",
+            f'name = "{name}"',
+        ]
+    out = ROOT / "scenarios" / f"{name}.toml"
     out.write_text("\n".join(lines))
     return out
 
@@ -141,9 +154,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("arms", nargs="*", default=["panda", "iiwa14"])
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--nearest", type=float, default=NEAREST, help="[m] along the motion")
     args = parser.parse_args()
     for arm in args.arms:
-        print(make(arm, args.seed))
+        print(make(arm, args.seed, args.nearest))
 
 
 if __name__ == "__main__":

@@ -34,7 +34,8 @@ def mink_run(scenario) -> dict:
     return {"contact_steps": row["contact_steps"], "clearance_mm": row["min_clearance_m"] * 1e3,
             "hand_error_mm": row["max_position_error_m"] * 1e3,
             "command_step": row["max_command_step_radps"],
-            "tick_p50_us": row["tick_p50_us"]}  # fmt: skip
+            "tick_p50_us": row["tick_p50_us"],
+            "infeasible_ticks": row["infeasible_ticks"]}  # fmt: skip
 
 
 def main() -> None:
@@ -54,11 +55,14 @@ def main() -> None:
             "hand_error_mm": float(np.linalg.norm(log["r_des"] - log["r"], axis=1).max()) * 1e3,
             "command_step": float(np.abs(np.diff(log["qdot_cmd"], axis=0)).max()),
             "tick_p50_us": m["controller_tick_us"]["p50"],
-            "infeasible_ticks": m["infeasible_ticks"]}  # fmt: skip
+            "infeasible_ticks": m["infeasible_ticks"],
+            "unsafe_ticks": m["unsafe_ticks"]}  # fmt: skip
     theirs = mink_run(sc)
     print(f"{sc.name} ({sc.duration:g} s, neuroavoid links={args.links})")
+    # mink's infeasible ticks: those its problem had no solution (NoSolutionFound: the arm
+    # stopped); it has no unsafe ticks (nan)
     for key in ("contact_steps", "clearance_mm", "hand_error_mm", "command_step", "tick_p50_us",
-                "infeasible_ticks"):  # fmt: skip
+                "infeasible_ticks", "unsafe_ticks"):  # fmt: skip
         a, b = ours.get(key, float("nan")), theirs.get(key, float("nan"))
         print(f"  {key:18s} neuroavoid {a:10.3f}   mink {b:10.3f}")
 

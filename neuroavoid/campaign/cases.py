@@ -155,8 +155,9 @@ def check_same_cases(con, spec, cid: str, db) -> None:
     stored seeds (its lowest, its highest and the one between) than the row holds: the id names
     the scenario, the settings and the generator's version, not every line of the code that
     aims the obstacles (the arm's motion without obstacles is this package's controller's),
-    and rows of two generators must not be counted as one campaign.  No case is run and no
-    row is written."""
+    and rows of two generators must not be counted as one campaign (a row that stores no
+    case, not written by this engine, is not compared).  No case is run and no row is
+    written."""
     seeds = [s for (s,) in con.execute(
         "SELECT seed FROM cases WHERE campaign = ? AND status != 'error' ORDER BY seed",
         (cid,))]  # fmt: skip
@@ -166,6 +167,8 @@ def check_same_cases(con, spec, cid: str, db) -> None:
         (stored,) = con.execute(
             "SELECT params FROM cases WHERE campaign = ? AND seed = ?", (cid, seed)
         ).fetchone()
+        if stored is None:  # a row that holds no case (not this engine's: a stub's) tells nothing
+            continue
         now = case_params(random_case(seed, spec.scenario, spec.shapes, spec.speed, spec.text))
         if now != stored:
             raise NeuroavoidError(

@@ -42,3 +42,26 @@ def test_the_page_states_what_the_databases_hold(tmp_path):
     assert f"{old.campaign_id()}: campaigns of earlier defaults" in bench.page(
         ["pa10"], tmp_path, 2
     )
+
+
+def test_the_page_says_how_far_two_campaigns_cases_are_apart():
+    """Two campaigns' cases compared from their stored params: the same, an obstacle that
+    starts elsewhere on the same path (how far, in um), or another path; no shared seed."""
+    import json
+    import math
+
+    bench = _script()
+    row = {"origin": [0.1, 0.2, 0.3], "velocity": [0.0, 0.05, 0.0], "shape": "hull",
+           "size": [], "vertices": [[0.0, 0.0, 0.0], [0.01, 0.0, 0.0]]}  # fmt: skip
+    moved = {**row, "origin": [0.1 + 3e-6, 0.2, 0.3 + 4e-6]}
+    other = {**row, "velocity": [0.0, 0.06, 0.0]}
+    a, b, c = (json.dumps(r) for r in (row, moved, other))
+    assert bench._moved(a, a) == 0.0
+    assert math.isclose(bench._moved(a, b), 5e-6, rel_tol=1e-9)
+    assert bench._moved(a, c) == math.inf
+    ids = {"neuroavoid": "N", "mink": "M"}
+    assert "Every seed's case is the same" in bench._moved_note([0.0, 0.0], ids)
+    note = bench._moved_note([0.0, bench._moved(a, b), bench._moved(a, c)], ids)
+    assert "not exactly the same" in note and "largest 5.0 um" in note
+    assert "in 1 seeds the path, shape or size differ" in note
+    assert "No seed is in both campaigns" in bench._moved_note([], ids)

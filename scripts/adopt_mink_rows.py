@@ -28,11 +28,10 @@ import json
 import sqlite3
 import sys
 
-from neuroavoid.campaign.cases import GENERATOR, case_params, random_case
+from neuroavoid.campaign.cases import case_params, random_case
 from neuroavoid.campaign.db import CASE_COLUMNS, connect, insert, register
 from neuroavoid.campaign.peers import mink_case
 from neuroavoid.campaign.spec import CampaignSpec
-from neuroavoid.version import __version__
 
 #: Fields of the stored row that the replay's mink_case gives (the rest is the case's own).
 COMPARED = (
@@ -69,9 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     config = dict(key_now[0])
     earlier = json.dumps([[config[k] for k in ("d1", "d2", "control_period")], *key_now[1:]])
     digest = hashlib.sha256(earlier.encode()).hexdigest()[:16]
-    parts = [spec.scenario_hash(), spec.shapes, list(spec.speed), __version__, GENERATOR]
-    parts += ["mink", digest]
-    if hashlib.sha256(json.dumps(parts).encode()).hexdigest()[:12] != args.old_id:
+    if spec.campaign_id(digest) != args.old_id:
         sys.exit(f"{args.old_id} is not mink's campaign of this spec under the earlier id: its "
                  "scenario, settings, versions or generator differ; nothing copied")  # fmt: skip
     if new_id == args.old_id:
@@ -85,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
         if case_params(case) == row["params"]:
             kept.append((row, case))
     print(f"{args.old_id} -> {new_id}: {len(kept)} of {len(rows)} rows draw the same case")
-    step = max(1, len(kept) // max(args.replay, 1))
+    step = max(1, len(kept) // args.replay)
     for row, case in kept[::step][: args.replay]:
         again = mink_case(case)
         diff = {k: (row[k], again.get(k)) for k in COMPARED if row[k] != again.get(k)}

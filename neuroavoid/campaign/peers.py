@@ -53,19 +53,27 @@ def require(controller: str) -> None:
 CULL_SLACK_M = 1e-3
 
 
+def _radii(model, geoms) -> np.ndarray:
+    """The bounding-sphere radius of each of ``geoms`` (``inf`` for an unbounded one, a plane:
+    rbound 0), once per case for :func:`_near`."""
+    rbound = model.geom_rbound[geoms]
+    return np.where(rbound > 0, rbound, np.inf)
+
+
 def _near(
-    model, data, geoms, obstacles, is_link, clearance: float, cull: bool = True
+    data, geoms, obstacles, radii, is_link, clearance: float, cull: bool = True
 ) -> list[tuple[int, int]]:
     """The (index into ``geoms``, obstacle geom) pairs, in scan order, whose distance could
     lower the case's ``clearance`` (a link geom) or be a contact: the others' bounding spheres
     are more than that plus :data:`CULL_SLACK_M` apart, so their distance cannot (the scan's
-    result is the full scan's; ``tests/test_campaign_mink.py`` compares the two)."""
+    result is the full scan's; ``tests/test_campaign_mink.py`` compares the two).  ``radii``:
+    :func:`_radii` of ``geoms`` and of ``obstacles``."""
     centres = data.geom_xpos
-    radii = np.where(model.geom_rbound > 0, model.geom_rbound, np.inf)  # 0: a plane, unbounded
+    geom_radii, obstacle_radii = radii
     gap = (
         np.linalg.norm(centres[geoms][:, None, :] - centres[obstacles][None, :, :], axis=2)
-        - radii[geoms][:, None]
-        - radii[obstacles][None, :]
+        - geom_radii[:, None]
+        - obstacle_radii[None, :]
     )
     reach = np.where(is_link, max(clearance, 0.0), 0.0)[:, None] + CULL_SLACK_M
     if not cull:
@@ -113,6 +121,7 @@ def mink_case(scenario, *, truth: str = "broad") -> dict[str, Any]:
     positions = sim.obstacle_table(np.arange(n_ticks) * cfg.control_period)[0]
     geoms = np.array(link_geoms + base, dtype=int)
     is_link = np.arange(len(geoms)) < len(link_geoms)
+    radii = _radii(model, geoms), _radii(model, obstacles)
     cull = truth == "broad"
     for k in range(n_ticks):
         t = k * cfg.control_period
@@ -137,7 +146,7 @@ def mink_case(scenario, *, truth: str = "broad") -> dict[str, Any]:
         for _ in range(substeps):
             mujoco.mj_step(model, data)
             hit = None
-            for i, o in _near(model, data, geoms, obstacles, is_link, clearance, cull):
+            for i, o in _near(data, geoms, obstacles, radii, is_link, clearance, cull):
                 g = int(geoms[i])
                 d = mujoco.mj_geomDistance(model, data, g, o, TRUTH_RANGE_M, None)
                 if is_link[i]:

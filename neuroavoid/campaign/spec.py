@@ -113,15 +113,16 @@ class CampaignSpec:
         """The digest of :meth:`controller_key`."""
         return hashlib.sha256(self.controller_key().encode()).hexdigest()[:16]
 
-    def campaign_id(self) -> str:
+    def campaign_id(self, digest: str | None = None) -> str:
         """The campaign's id: the scenario's text, the shapes and speeds, the package version,
         the case generator's version, the controller and its resolved configuration
-        (:meth:`controller_digest`)."""
+        (:meth:`controller_digest`, or ``digest`` in its place: the id under another
+        definition of the key, as ``scripts/adopt_mink_rows.py`` checks an earlier one)."""
         from neuroavoid.campaign.cases import GENERATOR
         from neuroavoid.version import __version__
 
         key = [self.scenario_hash(), self.shapes, list(self.speed), __version__, GENERATOR]
-        key += [self.controller, self.controller_digest()]
+        key += [self.controller, digest if digest is not None else self.controller_digest()]
         return hashlib.sha256(json.dumps(key).encode()).hexdigest()[:12]
 
     def replay_command(self, seed: int) -> str:

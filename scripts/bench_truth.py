@@ -1,15 +1,20 @@
 """The cost of run()'s ground truth with and without its broad phase, in one run each.
 
-    python scripts/bench_truth.py [N_BOXES ...]      (default: 5 20)
+    python scripts/bench_truth.py [--duration S] [N_BOXES ...]    (default: 10 s; 5 20)
 
-Scene: panda-crossing (the Menagerie Panda, mesh collision geoms) with N static boxes of 6 cm
-placed 15-45 cm from the arm's collision geoms (seeded), 2 s.  Prints, per scene, the median
-microseconds per tick of the controller's tick, of the physics and of the ground truth (contact
-scan at every physics step, clearance per link and obstacle, self distances) with
-``truth="broad"`` (the default: pairs whose bounding spheres are beyond the query's cap are not
-queried) and ``truth="full"`` (every query), whether the two logs are equal, and how many
-times real time the loop ran (the scene's simulated seconds over the loop's wall time, the
-model's build left out).
+Scene: panda-crossing (the Menagerie Panda, mesh collision geoms, its tetrahedron crossing the
+forearm) with N static boxes of 6 cm placed 15-45 cm from the arm's collision geoms (seeded),
+for the scenario's own 10 s unless --duration says otherwise.  Prints, per scene, the median
+and mean microseconds per tick of the controller's tick (and its first tick, every pair's
+network run to its equilibrium from a cold start), of the physics and of the ground truth
+(contact scan at every physics step, segment distance and clearance per link and obstacle,
+self distances) with ``truth="broad"`` (the default: pairs whose bounding spheres are beyond
+the query's cap are not queried, nor far pairs that are not their link's nearest, see
+``loop.truth_near``) and ``truth="full"`` (every query); whether the two logs agree as the
+broad phase promises (every other key bit for bit; the ranged distances exact within the range,
+never above the full scan's, each link's nearest exact), the share of ranged distances left
+out, and how many times real time the loop ran (the scene's simulated seconds over the loop's
+wall time, the model's build left out).
 """
 
 from __future__ import annotations
@@ -28,9 +33,10 @@ from neuroavoid.sim.obstacles import ObstacleSpec
 from neuroavoid.sim.scenario import load_scenario
 
 TIMINGS = ("tick_s", "physics_s", "truth_s")
+RANGED = ("segment_distance", "clearance")
 
 
-def clutter(n_boxes: int, seed: int = 0):
+def clutter(n_boxes: int, seed: int = 0, duration: float = 10.0):
     sc = load_scenario("panda-crossing")
     sim = build_simulation(sc)
     mujoco.mj_forward(sim.model, sim.data)
@@ -44,7 +50,7 @@ def clutter(n_boxes: int, seed: int = 0):
         if p[2] > 0.05 and 0.15 <= np.linalg.norm(centres - p, axis=1).min() <= 0.45:
             boxes.append(ObstacleSpec(name=f"box{len(boxes)}", shape="box", size=(0.03,) * 3,
                                       origin=tuple(p), path="static"))  # fmt: skip
-    return dataclasses.replace(sc, obstacles=(*sc.obstacles, *boxes), duration=2.0)
+    return dataclasses.replace(sc, obstacles=(*sc.obstacles, *boxes), duration=duration)
 
 
 def run(scenario, truth: str):
@@ -55,27 +61,46 @@ def run(scenario, truth: str):
     start = time.perf_counter()
     loop.run_loop(sim, log, inputs, truth=truth)
     log["loop_s"] = np.array(time.perf_counter() - start)
+    log["probe_radius"] = np.array([r for _, r in sim.link_probes])
     return log
 
 
-def main(counts: list[int]) -> None:
+def agree(full, broad, near: float) -> tuple[bool, float]:
+    """Whether the broad log keeps the broad phase's promise against the full one, and the
+    share of ranged distances it left out."""
+    same = all(np.array_equal(full[k], broad[k], equal_nan=True) for k in full
+               if k not in (*TIMINGS, "loop_s", *RANGED))  # fmt: skip
+    out = 0
+    for key in RANGED:
+        f, b = full[key], broad[key]
+        r = full["probe_radius"][None, :, None] if key == "segment_distance" else 0.0
+        inside = f - r < near
+        same &= bool((b <= f).all() and np.array_equal(b[inside], f[inside]))
+        same &= np.array_equal(b.min(axis=2), f.min(axis=2))
+        out += int((b != f).sum())
+    return same, out / (2 * full["clearance"].size)
+
+
+def main(counts: list[int], duration: float) -> None:
     for n in counts:
-        scenario = clutter(n)
+        scenario = clutter(n, duration=duration)
         logs = {truth: run(scenario, truth) for truth in ("full", "broad")}
-        same = all(
-            np.array_equal(logs["full"][k], logs["broad"][k], equal_nan=True)
-            for k in logs["full"]
-            if k not in (*TIMINGS, "loop_s")
-        )
+        same, out = agree(logs["full"], logs["broad"], loop.truth_near(scenario.controller))
         b = logs["broad"]
         tick, physics = (np.median(b[k]) * 1e6 for k in ("tick_s", "physics_s"))
         full, broad = (np.median(logs[t]["truth_s"]) * 1e6 for t in ("full", "broad"))
-        print(f"panda-crossing + {n:2d} boxes: controller tick {tick:4.0f} us (mean "
-              f"{np.mean(b['tick_s']) * 1e6:.0f}, its first tick {b['tick_s'][0] * 1e3:.0f} ms), "
-              f"physics {physics:3.0f} us; ground truth full {full:4.0f} us, broad {broad:4.0f} "
-              f"us ({broad / full:.2f}x); logs equal: {same}; the loop (truth broad) at "
+        print(f"panda-crossing + {n:2d} boxes, {duration:g} s: controller tick p50 {tick:4.0f} "
+              f"us (mean {np.mean(b['tick_s']) * 1e6:.0f}, its first tick "
+              f"{b['tick_s'][0] * 1e3:.0f} ms), physics {physics:3.0f} us; ground truth p50 "
+              f"full {full:4.0f} us, broad {broad:4.0f} us ({broad / full:.2f}x; mean "
+              f"{np.mean(b['truth_s']) * 1e6:.0f} us, {out:.0%} of the ranged distances left "
+              f"out); broad as promised: {same}; the loop (truth broad) at "
               f"{scenario.duration / float(b['loop_s']):.1f}x real time")  # fmt: skip
 
 
 if __name__ == "__main__":
-    main([int(a) for a in sys.argv[1:]] or [5, 20])
+    args = sys.argv[1:]
+    seconds = 10.0
+    if args[:1] == ["--duration"]:
+        seconds, args = float(args[1]), args[2:]
+    main([int(a) for a in args] or [5, 20], seconds)

@@ -164,15 +164,49 @@ def reference_run(scenario: Scenario):
 TIMINGS = ("tick_s", "physics_s", "truth_s")
 
 
+#: The ground truth's per-pair distances, exact only within its near range (loop.truth_near).
+RANGED = ("segment_distance", "clearance")
+
+
+def assert_ranged(key: str, full, ranged, near: float, probe_radii, stepped,
+                  atol: float = 0.0) -> None:  # fmt: skip
+    """``ranged`` (a compiled log's ``segment_distance`` or ``clearance``) keeps the ground
+    truth's promise against ``full`` (every pair queried): never above it, equal to it for
+    pairs nearer than ``near`` and for the ``stepped`` ones (their network ran: a finite
+    ``gpnn_distance``), each link's minimum over obstacles equal, and every other value the
+    documented lower bound ``max(near, the link's nearest)`` (the segment distance adds the
+    link's probe radius), all within ``atol``."""
+    __tracebackhide__ = True
+    r = np.zeros(len(probe_radii)) if key == "clearance" else np.asarray(probe_radii, float)
+    r = np.broadcast_to(r[None, :, None], full.shape)
+    close = dict(rtol=0.0 if atol == 0.0 else 1e-12, atol=atol)
+    assert ranged.shape == full.shape, key
+    assert (ranged <= full + atol).all(), f"{key}: above the full scan's distance"
+    inside = (full - r < near) | stepped
+    np.testing.assert_allclose(ranged[inside], full[inside], **close, err_msg=f"{key} in range")
+    low = ranged.min(axis=2, keepdims=True, initial=np.inf)
+    np.testing.assert_allclose(low, full.min(axis=2, keepdims=True, initial=np.inf), **close,
+                               err_msg=f"{key}: a link's nearest")  # fmt: skip
+    off = ~np.isclose(ranged, full, **close)
+    lower = np.broadcast_to(np.maximum(near + r, low), full.shape)
+    np.testing.assert_allclose(ranged[off], lower[off], **close, err_msg=f"{key}: lower bound")
+
+
 def assert_same_log(python, fused, atol: float = 1e-9) -> None:
     """The reference loop's log equals the compiled loop's, tick by tick: integers exactly,
     floats within ``atol`` (a Jacobian from joint axes instead of mj_jac, sums in another
     order: over a few thousand ticks of closed-loop physics the two stay within 1e-9)."""
     assert python.log.keys() == fused.log.keys()
+    near = loop.truth_near(fused.scenario.controller)
+    radii = [radius for _, radius in fused.simulation.link_probes]
+    stepped = np.isfinite(fused.log["gpnn_distance"])
     for key, a in python.log.items():
         if key in TIMINGS:
             continue
         b = fused.log[key]
+        if key in RANGED:  # every pair queried here; the compiled truth keeps its range
+            assert_ranged(key, a, b, near, radii, stepped, atol)
+            continue
         assert a.shape == b.shape, key
         if a.dtype.kind in "biu":
             assert np.array_equal(a, b), (key, np.flatnonzero(a != b)[:5])

@@ -44,3 +44,23 @@ def test_artifacts_render_a_video_when_asked(neuroavoid_run, tmp_path):
     assert abs(len(frames) - 0.2 * 30) <= 1, len(frames)  # 0.2 s at the default 30 fps
     assert frames[0].shape == (480, 640, 3)  # the default size
     assert all(f.std() > 10 for f in frames)  # drawn, not blank
+
+
+@pytest.mark.slow
+def test_a_clearance_beyond_the_truths_range_names_the_links_nearest_obstacle(neuroavoid_run):
+    """Asked for more clearance than the ground truth measures every pair within (far pairs
+    log a lower bound there), the assertion still names each link's nearest obstacle and its
+    exact distance: panda-clutter's 20 obstacles, 0.5 m asked."""
+    result = neuroavoid_run("panda-clutter", duration=0.05)
+    with pytest.raises(AssertionError) as info:
+        assert_collision_free(result, clearance=0.5)
+    found = re.search(r"link '(\w+)' comes within (-?[\d.]+) mm of obstacle '(\w+)' at "
+                      r"t = ([\d.]+) s", str(info.value))  # fmt: skip
+    assert found, str(info.value)
+    link, mm, obstacle, t = found.groups()
+    clear = result.log["clearance"]
+    k = int(round(float(t) / result.scenario.controller.control_period))
+    i = result.link_names.index(link)
+    j = result.obstacle_names.index(obstacle)
+    assert clear[k, i, j] == clear[k, i].min()  # the nearest, not the first below 0.5 m
+    assert float(mm) == pytest.approx(clear[k, i].min() * 1e3, abs=0.01)

@@ -20,6 +20,7 @@ import pytest
 from reference_loop import TIMINGS, assert_same_log, reference_run
 
 from neuroavoid.errors import GeometryError
+from neuroavoid.sim import loop
 from neuroavoid.sim.runner import InfeasibleTaskWarning, run
 from neuroavoid.sim.scenario import ObstacleSpec, load_scenario
 
@@ -277,7 +278,12 @@ def test_exact_sphere_and_capsule():
     stepped = np.isfinite(fused.log["gpnn_distance"])
     assert stepped.mean() > 0.5
     np.testing.assert_allclose(bound[stepped], np.maximum(seg, 0.0)[stepped], rtol=0, atol=1e-12)
-    assert np.all(bound <= np.maximum(seg, 0.0) + 1e-12)
+    # Never above the truth, wherever the truth is exact (stepped pairs, pairs within the
+    # truth's range; farther it logs a lower bound itself).
+    radii = np.array([r for _, r in fused.simulation.link_probes])[None, :, None]
+    exact = stepped | (seg - radii < loop.truth_near(sc.controller))
+    assert (~exact).any() and exact.mean() > 0.5
+    assert np.all(bound[exact] <= np.maximum(seg, 0.0)[exact] + 1e-12)
 
 
 def test_runs_in_threads_match_runs_one_after_the_other():

@@ -1,4 +1,12 @@
-"""run()'s ground truth with its broad phase gives the log of the full scan, bit for bit.
+"""run()'s ground truth with its broad phase against the full scan.
+
+Every logged value is the full scan's, bit for bit, except the (link, obstacle) distances
+beyond the truth's near range (``loop.truth_near``): there a pair that is not its link's
+nearest obstacle, and whose network the broad phase paused, is not queried and logs
+``max(range, the link's nearest distance)``, a lower bound.  So each pair's value is never
+above the full scan's, equal to it within the range and where its network ran, and each
+link's minimum over obstacles (what the metrics, figures and assertions read) is exact at
+every tick.
 
 The ground truth (``neuroavoid/control/_run.c``) skips a distance query when the two geoms'
 bounding spheres are farther apart than the query's cap, because MuJoCo would return the cap;
@@ -16,7 +24,7 @@ import dataclasses
 import mujoco
 import numpy as np
 import pytest
-from reference_loop import TIMINGS
+from reference_loop import RANGED, TIMINGS, assert_ranged
 
 from neuroavoid.arm.bodies import arm_collision_geoms
 from neuroavoid.sim import loop, runner
@@ -64,14 +72,21 @@ def _run(scenario, truth):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("make", [_panda_clutter, _ur5e_self], ids=["panda-clutter", "ur5e-self"])
-def test_broad_phase_log_equals_the_full_scan(make):
+def test_broad_phase_log_against_the_full_scan(make):
     scenario = make()
     full, broad = _run(scenario, "full"), _run(scenario, "broad")
     for key in full:
-        if key not in TIMINGS:
+        if key not in (*TIMINGS, *RANGED):
             assert np.array_equal(full[key], broad[key], equal_nan=True), key
+    near = loop.truth_near(scenario.controller)
+    radii = [radius for _, radius in build_simulation(scenario).link_probes]
+    for key in RANGED:
+        stepped = np.isfinite(broad["gpnn_distance"])
+        assert_ranged(key, full[key], broad[key], near, radii, stepped)
+    capped = sum(int((full[key] != broad[key]).sum()) for key in RANGED)
     # The scenes test something: contacts, the swept check, far pairs, self distances.
     if "panda" in scenario.name:
+        assert capped > 0  # far pairs were left out
         assert full["contact_steps"].sum() > 0
         assert np.isfinite(full["clearance"]).all() and full["clearance"].max() > 0.3
     else:

@@ -17,7 +17,7 @@ typedef double (*na_geom_distance_fn)(const void *m, const void *d, int g1, int 
     P(long long, coll_geom) P(long long, arm_geom) I(n_arm_geoms) P(long long, obst_geom)      \
     I(touching) I(touched) D(last_exit) I(full)                                                \
     I(n_self_truth) P(long long, self_truth) D(self_truth_cap) P(double, log_self_distance)    \
-    P(double, geom_rbound) I(truth_full)                                                       \
+    P(double, geom_rbound) I(truth_full) D(truth_near) P(double, truth_scratch)                \
     P(double, log_t) P(double, log_q) P(double, log_qdot_cmd) P(double, log_qdot)              \
     P(double, log_r_des) P(double, log_r) P(double, log_rdot_des) P(double, log_rdot)          \
     P(double, log_orientation_error) P(double, log_obstacle_pos)                               \
@@ -109,9 +109,86 @@ static void contacts_now(na_run *r, const void *m, const void *d, long long j, l
     }
 }
 
+/* The smallest distance from obstacle og to link l's collision geoms (each capped at 10 m):
+ * the geom nearest by its bounding sphere first, then only the geoms whose bounding sphere
+ * comes nearer than the smallest distance so far (the others cannot be nearer), the same
+ * minimum the full scan gives.  dp: the distance to the link's probe when known (NAN: not). */
+static double link_clearance(const na_run *r, const void *m, const void *d, long long l, int og,
+                             double dp) {
+    na_geom_distance_fn dist = (na_geom_distance_fn)r->fn_geom_distance;
+    int probe = (int)r->probe_geom[l];
+    long long g0 = r->coll_start[l], g1 = r->coll_start[l + 1], near = g0;
+    double best_gap = INFINITY, clear = INFINITY;
+    for (long long g = g0; g < g1; g++) {
+        double gap = sphere_gap(r, og, (int)r->coll_geom[g]);
+        if (gap < best_gap) best_gap = gap, near = g;
+    }
+    if (g1 > g0) clear = NA_TRUTH_RANGE_M; /* what MuJoCo returns beyond its range */
+    for (long long i = g0 - 1; i < g1; i++) {
+        long long g = i < g0 ? near : i;
+        if (i >= g0 && g == near) continue;
+        int cg = (int)r->coll_geom[g];
+        if (sphere_gap(r, og, cg) >= clear) continue;
+        clear = fmin(clear, cg == probe && !isnan(dp) ? dp
+                                                      : dist(m, d, og, cg, NA_TRUTH_RANGE_M, NULL));
+    }
+    return clear;
+}
+
+/* Link l's ground truth at tick k: per obstacle, the distance to its probe (the segment
+ * distance) and the clearance to its collision geoms.  Both are exact (MuJoCo's, up to its
+ * 10 m range) for every pair nearer than truth_near, for every pair whose network ran this
+ * tick (not paused by the broad phase), and for the obstacle nearest to the link; any other
+ * pair (its bounding spheres truth_near or more apart, farther than the link's nearest
+ * obstacle, its network paused) is not queried and logs max(truth_near, the link's nearest
+ * distance): a lower bound on its distance (never above it), so that the link's minimum over
+ * obstacles is still exact.  truth_full = 1 queries every pair (every value exact). */
+static void link_truth(na_run *r, const void *m, const void *d, long long k, long long l) {
+    na_geom_distance_fn dist = (na_geom_distance_fn)r->fn_geom_distance;
+    long long no = r->ctrl->n_obst, nl = r->ctrl->n_links;
+    long long g0 = r->coll_start[l], g1 = r->coll_start[l + 1];
+    int probe = (int)r->probe_geom[l];
+    double near = r->truth_near, *gp = r->truth_scratch, *gc = gp + no, *dp = gc + no;
+    const unsigned char *culled = r->ctrl->culled + no * l; /* pairs: link-major */
+    long long jp = 0, jc = 0;
+    for (long long j = 0; j < no; j++) {
+        int og = (int)r->obst_geom[j];
+        gp[j] = sphere_gap(r, og, probe), gc[j] = INFINITY;
+        for (long long g = g0; g < g1; g++)
+            gc[j] = fmin(gc[j], sphere_gap(r, og, (int)r->coll_geom[g]));
+        if (gp[j] < gp[jp]) jp = j;
+        if (gc[j] < gc[jc]) jc = j;
+    }
+    double best_p = INFINITY, best_c = INFINITY;
+    for (long long i = -1; i < no; i++) { /* the nearest by its bounding sphere first */
+        long long j = i < 0 ? jp : i;
+        if (i >= 0 && j == jp) continue;
+        dp[j] = NAN; /* not queried */
+        if (gp[j] >= near && gp[j] >= best_p && culled[j]) continue;
+        dp[j] = dist(m, d, (int)r->obst_geom[j], probe, NA_TRUTH_RANGE_M, NULL);
+        best_p = fmin(best_p, dp[j]);
+    }
+    double *seg = r->log_segment_distance + no * nl * k + no * l;
+    double *clear = r->log_clearance + no * nl * k + no * l;
+    for (long long i = -1; i < no; i++) {
+        long long j = i < 0 ? jc : i;
+        if (i >= 0 && j == jc) continue;
+        if (gc[j] >= near && gc[j] >= best_c && culled[j] && g1 > g0) {
+            clear[j] = NAN; /* not queried: filled in below */
+            continue;
+        }
+        clear[j] = link_clearance(r, m, d, l, (int)r->obst_geom[j], dp[j]);
+        best_c = fmin(best_c, clear[j]);
+    }
+    for (long long j = 0; j < no; j++) {
+        double p = isnan(dp[j]) ? fmax(near, best_p) : dp[j];
+        seg[j] = fmax(0.0, p + r->probe_radius[l]);
+        if (isnan(clear[j])) clear[j] = fmax(near, best_c);
+    }
+}
+
 static void truth_and_log(na_run *r, const void *m, const void *d, long long k) {
     na_ctrl *c = r->ctrl;
-    na_geom_distance_fn dist = (na_geom_distance_fn)r->fn_geom_distance;
     long long n = c->n, no = c->n_obst, P = c->n_pairs, nl = c->n_links, mt = c->m_task;
     const double *task = r->task + 18 * k;
     r->log_t[k] = (double)k * c->dt;
@@ -148,31 +225,7 @@ static void truth_and_log(na_run *r, const void *m, const void *d, long long k) 
         r->log_gpnn_residual[P * k + p] = c->gpnn_res[p];
         r->log_gpnn_bound[P * k + p] = c->gpnn_bound[p];
     }
-    for (long long l = 0; l < nl; l++)
-        for (long long j = 0; j < no; j++) {
-            int og = (int)r->obst_geom[j], probe = (int)r->probe_geom[l];
-            double dp = dist(m, d, og, probe, NA_TRUTH_RANGE_M, NULL), clear = INFINITY;
-            /* The smallest distance to the link's collision geoms, each capped at 10 m: the
-             * geom nearest by its bounding sphere first, then only the geoms whose bounding
-             * sphere comes nearer than the smallest distance so far (the others cannot be
-             * nearer), the same minimum the full scan gives. */
-            long long g0 = r->coll_start[l], g1 = r->coll_start[l + 1], near = g0;
-            double best_gap = INFINITY;
-            for (long long g = g0; g < g1; g++) {
-                double gap = sphere_gap(r, og, (int)r->coll_geom[g]);
-                if (gap < best_gap) best_gap = gap, near = g;
-            }
-            if (g1 > g0) clear = NA_TRUTH_RANGE_M; /* what MuJoCo returns beyond its range */
-            for (long long i = g0 - 1; i < g1; i++) {
-                long long g = i < g0 ? near : i;
-                if (i >= g0 && g == near) continue;
-                int cg = (int)r->coll_geom[g];
-                if (cg != probe && sphere_gap(r, og, cg) >= clear) continue;
-                clear = fmin(clear, cg == probe ? dp : dist(m, d, og, cg, NA_TRUTH_RANGE_M, NULL));
-            }
-            r->log_segment_distance[no * nl * k + no * l + j] = fmax(0.0, dp + r->probe_radius[l]);
-            r->log_clearance[no * nl * k + no * l + j] = clear;
-        }
+    for (long long l = 0; l < nl; l++) link_truth(r, m, d, k, l);
     /* Self distances: per pair of links (self_truth: 2 link indices each), the smallest
      * signed distance between their collision geoms (negative: they overlap), capped at
      * self_truth_cap (farther pairs cost MuJoCo only a bounding-sphere test). */

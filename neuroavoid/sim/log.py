@@ -63,9 +63,12 @@ LOG_FIELDS: tuple[Field, ...] = (
     Field("gpnn_bound", _F, ("p", "n_obst"), _NAN, "m",
           "certified lower bound on the pair's distance"),
     Field("segment_distance", _F, ("p", "n_obst"), 0, "m",
-          "ground truth: obstacle to link segment (mj_geomDistance to the probe + radius)"),
+          "ground truth: obstacle to link segment (mj_geomDistance to the probe + radius); "
+          "exact within the truth's near range and for the link's nearest obstacle, farther a "
+          "lower bound (loop.truth_near)"),
     Field("clearance", _F, ("p", "n_obst"), 0, "m",
-          "ground truth: obstacle to the link's collision geoms (negative: penetration)"),
+          "ground truth: obstacle to the link's collision geoms (negative: penetration); "
+          "exact as segment_distance, farther a lower bound"),
     Field("contacts", _I, (), 0, "count",
           "the most penetrating (arm geom, obstacle) pairs at a physics step of the tick"),
     Field("contact_geom", _I, (), -1, "geom id", "an arm geom of those contacts (-1: none)"),

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import math
 import sys
 import threading
 import time
@@ -52,6 +53,11 @@ __all__ = [
 #: [m] Self distances are logged up to this value (a farther pair of links logs it): MuJoCo
 #: then answers most geom pairs from their bounding spheres (mesh-mesh distances are costly).
 SELF_TRUTH_CAP = 0.1
+
+#: [m] The ground truth measures every (link, obstacle) pair nearer than this exactly, every
+#: pair whose network ran at the tick, and each link's nearest obstacle at any distance; any
+#: other pair logs a lower bound (see :func:`truth_near`).
+TRUTH_NEAR_M = 0.2
 
 #: Ticks per ``mj_step`` call of run() (progress and Ctrl-C between calls).
 CHUNK_TICKS = 200
@@ -130,6 +136,21 @@ def task_table(reference, R0: NDArray[np.float64], n_ticks: int) -> NDArray[np.f
     return table
 
 
+def truth_near(config) -> float:
+    """[m] The range within which the ground truth logs every (link, obstacle) pair's segment
+    distance and clearance exactly: :data:`TRUTH_NEAR_M`, or more where the controller acts
+    farther (twice its threshold, the broad phase's reach plus 5 cm), so that every pair the
+    metrics judge the networks on is exact.  Beyond it, a pair is exact where its network ran
+    at the tick or it is its link's nearest; any other logs ``max(range, the link's nearest
+    distance)``, a lower bound (MuJoCo's distance queries
+    between every link and every obstacle are most of a cluttered scene's cost).  With the
+    broad phase off (every pair's network runs at any distance) every pair is exact: inf."""
+    if not config.broad_phase:
+        return math.inf
+    threshold = config.d2 if config.method == "smooth" else config.hard_threshold
+    return max(TRUTH_NEAR_M, 2.0 * threshold, config.broad_phase_reach + 0.05)
+
+
 def _truth_geoms(sim) -> dict[str, Any]:
     """Probe and collision geoms per link, and every colliding geom of the arm: those the
     joints move and those of its fixed base (a pedestal: MuJoCo collides no two world-fixed
@@ -153,6 +174,8 @@ def _truth_geoms(sim) -> dict[str, Any]:
         else np.zeros(2, dtype=np.int64),
         "n_self_truth": len(sim.controller.self_pairs),
         "self_truth_cap": SELF_TRUTH_CAP,
+        "truth_near": truth_near(sim.controller.config),
+        "truth_scratch": np.zeros(3 * max(len(sim.obstacle_geoms), 1)),
     }
 
 

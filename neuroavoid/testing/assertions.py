@@ -102,7 +102,8 @@ def assert_collision_free(
         _fail(result, message, artifacts)
     if bad.any() or result.metrics["contact_steps"]:
         if bad.any():
-            k, i, j = np.argwhere(bad)[0]
+            k, i, _ = np.argwhere(bad)[0]
+            j = int(np.argmin(clear[k, i]))  # the link's nearest (far pairs log a lower bound)
             worst = np.unravel_index(np.argmin(clear), clear.shape)
             message = (
                 f"{result.scenario.name}: link {result.link_names[i]!r} comes within "

@@ -7,10 +7,11 @@ import signal
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; read when mujoco is imported
 
-# pytest-xdist's workers ignore SIGINT, and a process inherits an ignored signal: Python then
-# turns no Ctrl-C into KeyboardInterrupt, so the commands the tests start would never see the
-# SIGINT they send.  Restore it in the worker (a handler, unlike SIG_IGN, is not inherited).
-if os.environ.get("PYTEST_XDIST_WORKER"):
+# pytest-xdist's workers ignore SIGINT, and so does a suite started in the background by a
+# non-interactive shell (`cmd &`); a process inherits an ignored signal, and Python then turns
+# no Ctrl-C into KeyboardInterrupt, so the commands the tests start would never see the SIGINT
+# they send.  Restore it here (a handler, unlike SIG_IGN, is not inherited).
+if os.environ.get("PYTEST_XDIST_WORKER") or signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
 import mujoco  # noqa: E402

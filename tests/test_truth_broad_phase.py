@@ -19,6 +19,7 @@ collision geoms, and the self distances (UR5e folding into itself).
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 
 import mujoco
@@ -27,6 +28,7 @@ import pytest
 from reference_loop import RANGED, TIMINGS, assert_ranged
 
 from neuroavoid.arm.bodies import arm_collision_geoms
+from neuroavoid.control import core
 from neuroavoid.sim import loop, runner
 from neuroavoid.sim.build import build_simulation
 from neuroavoid.sim.obstacles import ObstacleSpec
@@ -101,3 +103,44 @@ def test_unknown_truth_is_refused():
                        3, False, *runner._self_sizes(sim))  # fmt: skip
     with pytest.raises(ValueError, match="truth must be 'broad' or 'full'"):
         loop.run_loop(sim, log, inputs, truth="fast")
+
+
+_DISTANCE = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int,
+                             ctypes.c_int, ctypes.c_double, ctypes.c_void_p)  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "name, obstacles", [("pa10-crossing", False), ("ur5e-self", False), ("panda-crossing", True)]
+)
+def test_the_truth_asks_only_for_obstacle_and_self_distances(monkeypatch, name, obstacles):
+    """Every mj_geomDistance call of run()'s ground truth is between an obstacle geom and a
+    geom of the arm, or between the collision geoms of a self pair; a scene without obstacles
+    asks for no obstacle distance at all.  (A lapse once queried the model's geom 0, the
+    padding of the empty obstacle list, for every link at every tick, and wrote past the end
+    of the empty clearance log.)"""
+    real = _DISTANCE(core.mujoco_function("mj_geomDistance"))
+    calls: list[tuple[int, int]] = []
+
+    @_DISTANCE
+    def counted(m, d, g1, g2, distmax, fromto):
+        calls.append((g1, g2))
+        return real(m, d, g1, g2, distmax, fromto)
+
+    monkeypatch.setattr(
+        core, "mujoco_function", lambda _: ctypes.cast(counted, ctypes.c_void_p).value
+    )
+    sc = dataclasses.replace(load_scenario(name), duration=0.02)
+    if not obstacles:
+        sc = dataclasses.replace(sc, obstacles=())
+    sim = build_simulation(sc)
+    _run(sc, "broad")
+    obst = set(sim.obstacle_geoms)
+    own = {(a, b) for p, q in sim.controller.self_pairs
+           for a in sim.link_collision[p] for b in sim.link_collision[q]}  # fmt: skip
+    if obstacles or sim.controller.self_pairs.size and name == "ur5e-self":
+        assert calls  # the counter sees the truth's calls (the UR5e folds into itself)
+    strays = [c for c in calls if c[0] not in obst and c not in own]
+    assert not strays, strays[:5]
+    assert all(c[1] not in obst for c in calls)
+    if not obstacles:
+        assert not any(c[0] in obst for c in calls)

@@ -112,24 +112,25 @@ static void contacts_now(na_run *r, const void *m, const void *d, long long j, l
 /* The smallest distance from obstacle og to link l's collision geoms (each capped at 10 m):
  * the geom nearest by its bounding sphere first, then only the geoms whose bounding sphere
  * comes nearer than the smallest distance so far (the others cannot be nearer), the same
- * minimum the full scan gives.  dp: the distance to the link's probe when known (NAN: not). */
+ * minimum the full scan gives.  dp: the distance to the link's probe when have_dp. */
 static double link_clearance(const na_run *r, const void *m, const void *d, long long l, int og,
-                             double dp) {
+                             double dp, int have_dp) {
     na_geom_distance_fn dist = (na_geom_distance_fn)r->fn_geom_distance;
     int probe = (int)r->probe_geom[l];
     long long g0 = r->coll_start[l], g1 = r->coll_start[l + 1], near = g0;
     double best_gap = INFINITY, clear = INFINITY;
+    if (g1 == g0) return INFINITY; /* no collision geom */
     for (long long g = g0; g < g1; g++) {
         double gap = sphere_gap(r, og, (int)r->coll_geom[g]);
         if (gap < best_gap) best_gap = gap, near = g;
     }
-    if (g1 > g0) clear = NA_TRUTH_RANGE_M; /* what MuJoCo returns beyond its range */
+    clear = NA_TRUTH_RANGE_M; /* what MuJoCo returns beyond its range */
     for (long long i = g0 - 1; i < g1; i++) {
         long long g = i < g0 ? near : i;
         if (i >= g0 && g == near) continue;
         int cg = (int)r->coll_geom[g];
         if (sphere_gap(r, og, cg) >= clear) continue;
-        clear = fmin(clear, cg == probe && !isnan(dp) ? dp
+        clear = fmin(clear, cg == probe && have_dp ? dp
                                                       : dist(m, d, og, cg, NA_TRUTH_RANGE_M, NULL));
     }
     return clear;
@@ -149,8 +150,10 @@ static void link_truth(na_run *r, const void *m, const void *d, long long k, lon
     long long g0 = r->coll_start[l], g1 = r->coll_start[l + 1];
     int probe = (int)r->probe_geom[l];
     double near = r->truth_near, *gp = r->truth_scratch, *gc = gp + no, *dp = gc + no;
+    double *asked_p = dp + no, *asked_c = asked_p + no; /* 1: queried, 0: not */
     const unsigned char *culled = r->ctrl->culled + no * l; /* pairs: link-major */
     long long jp = 0, jc = 0;
+    if (no == 0) return;
     for (long long j = 0; j < no; j++) {
         int og = (int)r->obst_geom[j];
         gp[j] = sphere_gap(r, og, probe), gc[j] = INFINITY;
@@ -163,8 +166,8 @@ static void link_truth(na_run *r, const void *m, const void *d, long long k, lon
     for (long long i = -1; i < no; i++) { /* the nearest by its bounding sphere first */
         long long j = i < 0 ? jp : i;
         if (i >= 0 && j == jp) continue;
-        dp[j] = NAN; /* not queried */
-        if (gp[j] >= near && gp[j] >= best_p && culled[j]) continue;
+        asked_p[j] = !(gp[j] >= near && gp[j] >= best_p && culled[j]);
+        if (!asked_p[j]) continue;
         dp[j] = dist(m, d, (int)r->obst_geom[j], probe, NA_TRUTH_RANGE_M, NULL);
         best_p = fmin(best_p, dp[j]);
     }
@@ -173,17 +176,15 @@ static void link_truth(na_run *r, const void *m, const void *d, long long k, lon
     for (long long i = -1; i < no; i++) {
         long long j = i < 0 ? jc : i;
         if (i >= 0 && j == jc) continue;
-        if (gc[j] >= near && gc[j] >= best_c && culled[j] && g1 > g0) {
-            clear[j] = NAN; /* not queried: filled in below */
-            continue;
-        }
-        clear[j] = link_clearance(r, m, d, l, (int)r->obst_geom[j], dp[j]);
+        asked_c[j] = !(gc[j] >= near && gc[j] >= best_c && culled[j] && g1 > g0);
+        if (!asked_c[j]) continue;
+        clear[j] = link_clearance(r, m, d, l, (int)r->obst_geom[j], dp[j], asked_p[j] != 0.0);
         best_c = fmin(best_c, clear[j]);
     }
     for (long long j = 0; j < no; j++) {
-        double p = isnan(dp[j]) ? fmax(near, best_p) : dp[j];
+        double p = asked_p[j] != 0.0 ? dp[j] : fmax(near, best_p);
         seg[j] = fmax(0.0, p + r->probe_radius[l]);
-        if (isnan(clear[j])) clear[j] = fmax(near, best_c);
+        if (asked_c[j] == 0.0) clear[j] = fmax(near, best_c);
     }
 }
 

@@ -147,7 +147,7 @@ def truth_near(config) -> float:
     broad phase off (every pair's network runs at any distance) every pair is exact: inf."""
     if not config.broad_phase:
         return math.inf
-    threshold = config.d2 if config.method == "smooth" else config.hard_threshold
+    threshold = config.hard_threshold if config.method == "hard-threshold" else config.d2
     return max(TRUTH_NEAR_M, 2.0 * threshold, config.broad_phase_reach + 0.05)
 
 
@@ -175,7 +175,7 @@ def _truth_geoms(sim) -> dict[str, Any]:
         "n_self_truth": len(sim.controller.self_pairs),
         "self_truth_cap": SELF_TRUTH_CAP,
         "truth_near": truth_near(sim.controller.config),
-        "truth_scratch": np.zeros(3 * max(len(sim.obstacle_geoms), 1)),
+        "truth_scratch": np.zeros(5 * max(len(sim.obstacle_geoms), 1)),
     }
 
 

@@ -272,3 +272,51 @@ def _moved(params: str) -> str:
     p = json.loads(params)
     p["origin"][0] += 1e-6
     return json.dumps(p)
+
+
+@pytest.mark.slow
+def test_a_campaign_whose_rows_other_code_computed_is_not_continued(
+    tmp_path, reference, monkeypatch
+):
+    """Each row records the code that computed it (``code_digest``).  Where a stored row's is
+    another (an edit that changes no setting can change results: a better certified bound once
+    moved a Panda case's outcome and some hand errors under the same id), a rerun refuses
+    before it runs or writes anything, naming both codes and the way out, also one that asks
+    only for seeds past the stored ones; a row another code computed (a cluster worker with
+    another version) is not written."""
+    import shutil
+
+    from neuroavoid.campaign import engine
+    from neuroavoid.campaign.provenance import code_digest
+
+    db = tmp_path / "c.db"
+    shutil.copy(reference[0], db)
+    con = sqlite3.connect(str(db))
+    assert {c for (c,) in con.execute("SELECT DISTINCT code FROM cases")} == {code_digest()}
+    con.close()
+    assert run_campaign(SPEC, 13, db, workers=0).ran == 1  # this code's rows: continued
+    con = sqlite3.connect(str(db))
+    with con:
+        con.execute("UPDATE cases SET code = 'feedfacefeedface' WHERE seed = 5")
+    before = con.execute("SELECT COUNT(*) FROM cases").fetchone()[0]
+    con.close()
+    with pytest.raises(NeuroavoidError, match=r"1 by feedfacefeedface; this code is .*--db OTHER"):
+        run_campaign(SPEC, 14, db, workers=0)
+    with pytest.raises(NeuroavoidError, match=r"computed by other code"):
+        run_campaign(SPEC, 2, db, workers=0, first_seed=13)
+    con = sqlite3.connect(str(db))
+    assert con.execute("SELECT COUNT(*) FROM cases").fetchone()[0] == before
+    con.close()
+
+    real = engine.run_one
+
+    def another_worker(spec, seed):
+        return {**real(spec, seed), "code": "0123456789abcdef"}
+
+    monkeypatch.setattr(engine, "run_one", another_worker)
+    fresh = tmp_path / "fresh.db"
+    with pytest.raises(NeuroavoidError, match=r"seed 0 was computed by other code"):
+        run_campaign(SPEC, 1, fresh, workers=0)
+    con = sqlite3.connect(str(fresh))
+    assert con.execute("SELECT COUNT(*) FROM cases").fetchone()[0] == 0
+    con.close()

@@ -57,6 +57,7 @@ ADDED_COLUMNS = {
         ("tick_p50_us", "REAL"),
         ("infeasible_position_error_m", "REAL"),
         ("recovery_time_s", "REAL"),
+        ("code", "TEXT"),
     ),
 }
 CASE_COLUMNS = (
@@ -84,9 +85,10 @@ CASE_COLUMNS = (
     "tick_p50_us",
     "infeasible_position_error_m",
     "recovery_time_s",
+    "code",
 )
 #: The columns a database must have to be read (those of the first version).
-REQUIRED_COLUMNS = CASE_COLUMNS[:-4]
+REQUIRED_COLUMNS = CASE_COLUMNS[:-5]
 _REQUIRED = {"cases": set(REQUIRED_COLUMNS) | {"campaign"}, "campaigns": {"id", "scenario"}}
 
 

@@ -45,6 +45,7 @@ from neuroavoid.campaign.db import (
     register,
 )
 from neuroavoid.campaign.dbfile import guarded
+from neuroavoid.campaign.provenance import check_row_code, check_same_code, code_digest
 from neuroavoid.campaign.spec import (
     MAX_CASES,
     MAX_SEED,
@@ -92,7 +93,7 @@ def run_one(spec: CampaignSpec, seed: int) -> dict[str, Any]:
     from neuroavoid.version import __version__
 
     start = time.perf_counter()
-    row: dict[str, Any] = {"seed": seed, "version": __version__}
+    row: dict[str, Any] = {"seed": seed, "version": __version__, "code": code_digest()}
     try:
         scenario = random_case(seed, spec.scenario, spec.shapes, spec.speed, spec.text)
         ob = scenario.obstacles[0]
@@ -335,9 +336,11 @@ def _run(
             (cid, first_seed, last),
         )
     }
+    code = code_digest()
     if len(seeds) > len(have):  # rows to add: the stored ones must be this code's cases
         from neuroavoid.campaign.cases import check_same_cases
 
+        check_same_code(con, cid, db, code)
         check_same_cases(con, spec, cid, db)
     todo = (s for s in seeds if s not in have)  # lazily: a million seeds start at once
     bar = _Progress(len(seeds) - len(have), progress and len(seeds) > len(have))
@@ -362,6 +365,7 @@ def _run(
                 pending.discard(future)  # released once its row is written
                 row = future.result()
                 del future
+                check_row_code(row, cid, code)
                 ran += insert(con, cid, row, digest)
                 bar.step(row["status"])
         except KeyboardInterrupt:

@@ -12,7 +12,9 @@ where a database already holds some).  The page puts them side by side
 hand error, command step, cost per tick) with the versions that produced them.
 ``--report-only`` writes the page from the databases as they are (a campaign still short of
 ``--cases`` says so).  Needs the bench extra (mink, daqp, qpsolvers): ``pip install -e
-'.[bench]'``.  About 0.3-3 s per neuroavoid case and 7-14 s per mink case on one core.
+'.[bench]'``.  Measured on 2026-12-25 (one worker each, two or three campaigns on 2 cores),
+the mean per case: neuroavoid 0.2 / 0.6 / 1.5 s and mink 1.6 / 2.4 / 2.4 s (PA10 / Panda /
+iiwa14): about 2 h 15 min of one core for the three arms.
 """
 
 from __future__ import annotations

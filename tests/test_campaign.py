@@ -287,12 +287,13 @@ def test_a_campaign_whose_rows_other_code_computed_is_not_continued(
     import shutil
 
     from neuroavoid.campaign import engine
-    from neuroavoid.campaign.provenance import code_digest
+    from neuroavoid.campaign.provenance import code_digest, host
 
     db = tmp_path / "c.db"
     shutil.copy(reference[0], db)
     con = sqlite3.connect(str(db))
     assert {c for (c,) in con.execute("SELECT DISTINCT code FROM cases")} == {code_digest()}
+    assert {h for (h,) in con.execute("SELECT DISTINCT host FROM cases")} == {host()}
     con.close()
     assert run_campaign(SPEC, 13, db, workers=0).ran == 1  # this code's rows: continued
     con = sqlite3.connect(str(db))

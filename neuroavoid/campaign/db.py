@@ -58,6 +58,7 @@ ADDED_COLUMNS = {
         ("infeasible_position_error_m", "REAL"),
         ("recovery_time_s", "REAL"),
         ("code", "TEXT"),
+        ("host", "TEXT"),
     ),
 }
 CASE_COLUMNS = (
@@ -86,9 +87,10 @@ CASE_COLUMNS = (
     "infeasible_position_error_m",
     "recovery_time_s",
     "code",
+    "host",
 )
 #: The columns a database must have to be read (those of the first version).
-REQUIRED_COLUMNS = CASE_COLUMNS[:-5]
+REQUIRED_COLUMNS = CASE_COLUMNS[:-6]
 _REQUIRED = {"cases": set(REQUIRED_COLUMNS) | {"campaign"}, "campaigns": {"id", "scenario"}}
 
 

@@ -45,7 +45,7 @@ from neuroavoid.campaign.db import (
     register,
 )
 from neuroavoid.campaign.dbfile import guarded
-from neuroavoid.campaign.provenance import check_row_code, check_same_code, code_digest
+from neuroavoid.campaign.provenance import check_row_code, check_same_code, code_digest, host
 from neuroavoid.campaign.spec import (
     MAX_CASES,
     MAX_SEED,
@@ -93,7 +93,8 @@ def run_one(spec: CampaignSpec, seed: int) -> dict[str, Any]:
     from neuroavoid.version import __version__
 
     start = time.perf_counter()
-    row: dict[str, Any] = {"seed": seed, "version": __version__, "code": code_digest()}
+    row: dict[str, Any] = {"seed": seed, "version": __version__, "code": code_digest(),
+                           "host": host()}  # fmt: skip
     try:
         scenario = random_case(seed, spec.scenario, spec.shapes, spec.speed, spec.text)
         ob = scenario.obstacles[0]

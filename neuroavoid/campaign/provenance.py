@@ -4,18 +4,21 @@ A campaign's id names its scenario, settings, generator and package version, not
 edit that changes no setting can still change what a case gives (a better certified bound, say,
 moves one case's outcome and some hand errors).  Each row records :func:`code_digest`, and a
 campaign whose stored rows another code computed is not continued (:func:`check_same_code`):
-rows of two codes must not be counted as one campaign.
+rows of two codes must not be counted as one campaign.  Each row also records its
+:func:`host` (the same code can give another result for a borderline case on another CPU:
+the C library picks its maths functions' implementation per CPU), which is not checked.
 """
 
 from __future__ import annotations
 
 import hashlib
+import platform
 from functools import lru_cache
 from pathlib import Path
 
 from neuroavoid.errors import NeuroavoidError
 
-__all__ = ["check_row_code", "check_same_code", "code_digest"]
+__all__ = ["check_row_code", "check_same_code", "code_digest", "host"]
 
 #: The package's parts that do not compute a case (reports, the command line, examples, the
 #: pytest plugin, the database files), left out of the digest.
@@ -36,6 +39,25 @@ def code_digest() -> str:
             continue
         h.update(rel.encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()[:16]
+
+
+@lru_cache(maxsize=1)
+def host() -> str:
+    """The machine a row was computed on: its architecture and CPU model (Linux's
+    /proc/cpuinfo, else what the platform module says) and its CPU's vector extensions."""
+    model, flags = "", ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            key, _, value = line.partition(":")
+            if key.strip() == "model name" and not model:
+                model = value.strip()
+            if key.strip() == "flags" and not flags:
+                have = set(value.split())
+                flags = " ".join(f for f in ("avx2", "fma", "avx512f") if f in have)
+    except OSError:
+        pass
+    model = model or platform.processor()
+    return " ".join(p for p in (platform.machine(), model, flags) if p)
 
 
 def check_same_code(con, cid: str, db, digest: str) -> None:

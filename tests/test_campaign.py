@@ -155,6 +155,9 @@ def test_report_and_export(tmp_path, reference):
     text = path.read_text()
     assert "| pass |" in text and "95 % Wilson interval" in text
     assert "neuroavoid case pa10-crossing --seed" in text
+    from neuroavoid.campaign.provenance import code_digest, host
+
+    assert f"Rows computed by code `{code_digest()}` ({len(rows)}); on `{host()}`" in text
     assert (tmp_path / "report" / "campaign.png").stat().st_size > 10_000
     export_csv(campaign_rows(db)[1], tmp_path / "cases.csv")
     lines = (tmp_path / "cases.csv").read_text().splitlines()

@@ -129,6 +129,16 @@ def _configuration(info: dict) -> list[str]:
     ]
 
 
+def _tally(rows: list[dict], key: str) -> str:
+    """How many rows record each value of ``key`` (``code`` or ``host``), most first; rows of
+    a database older than the column record none."""
+    counts = Counter(r.get(key) for r in rows)
+    found = [f"`{value}` ({k})" for value, k in counts.most_common() if value is not None]
+    if None in counts:
+        found.append(f"not recorded ({counts[None]})")
+    return ", ".join(found)
+
+
 def write_report(
     db: str | Path, out: str | Path, campaign: str | None = None, force: bool = False
 ) -> Path:
@@ -185,6 +195,11 @@ def write_report(
     ]
     if s["mean_case_wall_s"] is not None:
         lines.append(f"Mean wall time of a case in its worker: {s['mean_case_wall_s']:.2f} s.")
+    if rows:
+        lines.append(
+            f"Rows computed by code {_tally(rows, 'code')}; on {_tally(rows, 'host')} "
+            "(`campaign/provenance.py`)."
+        )
     lines += ["", "![campaign](campaign.png)", "", "## Worst cases", ""]
     bad = [r for r in rows if r["status"] in ("fail", "error")]
     contact = sorted(

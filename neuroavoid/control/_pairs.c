@@ -92,17 +92,26 @@ static void exact_pair(na_ctrl *c, long long p, const double *a, const double *u
     c->dist[p] = fmin(oc, bound);
 }
 
-/* Hull piece `link` in the world this tick (once per tick): its facets and vertices. */
+/* Hull piece `link`'s vertices in the world this tick (once per tick: hull_fresh bit 1). */
+static void hull_points(na_ctrl *c, long long link) {
+    if (c->hull_fresh[link] & 1) return;
+    long long nvb = c->nvb, body = c->link_body[link];
+    for (long long k = 0; k < c->n_lverts[link]; k++)
+        body_point(c, body, c->W_local + 3 * (nvb * link + k), c->W_world + 3 * (nvb * link + k));
+    c->hull_fresh[link] |= 1;
+}
+
+/* Hull piece `link` in the world this tick (once per tick): its facets (bit 2) and vertices;
+ * a pair whose network pauses or starts cold needs only the vertices (hull_points). */
 static void hull_world(na_ctrl *c, long long link) {
-    if (c->hull_fresh[link]) return;
-    long long qb = c->qb, nvb = c->nvb, body = c->link_body[link];
+    hull_points(c, link);
+    if (c->hull_fresh[link] & 2) return;
+    long long qb = c->qb, body = c->link_body[link];
     /* finite: gpnn_problem refused a non-finite segment of this link's body first */
     (void)world_halfspaces(c->xmat + 9 * body, c->xpos + 3 * body, c->B_local + 3 * qb * link,
                            c->f_local + qb * link, c->n_lfacets[link], c->B_world + 3 * qb * link,
                            c->f_world + qb * link);
-    for (long long k = 0; k < c->n_lverts[link]; k++)
-        body_point(c, body, c->W_local + 3 * (nvb * link + k), c->W_world + 3 * (nvb * link + k));
-    c->hull_fresh[link] = 1;
+    c->hull_fresh[link] |= 2;
 }
 
 /* Facets of one side for this tick: all of them, or (more than NA_PRUNE_ABOVE) the kept
@@ -191,7 +200,7 @@ static hull_problem hull_obstacle(const na_ctrl *c, long long ob, double *v) {
 static int hull_paused(na_ctrl *c, long long p) {
     if (!c->started) return 0;
     long long link = c->pair_link[p], ob = c->pair_obst[p];
-    hull_world(c, link);
+    hull_points(c, link); /* its bound reads the vertices alone */
     double v[3], zero[3] = {0.0, 0.0, 0.0};
     hull_problem hp = hull_obstacle(c, ob, v);
     double lb = hull_bound(zero, c->gdir + 3 * p, c->W_world + 3 * c->nvb * link,
@@ -319,7 +328,7 @@ static double flow_run(na_ctrl *c, const hull_flow *fl, hull_problem *hp, int pr
  * direction between them. */
 static void hull_cold(na_ctrl *c, long long p) {
     long long link = c->pair_link[p], ob = c->pair_obst[p], q = c->q, qb = c->qb;
-    hull_world(c, link);
+    hull_points(c, link);
     const double *R = c->frame_rot + 9 * ob, *pos = c->frame_pos + 3 * ob;
     const double *b = c->ball_local + 4 * ob;
     double *z = c->gw + 4 * p, *x = c->gx + 3 * p, centre[3], v[3];

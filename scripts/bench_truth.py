@@ -11,8 +11,8 @@ network run to its equilibrium from a cold start), of the physics and of the gro
 self distances) with ``truth="broad"`` (the default: pairs whose bounding spheres are beyond
 the query's cap are not queried, nor far pairs that are not their link's nearest, see
 ``loop.truth_near``) and ``truth="full"`` (every query); whether the two logs agree as the
-broad phase promises (every other key bit for bit; the ranged distances exact within the range,
-never above the full scan's, each link's nearest exact), the share of ranged distances left
+broad phase promises (every other key bit for bit; the ranged distances as
+``tests/reference_loop.py::assert_ranged`` holds them), the share of ranged distances left
 out, and how many times real time the loop ran (the scene's simulated seconds over the loop's
 wall time, the model's build left out).
 """
@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 import time
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -32,8 +33,8 @@ from neuroavoid.sim.build import build_simulation
 from neuroavoid.sim.obstacles import ObstacleSpec
 from neuroavoid.sim.scenario import load_scenario
 
-TIMINGS = ("tick_s", "physics_s", "truth_s")
-RANGED = ("segment_distance", "clearance")
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+from reference_loop import RANGED, TIMINGS, assert_ranged  # noqa: E402  (the tests' contract)
 
 
 def clutter(n_boxes: int, seed: int = 0, duration: float = 10.0):
@@ -66,18 +67,18 @@ def run(scenario, truth: str):
 
 
 def agree(full, broad, near: float) -> tuple[bool, float]:
-    """Whether the broad log keeps the broad phase's promise against the full one, and the
-    share of ranged distances it left out."""
+    """Whether the broad log keeps the broad phase's promise against the full one (every other
+    key bit for bit, the ranged distances as ``reference_loop.assert_ranged`` holds them), and
+    the share of ranged distances it left out."""
     same = all(np.array_equal(full[k], broad[k], equal_nan=True) for k in full
                if k not in (*TIMINGS, "loop_s", *RANGED))  # fmt: skip
-    out = 0
-    for key in RANGED:
-        f, b = full[key], broad[key]
-        r = full["probe_radius"][None, :, None] if key == "segment_distance" else 0.0
-        inside = f - r < near
-        same &= bool((b <= f).all() and np.array_equal(b[inside], f[inside]))
-        same &= np.array_equal(b.min(axis=2), f.min(axis=2))
-        out += int((b != f).sum())
+    stepped = np.isfinite(broad["gpnn_distance"])
+    try:
+        for key in RANGED:
+            assert_ranged(key, full[key], broad[key], near, full["probe_radius"], stepped)
+    except AssertionError:
+        same = False
+    out = sum(int((full[key] != broad[key]).sum()) for key in RANGED)
     return same, out / (2 * full["clearance"].size)
 
 

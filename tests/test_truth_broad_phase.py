@@ -82,8 +82,8 @@ def test_broad_phase_log_against_the_full_scan(make):
             assert np.array_equal(full[key], broad[key], equal_nan=True), key
     near = loop.truth_near(scenario.controller)
     radii = [radius for _, radius in build_simulation(scenario).link_probes]
+    stepped = np.isfinite(broad["gpnn_distance"])
     for key in RANGED:
-        stepped = np.isfinite(broad["gpnn_distance"])
         assert_ranged(key, full[key], broad[key], near, radii, stepped)
     capped = sum(int((full[key] != broad[key]).sum()) for key in RANGED)
     # The scenes test something: contacts, the swept check, far pairs, self distances.
@@ -137,10 +137,8 @@ def test_the_truth_asks_only_for_obstacle_and_self_distances(monkeypatch, name, 
     obst = set(sim.obstacle_geoms)
     own = {(a, b) for p, q in sim.controller.self_pairs
            for a in sim.link_collision[p] for b in sim.link_collision[q]}  # fmt: skip
-    if obstacles or sim.controller.self_pairs.size and name == "ur5e-self":
+    if obstacles or name == "ur5e-self":
         assert calls  # the counter sees the truth's calls (the UR5e folds into itself)
     strays = [c for c in calls if c[0] not in obst and c not in own]
     assert not strays, strays[:5]
     assert all(c[1] not in obst for c in calls)
-    if not obstacles:
-        assert not any(c[0] in obst for c in calls)

@@ -64,11 +64,11 @@ LOG_FIELDS: tuple[Field, ...] = (
           "certified lower bound on the pair's distance"),
     Field("segment_distance", _F, ("p", "n_obst"), 0, "m",
           "ground truth: obstacle to link segment (mj_geomDistance to the probe + radius); "
-          "exact within the truth's near range and for the link's nearest obstacle, farther a "
-          "lower bound (loop.truth_near)"),
+          "exact within the truth's near range, where the pair's network ran and for the "
+          "link's nearest obstacle, elsewhere a lower bound (loop.truth_near)"),
     Field("clearance", _F, ("p", "n_obst"), 0, "m",
           "ground truth: obstacle to the link's collision geoms (negative: penetration); "
-          "exact as segment_distance, farther a lower bound"),
+          "exact where segment_distance is, elsewhere a lower bound"),
     Field("contacts", _I, (), 0, "count",
           "the most penetrating (arm geom, obstacle) pairs at a physics step of the tick"),
     Field("contact_geom", _I, (), -1, "geom id", "an arm geom of those contacts (-1: none)"),

@@ -142,9 +142,9 @@ def truth_near(config) -> float:
     farther (twice its threshold, the broad phase's reach plus 5 cm), so that every pair the
     metrics judge the networks on is exact.  Beyond it, a pair is exact where its network ran
     at the tick or it is its link's nearest; any other logs ``max(range, the link's nearest
-    distance)``, a lower bound (MuJoCo's distance queries
-    between every link and every obstacle are most of a cluttered scene's cost).  With the
-    broad phase off (every pair's network runs at any distance) every pair is exact: inf."""
+    distance)``, a lower bound (MuJoCo's distance queries between every link and every
+    obstacle are most of a cluttered scene's cost).  With the broad phase off (every pair's
+    network runs at any distance) every pair is exact: inf."""
     if not config.broad_phase:
         return math.inf
     threshold = config.hard_threshold if config.method == "hard-threshold" else config.d2

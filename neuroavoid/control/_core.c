@@ -31,6 +31,7 @@
  *     _idnn.h/.c         the IDNN, its KKT residual, the exact check and fallback, its stage
  *     _ctrl.h            the controller context (one field table, read by Python)
  *     _kinematics.h/.c   body points, point Jacobians, the obstacles' half-spaces and velocities
+ *     _flow.h/.c         one hull network's flow for a tick: kept facets, rest test, bound
  *     _pairs.h/.c        the distance stage: every pair's network and bound, self pairs' points
  *     _rows.h/.c         smoothing, escape rows (obstacle and self pairs), the velocity box
  *     _tick.c            na_tick: the stages in order; the context's layout for Python
@@ -50,6 +51,7 @@
 #include "_linalg.c"
 #include "_idnn.c"
 #include "_kinematics.c"
+#include "_flow.c"
 #include "_pairs.c"
 #include "_self.c"
 #include "_rows.c"

@@ -12,18 +12,25 @@ static void body_point(const na_ctrl *c, long long body, const double *off, doub
         out[i] = x[i] + R[3 * i] * off[0] + R[3 * i + 1] * off[1] + R[3 * i + 2] * off[2];
 }
 
+/* One half-space a x <= e given in a frame (rotation R, origin pos) in the world: its row in
+ * aw (3), its offset returned (world_halfspaces and the hull pieces' kept facets alike). */
+NA_INLINE double world_halfspace(const double *R, const double *pos, const double *a,
+                                 double e, double *aw) {
+    for (int r = 0; r < 3; r++) {
+        aw[r] = R[3 * r] * a[0] + R[3 * r + 1] * a[1] + R[3 * r + 2] * a[2];
+        e += aw[r] * pos[r];
+    }
+    return e;
+}
+
 /* Half-spaces a x <= e given in a frame (rotation R, origin pos) moved to the world: n unit
  * rows A_local, offsets e_local into A_world, e_world.  Returns 1 when one is not finite. */
 static int world_halfspaces(const double *R, const double *pos, const double *A_local,
                             const double *e_local, long long n, double *A_world,
                             double *e_world) {
     for (long long i = 0; i < n; i++) {
-        const double *a = A_local + 3 * i;
-        double *aw = A_world + 3 * i, e = e_local[i];
-        for (int r = 0; r < 3; r++) {
-            aw[r] = R[3 * r] * a[0] + R[3 * r + 1] * a[1] + R[3 * r + 2] * a[2];
-            e += aw[r] * pos[r];
-        }
+        double *aw = A_world + 3 * i;
+        double e = world_halfspace(R, pos, A_local + 3 * i, e_local[i], aw);
         e_world[i] = e;
         if (!isfinite(e) || !isfinite(aw[0] + aw[1] + aw[2])) return 1;
     }

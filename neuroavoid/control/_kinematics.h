@@ -7,6 +7,8 @@
 static int world_halfspaces(const double *R, const double *pos, const double *A_local,
                             const double *e_local, long long n, double *A_world,
                             double *e_world);
+NA_INLINE double world_halfspace(const double *R, const double *pos, const double *a,
+                                 double e, double *aw);
 static void body_point(const na_ctrl *c, long long body, const double *off, double *out);
 static void point_jacobian(const na_ctrl *c, const unsigned char *mask, const double *pt,
                            double *out, int rot);

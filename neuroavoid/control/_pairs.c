@@ -4,6 +4,7 @@
  * and certified distance; then the self pairs' closest points.
  * ====================================================================================== */
 #include "_exact.h"
+#include "_flow.h"
 #include "_gpnn.h"
 #include "_hull.h"
 #include "_kinematics.h"
@@ -114,73 +115,6 @@ static void hull_world(na_ctrl *c, long long link) {
     c->hull_fresh[link] |= 2;
 }
 
-/* Facets of one side for this tick: all of them, or (more than NA_PRUNE_ABOVE) the kept
- * subset around the other side's point (na_prune_select), gathered into As, es, nus. */
-static ptrdiff_t gather_facets(const double *A, const double *e, const double *nu, long long nf,
-                               long long above, long long n_skel, long long n_local,
-                               const double *pt, double *As, double *es, double *nus,
-                               long long *idx, const double **Au, const double **eu,
-                               double **nuu, double *nu_full) {
-    if (nf <= above) {
-        *Au = A, *eu = e, *nuu = nu_full;
-        return (ptrdiff_t)nf;
-    }
-    long long k = prune_at(A, e, nu, pt, nf, n_skel, n_local, 1, idx);
-    for (long long i = 0; i < k; i++) {
-        memcpy(As + 3 * i, A + 3 * idx[i], 3 * sizeof(double));
-        es[i] = e[idx[i]], nus[i] = nu[idx[i]];
-    }
-    *Au = As, *eu = es, *nuu = nus;
-    return (ptrdiff_t)k;
-}
-
-/* ||A||_2 of k unit rows (the square root of the largest eigenvalue of the 3 x 3 A^T A,
- * by Jacobi, rounded up): the Euler step of the rows the network runs on this tick. */
-static double rows_norm(const double *A, ptrdiff_t k) {
-    double G[9] = {0}, V[9], eig[3];
-    for (ptrdiff_t i = 0; i < k; i++)
-        for (int a = 0; a < 3; a++)
-            for (int b = 0; b < 3; b++) G[3 * a + b] += A[3 * i + a] * A[3 * i + b];
-    na_jacobi(G, V, 3, eig);
-    return sqrt(fmax(fmax(eig[0], eig[1]), fmax(eig[2], 0.0))) * (1.0 + 1e-9);
-}
-
-/* Only the kept facets carry multipliers to the next tick. */
-static void scatter_facets(double *nu, long long nf, long long above, const double *nus,
-                           const long long *idx, ptrdiff_t k) {
-    if (nf <= above) return;
-    memset(nu, 0, (size_t)nf * sizeof(double));
-    for (ptrdiff_t i = 0; i < k; i++) nu[idx[i]] = nus[i];
-}
-
-/* How far the network's points may be from the critical ones: |OC| less the certified bound
- * when O lies in its set and C in the piece (every facet, not only the kept ones, within
- * feas): then |OC| >= the distance >= the bound.  Infinite while either is outside.
- * Bf (nbf facets): all of the piece's facets; Ae (naf): all of the other side's (a polytope,
- * hp->nf > 0; else its exact shape in hp). */
-static double hull_gap_sets(const double *B, const double *f, long long nbf, const double *A,
-                            const double *e, long long naf, const double *z, const double *x,
-                            const double *W, long long nw, const double *V, long long nv,
-                            const double *R, const double *pos, const hull_problem *hp,
-                            double feas) {
-    for (long long i = 0; i < nbf; i++)
-        if (B[3 * i] * x[0] + B[3 * i + 1] * x[1] + B[3 * i + 2] * x[2] - f[i] > feas)
-            return INFINITY;
-    if (hp->nf > 0) {
-        for (long long i = 0; i < naf; i++)
-            if (A[3 * i] * z[0] + A[3 * i + 1] * z[1] + A[3 * i + 2] * z[2] - e[i] > feas)
-                return INFINITY;
-    } else {
-        double pz[3], dz = 0.0;
-        capsule_project(z, hp->p, hp->v, hp->h, hp->r, pz);
-        for (int j = 0; j < 3; j++) dz += (pz[j] - z[j]) * (pz[j] - z[j]);
-        if (sqrt(dz) > feas) return INFINITY;
-    }
-    double dd = 0.0;
-    for (int j = 0; j < 3; j++) dd += (x[j] - z[j]) * (x[j] - z[j]);
-    return sqrt(dd) - hull_bound(z, x, W, nw, V, nv, R, pos, hp);
-}
-
 /* The obstacle side of a hull pair's problem: its facets (a polytope: all of them; the network
  * gathers the kept ones) or its exact shape, its frame's z axis in v (3). */
 static hull_problem hull_obstacle(const na_ctrl *c, long long ob, double *v) {
@@ -196,8 +130,9 @@ static hull_problem hull_obstacle(const na_ctrl *c, long long ob, double *v) {
  * reach) along its carried separating direction pauses like a culled pair, with that bound as
  * its distance: checked every tick, the bound (exact for a pair that moved little since it
  * last ran) resumes the network before the pair is within its threshold.  Returns 1 when
- * paused. */
-static int hull_paused(na_ctrl *c, long long p) {
+ * paused; the bound along the carried direction in *lb (0 before the first tick). */
+static int hull_paused(na_ctrl *c, long long p, double *lb_out) {
+    *lb_out = 0.0;
     if (!c->started) return 0;
     long long link = c->pair_link[p], ob = c->pair_obst[p];
     hull_points(c, link); /* its bound reads the vertices alone */
@@ -207,6 +142,7 @@ static int hull_paused(na_ctrl *c, long long p) {
                            c->n_lverts[link], c->V_local + 3 * c->nv * ob, c->n_verts[ob],
                            c->frame_rot + 9 * ob, hp.p, &hp);
     double thr = c->method == NA_METHOD_SMOOTH ? c->d2 : c->hard_threshold;
+    *lb_out = lb;
     if (!(lb > fmin(c->cull_distance, thr + NA_HULL_PAUSE))) return 0;
     c->culled[p] = 1;
     c->dist[p] = c->gpnn_bound[p] = lb;
@@ -217,111 +153,6 @@ static int hull_paused(na_ctrl *c, long long p) {
 
 static void nearest_point(const double *V, long long nv, const double *R, const double *pos,
                           const double *y, double *out);
-
-/* The facets a hull pair's network runs on for a while (gathered: all of them, or the kept
- * subsets around the network's own points) and their multipliers. */
-typedef struct {
-    double As[3 * NA_PRUNE_KEEP], es[NA_PRUNE_KEEP], nus[NA_PRUNE_KEEP];
-    double Bs[3 * NA_PRUNE_KEEP], fs[NA_PRUNE_KEEP], mus[NA_PRUNE_KEEP], *nuu, *muu;
-    long long ia[NA_PRUNE_KEEP], ib[NA_PRUNE_KEEP];
-} hull_rows;
-
-/* One hull network, whichever its two sides (an obstacle pair's or a self pair's): its state
- * (the points z, x, the full multipliers nu, mu of each side's facets, the carried direction),
- * the z side's facets in full (na of them, pruned above a_above to a_skel + a_local; na == 0:
- * its exact shape in the hull_problem) and vertices V (in the frame R, pos), the x side's
- * (a piece: nb facets, pruned as NA_HULL_*) and world vertices W, and when the network rests
- * (points within feas of their sets, the bound within gap of |OC|). */
-typedef struct {
-    double *z, *x, *nu, *mu, *dir;
-    const double *A, *e;
-    long long na, a_above, a_skel, a_local;
-    const double *B, *f;
-    long long nb;
-    const double *W, *V, *R, *pos;
-    long long nw, nv;
-    double feas, gap;
-} hull_flow;
-
-static void flow_gather(const hull_flow *fl, hull_problem *hp, hull_rows *hr) {
-    hr->nuu = fl->nu;
-    hp->nf = fl->na ? gather_facets(fl->A, fl->e, fl->nu, fl->na, fl->a_above, fl->a_skel,
-                                    fl->a_local, fl->z, hr->As, hr->es, hr->nus, hr->ia, &hp->A,
-                                    &hp->e, &hr->nuu, fl->nu)
-                    : 0;
-    hp->nb = gather_facets(fl->B, fl->f, fl->mu, fl->nb, NA_HULL_SKELETON + NA_HULL_LOCAL,
-                           NA_HULL_SKELETON, NA_HULL_LOCAL, fl->x, hr->Bs, hr->fs, hr->mus,
-                           hr->ib, &hp->B, &hp->f, &hr->muu, fl->mu);
-}
-
-static void flow_scatter(const hull_flow *fl, const hull_problem *hp, const hull_rows *hr) {
-    if (hp->nf) scatter_facets(fl->nu, fl->na, fl->a_above, hr->nuu, hr->ia, hp->nf);
-    scatter_facets(fl->mu, fl->nb, NA_HULL_SKELETON + NA_HULL_LOCAL, hr->muu, hr->ib, hp->nb);
-}
-
-static double flow_gap(const hull_flow *fl, const hull_problem *hp) {
-    return hull_gap_sets(fl->B, fl->f, fl->nb, fl->A, fl->e, fl->na, fl->z, fl->x, fl->W, fl->nw,
-                         fl->V, fl->nv, fl->R, fl->pos, hp, fl->feas);
-}
-
-/* The network's flow for one tick from its state: with prime, first run to the equilibrium
- * in rounds of 500 steps, the kept facets chosen anew each round (as each tick chooses
- * them); then the control period's flow, stopped once its points are certified (flow_gap
- * below fl->gap, checked every NA_HULL_CHECK steps: the rest of the flow could move them by
- * no more than that).  residual (NULL: not wanted): the KKT residual of the kept facets.
- * Returns the certified bound along the network's direction x - z or, with carry, along the
- * direction that certified the most at the last tick (fl->dir; any direction gives a valid
- * bound), whichever certifies more; the better one is carried on. */
-static double flow_run(na_ctrl *c, const hull_flow *fl, hull_problem *hp, int prime, int carry,
-                       double *residual) {
-    double *z = fl->z, *x = fl->x;
-    hull_rows hr;
-    if (prime)
-        for (long long steps = 0; steps < c->prime_steps; steps += 500) {
-            flow_gather(fl, hp, &hr);
-            double k_norm = fmax(rows_norm(hp->A, hp->nf), rows_norm(hp->B, hp->nb));
-            int rests = !(hull_residual(hp, z, x, hr.nuu, hr.muu, c->rn, c->rm) > c->prime_tol);
-            if (rests && flow_gap(fl, hp) < fl->gap) break;
-            hull_steps(hp, z, x, hr.nuu, hr.muu, gpnn_h_over_eps(k_norm, c->step_scale), 500,
-                       c->rn, c->rm);
-            flow_scatter(fl, hp, &hr);
-        }
-    flow_gather(fl, hp, &hr);
-    double k_norm = fmax(rows_norm(hp->A, hp->nf), rows_norm(hp->B, hp->nb)); /* ||K||_2 */
-    double h = gpnn_h_over_eps(k_norm, c->step_scale) * c->eps_gpnn;
-    long long n_steps = (long long)ceil(c->dt / h - 1e-9);
-    double cstep = n_steps ? c->dt / (double)n_steps / c->eps_gpnn : 0.0;
-    if (n_steps > NA_HULL_MAX_STEPS) n_steps = NA_HULL_MAX_STEPS;
-    for (long long done = 0; done < n_steps; done += NA_HULL_CHECK) {
-        if (flow_gap(fl, hp) < fl->gap) break;
-        long long k = n_steps - done < NA_HULL_CHECK ? n_steps - done : NA_HULL_CHECK;
-        hull_steps(hp, z, x, hr.nuu, hr.muu, cstep, k, c->rn, c->rm);
-        c->hull_steps_done += k;
-    }
-    if (residual) *residual = hull_residual(hp, z, x, hr.nuu, hr.muu, c->rn, c->rm);
-    flow_scatter(fl, hp, &hr);
-    double bound = hull_bound(z, x, fl->W, fl->nw, fl->V, fl->nv, fl->R, fl->pos, hp);
-    double zero[3] = {0.0, 0.0, 0.0};
-    double carried = carry ? hull_bound(zero, fl->dir, fl->W, fl->nw, fl->V, fl->nv, fl->R,
-                                        fl->pos, hp)
-                           : 0.0;
-    if (carried > bound)
-        bound = carried;
-    else
-        for (int j = 0; j < 3; j++) fl->dir[j] = x[j] - z[j];
-    /* Points that leave a gap (a slow network, or one whose kept facets alternate): a better
-     * separating direction, searched from the best so far, carried on where it is better. */
-    double oc[3] = {x[0] - z[0], x[1] - z[1], x[2] - z[2]}, best[3];
-    if (sqrt(oc[0] * oc[0] + oc[1] * oc[1] + oc[2] * oc[2]) - bound > NA_HULL_REFINE_GAP) {
-        double refined = hull_refine(fl->dir, NA_HULL_REFINE_ROUNDS, fl->W, fl->nw, fl->V,
-                                     fl->nv, fl->R, fl->pos, hp, best);
-        if (refined > bound) {
-            bound = refined;
-            for (int j = 0; j < 3; j++) fl->dir[j] = best[j];
-        }
-    }
-    return bound;
-}
 
 /* A hull pair's cold state: the piece's vertex nearest the obstacle's ball centre, and the
  * obstacle's vertex nearest that (an exact shape: its projection), no multipliers; the carried
@@ -350,21 +181,23 @@ static void hull_cold(na_ctrl *c, long long p) {
  * the piece's vertex nearest the obstacle's ball centre, and the obstacle's vertex nearest
  * that (an exact shape: its projection), run to the equilibrium in rounds of 500 steps, the
  * kept facets chosen anew each round (as each tick chooses them). */
-static void hull_pair(na_ctrl *c, long long p) {
+static void hull_pair(na_ctrl *c, long long p, double carried) {
     long long link = c->pair_link[p], ob = c->pair_obst[p], q = c->q, qb = c->qb;
-    hull_world(c, link);
+    long long body = c->link_body[link];
+    hull_points(c, link);
     double v[3], *z = c->gw + 4 * p, *x = c->gx + 3 * p;
     hull_problem hp = hull_obstacle(c, ob, v); /* the kept facets: flow_gather */
     hull_flow fl = {z, x, c->gnu + q * p, c->gmu + qb * p, c->gdir + 3 * p,
                     c->A_world + 3 * q * ob, c->e_world + q * ob,
                     c->obst_shape[ob] == NA_SHAPE_POLYTOPE ? c->n_facets[ob] : 0,
                     NA_PRUNE_ABOVE, NA_PRUNE_SKELETON, NA_PRUNE_LOCAL,
-                    c->B_world + 3 * qb * link, c->f_world + qb * link, c->n_lfacets[link],
+                    c->B_local + 3 * qb * link, c->f_local + qb * link, c->xmat + 9 * body,
+                    c->xpos + 3 * body, c->n_lfacets[link],
                     c->W_world + 3 * c->nvb * link, c->V_local + 3 * c->nv * ob,
                     c->frame_rot + 9 * ob, c->frame_pos + 3 * ob, c->n_lverts[link],
                     c->n_verts[ob], NA_HULL_FEAS, NA_HULL_GAP};
     if (!c->started) hull_cold(c, p);
-    double bound = flow_run(c, &fl, &hp, !c->started, c->started, c->gpnn_res + p);
+    double bound = flow_run(c, &fl, &hp, !c->started, carried, c->gpnn_res + p);
     for (int j = 0; j < 3; j++) c->O[3 * p + j] = z[j], c->C[3 * p + j] = x[j];
     c->gpnn_bound[p] = bound;
     /* The certified bound itself: with pruned facets the network's points may lie outside
@@ -421,7 +254,8 @@ static int gpnn_tick(na_ctrl *c) {
             }
         }
         if (c->link_hull[link]) {
-            if (!hull_paused(c, p)) hull_pair(c, p);
+            double carried; /* the bound along the carried direction (hull_paused's) */
+            if (!hull_paused(c, p, &carried)) hull_pair(c, p, carried);
             continue;
         }
         if (c->obst_shape[ob] != NA_SHAPE_POLYTOPE) {

@@ -13,9 +13,10 @@
  * nearest the capsules' closest points, primed on the first tick), and the pair's distance is
  * its certified bound (self_offset 0).  A live pair whose bound along its carried direction is
  * beyond its outer threshold by NA_HULL_PAUSE pauses with that bound, as a paused obstacle hull
- * pair does.  The network is the obstacle pairs' (flow_run in _pairs.c); as for them, the
+ * pair does.  The network is the obstacle pairs' (flow_run in _flow.c); as for them, the
  * bound is never above the distance of the two convex pieces, whatever the network's lag.
  * ====================================================================================== */
+#include "_flow.h"
 #include "_hull.h"
 #include "_pairs.h"
 #include "_segments.h"
@@ -66,21 +67,25 @@ static hull_problem self_side(na_ctrl *c, long long lz, double *centre, double *
 static double self_hull_pair(na_ctrl *c, long long k, long long lx, long long lz, int first,
                              const double *cap_z, double *px, double *pz) {
     long long qb = c->qb, nv = 0, above = NA_HULL_SKELETON + NA_HULL_LOCAL;
-    hull_world(c, lx);
+    long long body = c->link_body[lx];
+    hull_points(c, lx);
     double centre[3], v[3], *z = c->self_z + 3 * k, *x = c->self_x + 3 * k;
     double *gd = c->self_dir + 3 * k;
     const double *V = NULL, *W = c->W_world + 3 * c->nvb * lx;
     long long nw = c->n_lverts[lx];
     hull_problem hp = self_side(c, lz, centre, v, &V, &nv);
     hull_flow fl = {z, x, c->self_nu + qb * k, c->self_mu + qb * k, gd, hp.A, hp.e, hp.nf,
-                    above, NA_HULL_SKELETON, NA_HULL_LOCAL, c->B_world + 3 * qb * lx,
-                    c->f_world + qb * lx, c->n_lfacets[lx], W, V, NA_EYE3, NA_ORIGIN, nw, nv,
+                    above, NA_HULL_SKELETON, NA_HULL_LOCAL, c->B_local + 3 * qb * lx,
+                    c->f_local + qb * lx, c->xmat + 9 * body, c->xpos + 3 * body,
+                    c->n_lfacets[lx], W, V, NA_EYE3, NA_ORIGIN, nw, nv,
                     NA_SELF_FEAS, NA_SELF_GAP};
     int cold = first || !c->self_warm[k];
+    double carried = 0.0; /* the bound along the carried direction, for flow_run */
     if (!cold) { /* certainly beyond its outer threshold by NA_HULL_PAUSE along the carried
                   * direction (a narrowed pair's: its band's, from the last tick) */
         double lb = hull_bound(NA_ORIGIN, gd, W, nw, V, nv, NA_EYE3, NA_ORIGIN, &hp);
         double outer = (c->self_hold[k] & 1) ? c->self_band[2 * k + 1] : c->self_d2;
+        carried = lb;
         if (lb > outer + NA_HULL_PAUSE) {
             memcpy(px, x, 3 * sizeof(double));
             memcpy(pz, z, 3 * sizeof(double));
@@ -99,7 +104,7 @@ static double self_hull_pair(na_ctrl *c, long long k, long long lx, long long lz
         c->self_warm[k] = 1;
     }
     /* the first tick runs to the equilibrium, as the obstacle pairs do */
-    double bound = flow_run(c, &fl, &hp, first, !cold, NULL);
+    double bound = flow_run(c, &fl, &hp, first, carried, NULL);
     memcpy(px, x, 3 * sizeof(double));
     memcpy(pz, z, 3 * sizeof(double));
     return bound;

@@ -1,0 +1,201 @@
+/* ======================================================================================
+ * One hull network's flow for one tick, whichever its two sides (an obstacle pair's or a
+ * self pair's, _pairs.c and _self.c): the facets it runs on (all of a side's, or the kept
+ * subset around the network's own point), the rest test, the control period's Euler steps
+ * (_hull.c) and the certified bound it returns.
+ * ====================================================================================== */
+#include "_flow.h"
+#include "_gpnn.h"
+#include "_kinematics.h"
+#include "_linalg.h"
+
+/* Facets of one side for this tick: all of them, or (more than NA_PRUNE_ABOVE) the kept
+ * subset around the other side's point (na_prune_select), gathered into As, es, nus. */
+static ptrdiff_t gather_facets(const double *A, const double *e, const double *nu, long long nf,
+                               long long above, long long n_skel, long long n_local,
+                               const double *pt, double *As, double *es, double *nus,
+                               long long *idx, const double **Au, const double **eu,
+                               double **nuu, double *nu_full) {
+    if (nf <= above) {
+        *Au = A, *eu = e, *nuu = nu_full;
+        return (ptrdiff_t)nf;
+    }
+    long long k = prune_at(A, e, nu, pt, nf, n_skel, n_local, 1, idx);
+    for (long long i = 0; i < k; i++) {
+        memcpy(As + 3 * i, A + 3 * idx[i], 3 * sizeof(double));
+        es[i] = e[idx[i]], nus[i] = nu[idx[i]];
+    }
+    *Au = As, *eu = es, *nuu = nus;
+    return (ptrdiff_t)k;
+}
+
+/* ||A||_2 of k unit rows (the square root of the largest eigenvalue of the 3 x 3 A^T A,
+ * by Jacobi, rounded up): the Euler step of the rows the network runs on this tick. */
+static double rows_norm(const double *A, ptrdiff_t k) {
+    double G[9] = {0}, V[9], eig[3];
+    for (ptrdiff_t i = 0; i < k; i++)
+        for (int a = 0; a < 3; a++)
+            for (int b = 0; b < 3; b++) G[3 * a + b] += A[3 * i + a] * A[3 * i + b];
+    na_jacobi(G, V, 3, eig);
+    return sqrt(fmax(fmax(eig[0], eig[1]), fmax(eig[2], 0.0))) * (1.0 + 1e-9);
+}
+
+/* Only the kept facets carry multipliers to the next tick. */
+static void scatter_facets(double *nu, long long nf, long long above, const double *nus,
+                           const long long *idx, ptrdiff_t k) {
+    if (nf <= above) return;
+    memset(nu, 0, (size_t)nf * sizeof(double));
+    for (ptrdiff_t i = 0; i < k; i++) nu[idx[i]] = nus[i];
+}
+
+/* How far the network's points may be from the critical ones: |OC| less the certified bound
+ * (hull_bound at these points, written to bound) when O lies in its set and C in the piece
+ * (every facet, not only the kept ones, within feas): then |OC| >= the distance >= the
+ * bound.  Infinite while either is outside (bound then untouched).  The piece's facets B, f
+ * are in its own frame, with C there as xl.
+ * Bf (nbf facets): all of the piece's facets; Ae (naf): all of the other side's (a polytope,
+ * hp->nf > 0; else its exact shape in hp). */
+static double hull_gap_sets(const double *B, const double *f, long long nbf, const double *A,
+                            const double *e, long long naf, const double *z, const double *x,
+                            const double *xl, const double *W, long long nw, const double *V,
+                            long long nv, const double *R, const double *pos,
+                            const hull_problem *hp, double feas, double *bound) {
+    for (long long i = 0; i < nbf; i++)
+        if (B[3 * i] * xl[0] + B[3 * i + 1] * xl[1] + B[3 * i + 2] * xl[2] - f[i] > feas)
+            return INFINITY;
+    if (hp->nf > 0) {
+        for (long long i = 0; i < naf; i++)
+            if (A[3 * i] * z[0] + A[3 * i + 1] * z[1] + A[3 * i + 2] * z[2] - e[i] > feas)
+                return INFINITY;
+    } else {
+        double pz[3], dz = 0.0;
+        capsule_project(z, hp->p, hp->v, hp->h, hp->r, pz);
+        for (int j = 0; j < 3; j++) dz += (pz[j] - z[j]) * (pz[j] - z[j]);
+        if (sqrt(dz) > feas) return INFINITY;
+    }
+    double dd = 0.0;
+    for (int j = 0; j < 3; j++) dd += (x[j] - z[j]) * (x[j] - z[j]);
+    *bound = hull_bound(z, x, W, nw, V, nv, R, pos, hp);
+    return sqrt(dd) - *bound;
+}
+
+/* The facets a hull pair's network runs on for a while (gathered: all of them, or the kept
+ * subsets around the network's own points) and their multipliers. */
+typedef struct {
+    double As[3 * NA_PRUNE_KEEP], es[NA_PRUNE_KEEP], nus[NA_PRUNE_KEEP];
+    double Bs[3 * NA_PRUNE_KEEP], fs[NA_PRUNE_KEEP], mus[NA_PRUNE_KEEP], *nuu, *muu;
+    long long ia[NA_PRUNE_KEEP], ib[NA_PRUNE_KEEP];
+} hull_rows;
+
+
+/* A world point in the x side's frame. */
+static void flow_local(const hull_flow *fl, const double *y, double *out) {
+    const double *R = fl->Rx, *p = fl->px;
+    for (int i = 0; i < 3; i++)
+        out[i] = R[i] * (y[0] - p[0]) + R[3 + i] * (y[1] - p[1]) + R[6 + i] * (y[2] - p[2]);
+}
+
+static void flow_gather(const hull_flow *fl, hull_problem *hp, hull_rows *hr) {
+    hr->nuu = fl->nu;
+    hp->nf = fl->na ? gather_facets(fl->A, fl->e, fl->nu, fl->na, fl->a_above, fl->a_skel,
+                                    fl->a_local, fl->z, hr->As, hr->es, hr->nus, hr->ia, &hp->A,
+                                    &hp->e, &hr->nuu, fl->nu)
+                    : 0;
+    /* the piece's kept facets (all of them up to NA_HULL_SKELETON + NA_HULL_LOCAL), in the
+     * world; their multipliers gathered where pruned */
+    long long above = NA_HULL_SKELETON + NA_HULL_LOCAL, k = fl->nb;
+    if (fl->nb > above) {
+        double xl[3];
+        flow_local(fl, fl->x, xl);
+        k = prune_at(fl->B, fl->f, fl->mu, xl, fl->nb, NA_HULL_SKELETON, NA_HULL_LOCAL, 1,
+                     hr->ib);
+        for (long long i = 0; i < k; i++) hr->mus[i] = fl->mu[hr->ib[i]];
+        hr->muu = hr->mus;
+    } else {
+        for (long long i = 0; i < k; i++) hr->ib[i] = i;
+        hr->muu = fl->mu;
+    }
+    for (long long i = 0; i < k; i++)
+        hr->fs[i] = world_halfspace(fl->Rx, fl->px, fl->B + 3 * hr->ib[i], fl->f[hr->ib[i]],
+                                    hr->Bs + 3 * i);
+    hp->B = hr->Bs, hp->f = hr->fs, hp->nb = k;
+}
+
+static void flow_scatter(const hull_flow *fl, const hull_problem *hp, const hull_rows *hr) {
+    if (hp->nf) scatter_facets(fl->nu, fl->na, fl->a_above, hr->nuu, hr->ia, hp->nf);
+    scatter_facets(fl->mu, fl->nb, NA_HULL_SKELETON + NA_HULL_LOCAL, hr->muu, hr->ib, hp->nb);
+}
+
+static double flow_gap(const hull_flow *fl, const hull_problem *hp, double *bound) {
+    double xl[3];
+    flow_local(fl, fl->x, xl);
+    return hull_gap_sets(fl->B, fl->f, fl->nb, fl->A, fl->e, fl->na, fl->z, fl->x, xl, fl->W,
+                         fl->nw, fl->V, fl->nv, fl->R, fl->pos, hp, fl->feas, bound);
+}
+
+/* The network's flow for one tick from its state: with prime, first run to the equilibrium
+ * in rounds of 500 steps, the kept facets chosen anew each round (as each tick chooses
+ * them); then the control period's flow, stopped once its points are certified (flow_gap
+ * below fl->gap, checked every NA_HULL_CHECK steps: the rest of the flow could move them by
+ * no more than that).  residual (NULL: not wanted): the KKT residual of the kept facets.
+ * Returns the certified bound along the network's direction x - z or along the direction
+ * that certified the most at the last tick (fl->dir; any direction gives a valid bound),
+ * whichever certifies more; the better one is carried on.  carried: the bound along fl->dir
+ * (the caller's pause test measured it on these vertices), or 0 for none (a cold start). */
+static double flow_run(na_ctrl *c, const hull_flow *fl, hull_problem *hp, int prime,
+                       double carried, double *residual) {
+    double *z = fl->z, *x = fl->x;
+    hull_rows hr;
+    if (prime)
+        for (long long steps = 0; steps < c->prime_steps; steps += 500) {
+            flow_gather(fl, hp, &hr);
+            double k_norm = fmax(rows_norm(hp->A, hp->nf), rows_norm(hp->B, hp->nb));
+            double b;
+            int rests = !(hull_residual(hp, z, x, hr.nuu, hr.muu, c->rn, c->rm) > c->prime_tol);
+            if (rests && flow_gap(fl, hp, &b) < fl->gap) break;
+            hull_steps(hp, z, x, hr.nuu, hr.muu, gpnn_h_over_eps(k_norm, c->step_scale), 500,
+                       c->rn, c->rm);
+            flow_scatter(fl, hp, &hr);
+        }
+    flow_gather(fl, hp, &hr);
+    /* at rest (the points certified before a step, or after some): the bound at these
+     * points is flow_gap's; the step size (||K||_2) is needed only where the network steps */
+    double bound = NAN, b;
+    if (flow_gap(fl, hp, &b) < fl->gap) {
+        bound = b;
+    } else {
+        double k_norm = fmax(rows_norm(hp->A, hp->nf), rows_norm(hp->B, hp->nb)); /* ||K||_2 */
+        double h = gpnn_h_over_eps(k_norm, c->step_scale) * c->eps_gpnn;
+        long long n_steps = (long long)ceil(c->dt / h - 1e-9);
+        double cstep = n_steps ? c->dt / (double)n_steps / c->eps_gpnn : 0.0;
+        if (n_steps > NA_HULL_MAX_STEPS) n_steps = NA_HULL_MAX_STEPS;
+        for (long long done = 0; done < n_steps; done += NA_HULL_CHECK) {
+            if (done > 0 && flow_gap(fl, hp, &b) < fl->gap) {
+                bound = b;
+                break;
+            }
+            long long k = n_steps - done < NA_HULL_CHECK ? n_steps - done : NA_HULL_CHECK;
+            hull_steps(hp, z, x, hr.nuu, hr.muu, cstep, k, c->rn, c->rm);
+            c->hull_steps_done += k;
+        }
+    }
+    if (residual) *residual = hull_residual(hp, z, x, hr.nuu, hr.muu, c->rn, c->rm);
+    flow_scatter(fl, hp, &hr);
+    if (isnan(bound)) bound = hull_bound(z, x, fl->W, fl->nw, fl->V, fl->nv, fl->R, fl->pos, hp);
+    if (carried > bound)
+        bound = carried;
+    else
+        for (int j = 0; j < 3; j++) fl->dir[j] = x[j] - z[j];
+    /* Points that leave a gap (a slow network, or one whose kept facets alternate): a better
+     * separating direction, searched from the best so far, carried on where it is better. */
+    double oc[3] = {x[0] - z[0], x[1] - z[1], x[2] - z[2]}, best[3];
+    if (sqrt(oc[0] * oc[0] + oc[1] * oc[1] + oc[2] * oc[2]) - bound > NA_HULL_REFINE_GAP) {
+        double refined = hull_refine(fl->dir, NA_HULL_REFINE_ROUNDS, fl->W, fl->nw, fl->V,
+                                     fl->nv, fl->R, fl->pos, hp, best);
+        if (refined > bound) {
+            bound = refined;
+            for (int j = 0; j < 3; j++) fl->dir[j] = best[j];
+        }
+    }
+    return bound;
+}

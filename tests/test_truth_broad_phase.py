@@ -61,6 +61,35 @@ def _ur5e_self():
     return load_scenario("ur5e-self").with_method("none")
 
 
+def _ur5e_shapes():
+    """ur5e-crossing without avoidance (its arm: capsules, cylinders, boxes and meshes) and one
+    obstacle of every shape, turned, crossing the arm at 0.4-0.8 m/s from all sides: the box
+    bounds of every pair of geom types meet contacts, near misses and far pairs."""
+    sc = load_scenario("ur5e-crossing").with_method("none")
+    sim = build_simulation(sc)
+    mujoco.mj_forward(sim.model, sim.data)
+    geoms = [g for g in arm_collision_geoms(sim.model, sim.arm.joint_ids)
+             if g not in sim.obstacle_geoms]  # fmt: skip
+    rng = np.random.default_rng(5)
+    shapes = {"sphere": (0.04,), "capsule": (0.03, 0.06), "cylinder": (0.035, 0.05),
+              "ellipsoid": (0.06, 0.03, 0.04), "box": (0.05, 0.02, 0.03)}  # fmt: skip
+    obstacles = []
+    for i, (shape, size) in enumerate([*shapes.items(), ("hull", ())]):
+        target = sim.data.geom_xpos[geoms[i % len(geoms)]]
+        direction = rng.normal(size=3)
+        direction /= np.linalg.norm(direction)
+        speed = rng.uniform(0.4, 0.8)
+        quat = rng.normal(size=4)
+        quat /= np.linalg.norm(quat)
+        extra = {"size": size} if size else {"vertices": ((0, 0, 0), (0.08, 0, 0),
+                                                          (0, 0.07, 0), (0, 0, 0.06))}  # fmt: skip
+        obstacles.append(ObstacleSpec(name=f"o{i}", shape=shape, path="line",
+                                      origin=tuple(target - 1.2 * speed * direction),
+                                      velocity=tuple(speed * direction), quat=tuple(quat),
+                                      **extra))  # fmt: skip
+    return dataclasses.replace(sc, obstacles=(*sc.obstacles, *obstacles), duration=2.5)
+
+
 def _run(scenario, truth):
     sim = build_simulation(scenario)
     inputs = loop.prepare_inputs(sim)
@@ -73,7 +102,8 @@ def _run(scenario, truth):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("make", [_panda_clutter, _ur5e_self], ids=["panda-clutter", "ur5e-self"])
+@pytest.mark.parametrize("make", [_panda_clutter, _ur5e_self, _ur5e_shapes],
+                         ids=["panda-clutter", "ur5e-self", "ur5e-shapes"])  # fmt: skip
 def test_broad_phase_log_against_the_full_scan(make):
     scenario = make()
     full, broad = _run(scenario, "full"), _run(scenario, "broad")
@@ -87,7 +117,7 @@ def test_broad_phase_log_against_the_full_scan(make):
         assert_ranged(key, full[key], broad[key], near, radii, stepped)
     capped = sum(int((full[key] != broad[key]).sum()) for key in RANGED)
     # The scenes test something: contacts, the swept check, far pairs, self distances.
-    if "panda" in scenario.name:
+    if scenario.name != "ur5e-self":
         assert capped > 0  # far pairs were left out
         assert full["contact_steps"].sum() > 0
         assert np.isfinite(full["clearance"]).all() and full["clearance"].max() > 0.3
@@ -110,9 +140,13 @@ _DISTANCE = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p, 
 
 
 @pytest.mark.parametrize(
-    "name, obstacles", [("pa10-crossing", False), ("ur5e-self", False), ("panda-crossing", True)]
+    "name, obstacles, duration",
+    # the UR5e's self pairs come within the self cap of their bounding boxes after 1.9 s
+    [("pa10-crossing", False, 0.02), ("ur5e-self", False, 2.5), ("panda-crossing", True, 0.02)],
 )
-def test_the_truth_asks_only_for_obstacle_and_self_distances(monkeypatch, name, obstacles):
+def test_the_truth_asks_only_for_obstacle_and_self_distances(
+    monkeypatch, name, obstacles, duration
+):
     """Every mj_geomDistance call of run()'s ground truth is between an obstacle geom and a
     geom of the arm, or between the collision geoms of a self pair; a scene without obstacles
     asks for no obstacle distance at all.  (A lapse once queried the model's geom 0, the
@@ -129,7 +163,7 @@ def test_the_truth_asks_only_for_obstacle_and_self_distances(monkeypatch, name, 
     monkeypatch.setattr(
         core, "mujoco_function", lambda _: ctypes.cast(counted, ctypes.c_void_p).value
     )
-    sc = dataclasses.replace(load_scenario(name), duration=0.02)
+    sc = dataclasses.replace(load_scenario(name), duration=duration)
     if not obstacles:
         sc = dataclasses.replace(sc, obstacles=())
     sim = build_simulation(sc)

@@ -17,7 +17,8 @@ typedef double (*na_geom_distance_fn)(const void *m, const void *d, int g1, int 
     P(long long, coll_geom) P(long long, arm_geom) I(n_arm_geoms) P(long long, obst_geom)      \
     I(touching) I(touched) D(last_exit) I(full)                                                \
     I(n_self_truth) P(long long, self_truth) D(self_truth_cap) P(double, log_self_distance)    \
-    P(double, geom_rbound) I(truth_full) D(truth_near) P(double, truth_scratch)                \
+    P(double, geom_rbound) P(double, geom_aabb) P(long long, geom_type) I(truth_full)          \
+    D(truth_near) P(double, truth_scratch)                                                     \
     P(double, log_t) P(double, log_q) P(double, log_qdot_cmd) P(double, log_qdot)              \
     P(double, log_r_des) P(double, log_r) P(double, log_rdot_des) P(double, log_rdot)          \
     P(double, log_orientation_error) P(double, log_obstacle_pos)                               \
@@ -50,12 +51,13 @@ NA_EXPORT void na_bind(na_run *r) { na_current = r; }
 
 /* The ground truth's broad phase.  Every distance of the ground truth is MuJoCo's
  * mj_geomDistance capped at a distmax (0 for the contact scan, the swept reach, 10 m, the self
- * cap), and MuJoCo returns distmax itself for a pair farther apart than that.  Two geoms whose
- * bounding spheres (geom_rbound about geom_xpos: MuJoCo's own broad-phase bound) are more than
- * distmax apart are such a pair, so the call is skipped and distmax is the answer: the same
- * value the call would return, at the cost of one norm.  truth_full = 1 makes every call (the
- * full scan the tests compare with).  A geom without a bound (rbound 0: a plane) is always
- * called. */
+ * cap), and MuJoCo returns distmax itself for a pair farther apart than that.  A lower bound
+ * on a pair's distance above distmax proves it such a pair, so the call is skipped and distmax
+ * is the answer: the same value the call would return, at the cost of the bound.  Two bounds,
+ * the cheap one first: the gap between the geoms' bounding spheres (geom_rbound about
+ * geom_xpos: MuJoCo's own broad-phase bound, sphere_gap), and where that is not enough the
+ * gap between their bounding boxes (box_gap).  truth_full = 1 makes every call (the full scan
+ * the tests compare with).  A geom without a bound (rbound 0: a plane) is always called. */
 static double sphere_gap(const na_run *r, int g1, int g2) {
     const double *rb = r->geom_rbound, *x = r->ctrl->geom_xpos;
     if (r->truth_full || rb[g1] <= 0.0 || rb[g2] <= 0.0) return -INFINITY;
@@ -64,9 +66,63 @@ static double sphere_gap(const na_run *r, int g1, int g2) {
     return sqrt(dx * dx + dy * dy + dz * dz) - rb[g1] - rb[g2];
 }
 
+/* [m] what a box gap gives up: MuJoCo's geom_aabb of a mesh comes from its float vertices
+ * (a vertex lies up to 1e-8 m outside it, measured on the bundled arms) */
+#define NA_BOX_SLACK 1e-6
+
+/* A lower bound on the distance between geoms g1 and g2 from their bounding boxes
+ * (geom_aabb: centre and half sizes in the geom's own frame, geom_xmat), or -INFINITY for a
+ * geom type without one (plane, height field, SDF).  For any unit axis u the two boxes'
+ * projections on u are intervals, and the gap between them never exceeds the boxes' distance
+ * (a separating slab); the axes tried are the six box axes and the line between the centres
+ * (the bound is exact for two boxes apart along a face normal, and never worse than the
+ * centres' distance less the half diagonals).  With C = R1^T R2 and the centres' offset d
+ * in either frame, a box's extent along its own axis is its half size. */
+static double box_gap(const na_run *r, int g1, int g2) {
+    const long long *type = r->geom_type;
+    if (r->truth_full || type[g1] < 2 || type[g1] > 7 || type[g2] < 2 || type[g2] > 7)
+        return -INFINITY; /* mjGEOM_SPHERE .. mjGEOM_MESH */
+    const double *R1 = r->ctrl->geom_xmat + 9 * g1, *R2 = r->ctrl->geom_xmat + 9 * g2;
+    const double *a1 = r->geom_aabb + 6 * g1, *a2 = r->geom_aabb + 6 * g2;
+    const double *x1 = r->ctrl->geom_xpos + 3 * g1, *x2 = r->ctrl->geom_xpos + 3 * g2;
+    const double *h1 = a1 + 3, *h2 = a2 + 3;
+    double d[3], d1[3], d2[3], C[9], best = -INFINITY;
+    for (int i = 0; i < 3; i++) {
+        double c1 = x1[i], c2 = x2[i];
+        for (int k = 0; k < 3; k++) c1 += R1[3 * i + k] * a1[k], c2 += R2[3 * i + k] * a2[k];
+        d[i] = c2 - c1;
+    }
+    for (int i = 0; i < 3; i++) {
+        d1[i] = R1[i] * d[0] + R1[3 + i] * d[1] + R1[6 + i] * d[2];
+        d2[i] = R2[i] * d[0] + R2[3 + i] * d[1] + R2[6 + i] * d[2];
+        for (int k = 0; k < 3; k++)
+            C[3 * i + k] = fabs(R1[i] * R2[k] + R1[3 + i] * R2[3 + k] + R1[6 + i] * R2[6 + k]);
+    }
+    for (int i = 0; i < 3; i++) { /* box 1's axis i, then box 2's axis i */
+        double g = fabs(d1[i]) - h1[i] - h2[0] * C[3 * i] - h2[1] * C[3 * i + 1] -
+                   h2[2] * C[3 * i + 2];
+        best = fmax(best, g);
+        g = fabs(d2[i]) - h2[i] - h1[0] * C[i] - h1[1] * C[3 + i] - h1[2] * C[6 + i];
+        best = fmax(best, g);
+    }
+    double dn = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    if (dn > 0.0) /* the line between the centres */
+        best = fmax(best, dn - (h1[0] * fabs(d1[0]) + h1[1] * fabs(d1[1]) + h1[2] * fabs(d1[2]) +
+                                h2[0] * fabs(d2[0]) + h2[1] * fabs(d2[1]) + h2[2] * fabs(d2[2])) /
+                                   dn);
+    return best - NA_BOX_SLACK;
+}
+
+/* The tighter of the two bounds where the sphere gap alone is not above `above` (the value
+ * the caller compares it with: computing the box gap changes nothing beyond that). */
+static double geom_gap(const na_run *r, int g1, int g2, double above) {
+    double gap = sphere_gap(r, g1, g2);
+    return gap > above ? gap : fmax(gap, box_gap(r, g1, g2));
+}
+
 static double capped_distance(const na_run *r, const void *m, const void *d, int g1, int g2,
                               double distmax) {
-    if (sphere_gap(r, g1, g2) > distmax) return distmax;
+    if (geom_gap(r, g1, g2, distmax) > distmax) return distmax;
     return ((na_geom_distance_fn)r->fn_geom_distance)(m, d, g1, g2, distmax, NULL);
 }
 
@@ -129,7 +185,7 @@ static double link_clearance(const na_run *r, const void *m, const void *d, long
         long long g = i < g0 ? near : i;
         if (i >= g0 && g == near) continue;
         int cg = (int)r->coll_geom[g];
-        if (sphere_gap(r, og, cg) >= clear) continue;
+        if (geom_gap(r, og, cg, clear) >= clear) continue;
         clear = fmin(clear, cg == probe && have_dp ? dp
                                                       : dist(m, d, og, cg, NA_TRUTH_RANGE_M, NULL));
     }
@@ -156,9 +212,13 @@ static void link_truth(na_run *r, const void *m, const void *d, long long k, lon
     if (no == 0) return;
     for (long long j = 0; j < no; j++) {
         int og = (int)r->obst_geom[j];
-        gp[j] = sphere_gap(r, og, probe), gc[j] = INFINITY;
-        for (long long g = g0; g < g1; g++)
-            gc[j] = fmin(gc[j], sphere_gap(r, og, (int)r->coll_geom[g]));
+        gp[j] = NAN, gc[j] = INFINITY;
+        for (long long g = g0; g < g1; g++) {
+            double gap = geom_gap(r, og, (int)r->coll_geom[g], near);
+            if (r->coll_geom[g] == probe) gp[j] = gap; /* the probe is a collision geom */
+            gc[j] = fmin(gc[j], gap);
+        }
+        if (isnan(gp[j])) gp[j] = geom_gap(r, og, probe, near);
         if (gp[j] < gp[jp]) jp = j;
         if (gc[j] < gc[jc]) jc = j;
     }

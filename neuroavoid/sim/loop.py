@@ -243,6 +243,8 @@ def run_loop(
     if truth not in ("broad", "full"):
         raise NeuroavoidError(f"truth must be 'broad' or 'full', got {truth!r}")
     put("geom_rbound", model.geom_rbound if model.ngeom else np.zeros(1))
+    put("geom_aabb", model.geom_aabb if model.ngeom else np.zeros(6))
+    put("geom_type", model.geom_type if model.ngeom else np.zeros(1), np.int64)
     r.truth_full = int(truth == "full")
     # The swept check between samples (na_control): each (arm geom, obstacle) pair's previous
     # distance, for obstacles moving more than 1 mm per physics step.

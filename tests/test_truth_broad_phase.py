@@ -28,7 +28,7 @@ import pytest
 from reference_loop import RANGED, TIMINGS, assert_ranged
 
 from neuroavoid.arm.bodies import arm_collision_geoms
-from neuroavoid.control import core
+from neuroavoid.control import core, kernels
 from neuroavoid.sim import loop, runner
 from neuroavoid.sim.build import build_simulation
 from neuroavoid.sim.obstacles import ObstacleSpec
@@ -123,6 +123,85 @@ def test_broad_phase_log_against_the_full_scan(make):
         assert np.isfinite(full["clearance"]).all() and full["clearance"].max() > 0.3
     else:
         assert full["self_distance"].min() < 0  # the wrist presses into the upper arm
+
+
+_SHAPES = {"sphere": "0.04", "capsule": "0.03 0.06", "ellipsoid": "0.06 0.03 0.04",
+           "cylinder": "0.035 0.05", "box": "0.05 0.02 0.03"}  # fmt: skip
+
+
+def _two_geoms(a: str, b: str, rng, big: float = 100.0):
+    """A model with two geoms of the given types (a shape of _SHAPES, ``mesh``: 12 random
+    points 0.1 m across, ``big``: 12 random points ``big`` m across, its vertices stored as
+    float like every mesh's) and its data."""
+    meshes, geoms = [], []
+    for i, kind in enumerate((a, b)):
+        if kind in ("mesh", "big"):
+            half = 0.05 if kind == "mesh" else big / 2
+            pts = rng.uniform(-half, half, (12, 3)) * [1.0, 0.6, 0.3]
+            meshes.append(
+                f'<mesh name="m{i}" vertex="{" ".join(f"{v:.17g}" for v in pts.ravel())}"/>'
+            )
+            geoms.append(f'<geom name="g{i}" type="mesh" mesh="m{i}"/>')
+        else:
+            geoms.append(f'<geom name="g{i}" type="{kind}" size="{_SHAPES[kind]}"/>')
+    xml = (f"<mujoco><asset>{''.join(meshes)}</asset><worldbody>{''.join(geoms)}"
+           "</worldbody></mujoco>")  # fmt: skip
+    model = mujoco.MjModel.from_xml_string(xml)
+    return model, mujoco.MjData(model)
+
+
+def _place(model, data, g, pos, quat) -> None:
+    data.geom_xpos[g] = pos
+    mujoco.mju_quat2Mat(data.geom_xmat[g], np.asarray(quat, dtype=float) / np.linalg.norm(quat))
+
+
+def test_the_box_bound_is_never_above_mujocos_distance():
+    """run()'s truth skips a query where the geoms' bounding boxes prove the pair beyond its
+    cap: the box bound must never exceed mj_geomDistance, for every pair of geom types at
+    random poses from overlapping to 0.3 m apart, and for a 100 m mesh (its float vertices
+    lie up to ~2e-6 m outside its box) with a sphere just off the box face at its outermost
+    vertex, where an absolute slack of 1e-6 m alone was too little.  The bound is also tight
+    where it should be (two boxes apart along a face normal) and absent for a plane."""
+    rng = np.random.default_rng(11)
+    kinds = [*_SHAPES, "mesh", "big"]
+    worst, n = -np.inf, 0
+    for i, a in enumerate(kinds):
+        for b in kinds[i:]:
+            model, data = _two_geoms(a, b, rng)
+            for _ in range(25):
+                _place(model, data, 0, rng.uniform(-0.1, 0.1, 3), rng.normal(size=4))
+                direction = rng.normal(size=3)
+                reach = model.geom_rbound[0] + model.geom_rbound[1]
+                offset = direction / np.linalg.norm(direction) * reach * rng.uniform(0.2, 1.3)
+                _place(model, data, 1, data.geom_xpos[0] + offset, rng.normal(size=4))
+                bound = kernels.box_gap(model, data, 0, 1)
+                true = mujoco.mj_geomDistance(model, data, 0, 1, 1e3, None)
+                worst, n = max(worst, bound - true), n + 1
+    assert n == 28 * 25 and worst <= 0.0, worst
+    for seed in range(40):  # the big mesh's outermost vertex, a sphere 0.1 um beyond its box
+        model, data = _two_geoms("big", "sphere", np.random.default_rng(seed))
+        verts, (centre, half) = model.mesh_vert.astype(float), np.split(model.geom_aabb[0], 2)
+        out = np.abs(verts - centre) - half
+        k, axis = np.unravel_index(np.argmax(out), out.shape)
+        local = verts[k].copy()
+        local[axis] = centre[axis] + np.sign(verts[k, axis] - centre[axis]) * (
+            half[axis] + 0.0400001
+        )
+        _place(model, data, 0, np.zeros(3), (1, 0, 0, 0))
+        _place(model, data, 1, local, (1, 0, 0, 0))
+        true = mujoco.mj_geomDistance(model, data, 0, 1, 10.0, None)
+        assert kernels.box_gap(model, data, 0, 1) <= true, seed
+    model, data = _two_geoms("box", "box", rng)
+    _place(model, data, 0, np.zeros(3), (1, 0, 0, 0))
+    _place(model, data, 1, (0.2, 0.01, -0.02), (1, 0, 0, 0))  # 0.1 m apart along x
+    assert 0.1 - 2e-6 <= kernels.box_gap(model, data, 0, 1) <= 0.1
+    plane = mujoco.MjModel.from_xml_string(
+        '<mujoco><worldbody><geom type="plane" size="1 1 1"/><geom type="sphere" size="0.1" '
+        'pos="0 0 1"/></worldbody></mujoco>'
+    )
+    pdata = mujoco.MjData(plane)
+    mujoco.mj_forward(plane, pdata)
+    assert kernels.box_gap(plane, pdata, 0, 1) == -np.inf
 
 
 def test_unknown_truth_is_refused():

@@ -169,3 +169,10 @@ NA_EXPORT long long na_k_qp_tick(const double *L, const double *b, const double 
     free(fk);
     return st;
 }
+
+/* run()'s ground truth: the bounding-box lower bound on two geoms' distance (_run.c). */
+NA_EXPORT double na_k_box_gap(long long t1, long long t2, const double *x1, const double *R1,
+                              const double *a1, const double *x2, const double *R2,
+                              const double *a2) {
+    return box_gap_of(t1, t2, x1, R1, a1, x2, R2, a2);
+}

@@ -66,25 +66,36 @@ static double sphere_gap(const na_run *r, int g1, int g2) {
     return sqrt(dx * dx + dy * dy + dz * dz) - rb[g1] - rb[g2];
 }
 
-/* [m] what a box gap gives up: MuJoCo's geom_aabb of a mesh comes from its float vertices
- * (a vertex lies up to 1e-8 m outside it, measured on the bundled arms) */
+/* What a box gap gives up: MuJoCo's geom_aabb of a mesh comes from its vertices in double,
+ * its collision shape from the same vertices stored as float, up to half a float ulp (2^-24
+ * relative) off per coordinate: NA_BOX_SLACK [m] and NA_BOX_FLOAT times the box's farthest
+ * coordinate (measured: a vertex 1e-8 m outside on the bundled arms, 3.8e-6 m outside on a
+ * 60 m mesh). */
 #define NA_BOX_SLACK 1e-6
+#define NA_BOX_FLOAT 2e-7
 
-/* A lower bound on the distance between geoms g1 and g2 from their bounding boxes
- * (geom_aabb: centre and half sizes in the geom's own frame, geom_xmat), or -INFINITY for a
- * geom type without one (plane, height field, SDF).  For any unit axis u the two boxes'
- * projections on u are intervals, and the gap between them never exceeds the boxes' distance
- * (a separating slab); the axes tried are the six box axes and the line between the centres
- * (the bound is exact for two boxes apart along a face normal, and never worse than the
- * centres' distance less the half diagonals).  With C = R1^T R2 and the centres' offset d
- * in either frame, a box's extent along its own axis is its half size. */
-static double box_gap(const na_run *r, int g1, int g2) {
-    const long long *type = r->geom_type;
-    if (r->truth_full || type[g1] < 2 || type[g1] > 7 || type[g2] < 2 || type[g2] > 7)
-        return -INFINITY; /* mjGEOM_SPHERE .. mjGEOM_MESH */
-    const double *R1 = r->ctrl->geom_xmat + 9 * g1, *R2 = r->ctrl->geom_xmat + 9 * g2;
-    const double *a1 = r->geom_aabb + 6 * g1, *a2 = r->geom_aabb + 6 * g2;
-    const double *x1 = r->ctrl->geom_xpos + 3 * g1, *x2 = r->ctrl->geom_xpos + 3 * g2;
+/* A mesh box's farthest coordinate from its geom's frame (0 for other types: their boxes are
+ * exact). */
+static double box_reach(long long type, const double *a) {
+    if (type != 7) return 0.0; /* mjGEOM_MESH */
+    double far = 0.0;
+    for (int k = 0; k < 3; k++) far = fmax(far, fabs(a[k]) + a[3 + k]);
+    return far;
+}
+
+/* A lower bound on the distance between two geoms of types t1, t2 (mjtGeom) at x1, R1 and x2,
+ * R2 (world position and row-major rotation) from their bounding boxes a1, a2 (geom_aabb:
+ * centre and half sizes in the geom's own frame), or -INFINITY for a type without one
+ * (plane, height field, SDF).  For any unit axis u the two boxes' projections on u are
+ * intervals, and the gap between them never exceeds the boxes' distance (a separating
+ * slab); the axes tried are the six box axes and the line between the centres (the bound is
+ * exact for two boxes apart along a face normal, and never worse than the centres' distance
+ * less the half diagonals).  With C = R1^T R2 and the centres' offset d in either frame, a
+ * box's extent along its own axis is its half size. */
+static double box_gap_of(long long t1, long long t2, const double *x1, const double *R1,
+                         const double *a1, const double *x2, const double *R2,
+                         const double *a2) {
+    if (t1 < 2 || t1 > 7 || t2 < 2 || t2 > 7) return -INFINITY; /* SPHERE .. MESH */
     const double *h1 = a1 + 3, *h2 = a2 + 3;
     double d[3], d1[3], d2[3], C[9], best = -INFINITY;
     for (int i = 0; i < 3; i++) {
@@ -110,7 +121,14 @@ static double box_gap(const na_run *r, int g1, int g2) {
         best = fmax(best, dn - (h1[0] * fabs(d1[0]) + h1[1] * fabs(d1[1]) + h1[2] * fabs(d1[2]) +
                                 h2[0] * fabs(d2[0]) + h2[1] * fabs(d2[1]) + h2[2] * fabs(d2[2])) /
                                    dn);
-    return best - NA_BOX_SLACK;
+    return best - NA_BOX_SLACK - NA_BOX_FLOAT * (box_reach(t1, a1) + box_reach(t2, a2));
+}
+
+static double box_gap(const na_run *r, int g1, int g2) {
+    if (r->truth_full) return -INFINITY;
+    const double *x = r->ctrl->geom_xpos, *R = r->ctrl->geom_xmat, *a = r->geom_aabb;
+    return box_gap_of(r->geom_type[g1], r->geom_type[g2], x + 3 * g1, R + 9 * g1, a + 6 * g1,
+                      x + 3 * g2, R + 9 * g2, a + 6 * g2);
 }
 
 /* The tighter of the two bounds where the sphere gap alone is not above `above` (the value

@@ -47,6 +47,7 @@ _rotation_vector = _proto("na_k_rotation_vector", None, _P, _P)
 _idnn_steps = _proto("na_k_idnn_steps", None, *[_P] * 8, _D, _L, _L, _L, _L, _P)
 _kkt = _proto("na_k_kkt_residual", _D, *[_P] * 6, _L, _L, _L, _P, _P)
 _qp_solve = _proto("na_k_qp_solve", _L, _L, _L, _L, *[_P] * 14)
+_box_gap = _proto("na_k_box_gap", _D, _L, _L, *[_P] * 6)
 
 
 def _ptr(a: NDArray[Any] | None) -> int | None:
@@ -74,6 +75,16 @@ def exact_steps(w, a, p, v, h, r, u, length, c, n_steps):
     args = [_f64(x) for x in (a, p, v, h, r, u, length, c)]
     _exact_steps(address(w), *map(address, args), P, n_steps, address(res), address(bound))
     return res, bound
+
+
+def box_gap(model, data, g1: int, g2: int) -> float:
+    """run()'s ground truth's lower bound on the distance between geoms ``g1`` and ``g2`` from
+    their bounding boxes (``model.geom_aabb`` at ``data.geom_xpos``, ``geom_xmat``), less its
+    slack; ``-inf`` for a geom type without one."""
+    x, R, a = (_f64(v) for v in (data.geom_xpos, data.geom_xmat, model.geom_aabb))
+    return float(_box_gap(int(model.geom_type[g1]), int(model.geom_type[g2]),
+                          _ptr(x[g1]), _ptr(R[g1]), _ptr(a[g1]),
+                          _ptr(x[g2]), _ptr(R[g2]), _ptr(a[g2])))  # fmt: skip
 
 
 def segment_frame(p1, p2):

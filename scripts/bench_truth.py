@@ -1,6 +1,7 @@
 """The cost of run()'s ground truth with and without its broad phase, in one run each.
 
-    python scripts/bench_truth.py [--duration S] [N_BOXES ...]    (default: 10 s; 5 20)
+    python scripts/bench_truth.py [--duration S] [--repeat R] [N_BOXES ...]
+                                               (default: 10 s, 1 run; 5 20)
 
 Scene: panda-crossing (the Menagerie Panda, mesh collision geoms, its tetrahedron crossing the
 forearm) with N static boxes of 6 cm placed 15-45 cm from the arm's collision geoms (seeded),
@@ -14,7 +15,9 @@ the query's cap are not queried, nor far pairs that are not their link's nearest
 broad phase promises (every other key bit for bit; the ranged distances as
 ``tests/reference_loop.py::assert_ranged`` holds them), the share of ranged distances left
 out, and how many times real time the loop ran (the scene's simulated seconds over the loop's
-wall time, the model's build left out).
+wall time, the model's build left out).  With ``--repeat R`` the loop with ``truth="broad"``
+runs R times in all: its median, best and worst speed (this shared machine's speed varies
+by up to 2x from one minute to the next).
 """
 
 from __future__ import annotations
@@ -82,10 +85,16 @@ def agree(full, broad, near: float) -> tuple[bool, float]:
     return same, out / (2 * full["clearance"].size)
 
 
-def main(counts: list[int], duration: float) -> None:
+def main(counts: list[int], duration: float, repeat: int = 1) -> None:
     for n in counts:
         scenario = clutter(n, duration=duration)
         logs = {truth: run(scenario, truth) for truth in ("full", "broad")}
+        speeds = [scenario.duration / float(logs["broad"]["loop_s"])]
+        speeds += [scenario.duration / float(run(scenario, "broad")["loop_s"])
+                   for _ in range(repeat - 1)]  # fmt: skip
+        speed = f"{speeds[0]:.1f}x" if repeat == 1 else (
+            f"median {np.median(speeds):.1f}x ({min(speeds):.1f}-{max(speeds):.1f}x "
+            f"over {repeat} runs)")  # fmt: skip
         same, out = agree(logs["full"], logs["broad"], loop.truth_near(scenario.controller))
         b = logs["broad"]
         tick, physics = (np.median(b[k]) * 1e6 for k in ("tick_s", "physics_s"))
@@ -95,13 +104,17 @@ def main(counts: list[int], duration: float) -> None:
               f"{b['tick_s'][0] * 1e3:.0f} ms), physics {physics:3.0f} us; ground truth p50 "
               f"full {full:4.0f} us, broad {broad:4.0f} us ({broad / full:.2f}x; mean "
               f"{np.mean(b['truth_s']) * 1e6:.0f} us, {out:.0%} of the ranged distances left "
-              f"out); broad as promised: {same}; the loop (truth broad) at "
-              f"{scenario.duration / float(b['loop_s']):.1f}x real time")  # fmt: skip
+              f"out); broad as promised: {same}; the loop (truth broad) at {speed} real "
+              "time")  # fmt: skip
 
 
 if __name__ == "__main__":
     args = sys.argv[1:]
-    seconds = 10.0
-    if args[:1] == ["--duration"]:
-        seconds, args = float(args[1]), args[2:]
-    main([int(a) for a in args] or [5, 20], seconds)
+    seconds, repeat = 10.0, 1
+    while args[:1] in (["--duration"], ["--repeat"]):
+        if args[0] == "--duration":
+            seconds = float(args[1])
+        else:
+            repeat = int(args[1])
+        args = args[2:]
+    main([int(a) for a in args] or [5, 20], seconds, repeat)

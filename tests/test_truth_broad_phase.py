@@ -29,6 +29,7 @@ from reference_loop import RANGED, TIMINGS, assert_ranged
 
 from neuroavoid.arm.bodies import arm_collision_geoms
 from neuroavoid.control import core, kernels
+from neuroavoid.errors import ParameterError
 from neuroavoid.sim import loop, runner
 from neuroavoid.sim.build import build_simulation
 from neuroavoid.sim.obstacles import ObstacleSpec
@@ -202,6 +203,9 @@ def test_the_box_bound_is_never_above_mujocos_distance():
     pdata = mujoco.MjData(plane)
     mujoco.mj_forward(plane, pdata)
     assert kernels.box_gap(plane, pdata, 0, 1) == -np.inf
+    for bad in (2, -1, 1.0, True):  # the C function reads the arrays at these indices
+        with pytest.raises(ParameterError, match=r"box_gap: a geom index must be an integer"):
+            kernels.box_gap(plane, pdata, 0, bad)
 
 
 def test_unknown_truth_is_refused():

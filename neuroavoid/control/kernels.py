@@ -81,6 +81,11 @@ def box_gap(model, data, g1: int, g2: int) -> float:
     """run()'s ground truth's lower bound on the distance between geoms ``g1`` and ``g2`` from
     their bounding boxes (``model.geom_aabb`` at ``data.geom_xpos``, ``geom_xmat``), less its
     slack; ``-inf`` for a geom type without one."""
+    for g in (g1, g2):
+        if isinstance(g, bool) or not isinstance(g, int | np.integer) or not 0 <= g < model.ngeom:
+            raise ParameterError(
+                f"box_gap: a geom index must be an integer in [0, {model.ngeom}), got {g!r}"
+            )
     x, R, a = (_f64(v) for v in (data.geom_xpos, data.geom_xmat, model.geom_aabb))
     return float(_box_gap(int(model.geom_type[g1]), int(model.geom_type[g2]),
                           _ptr(x[g1]), _ptr(R[g1]), _ptr(a[g1]),

@@ -62,32 +62,51 @@ def _ur5e_self():
     return load_scenario("ur5e-self").with_method("none")
 
 
-def _ur5e_shapes():
-    """ur5e-crossing without avoidance (its arm: capsules, cylinders, boxes and meshes) and one
-    obstacle of every shape, turned, crossing the arm at 0.4-0.8 m/s from all sides: the box
-    bounds of every pair of geom types meet contacts, near misses and far pairs."""
-    sc = load_scenario("ur5e-crossing").with_method("none")
+def _shapes(name: str):
+    """A crossing scenario without avoidance and one obstacle of every shape, turned: six
+    crossing the arm at 0.4-0.8 m/s from all sides, aimed at its collision geoms spread along
+    it, and the same six again, each starting just outside a geom of one of the arm's geom
+    types in turn (the UR5e's capsules and cylinder, rbs-panda's boxes and meshes) and
+    passing through its centre at 0.2 s, while the arm has hardly moved.  So the box bounds
+    of every obstacle shape meet the arm's geom types in contacts, near misses and far
+    pairs."""
+    sc = load_scenario(name).with_method("none")
     sim = build_simulation(sc)
     mujoco.mj_forward(sim.model, sim.data)
     geoms = [g for g in arm_collision_geoms(sim.model, sim.arm.joint_ids)
              if g not in sim.obstacle_geoms]  # fmt: skip
+    by_type = list({int(sim.model.geom_type[g]): g for g in geoms}.values())  # one per type
     rng = np.random.default_rng(5)
     shapes = {"sphere": (0.04,), "capsule": (0.03, 0.06), "cylinder": (0.035, 0.05),
               "ellipsoid": (0.06, 0.03, 0.04), "box": (0.05, 0.02, 0.03)}  # fmt: skip
     obstacles = []
-    for i, (shape, size) in enumerate([*shapes.items(), ("hull", ())]):
-        target = sim.data.geom_xpos[geoms[i % len(geoms)]]
-        direction = rng.normal(size=3)
-        direction /= np.linalg.norm(direction)
-        speed = rng.uniform(0.4, 0.8)
+    for i, (shape, size) in enumerate([*shapes.items(), ("hull", ())] * 2):
         quat = rng.normal(size=4)
         quat /= np.linalg.norm(quat)
         extra = {"size": size} if size else {"vertices": ((0, 0, 0), (0.08, 0, 0),
                                                           (0, 0.07, 0), (0, 0, 0.06))}  # fmt: skip
-        obstacles.append(ObstacleSpec(name=f"o{i}", shape=shape, path="line",
-                                      origin=tuple(target - 1.2 * speed * direction),
-                                      velocity=tuple(speed * direction), quat=tuple(quat),
-                                      **extra))  # fmt: skip
+        if i < 6:
+            target = sim.data.geom_xpos[geoms[i * len(geoms) // 6]]
+            direction = rng.normal(size=3)
+            direction /= np.linalg.norm(direction)
+            speed = rng.uniform(0.4, 0.8)
+            motion = {"path": "line", "origin": tuple(target - 1.2 * speed * direction),
+                      "velocity": tuple(speed * direction)}  # fmt: skip
+        else:
+            g, centres = by_type[i % len(by_type)], sim.data.geom_xpos[geoms]
+            reach = sim.model.geom_rbound[geoms] + 0.11  # each obstacle lies within 0.1 m
+            directions = rng.normal(size=(200, 3))
+            directions /= np.linalg.norm(directions, axis=1)[:, None]
+            for far in np.arange(0.11, 1.0, 0.05):  # the nearest start clear of the arm
+                starts = sim.data.geom_xpos[g] - (sim.model.geom_rbound[g] + far) * directions
+                gaps = np.linalg.norm(centres[None] - starts[:, None], axis=2) - reach
+                if (gaps.min(axis=1) > 0).any():
+                    break
+            origin = starts[np.argmax(gaps.min(axis=1))]
+            motion = {"path": "line", "origin": tuple(origin),
+                      "velocity": tuple((sim.data.geom_xpos[g] - origin) / 0.2)}  # fmt: skip
+        obstacles.append(ObstacleSpec(name=f"o{i}", shape=shape, quat=tuple(quat),
+                                      **motion, **extra))  # fmt: skip
     return dataclasses.replace(sc, obstacles=(*sc.obstacles, *obstacles), duration=2.5)
 
 
@@ -103,8 +122,11 @@ def _run(scenario, truth):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("make", [_panda_clutter, _ur5e_self, _ur5e_shapes],
-                         ids=["panda-clutter", "ur5e-self", "ur5e-shapes"])  # fmt: skip
+@pytest.mark.parametrize("make", [_panda_clutter, _ur5e_self,
+                                  lambda: _shapes("ur5e-crossing"),
+                                  lambda: _shapes("rbs-panda-crossing")],
+                         ids=["panda-clutter", "ur5e-self", "ur5e-shapes",
+                              "rbs-panda-shapes"])  # fmt: skip
 def test_broad_phase_log_against_the_full_scan(make):
     scenario = make()
     full, broad = _run(scenario, "full"), _run(scenario, "broad")
@@ -192,10 +214,15 @@ def test_the_box_bound_is_never_above_mujocos_distance():
         _place(model, data, 1, local, (1, 0, 0, 0))
         true = mujoco.mj_geomDistance(model, data, 0, 1, 10.0, None)
         assert kernels.box_gap(model, data, 0, 1) <= true, seed
-    model, data = _two_geoms("box", "box", rng)
-    _place(model, data, 0, np.zeros(3), (1, 0, 0, 0))
-    _place(model, data, 1, (0.2, 0.01, -0.02), (1, 0, 0, 0))  # 0.1 m apart along x
-    assert 0.1 - 2e-6 <= kernels.box_gap(model, data, 0, 1) <= 0.1
+    for i, a in enumerate(kinds):  # tight for every pair of types: boxes 5 cm apart along x
+        for b in kinds[i:]:
+            model, data = _two_geoms(a, b, rng)
+            (c0, h0), (c1, h1) = np.split(model.geom_aabb[0], 2), np.split(model.geom_aabb[1], 2)
+            _place(model, data, 0, np.zeros(3), (1, 0, 0, 0))
+            _place(model, data, 1, c0 - c1 + [h0[0] + h1[0] + 0.05, 0, 0], (1, 0, 0, 0))
+            bound = kernels.box_gap(model, data, 0, 1)
+            true = mujoco.mj_geomDistance(model, data, 0, 1, 1e3, None)
+            assert 0.05 - 3e-5 <= bound <= true, (a, b, bound, true)
     plane = mujoco.MjModel.from_xml_string(
         '<mujoco><worldbody><geom type="plane" size="1 1 1"/><geom type="sphere" size="0.1" '
         'pos="0 0 1"/></worldbody></mujoco>'
@@ -208,13 +235,50 @@ def test_the_box_bound_is_never_above_mujocos_distance():
             kernels.box_gap(plane, pdata, 0, bad)
 
 
+def test_the_box_bound_saves_queries_and_changes_no_value():
+    """run()'s truth with the bounding boxes (``"broad"``) against the bounding spheres alone
+    (``"spheres"``) on a Panda scene (mesh links, eight static boxes, a fast sphere): the
+    same log (every key but the timings; the ranged distances as their contract holds them),
+    and at most 80 % of the distance queries (the boxes are what skips the rest)."""
+    calls = {"spheres": 0, "broad": 0}
+    real = _DISTANCE(core.mujoco_function("mj_geomDistance"))
+    which = ["spheres"]
+
+    @_DISTANCE
+    def counted(m, d, g1, g2, distmax, fromto):
+        calls[which[0]] += 1
+        return real(m, d, g1, g2, distmax, fromto)
+
+    scenario = dataclasses.replace(_panda_clutter(), duration=0.4)
+    lookup = core.mujoco_function
+    core.mujoco_function = lambda _: ctypes.cast(counted, ctypes.c_void_p).value
+    try:
+        logs = {}
+        for truth in ("spheres", "broad"):
+            which[0] = truth
+            logs[truth] = _run(scenario, truth)
+    finally:
+        core.mujoco_function = lookup
+    for key in logs["broad"]:
+        if key not in (*TIMINGS, *RANGED):
+            assert np.array_equal(logs["spheres"][key], logs["broad"][key], equal_nan=True), key
+    full = _run(scenario, "full")
+    near = loop.truth_near(scenario.controller)
+    radii = [radius for _, radius in build_simulation(scenario).link_probes]
+    for truth in ("spheres", "broad"):
+        stepped = np.isfinite(logs[truth]["gpnn_distance"])
+        for key in RANGED:
+            assert_ranged(key, full[key], logs[truth][key], near, radii, stepped)
+    assert 0 < calls["broad"] <= 0.8 * calls["spheres"], calls
+
+
 def test_unknown_truth_is_refused():
     sc = dataclasses.replace(load_scenario("pa10-crossing"), duration=0.01)
     sim = build_simulation(sc)
     inputs = loop.prepare_inputs(sim)
     log = loop.new_log(inputs.n_ticks, sim.arm.n, len(sim.arm.links), len(sim.obstacles),
                        3, False, *runner._self_sizes(sim))  # fmt: skip
-    with pytest.raises(ValueError, match="truth must be 'broad' or 'full'"):
+    with pytest.raises(ValueError, match="truth must be 'broad', 'spheres' or 'full'"):
         loop.run_loop(sim, log, inputs, truth="fast")
 
 

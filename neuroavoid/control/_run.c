@@ -17,8 +17,9 @@ typedef double (*na_geom_distance_fn)(const void *m, const void *d, int g1, int 
     P(long long, coll_geom) P(long long, arm_geom) I(n_arm_geoms) P(long long, obst_geom)      \
     I(touching) I(touched) D(last_exit) I(full)                                                \
     I(n_self_truth) P(long long, self_truth) D(self_truth_cap) P(double, log_self_distance)    \
-    P(double, geom_rbound) P(double, geom_aabb) P(long long, geom_type) I(truth_full)          \
-    D(truth_near) P(double, truth_scratch)                                                     \
+    P(double, geom_rbound) P(double, geom_aabb) P(double, geom_box_gain)                       \
+    P(long long, geom_type) I(truth_full)                                                      \
+    I(truth_boxes) D(truth_near) P(double, truth_scratch)                                      \
     P(double, log_t) P(double, log_q) P(double, log_qdot_cmd) P(double, log_qdot)              \
     P(double, log_r_des) P(double, log_r) P(double, log_rdot_des) P(double, log_rdot)          \
     P(double, log_orientation_error) P(double, log_obstacle_pos)                               \
@@ -56,8 +57,9 @@ NA_EXPORT void na_bind(na_run *r) { na_current = r; }
  * is the answer: the same value the call would return, at the cost of the bound.  Two bounds,
  * the cheap one first: the gap between the geoms' bounding spheres (geom_rbound about
  * geom_xpos: MuJoCo's own broad-phase bound, sphere_gap), and where that is not enough the
- * gap between their bounding boxes (box_gap).  truth_full = 1 makes every call (the full scan
- * the tests compare with).  A geom without a bound (rbound 0: a plane) is always called. */
+ * gap between their bounding boxes (box_gap; truth_boxes = 0: the spheres alone).
+ * truth_full = 1 makes every call (the full scan the tests compare with).  A geom without a
+ * bound (rbound 0: a plane) is always called. */
 static double sphere_gap(const na_run *r, int g1, int g2) {
     const double *rb = r->geom_rbound, *x = r->ctrl->geom_xpos;
     if (r->truth_full || rb[g1] <= 0.0 || rb[g2] <= 0.0) return -INFINITY;
@@ -125,17 +127,21 @@ static double box_gap_of(long long t1, long long t2, const double *x1, const dou
 }
 
 static double box_gap(const na_run *r, int g1, int g2) {
-    if (r->truth_full) return -INFINITY;
+    if (r->truth_full || !r->truth_boxes) return -INFINITY;
     const double *x = r->ctrl->geom_xpos, *R = r->ctrl->geom_xmat, *a = r->geom_aabb;
     return box_gap_of(r->geom_type[g1], r->geom_type[g2], x + 3 * g1, R + 9 * g1, a + 6 * g1,
                       x + 3 * g2, R + 9 * g2, a + 6 * g2);
 }
 
 /* The tighter of the two bounds where the sphere gap alone is not above `above` (the value
- * the caller compares it with: computing the box gap changes nothing beyond that). */
+ * the caller compares it with: computing the box gap changes nothing beyond that) and the
+ * box gap could be: it never exceeds the sphere gap by more than the two geoms'
+ * geom_box_gain (rbound + |box centre| - smallest half size: 0 for a sphere, whose box
+ * never beats its ball), so below that the box is not computed. */
 static double geom_gap(const na_run *r, int g1, int g2, double above) {
     double gap = sphere_gap(r, g1, g2);
-    return gap > above ? gap : fmax(gap, box_gap(r, g1, g2));
+    if (gap > above || gap + r->geom_box_gain[g1] + r->geom_box_gain[g2] <= above) return gap;
+    return fmax(gap, box_gap(r, g1, g2));
 }
 
 static double capped_distance(const na_run *r, const void *m, const void *d, int g1, int g2,
@@ -184,9 +190,10 @@ static void contacts_now(na_run *r, const void *m, const void *d, long long j, l
 }
 
 /* The smallest distance from obstacle og to link l's collision geoms (each capped at 10 m):
- * the geom nearest by its bounding sphere first, then only the geoms whose bounding sphere
- * comes nearer than the smallest distance so far (the others cannot be nearer), the same
- * minimum the full scan gives.  dp: the distance to the link's probe when have_dp. */
+ * the geom nearest by its bounding sphere first, then only the geoms whose lower bound
+ * (geom_gap: bounding sphere, then box) comes nearer than the smallest distance so far (the
+ * others cannot be nearer), the same minimum the full scan gives.  dp: the distance to the
+ * link's probe when have_dp. */
 static double link_clearance(const na_run *r, const void *m, const void *d, long long l, int og,
                              double dp, int have_dp) {
     na_geom_distance_fn dist = (na_geom_distance_fn)r->fn_geom_distance;
@@ -214,7 +221,7 @@ static double link_clearance(const na_run *r, const void *m, const void *d, long
  * distance) and the clearance to its collision geoms.  Both are exact (MuJoCo's, up to its
  * 10 m range) for every pair nearer than truth_near, for every pair whose network ran this
  * tick (not paused by the broad phase), and for the obstacle nearest to the link; any other
- * pair (its bounding spheres truth_near or more apart, farther than the link's nearest
+ * pair (its lower bound, geom_gap, truth_near or more, and no nearer than the link's nearest
  * obstacle, its network paused) is not queried and logs max(truth_near, the link's nearest
  * distance): a lower bound on its distance (never above it), so that the link's minimum over
  * obstacles is still exact.  truth_full = 1 queries every pair (every value exact). */
@@ -241,7 +248,7 @@ static void link_truth(na_run *r, const void *m, const void *d, long long k, lon
         if (gc[j] < gc[jc]) jc = j;
     }
     double best_p = INFINITY, best_c = INFINITY;
-    for (long long i = -1; i < no; i++) { /* the nearest by its bounding sphere first */
+    for (long long i = -1; i < no; i++) { /* the nearest by its lower bound first */
         long long j = i < 0 ? jp : i;
         if (i >= 0 && j == jp) continue;
         asked_p[j] = !(gp[j] >= near && gp[j] >= best_p && culled[j]);

@@ -179,6 +179,17 @@ def _truth_geoms(sim) -> dict[str, Any]:
     }
 
 
+def _box_gain(model) -> NDArray[np.float64]:
+    """Per geom, how much farther than its bounding sphere its bounding box can reach into
+    a separating-axis bound: ``rbound + |box centre| - smallest half size`` (the box's extent
+    along any axis is at least its smallest half size, its centre at most ``|box centre|``
+    from the geom's).  The truth computes a pair's box gap only where the two gains could lift
+    the sphere gap past the query's cap (a sphere gains nothing)."""
+    aabb = model.geom_aabb.reshape(-1, 6)
+    gain = model.geom_rbound + np.linalg.norm(aabb[:, :3], axis=1) - aabb[:, 3:].min(axis=1)
+    return np.maximum(gain, 0.0)
+
+
 def run_loop(
     sim,
     log,
@@ -198,9 +209,12 @@ def run_loop(
         on_chunk, chunk_ticks, lock: :func:`drive`'s (``on_chunk``: called with the ticks
             done every ``chunk_ticks`` ticks, e.g. a progress bar).
         truth: ``"broad"``: the ground truth skips the distance queries of geom pairs whose
-            bounding spheres are farther apart than the query's cap (MuJoCo would return the
-            cap; the log is the same); ``"full"``: every query is made (for the tests that
-            prove the two equal, and for timing).
+            bounding spheres or bounding boxes (``geom_aabb``) are farther apart than the
+            query's cap (MuJoCo would return the cap; the log is the same, the per-pair
+            distances beyond ``truth_near`` are lower bounds, see the log's fields);
+            ``"spheres"``: the same with the bounding spheres alone (the broad phase before
+            the boxes, for measuring what they save); ``"full"``: every query is made (for the
+            tests that prove them equal, and for timing).
 
     Returns:
         (ticks done, seconds per stage, physics error or None, interrupted)
@@ -240,12 +254,14 @@ def run_loop(
         else:
             put(name, value, value.dtype)
     put("obst_geom", sim.obstacle_geoms, np.int64)
-    if truth not in ("broad", "full"):
-        raise NeuroavoidError(f"truth must be 'broad' or 'full', got {truth!r}")
+    if truth not in ("broad", "spheres", "full"):
+        raise NeuroavoidError(f"truth must be 'broad', 'spheres' or 'full', got {truth!r}")
     put("geom_rbound", model.geom_rbound if model.ngeom else np.zeros(1))
     put("geom_aabb", model.geom_aabb if model.ngeom else np.zeros(6))
+    put("geom_box_gain", _box_gain(model) if model.ngeom else np.zeros(1))
     put("geom_type", model.geom_type if model.ngeom else np.zeros(1), np.int64)
     r.truth_full = int(truth == "full")
+    r.truth_boxes = int(truth == "broad")
     # The swept check between samples (na_control): each (arm geom, obstacle) pair's previous
     # distance, for obstacles moving more than 1 mm per physics step.
     n_arm = max(int(r.n_arm_geoms), 1)

@@ -235,30 +235,39 @@ def test_the_box_bound_is_never_above_mujocos_distance():
             kernels.box_gap(plane, pdata, 0, bad)
 
 
-def test_the_box_bound_saves_queries_and_changes_no_value():
+_DISTANCE = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int,
+                             ctypes.c_int, ctypes.c_double, ctypes.c_void_p)  # fmt: skip
+
+
+def _record_distance_calls(monkeypatch) -> list[tuple[int, int]]:
+    """From now on run()'s truth calls a wrapper in mj_geomDistance's place, which appends
+    each call's (g1, g2) to the list returned."""
+    real = _DISTANCE(core.mujoco_function("mj_geomDistance"))
+    calls: list[tuple[int, int]] = []
+
+    @_DISTANCE
+    def counted(m, d, g1, g2, distmax, fromto):
+        calls.append((g1, g2))
+        return real(m, d, g1, g2, distmax, fromto)
+
+    monkeypatch.setattr(  # the lambda keeps the wrapper alive while it is patched in
+        core, "mujoco_function", lambda _: ctypes.cast(counted, ctypes.c_void_p).value
+    )
+    return calls
+
+
+def test_the_box_bound_saves_queries_and_changes_no_value(monkeypatch):
     """run()'s truth with the bounding boxes (``"broad"``) against the bounding spheres alone
     (``"spheres"``) on a Panda scene (mesh links, eight static boxes, a fast sphere): the
     same log (every key but the timings; the ranged distances as their contract holds them),
     and at most 80 % of the distance queries (the boxes are what skips the rest)."""
-    calls = {"spheres": 0, "broad": 0}
-    real = _DISTANCE(core.mujoco_function("mj_geomDistance"))
-    which = ["spheres"]
-
-    @_DISTANCE
-    def counted(m, d, g1, g2, distmax, fromto):
-        calls[which[0]] += 1
-        return real(m, d, g1, g2, distmax, fromto)
-
     scenario = dataclasses.replace(_panda_clutter(), duration=0.4)
-    lookup = core.mujoco_function
-    core.mujoco_function = lambda _: ctypes.cast(counted, ctypes.c_void_p).value
-    try:
-        logs = {}
-        for truth in ("spheres", "broad"):
-            which[0] = truth
-            logs[truth] = _run(scenario, truth)
-    finally:
-        core.mujoco_function = lookup
+    calls, logs, asked = _record_distance_calls(monkeypatch), {}, {}
+    for truth in ("spheres", "broad"):
+        before = len(calls)
+        logs[truth] = _run(scenario, truth)
+        asked[truth] = len(calls) - before
+    monkeypatch.undo()
     for key in logs["broad"]:
         if key not in (*TIMINGS, *RANGED):
             assert np.array_equal(logs["spheres"][key], logs["broad"][key], equal_nan=True), key
@@ -269,7 +278,7 @@ def test_the_box_bound_saves_queries_and_changes_no_value():
         stepped = np.isfinite(logs[truth]["gpnn_distance"])
         for key in RANGED:
             assert_ranged(key, full[key], logs[truth][key], near, radii, stepped)
-    assert 0 < calls["broad"] <= 0.8 * calls["spheres"], calls
+    assert 0 < asked["broad"] <= 0.8 * asked["spheres"], asked
 
 
 def test_unknown_truth_is_refused():
@@ -280,10 +289,6 @@ def test_unknown_truth_is_refused():
                        3, False, *runner._self_sizes(sim))  # fmt: skip
     with pytest.raises(ValueError, match="truth must be 'broad', 'spheres' or 'full'"):
         loop.run_loop(sim, log, inputs, truth="fast")
-
-
-_DISTANCE = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int,
-                             ctypes.c_int, ctypes.c_double, ctypes.c_void_p)  # fmt: skip
 
 
 @pytest.mark.parametrize(
@@ -299,17 +304,7 @@ def test_the_truth_asks_only_for_obstacle_and_self_distances(
     asks for no obstacle distance at all.  (A lapse once queried the model's geom 0, the
     padding of the empty obstacle list, for every link at every tick, and wrote past the end
     of the empty clearance log.)"""
-    real = _DISTANCE(core.mujoco_function("mj_geomDistance"))
-    calls: list[tuple[int, int]] = []
-
-    @_DISTANCE
-    def counted(m, d, g1, g2, distmax, fromto):
-        calls.append((g1, g2))
-        return real(m, d, g1, g2, distmax, fromto)
-
-    monkeypatch.setattr(
-        core, "mujoco_function", lambda _: ctypes.cast(counted, ctypes.c_void_p).value
-    )
+    calls = _record_distance_calls(monkeypatch)
     sc = dataclasses.replace(load_scenario(name), duration=duration)
     if not obstacles:
         sc = dataclasses.replace(sc, obstacles=())

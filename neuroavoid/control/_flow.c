@@ -51,10 +51,9 @@ static void scatter_facets(double *nu, long long nf, long long above, const doub
 /* How far the network's points may be from the critical ones: |OC| less the certified bound
  * (hull_bound at these points, written to bound) when O lies in its set and C in the piece
  * (every facet, not only the kept ones, within feas): then |OC| >= the distance >= the
- * bound.  Infinite while either is outside (bound then untouched).  The piece's facets B, f
- * are in its own frame, with C there as xl.
- * Bf (nbf facets): all of the piece's facets; Ae (naf): all of the other side's (a polytope,
- * hp->nf > 0; else its exact shape in hp). */
+ * bound.  Infinite while either is outside (bound then untouched).  B, f (nbf facets): all
+ * of the piece's facets, in its own frame, where C is xl; A, e (naf): all of the other
+ * side's (a polytope, hp->nf > 0; else its exact shape in hp). */
 static double hull_gap_sets(const double *B, const double *f, long long nbf, const double *A,
                             const double *e, long long naf, const double *z, const double *x,
                             const double *xl, const double *W, long long nw, const double *V,
@@ -86,7 +85,6 @@ typedef struct {
     double Bs[3 * NA_PRUNE_KEEP], fs[NA_PRUNE_KEEP], mus[NA_PRUNE_KEEP], *nuu, *muu;
     long long ia[NA_PRUNE_KEEP], ib[NA_PRUNE_KEEP];
 } hull_rows;
-
 
 /* A world point in the x side's frame. */
 static void flow_local(const hull_flow *fl, const double *y, double *out) {

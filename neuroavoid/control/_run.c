@@ -127,7 +127,6 @@ static double box_gap_of(long long t1, long long t2, const double *x1, const dou
 }
 
 static double box_gap(const na_run *r, int g1, int g2) {
-    if (r->truth_full || !r->truth_boxes) return -INFINITY;
     const double *x = r->ctrl->geom_xpos, *R = r->ctrl->geom_xmat, *a = r->geom_aabb;
     return box_gap_of(r->geom_type[g1], r->geom_type[g2], x + 3 * g1, R + 9 * g1, a + 6 * g1,
                       x + 3 * g2, R + 9 * g2, a + 6 * g2);
@@ -137,10 +136,13 @@ static double box_gap(const na_run *r, int g1, int g2) {
  * the caller compares it with: computing the box gap changes nothing beyond that) and the
  * box gap could be: it never exceeds the sphere gap by more than the two geoms'
  * geom_box_gain (rbound + |box centre| - smallest half size: 0 for a sphere, whose box
- * never beats its ball), so below that the box is not computed. */
+ * never beats its ball), so below that the box is not computed.  The spheres alone with
+ * truth_boxes = 0 (truth "spheres" and "full": there the sphere gap is -INFINITY). */
 static double geom_gap(const na_run *r, int g1, int g2, double above) {
     double gap = sphere_gap(r, g1, g2);
-    if (gap > above || gap + r->geom_box_gain[g1] + r->geom_box_gain[g2] <= above) return gap;
+    if (!r->truth_boxes || gap > above ||
+        gap + r->geom_box_gain[g1] + r->geom_box_gain[g2] <= above)
+        return gap;
     return fmax(gap, box_gap(r, g1, g2));
 }
 

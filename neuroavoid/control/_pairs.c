@@ -12,38 +12,44 @@
 #include "_pairs.h"
 #include "_segments.h"
 
-/* GPNN problem (1) of pair p for this tick: the segment frame (u, len) and the facet offsets
- * shifted to the segment start. */
-static int gpnn_problem(na_ctrl *c, long long p) {
-    long long q = c->q, link = c->pair_link[p], ob = c->pair_obst[p];
-    const double *p1 = c->seg + 6 * link, *A = c->A_world + 3 * q * ob;
-    double *g = c->gseg + 4 * p;
-    int err = c->link_point[link] ? point_frame(p1, g, g + 3)
-                                  : segment_frame(p1, p1 + 3, g, g + 3);
-    if (err) {
-        c->error_index = link;
-        return err;
+/* Every link's segment frame (u, len) for this tick, once (link_frame). */
+static int link_frames(na_ctrl *c) {
+    for (long long link = 0; link < c->n_links; link++) {
+        const double *p1 = c->seg + 6 * link;
+        double *g = c->link_frame + 4 * link;
+        int err = c->link_point[link] ? point_frame(p1, g, g + 3)
+                                      : segment_frame(p1, p1 + 3, g, g + 3);
+        if (err) {
+            c->error_index = link;
+            return err;
+        }
     }
-    if (c->link_hull[link]) return NA_ERR_OK; /* its network works on the world facets */
-    for (long long i = 0; i < c->n_facets[ob]; i++)
-        c->ge[q * p + i] = c->e_world[q * ob + i] -
-                           (A[3 * i] * p1[0] + A[3 * i + 1] * p1[1] + A[3 * i + 2] * p1[2]);
     return NA_ERR_OK;
 }
 
-/* Broad phase: a lower bound on pair p's distance from the obstacle's bounding ball (centre
- * and radius in its frame, ball_local: 4 per obstacle) and the segment a + s u. */
+/* GPNN problem (1) of pair p for this tick: its link's segment frame (u, len) and the facet
+ * offsets shifted to the segment start. */
+static void gpnn_problem(na_ctrl *c, long long p) {
+    long long q = c->q, link = c->pair_link[p], ob = c->pair_obst[p];
+    const double *p1 = c->seg + 6 * link, *A = c->A_world + 3 * q * ob;
+    memcpy(c->gseg + 4 * p, c->link_frame + 4 * link, 4 * sizeof(double));
+    if (c->link_hull[link]) return; /* its network works on the world facets */
+    for (long long i = 0; i < c->n_facets[ob]; i++)
+        c->ge[q * p + i] = c->e_world[q * ob + i] -
+                           (A[3 * i] * p1[0] + A[3 * i + 1] * p1[1] + A[3 * i + 2] * p1[2]);
+}
+
+/* Broad phase: a lower bound on pair p's distance from the obstacle's bounding ball (its
+ * centre in the world, ball_world; its radius, ball_local's fourth) and the segment a + s u. */
 static double ball_bound(const na_ctrl *c, long long p, const double *a, const double *u,
                          double len) {
     long long ob = c->pair_obst[p];
-    const double *b = c->ball_local + 4 * ob, *R = c->frame_rot + 9 * ob;
-    const double *pos = c->frame_pos + 3 * ob;
+    const double *centre = c->ball_world + 3 * ob;
     double x[3], t = 0.0, dd = 0.0;
-    for (int i = 0; i < 3; i++)
-        x[i] = pos[i] + R[3 * i] * b[0] + R[3 * i + 1] * b[1] + R[3 * i + 2] * b[2] - a[i];
+    for (int i = 0; i < 3; i++) x[i] = centre[i] - a[i];
     t = na_clip(x[0] * u[0] + x[1] * u[1] + x[2] * u[2], 0.0, len);
     for (int i = 0; i < 3; i++) dd += (x[i] - t * u[i]) * (x[i] - t * u[i]);
-    return fmax(0.0, sqrt(dd) - b[3]);
+    return fmax(0.0, sqrt(dd) - c->ball_local[4 * ob + 3]);
 }
 
 /* Carry pair p's network state w (the obstacle point relative to the segment start a, and s)
@@ -161,11 +167,9 @@ static void hull_cold(na_ctrl *c, long long p) {
     long long link = c->pair_link[p], ob = c->pair_obst[p], q = c->q, qb = c->qb;
     hull_points(c, link);
     const double *R = c->frame_rot + 9 * ob, *pos = c->frame_pos + 3 * ob;
-    const double *b = c->ball_local + 4 * ob;
-    double *z = c->gw + 4 * p, *x = c->gx + 3 * p, centre[3], v[3];
+    const double *centre = c->ball_world + 3 * ob;
+    double *z = c->gw + 4 * p, *x = c->gx + 3 * p, v[3];
     hull_problem hp = hull_obstacle(c, ob, v);
-    for (int j = 0; j < 3; j++)
-        centre[j] = pos[j] + R[3 * j] * b[0] + R[3 * j + 1] * b[1] + R[3 * j + 2] * b[2];
     nearest_point(c->W_world + 3 * c->nvb * link, c->n_lverts[link], NULL, NULL, centre, x);
     if (hp.nf > 0)
         nearest_point(c->V_local + 3 * c->nv * ob, c->n_verts[ob], R, pos, x, z);
@@ -223,10 +227,9 @@ static void nearest_point(const double *V, long long nv, const double *R, const 
 
 static int gpnn_tick(na_ctrl *c) {
     long long P = c->n_pairs, q = c->q;
-    for (long long p = 0; p < P; p++) {
-        int err = gpnn_problem(c, p);
-        if (err) return err;
-    }
+    int err = link_frames(c);
+    if (err) return err;
+    for (long long p = 0; p < P; p++) gpnn_problem(c, p);
     for (long long p = 0; p < P; p++) {
         long long ob = c->pair_obst[p], nf = c->n_facets[ob];
         const double *a = c->seg + 6 * c->pair_link[p], *A = c->A_world + 3 * q * ob;
@@ -267,11 +270,9 @@ static int gpnn_tick(na_ctrl *c) {
             w[3] = 0.5 * len;
             for (long long i = 0; i < nf; i++) gnu[i] = 0.0;
             if (nf > NA_PRUNE_ABOVE) { /* pruned: start where the link passes the obstacle */
-                const double *b = c->ball_local + 4 * ob, *R = c->frame_rot + 9 * ob;
-                const double *fp = c->frame_pos + 3 * ob;
+                const double *centre = c->ball_world + 3 * ob;
                 double x[3];
-                for (int j = 0; j < 3; j++)
-                    x[j] = fp[j] + R[3 * j] * b[0] + R[3 * j + 1] * b[1] + R[3 * j + 2] * b[2] - a[j];
+                for (int j = 0; j < 3; j++) x[j] = centre[j] - a[j];
                 w[3] = na_clip(x[0] * u[0] + x[1] * u[1] + x[2] * u[2], 0.0, len);
                 for (int j = 0; j < 3; j++) w[j] = x[j];
             }

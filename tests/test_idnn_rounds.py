@@ -83,8 +83,8 @@ def test_the_network_goes_on_until_within_the_tolerance(seed, apart):
         assert np.abs(more.v - exact).max() <= TOL
         # not one round more than it needed
         assert _tick(problem, more.steps - period.steps).status.value == "lagging"
-    else:
-        assert more.steps == 2000 and np.abs(more.v - exact).max() <= 1e-7
+    else:  # at the budget, or stopped where it could not get there (the test below)
+        assert more.steps <= 2000 and np.abs(more.v - exact).max() <= 1e-7
 
 
 def test_the_budget_turns_the_slow_problems_into_the_networks_own():
@@ -93,6 +93,46 @@ def test_the_budget_turns_the_slow_problems_into_the_networks_own():
     assert [_tick(_problem(seed), 2000).status.value for seed in SEEDS] == ["ok"] * len(SEEDS)
     slow = [_tick(_problem(seed, 0.02), 2000).status.value for seed in SEEDS]
     assert slow.count("lagging") >= len(SEEDS) // 2, slow  # the budget's other side
+
+
+def test_rounds_that_cannot_succeed_stop_and_change_nothing(monkeypatch):
+    """The rounds stop before the budget where the error no longer shrinks fast enough to
+    reach idnn_tol in it.  Against the numpy reference with that rule switched off (the whole
+    budget): every problem the budget makes the network's own is still the network's own,
+    with the same command; every one that lags at the budget lags, sending the same command
+    (v*) and leaving the same state (the exact multipliers); and most of the slow ones stop
+    well before the budget (the saving).  Red with the rule off in the core (no early stop),
+    or with it stopping wherever the tolerance is not met after its first rounds."""
+    from neuroavoid.reference import velocity
+
+    assert (velocity.RATE_MIN, velocity.RATE_ROUNDS, velocity.RATE_MARGIN) == (
+        CONSTANTS["IDNN_RATE_MIN"],
+        CONSTANTS["IDNN_RATE_ROUNDS"],
+        CONSTANTS["IDNN_RATE_MARGIN"],
+    )
+    monkeypatch.setattr(velocity, "RATE_MIN", 10**9)  # the reference: the whole budget
+    lagging, early, saved = 0, 0, 0
+    for apart in (0.4, 0.1, 0.05, 0.02):
+        for seed in SEEDS:
+            problem = _problem(seed, apart)
+            L, b, J, rdot, lo, hi = problem
+            rho, sigma = np.zeros(2), np.zeros(3)
+            tick = kernels.qp_tick(*problem, rho, sigma, DT, EPS, TOL, 2000)
+            solver = JointVelocitySolver(eps=EPS, tol=TOL, predict=False, max_steps=2000)
+            full = solver.step(J, rdot, L, b, lo, hi, DT)
+            assert tick.status.value == full.status, (apart, seed)
+            np.testing.assert_allclose(tick.v, full.v, atol=1e-9)
+            if full.status == "lagging":
+                assert full.steps == 2000
+                np.testing.assert_allclose(rho, solver.net.rho[0], atol=1e-9)
+                np.testing.assert_allclose(sigma, solver.net.sigma[0], atol=1e-9)
+                lagging += 1
+                early += tick.steps < 2000
+                saved += 2000 - tick.steps
+            else:
+                assert tick.steps == full.steps
+    # the saving: most of those that lag at the budget stop before it, a fifth of its steps
+    assert lagging >= 24 and early >= 2 * lagging // 3 and saved >= 0.2 * 2000 * lagging
 
 
 def test_the_budget_is_checked():

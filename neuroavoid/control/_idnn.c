@@ -136,6 +136,26 @@ static int fallback_task(const na_qp *q, double *work, double *v, double *kkt, i
     return st;
 }
 
+/* Whether a tick's rounds past its period should stop before the budget: after at least
+ * NA_IDNN_RATE_MIN rounds, the error's rate per round over the last NA_IDNN_RATE_ROUNDS
+ * (seen: the errors after each round, a ring of NA_IDNN_RATE_ROUNDS + 1 by round number)
+ * would take more than NA_IDNN_RATE_MARGIN times the rounds left to reach tol, or the error
+ * did not shrink at all.  Such a tick lags at the budget too, and a lagging tick's command
+ * and state are the exact solution's whatever the network did (idnn_check): the rest of the
+ * budget would change nothing.  Measured (docs/reproduction.md, "IDNN rounds that cannot
+ * succeed"): on the cluttered scenes most lagging ticks ran the whole budget while their
+ * error shrank by about 1 % a round; a tick whose error drops suddenly late (an active
+ * set that changes) can still be stopped, and lags where it would have been the network's
+ * own (within tol: its command differs from the one sent by at most tol). */
+static int rounds_hopeless(const double *seen, long long rounds, double err, double tol,
+                           long long left) {
+    if (rounds < NA_IDNN_RATE_MIN || rounds <= NA_IDNN_RATE_ROUNDS) return 0;
+    double before = seen[(rounds - NA_IDNN_RATE_ROUNDS) % (NA_IDNN_RATE_ROUNDS + 1)];
+    double rate = pow(err / before, 1.0 / NA_IDNN_RATE_ROUNDS);
+    if (!(rate < 1.0)) return 1;
+    return log(tol / err) / log(rate) > (double)NA_IDNN_RATE_MARGIN * (double)left;
+}
+
 /* The check of a tick whose network output is v (n, in and out), state (rho, sigma):
  * - (8) solved exactly, |v - v*|_inf <= tol: ok, the network's v stands;
  * - solved, farther: lagging, v = v* and the network's state is moved to the exact
@@ -169,9 +189,11 @@ static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, do
     if (st == NA_QP_SOLVED) {
         double err = inf_gap(v, x->v_star, n);
         /* Farther than tol: the network goes on, the same Euler steps in rounds of the
-         * period's count, until its command is within tol or max_steps are done in all. */
+         * period's count, until its command is within tol or max_steps are done in all, or
+         * (rounds_hopeless) its error no longer shrinks fast enough to get there. */
         if (more && err > tol && more->done < more->max_steps) {
-            long long chunk = more->chunk > 0 ? more->chunk : 1;
+            long long chunk = more->chunk > 0 ? more->chunk : 1, rounds = 0;
+            double seen[NA_IDNN_RATE_ROUNDS + 1];
             while (err > tol && more->done < more->max_steps) {
                 long long k = more->max_steps - more->done < chunk ? more->max_steps - more->done
                                                                     : chunk;
@@ -180,6 +202,10 @@ static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, do
                 idnn_output(rho, sigma, q->L, q->J, q->lo, q->hi, p, m, n, v);
                 more->done += k;
                 err = inf_gap(v, x->v_star, n);
+                seen[++rounds % (NA_IDNN_RATE_ROUNDS + 1)] = err;
+                if (err > tol && rounds_hopeless(seen, rounds, err, tol,
+                                                 (more->max_steps - more->done) / chunk))
+                    break;
             }
             *more->residual = kkt_residual(q, rho, v);
         }

@@ -83,7 +83,10 @@ class ControllerConfig:
             steps (``control_period / eps_idnn`` time constants); where its command is then
             farther than ``idnn_tol`` from the exact solution, it goes on at the same step,
             in rounds of the period's count, until it is within ``idnn_tol`` (``ok``) or this
-            many steps are done in all (``lagging``: the exact command is sent, as before).
+            many steps are done in all (``lagging``: the exact command is sent, as before),
+            or until its error no longer shrinks fast enough to get within ``idnn_tol`` in the
+            steps left (after 16 rounds; a lagging tick's command and state are the exact
+            solution's, so the rest of the budget would change nothing).
             The network, its equilibrium and the check are unchanged; only ticks that would
             lag pay (the tick's p99 grew by up to about 300 us on the bundled scenes, its
             p50 not: docs/reproduction.md).  0 (or fewer than the period's steps): the period

@@ -25,6 +25,7 @@ This is the numpy reference of ``idnn_check`` and ``qp_tick`` in ``neuroavoid/co
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -42,6 +43,21 @@ FALLBACK_MU = 1e-6
 #: [rad/s] On an unsafe tick, a row no velocity of the box meets alone is moved to its least
 #: violation plus this (the core's NA_RELAX_MARGIN).
 RELAX_MARGIN = 1e-9
+#: A tick's rounds past its period stop once, after RATE_MIN rounds, the error's rate per round
+#: over the last RATE_ROUNDS would take more than RATE_MARGIN times the rounds left to reach
+#: ``tol``, or it does not shrink (the core's NA_IDNN_RATE_MIN, _ROUNDS, _MARGIN).
+RATE_MIN, RATE_ROUNDS, RATE_MARGIN = 16, 4, 3
+
+
+def _rounds_hopeless(seen: list[float], tol: float, left: int) -> bool:
+    """Whether the rounds should stop (RATE_MIN): ``seen`` the errors after each round so
+    far, ``left`` the whole rounds the budget still has."""
+    if len(seen) < RATE_MIN or len(seen) <= RATE_ROUNDS:
+        return False
+    rate = (seen[-1] / seen[-1 - RATE_ROUNDS]) ** (1.0 / RATE_ROUNDS)
+    if not rate < 1.0:
+        return True
+    return math.log(tol / seen[-1]) / math.log(rate) > RATE_MARGIN * left
 
 
 class TickResult(NamedTuple):
@@ -150,10 +166,15 @@ class JointVelocitySolver:
         if exact.status == "solved":
             error = float(np.max(np.abs(v - exact.v)))
             if error > self.tol and 0 < steps < self.max_steps:  # the network goes on
+                chunk, seen = net.last_steps, []
                 while error > self.tol and steps < self.max_steps:
-                    k = min(net.last_steps, self.max_steps - steps)
+                    k = min(chunk, self.max_steps - steps)
                     v, steps = net.more(k)[0], steps + k
                     error = float(np.max(np.abs(v - exact.v)))
+                    seen.append(error)
+                    left = (self.max_steps - steps) // chunk
+                    if error > self.tol and _rounds_hopeless(seen, self.tol, left):
+                        break
                 residual = float(net.residuals().max()[0])
             if error <= self.tol:
                 return TickResult(v, residual, "ok", error, steps=steps)

@@ -197,6 +197,12 @@ class Controller:
             self.pair_link, self.pair_obstacle, self.self_pairs,
         )  # fmt: skip
         self._target, self._vel_in = self._arrays["target"], self._arrays["vel_in"]
+        a, p, S = self._arrays, len(self.pair_link), len(self.self_pairs)
+        # step's outputs, as views of the core's arrays (the core's hold at least one pair)
+        self._out = (
+            a["qdot"], a["dist"][:p], a["O"][:p].reshape(p, 3), a["C"][:p].reshape(p, 3),
+            a["gpnn_bound"][:p], a["self_dist"][:S], a["self_offset"][:S],
+        )  # fmt: skip
         self._ptr = ctypes.addressof(self._ctx)
         self._data: mujoco.MjData | None = None
         self._views: list[NDArray[Any]] = []
@@ -336,18 +342,12 @@ class Controller:
         code = core.LIB.na_tick(self._ptr)
         if code:
             raise self.error(code, data.time)
-        a = self._arrays
-        if c.n_self:
-            S = len(self.self_pairs)
-            self_distance = a["self_dist"][:S] - a["self_offset"][:S]
-        else:
-            self_distance = np.zeros(0)
-        p = self.n_pairs  # (the core's arrays hold at least one pair)
+        qdot, dist, o_pts, c_pts, bound, self_dist, self_offset = self._out
+        self_distance = self_dist - self_offset if c.n_self else np.zeros(0)
         return StepResult(
-            a["qdot"].copy(), Status.of(c.status), c.idnn_residual, a["dist"][:p].copy(),
-            a["O"][:p].copy().reshape(p, 3), a["C"][:p].copy().reshape(p, 3), int(c.rows),
-            bool(c.blocked), a["gpnn_bound"][:p].copy(), c.idnn_error, c.infeasibility_margin,
-            self_distance, c.fallback_kkt, self._pair_radius,
+            qdot.copy(), Status.of(c.status), c.idnn_residual, dist.copy(), o_pts.copy(),
+            c_pts.copy(), int(c.rows), bool(c.blocked), bound.copy(), c.idnn_error,
+            c.infeasibility_margin, self_distance, c.fallback_kkt, self._pair_radius,
         )  # fmt: skip
 
     def _check_period(self, elapsed: float) -> None:

@@ -93,8 +93,13 @@ class Status(StrEnum):
     @classmethod
     def of(cls, code: int) -> Status:
         """The status of a core's code."""
-        return cls[StatusCode(code).name]
+        try:
+            return _STATUS_OF[code]
+        except (KeyError, TypeError):
+            return cls[StatusCode(code).name]  # (raises: not a status code)
 
+
+_STATUS_OF = {int(code): Status[code.name] for code in StatusCode}
 
 #: Each code enum with the prefix of its constants in the core (``METHOD_SMOOTH``, ...).
 C_CODES: dict[str, type[IntEnum]] = {"METHOD": MethodCode, "READ": ReadingCode,

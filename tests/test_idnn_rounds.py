@@ -112,27 +112,59 @@ def test_rounds_that_cannot_succeed_stop_and_change_nothing(monkeypatch):
     )
     monkeypatch.setattr(velocity, "RATE_MIN", 10**9)  # the reference: the whole budget
     lagging, early, saved = 0, 0, 0
-    for apart in (0.4, 0.1, 0.05, 0.02):
-        for seed in SEEDS:
-            problem = _problem(seed, apart)
-            L, b, J, rdot, lo, hi = problem
-            rho, sigma = np.zeros(2), np.zeros(3)
-            tick = kernels.qp_tick(*problem, rho, sigma, DT, EPS, TOL, 2000)
-            solver = JointVelocitySolver(eps=EPS, tol=TOL, predict=False, max_steps=2000)
-            full = solver.step(J, rdot, L, b, lo, hi, DT)
-            assert tick.status.value == full.status, (apart, seed)
-            np.testing.assert_allclose(tick.v, full.v, atol=1e-9)
-            if full.status == "lagging":
-                assert full.steps == 2000
-                np.testing.assert_allclose(rho, solver.net.rho[0], atol=1e-9)
-                np.testing.assert_allclose(sigma, solver.net.sigma[0], atol=1e-9)
-                lagging += 1
-                early += tick.steps < 2000
-                saved += 2000 - tick.steps
-            else:
-                assert tick.steps == full.steps
+    # (69, 0.2): its period is 90 steps, and it comes within tol in the budget's last 20
+    cases = [(apart, seed) for apart in (0.4, 0.1, 0.05, 0.02) for seed in SEEDS]
+    for apart, seed in [*cases, (0.2, 69)]:
+        problem = _problem(seed, apart)
+        L, b, J, rdot, lo, hi = problem
+        rho, sigma = np.zeros(2), np.zeros(3)
+        tick = kernels.qp_tick(*problem, rho, sigma, DT, EPS, TOL, 2000)
+        solver = JointVelocitySolver(eps=EPS, tol=TOL, predict=False, max_steps=2000)
+        full = solver.step(J, rdot, L, b, lo, hi, DT)
+        assert tick.status.value == full.status, (apart, seed)
+        np.testing.assert_allclose(tick.v, full.v, atol=1e-9)
+        if full.status == "lagging":
+            assert full.steps == 2000
+            np.testing.assert_allclose(rho, solver.net.rho[0], atol=1e-9)
+            np.testing.assert_allclose(sigma, solver.net.sigma[0], atol=1e-9)
+            lagging += 1
+            early += tick.steps < 2000
+            saved += 2000 - tick.steps
+        else:
+            assert tick.steps == full.steps
     # the saving: most of those that lag at the budget stop before it, a fifth of its steps
     assert lagging >= 24 and early >= 2 * lagging // 3 and saved >= 0.2 * 2000 * lagging
+
+
+def test_the_rounds_stop_where_the_reference_stops():
+    """80 held problems of every speed: the compiled rounds stop after the same steps with the
+    same status as the numpy reference's (rule on in both).  Red with the core's rule looking
+    one round back instead of four, or with its margin 1 instead of 3."""
+    for apart in (0.4, 0.2, 0.1, 0.05, 0.02):
+        for seed in range(16):
+            problem = _problem(seed, apart)
+            L, b, J, rdot, lo, hi = problem
+            tick = kernels.qp_tick(*problem, np.zeros(2), np.zeros(3), DT, EPS, TOL, 2000)
+            solver = JointVelocitySolver(eps=EPS, tol=TOL, predict=False, max_steps=2000)
+            ref = solver.step(J, rdot, L, b, lo, hi, DT)
+            assert (tick.steps, tick.status.value) == (ref.steps, ref.status), (apart, seed)
+
+
+def test_huge_entries_are_refused_and_a_nan_command_is_never_ok():
+    """Rows so large that the step's sum of squares overflows are refused by name (the step
+    count would be cast from infinity); a finite state so large that the network's command is
+    NaN lags and sends the exact one, finite (a NaN distance to v* once passed the check).
+    Red with the distance's NaN dropped (fmax)."""
+    L, b, J, rdot, lo, hi = _problem(2, 0.4)
+    with pytest.raises(ParameterError, match="too large"):
+        kernels.qp_tick(L * 1e200, b, J, rdot, lo, hi, np.zeros(2), np.zeros(3), DT, EPS, TOL)
+    with pytest.raises(ParameterError, match="too large"):
+        kernels.qp_tick(L, b, J * 1e160, rdot, lo, hi, np.zeros(2), np.zeros(3), DT, EPS, TOL)
+    exact = _quadprog(L, b, J, rdot, lo, hi)
+    rho, sigma = np.array([1.7e308, 0.0]), np.array([1.7e308, 1.7e308, 0.0])
+    tick = kernels.qp_tick(L, b, J, rdot, lo, hi, rho, sigma, DT, EPS, TOL, 2000)
+    assert tick.status.value == "lagging" and np.isfinite(tick.v).all()
+    assert np.abs(tick.v - exact).max() <= 1e-7
 
 
 def test_the_budget_is_checked():

@@ -40,10 +40,15 @@ static void idnn_steps(double *r, double *s, const double *L, const double *b, c
     }
 }
 
-/* |a - b|_inf over n entries. */
+/* |a - b|_inf over n entries; NaN where an entry is NaN (fmax would drop it, and a NaN
+ * command would pass the check). */
 static double inf_gap(const double *a, const double *b, ptrdiff_t n) {
     double worst = 0.0;
-    for (ptrdiff_t j = 0; j < n; j++) worst = fmax(worst, fabs(a[j] - b[j]));
+    for (ptrdiff_t j = 0; j < n; j++) {
+        double d = fabs(a[j] - b[j]);
+        if (isnan(d)) return NAN;
+        if (d > worst) worst = d;
+    }
     return worst;
 }
 
@@ -146,14 +151,15 @@ static int fallback_task(const na_qp *q, double *work, double *v, double *kkt, i
  * succeed"): on the cluttered scenes most lagging ticks ran the whole budget while their
  * error shrank by about 1 % a round; a tick whose error drops suddenly late (an active
  * set that changes) can still be stopped, and lags where it would have been the network's
- * own (within tol: its command differs from the one sent by at most tol). */
+ * own (within tol: its command differs from the one sent by at most tol).  left: the rounds
+ * the budget still has, a last part-round counted as its fraction. */
 static int rounds_hopeless(const double *seen, long long rounds, double err, double tol,
-                           long long left) {
+                           double left) {
     if (rounds < NA_IDNN_RATE_MIN || rounds <= NA_IDNN_RATE_ROUNDS) return 0;
     double before = seen[(rounds - NA_IDNN_RATE_ROUNDS) % (NA_IDNN_RATE_ROUNDS + 1)];
     double rate = pow(err / before, 1.0 / NA_IDNN_RATE_ROUNDS);
     if (!(rate < 1.0)) return 1;
-    return log(tol / err) / log(rate) > (double)NA_IDNN_RATE_MARGIN * (double)left;
+    return log(tol / err) / log(rate) > (double)NA_IDNN_RATE_MARGIN * left;
 }
 
 /* The check of a tick whose network output is v (n, in and out), state (rho, sigma):
@@ -204,7 +210,8 @@ static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, do
                 err = inf_gap(v, x->v_star, n);
                 seen[++rounds % (NA_IDNN_RATE_ROUNDS + 1)] = err;
                 if (err > tol && rounds_hopeless(seen, rounds, err, tol,
-                                                 (more->max_steps - more->done) / chunk))
+                                                 (double)(more->max_steps - more->done) /
+                                                     (double)chunk))
                     break;
             }
             *more->residual = kkt_residual(q, rho, v);
@@ -292,9 +299,13 @@ static int qp_tick(const na_qp *q, double *rho, double *sigma, double dt, double
     for (ptrdiff_t i = 0; i < p * n; i++) norm2 += q->L[i] * q->L[i];
     for (ptrdiff_t i = 0; i < m * n; i++) norm2 += q->J[i] * q->J[i];
     double h = 1.0 / fmax(1.0, norm2);
-    long long n_steps = (long long)ceil(dt / (h * eps) - 1e-9);
-    double cstep = n_steps ? dt / (double)n_steps / eps : 0.0;
-    if (n_steps > NA_MAX_IDNN_STEPS) n_steps = NA_MAX_IDNN_STEPS, cstep = h;
+    double want = ceil(dt / (h * eps) - 1e-9); /* (compared before the cast: never inf) */
+    long long n_steps = NA_MAX_IDNN_STEPS;
+    double cstep = h;
+    if (want <= (double)NA_MAX_IDNN_STEPS) {
+        n_steps = (long long)want;
+        cstep = n_steps ? dt / (double)n_steps / eps : 0.0;
+    }
     idnn_steps(rho, sigma, q->L, q->b, q->J, q->rdot, q->lo, q->hi, cstep, p, m, n, n_steps, v,
                dr, ds);
     idnn_output(rho, sigma, q->L, q->J, q->lo, q->hi, p, m, n, v);

@@ -261,6 +261,13 @@ def qp_tick(L, b, J, rdot, lo, hi, rho, sigma, dt, eps, tol, max_steps=0) -> QPT
         if isinstance(value, bool) or not (real and math.isfinite(value) and value > 0):
             raise ParameterError(f"qp_tick: {name} must be a finite number > 0, got {value!r}")
     max_steps = check_max_steps(max_steps, "qp_tick: max_steps")
+    with np.errstate(over="ignore"):
+        norm2 = float(np.sum(L * L) + np.sum(J * J))
+    if not math.isfinite(norm2):
+        raise ParameterError(
+            "qp_tick: the rows and the task Jacobian are too large (the sum of their squares, "
+            "which sets the Euler step, overflows); scale the problem"
+        )
     v, out, fk = np.zeros(n), np.zeros(6), np.zeros(m + p + 2 * n)
     st = _qp_tick(address(L), address(b), address(J), address(rdot), address(lo), address(hi),
                   p, m, n, address(rho), address(sigma), dt, eps, tol, max_steps, address(v),

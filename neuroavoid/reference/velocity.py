@@ -49,9 +49,9 @@ RELAX_MARGIN = 1e-9
 RATE_MIN, RATE_ROUNDS, RATE_MARGIN = 16, 4, 3
 
 
-def _rounds_hopeless(seen: list[float], tol: float, left: int) -> bool:
+def _rounds_hopeless(seen: list[float], tol: float, left: float) -> bool:
     """Whether the rounds should stop (RATE_MIN): ``seen`` the errors after each round so
-    far, ``left`` the whole rounds the budget still has."""
+    far, ``left`` the rounds the budget still has (a last part-round as its fraction)."""
     if len(seen) < RATE_MIN or len(seen) <= RATE_ROUNDS:
         return False
     rate = (seen[-1] / seen[-1 - RATE_ROUNDS]) ** (1.0 / RATE_ROUNDS)
@@ -172,7 +172,7 @@ class JointVelocitySolver:
                     v, steps = net.more(k)[0], steps + k
                     error = float(np.max(np.abs(v - exact.v)))
                     seen.append(error)
-                    left = (self.max_steps - steps) // chunk
+                    left = (self.max_steps - steps) / chunk  # a part-round: its fraction
                     if error > self.tol and _rounds_hopeless(seen, self.tol, left):
                         break
                 residual = float(net.residuals().max()[0])

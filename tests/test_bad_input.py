@@ -398,3 +398,28 @@ def test_the_memory_check_covers_the_runs_peak():
     assert done.returncode == 0, done.stderr
     need, grown = map(int, done.stdout.split())
     assert grown <= need, (grown, need)
+
+
+TINY_EPS_PROBE = """
+import dataclasses, numpy as np
+from neuroavoid.sim.runner import run
+from neuroavoid.sim.scenario import load_scenario
+sc = load_scenario("pa10-three")
+cfg = dataclasses.replace(sc.controller, eps_gpnn=1e-12, eps_idnn=1e-12)
+log = run(dataclasses.replace(sc, controller=cfg, duration=0.005)).log
+print(np.isfinite(log["gpnn_bound"]).all(), np.isfinite(log["qdot_cmd"]).all())
+"""
+
+
+def test_a_tiny_network_time_scale_does_not_hang_a_tick():
+    """eps_gpnn = 1e-12 s asked each segment pair's network for 1e10 Euler steps a tick (a
+    process that hung; smaller still, the step count was cast from infinity): the period's
+    steps are capped at MAX_GPNN_STEPS, each then the stable step, as the IDNN's are.  In a
+    subprocess with a timeout, so that a regression fails instead of hanging the suite."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", TINY_EPS_PROBE], capture_output=True,
+                          text=True, timeout=120)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["True", "True"], done.stdout

@@ -39,7 +39,8 @@
     X(PRUNE_ABOVE, 64) X(PRUNE_SKELETON, 26) X(PRUNE_LOCAL, 16)                            \
     X(HULL_SKELETON, 6) X(HULL_LOCAL, 8)                                                \
     X(MAX_IDNN_STEPS, 2000) X(MAX_IDNN_EXTRA, 100000) X(TRUTH_RANGE_M, 10)                \
-    X(IDNN_RATE_MIN, 16) X(IDNN_RATE_ROUNDS, 4) X(IDNN_RATE_MARGIN, 3)
+    X(IDNN_RATE_MIN, 16) X(IDNN_RATE_ROUNDS, 4) X(IDNN_RATE_MARGIN, 3)                      \
+    X(MAX_GPNN_STEPS, 2000)
 #define NA_ENUM(name, value) NA_##name = value,
 enum { NA_CONSTANTS(NA_ENUM) NA_CONSTANTS_END };
 #define NA_ENUM_TEXT(name, value) #name "=" #value " "

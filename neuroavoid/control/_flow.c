@@ -163,9 +163,9 @@ static double flow_run(na_ctrl *c, const hull_flow *fl, hull_problem *hp, int pr
         bound = b;
     } else {
         double k_norm = fmax(rows_norm(hp->A, hp->nf), rows_norm(hp->B, hp->nb)); /* ||K||_2 */
-        double h = gpnn_h_over_eps(k_norm, c->step_scale) * c->eps_gpnn;
-        long long n_steps = (long long)ceil(c->dt / h - 1e-9);
-        double cstep = n_steps ? c->dt / (double)n_steps / c->eps_gpnn : 0.0;
+        double cstep;
+        long long n_steps =
+            period_steps(c->dt, gpnn_h_over_eps(k_norm, c->step_scale), c->eps_gpnn, &cstep);
         if (n_steps > NA_HULL_MAX_STEPS) n_steps = NA_HULL_MAX_STEPS;
         for (long long done = 0; done < n_steps; done += NA_HULL_CHECK) {
             if (done > 0 && flow_gap(fl, hp, &b) < fl->gap) {

@@ -88,9 +88,8 @@ static void exact_pair(na_ctrl *c, long long p, const double *a, const double *u
         for (int j = 0; j < 3; j++) w[j] = gw[j] - a[j];
         w[3] = gw[3];
     }
-    double hs = c->step_scale * c->eps_gpnn; /* the stable step (see exact_parts) */
-    long long n_steps = (long long)ceil(c->dt / hs - 1e-9);
-    double cstep = n_steps ? c->dt / (double)n_steps / c->eps_gpnn : 0.0;
+    double cstep; /* the stable step is step_scale eps (see exact_parts) */
+    long long n_steps = period_steps(c->dt, c->step_scale, c->eps_gpnn, &cstep);
     exact_steps(w, pc, v, h, r, u, len, cstep, n_steps);
     c->gpnn_res[p] = exact_residual(w, pc, v, h, r, u, len);
     double oc = store_pair(c, p, a, u, w);
@@ -300,9 +299,9 @@ static int gpnn_tick(na_ctrl *c) {
                 gpnn_steps(w, nuu, Au, eu, u, len, h, nfu, 500, c->rn);
             }
         }
-        double h = gpnn_h_over_eps(a_norm, c->step_scale) * c->eps_gpnn;
-        long long n_steps = (long long)ceil(c->dt / h - 1e-9);
-        double cstep = n_steps ? c->dt / (double)n_steps / c->eps_gpnn : 0.0;
+        double cstep;
+        long long n_steps =
+            period_steps(c->dt, gpnn_h_over_eps(a_norm, c->step_scale), c->eps_gpnn, &cstep);
         gpnn_steps(w, nuu, Au, eu, u, len, cstep, nfu, n_steps, c->rn);
         c->gpnn_res[p] = gpnn_residual(w, nuu, Au, eu, u, len, nfu, c->rn);
         double oc = store_pair(c, p, a, u, w);

@@ -14,6 +14,12 @@ and it stays 2 cm clear of the obstacles already placed.  Writes ``scenarios/<ar
 ``--nearest 0.09`` writes ``<arm>-clutter-nearest9cm.toml`` instead: every obstacle at least
 9 cm from the nominal arm all along (outside ``d2``; not bundled: capsules and geoms both give
 0 infeasible and 0 unsafe ticks there, docs/reproduction.md).
+
+``--clear-bodies link1 link7`` writes ``<arm>-clutter-clear.toml`` instead: as the bundled
+scene, but every obstacle also at least ``--clear`` (default 9 cm, outside ``d2``) from the
+geoms of those bodies along the nominal motion: the bands where (8) has no solution by
+construction (a body that only joint 1 turns; the hand, which must keep its circle).  Not
+bundled (docs/reproduction.md).
 """
 
 from __future__ import annotations
@@ -51,7 +57,8 @@ def _shapes(rng) -> list[dict]:
     return out
 
 
-def make(arm: str, seed: int, nearest: float = NEAREST) -> Path:
+def make(arm: str, seed: int, nearest: float = NEAREST, clear_bodies: tuple[str, ...] = (),
+         clear_distance: float = 0.09) -> Path:  # fmt: skip
     base = load_scenario(f"{arm}-crossing")
     rng = np.random.default_rng(seed)
     nominal = run(replace(base.with_method("none"), obstacles=()))
@@ -64,6 +71,9 @@ def make(arm: str, seed: int, nearest: float = NEAREST) -> Path:
     sim = build_simulation(replace(base, obstacles=parked))
     model, data, qadr = sim.model, mujoco.MjData(sim.model), sim.arm.qpos_adr
     arm_geoms = sorted({g for gs in sim.link_collision for g in gs})
+    kept = [g for g in arm_geoms if model.body(model.geom_bodyid[g]).name in clear_bodies]
+    if len({model.body(model.geom_bodyid[g]).name for g in kept}) != len(set(clear_bodies)):
+        raise SystemExit(f"--clear-bodies {clear_bodies}: not all are bodies with arm geoms")
     placed: list[ObstacleSpec] = []
     for i, shape in enumerate(shapes):
         geom, mocap = sim.obstacle_geoms[i], sim.mocap_ids[i]
@@ -94,10 +104,15 @@ def make(arm: str, seed: int, nearest: float = NEAREST) -> Path:
                 near = min(mujoco.mj_geomDistance(model, data, geom, a, 1.0, None)
                            for a in arm_geoms)  # fmt: skip
                 others = sim.obstacle_geoms[: len(placed)]
-                clear = min((mujoco.mj_geomDistance(model, data, geom, o, 1.0, None)
-                             for o in others), default=1.0)  # fmt: skip
+                other_gap = min((mujoco.mj_geomDistance(model, data, geom, o, 1.0, None)
+                                 for o in others), default=1.0)  # fmt: skip
                 low = START[0] if j == 0 else nearest
-                if not (low <= near and (j > 0 or near <= START[1])) or clear < 0.02:
+                banned = min((mujoco.mj_geomDistance(model, data, geom, a, 1.0, None)
+                              for a in kept), default=1.0)  # fmt: skip
+                if not (low <= near and (j > 0 or near <= START[1])) or other_gap < 0.02:
+                    ok = False
+                    break
+                if banned < clear_distance:
                     ok = False
                     break
             if ok:
@@ -105,10 +120,11 @@ def make(arm: str, seed: int, nearest: float = NEAREST) -> Path:
                 break
         else:
             raise RuntimeError(f"{arm}: could not place {shape['name']} (seed {seed})")
-    return _write(arm, base, placed, seed, nearest)
+    return _write(arm, base, placed, seed, nearest, clear_bodies, clear_distance)
 
 
-def _write(arm: str, base, placed: list[ObstacleSpec], seed: int, nearest: float) -> Path:
+def _write(arm: str, base, placed: list[ObstacleSpec], seed: int, nearest: float,
+           clear_bodies: tuple[str, ...] = (), clear_distance: float = 0.09) -> Path:  # fmt: skip
     src = (ROOT / "scenarios" / f"{arm}-crossing.toml").read_text()
     arm_table = src[src.index("[arm]") : src.index("[task]")].strip()
     ctrl_table = src[src.index("[controller]") :].strip()  # and [physics]
@@ -145,6 +161,16 @@ def _write(arm: str, base, placed: list[ObstacleSpec], seed: int, nearest: float
             "# Not bundled (docs/reproduction.md).",
             f'name = "{name}"',
         ]
+    if clear_bodies:
+        name = f"{arm}-clutter-clear"
+        lines[:5] = [
+            f"# Written by scripts/make_clutter.py {arm} --seed {seed} --clear-bodies "
+            f"{' '.join(clear_bodies)} --clear {clear_distance:g}: as {arm}-clutter, and every",
+            f"# obstacle at least {clear_distance * 100:g} cm from those bodies' geoms along the",
+            "# nominal motion.",
+            "# Not bundled (docs/reproduction.md).",
+            f'name = "{name}"',
+        ]
     out = ROOT / "scenarios" / f"{name}.toml"
     out.write_text("\n".join(lines))
     return out
@@ -155,9 +181,11 @@ def main() -> None:
     parser.add_argument("arms", nargs="*", default=["panda", "iiwa14"])
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--nearest", type=float, default=NEAREST, help="[m] along the motion")
+    parser.add_argument("--clear-bodies", nargs="+", default=[], help="bodies kept clear of")
+    parser.add_argument("--clear", type=float, default=0.09, help="[m] from those bodies")
     args = parser.parse_args()
     for arm in args.arms:
-        print(make(arm, args.seed, args.nearest))
+        print(make(arm, args.seed, args.nearest, tuple(args.clear_bodies), args.clear))
 
 
 if __name__ == "__main__":

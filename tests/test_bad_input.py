@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 import pytest
 
+import neuroavoid
 from neuroavoid import NeuroavoidError, ParameterError
 from neuroavoid.cli import main
 from neuroavoid.control.controller import ControllerConfig
@@ -423,3 +424,57 @@ def test_a_tiny_network_time_scale_does_not_hang_a_tick():
                           text=True, timeout=120)  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ["True", "True"], done.stdout
+
+
+def _box_controller(**config):
+    from neuroavoid.examples.scene import crossing_box_scene
+
+    model, target = crossing_box_scene()
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    cfg = neuroavoid.ControllerConfig(d1=0.03, d2=0.08, **config)
+    ctrl = neuroavoid.Controller(model, ee="attachment_site", obstacles=["box_geom"], config=cfg)
+    return ctrl, data, target
+
+
+def test_ints_too_large_for_a_float_are_refused_by_name():
+    """10**400 is an int no float holds: math.isfinite and float() raised OverflowError from
+    inside the package (ControllerConfig, max_joint_accel, step's targets); now each is a
+    ParameterError naming the value."""
+    with pytest.raises(ParameterError, match="d1 must be finite"):
+        neuroavoid.ControllerConfig(d1=10**400)
+    with pytest.raises(ParameterError, match="eps_gpnn must be finite"):
+        neuroavoid.ControllerConfig(eps_gpnn=-(10**400))
+    with pytest.raises(ParameterError, match=r"max_joint_accel\[2\] must be finite"):
+        neuroavoid.ControllerConfig(max_joint_accel=[1.0, 1.0, 10**400])
+    ctrl, data, target = _box_controller()
+    p, v = target(data.time)
+    for bad in ([10**400, 0, 0], (10**400, 0.0, 0.0)):
+        with pytest.raises(ParameterError, match="target_pos"):
+            ctrl.step(data, bad, v)
+        with pytest.raises(ParameterError, match="target_vel"):
+            ctrl.step(data, p, bad)
+    ctrl, data, target = _box_controller(orientation=True)
+    with pytest.raises(ParameterError, match="step targets"):
+        ctrl.step(data, p, v, target_rot=[[10**400, 0, 0], [0, 1, 0], [0, 0, 1]])
+    with pytest.raises(ParameterError, match="target_angvel"):
+        ctrl.step(data, p, v, target_rot=np.eye(3), target_angvel=[10**400, 0, 0])
+    with pytest.raises(ParameterError, match="exact_shapes must be True or False"):
+        neuroavoid.Controller(ctrl.model, ee="attachment_site", obstacles=["box_geom"],
+                              exact_shapes=float("nan"))  # (NaN is truthy)  # fmt: skip
+
+
+def test_a_measured_speed_beyond_the_limits_is_never_the_command():
+    """The first tick's acceleration window is centred on the measured velocity: a measured
+    1e300 rad/s came out as the command.  The measured velocity is clipped to the joints'
+    speed limits first; a NaN one leaves the box as it is.  Red without the clip."""
+    ctrl, data, target = _box_controller()
+    p, v = target(data.time)
+    limits = ctrl.velocity_limits
+    data.qvel[ctrl.arm.dof_adr] = 1e300
+    out = ctrl.step(data, p, v)
+    assert np.all(np.abs(out.qdot) <= limits + 1e-12), out.qdot
+    ctrl, data, target = _box_controller()
+    data.qvel[ctrl.arm.dof_adr] = np.nan
+    out = ctrl.step(data, p, v)
+    assert np.all(np.isfinite(out.qdot)) and np.all(np.abs(out.qdot) <= limits + 1e-12)

@@ -69,8 +69,14 @@ NA_EXPORT long long na_tick(na_ctrl *c) {
     c->rows = rows_tick(c);
     velocity_box(n, c->q_now, c->vel_limits, c->q_range, c->q_limited, (int)c->joint_limits,
                  c->jl_gain, c->jl_margin, c->lo, c->hi);
-    /* around the last command (the first tick: the measured one); inf: that joint unlimited */
-    accel_window(n, c->has_last_v ? c->last_v : c->qd, c->max_accel, c->dt, c->lo, c->hi);
+    /* around the last command (the first tick: the measured one, within the joints' speed
+     * limits: a measured 1e300 rad/s was once the first command); inf: that joint unlimited */
+    double start[NA_MAX_JOINTS];
+    for (long long i = 0; i < n; i++) {
+        double v = c->qd[i];
+        start[i] = isnan(v) ? v : na_clip(v, -c->vel_limits[i], c->vel_limits[i]);
+    }
+    accel_window(n, c->has_last_v ? c->last_v : start, c->max_accel, c->dt, c->lo, c->hi);
     double c3 = now();
     err = idnn_tick(c);
     if (err) return err;

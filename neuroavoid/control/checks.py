@@ -65,7 +65,8 @@ def vec3(value, what: str, t: float | None = None):
         if math.isfinite(x) and math.isfinite(y) and math.isfinite(z):
             return value
     elif type(value) in (list, tuple) and len(value) == 3:
-        if all(type(v) in (float, int) and math.isfinite(v) for v in value):
+        if all(type(v) is float and math.isfinite(v) or type(v) is int and abs(v) < 2**53
+               for v in value):  # fmt: skip
             return value
     if t is not None:
         what = f"{what} (t = {t:.4f} s)"
@@ -73,7 +74,7 @@ def vec3(value, what: str, t: float | None = None):
         arr = np.asarray(value)
         ok = arr.dtype.kind in "iuf" and arr.shape == (3,)
         out = arr.astype(float) if ok else None
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         ok, out = False, None
     if out is None or not np.all(np.isfinite(out)):
         shown = repr(value)[:80]
@@ -160,7 +161,7 @@ def write_targets(
             t[15:18] = 0.0 if target_angvel is None else target_angvel
         if obstacle_vel is not None:
             vel_in[:n_obst] = obstacle_vel
-    except (ValueError, TypeError) as exc:
+    except (ValueError, TypeError, OverflowError) as exc:
         raise ParameterError(
             f"step targets: {exc}; give target_pos and target_vel as 3 numbers, "
             f"target_rot as 3x3, obstacle_vel as ({n_obst}, 3)"

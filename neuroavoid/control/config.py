@@ -38,6 +38,14 @@ _PAIRS = ("self_pairs", "self_exclude")
 _TEXT = {"method": METHODS, "reading": READINGS, "distance": DISTANCES}
 
 
+def _finite(value: float) -> bool:
+    """Whether a number is finite (an int too large for a float is not)."""
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
 @dataclass(frozen=True)
 class ControllerConfig:
     """Controller parameters, with the paper's values as defaults where it gives them.  Every
@@ -108,7 +116,8 @@ class ControllerConfig:
             the default 25 ms does not fire on servo lag.
         max_joint_accel: [rad/s^2] the most a joint's command may change per second: each
             tick's velocity box is narrowed to within ``max_joint_accel * control_period`` of
-            the last command (the first tick: of the measured velocity), so no command differs
+            the last command (the first tick: of the measured velocity, clipped to the joint's
+            speed limit), so no command differs
             from the last by more than that; where the escape rows then cannot be met the tick
             is ``unsafe`` (least violation).  Default 50 rad/s^2 (0.05 rad/s per 1 ms tick),
             measured: on 20 random PA10 crossings and every bundled scenario but the two
@@ -200,7 +209,7 @@ class ControllerConfig:
                 raise ParameterError(
                     f"{f.name} must be a number, got {value!r} ({type(value).__name__})"
                 )
-            elif not math.isfinite(value):
+            elif not _finite(value):
                 raise ParameterError(f"{f.name} must be finite, got {value}")
         check_thresholds(self.d1, self.d2)
         try:

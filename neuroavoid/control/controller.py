@@ -106,6 +106,8 @@ class Controller:
         if not isinstance(model, mujoco.MjModel):
             raise ParameterError(f"model must be a compiled mujoco.MjModel, got {type(model)}")
         check_obstacle_list(obstacles)
+        if exact_shapes is not True and exact_shapes is not False:
+            raise ParameterError(f"exact_shapes must be True or False, got {exact_shapes!r}")
         ee_body = find_end_effector(model, ee)[1]
         refuse_ball_joints(model, ee_body, ee)
         if joints is None:

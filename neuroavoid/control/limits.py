@@ -50,7 +50,10 @@ def check_accel(value: object) -> float | tuple[float, ...]:
         where = f"max_joint_accel[{k}]" if many else "max_joint_accel"
         if isinstance(a, bool) or not isinstance(a, numbers.Real):
             raise ParameterError(f"{where} must be a number, got {a!r} ({type(a).__name__})")
-        x = float(a)
+        try:
+            x = float(a)
+        except OverflowError:  # an int too large for a float
+            raise ParameterError(f"{where} must be finite, got {a}") from None
         if math.isnan(x) or x == -math.inf:
             raise ParameterError(f"{where} must be finite, got {a}")
         if not x > 0:

@@ -56,6 +56,23 @@ static inline double na_clip(double x, double lo, double hi) {
     return x < lo ? lo : (x > hi ? hi : x);
 }
 
+/* The control period dt's Euler steps of a network (GPNN or IDNN) whose stable step is
+ * h_over_eps in units of its time scale eps: ceil(dt / (h_over_eps eps)), each of dt / steps /
+ * eps (*cstep); at most cap, each then the stable step, covering less network time than the
+ * period (a time scale that small is the caller's).  The count is compared before its cast,
+ * so never cast from infinity. */
+static inline long long na_period_steps(double dt, double h_over_eps, double eps, long long cap,
+                                        double *cstep) {
+    double want = ceil(dt / (h_over_eps * eps) - 1e-9);
+    if (!(want <= (double)cap)) {
+        *cstep = h_over_eps;
+        return cap;
+    }
+    long long n = (long long)want;
+    *cstep = n ? dt / (double)n / eps : 0.0;
+    return n;
+}
+
 /* A field table's structure members, and its text for Python (name:kind, kind p, i or d). */
 #define NA_PTR(type, name) type *name;
 #define NA_INT(name) long long name;

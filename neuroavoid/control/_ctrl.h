@@ -82,7 +82,7 @@
     P(double, self_points) P(double, self_dist) P(double, self_offset)                         \
     D(stage_kinematics) D(stage_gpnn) D(stage_rows) D(stage_idnn)                              \
     /* work */                                                                                 \
-    P(double, gseg) P(double, ge) P(double, rn)                                                \
+    P(double, ge) P(double, rn)                                                                \
     /* per link its segment frame (u, len); per obstacle its bounding ball's centre */         \
     P(double, link_frame) P(double, ball_world)                                                \
     P(double, A_world) P(double, e_world) P(double, frame_rot) P(double, Jc) P(double, rho)    \

@@ -165,7 +165,8 @@ static double flow_run(na_ctrl *c, const hull_flow *fl, hull_problem *hp, int pr
         double k_norm = fmax(rows_norm(hp->A, hp->nf), rows_norm(hp->B, hp->nb)); /* ||K||_2 */
         double cstep;
         long long n_steps =
-            period_steps(c->dt, gpnn_h_over_eps(k_norm, c->step_scale), c->eps_gpnn, &cstep);
+            na_period_steps(c->dt, gpnn_h_over_eps(k_norm, c->step_scale), c->eps_gpnn,
+                            NA_MAX_GPNN_STEPS, &cstep);
         if (n_steps > NA_HULL_MAX_STEPS) n_steps = NA_HULL_MAX_STEPS;
         for (long long done = 0; done < n_steps; done += NA_HULL_CHECK) {
             if (done > 0 && flow_gap(fl, hp, &b) < fl->gap) {

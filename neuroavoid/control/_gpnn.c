@@ -97,22 +97,6 @@ static double gpnn_h_over_eps(double a_norm, double step_scale) {
     return 1.5 * step_scale / (bound * bound);
 }
 
-/* The control period dt's Euler steps of a GPNN whose stable step is h_over_eps (in units of
- * its time scale eps): ceil(dt / (h_over_eps eps)), each of dt / steps / eps (*cstep); at
- * most NA_MAX_GPNN_STEPS, each then the stable step, covering less network time than the
- * period (a time scale that small is the caller's: ControllerConfig.eps_gpnn).  The count is
- * compared before its cast, so never cast from infinity. */
-static long long period_steps(double dt, double h_over_eps, double eps, double *cstep) {
-    double want = ceil(dt / (h_over_eps * eps) - 1e-9);
-    if (!(want <= (double)NA_MAX_GPNN_STEPS)) {
-        *cstep = h_over_eps;
-        return NA_MAX_GPNN_STEPS;
-    }
-    long long n = (long long)want;
-    *cstep = n ? dt / (double)n / eps : 0.0;
-    return n;
-}
-
 /* Facet pruning.  A polytope of more than NA_PRUNE_ABOVE facets runs its GPNN on a subset of
  * them each tick: the set W_S = {x : A_S x <= e_S} contains the obstacle, so its distance is
  * never above the true one (the dual bound of the subset stays a valid lower bound; the primal

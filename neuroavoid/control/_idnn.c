@@ -299,13 +299,8 @@ static int qp_tick(const na_qp *q, double *rho, double *sigma, double dt, double
     for (ptrdiff_t i = 0; i < p * n; i++) norm2 += q->L[i] * q->L[i];
     for (ptrdiff_t i = 0; i < m * n; i++) norm2 += q->J[i] * q->J[i];
     double h = 1.0 / fmax(1.0, norm2);
-    double want = ceil(dt / (h * eps) - 1e-9); /* (compared before the cast: never inf) */
-    long long n_steps = NA_MAX_IDNN_STEPS;
-    double cstep = h;
-    if (want <= (double)NA_MAX_IDNN_STEPS) {
-        n_steps = (long long)want;
-        cstep = n_steps ? dt / (double)n_steps / eps : 0.0;
-    }
+    double cstep;
+    long long n_steps = na_period_steps(dt, h, eps, NA_MAX_IDNN_STEPS, &cstep);
     idnn_steps(rho, sigma, q->L, q->b, q->J, q->rdot, q->lo, q->hi, cstep, p, m, n, n_steps, v,
                dr, ds);
     idnn_output(rho, sigma, q->L, q->J, q->lo, q->hi, p, m, n, v);

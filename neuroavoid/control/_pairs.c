@@ -27,12 +27,11 @@ static int link_frames(na_ctrl *c) {
     return NA_ERR_OK;
 }
 
-/* GPNN problem (1) of pair p for this tick: its link's segment frame (u, len) and the facet
- * offsets shifted to the segment start. */
+/* GPNN problem (1) of pair p for this tick (its link's segment frame is link_frame's): the
+ * facet offsets shifted to the segment start. */
 static void gpnn_problem(na_ctrl *c, long long p) {
     long long q = c->q, link = c->pair_link[p], ob = c->pair_obst[p];
     const double *p1 = c->seg + 6 * link, *A = c->A_world + 3 * q * ob;
-    memcpy(c->gseg + 4 * p, c->link_frame + 4 * link, 4 * sizeof(double));
     if (c->link_hull[link]) return; /* its network works on the world facets */
     for (long long i = 0; i < c->n_facets[ob]; i++)
         c->ge[q * p + i] = c->e_world[q * ob + i] -
@@ -89,7 +88,8 @@ static void exact_pair(na_ctrl *c, long long p, const double *a, const double *u
         w[3] = gw[3];
     }
     double cstep; /* the stable step is step_scale eps (see exact_parts) */
-    long long n_steps = period_steps(c->dt, c->step_scale, c->eps_gpnn, &cstep);
+    long long n_steps =
+        na_period_steps(c->dt, c->step_scale, c->eps_gpnn, NA_MAX_GPNN_STEPS, &cstep);
     exact_steps(w, pc, v, h, r, u, len, cstep, n_steps);
     c->gpnn_res[p] = exact_residual(w, pc, v, h, r, u, len);
     double oc = store_pair(c, p, a, u, w);
@@ -113,7 +113,7 @@ static void hull_world(na_ctrl *c, long long link) {
     hull_points(c, link);
     if (c->hull_fresh[link] & 2) return;
     long long qb = c->qb, body = c->link_body[link];
-    /* finite: gpnn_problem refused a non-finite segment of this link's body first */
+    /* finite: link_frames refused a non-finite segment of this link's body first */
     (void)world_halfspaces(c->xmat + 9 * body, c->xpos + 3 * body, c->B_local + 3 * qb * link,
                            c->f_local + qb * link, c->n_lfacets[link], c->B_world + 3 * qb * link,
                            c->f_world + qb * link);
@@ -232,7 +232,7 @@ static int gpnn_tick(na_ctrl *c) {
     for (long long p = 0; p < P; p++) {
         long long ob = c->pair_obst[p], nf = c->n_facets[ob];
         const double *a = c->seg + 6 * c->pair_link[p], *A = c->A_world + 3 * q * ob;
-        const double *u = c->gseg + 4 * p, *e = c->ge + q * p;
+        const double *u = c->link_frame + 4 * c->pair_link[p], *e = c->ge + q * p;
         double len = u[3], *gw = c->gw + 4 * p, *gnu = c->gnu + q * p, w[4];
         c->culled[p] = 0;
         long long link = c->pair_link[p];
@@ -301,7 +301,8 @@ static int gpnn_tick(na_ctrl *c) {
         }
         double cstep;
         long long n_steps =
-            period_steps(c->dt, gpnn_h_over_eps(a_norm, c->step_scale), c->eps_gpnn, &cstep);
+            na_period_steps(c->dt, gpnn_h_over_eps(a_norm, c->step_scale), c->eps_gpnn,
+                            NA_MAX_GPNN_STEPS, &cstep);
         gpnn_steps(w, nuu, Au, eu, u, len, cstep, nfu, n_steps, c->rn);
         c->gpnn_res[p] = gpnn_residual(w, nuu, Au, eu, u, len, nfu, c->rn);
         double oc = store_pair(c, p, a, u, w);

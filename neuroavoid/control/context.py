@@ -151,7 +151,7 @@ def build_context(
         ("hi", (n,)), ("J", (m_task, n)), ("rdot_cmd", (m_task,)), ("r", (3,)),
         ("R", (9,)), ("qd", (n,)), ("q_now", (n,)), ("seg", (n_links, 6)),
         ("frame_pos", (n_obst, 3)), ("frame_vel", (n_obst, 6)), ("point_vel", (P, 3)),
-        ("gseg", (P, 4)), ("ge", (P, q)), ("rn", (max(q, c.qb),)), ("A_world", (n_obst, q, 3)),
+        ("ge", (P, q)), ("rn", (max(q, c.qb),)), ("A_world", (n_obst, q, 3)),
         ("e_world", (n_obst, q)), ("link_frame", (n_links, 4)), ("ball_world", (n_obst, 3)),
         ("frame_rot", (n_obst, 9)), ("Jc", (3, n)), ("rho", (R,)), ("dr", (R,)),
         ("ds", (m_task,)), ("v", (n,)), ("qp_work", (core.exact_work_size(n, m_task, R),)),

@@ -151,8 +151,7 @@ static double flow_run(na_ctrl *c, const hull_flow *fl, hull_problem *hp, int pr
             double b;
             int rests = !(hull_residual(hp, z, x, hr.nuu, hr.muu, c->rn, c->rm) > c->prime_tol);
             if (rests && flow_gap(fl, hp, &b) < fl->gap) break;
-            hull_steps(hp, z, x, hr.nuu, hr.muu, gpnn_h_over_eps(k_norm, c->step_scale), 500,
-                       c->rn, c->rm);
+            hull_steps(hp, z, x, hr.nuu, hr.muu, gpnn_h_over_eps(k_norm, c->step_scale), 500);
             flow_scatter(fl, hp, &hr);
         }
     flow_gather(fl, hp, &hr);
@@ -174,7 +173,7 @@ static double flow_run(na_ctrl *c, const hull_flow *fl, hull_problem *hp, int pr
                 break;
             }
             long long k = n_steps - done < NA_HULL_CHECK ? n_steps - done : NA_HULL_CHECK;
-            hull_steps(hp, z, x, hr.nuu, hr.muu, cstep, k, c->rn, c->rm);
+            hull_steps(hp, z, x, hr.nuu, hr.muu, cstep, k);
             c->hull_steps_done += k;
         }
     }

@@ -43,24 +43,77 @@ NA_INLINE void hull_parts(const hull_problem *restrict hp, const double *restric
     for (int j = 0; j < 3; j++) rx[j] = z[j] + bm[j] - x[j];
 }
 
+/* One side's facets by coordinate (the steps' loops then run over facets in vector lanes),
+ * and their Gram matrix G = A^T A (3 x 3).  n <= NA_HULL_ROWS (flow_gather's kept facets). */
+typedef struct {
+    double x[NA_HULL_ROWS], y[NA_HULL_ROWS], z[NA_HULL_ROWS], G[9];
+} hull_cols;
+
+static void hull_columns(const double *restrict A, ptrdiff_t n, hull_cols *restrict hc) {
+    memset(hc->G, 0, sizeof hc->G);
+    for (ptrdiff_t i = 0; i < n; i++) {
+        const double *row = A + 3 * i;
+        hc->x[i] = row[0], hc->y[i] = row[1], hc->z[i] = row[2];
+        for (int a = 0; a < 3; a++)
+            for (int b = 0; b < 3; b++) hc->G[3 * a + b] += row[a] * row[b];
+    }
+}
+
+/* One side's facets in one Euler step, at its point p with its point bracket rp (rz or rx):
+ * each facet's bracket r_i = min(a_i . p - nu_i, e_i) - a_i . p, then nu_i += c (r_i -
+ * a_i . rp); the sum A^T r in s. */
+NA_INLINE void hull_side(const hull_cols *restrict hc, const double *restrict e, ptrdiff_t n,
+                         const double *restrict p, const double *restrict rp,
+                         double *restrict nu, double c, double *restrict s) {
+    const double *restrict ax = hc->x, *restrict ay = hc->y, *restrict az = hc->z;
+    double p0 = p[0], p1 = p[1], p2 = p[2], r0 = rp[0], r1 = rp[1], r2 = rp[2];
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0;
+#pragma omp simd reduction(+ : s0, s1, s2)
+    for (ptrdiff_t i = 0; i < n; i++) {
+        double k = ax[i] * p0 + ay[i] * p1 + az[i] * p2, t = k - nu[i];
+        double r = (t < e[i] ? t : e[i]) - k;
+        s0 += ax[i] * r, s1 += ay[i] * r, s2 += az[i] * r;
+        nu[i] += c * (r - (ax[i] * r0 + ay[i] * r1 + az[i] * r2));
+    }
+    s[0] = s0, s[1] = s1, s[2] = s2;
+}
+
+/* The network's Euler steps (the bracket and update of hull_parts, in one pass over each
+ * side's facets): the brackets' sums A^T nu and B^T mu are carried from step to step, A^T
+ * nu' = A^T nu + c (A^T rn - G_A rz) (and B's alike), from their exact values at the call's
+ * start, so a step needs no pass for them. */
 static void hull_steps(const hull_problem *hp, double *restrict z, double *restrict x,
-                       double *restrict nu, double *restrict mu, double c, ptrdiff_t n_steps,
-                       double *restrict rn, double *restrict rm) {
+                       double *restrict nu, double *restrict mu, double c, ptrdiff_t n_steps) {
+    hull_cols ca, cb;
+    hull_columns(hp->A, hp->nf, &ca);
+    hull_columns(hp->B, hp->nb, &cb);
+    double an[3] = {0, 0, 0}, bm[3] = {0, 0, 0};
+    for (ptrdiff_t i = 0; i < hp->nf; i++)
+        for (int j = 0; j < 3; j++) an[j] += hp->A[3 * i + j] * nu[i];
+    for (ptrdiff_t i = 0; i < hp->nb; i++)
+        for (int j = 0; j < 3; j++) bm[j] += hp->B[3 * i + j] * mu[i];
     for (ptrdiff_t s = 0; s < n_steps; s++) {
-        double rz[3], rx[3], dz[3], dx[3];
-        hull_parts(hp, z, x, nu, mu, rz, rx, rn, rm);
-        for (int j = 0; j < 3; j++) dz[j] = 2.0 * rz[j] - rx[j], dx[j] = 2.0 * rx[j] - rz[j];
-        for (ptrdiff_t i = 0; i < hp->nf; i++) {
-            const double *row = hp->A + 3 * i;
-            dz[0] += row[0] * rn[i], dz[1] += row[1] * rn[i], dz[2] += row[2] * rn[i];
-            nu[i] += c * (rn[i] - (row[0] * rz[0] + row[1] * rz[1] + row[2] * rz[2]));
+        double rz[3], rx[3], ez[3] = {0, 0, 0}, ex[3];
+        /* (x + A^T nu - z, z + B^T mu - x); z projected onto S for an exact shape */
+        if (hp->nf > 0) {
+            for (int j = 0; j < 3; j++) rz[j] = x[j] + an[j] - z[j];
+        } else {
+            double pz[3];
+            capsule_project(x, hp->p, hp->v, hp->h, hp->r, pz);
+            for (int j = 0; j < 3; j++) rz[j] = pz[j] - z[j];
         }
-        for (ptrdiff_t i = 0; i < hp->nb; i++) {
-            const double *row = hp->B + 3 * i;
-            dx[0] += row[0] * rm[i], dx[1] += row[1] * rm[i], dx[2] += row[2] * rm[i];
-            mu[i] += c * (rm[i] - (row[0] * rx[0] + row[1] * rx[1] + row[2] * rx[2]));
+        for (int j = 0; j < 3; j++) rx[j] = z[j] + bm[j] - x[j];
+        if (hp->nf > 0) hull_side(&ca, hp->e, hp->nf, z, rz, nu, c, ez);
+        hull_side(&cb, hp->f, hp->nb, x, rx, mu, c, ex);
+        for (int j = 0; j < 3; j++) {
+            const double *ga = ca.G + 3 * j, *gb = cb.G + 3 * j;
+            an[j] += c * (ez[j] - (ga[0] * rz[0] + ga[1] * rz[1] + ga[2] * rz[2]));
+            bm[j] += c * (ex[j] - (gb[0] * rx[0] + gb[1] * rx[1] + gb[2] * rx[2]));
         }
-        for (int j = 0; j < 3; j++) z[j] += c * dz[j], x[j] += c * dx[j];
+        for (int j = 0; j < 3; j++) {
+            double dz = 2.0 * rz[j] - rx[j] + ez[j], dx = 2.0 * rx[j] - rz[j] + ex[j];
+            z[j] += c * dz, x[j] += c * dx;
+        }
     }
 }
 

@@ -13,6 +13,13 @@
 #define NA_HULL_GAP 1e-6
 #define NA_HULL_FEAS 1e-8 /* [m] a point this far outside a facet counts as inside */
 #define NA_HULL_CHECK 20
+/* the most facets of one side a hull network steps on: a polytope obstacle's up to
+ * NA_PRUNE_ABOVE in full, else its kept NA_PRUNE_KEEP; a piece's kept NA_HULL_SKELETON +
+ * NA_HULL_LOCAL (flow_gather) */
+#define NA_HULL_ROWS NA_PRUNE_ABOVE
+_Static_assert(NA_PRUNE_SKELETON + NA_PRUNE_LOCAL <= NA_HULL_ROWS &&
+                   NA_HULL_SKELETON + NA_HULL_LOCAL <= NA_HULL_ROWS,
+               "a hull network's kept facets fit its step buffers");
 #define NA_HULL_MAX_STEPS 60 /* Euler steps per tick at most (the bound holds whatever the lag) */
 /* [m] a hull pair whose certified bound is this far beyond its threshold pauses (_pairs.c) */
 #define NA_HULL_PAUSE 0.01
@@ -31,8 +38,7 @@ typedef struct {
 } hull_problem;
 
 static void hull_steps(const hull_problem *hp, double *restrict z, double *restrict x,
-                       double *restrict nu, double *restrict mu, double c, ptrdiff_t n_steps,
-                       double *restrict rn, double *restrict rm);
+                       double *restrict nu, double *restrict mu, double c, ptrdiff_t n_steps);
 static double hull_residual(const hull_problem *hp, const double *z, const double *x,
                             const double *nu, const double *mu, double *rn, double *rm);
 static double hull_bound(const double *z, const double *x, const double *W, ptrdiff_t nw,

@@ -3,6 +3,7 @@
  * ====================================================================================== */
 #include "_exact.h"
 #include "_gpnn.h"
+#include "_hull.h"
 #include "_idnn.h"
 #include "_linalg.h"
 #include "_rows.h"
@@ -175,4 +176,19 @@ NA_EXPORT double na_k_box_gap(long long t1, long long t2, const double *x1, cons
                               const double *a1, const double *x2, const double *R2,
                               const double *a2) {
     return box_gap_of(t1, t2, x1, R1, a1, x2, R2, a2);
+}
+
+/* One hull pair's Euler steps in place (world frame, unit rows): z, x (3); nu (nf), mu (nb);
+ * the obstacle as facets A (nf x 3), e (nf) or, nf == 0, the exact capsule p, v (3), h, r (h
+ * = 0: a sphere); the piece's facets B (nb x 3), f (nb); nf, nb <= NA_HULL_ROWS.  Returns
+ * the KKT residual after the steps (hull_residual), or -1 for too many facets. */
+NA_EXPORT double na_k_hull_steps(double *z, double *x, double *nu, double *mu, const double *A,
+                                 const double *e, long long nf, const double *p,
+                                 const double *v, double h, double r, const double *B,
+                                 const double *f, long long nb, double c, long long n_steps) {
+    if (nf < 0 || nb < 0 || nf > NA_HULL_ROWS || nb > NA_HULL_ROWS) return -1.0;
+    hull_problem hp = {A, e, (ptrdiff_t)nf, p, v, h, r, B, f, (ptrdiff_t)nb};
+    double rn[NA_HULL_ROWS + 1], rm[NA_HULL_ROWS + 1];
+    hull_steps(&hp, z, x, nu, mu, c, (ptrdiff_t)n_steps);
+    return hull_residual(&hp, z, x, nu, mu, rn, rm);
 }

@@ -48,6 +48,7 @@ _idnn_steps = _proto("na_k_idnn_steps", None, *[_P] * 8, _D, _L, _L, _L, _L, _P)
 _kkt = _proto("na_k_kkt_residual", _D, *[_P] * 6, _L, _L, _L, _P, _P)
 _qp_solve = _proto("na_k_qp_solve", _L, _L, _L, _L, *[_P] * 14)
 _box_gap = _proto("na_k_box_gap", _D, _L, _L, *[_P] * 6)
+_hull_steps = _proto("na_k_hull_steps", _D, *[_P] * 6, _L, _P, _P, _D, _D, _P, _P, _L, _D, _L)
 
 
 def _ptr(a: NDArray[Any] | None) -> int | None:
@@ -75,6 +76,30 @@ def exact_steps(w, a, p, v, h, r, u, length, c, n_steps):
     args = [_f64(x) for x in (a, p, v, h, r, u, length, c)]
     _exact_steps(address(w), *map(address, args), P, n_steps, address(res), address(bound))
     return res, bound
+
+
+def hull_steps(z, x, nu, mu, A, e, B, f, c, n_steps, capsule=None):
+    """A hull pair's Euler steps in place on ``z``, ``x`` (3,), ``nu`` (nf,), ``mu`` (nb,):
+    obstacle facets ``A`` (nf, 3), ``e`` (or ``capsule`` = (centre, unit axis, half length,
+    radius), ``A`` and ``e`` then empty), the piece's facets ``B`` (nb, 3), ``f``; unit rows,
+    at most ``PRUNE_ABOVE`` per side.  Returns the KKT residual after the steps."""
+    A, e, B, f = (_f64(a) for a in (A, e, B, f))
+    rows = CONSTANTS["PRUNE_ABOVE"]
+    nf, nb = len(e), len(f)
+    if A.shape != (nf, 3) or B.shape != (nb, 3) or nu.shape != (nf,) or mu.shape != (nb,):
+        raise ParameterError(f"hull_steps: A {A.shape}, e {e.shape}, nu {nu.shape}, B "
+                             f"{B.shape}, f {f.shape}, mu {mu.shape} do not agree")  # fmt: skip
+    if nf > rows or nb > rows or (capsule is None) == (nf == 0):
+        raise ParameterError(f"hull_steps: {nf} obstacle and {nb} piece facets (at most "
+                             f"{rows} each; an exact capsule instead of none)")  # fmt: skip
+    p, v, h, r = capsule if capsule is not None else (np.zeros(3), np.zeros(3), 0.0, 0.0)
+    p, v = _f64(p), _f64(v)
+    for a in (z, x, nu, mu):
+        if a.dtype != np.float64 or not a.flags.c_contiguous:
+            raise ParameterError("hull_steps: z, x, nu, mu must be contiguous float64 arrays")
+    return float(_hull_steps(address(z), address(x), address(nu), address(mu), address(A),
+                             address(e), nf, address(p), address(v), float(h), float(r),
+                             address(B), address(f), nb, float(c), int(n_steps)))  # fmt: skip
 
 
 def box_gap(model, data, g1: int, g2: int) -> float:

@@ -1,0 +1,89 @@
+"""The compiled hull network's Euler steps (``_hull.c``, which carries the brackets' sums
+``A^T nu`` and ``B^T mu`` from step to step and runs each side's facets in vector lanes)
+against the matrix form of (10) built as written (``neuroavoid.reference.hull``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from neuroavoid.control import kernels
+from neuroavoid.control.core import CONSTANTS
+from neuroavoid.errors import ParameterError
+from neuroavoid.reference.hull import hull_euler
+
+
+def _unit_rows(rng, n):
+    a = rng.normal(size=(n, 3))
+    return a / np.linalg.norm(a, axis=1, keepdims=True)
+
+
+def _polytope(rng, n, centre, radius):
+    """n unit rows around ``centre`` (from 6 on, the first six the axes', so bounded), each
+    facet ``radius`` to ``1.5 radius`` from it."""
+    A = _unit_rows(rng, n)
+    if n >= 6:
+        A[:6] = np.vstack([np.eye(3), -np.eye(3)])
+    return A, A @ centre + radius * rng.uniform(1.0, 1.5, n)
+
+
+def _problem(seed, nf, nb, exact=False, far=(0.06, 0.15)):
+    rng = np.random.default_rng(seed)
+    B, f = _polytope(rng, nb, np.zeros(3), 0.04)
+    centre = rng.normal(size=3)
+    centre *= rng.uniform(*far) / np.linalg.norm(centre)
+    if exact:
+        A, e = np.zeros((0, 3)), np.zeros(0)
+        axis = _unit_rows(rng, 1)[0]
+        capsule = (centre, axis, float(rng.choice([0.0, 0.03])), 0.025)
+    else:
+        A, e = _polytope(rng, nf, centre, 0.03)
+        capsule = None
+    z = centre + rng.normal(scale=0.01, size=3)
+    x = rng.normal(scale=0.01, size=3)
+    nu = -np.abs(rng.normal(scale=0.02, size=len(e))) * (rng.random(len(e)) < 0.3)
+    mu = -np.abs(rng.normal(scale=0.02, size=nb)) * (rng.random(nb) < 0.3)
+    norm = max(np.linalg.norm(A, 2) if len(A) else 0.0, np.linalg.norm(B, 2), 1.0)
+    c = 1.5 / (3.0 + norm) ** 2  # the stable step of gpnn_h_over_eps
+    return z, x, nu, mu, A, e, B, f, c, capsule
+
+
+CASES = [(s, nf, nb, ex) for s, (nf, nb, ex) in enumerate(
+    [(6, 14, False), (6, 13, False), (1, 1, False), (5, 7, False), (42, 14, False),
+     (CONSTANTS["PRUNE_ABOVE"], 14, False), (0, 14, True), (0, 3, True), (6, 1, False),
+     (17, 9, False)] * 3)]  # fmt: skip
+
+
+@pytest.mark.parametrize("seed,nf,nb,exact", CASES)
+@pytest.mark.parametrize("n_steps", [1, 20, 500])
+def test_compiled_hull_steps_are_the_matrix_form_of_the_network(seed, nf, nb, exact, n_steps):
+    z, x, nu, mu, A, e, B, f, c, capsule = _problem(seed, nf, nb, exact)
+    want = hull_euler(z, x, nu, mu, A, e, B, f, c, n_steps, capsule)
+    got = [a.copy() for a in (z, x, nu, mu)]
+    residual = kernels.hull_steps(*got, A, e, B, f, c, n_steps, capsule=capsule)
+    for g, w in zip(got, want, strict=True):
+        np.testing.assert_allclose(g, w, rtol=0, atol=1e-13)
+    assert np.isfinite(residual) and residual >= 0.0
+
+
+def test_the_steps_settle_on_the_closest_points():
+    """Long enough, the points are the pair's closest points: x in the piece, z in the
+    obstacle, and x - z along the normal of the supporting planes (the KKT residual ~ 0)."""
+    for seed in range(6):
+        z, x, nu, mu, A, e, B, f, c, _ = _problem(100 + seed, 6, 14, far=(0.2, 0.3))
+        residual = kernels.hull_steps(z, x, nu, mu, A, e, B, f, c, 20000)
+        assert residual < 1e-9
+        assert np.all(A @ z - e < 1e-8) and np.all(B @ x - f < 1e-8)
+        # at the solution x - z = -A^T nu = B^T mu (both multipliers <= 0): along the
+        # obstacle's outward normals and against the piece's
+        assert np.linalg.norm(x - z) > 0.01
+        np.testing.assert_allclose(x - z, -A.T @ nu, atol=1e-8)
+        np.testing.assert_allclose(x - z, B.T @ mu, atol=1e-8)
+
+
+def test_too_many_facets_are_refused_by_name():
+    z, x, nu, mu, A, e, B, f, c, _ = _problem(0, 6, 14)
+    n = CONSTANTS["PRUNE_ABOVE"] + 1
+    with pytest.raises(ParameterError, match="at most"):
+        kernels.hull_steps(z, x, np.zeros(n), mu, _unit_rows(np.random.default_rng(0), n),
+                           np.ones(n), B, f, c, 1)  # fmt: skip

@@ -358,3 +358,45 @@ def test_pairs_name_the_link_and_obstacle_of_each_output():
             assert out.distance[i] == pytest.approx(truth + ctrl.arm.radii[k], abs=1e-6), link
             checked += 1
     assert checked == len(links)
+
+
+@pytest.mark.parametrize("links", ["capsules", "geoms"])
+def test_a_paused_pairs_points_are_its_held_state_where_its_link_is_now(links):
+    """A culled pair (its network paused) reports its held state tick after tick: the same
+    obstacle point, and as link point its held parameter on the link's segment where the link
+    is now (a capsule piece) or its held point (a hull piece, whose network holds a world
+    point).  Its points are rewritten only where they change."""
+    from neuroavoid.examples.scene import crossing_box_scene
+
+    model, target = crossing_box_scene()
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    cfg = neuroavoid.ControllerConfig(d1=0.03, d2=0.08)
+    ctrl = neuroavoid.Controller(model, "attachment_site", ["box_geom"], cfg, links=links)
+    culled = ctrl._arrays["culled"][: ctrl.n_pairs]
+    qadr = model.jnt_qposadr[ctrl.arm.joint_ids]
+    seen = 0
+    prev = None
+    for k in range(4):
+        out = ctrl.step(data, *target(data.time))
+        held = culled.astype(bool).copy()
+        if prev is not None and (held & prev[0]).any():
+            both = held & prev[0]
+            seen += int(both.sum())
+            np.testing.assert_array_equal(out.obstacle_point[both], prev[1][both])
+            if links == "geoms":
+                np.testing.assert_array_equal(out.link_point[both], prev[2][both])
+            else:
+                seg = ctrl.arm.segments(data)[ctrl.pair_link]
+                a, b = seg[:, 0], seg[:, 1]
+                s = np.einsum("pj,pj->p", out.link_point - a, b - a) / np.einsum(
+                    "pj,pj->p", b - a, b - a
+                )
+                on = a + np.clip(s, 0, 1)[:, None] * (b - a)
+                assert np.abs(out.link_point - on)[both].max() < 1e-12
+                # the link moved: its point with it
+                assert np.abs(out.link_point - prev[2])[both].max() > 1e-3
+        prev = (held, out.obstacle_point.copy(), out.link_point.copy())
+        data.qpos[qadr[0]] += 0.05  # the arm turns between ticks
+        data.time += cfg.control_period
+    assert seen > 0

@@ -234,6 +234,7 @@ static int gpnn_tick(na_ctrl *c) {
         const double *a = c->seg + 6 * c->pair_link[p], *A = c->A_world + 3 * q * ob;
         const double *u = c->link_frame + 4 * c->pair_link[p], *e = c->ge + q * p;
         double len = u[3], *gw = c->gw + 4 * p, *gnu = c->gnu + q * p, w[4];
+        int was_culled = c->started && c->culled[p];
         c->culled[p] = 0;
         long long link = c->pair_link[p];
         /* far beyond the thresholds: the network pauses, the ball bound (a hull pair from its
@@ -246,12 +247,16 @@ static int gpnn_tick(na_ctrl *c) {
                 c->cull_distance) {
                 c->culled[p] = 1;
                 c->dist[p] = c->gpnn_bound[p] = lb;
-                c->gpnn_res[p] = NAN;
-                if (!c->started) hull_cold(c, p);
-                for (int j = 0; j < 3; j++) { /* the paused state's points */
-                    c->O[3 * p + j] = gw[j];
-                    c->C[3 * p + j] = c->link_hull[link] ? c->gx[3 * p + j] : a[j] + gw[3] * u[j];
+                /* the paused state's points: culled at the last tick too, its state and so O
+                 * (and a hull piece's C) are those it wrote then */
+                if (was_culled && c->link_hull[link]) continue;
+                if (!was_culled) {
+                    c->gpnn_res[p] = NAN;
+                    if (!c->started) hull_cold(c, p);
+                    for (int j = 0; j < 3; j++) c->O[3 * p + j] = gw[j];
                 }
+                for (int j = 0; j < 3; j++)
+                    c->C[3 * p + j] = c->link_hull[link] ? c->gx[3 * p + j] : a[j] + gw[3] * u[j];
                 continue;
             }
         }

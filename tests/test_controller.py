@@ -377,7 +377,7 @@ def test_a_paused_pairs_points_are_its_held_state_where_its_link_is_now(links):
     qadr = model.jnt_qposadr[ctrl.arm.joint_ids]
     seen = 0
     prev = None
-    for k in range(4):
+    for _ in range(4):
         out = ctrl.step(data, *target(data.time))
         held = culled.astype(bool).copy()
         if prev is not None and (held & prev[0]).any():

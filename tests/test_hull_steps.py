@@ -87,3 +87,33 @@ def test_too_many_facets_are_refused_by_name():
     with pytest.raises(ParameterError, match="at most"):
         kernels.hull_steps(z, x, np.zeros(n), mu, _unit_rows(np.random.default_rng(0), n),
                            np.ones(n), B, f, c, 1)  # fmt: skip
+
+
+def _rotations(rng, n):
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    w, x, y, z = q.T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], 1)  # fmt: skip
+
+
+def test_the_step_norm_is_the_rows_spectral_norm_rounded_up():
+    """The certified closed form of the largest eigenvalue of A^T A against LAPACK's SVD: never
+    below it, at most 1e-7 of it above, on random rows and on the degenerate kinds a hull
+    network meets: a box's six faces turned anyhow (A^T A = 2 I), one row, two parallel rows,
+    four faces (a double largest eigenvalue), rows in one plane."""
+    rng = np.random.default_rng(7)
+    cases = [_unit_rows(rng, k) for k in (1, 2, 3, 6, 14, 42, 64) for _ in range(30)]
+    for R in _rotations(rng, 30):
+        box = np.vstack([np.eye(3), -np.eye(3)]) @ R.T
+        cases += [box, box[:3], box[:1], np.vstack([box[0], box[0]]), box[[0, 1, 3, 4]]]
+    planar = _unit_rows(rng, 10)
+    planar[:, 2] = 0.0
+    cases.append(planar / np.linalg.norm(planar, axis=1, keepdims=True))
+    for A in cases:
+        want = np.linalg.norm(A, 2)
+        got = kernels.rows_norm(A)
+        assert want <= got <= want * (1 + 1e-7), (A, got, want)

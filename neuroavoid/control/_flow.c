@@ -29,13 +29,26 @@ static ptrdiff_t gather_facets(const double *A, const double *e, const double *n
     return (ptrdiff_t)k;
 }
 
-/* ||A||_2 of k unit rows (the square root of the largest eigenvalue of the 3 x 3 A^T A,
- * by Jacobi, rounded up): the Euler step of the rows the network runs on this tick. */
+/* ||A||_2 of k unit rows, rounded up: the Euler step of the rows the network runs on this
+ * tick.  The square root of an upper bound on the largest eigenvalue of the 3 x 3 A^T A: its
+ * closed form (sym3_max_eig, whose error near a double root is ~1e-8) raised by 1e-7 of
+ * itself and certified by a Cholesky factorisation of (bound I - A^T A) (positive definite:
+ * the bound is above every eigenvalue; the rounding of so small a matrix is ~1e-16 of it);
+ * where that fails, Jacobi's eigenvalues. */
 static double rows_norm(const double *A, ptrdiff_t k) {
     double G[9] = {0}, V[9], eig[3];
     for (ptrdiff_t i = 0; i < k; i++)
         for (int a = 0; a < 3; a++)
             for (int b = 0; b < 3; b++) G[3 * a + b] += A[3 * i + a] * A[3 * i + b];
+    double lam = sym3_max_eig(G);
+    double up = lam + 1e-7 * fabs(lam);
+    double m00 = up - G[0], m01 = -G[1], m02 = -G[2], m11 = up - G[4], m12 = -G[5],
+           m22 = up - G[8];
+    if (m00 > 0.0) {
+        double s11 = m11 - m01 * m01 / m00, s12 = m12 - m01 * m02 / m00;
+        double s22 = m22 - m02 * m02 / m00;
+        if (s11 > 0.0 && s22 - s12 * s12 / s11 > 0.0) return sqrt(up) * (1.0 + 1e-9);
+    }
     na_jacobi(G, V, 3, eig);
     return sqrt(fmax(fmax(eig[0], eig[1]), fmax(eig[2], 0.0))) * (1.0 + 1e-9);
 }

@@ -192,3 +192,6 @@ NA_EXPORT double na_k_hull_steps(double *z, double *x, double *nu, double *mu, c
     hull_steps(&hp, z, x, nu, mu, c, (ptrdiff_t)n_steps);
     return hull_residual(&hp, z, x, nu, mu, rn, rm);
 }
+
+/* ||A||_2 of k unit rows A (k x 3), rounded up: a hull network's step (rows_norm). */
+NA_EXPORT double na_k_rows_norm(const double *A, long long k) { return rows_norm(A, k); }

@@ -156,3 +156,22 @@ static void rotation_vector(const double *mat, double *out) {
     if (angle > M_PI) angle -= 2.0 * M_PI;
     for (int i = 0; i < 3; i++) out[i] = q[i + 1] / s * angle;
 }
+
+/* The largest eigenvalue of a symmetric 3 x 3 matrix G (row-major): the trigonometric
+ * solution of its characteristic cubic.  With q = tr G / 3 and p = |G - q I|_F / sqrt(6), the
+ * eigenvalues are q + 2 p cos(phi + 2 pi k / 3), phi = acos(r) / 3 in [0, pi / 3], r =
+ * det((G - q I) / p) / 2 in [-1, 1]; the largest is k = 0.  G = q I (p = 0): q. */
+static double sym3_max_eig(const double *G) {
+    double off = G[1] * G[1] + G[2] * G[2] + G[5] * G[5];
+    double q = (G[0] + G[4] + G[8]) / 3.0;
+    double a = G[0] - q, b = G[4] - q, d = G[8] - q;
+    double p2 = (a * a + b * b + d * d + 2.0 * off) / 6.0;
+    if (!(p2 > 0.0)) return q;
+    double p = sqrt(p2);
+    double b00 = a / p, b11 = b / p, b22 = d / p, b01 = G[1] / p, b02 = G[2] / p,
+           b12 = G[5] / p;
+    double r = 0.5 * (b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) +
+                      b02 * (b01 * b12 - b11 * b02));
+    double phi = r <= -1.0 ? acos(-1.0) / 3.0 : (r >= 1.0 ? 0.0 : acos(r) / 3.0);
+    return q + 2.0 * p * cos(phi);
+}

@@ -48,6 +48,7 @@ _idnn_steps = _proto("na_k_idnn_steps", None, *[_P] * 8, _D, _L, _L, _L, _L, _P)
 _kkt = _proto("na_k_kkt_residual", _D, *[_P] * 6, _L, _L, _L, _P, _P)
 _qp_solve = _proto("na_k_qp_solve", _L, _L, _L, _L, *[_P] * 14)
 _box_gap = _proto("na_k_box_gap", _D, _L, _L, *[_P] * 6)
+_rows_norm = _proto("na_k_rows_norm", _D, _P, _L)
 _hull_steps = _proto("na_k_hull_steps", _D, *[_P] * 6, _L, _P, _P, _D, _D, _P, _P, _L, _D, _L)
 
 
@@ -100,6 +101,15 @@ def hull_steps(z, x, nu, mu, A, e, B, f, c, n_steps, capsule=None):
     return float(_hull_steps(address(z), address(x), address(nu), address(mu), address(A),
                              address(e), nf, address(p), address(v), float(h), float(r),
                              address(B), address(f), nb, float(c), int(n_steps)))  # fmt: skip
+
+
+def rows_norm(A) -> float:
+    """``||A||_2`` of unit rows ``A`` (k, 3), rounded up: the norm a hull network's Euler step
+    is taken from."""
+    A = _f64(A)
+    if A.ndim != 2 or A.shape[1] != 3:
+        raise ParameterError(f"rows_norm: A must be (k, 3), got {A.shape}")
+    return float(_rows_norm(address(A), len(A)))
 
 
 def box_gap(model, data, g1: int, g2: int) -> float:

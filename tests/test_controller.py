@@ -400,3 +400,24 @@ def test_a_paused_pairs_points_are_its_held_state_where_its_link_is_now(links):
         data.qpos[qadr[0]] += 0.05  # the arm turns between ticks
         data.time += cfg.control_period
     assert seen > 0
+
+
+@pytest.mark.parametrize("self_collision", [True, False])
+def test_self_distance_is_reported_only_where_self_pairs_are_checked(self_collision):
+    from neuroavoid.examples.scene import crossing_box_scene
+
+    model, target = crossing_box_scene()
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    cfg = neuroavoid.ControllerConfig(d1=0.03, d2=0.08, self_collision=self_collision)
+    ctrl = neuroavoid.Controller(model, "attachment_site", ["box_geom"], cfg)
+    assert len(ctrl.self_pairs) > 0
+    first = ctrl.step(data, *target(data.time))
+    data.time += cfg.control_period
+    second = ctrl.step(data, *target(data.time))
+    if self_collision:
+        assert first.self_distance.shape == (len(ctrl.self_pairs),)
+        assert np.all(np.isfinite(first.self_distance)) and np.all(first.self_distance > 0)
+        assert first.self_distance is not second.self_distance
+    else:
+        assert first.self_distance.shape == (0,)

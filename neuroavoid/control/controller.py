@@ -57,6 +57,7 @@ _C = core.CONSTANTS
 _MAX_JOINTS = _C["MAX_JOINTS"]
 
 _JOINT = mujoco.mjtObj.mjOBJ_JOINT
+_NO_SELF = np.zeros(0)  # step's self_distance without self pairs (empty: nothing to write)
 
 
 class Controller:
@@ -199,13 +200,15 @@ class Controller:
             self.pair_link, self.pair_obstacle, self.self_pairs,
         )  # fmt: skip
         self._target, self._vel_in = self._arrays["target"], self._arrays["vel_in"]
-        a, p, S = self._arrays, len(self.pair_link), len(self.self_pairs)
-        # step's outputs, as views of the core's arrays (the core's hold at least one pair)
+        a, p, S = self._arrays, len(self.pair_link), int(self._ctx.n_self)
+        # step's outputs, as views of the core's arrays (the core's hold at least one pair);
+        # the self pairs' only where they are checked (self_collision)
         self._out = (
             a["qdot"], a["dist"][:p], a["O"][:p].reshape(p, 3), a["C"][:p].reshape(p, 3),
             a["gpnn_bound"][:p], a["self_dist"][:S], a["self_offset"][:S],
         )  # fmt: skip
         self._ptr = ctypes.addressof(self._ctx)
+        self._period = config.control_period  # the core's period (its dt)
         self._data: mujoco.MjData | None = None
         self._views: list[NDArray[Any]] = []
 
@@ -327,25 +330,27 @@ class Controller:
         """
         if data is not self._data or data is None:
             self.bind(data)
-        if kinematics is not True and kinematics is not False:
-            raise ParameterError(f"kinematics must be True or False, got {kinematics!r}")
-        if kinematics:
+        if kinematics is True:
             mujoco.mj_kinematics(self.model, data)
-        c = self._ctx
+        elif kinematics is not False:
+            raise ParameterError(f"kinematics must be True or False, got {kinematics!r}")
+        c, now = self._ctx, data.time
         c.vel_given = write_targets(
-            self._target, self._vel_in, len(self.obstacles), self.config.orientation, data.time,
+            self._target, self._vel_in, len(self.obstacles), self.config.orientation, now,
             target_pos, target_vel, target_rot, target_angvel, obstacle_vel,
         )  # fmt: skip
-        if c.has_prev and data.time < c.prev_time:  # the simulation was reset: a new episode
-            self.reset()
-        elif c.has_prev and data.time > c.prev_time:
-            self._check_period(data.time - c.prev_time)
-        c.time = data.time
+        if c.has_prev:
+            prev = c.prev_time
+            if now < prev:  # the simulation was reset: a new episode
+                self.reset()
+            elif now > prev:
+                self._check_period(now - prev)
+        c.time = now
         code = core.LIB.na_tick(self._ptr)
         if code:
-            raise self.error(code, data.time)
+            raise self.error(code, now)
         qdot, dist, o_pts, c_pts, bound, self_dist, self_offset = self._out
-        self_distance = self_dist - self_offset if c.n_self else np.zeros(0)
+        self_distance = self_dist - self_offset if self_dist.size else _NO_SELF
         return StepResult(
             qdot.copy(), Status.of(c.status), c.idnn_residual, dist.copy(), o_pts.copy(),
             c_pts.copy(), int(c.rows), bool(c.blocked), bound.copy(), c.idnn_error,
@@ -357,7 +362,7 @@ class Controller:
         period: the networks integrate one period per step and the command is held until the
         next one, so a 2 ms loop on a 1 ms period halves the networks' time and holds each
         command twice as long as planned."""
-        period = self.config.control_period
+        period = self._period
         if abs(elapsed - period) > 1e-9 + 1e-6 * period:
             raise ParameterError(
                 f"step was called {elapsed:.6g} s of data.time after the previous one, but "

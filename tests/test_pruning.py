@@ -54,22 +54,31 @@ def test_skeleton_order():
 
 def test_prune_select_matches_an_independent_ranking():
     """The C selection: the skeleton, then the LOCAL highest a.C - e among the rest, facets
-    with a multiplier (nu < 0) first; compared with numpy's sort on random problems."""
+    with a multiplier (nu < 0) first; compared with numpy's sort on random problems (the C
+    side scores chunks of 512 and passes on a chunk's facets below the least of its LOCAL
+    lanes' maxima: some problems put the best facets one per lane)."""
     fn = core.LIB.na_prune_select
     dbl = ctypes.POINTER(ctypes.c_double)
     fn.argtypes = [dbl, dbl, dbl, dbl, ctypes.c_double, ctypes.c_longlong,
                    ctypes.POINTER(ctypes.c_longlong)]  # fmt: skip
     fn.restype = ctypes.c_longlong
     rng = np.random.default_rng(2)
-    for _ in range(200):
-        nf = int(rng.integers(ABOVE + 1, 3000))
+    for trial in range(600):
+        kind = trial % 3  # many facets, some active; few facets, none active; one per lane
+        nf = int(rng.integers(ABOVE + 1, 3000 if kind == 0 else 200))
         A = rng.normal(size=(nf, 3))
         A /= np.linalg.norm(A, axis=1)[:, None]
         e = rng.uniform(0.01, 0.1, nf)
         nu = np.where(rng.uniform(size=nf) < 0.01, -rng.uniform(size=nf), rng.uniform(size=nf))
+        if kind > 0:
+            nu = rng.uniform(size=nf)
         u = rng.normal(size=3)
         u /= np.linalg.norm(u)
         s = float(rng.uniform(0, 0.5))
+        if kind == 2:  # the LOCAL best facets spread over distinct residues mod LOCAL
+            best = SKELETON + rng.permutation(LOCAL) + LOCAL * rng.integers(0, 2, LOCAL)
+            e[SKELETON:] = A[SKELETON:] @ (s * u) + rng.uniform(0.5, 1.0, nf - SKELETON)  # far
+            e[best] = A[best] @ (s * u) + rng.uniform(0.001, 0.01, len(best))  # ... but these
         idx = np.zeros(SKELETON + LOCAL, dtype=np.int64)
         k = fn(*(np.ascontiguousarray(x).ctypes.data_as(dbl) for x in (A, e, nu, u)), s, nf,
                idx.ctypes.data_as(ctypes.POINTER(ctypes.c_longlong)))  # fmt: skip

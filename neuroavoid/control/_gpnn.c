@@ -115,40 +115,65 @@ NA_EXPORT long long na_prune_select(const double *A, const double *e, const doub
     return prune_at(A, e, nu, C, nf, NA_PRUNE_SKELETON, NA_PRUNE_LOCAL, 0, idx);
 }
 
+/* The kept facets' min-heap of the n_local best scores (v, i): push, or replace its least. */
+NA_INLINE void prune_push(double *heap, long long *hid, long long *k, long long n_local,
+                          double v, long long i) {
+    long long j;
+    if (*k < n_local) {
+        j = (*k)++;
+        while (j > 0 && heap[(j - 1) / 2] > v) {
+            heap[j] = heap[(j - 1) / 2], hid[j] = hid[(j - 1) / 2];
+            j = (j - 1) / 2;
+        }
+        heap[j] = v, hid[j] = i;
+    } else if (v > heap[0]) {
+        j = 0;
+        for (;;) {
+            long long l = 2 * j + 1, r = l + 1, m = j;
+            double mv = v;
+            if (l < *k && heap[l] < mv) m = l, mv = heap[l];
+            if (r < *k && heap[r] < mv) m = r;
+            if (m == j) break;
+            heap[j] = heap[m], hid[j] = hid[m];
+            j = m;
+        }
+        heap[j] = v, hid[j] = i;
+    }
+}
+
 /* The same selection around any point C, of n_skel + n_local facets; violated_first: facets
  * that C lies outside of come first (a hull pair chooses each side's facets at its own point:
- * an equilibrium outside a dropped facet is then never kept). */
+ * an equilibrium outside a dropped facet is then never kept).  The scores are computed a chunk
+ * at a time; a chunk's facets scoring below the least of its n_local lanes' maxima (facets i,
+ * i + n_local, ...) have n_local others above them and cannot be kept, so only the others
+ * enter the heap (the same facets as a heap over all of them, but where scores tie at the
+ * last kept place). */
+#define NA_PRUNE_CHUNK 512
 static long long prune_at(const double *A, const double *e, const double *nu, const double *C,
                           long long nf, long long n_skel, long long n_local, int violated_first,
                           long long *idx) {
-    double heap[NA_PRUNE_LOCAL];
+    double heap[NA_PRUNE_LOCAL], sc[NA_PRUNE_CHUNK];
     long long hid[NA_PRUNE_LOCAL], k = 0;
-    for (long long i = n_skel; i < nf; i++) { /* a min-heap of the best scores */
-        const double *row = A + 3 * i;
-        double v = row[0] * C[0] + row[1] * C[1] + row[2] * C[2] - e[i];
-        if (violated_first && v > NA_HULL_FEAS) v += 2e6; /* C outside it: it must enter */
-        if (nu[i] < 0.0) v += 1e6;
-        long long j;
-        if (k < n_local) {
-            j = k++;
-            while (j > 0 && heap[(j - 1) / 2] > v) {
-                heap[j] = heap[(j - 1) / 2], hid[j] = hid[(j - 1) / 2];
-                j = (j - 1) / 2;
-            }
-            heap[j] = v, hid[j] = i;
-        } else if (v > heap[0]) {
-            j = 0;
-            for (;;) {
-                long long l = 2 * j + 1, r = l + 1, m = j;
-                double mv = v;
-                if (l < k && heap[l] < mv) m = l, mv = heap[l];
-                if (r < k && heap[r] < mv) m = r;
-                if (m == j) break;
-                heap[j] = heap[m], hid[j] = hid[m];
-                j = m;
-            }
-            heap[j] = v, hid[j] = i;
+    const double viol = violated_first ? 2e6 : 0.0; /* C outside it: it must enter */
+    for (long long base = n_skel; base < nf; base += NA_PRUNE_CHUNK) {
+        long long m = nf - base < NA_PRUNE_CHUNK ? nf - base : NA_PRUNE_CHUNK;
+        const double *Ab = A + 3 * base, *eb = e + base, *nb = nu + base;
+        for (long long i = 0; i < m; i++) {
+            double v = Ab[3 * i] * C[0] + Ab[3 * i + 1] * C[1] + Ab[3 * i + 2] * C[2] - eb[i];
+            v += v > NA_HULL_FEAS ? viol : 0.0;
+            sc[i] = v + (nb[i] < 0.0 ? 1e6 : 0.0); /* active at the previous tick */
         }
+        double t = -INFINITY;
+        if (m >= n_local) {
+            t = INFINITY;
+            for (long long l = 0; l < n_local; l++) {
+                double top = -INFINITY;
+                for (long long i = l; i < m; i += n_local) top = sc[i] > top ? sc[i] : top;
+                t = top < t ? top : t;
+            }
+        }
+        for (long long i = 0; i < m; i++)
+            if (sc[i] >= t) prune_push(heap, hid, &k, n_local, sc[i], base + i);
     }
     long long n = 0;
     for (long long i = 0; i < n_skel; i++) idx[n++] = i;

@@ -421,3 +421,56 @@ def test_self_distance_is_reported_only_where_self_pairs_are_checked(self_collis
         assert first.self_distance is not second.self_distance
     else:
         assert first.self_distance.shape == (0,)
+
+
+def test_a_still_obstacle_keeps_its_world_facets_and_a_moved_one_is_moved_again():
+    """An obstacle frame that has not moved since the last tick keeps that tick's world facets,
+    ball and a zero velocity; one that moved (or came back from a non-finite pose, which
+    stopped a tick midway) is moved to the world again.  Checked against the facets moved
+    here from the frame's pose."""
+    from neuroavoid.examples.scene import crossing_box_scene
+
+    model, target = crossing_box_scene()
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    cfg = neuroavoid.ControllerConfig(d1=0.03, d2=0.08)
+    ctrl = neuroavoid.Controller(model, "attachment_site", ["box_geom"], cfg)
+    g = model.geom("box_geom").id
+    n_f = int(ctrl.array("n_facets")[0])
+    qadr = model.jnt_qposadr[model.joint("box_free").id]
+
+    def check():
+        R, pos = data.geom_xmat[g].reshape(3, 3), data.geom_xpos[g]
+        A = ctrl.array("A_local")[0, :n_f] @ R.T
+        e = ctrl.array("e_local")[0, :n_f] + A @ pos
+        np.testing.assert_allclose(ctrl.array("A_world")[0, :n_f], A, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(ctrl.array("e_world")[0, :n_f], e, rtol=0, atol=1e-15)
+        np.testing.assert_array_equal(ctrl.array("frame_pos")[0], pos)
+
+    def tick(vel=None):
+        out = ctrl.step(data, *target(data.time), obstacle_vel=vel)
+        data.time += cfg.control_period
+        return out
+
+    tick()
+    for _ in range(3):  # still: the same facets, a zero velocity
+        tick()
+        check()
+        np.testing.assert_array_equal(ctrl.array("frame_vel")[0], 0.0)
+    tick(np.array([[0.1, 0.2, 0.3]]))  # still, with a given velocity
+    np.testing.assert_array_equal(ctrl.array("frame_vel")[0], [0.1, 0.2, 0.3, 0, 0, 0])
+    data.qpos[qadr : qadr + 3] += [0.01, -0.02, 0.005]  # moved: moved to the world again
+    tick()
+    check()
+    assert np.abs(ctrl.array("frame_vel")[0, :3]).max() > 1.0
+    tick()
+    check()
+    np.testing.assert_array_equal(ctrl.array("frame_vel")[0], 0.0)
+    held = data.qpos[qadr : qadr + 3].copy()
+    data.qpos[qadr] = np.nan  # a non-finite pose stops the tick
+    with pytest.raises(neuroavoid.NeuroavoidError):
+        tick()
+    data.qpos[qadr : qadr + 3] = held  # back where the last full tick saw it
+    tick()
+    check()
+    assert np.all(np.isfinite(ctrl.array("ball_world")[0]))

@@ -72,6 +72,19 @@ static int obstacles_tick(na_ctrl *c) {
                                                              : c->xpos + 3 * id;
         const double *R = c->obst_kind[j] == NA_FRAME_GEOM ? c->geom_xmat + 9 * id
                                                            : c->xmat + 9 * id;
+        double *fv = c->frame_vel + 6 * j;
+        /* a frame that has not moved since the last tick (bit for bit), which that tick moved
+         * to the world in full (its frame is the one it kept: not a tick that stopped at a
+         * non-finite pose): its world facets and ball are those of then, and its velocity,
+         * estimated, is exactly 0 (no translation; R R^T symmetric bit for bit, no rotation) */
+        const double *pp = c->prev_pos + 3 * j, *pm = c->prev_mat + 9 * j;
+        if (c->has_prev && !memcmp(pos, pp, 3 * sizeof(double)) &&
+            !memcmp(R, pm, 9 * sizeof(double)) &&
+            !memcmp(c->frame_pos + 3 * j, pp, 3 * sizeof(double)) &&
+            !memcmp(c->frame_rot + 9 * j, pm, 9 * sizeof(double))) {
+            for (int i = 0; i < 6; i++) fv[i] = c->vel_given && i < 3 ? c->vel_in[3 * j + i] : 0.0;
+            continue;
+        }
         for (int i = 0; i < 3; i++) c->frame_pos[3 * j + i] = pos[i];
         memcpy(c->frame_rot + 9 * j, R, 9 * sizeof(double));
         const double *b = c->ball_local + 4 * j; /* the bounding ball's centre in the world */
@@ -81,11 +94,9 @@ static int obstacles_tick(na_ctrl *c) {
         if (world_halfspaces(R, pos, c->A_local + 3 * q * j, c->e_local + q * j, c->n_facets[j],
                              c->A_world + 3 * q * j, c->e_world + q * j))
             return NA_ERR_NONFINITE;
-        double *fv = c->frame_vel + 6 * j;
         if (c->vel_given) {
             for (int i = 0; i < 3; i++) fv[i] = c->vel_in[3 * j + i], fv[3 + i] = 0.0;
         } else if (c->has_prev && dt > 0) {
-            const double *pp = c->prev_pos + 3 * j, *pm = c->prev_mat + 9 * j;
             double D[9]; /* R prev^T: the rotation over the interval, in the world */
             for (int a = 0; a < 3; a++)
                 for (int b = 0; b < 3; b++)

@@ -52,6 +52,12 @@ enum { NA_CONSTANTS(NA_ENUM) NA_CONSTANTS_END };
 /* [s] a monotonic clock (the per-stage timings). */
 static double now(void);
 
+/* fmax and fmin inline, with C's rule for NaN (a NaN argument gives the other one; equal
+ * arguments give the second, as glibc's do for +0 and -0): the compiler calls libm's for them
+ * (the processor's max and min differ on NaN), a call each in the hottest loops. */
+static inline double na_fmax(double a, double b) { return a > b || b != b ? a : b; }
+static inline double na_fmin(double a, double b) { return a < b || b != b ? a : b; }
+
 static inline double na_clip(double x, double lo, double hi) {
     return x < lo ? lo : (x > hi ? hi : x);
 }

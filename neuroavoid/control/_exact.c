@@ -53,7 +53,7 @@ static double exact_residual(const double *w, const double *p, const double *v, 
                              double r, const double *u, double len) {
     double rw[4], worst = 0.0;
     exact_parts(w, p, v, h, r, u, len, rw);
-    for (int j = 0; j < 4; j++) worst = fmax(worst, fabs(rw[j]));
+    for (int j = 0; j < 4; j++) worst = na_fmax(worst, fabs(rw[j]));
     return worst;
 }
 
@@ -64,5 +64,5 @@ static double exact_bound(const double *a, const double *u, double len, const do
                           const double *v, double h, double r) {
     double d1[3], p2[3], d2[3];
     for (int j = 0; j < 3; j++) d1[j] = len * u[j], p2[j] = p[j] - h * v[j], d2[j] = 2 * h * v[j];
-    return fmax(0.0, segment_segment(a, d1, p2, d2) - r);
+    return na_fmax(0.0, segment_segment(a, d1, p2, d2) - r);
 }

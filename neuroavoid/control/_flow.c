@@ -50,7 +50,7 @@ static double rows_norm(const double *A, ptrdiff_t k) {
         if (s11 > 0.0 && s22 - s12 * s12 / s11 > 0.0) return sqrt(up) * (1.0 + 1e-9);
     }
     na_jacobi(G, V, 3, eig);
-    return sqrt(fmax(fmax(eig[0], eig[1]), fmax(eig[2], 0.0))) * (1.0 + 1e-9);
+    return sqrt(na_fmax(na_fmax(eig[0], eig[1]), na_fmax(eig[2], 0.0))) * (1.0 + 1e-9);
 }
 
 /* Only the kept facets carry multipliers to the next tick. */
@@ -160,7 +160,7 @@ static double flow_run(na_ctrl *c, const hull_flow *fl, hull_problem *hp, int pr
     if (prime)
         for (long long steps = 0; steps < c->prime_steps; steps += 500) {
             flow_gather(fl, hp, &hr);
-            double k_norm = fmax(rows_norm(hp->A, hp->nf), rows_norm(hp->B, hp->nb));
+            double k_norm = na_fmax(rows_norm(hp->A, hp->nf), rows_norm(hp->B, hp->nb));
             double b;
             int rests = !(hull_residual(hp, z, x, hr.nuu, hr.muu, c->rn, c->rm) > c->prime_tol);
             if (rests && flow_gap(fl, hp, &b) < fl->gap) break;
@@ -174,7 +174,7 @@ static double flow_run(na_ctrl *c, const hull_flow *fl, hull_problem *hp, int pr
     if (flow_gap(fl, hp, &b) < fl->gap) {
         bound = b;
     } else {
-        double k_norm = fmax(rows_norm(hp->A, hp->nf), rows_norm(hp->B, hp->nb)); /* ||K||_2 */
+        double k_norm = na_fmax(rows_norm(hp->A, hp->nf), rows_norm(hp->B, hp->nb)); /* ||K||_2 */
         double cstep;
         long long n_steps =
             na_period_steps(c->dt, gpnn_h_over_eps(k_norm, c->step_scale), c->eps_gpnn,

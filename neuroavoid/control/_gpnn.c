@@ -18,7 +18,7 @@ NA_INLINE void gpnn_parts(const double *restrict w, const double *restrict nu,
         const double *row = A + 3 * i;
         double kw = row[0] * w[0] + row[1] * w[1] + row[2] * w[2];
         atn[0] += row[0] * nu[i], atn[1] += row[1] * nu[i], atn[2] += row[2] * nu[i];
-        rn[i] = fmin(kw - nu[i], e[i]) - kw;
+        rn[i] = na_fmin(kw - nu[i], e[i]) - kw;
     }
     /* w - Q w + K^T nu: (s u + A^T nu, u . z); the z part is unbounded, s is clipped. */
     for (int j = 0; j < 3; j++) rw[j] = w[3] * u[j] + atn[j] - w[j];
@@ -48,8 +48,8 @@ static double gpnn_residual(const double *w, const double *nu, const double *A, 
                             const double *u, double len, ptrdiff_t nf, double *rn) {
     double rw[4], worst = 0.0;
     gpnn_parts(w, nu, A, e, u, len, nf, rw, rn);
-    for (int j = 0; j < 4; j++) worst = fmax(worst, fabs(rw[j]));
-    for (ptrdiff_t i = 0; i < nf; i++) worst = fmax(worst, fabs(rn[i]));
+    for (int j = 0; j < 4; j++) worst = na_fmax(worst, fabs(rw[j]));
+    for (ptrdiff_t i = 0; i < nf; i++) worst = na_fmax(worst, fabs(rn[i]));
     return worst;
 }
 
@@ -68,7 +68,7 @@ static double gpnn_bound(const double *nu, const double *A, const double *e, con
     double gn = sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
     if (!(gn > 0.0)) return 0.0;
     double gu = len * (g[0] * u[0] + g[1] * u[1] + g[2] * u[2]);
-    return fmax(0.0, (fmin(0.0, gu) - le) / gn);
+    return na_fmax(0.0, (na_fmin(0.0, gu) - le) / gn);
 }
 
 /* The primal bound: along the direction g = C - O of the network's points, the obstacle's
@@ -84,16 +84,16 @@ static double primal_bound(const double *O, const double *C, const double *a, co
     double gl[3], h = -INFINITY; /* R^T g */
     for (int j = 0; j < 3; j++) gl[j] = R[j] * g[0] + R[3 + j] * g[1] + R[6 + j] * g[2];
     for (ptrdiff_t v = 0; v < nv; v++)
-        h = fmax(h, gl[0] * V[3 * v] + gl[1] * V[3 * v + 1] + gl[2] * V[3 * v + 2]);
+        h = na_fmax(h, gl[0] * V[3 * v] + gl[1] * V[3 * v + 1] + gl[2] * V[3 * v + 2]);
     h += g[0] * pos[0] + g[1] * pos[1] + g[2] * pos[2];
     double ga = g[0] * a[0] + g[1] * a[1] + g[2] * a[2];
     double gu = len * (g[0] * u[0] + g[1] * u[1] + g[2] * u[2]);
-    return fmax(0.0, (ga + fmin(0.0, gu) - h) / gn);
+    return na_fmax(0.0, (ga + na_fmin(0.0, gu) - h) / gn);
 }
 
 /* Each pair its own stable Euler step: h / eps = 1.5 s / (3 + max(||A||, 1))^2. */
 static double gpnn_h_over_eps(double a_norm, double step_scale) {
-    double bound = 3.0 + fmax(a_norm, 1.0);
+    double bound = 3.0 + na_fmax(a_norm, 1.0);
     return 1.5 * step_scale / (bound * bound);
 }
 

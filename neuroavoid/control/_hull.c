@@ -121,9 +121,9 @@ static double hull_residual(const hull_problem *hp, const double *z, const doubl
                             const double *nu, const double *mu, double *rn, double *rm) {
     double rz[3], rx[3], worst = 0.0;
     hull_parts(hp, z, x, nu, mu, rz, rx, rn, rm);
-    for (int j = 0; j < 3; j++) worst = fmax(worst, fmax(fabs(rz[j]), fabs(rx[j])));
-    for (ptrdiff_t i = 0; i < hp->nf; i++) worst = fmax(worst, fabs(rn[i]));
-    for (ptrdiff_t i = 0; i < hp->nb; i++) worst = fmax(worst, fabs(rm[i]));
+    for (int j = 0; j < 3; j++) worst = na_fmax(worst, na_fmax(fabs(rz[j]), fabs(rx[j])));
+    for (ptrdiff_t i = 0; i < hp->nf; i++) worst = na_fmax(worst, fabs(rn[i]));
+    for (ptrdiff_t i = 0; i < hp->nb; i++) worst = na_fmax(worst, fabs(rm[i]));
     return worst;
 }
 
@@ -180,7 +180,7 @@ static double hull_bound_along(const double *g, const double *W, ptrdiff_t nw, c
     }
     if (s)
         for (int j = 0; j < 3; j++) s[j] = W[3 * kw + j] - q[j];
-    return fmax(0.0, (lo - h) / gn);
+    return na_fmax(0.0, (lo - h) / gn);
 }
 
 /* Directions that may certify more than g0 (3): Gilbert's iteration on the Minkowski

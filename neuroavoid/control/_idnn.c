@@ -59,17 +59,17 @@ static double kkt_residual(const na_qp *q, const double *rho, const double *v) {
     for (ptrdiff_t i = 0; i < q->m; i++) {
         double s = -q->rdot[i];
         for (ptrdiff_t j = 0; j < q->n; j++) s += q->J[i * q->n + j] * v[j];
-        worst = fmax(worst, fabs(s));
+        worst = na_fmax(worst, fabs(s));
     }
     for (ptrdiff_t i = 0; i < q->p; i++) {
         double s = -q->b[i];
         for (ptrdiff_t j = 0; j < q->n; j++) s += q->L[i * q->n + j] * v[j];
-        worst = fmax(worst, fmax(0.0, s));
-        worst = fmax(worst, fmax(0.0, -rho[i]));
-        worst = fmax(worst, fabs(rho[i] * s));
+        worst = na_fmax(worst, na_fmax(0.0, s));
+        worst = na_fmax(worst, na_fmax(0.0, -rho[i]));
+        worst = na_fmax(worst, fabs(rho[i] * s));
     }
     for (ptrdiff_t j = 0; j < q->n; j++)
-        worst = fmax(worst, fmax(fmax(q->lo[j] - v[j], v[j] - q->hi[j]), 0.0));
+        worst = na_fmax(worst, na_fmax(na_fmax(q->lo[j] - v[j], v[j] - q->hi[j]), 0.0));
     return worst;
 }
 /* The fallback's task stage solves min 1/2 |J v - r|^2 + mu/2 |v|^2 under the rows and the
@@ -127,15 +127,15 @@ static int fallback_task(const na_qp *q, double *work, double *v, double *kkt, i
         double st_j = NA_FALLBACK_MU * v[j] + root * yb[j];
         for (ptrdiff_t i = 0; i < m; i++) st_j += q->J[i * n + j] * g[i];
         for (ptrdiff_t i = 0; i < p; i++) st_j += q->L[i * n + j] * yi[i];
-        res = fmax(res, fabs(st_j));
-        res = fmax(res, fmax(fmax(q->lo[j] - v[j], v[j] - q->hi[j]), 0.0));
+        res = na_fmax(res, fabs(st_j));
+        res = na_fmax(res, na_fmax(na_fmax(q->lo[j] - v[j], v[j] - q->hi[j]), 0.0));
     }
     for (ptrdiff_t i = 0; i < p; i++) {
         double lv = -q->b[i];
         for (ptrdiff_t j = 0; j < n; j++) lv += q->L[i * n + j] * v[j];
-        res = fmax(res, fmax(lv, 0.0));
-        res = fmax(res, fmax(-yi[i], 0.0));
-        res = fmax(res, fabs(yi[i] * lv));
+        res = na_fmax(res, na_fmax(lv, 0.0));
+        res = na_fmax(res, na_fmax(-yi[i], 0.0));
+        res = na_fmax(res, fabs(yi[i] * lv));
     }
     *kkt = res;
     return st;
@@ -255,7 +255,7 @@ static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, do
          * t = max(-b') always does: v = 0 is in the box), then the projection. */
         x->fallback_kkt = NAN;
         double t_lo = 0.0, t_hi = 0.0;
-        for (ptrdiff_t i = 0; i < p; i++) t_hi = fmax(t_hi, -base[i]);
+        for (ptrdiff_t i = 0; i < p; i++) t_hi = na_fmax(t_hi, -base[i]);
         for (ptrdiff_t j = 0; j < n; j++) v[j] = na_clip(0.0, q->lo[j], q->hi[j]);
         for (int k = 0; k < 30 && t_hi - t_lo > 1e-9 * (1.0 + t_hi); k++) {
             double t = 0.5 * (t_lo + t_hi);
@@ -277,7 +277,7 @@ static int idnn_check(const na_qp *q, double *rho, double *sigma, double tol, do
     for (ptrdiff_t i = 0; i < p; i++) {
         double lv = -q->b[i];
         for (ptrdiff_t j = 0; j < n; j++) lv += q->L[i * n + j] * v[j];
-        worst = fmax(worst, lv);
+        worst = na_fmax(worst, lv);
     }
     return worst > 1e-6 ? NA_STATUS_UNSAFE : NA_STATUS_INFEASIBLE;
 }
@@ -298,7 +298,7 @@ static int qp_tick(const na_qp *q, double *rho, double *sigma, double dt, double
     double norm2 = 0.0;
     for (ptrdiff_t i = 0; i < p * n; i++) norm2 += q->L[i] * q->L[i];
     for (ptrdiff_t i = 0; i < m * n; i++) norm2 += q->J[i] * q->J[i];
-    double h = 1.0 / fmax(1.0, norm2);
+    double h = 1.0 / na_fmax(1.0, norm2);
     double cstep;
     long long n_steps = na_period_steps(dt, h, eps, NA_MAX_IDNN_STEPS, &cstep);
     idnn_steps(rho, sigma, q->L, q->b, q->J, q->rdot, q->lo, q->hi, cstep, p, m, n, n_steps, v,
@@ -329,7 +329,7 @@ static int idnn_tick(na_ctrl *c) {
         long long p = c->row_pair[i];
         double r = c->rho_present[p] ? c->rho_pair[p] : 0.0;
         if (predict && c->rho_present[p] && c->rho_prev_present[p])
-            r = fmax(0.0, 2.0 * r - c->rho_prev[p]);
+            r = na_fmax(0.0, 2.0 * r - c->rho_prev[p]);
         c->rho[i] = r;
     }
     for (long long i = 0; i < m; i++) {

@@ -102,10 +102,10 @@ static void na_pinv_apply(const double *J, const double *y, ptrdiff_t m, ptrdiff
             A[a * m + b] = s;
         }
     na_jacobi(A, U, m, eig);
-    for (ptrdiff_t i = 0; i < m; i++) top = fmax(top, sqrt(fmax(eig[i], 0.0)));
+    for (ptrdiff_t i = 0; i < m; i++) top = na_fmax(top, sqrt(na_fmax(eig[i], 0.0)));
     double cut = (double)(m > n ? m : n) * 2.220446049250313e-16 * top;
     for (ptrdiff_t i = 0; i < m; i++) {
-        double sv = sqrt(fmax(eig[i], 0.0)), uy = 0.0;
+        double sv = sqrt(na_fmax(eig[i], 0.0)), uy = 0.0;
         for (ptrdiff_t a = 0; a < m; a++) uy += U[a * m + i] * y[a];
         x[i] = sv > cut ? uy / eig[i] : 0.0;
     }

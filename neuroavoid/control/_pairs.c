@@ -48,7 +48,7 @@ static double ball_bound(const na_ctrl *c, long long p, const double *a, const d
     for (int i = 0; i < 3; i++) x[i] = centre[i] - a[i];
     t = na_clip(x[0] * u[0] + x[1] * u[1] + x[2] * u[2], 0.0, len);
     for (int i = 0; i < 3; i++) dd += (x[i] - t * u[i]) * (x[i] - t * u[i]);
-    return fmax(0.0, sqrt(dd) - c->ball_local[4 * ob + 3]);
+    return na_fmax(0.0, sqrt(dd) - c->ball_local[4 * ob + 3]);
 }
 
 /* Carry pair p's network state w (the obstacle point relative to the segment start a, and s)
@@ -95,7 +95,7 @@ static void exact_pair(na_ctrl *c, long long p, const double *a, const double *u
     double oc = store_pair(c, p, a, u, w);
     double bound = exact_bound(a, u, len, pos, v, h, r);
     c->gpnn_bound[p] = bound;
-    c->dist[p] = fmin(oc, bound);
+    c->dist[p] = na_fmin(oc, bound);
 }
 
 /* Hull piece `link`'s vertices in the world this tick (once per tick: hull_fresh bit 1). */
@@ -148,7 +148,7 @@ static int hull_paused(na_ctrl *c, long long p, double *lb_out) {
                            c->frame_rot + 9 * ob, hp.p, &hp);
     double thr = c->method == NA_METHOD_SMOOTH ? c->d2 : c->hard_threshold;
     *lb_out = lb;
-    if (!(lb > fmin(c->cull_distance, thr + NA_HULL_PAUSE))) return 0;
+    if (!(lb > na_fmin(c->cull_distance, thr + NA_HULL_PAUSE))) return 0;
     c->culled[p] = 1;
     c->dist[p] = c->gpnn_bound[p] = lb;
     c->gpnn_res[p] = NAN;
@@ -242,7 +242,7 @@ static int gpnn_tick(na_ctrl *c) {
         if (c->started || c->link_hull[link]) {
             double lb = ball_bound(c, p, a, u, len);
             /* a hull piece lies inside its covering capsule: lb - radius bounds its distance */
-            if (c->link_hull[link]) lb = fmax(0.0, lb - c->radii[link]);
+            if (c->link_hull[link]) lb = na_fmax(0.0, lb - c->radii[link]);
             if (lb - (c->surface && !c->link_hull[link] ? c->radii[link] : 0.0) >
                 c->cull_distance) {
                 c->culled[p] = 1;
@@ -295,7 +295,7 @@ static int gpnn_tick(na_ctrl *c) {
                 memcpy(As + 3 * i, A + 3 * idx[i], 3 * sizeof(double));
                 es[i] = e[idx[i]], nus[i] = gnu[idx[i]];
             }
-            Au = As, eu = es, nuu = nus, a_norm = fmin(a_norm, sqrt((double)nfu));
+            Au = As, eu = es, nuu = nus, a_norm = na_fmin(a_norm, sqrt((double)nfu));
         }
         if (!c->started) { /* run to the equilibrium */
             double h = gpnn_h_over_eps(a_norm, c->step_scale);
@@ -311,7 +311,7 @@ static int gpnn_tick(na_ctrl *c) {
         gpnn_steps(w, nuu, Au, eu, u, len, cstep, nfu, n_steps, c->rn);
         c->gpnn_res[p] = gpnn_residual(w, nuu, Au, eu, u, len, nfu, c->rn);
         double oc = store_pair(c, p, a, u, w);
-        double bound = fmax(gpnn_bound(nuu, Au, eu, u, len, nfu),
+        double bound = na_fmax(gpnn_bound(nuu, Au, eu, u, len, nfu),
                             primal_bound(c->O + 3 * p, c->C + 3 * p, a, u, len,
                                          c->V_local + 3 * c->nv * ob, c->n_verts[ob],
                                          c->frame_rot + 9 * ob, c->frame_pos + 3 * ob));
@@ -320,7 +320,7 @@ static int gpnn_tick(na_ctrl *c) {
             for (long long i = 0; i < nfu; i++) gnu[idx[i]] = nus[i];
         }
         c->gpnn_bound[p] = bound;
-        c->dist[p] = fmin(oc, bound); /* never more than the certified bound */
+        c->dist[p] = na_fmin(oc, bound); /* never more than the certified bound */
     }
     return NA_ERR_OK;
 }

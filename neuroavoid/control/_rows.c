@@ -30,7 +30,7 @@ static int escape_row(const double *O, const double *C, double dist_used, const 
         if (!(dist_used < hard_threshold + radius)) return 0;
         b = -hard_speed;
     } else {
-        double g = fmax(dist_used - radius, 0.0);
+        double g = na_fmax(dist_used - radius, 0.0);
         if (!(g < d2)) return 0;
         double s = smooth_s(g, d1, d2), obst = 0.0;
         if (vo) obst = oc[0] * vo[0] + oc[1] * vo[1] + oc[2] * vo[2];
@@ -39,12 +39,12 @@ static int escape_row(const double *O, const double *C, double dist_used, const 
         } else {
             double approach = obst;
             for (ptrdiff_t j = 0; j < n; j++) approach += row[j] * ref[j];
-            b = s * fmax(0.0, approach);
+            b = s * na_fmax(0.0, approach);
         }
         b -= obst;
         if (!isfinite(b)) return 0;
     }
-    double scale = normalise ? 1.0 / fmax(dist, NA_CONTACT) : 1.0;
+    double scale = normalise ? 1.0 / na_fmax(dist, NA_CONTACT) : 1.0;
     for (ptrdiff_t j = 0; j < n; j++) row[j] *= scale;
     /* The hard threshold's c is a speed of the row as it stands: [m/s] when normalised,
      * [m^2/s] when not; the smooth bound scales with its row. */
@@ -60,14 +60,14 @@ static void velocity_box(ptrdiff_t n, const double *q, const double *vel_limits,
         double l = -vel_limits[i], h = vel_limits[i];
         if (joint_limits) {
             if (q_limited[i]) {
-                h = fmin(h, k * (a * q_range[2 * i + 1] - q[i]));
-                l = fmax(l, k * (a * q_range[2 * i] - q[i]));
+                h = na_fmin(h, k * (a * q_range[2 * i + 1] - q[i]));
+                l = na_fmax(l, k * (a * q_range[2 * i] - q[i]));
             }
             if (l > h) { /* outside a * range: motion back inside only */
-                h = fmax(h, 0.0);
-                l = fmin(l, 0.0);
+                h = na_fmax(h, 0.0);
+                l = na_fmin(l, 0.0);
             }
-            double x = fmin(l, h), y = fmax(l, h);
+            double x = na_fmin(l, h), y = na_fmax(l, h);
             l = x, h = y;
         }
         lo[i] = l, hi[i] = h;
@@ -88,7 +88,7 @@ static void accel_window(ptrdiff_t n, const double *v0, const double *a, double 
         } else if (lo[i] > h) {
             lo[i] = hi[i] = h;
         } else {
-            lo[i] = fmax(lo[i], l), hi[i] = fmin(hi[i], h);
+            lo[i] = na_fmax(lo[i], l), hi[i] = na_fmin(hi[i], h);
         }
     }
 }
@@ -111,7 +111,7 @@ static long long self_rows_tick(na_ctrl *c, const double *ref, long long rows) {
         /* A pair whose distance no joint changes (rigidly linked points) gives no row. */
         double nn = 0.0, un[3], ab = 0.0;
         for (int j = 0; j < 3; j++) ab += (pa[j] - pb[j]) * (pa[j] - pb[j]);
-        for (int j = 0; j < 3; j++) un[j] = (pa[j] - pb[j]) / fmax(sqrt(ab), NA_CONTACT);
+        for (int j = 0; j < 3; j++) un[j] = (pa[j] - pb[j]) / na_fmax(sqrt(ab), NA_CONTACT);
         for (long long j = 0; j < n; j++) {
             double g = un[0] * c->Jc[j] + un[1] * c->Jc[n + j] + un[2] * c->Jc[2 * n + j];
             nn += g * g;

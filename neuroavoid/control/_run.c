@@ -81,7 +81,7 @@ static double sphere_gap(const na_run *r, int g1, int g2) {
 static double box_reach(long long type, const double *a) {
     if (type != 7) return 0.0; /* mjGEOM_MESH */
     double far = 0.0;
-    for (int k = 0; k < 3; k++) far = fmax(far, fabs(a[k]) + a[3 + k]);
+    for (int k = 0; k < 3; k++) far = na_fmax(far, fabs(a[k]) + a[3 + k]);
     return far;
 }
 
@@ -114,13 +114,13 @@ static double box_gap_of(long long t1, long long t2, const double *x1, const dou
     for (int i = 0; i < 3; i++) { /* box 1's axis i, then box 2's axis i */
         double g = fabs(d1[i]) - h1[i] - h2[0] * C[3 * i] - h2[1] * C[3 * i + 1] -
                    h2[2] * C[3 * i + 2];
-        best = fmax(best, g);
+        best = na_fmax(best, g);
         g = fabs(d2[i]) - h2[i] - h1[0] * C[i] - h1[1] * C[3 + i] - h1[2] * C[6 + i];
-        best = fmax(best, g);
+        best = na_fmax(best, g);
     }
     double dn = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
     if (dn > 0.0) /* the line between the centres */
-        best = fmax(best, dn - (h1[0] * fabs(d1[0]) + h1[1] * fabs(d1[1]) + h1[2] * fabs(d1[2]) +
+        best = na_fmax(best, dn - (h1[0] * fabs(d1[0]) + h1[1] * fabs(d1[1]) + h1[2] * fabs(d1[2]) +
                                 h2[0] * fabs(d2[0]) + h2[1] * fabs(d2[1]) + h2[2] * fabs(d2[2])) /
                                    dn);
     return best - NA_BOX_SLACK - NA_BOX_FLOAT * (box_reach(t1, a1) + box_reach(t2, a2));
@@ -143,7 +143,7 @@ static double geom_gap(const na_run *r, int g1, int g2, double above) {
     if (!r->truth_boxes || gap > above ||
         gap + r->geom_box_gain[g1] + r->geom_box_gain[g2] <= above)
         return gap;
-    return fmax(gap, box_gap(r, g1, g2));
+    return na_fmax(gap, box_gap(r, g1, g2));
 }
 
 static double capped_distance(const na_run *r, const void *m, const void *d, int g1, int g2,
@@ -174,7 +174,7 @@ static void contacts_now(na_run *r, const void *m, const void *d, long long j, l
             din += a * a, dout += b * b;
         }
         din = sqrt(din), dout = sqrt(dout);
-        double reach = fmax(din, dout);
+        double reach = na_fmax(din, dout);
         int fast = reach > r->swept_min_step;
         for (long long g = 0; g < r->n_arm_geoms; g++) {
             double dd = capped_distance(r, m, d, (int)r->obst_geom[o], (int)r->arm_geom[g],
@@ -186,7 +186,7 @@ static void contacts_now(na_run *r, const void *m, const void *d, long long j, l
             } else if (fast && j > 0 && din > r->swept_min_step && *prev + dd < din) {
                 (*swept)++;
             }
-            *prev = fast ? fmax(dd, 0.0) : INFINITY; /* not fast: far enough for the next step */
+            *prev = fast ? na_fmax(dd, 0.0) : INFINITY; /* not fast: far enough for the next step */
         }
     }
 }
@@ -213,7 +213,7 @@ static double link_clearance(const na_run *r, const void *m, const void *d, long
         if (i >= g0 && g == near) continue;
         int cg = (int)r->coll_geom[g];
         if (geom_gap(r, og, cg, clear) >= clear) continue;
-        clear = fmin(clear, cg == probe && have_dp ? dp
+        clear = na_fmin(clear, cg == probe && have_dp ? dp
                                                       : dist(m, d, og, cg, NA_TRUTH_RANGE_M, NULL));
     }
     return clear;
@@ -243,7 +243,7 @@ static void link_truth(na_run *r, const void *m, const void *d, long long k, lon
         for (long long g = g0; g < g1; g++) {
             double gap = geom_gap(r, og, (int)r->coll_geom[g], near);
             if (r->coll_geom[g] == probe) gp[j] = gap; /* the probe is a collision geom */
-            gc[j] = fmin(gc[j], gap);
+            gc[j] = na_fmin(gc[j], gap);
         }
         if (isnan(gp[j])) gp[j] = geom_gap(r, og, probe, near);
         if (gp[j] < gp[jp]) jp = j;
@@ -256,7 +256,7 @@ static void link_truth(na_run *r, const void *m, const void *d, long long k, lon
         asked_p[j] = !(gp[j] >= near && gp[j] >= best_p && culled[j]);
         if (!asked_p[j]) continue;
         dp[j] = dist(m, d, (int)r->obst_geom[j], probe, NA_TRUTH_RANGE_M, NULL);
-        best_p = fmin(best_p, dp[j]);
+        best_p = na_fmin(best_p, dp[j]);
     }
     double *seg = r->log_segment_distance + no * nl * k + no * l;
     double *clear = r->log_clearance + no * nl * k + no * l;
@@ -266,12 +266,12 @@ static void link_truth(na_run *r, const void *m, const void *d, long long k, lon
         asked_c[j] = !(gc[j] >= near && gc[j] >= best_c && culled[j] && g1 > g0);
         if (!asked_c[j]) continue;
         clear[j] = link_clearance(r, m, d, l, (int)r->obst_geom[j], dp[j], asked_p[j] != 0.0);
-        best_c = fmin(best_c, clear[j]);
+        best_c = na_fmin(best_c, clear[j]);
     }
     for (long long j = 0; j < no; j++) {
-        double p = asked_p[j] != 0.0 ? dp[j] : fmax(near, best_p);
-        seg[j] = fmax(0.0, p + r->probe_radius[l]);
-        if (asked_c[j] == 0.0) clear[j] = fmax(near, best_c);
+        double p = asked_p[j] != 0.0 ? dp[j] : na_fmax(near, best_p);
+        seg[j] = na_fmax(0.0, p + r->probe_radius[l]);
+        if (asked_c[j] == 0.0) clear[j] = na_fmax(near, best_c);
     }
 }
 
@@ -322,7 +322,7 @@ static void truth_and_log(na_run *r, const void *m, const void *d, long long k) 
         double best = INFINITY;
         for (long long ga = r->coll_start[la]; ga < r->coll_start[la + 1]; ga++)
             for (long long gb = r->coll_start[lb]; gb < r->coll_start[lb + 1]; gb++)
-                best = fmin(best, capped_distance(r, m, d, (int)r->coll_geom[ga],
+                best = na_fmin(best, capped_distance(r, m, d, (int)r->coll_geom[ga],
                                                   (int)r->coll_geom[gb], r->self_truth_cap));
         r->log_self_distance[r->n_self_truth * k + q] = best;
     }

@@ -60,10 +60,10 @@ static double segment_segment(const double *p1, const double *d1, const double *
     for (int j = 0; j < 3; j++) g[j] = r[j] + s * d1[j] - t * d2[j];
     best = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
     for (int j = 0; j < 3; j++) q1[j] = p1[j] + d1[j], q2[j] = p2[j] + d2[j];
-    best = fmin(best, point_segment_sq(p1, p2, d2));
-    best = fmin(best, point_segment_sq(q1, p2, d2));
-    best = fmin(best, point_segment_sq(p2, p1, d1));
-    best = fmin(best, point_segment_sq(q2, p1, d1));
+    best = na_fmin(best, point_segment_sq(p1, p2, d2));
+    best = na_fmin(best, point_segment_sq(q1, p2, d2));
+    best = na_fmin(best, point_segment_sq(p2, p1, d1));
+    best = na_fmin(best, point_segment_sq(q2, p1, d1));
     return sqrt(best);
 }
 

@@ -146,13 +146,13 @@ static void self_points_tick(na_ctrl *c, int first) {
          * holds it where it starts nor lets it close in to contact.  No rows (method none):
          * nothing is narrowed. */
         double gap = c->self_dist[k] - c->self_offset[k], *band = c->self_band + 2 * k;
-        double cap = fmax(c->self_d1, c->self_d2 / 3.0);
+        double cap = na_fmax(c->self_d1, c->self_d2 / 3.0);
         if (first) { /* bit 0: narrowed now; bit 1: narrowed at the first tick */
             int narrow = c->self_narrow && c->method != NA_METHOD_NONE && gap < c->self_d2;
             c->self_hold[k] = (unsigned char)(narrow ? 3 : 0);
             band[1] = 0.0;
         }
-        if (c->self_hold[k] & 1) band[1] = fmin(fmax(band[1], gap), cap);
+        if (c->self_hold[k] & 1) band[1] = na_fmin(na_fmax(band[1], gap), cap);
         if ((c->self_hold[k] & 1) && gap >= c->self_d2) c->self_hold[k] &= (unsigned char)~1u;
         if (c->self_hold[k] & 1)
             band[0] = band[1] * (c->self_d1 / c->self_d2);

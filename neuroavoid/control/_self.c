@@ -32,14 +32,14 @@
 
 static const double NA_EYE3[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1}, NA_ORIGIN[3] = {0, 0, 0};
 
-/* The z side of a self hull pair: link lz's world facets and vertices (a hull piece) or its
- * exact capsule (a segment or point piece: centre, unit axis v (3), half length, radius). */
+/* The z side of a self hull pair: link lz's world vertices (a hull piece: its facets, which
+ * the bound does not read, only where the network runs, self_facets) or its exact capsule (a
+ * segment or point piece: centre, unit axis v (3), half length, radius). */
 static hull_problem self_side(na_ctrl *c, long long lz, double *centre, double *v,
                               const double **V, long long *nv) {
     hull_problem hp = {NULL, NULL, 0, centre, v, 0.0, c->radii[lz], NULL, NULL, 0};
     if (c->link_hull[lz]) {
-        hull_world(c, lz);
-        hp.A = c->B_world + 3 * c->qb * lz, hp.e = c->f_world + c->qb * lz;
+        hull_points(c, lz);
         hp.nf = c->n_lfacets[lz];
         *V = c->W_world + 3 * c->nvb * lz, *nv = c->n_lverts[lz];
         return hp;
@@ -74,11 +74,6 @@ static double self_hull_pair(na_ctrl *c, long long k, long long lx, long long lz
     const double *V = NULL, *W = c->W_world + 3 * c->nvb * lx;
     long long nw = c->n_lverts[lx];
     hull_problem hp = self_side(c, lz, centre, v, &V, &nv);
-    hull_flow fl = {z, x, c->self_nu + qb * k, c->self_mu + qb * k, gd, hp.A, hp.e, hp.nf,
-                    above, NA_HULL_SKELETON, NA_HULL_LOCAL, c->B_local + 3 * qb * lx,
-                    c->f_local + qb * lx, c->xmat + 9 * body, c->xpos + 3 * body,
-                    c->n_lfacets[lx], W, V, NA_EYE3, NA_ORIGIN, nw, nv,
-                    NA_SELF_FEAS, NA_SELF_GAP};
     int cold = first || !c->self_warm[k];
     double carried = 0.0; /* the bound along the carried direction, for flow_run */
     if (!cold) { /* certainly beyond its outer threshold by NA_HULL_PAUSE along the carried
@@ -92,6 +87,15 @@ static double self_hull_pair(na_ctrl *c, long long k, long long lx, long long lz
             return lb;
         }
     }
+    if (c->link_hull[lz]) { /* the network runs: lz's world facets */
+        hull_world(c, lz);
+        hp.A = c->B_world + 3 * qb * lz, hp.e = c->f_world + qb * lz;
+    }
+    hull_flow fl = {z, x, c->self_nu + qb * k, c->self_mu + qb * k, gd, hp.A, hp.e, hp.nf,
+                    above, NA_HULL_SKELETON, NA_HULL_LOCAL, c->B_local + 3 * qb * lx,
+                    c->f_local + qb * lx, c->xmat + 9 * body, c->xpos + 3 * body,
+                    c->n_lfacets[lx], W, V, NA_EYE3, NA_ORIGIN, nw, nv,
+                    NA_SELF_FEAS, NA_SELF_GAP};
     if (cold) {
         nearest_point(W, nw, NULL, NULL, cap_z, x);
         if (c->link_hull[lz])

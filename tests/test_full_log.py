@@ -87,6 +87,11 @@ def test_full_log_rebuilds_problem_8(tmp_path):
         worst_qp = max(worst_qp, float(np.abs(v - log["qdot_cmd"][k]).max()))
         solved += 1
     assert solved > 10
+    # Every pair's obstacle point velocity is logged, not only the rows' pairs': the
+    # tetrahedron translates, so each tick's are its one velocity, which changes as it moves.
+    pv = log["point_vel"]
+    np.testing.assert_allclose(pv, np.repeat(pv[:, :1], pv.shape[1], axis=1), atol=1e-12)
+    assert np.abs(pv[:, 0]).max() > 0.01 and np.abs(np.diff(pv[:, 0], axis=0)).max() > 0
     # Every command is within the stated tolerance [rad/s] of the exact solution of (8).
     print(f"{solved} ticks re-solved, worst |v - v_qp| = {worst_qp:.2e} rad/s")
     assert worst_qp <= cfg.idnn_tol + 1e-9, worst_qp

@@ -127,6 +127,24 @@ static long long self_rows_tick(na_ctrl *c, const double *ref, long long rows) {
     return rows;
 }
 
+/* Pair p's obstacle point velocity (point_vel): its frame's v + w x (O - frame). */
+NA_INLINE double *point_velocity(na_ctrl *c, long long p) {
+    long long ob = c->pair_obst[p];
+    const double *O = c->O + 3 * p, *fv = c->frame_vel + 6 * ob, *fp = c->frame_pos + 3 * ob;
+    double *pv = c->point_vel + 3 * p, rel[3] = {O[0] - fp[0], O[1] - fp[1], O[2] - fp[2]};
+    pv[0] = fv[0] + fv[4] * rel[2] - fv[5] * rel[1];
+    pv[1] = fv[1] + fv[5] * rel[0] - fv[3] * rel[2];
+    pv[2] = fv[2] + fv[3] * rel[1] - fv[4] * rel[0];
+    return pv;
+}
+
+/* Every pair's obstacle point velocity, for run()'s full log (rows_tick computes the pairs'
+ * whose row it builds), where rows_tick runs. */
+static void point_velocities(na_ctrl *c) {
+    if (c->method == NA_METHOD_NONE || c->n_pairs + c->n_self == 0) return;
+    for (long long p = 0; p < c->n_pairs; p++) (void)point_velocity(c, p);
+}
+
 static long long rows_tick(na_ctrl *c) {
     long long n = c->n, rows = 0;
     if (c->method == NA_METHOD_NONE || c->n_pairs + c->n_self == 0) return 0;
@@ -136,15 +154,11 @@ static long long rows_tick(na_ctrl *c) {
     else if (c->reading == NA_READ_NOMINAL)
         min_norm(c->J, c->rdot_cmd, c->m_task, n, ref);
     for (long long p = 0; p < c->n_pairs; p++) {
-        long long link = c->pair_link[p], ob = c->pair_obst[p];
+        long long link = c->pair_link[p];
         double radius = c->surface && !c->link_hull[link] ? c->radii[link] : 0.0;
-        const double *O = c->O + 3 * p, *fv = c->frame_vel + 6 * ob, *fp = c->frame_pos + 3 * ob;
-        double *pv = c->point_vel + 3 * p, rel[3] = {O[0] - fp[0], O[1] - fp[1], O[2] - fp[2]};
-        pv[0] = fv[0] + fv[4] * rel[2] - fv[5] * rel[1]; /* v + w x (O - frame) */
-        pv[1] = fv[1] + fv[5] * rel[0] - fv[3] * rel[2];
-        pv[2] = fv[2] + fv[3] * rel[1] - fv[4] * rel[0];
         double gap = c->dist[p] - radius;
         if (!(gap < (c->method == NA_METHOD_SMOOTH ? c->d2 : c->hard_threshold))) continue;
+        const double *O = c->O + 3 * p, *pv = point_velocity(c, p);
         point_jacobian(c, c->link_mask + n * link, c->C + 3 * p, c->Jc, 0);
         if (escape_row(O, c->C + 3 * p, c->dist[p], c->Jc, n, (int)c->method, (int)c->reading,
                        (int)c->normalise, c->d1, c->d2, c->hard_threshold, c->hard_escape_speed,

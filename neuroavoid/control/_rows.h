@@ -14,5 +14,6 @@ static void velocity_box(ptrdiff_t n, const double *q, const double *vel_limits,
                          double k, double a, double *lo, double *hi);
 /* The tick's rows (obstacle pairs, then self pairs) into c->L, c->b, c->row_pair; their number. */
 static long long rows_tick(na_ctrl *c);
+static void point_velocities(na_ctrl *c);
 
 #endif /* NA_ROWS_H */

@@ -3,6 +3,7 @@
  * physics step (the tick at every substeps-th).  The run context is bound per thread.
  * ====================================================================================== */
 #include "_ctrl.h"
+#include "_rows.h"
 
 typedef double (*na_geom_distance_fn)(const void *m, const void *d, int g1, int g2,
                                       double distmax, double *fromto);
@@ -340,6 +341,7 @@ static void truth_and_log(na_run *r, const void *m, const void *d, long long k) 
         memcpy(r->log_hi + n * k, c->hi, sizeof(double) * (size_t)n);
         memcpy(r->log_O + 3 * P * k, c->O, sizeof(double) * (size_t)(3 * P));
         memcpy(r->log_C + 3 * P * k, c->C, sizeof(double) * (size_t)(3 * P));
+        point_velocities(c); /* every pair's, not only the rows' */
         memcpy(r->log_point_vel + 3 * P * k, c->point_vel, sizeof(double) * (size_t)(3 * P));
         memcpy(r->log_self_points + 6 * c->n_self * k, c->self_points,
                sizeof(double) * (size_t)(6 * c->n_self));

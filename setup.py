@@ -45,7 +45,13 @@ setup(
                 for p in Path("neuroavoid/control").glob("_*.[ch]")
                 if p.name != "_core.c"
             ),
-            extra_compile_args=["-O3", "-fexceptions", "-fvisibility=hidden", "-fopenmp-simd"],
+            extra_compile_args=[
+                "-O3",
+                "-fexceptions",
+                "-fvisibility=hidden",
+                "-fopenmp-simd",
+                "-fno-math-errno",
+            ],
             libraries=["m"],
         )
     ],

@@ -88,9 +88,11 @@ static int obstacles_tick(na_ctrl *c) {
         for (int i = 0; i < 3; i++) c->frame_pos[3 * j + i] = pos[i];
         memcpy(c->frame_rot + 9 * j, R, 9 * sizeof(double));
         const double *b = c->ball_local + 4 * j; /* the bounding ball's centre in the world */
-        for (int i = 0; i < 3; i++)
+        for (int i = 0; i < 3; i++) {
             c->ball_world[3 * j + i] =
                 pos[i] + R[3 * i] * b[0] + R[3 * i + 1] * b[1] + R[3 * i + 2] * b[2];
+            c->ball_soa[c->n_obst * i + j] = c->ball_world[3 * j + i];
+        }
         if (world_halfspaces(R, pos, c->A_local + 3 * q * j, c->e_local + q * j, c->n_facets[j],
                              c->A_world + 3 * q * j, c->e_world + q * j))
             return NA_ERR_NONFINITE;

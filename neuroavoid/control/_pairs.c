@@ -38,17 +38,56 @@ static void gpnn_problem(na_ctrl *c, long long p) {
                            (A[3 * i] * p1[0] + A[3 * i + 1] * p1[1] + A[3 * i + 2] * p1[2]);
 }
 
-/* Broad phase: a lower bound on pair p's distance from the obstacle's bounding ball (its
- * centre in the world, ball_world; its radius, ball_local's fourth) and the segment a + s u. */
-static double ball_bound(const na_ctrl *c, long long p, const double *a, const double *u,
-                         double len) {
-    long long ob = c->pair_obst[p];
-    const double *centre = c->ball_world + 3 * ob;
-    double x[3], t = 0.0, dd = 0.0;
-    for (int i = 0; i < 3; i++) x[i] = centre[i] - a[i];
-    t = na_clip(x[0] * u[0] + x[1] * u[1] + x[2] * u[2], 0.0, len);
-    for (int i = 0; i < 3; i++) dd += (x[i] - t * u[i]) * (x[i] - t * u[i]);
-    return na_fmax(0.0, sqrt(dd) - c->ball_local[4 * ob + 3]);
+/* Broad phase of one link's pairs (link-major: pair p0 + j is obstacle j's).  Each pair's lower
+ * bound on its distance from the obstacle's bounding ball (its centre in the world,
+ * ball_world; its radius, ball_local's fourth) and the link's segment a + s u, less the
+ * covering capsule's radius for a hull piece (which lies inside it), all of them first (into
+ * dist, one loop the compiler runs in vector lanes, on ball_soa).  Then a pair beyond cull_distance (a
+ * capsule piece's surface: less its radius) pauses: culled, with that bound as its distance,
+ * and as points its held state's (rewritten only where they change: a capsule piece's link
+ * point moves with its link); the others are left to the pair loop (culled 0). */
+static void hull_cold(na_ctrl *c, long long p);
+
+static void cull_link(na_ctrl *c, long long link) {
+    long long no = c->n_obst, p0 = link * no;
+    const double *a = c->seg + 6 * link, *u = c->link_frame + 4 * link;
+    const double *bx = c->ball_soa, *by = bx + no, *bz = by + no, *br = bz + no;
+    double len = u[3], *lbs = c->dist + p0, *gx = c->gx + 3 * p0;
+    int hull = (int)c->link_hull[link];
+    double rad = hull ? c->radii[link] : 0.0;
+    double extra = c->surface && !hull ? c->radii[link] : 0.0;
+    for (long long j = 0; j < no; j++) { /* na_clip and na_fmax(0, .) without branches */
+        double x[3] = {bx[j] - a[0], by[j] - a[1], bz[j] - a[2]}, t, dd = 0.0;
+        t = x[0] * u[0] + x[1] * u[1] + x[2] * u[2];
+        t = t < 0.0 ? 0.0 : t;
+        t = t > len ? len : t;
+        for (int i = 0; i < 3; i++) dd += (x[i] - t * u[i]) * (x[i] - t * u[i]);
+        double lb = sqrt(dd) - br[j];
+        lb = (lb < 0.0) | (lb != lb) ? 0.0 : lb;
+        double lh = lb - rad;
+        lh = (lh < 0.0) | (lh != lh) ? 0.0 : lh;
+        lbs[j] = hull ? lh : lb;
+    }
+    for (long long j = 0; j < no; j++) {
+        long long p = p0 + j;
+        int was_culled = c->started && c->culled[p];
+        double lb = lbs[j];
+        if (!(lb - extra > c->cull_distance)) {
+            c->culled[p] = 0;
+            continue;
+        }
+        c->culled[p] = 1;
+        c->gpnn_bound[p] = lb; /* dist[p]: lb */
+        if (was_culled && hull) continue; /* culled at the last tick too: its points held */
+        double *gw = c->gw + 4 * p;
+        if (!was_culled) {
+            c->gpnn_res[p] = NAN;
+            if (!c->started) hull_cold(c, p);
+            for (int i = 0; i < 3; i++) c->O[3 * p + i] = gw[i];
+        }
+        for (int i = 0; i < 3; i++)
+            c->C[3 * p + i] = hull ? gx[3 * j + i] : a[i] + gw[3] * u[i];
+    }
 }
 
 /* Carry pair p's network state w (the obstacle point relative to the segment start a, and s)
@@ -229,37 +268,20 @@ static int gpnn_tick(na_ctrl *c) {
     int err = link_frames(c);
     if (err) return err;
     for (long long p = 0; p < P; p++) gpnn_problem(c, p);
+    /* far beyond the thresholds: the network pauses, the ball bound (a hull pair from its
+     * first tick on: its priming is costly; it starts unprimed where it resumes) */
+    for (long long link = 0; link < c->n_links; link++)
+        if (c->started || c->link_hull[link])
+            cull_link(c, link);
+        else
+            memset(c->culled + link * c->n_obst, 0, (size_t)c->n_obst);
     for (long long p = 0; p < P; p++) {
+        if (c->culled[p]) continue;
         long long ob = c->pair_obst[p], nf = c->n_facets[ob];
         const double *a = c->seg + 6 * c->pair_link[p], *A = c->A_world + 3 * q * ob;
         const double *u = c->link_frame + 4 * c->pair_link[p], *e = c->ge + q * p;
         double len = u[3], *gw = c->gw + 4 * p, *gnu = c->gnu + q * p, w[4];
-        int was_culled = c->started && c->culled[p];
-        c->culled[p] = 0;
         long long link = c->pair_link[p];
-        /* far beyond the thresholds: the network pauses, the ball bound (a hull pair from its
-         * first tick on: its priming is costly; it starts unprimed where it resumes) */
-        if (c->started || c->link_hull[link]) {
-            double lb = ball_bound(c, p, a, u, len);
-            /* a hull piece lies inside its covering capsule: lb - radius bounds its distance */
-            if (c->link_hull[link]) lb = na_fmax(0.0, lb - c->radii[link]);
-            if (lb - (c->surface && !c->link_hull[link] ? c->radii[link] : 0.0) >
-                c->cull_distance) {
-                c->culled[p] = 1;
-                c->dist[p] = c->gpnn_bound[p] = lb;
-                /* the paused state's points: culled at the last tick too, its state and so O
-                 * (and a hull piece's C) are those it wrote then */
-                if (was_culled && c->link_hull[link]) continue;
-                if (!was_culled) {
-                    c->gpnn_res[p] = NAN;
-                    if (!c->started) hull_cold(c, p);
-                    for (int j = 0; j < 3; j++) c->O[3 * p + j] = gw[j];
-                }
-                for (int j = 0; j < 3; j++)
-                    c->C[3 * p + j] = c->link_hull[link] ? c->gx[3 * p + j] : a[j] + gw[3] * u[j];
-                continue;
-            }
-        }
         if (c->link_hull[link]) {
             double carried; /* the bound along the carried direction (hull_paused's) */
             if (!hull_paused(c, p, &carried)) hull_pair(c, p, carried);

@@ -46,6 +46,12 @@ def build_context(
     model = arm.model
     n, n_links, n_obst = arm.n, len(arm.links), len(obstacles)
     P = len(pair_link)
+    # the core's broad phase and run()'s ground truth walk the pairs link by link
+    link_major = np.array_equal(pair_link, np.repeat(np.arange(n_links), n_obst)) and (
+        np.array_equal(pair_obstacle, np.tile(np.arange(n_obst), n_links))
+    )
+    if not link_major:
+        raise NeuroavoidError("internal: the pairs must be link-major, one per (link, obstacle)")
     S = len(self_pairs)
     R = P + S  # rows: one per (link, obstacle) pair, then one per self pair
     polys = [None if f.exact else f.polytope for f in obstacles]
@@ -135,6 +141,9 @@ def build_context(
         centre, radius = f.bounding_ball()
         balls[j] = [*centre, radius]
     put("ball_local", balls)
+    soa = np.zeros((4, max(n_obst, 1)))  # the centres by coordinate (each tick) and radii
+    soa[3] = balls[:, 3]
+    put("ball_soa", soa)
     c.cull_distance = config.broad_phase_reach if config.broad_phase else np.inf
     put("n_verts", [len(v) for v in verts], i64)
     zeros("target", 18)

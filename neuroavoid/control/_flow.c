@@ -69,7 +69,7 @@ static void scatter_facets(double *nu, long long nf, long long above, const doub
  * side's (a polytope, hp->nf > 0; else its exact shape in hp). */
 static double hull_gap_sets(const double *B, const double *f, long long nbf, const double *A,
                             const double *e, long long naf, const double *z, const double *x,
-                            const double *xl, const double *W, long long nw, const double *V,
+                            const double *xl, const hull_verts *W, const double *V,
                             long long nv, const double *R, const double *pos,
                             const hull_problem *hp, double feas, double *bound) {
     for (long long i = 0; i < nbf; i++)
@@ -87,7 +87,7 @@ static double hull_gap_sets(const double *B, const double *f, long long nbf, con
     }
     double dd = 0.0;
     for (int j = 0; j < 3; j++) dd += (x[j] - z[j]) * (x[j] - z[j]);
-    *bound = hull_bound(z, x, W, nw, V, nv, R, pos, hp);
+    *bound = hull_bound(z, x, W, V, nv, R, pos, hp);
     return sqrt(dd) - *bound;
 }
 
@@ -140,8 +140,8 @@ static void flow_scatter(const hull_flow *fl, const hull_problem *hp, const hull
 static double flow_gap(const hull_flow *fl, const hull_problem *hp, double *bound) {
     double xl[3];
     flow_local(fl, fl->x, xl);
-    return hull_gap_sets(fl->B, fl->f, fl->nb, fl->A, fl->e, fl->na, fl->z, fl->x, xl, fl->W,
-                         fl->nw, fl->V, fl->nv, fl->R, fl->pos, hp, fl->feas, bound);
+    return hull_gap_sets(fl->B, fl->f, fl->nb, fl->A, fl->e, fl->na, fl->z, fl->x, xl, &fl->W,
+                         fl->V, fl->nv, fl->R, fl->pos, hp, fl->feas, bound);
 }
 
 /* The network's flow for one tick from its state: with prime, first run to the equilibrium
@@ -192,7 +192,7 @@ static double flow_run(na_ctrl *c, const hull_flow *fl, hull_problem *hp, int pr
     }
     if (residual) *residual = hull_residual(hp, z, x, hr.nuu, hr.muu, c->rn, c->rm);
     flow_scatter(fl, hp, &hr);
-    if (isnan(bound)) bound = hull_bound(z, x, fl->W, fl->nw, fl->V, fl->nv, fl->R, fl->pos, hp);
+    if (isnan(bound)) bound = hull_bound(z, x, &fl->W, fl->V, fl->nv, fl->R, fl->pos, hp);
     if (carried > bound)
         bound = carried;
     else
@@ -201,8 +201,8 @@ static double flow_run(na_ctrl *c, const hull_flow *fl, hull_problem *hp, int pr
      * separating direction, searched from the best so far, carried on where it is better. */
     double oc[3] = {x[0] - z[0], x[1] - z[1], x[2] - z[2]}, best[3];
     if (sqrt(oc[0] * oc[0] + oc[1] * oc[1] + oc[2] * oc[2]) - bound > NA_HULL_REFINE_GAP) {
-        double refined = hull_refine(fl->dir, NA_HULL_REFINE_ROUNDS, fl->W, fl->nw, fl->V,
-                                     fl->nv, fl->R, fl->pos, hp, best);
+        double refined = hull_refine(fl->dir, NA_HULL_REFINE_ROUNDS, &fl->W, fl->V, fl->nv,
+                                     fl->R, fl->pos, hp, best);
         if (refined > bound) {
             bound = refined;
             for (int j = 0; j < 3; j++) fl->dir[j] = best[j];

@@ -9,7 +9,8 @@
  * (the points z, x, the full multipliers nu, mu of each side's facets, the carried direction),
  * the z side's facets in full (na of them, pruned above a_above to a_skel + a_local; na == 0:
  * its exact shape in the hull_problem) and vertices V (in the frame R, pos), the x side's
- * (a piece: nb facets in its own frame Rx, px, pruned as NA_HULL_*) and world vertices W,
+ * (a piece: nb facets in its own frame Rx, px, pruned as NA_HULL_*, and vertices W, in that
+ * frame too),
  * and when the network rests (points within feas of their sets, the bound within gap of
  * |OC|).  The piece's facets are chosen and checked in its own frame (at the network's point
  * moved there), and only the kept ones are moved to the world for the network: the arm's
@@ -20,8 +21,9 @@ typedef struct {
     long long na, a_above, a_skel, a_local;
     const double *B, *f, *Rx, *px;
     long long nb;
-    const double *W, *V, *R, *pos;
-    long long nw, nv;
+    hull_verts W;
+    const double *V, *R, *pos;
+    long long nv;
     double feas, gap;
 } hull_flow;
 

@@ -128,33 +128,54 @@ static double hull_residual(const hull_problem *hp, const double *z, const doubl
 }
 
 /* The certified bound, for any state: along g = x - z (obstacle point to link point), every
- * link point y has g . y >= min over the piece's vertices W (nw x 3, world) of g . w, and
- * every obstacle point has g . y <= h(g), its support: the maximum over its vertices V (nv x
- * 3, in the frame R, pos) or, for an exact capsule, g . p + h |g . v| + r |g|.  So the plane
- * normal to g separates, and distance >= (min g . w - h(g)) / |g|; exact at the solution,
- * where g is the true direction.  Every vertex enters (pruning never weakens this bound). */
-static double hull_bound(const double *z, const double *x, const double *W, ptrdiff_t nw,
+ * link point y has g . y >= min over the piece's vertices W of g . w, and every obstacle point
+ * has g . y <= h(g), its support: the maximum over its vertices V (nv x 3, in the frame R,
+ * pos) or, for an exact capsule, g . p + h |g . v| + r |g|.  So the plane normal to g
+ * separates, and distance >= (min g . w - h(g)) / |g|; exact at the solution, where g is the
+ * true direction.  Every vertex enters (pruning never weakens this bound). */
+static double hull_bound(const double *z, const double *x, const hull_verts *W,
                          const double *V, ptrdiff_t nv, const double *R, const double *pos,
                          const hull_problem *hp) {
     double g[3] = {x[0] - z[0], x[1] - z[1], x[2] - z[2]};
-    return hull_bound_along(g, W, nw, V, nv, R, pos, hp, NULL);
+    return hull_bound_along(g, W, V, nv, R, pos, hp, NULL);
+}
+
+/* min over the piece's vertices of g . w (world): g . pos + the minimum of (R^T g) . w over
+ * the vertices in the piece's frame (in vector lanes); with kw (not NULL), also the index of a
+ * vertex that attains it. */
+static double verts_min(const double *g, const hull_verts *W, ptrdiff_t *kw) {
+    const double *R = W->R, *wx = W->x, *wy = W->y, *wz = W->z;
+    double l0 = R[0] * g[0] + R[3] * g[1] + R[6] * g[2];
+    double l1 = R[1] * g[0] + R[4] * g[1] + R[7] * g[2];
+    double l2 = R[2] * g[0] + R[5] * g[1] + R[8] * g[2];
+    double lo = INFINITY;
+    if (kw) {
+        for (ptrdiff_t k = 0; k < W->n; k++) {
+            double d = l0 * wx[k] + l1 * wy[k] + l2 * wz[k];
+            if (d < lo) lo = d, *kw = k;
+        }
+    } else {
+#pragma omp simd reduction(min : lo)
+        for (ptrdiff_t k = 0; k < W->n; k++) {
+            double d = l0 * wx[k] + l1 * wy[k] + l2 * wz[k];
+            lo = d < lo ? d : lo;
+        }
+    }
+    return lo + (g[0] * W->pos[0] + g[1] * W->pos[1] + g[2] * W->pos[2]);
 }
 
 /* hull_bound along the direction g; with s (not NULL, and the bound defined: g nonzero, both
  * sides with vertices or an exact shape), also the Minkowski difference's (piece less other
  * side) support point least along g, the two points the bound's minimum and maximum met: the
  * piece's vertex least along g less the other side's point farthest along it. */
-static double hull_bound_along(const double *g, const double *W, ptrdiff_t nw, const double *V,
+static double hull_bound_along(const double *g, const hull_verts *W, const double *V,
                                ptrdiff_t nv, const double *R, const double *pos,
                                const hull_problem *hp, double *s) {
     double gn = sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
-    if (!(gn > 0.0) || nw == 0) return 0.0;
-    double lo = INFINITY, h, q[3];
+    if (!(gn > 0.0) || W->n == 0) return 0.0;
+    double h, q[3];
     ptrdiff_t kw = 0;
-    for (ptrdiff_t k = 0; k < nw; k++) {
-        double d = g[0] * W[3 * k] + g[1] * W[3 * k + 1] + g[2] * W[3 * k + 2];
-        if (d < lo) lo = d, kw = k;
-    }
+    double lo = verts_min(g, W, s ? &kw : NULL);
     if (hp->nf > 0) {
         if (nv == 0) return 0.0;
         double gl[3]; /* R^T g */
@@ -178,8 +199,12 @@ static double hull_bound_along(const double *g, const double *W, ptrdiff_t nw, c
             for (int j = 0; j < 3; j++)
                 q[j] = p[j] + (gv >= 0.0 ? hp->h : -hp->h) * v[j] + hp->r * g[j] / gn;
     }
-    if (s)
-        for (int j = 0; j < 3; j++) s[j] = W[3 * kw + j] - q[j];
+    if (s) { /* the vertex in the world */
+        const double *Rw = W->R, *pw = W->pos;
+        double w[3] = {W->x[kw], W->y[kw], W->z[kw]};
+        for (int j = 0; j < 3; j++)
+            s[j] = pw[j] + Rw[3 * j] * w[0] + Rw[3 * j + 1] * w[1] + Rw[3 * j + 2] * w[2] - q[j];
+    }
     return na_fmax(0.0, (lo - h) / gn);
 }
 
@@ -190,15 +215,15 @@ static double hull_bound_along(const double *g, const double *W, ptrdiff_t nw, c
  * from the same pass).  Returns the largest bound met (g0's included),
  * its direction in best (3).  Any direction's bound is certified; this only looks for a
  * better one where the network's points leave a gap (flow_run). */
-static double hull_refine(const double *g0, int rounds, const double *W, ptrdiff_t nw,
-                          const double *V, ptrdiff_t nv, const double *R, const double *pos,
+static double hull_refine(const double *g0, int rounds, const hull_verts *W, const double *V,
+                          ptrdiff_t nv, const double *R, const double *pos,
                           const hull_problem *hp, double *best) {
     double y[3] = {0.0, 0.0, 0.0}, s[3];
-    double top = hull_bound_along(g0, W, nw, V, nv, R, pos, hp, y);
+    double top = hull_bound_along(g0, W, V, nv, R, pos, hp, y);
     for (int j = 0; j < 3; j++) best[j] = g0[j];
     for (int k = 0; k < rounds; k++) {
         if (!(y[0] * y[0] + y[1] * y[1] + y[2] * y[2] > 0.0)) break; /* no support point */
-        double b = hull_bound_along(y, W, nw, V, nv, R, pos, hp, s);
+        double b = hull_bound_along(y, W, V, nv, R, pos, hp, s);
         if (b > top) top = b, best[0] = y[0], best[1] = y[1], best[2] = y[2];
         double d[3] = {s[0] - y[0], s[1] - y[1], s[2] - y[2]};
         double dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];

@@ -41,14 +41,22 @@ static void hull_steps(const hull_problem *hp, double *restrict z, double *restr
                        double *restrict nu, double *restrict mu, double c, ptrdiff_t n_steps);
 static double hull_residual(const hull_problem *hp, const double *z, const double *x,
                             const double *nu, const double *mu, double *rn, double *rm);
-static double hull_bound(const double *z, const double *x, const double *W, ptrdiff_t nw,
+/* A link piece's vertices in its own frame by coordinate (x, y, z: n each) and that frame
+ * (rotation R, origin pos): the bounds take the minimum over them of g . w in that frame. */
+typedef struct {
+    const double *x, *y, *z;
+    ptrdiff_t n;
+    const double *R, *pos;
+} hull_verts;
+
+static double hull_bound(const double *z, const double *x, const hull_verts *W,
                          const double *V, ptrdiff_t nv, const double *R, const double *pos,
                          const hull_problem *hp);
-static double hull_bound_along(const double *g, const double *W, ptrdiff_t nw, const double *V,
+static double hull_bound_along(const double *g, const hull_verts *W, const double *V,
                                ptrdiff_t nv, const double *R, const double *pos,
                                const hull_problem *hp, double *s);
-static double hull_refine(const double *g0, int rounds, const double *W, ptrdiff_t nw,
-                          const double *V, ptrdiff_t nv, const double *R, const double *pos,
+static double hull_refine(const double *g0, int rounds, const hull_verts *W, const double *V,
+                          ptrdiff_t nv, const double *R, const double *pos,
                           const hull_problem *hp, double *best);
 
 #endif /* NA_HULL_H */

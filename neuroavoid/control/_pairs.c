@@ -146,6 +146,16 @@ static void hull_points(na_ctrl *c, long long link) {
     c->hull_fresh[link] |= 1;
 }
 
+/* Hull piece `link`'s vertices for the bounds: in its body's frame, by coordinate, with that
+ * frame (no transform of every vertex each tick). */
+static hull_verts piece_verts(const na_ctrl *c, long long link) {
+    long long nvb = c->nvb, body = c->link_body[link];
+    const double *w = c->W_soa + 3 * nvb * link;
+    hull_verts W = {w, w + nvb, w + 2 * nvb, (ptrdiff_t)c->n_lverts[link], c->xmat + 9 * body,
+                    c->xpos + 3 * body};
+    return W;
+}
+
 /* Hull piece `link` in the world this tick (once per tick): its facets (bit 2) and vertices;
  * a pair whose network pauses or starts cold needs only the vertices (hull_points). */
 static void hull_world(na_ctrl *c, long long link) {
@@ -179,12 +189,11 @@ static int hull_paused(na_ctrl *c, long long p, double *lb_out) {
     *lb_out = 0.0;
     if (!c->started) return 0;
     long long link = c->pair_link[p], ob = c->pair_obst[p];
-    hull_points(c, link); /* its bound reads the vertices alone */
     double v[3], zero[3] = {0.0, 0.0, 0.0};
     hull_problem hp = hull_obstacle(c, ob, v);
-    double lb = hull_bound(zero, c->gdir + 3 * p, c->W_world + 3 * c->nvb * link,
-                           c->n_lverts[link], c->V_local + 3 * c->nv * ob, c->n_verts[ob],
-                           c->frame_rot + 9 * ob, hp.p, &hp);
+    hull_verts W = piece_verts(c, link); /* its bound reads the vertices alone */
+    double lb = hull_bound(zero, c->gdir + 3 * p, &W, c->V_local + 3 * c->nv * ob,
+                           c->n_verts[ob], c->frame_rot + 9 * ob, hp.p, &hp);
     double thr = c->method == NA_METHOD_SMOOTH ? c->d2 : c->hard_threshold;
     *lb_out = lb;
     if (!(lb > na_fmin(c->cull_distance, thr + NA_HULL_PAUSE))) return 0;
@@ -226,7 +235,6 @@ static void hull_cold(na_ctrl *c, long long p) {
 static void hull_pair(na_ctrl *c, long long p, double carried) {
     long long link = c->pair_link[p], ob = c->pair_obst[p], q = c->q, qb = c->qb;
     long long body = c->link_body[link];
-    hull_points(c, link);
     double v[3], *z = c->gw + 4 * p, *x = c->gx + 3 * p;
     hull_problem hp = hull_obstacle(c, ob, v); /* the kept facets: flow_gather */
     hull_flow fl = {z, x, c->gnu + q * p, c->gmu + qb * p, c->gdir + 3 * p,
@@ -234,9 +242,8 @@ static void hull_pair(na_ctrl *c, long long p, double carried) {
                     c->obst_shape[ob] == NA_SHAPE_POLYTOPE ? c->n_facets[ob] : 0,
                     NA_PRUNE_ABOVE, NA_PRUNE_SKELETON, NA_PRUNE_LOCAL,
                     c->B_local + 3 * qb * link, c->f_local + qb * link, c->xmat + 9 * body,
-                    c->xpos + 3 * body, c->n_lfacets[link],
-                    c->W_world + 3 * c->nvb * link, c->V_local + 3 * c->nv * ob,
-                    c->frame_rot + 9 * ob, c->frame_pos + 3 * ob, c->n_lverts[link],
+                    c->xpos + 3 * body, c->n_lfacets[link], piece_verts(c, link),
+                    c->V_local + 3 * c->nv * ob, c->frame_rot + 9 * ob, c->frame_pos + 3 * ob,
                     c->n_verts[ob], NA_HULL_FEAS, NA_HULL_GAP};
     if (!c->started) hull_cold(c, p);
     double bound = flow_run(c, &fl, &hp, !c->started, carried, c->gpnn_res + p);

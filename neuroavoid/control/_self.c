@@ -68,17 +68,16 @@ static double self_hull_pair(na_ctrl *c, long long k, long long lx, long long lz
                              const double *cap_z, double *px, double *pz) {
     long long qb = c->qb, nv = 0, above = NA_HULL_SKELETON + NA_HULL_LOCAL;
     long long body = c->link_body[lx];
-    hull_points(c, lx);
     double centre[3], v[3], *z = c->self_z + 3 * k, *x = c->self_x + 3 * k;
     double *gd = c->self_dir + 3 * k;
-    const double *V = NULL, *W = c->W_world + 3 * c->nvb * lx;
-    long long nw = c->n_lverts[lx];
+    const double *V = NULL;
+    hull_verts W = piece_verts(c, lx);
     hull_problem hp = self_side(c, lz, centre, v, &V, &nv);
     int cold = first || !c->self_warm[k];
     double carried = 0.0; /* the bound along the carried direction, for flow_run */
     if (!cold) { /* certainly beyond its outer threshold by NA_HULL_PAUSE along the carried
                   * direction (a narrowed pair's: its band's, from the last tick) */
-        double lb = hull_bound(NA_ORIGIN, gd, W, nw, V, nv, NA_EYE3, NA_ORIGIN, &hp);
+        double lb = hull_bound(NA_ORIGIN, gd, &W, V, nv, NA_EYE3, NA_ORIGIN, &hp);
         double outer = (c->self_hold[k] & 1) ? c->self_band[2 * k + 1] : c->self_d2;
         carried = lb;
         if (lb > outer + NA_HULL_PAUSE) {
@@ -94,10 +93,11 @@ static double self_hull_pair(na_ctrl *c, long long k, long long lx, long long lz
     hull_flow fl = {z, x, c->self_nu + qb * k, c->self_mu + qb * k, gd, hp.A, hp.e, hp.nf,
                     above, NA_HULL_SKELETON, NA_HULL_LOCAL, c->B_local + 3 * qb * lx,
                     c->f_local + qb * lx, c->xmat + 9 * body, c->xpos + 3 * body,
-                    c->n_lfacets[lx], W, V, NA_EYE3, NA_ORIGIN, nw, nv,
-                    NA_SELF_FEAS, NA_SELF_GAP};
+                    c->n_lfacets[lx], W, V, NA_EYE3, NA_ORIGIN, nv, NA_SELF_FEAS,
+                    NA_SELF_GAP};
     if (cold) {
-        nearest_point(W, nw, NULL, NULL, cap_z, x);
+        hull_points(c, lx);
+        nearest_point(c->W_world + 3 * c->nvb * lx, W.n, NULL, NULL, cap_z, x);
         if (c->link_hull[lz])
             nearest_point(V, nv, NULL, NULL, x, z);
         else

@@ -30,8 +30,9 @@
      * capsule that covers the hull, for the broad phases) */                                                    \
     P(unsigned char, link_hull) P(long long, link_body) P(double, B_local) P(double, f_local)  \
     P(long long, n_lfacets) I(qb) P(double, W_local) P(long long, n_lverts) I(nvb)             \
-    /* the same vertices by coordinate (per link 3 x nvb: x, y, z rows), for vector lanes */    \
-    P(double, W_soa)                                                                           \
+    /* the same vertices and facets by coordinate (per link 3 x nvb and 3 x qb: x, y, z rows),  \
+     * for vector lanes */                                                                     \
+    P(double, W_soa) P(double, B_soa)                                                          \
     P(double, vel_limits) P(double, q_range) P(unsigned char, q_limited)                       \
     P(long long, pair_link) P(long long, pair_obst) P(double, a_norms) P(long long, actuator)  \
     /* the obstacles: polytopes in their frames (body or geom) */                              \

@@ -20,7 +20,7 @@ static ptrdiff_t gather_facets(const double *A, const double *e, const double *n
         *Au = A, *eu = e, *nuu = nu_full;
         return (ptrdiff_t)nf;
     }
-    long long k = prune_at(A, e, nu, pt, nf, n_skel, n_local, 1, idx);
+    long long k = prune_at(A, NULL, 0, e, nu, pt, nf, n_skel, n_local, 1, idx);
     for (long long i = 0; i < k; i++) {
         memcpy(As + 3 * i, A + 3 * idx[i], 3 * sizeof(double));
         es[i] = e[idx[i]], nus[i] = nu[idx[i]];
@@ -64,17 +64,23 @@ static void scatter_facets(double *nu, long long nf, long long above, const doub
 /* How far the network's points may be from the critical ones: |OC| less the certified bound
  * (hull_bound at these points, written to bound) when O lies in its set and C in the piece
  * (every facet, not only the kept ones, within feas): then |OC| >= the distance >= the
- * bound.  Infinite while either is outside (bound then untouched).  B, f (nbf facets): all
- * of the piece's facets, in its own frame, where C is xl; A, e (naf): all of the other
+ * bound.  Infinite while either is outside (bound then untouched).  Bsoa, f (nbf facets): all
+ * of the piece's facets, in its own frame by coordinate (rows bstride apart), where C is xl; A, e (naf): all of the other
  * side's (a polytope, hp->nf > 0; else its exact shape in hp). */
-static double hull_gap_sets(const double *B, const double *f, long long nbf, const double *A,
-                            const double *e, long long naf, const double *z, const double *x,
-                            const double *xl, const hull_verts *W, const double *V,
-                            long long nv, const double *R, const double *pos,
-                            const hull_problem *hp, double feas, double *bound) {
-    for (long long i = 0; i < nbf; i++)
-        if (B[3 * i] * xl[0] + B[3 * i + 1] * xl[1] + B[3 * i + 2] * xl[2] - f[i] > feas)
-            return INFINITY;
+static double hull_gap_sets(const double *Bsoa, long long bstride, const double *f,
+                            long long nbf, const double *A, const double *e, long long naf,
+                            const double *z, const double *x, const double *xl,
+                            const hull_verts *W, const double *V, long long nv, const double *R,
+                            const double *pos, const hull_problem *hp, double feas,
+                            double *bound) {
+    const double *bx = Bsoa, *by = bx + bstride, *bz = by + bstride;
+    double x0 = xl[0], x1 = xl[1], x2 = xl[2], worst = -INFINITY;
+#pragma omp simd reduction(max : worst) /* every facet, in vector lanes: no early exit */
+    for (long long i = 0; i < nbf; i++) {
+        double v = bx[i] * x0 + by[i] * x1 + bz[i] * x2 - f[i];
+        worst = v > worst ? v : worst;
+    }
+    if (worst > feas) return INFINITY;
     if (hp->nf > 0) {
         for (long long i = 0; i < naf; i++)
             if (A[3 * i] * z[0] + A[3 * i + 1] * z[1] + A[3 * i + 2] * z[2] - e[i] > feas)
@@ -118,8 +124,8 @@ static void flow_gather(const hull_flow *fl, hull_problem *hp, hull_rows *hr) {
     if (fl->nb > above) {
         double xl[3];
         flow_local(fl, fl->x, xl);
-        k = prune_at(fl->B, fl->f, fl->mu, xl, fl->nb, NA_HULL_SKELETON, NA_HULL_LOCAL, 1,
-                     hr->ib);
+        k = prune_at(fl->B, fl->Bsoa, fl->bstride, fl->f, fl->mu, xl, fl->nb, NA_HULL_SKELETON,
+                     NA_HULL_LOCAL, 1, hr->ib);
         for (long long i = 0; i < k; i++) hr->mus[i] = fl->mu[hr->ib[i]];
         hr->muu = hr->mus;
     } else {
@@ -140,8 +146,8 @@ static void flow_scatter(const hull_flow *fl, const hull_problem *hp, const hull
 static double flow_gap(const hull_flow *fl, const hull_problem *hp, double *bound) {
     double xl[3];
     flow_local(fl, fl->x, xl);
-    return hull_gap_sets(fl->B, fl->f, fl->nb, fl->A, fl->e, fl->na, fl->z, fl->x, xl, &fl->W,
-                         fl->V, fl->nv, fl->R, fl->pos, hp, fl->feas, bound);
+    return hull_gap_sets(fl->Bsoa, fl->bstride, fl->f, fl->nb, fl->A, fl->e, fl->na, fl->z,
+                         fl->x, xl, &fl->W, fl->V, fl->nv, fl->R, fl->pos, hp, fl->feas, bound);
 }
 
 /* The network's flow for one tick from its state: with prime, first run to the equilibrium

@@ -21,6 +21,8 @@ typedef struct {
     long long na, a_above, a_skel, a_local;
     const double *B, *f, *Rx, *px;
     long long nb;
+    const double *Bsoa; /* the piece's facets by coordinate (x, y, z rows bstride apart) */
+    long long bstride;
     hull_verts W;
     const double *V, *R, *pos;
     long long nv;

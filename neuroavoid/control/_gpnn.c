@@ -112,7 +112,7 @@ static double gpnn_h_over_eps(double a_norm, double step_scale) {
 NA_EXPORT long long na_prune_select(const double *A, const double *e, const double *nu,
                                     const double *u, double s, long long nf, long long *idx) {
     double C[3] = {s * u[0], s * u[1], s * u[2]};
-    return prune_at(A, e, nu, C, nf, NA_PRUNE_SKELETON, NA_PRUNE_LOCAL, 0, idx);
+    return prune_at(A, NULL, 0, e, nu, C, nf, NA_PRUNE_SKELETON, NA_PRUNE_LOCAL, 0, idx);
 }
 
 /* The kept facets' min-heap of the n_local best scores (v, i): push, or replace its least. */
@@ -147,21 +147,31 @@ NA_INLINE void prune_push(double *heap, long long *hid, long long *k, long long 
  * at a time; a chunk's facets scoring below the least of its n_local lanes' maxima (facets i,
  * i + n_local, ...) have n_local others above them and cannot be kept, so only the others
  * enter the heap (the same facets as a heap over all of them, but where scores tie at the
- * last kept place). */
+ * last kept place).  soa (not NULL): the same rows by coordinate, x, y and z rows stride
+ * apart, which the scores then read. */
 #define NA_PRUNE_CHUNK 512
-static long long prune_at(const double *A, const double *e, const double *nu, const double *C,
-                          long long nf, long long n_skel, long long n_local, int violated_first,
-                          long long *idx) {
+static long long prune_at(const double *A, const double *soa, long long stride, const double *e,
+                          const double *nu, const double *C, long long nf, long long n_skel,
+                          long long n_local, int violated_first, long long *idx) {
     double heap[NA_PRUNE_LOCAL], sc[NA_PRUNE_CHUNK];
     long long hid[NA_PRUNE_LOCAL], k = 0;
     const double viol = violated_first ? 2e6 : 0.0; /* C outside it: it must enter */
     for (long long base = n_skel; base < nf; base += NA_PRUNE_CHUNK) {
         long long m = nf - base < NA_PRUNE_CHUNK ? nf - base : NA_PRUNE_CHUNK;
         const double *Ab = A + 3 * base, *eb = e + base, *nb = nu + base;
-        for (long long i = 0; i < m; i++) {
-            double v = Ab[3 * i] * C[0] + Ab[3 * i + 1] * C[1] + Ab[3 * i + 2] * C[2] - eb[i];
-            v += v > NA_HULL_FEAS ? viol : 0.0;
-            sc[i] = v + (nb[i] < 0.0 ? 1e6 : 0.0); /* active at the previous tick */
+        if (soa) { /* the rows by coordinate: in vector lanes */
+            const double *sx = soa + base, *sy = sx + stride, *sz = sy + stride;
+            for (long long i = 0; i < m; i++) {
+                double v = sx[i] * C[0] + sy[i] * C[1] + sz[i] * C[2] - eb[i];
+                v += v > NA_HULL_FEAS ? viol : 0.0;
+                sc[i] = v + (nb[i] < 0.0 ? 1e6 : 0.0);
+            }
+        } else {
+            for (long long i = 0; i < m; i++) {
+                double v = Ab[3 * i] * C[0] + Ab[3 * i + 1] * C[1] + Ab[3 * i + 2] * C[2] - eb[i];
+                v += v > NA_HULL_FEAS ? viol : 0.0;
+                sc[i] = v + (nb[i] < 0.0 ? 1e6 : 0.0); /* active at the previous tick */
+            }
         }
         double t = -INFINITY;
         if (m >= n_local) {

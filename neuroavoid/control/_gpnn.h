@@ -22,8 +22,8 @@ static double gpnn_h_over_eps(double a_norm, double step_scale);
 #define NA_PRUNE_KEEP (NA_PRUNE_SKELETON + NA_PRUNE_LOCAL)
 NA_EXPORT long long na_prune_select(const double *A, const double *e, const double *nu,
                                     const double *u, double s, long long nf, long long *idx);
-static long long prune_at(const double *A, const double *e, const double *nu, const double *C,
-                          long long nf, long long n_skel, long long n_local, int violated_first,
-                          long long *idx);
+static long long prune_at(const double *A, const double *soa, long long stride, const double *e,
+                          const double *nu, const double *C, long long nf, long long n_skel,
+                          long long n_local, int violated_first, long long *idx);
 
 #endif /* NA_GPNN_H */

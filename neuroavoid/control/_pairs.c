@@ -242,7 +242,8 @@ static void hull_pair(na_ctrl *c, long long p, double carried) {
                     c->obst_shape[ob] == NA_SHAPE_POLYTOPE ? c->n_facets[ob] : 0,
                     NA_PRUNE_ABOVE, NA_PRUNE_SKELETON, NA_PRUNE_LOCAL,
                     c->B_local + 3 * qb * link, c->f_local + qb * link, c->xmat + 9 * body,
-                    c->xpos + 3 * body, c->n_lfacets[link], piece_verts(c, link),
+                    c->xpos + 3 * body, c->n_lfacets[link], c->B_soa + 3 * qb * link, qb,
+                    piece_verts(c, link),
                     c->V_local + 3 * c->nv * ob, c->frame_rot + 9 * ob, c->frame_pos + 3 * ob,
                     c->n_verts[ob], NA_HULL_FEAS, NA_HULL_GAP};
     if (!c->started) hull_cold(c, p);

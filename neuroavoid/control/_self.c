@@ -93,8 +93,8 @@ static double self_hull_pair(na_ctrl *c, long long k, long long lx, long long lz
     hull_flow fl = {z, x, c->self_nu + qb * k, c->self_mu + qb * k, gd, hp.A, hp.e, hp.nf,
                     above, NA_HULL_SKELETON, NA_HULL_LOCAL, c->B_local + 3 * qb * lx,
                     c->f_local + qb * lx, c->xmat + 9 * body, c->xpos + 3 * body,
-                    c->n_lfacets[lx], W, V, NA_EYE3, NA_ORIGIN, nv, NA_SELF_FEAS,
-                    NA_SELF_GAP};
+                    c->n_lfacets[lx], c->B_soa + 3 * qb * lx, qb, W, V, NA_EYE3, NA_ORIGIN, nv,
+                    NA_SELF_FEAS, NA_SELF_GAP};
     if (cold) {
         hull_points(c, lx);
         nearest_point(c->W_world + 3 * c->nvb * lx, W.n, NULL, NULL, cap_z, x);

@@ -213,4 +213,5 @@ def _put_hulls(c: Any, put, arm: ArmAdapter) -> None:
     put("n_lfacets", [0 if h is None else h.n_facets for h in hulls], np.int64)
     put("W_local", W)
     put("W_soa", W.transpose(0, 2, 1))
+    put("B_soa", B.transpose(0, 2, 1))
     put("n_lverts", [len(v) for v in verts], np.int64)

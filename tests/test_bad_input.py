@@ -478,3 +478,17 @@ def test_a_measured_speed_beyond_the_limits_is_never_the_command():
     data.qvel[ctrl.arm.dof_adr] = np.nan
     out = ctrl.step(data, p, v)
     assert np.all(np.isfinite(out.qdot)) and np.all(np.abs(out.qdot) <= limits + 1e-12)
+
+
+def test_a_refused_step_leaves_the_last_targets():
+    """A step refused for its target velocity writes no part of its targets first: the
+    core's target (and the command) are those of the last step that was taken."""
+    ctrl, data, target = _box_controller()
+    p, v = target(data.time)
+    out = ctrl.step(data, p, v)
+    before = ctrl.array("target").copy()
+    for bad in ([np.nan, 0.0, 0.0], np.array([0.0, np.inf, 0.0]), [1, 2]):
+        with pytest.raises(ParameterError, match="target_vel"):
+            ctrl.step(data, [9.0, 9.0, 9.0], bad)
+        np.testing.assert_array_equal(ctrl.array("target"), before)
+    np.testing.assert_array_equal(ctrl.array("qdot"), out.qdot)

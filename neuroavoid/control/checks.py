@@ -140,9 +140,11 @@ def write_targets(
     """Check a step's targets and write them into the core's views: ``t`` (r, rdot, R, omega:
     18) and ``vel_in`` (obstacle velocities, (n_obst, 3) and more).  Returns ``vel_given``."""
     if target_rot is None and target_angvel is None and obstacle_vel is None and not orientation:
-        # a plain control loop's targets: checked, they are 3 numbers each (no write fails)
-        t[0:3] = vec3(target_pos, "target_pos", time)
-        t[3:6] = 0.0 if target_vel is None else vec3(target_vel, "target_vel", time)
+        # a plain control loop's targets: both checked (3 numbers each, so no write fails)
+        # before either is written, so a refused step leaves the last targets
+        pos = vec3(target_pos, "target_pos", time)
+        vel = 0.0 if target_vel is None else vec3(target_vel, "target_vel", time)
+        t[0:3], t[3:6] = pos, vel
         return 0
     if (target_rot is not None or target_angvel is not None) and not orientation:
         raise ParameterError(

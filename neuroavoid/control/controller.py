@@ -246,7 +246,10 @@ class Controller:
 
     @refuse_foreign("neuroavoid.Controller.array")
     def array(self, name: str) -> NDArray[Any]:
-        """An array of the compiled context (state, outputs) by name, e.g. ``"L"``, ``"b"``."""
+        """An array of the compiled context (state, outputs) by name, e.g. ``"L"``, ``"b"``.
+        Work arrays hold what the tick needed: ``"point_vel"`` the obstacle point velocities
+        of the pairs with a row (run()'s full log records every pair's), ``"W_world"`` and
+        ``"B_world"`` the hull pieces a cold start or a self pair moved to the world."""
         if name not in self._arrays:
             raise UnknownNameError("context array", str(name), self._arrays)
         return self._arrays[name]

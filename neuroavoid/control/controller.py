@@ -200,9 +200,8 @@ class Controller:
             self.pair_link, self.pair_obstacle, self.self_pairs,
         )  # fmt: skip
         self._target, self._vel_in = self._arrays["target"], self._arrays["vel_in"]
-        a, p, S = self._arrays, len(self.pair_link), int(self._ctx.n_self)
-        # step's outputs, as views of the core's arrays (the core's hold at least one pair);
-        # the self pairs' only where they are checked (self_collision)
+        a, p, S = self._arrays, len(self.pair_link), int(self._ctx.n_self)  # checked self pairs
+        # step's outputs, as views of the core's arrays (the core's hold at least one pair)
         self._out = (
             a["qdot"], a["dist"][:p], a["O"][:p].reshape(p, 3), a["C"][:p].reshape(p, 3),
             a["gpnn_bound"][:p], a["self_dist"][:S], a["self_offset"][:S],
@@ -246,10 +245,8 @@ class Controller:
 
     @refuse_foreign("neuroavoid.Controller.array")
     def array(self, name: str) -> NDArray[Any]:
-        """An array of the compiled context (state, outputs) by name, e.g. ``"L"``, ``"b"``.
-        Work arrays hold what the tick needed: ``"point_vel"`` the obstacle point velocities
-        of the pairs with a row (run()'s full log records every pair's), ``"W_world"`` and
-        ``"B_world"`` the hull pieces a cold start or a self pair moved to the world."""
+        """An array of the compiled context (state, outputs) by name, e.g. ``"L"``, ``"b"``
+        (work arrays such as ``"point_vel"`` hold only what the tick needed)."""
         if name not in self._arrays:
             raise UnknownNameError("context array", str(name), self._arrays)
         return self._arrays[name]

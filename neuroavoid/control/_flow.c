@@ -103,6 +103,7 @@ typedef struct {
     double As[3 * NA_PRUNE_KEEP], es[NA_PRUNE_KEEP], nus[NA_PRUNE_KEEP];
     double Bs[3 * NA_PRUNE_KEEP], fs[NA_PRUNE_KEEP], mus[NA_PRUNE_KEEP], *nuu, *muu;
     long long ia[NA_PRUNE_KEEP], ib[NA_PRUNE_KEEP];
+    hull_cols ca, cb; /* the same by coordinate, for the steps */
 } hull_rows;
 
 /* A world point in the x side's frame. */
@@ -170,7 +171,10 @@ static double flow_run(na_ctrl *c, const hull_flow *fl, hull_problem *hp, int pr
             double b;
             int rests = !(hull_residual(hp, z, x, hr.nuu, hr.muu, c->rn, c->rm) > c->prime_tol);
             if (rests && flow_gap(fl, hp, &b) < fl->gap) break;
-            hull_steps(hp, z, x, hr.nuu, hr.muu, gpnn_h_over_eps(k_norm, c->step_scale), 500);
+            hull_columns(hp->A, hp->nf, &hr.ca);
+            hull_columns(hp->B, hp->nb, &hr.cb);
+            hull_steps(hp, &hr.ca, &hr.cb, z, x, hr.nuu, hr.muu,
+                       gpnn_h_over_eps(k_norm, c->step_scale), 500);
             flow_scatter(fl, hp, &hr);
         }
     flow_gather(fl, hp, &hr);
@@ -186,13 +190,15 @@ static double flow_run(na_ctrl *c, const hull_flow *fl, hull_problem *hp, int pr
             na_period_steps(c->dt, gpnn_h_over_eps(k_norm, c->step_scale), c->eps_gpnn,
                             NA_MAX_GPNN_STEPS, &cstep);
         if (n_steps > NA_HULL_MAX_STEPS) n_steps = NA_HULL_MAX_STEPS;
+        hull_columns(hp->A, hp->nf, &hr.ca); /* the facets this tick's steps run on */
+        hull_columns(hp->B, hp->nb, &hr.cb);
         for (long long done = 0; done < n_steps; done += NA_HULL_CHECK) {
             if (done > 0 && flow_gap(fl, hp, &b) < fl->gap) {
                 bound = b;
                 break;
             }
             long long k = n_steps - done < NA_HULL_CHECK ? n_steps - done : NA_HULL_CHECK;
-            hull_steps(hp, z, x, hr.nuu, hr.muu, cstep, k);
+            hull_steps(hp, &hr.ca, &hr.cb, z, x, hr.nuu, hr.muu, cstep, k);
             c->hull_steps_done += k;
         }
     }

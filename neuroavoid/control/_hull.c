@@ -43,12 +43,6 @@ NA_INLINE void hull_parts(const hull_problem *restrict hp, const double *restric
     for (int j = 0; j < 3; j++) rx[j] = z[j] + bm[j] - x[j];
 }
 
-/* One side's facets by coordinate (the steps' loops then run over facets in vector lanes),
- * and their Gram matrix G = A^T A (3 x 3).  n <= NA_HULL_ROWS (flow_gather's kept facets). */
-typedef struct {
-    double x[NA_HULL_ROWS], y[NA_HULL_ROWS], z[NA_HULL_ROWS], G[9];
-} hull_cols;
-
 static void hull_columns(const double *restrict A, ptrdiff_t n, hull_cols *restrict hc) {
     memset(hc->G, 0, sizeof hc->G);
     for (ptrdiff_t i = 0; i < n; i++) {
@@ -81,12 +75,11 @@ NA_INLINE void hull_side(const hull_cols *restrict hc, const double *restrict e,
 /* The network's Euler steps (the bracket and update of hull_parts, in one pass over each
  * side's facets): the brackets' sums A^T nu and B^T mu are carried from step to step, A^T
  * nu' = A^T nu + c (A^T rn - G_A rz) (and B's alike), from their exact values at the call's
- * start, so a step needs no pass for them. */
-static void hull_steps(const hull_problem *hp, double *restrict z, double *restrict x,
-                       double *restrict nu, double *restrict mu, double c, ptrdiff_t n_steps) {
-    hull_cols ca, cb;
-    hull_columns(hp->A, hp->nf, &ca);
-    hull_columns(hp->B, hp->nb, &cb);
+ * start, so a step needs no pass for them.  ca, cb: hp's facets by coordinate with their
+ * Gram matrices (hull_columns; the caller's, made once for the facets a flow runs on). */
+static void hull_steps(const hull_problem *hp, const hull_cols *ca, const hull_cols *cb,
+                       double *restrict z, double *restrict x, double *restrict nu,
+                       double *restrict mu, double c, ptrdiff_t n_steps) {
     double an[3] = {0, 0, 0}, bm[3] = {0, 0, 0};
     for (ptrdiff_t i = 0; i < hp->nf; i++)
         for (int j = 0; j < 3; j++) an[j] += hp->A[3 * i + j] * nu[i];
@@ -103,10 +96,10 @@ static void hull_steps(const hull_problem *hp, double *restrict z, double *restr
             for (int j = 0; j < 3; j++) rz[j] = pz[j] - z[j];
         }
         for (int j = 0; j < 3; j++) rx[j] = z[j] + bm[j] - x[j];
-        if (hp->nf > 0) hull_side(&ca, hp->e, hp->nf, z, rz, nu, c, ez);
-        hull_side(&cb, hp->f, hp->nb, x, rx, mu, c, ex);
+        if (hp->nf > 0) hull_side(ca, hp->e, hp->nf, z, rz, nu, c, ez);
+        hull_side(cb, hp->f, hp->nb, x, rx, mu, c, ex);
         for (int j = 0; j < 3; j++) {
-            const double *ga = ca.G + 3 * j, *gb = cb.G + 3 * j;
+            const double *ga = ca->G + 3 * j, *gb = cb->G + 3 * j;
             an[j] += c * (ez[j] - (ga[0] * rz[0] + ga[1] * rz[1] + ga[2] * rz[2]));
             bm[j] += c * (ex[j] - (gb[0] * rx[0] + gb[1] * rx[1] + gb[2] * rx[2]));
         }

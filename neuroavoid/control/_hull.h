@@ -37,8 +37,16 @@ typedef struct {
     ptrdiff_t nb;
 } hull_problem;
 
-static void hull_steps(const hull_problem *hp, double *restrict z, double *restrict x,
-                       double *restrict nu, double *restrict mu, double c, ptrdiff_t n_steps);
+/* One side's facets by coordinate (the steps' loops then run over facets in vector lanes),
+ * and their Gram matrix G = A^T A (3 x 3).  n <= NA_HULL_ROWS (flow_gather's kept facets). */
+typedef struct {
+    double x[NA_HULL_ROWS], y[NA_HULL_ROWS], z[NA_HULL_ROWS], G[9];
+} hull_cols;
+
+static void hull_columns(const double *restrict A, ptrdiff_t n, hull_cols *restrict hc);
+static void hull_steps(const hull_problem *hp, const hull_cols *ca, const hull_cols *cb,
+                       double *restrict z, double *restrict x, double *restrict nu,
+                       double *restrict mu, double c, ptrdiff_t n_steps);
 static double hull_residual(const hull_problem *hp, const double *z, const double *x,
                             const double *nu, const double *mu, double *rn, double *rm);
 /* A link piece's vertices in its own frame by coordinate (x, y, z: n each) and that frame

@@ -189,7 +189,10 @@ NA_EXPORT double na_k_hull_steps(double *z, double *x, double *nu, double *mu, c
     if (nf < 0 || nb < 0 || nf > NA_HULL_ROWS || nb > NA_HULL_ROWS) return -1.0;
     hull_problem hp = {A, e, (ptrdiff_t)nf, p, v, h, r, B, f, (ptrdiff_t)nb};
     double rn[NA_HULL_ROWS + 1], rm[NA_HULL_ROWS + 1];
-    hull_steps(&hp, z, x, nu, mu, c, (ptrdiff_t)n_steps);
+    hull_cols ca, cb;
+    hull_columns(A, (ptrdiff_t)nf, &ca);
+    hull_columns(B, (ptrdiff_t)nb, &cb);
+    hull_steps(&hp, &ca, &cb, z, x, nu, mu, c, (ptrdiff_t)n_steps);
     return hull_residual(&hp, z, x, nu, mu, rn, rm);
 }
 

@@ -89,6 +89,8 @@
     /* per link its segment frame (u, len); per obstacle its bounding ball's centre, and by   \
      * coordinate (4 x n_obst: x, y, z and radius rows, for the broad phase's vector lanes) */ \
     P(double, link_frame) P(double, ball_world) P(double, ball_soa)                            \
+    /* the pairs the broad phase leaves to the pair loop (P at most) */                        \
+    P(long long, live)                                                                         \
     P(double, A_world) P(double, e_world) P(double, frame_rot) P(double, Jc) P(double, rho)    \
     P(double, Jc2)                                                                             \
     P(double, B_world) P(double, f_world) P(double, W_world) P(unsigned char, hull_fresh)      \

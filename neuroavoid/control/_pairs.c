@@ -45,10 +45,11 @@ static void gpnn_problem(na_ctrl *c, long long p) {
  * dist, one loop the compiler runs in vector lanes, on ball_soa).  Then a pair beyond cull_distance (a
  * capsule piece's surface: less its radius) pauses: culled, with that bound as its distance,
  * and as points its held state's (rewritten only where they change: a capsule piece's link
- * point moves with its link); the others are left to the pair loop (culled 0). */
+ * point moves with its link); the others are left to the pair loop (culled 0), their
+ * indices appended to live (their number returned). */
 static void hull_cold(na_ctrl *c, long long p);
 
-static void cull_link(na_ctrl *c, long long link) {
+static long long cull_link(na_ctrl *c, long long link, long long *live) {
     long long no = c->n_obst, p0 = link * no;
     const double *a = c->seg + 6 * link, *u = c->link_frame + 4 * link;
     const double *bx = c->ball_soa, *by = bx + no, *bz = by + no, *br = bz + no;
@@ -56,6 +57,7 @@ static void cull_link(na_ctrl *c, long long link) {
     int hull = (int)c->link_hull[link];
     double rad = hull ? c->radii[link] : 0.0;
     double extra = c->surface && !hull ? c->radii[link] : 0.0;
+    long long *first = live;
     for (long long j = 0; j < no; j++) { /* na_clip and na_fmax(0, .) without branches */
         double x[3] = {bx[j] - a[0], by[j] - a[1], bz[j] - a[2]}, t, dd = 0.0;
         t = x[0] * u[0] + x[1] * u[1] + x[2] * u[2];
@@ -74,6 +76,7 @@ static void cull_link(na_ctrl *c, long long link) {
         double lb = lbs[j];
         if (!(lb - extra > c->cull_distance)) {
             c->culled[p] = 0;
+            *live++ = p;
             continue;
         }
         c->culled[p] = 1;
@@ -88,6 +91,7 @@ static void cull_link(na_ctrl *c, long long link) {
         for (int i = 0; i < 3; i++)
             c->C[3 * p + i] = hull ? gx[3 * j + i] : a[i] + gw[3] * u[i];
     }
+    return live - first;
 }
 
 /* Carry pair p's network state w (the obstacle point relative to the segment start a, and s)
@@ -278,13 +282,16 @@ static int gpnn_tick(na_ctrl *c) {
     for (long long p = 0; p < P; p++) gpnn_problem(c, p);
     /* far beyond the thresholds: the network pauses, the ball bound (a hull pair from its
      * first tick on: its priming is costly; it starts unprimed where it resumes) */
+    long long n_live = 0, *live = c->live; /* the pairs left, in order */
     for (long long link = 0; link < c->n_links; link++)
-        if (c->started || c->link_hull[link])
-            cull_link(c, link);
-        else
+        if (c->started || c->link_hull[link]) {
+            n_live += cull_link(c, link, live + n_live);
+        } else {
             memset(c->culled + link * c->n_obst, 0, (size_t)c->n_obst);
-    for (long long p = 0; p < P; p++) {
-        if (c->culled[p]) continue;
+            for (long long j = 0; j < c->n_obst; j++) live[n_live++] = link * c->n_obst + j;
+        }
+    for (long long k = 0; k < n_live; k++) {
+        long long p = live[k];
         long long ob = c->pair_obst[p], nf = c->n_facets[ob];
         const double *a = c->seg + 6 * c->pair_link[p], *A = c->A_world + 3 * q * ob;
         const double *u = c->link_frame + 4 * c->pair_link[p], *e = c->ge + q * p;

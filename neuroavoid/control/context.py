@@ -177,6 +177,7 @@ def build_context(
     zeros("self_warm", S, dtype=u8)
     zeros("self_hold", S, dtype=u8)
     zeros("culled", P, dtype=u8)
+    zeros("live", P, dtype=i64)
     zeros("off_ticks", n, dtype=i64)
     zeros("row_pair", R, dtype=i64)
     c.target, c.vel_in = core.address(arrays["target"]), core.address(arrays["vel_in"])

@@ -276,10 +276,9 @@ static void nearest_point(const double *V, long long nv, const double *R, const 
 }
 
 static int gpnn_tick(na_ctrl *c) {
-    long long P = c->n_pairs, q = c->q;
+    long long q = c->q;
     int err = link_frames(c);
     if (err) return err;
-    for (long long p = 0; p < P; p++) gpnn_problem(c, p);
     /* far beyond the thresholds: the network pauses, the ball bound (a hull pair from its
      * first tick on: its priming is costly; it starts unprimed where it resumes) */
     long long n_live = 0, *live = c->live; /* the pairs left, in order */
@@ -292,6 +291,7 @@ static int gpnn_tick(na_ctrl *c) {
         }
     for (long long k = 0; k < n_live; k++) {
         long long p = live[k];
+        gpnn_problem(c, p); /* a segment piece's problem (a culled pair needs none) */
         long long ob = c->pair_obst[p], nf = c->n_facets[ob];
         const double *a = c->seg + 6 * c->pair_link[p], *A = c->A_world + 3 * q * ob;
         const double *u = c->link_frame + 4 * c->pair_link[p], *e = c->ge + q * p;

@@ -49,8 +49,8 @@ setup(
                 "-O3",
                 "-fexceptions",
                 "-fvisibility=hidden",
-                "-fopenmp-simd",
-                "-fno-math-errno",
+                "-fopenmp-simd",  # the hot loops' `omp simd` reductions (no OpenMP runtime)
+                "-fno-math-errno",  # sqrt without an errno path, so such loops vectorize
             ],
             libraries=["m"],
         )

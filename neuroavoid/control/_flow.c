@@ -29,17 +29,13 @@ static ptrdiff_t gather_facets(const double *A, const double *e, const double *n
     return (ptrdiff_t)k;
 }
 
-/* ||A||_2 of k unit rows, rounded up: the Euler step of the rows the network runs on this
- * tick.  The square root of an upper bound on the largest eigenvalue of the 3 x 3 A^T A: its
- * closed form (sym3_max_eig, whose error near a double root is ~1e-8) raised by 1e-7 of
- * itself and certified by a Cholesky factorisation of (bound I - A^T A) (positive definite:
- * the bound is above every eigenvalue; the rounding of so small a matrix is ~1e-16 of it);
- * where that fails, Jacobi's eigenvalues. */
-static double rows_norm(const double *A, ptrdiff_t k) {
-    double G[9] = {0}, V[9], eig[3];
-    for (ptrdiff_t i = 0; i < k; i++)
-        for (int a = 0; a < 3; a++)
-            for (int b = 0; b < 3; b++) G[3 * a + b] += A[3 * i + a] * A[3 * i + b];
+/* ||A||_2 of unit rows from their Gram matrix G = A^T A (3 x 3), rounded up: the Euler step of
+ * the rows the network runs on this tick.  The square root of an upper bound on G's largest
+ * eigenvalue: its closed form (sym3_max_eig, whose error near a double root is ~1e-8) raised
+ * by 1e-7 of itself and certified by a Cholesky factorisation of (bound I - G) (positive
+ * definite: the bound is above every eigenvalue; the rounding of so small a matrix is ~1e-16
+ * of it); where that fails, Jacobi's eigenvalues. */
+static double gram_norm(const double *G) {
     double lam = sym3_max_eig(G);
     double up = lam + 1e-7 * fabs(lam);
     double m00 = up - G[0], m01 = -G[1], m02 = -G[2], m11 = up - G[4], m12 = -G[5],
@@ -49,8 +45,19 @@ static double rows_norm(const double *A, ptrdiff_t k) {
         double s22 = m22 - m02 * m02 / m00;
         if (s11 > 0.0 && s22 - s12 * s12 / s11 > 0.0) return sqrt(up) * (1.0 + 1e-9);
     }
-    na_jacobi(G, V, 3, eig);
+    double J[9], V[9], eig[3];
+    memcpy(J, G, sizeof J); /* Jacobi works in place */
+    na_jacobi(J, V, 3, eig);
     return sqrt(na_fmax(na_fmax(eig[0], eig[1]), na_fmax(eig[2], 0.0))) * (1.0 + 1e-9);
+}
+
+/* ||A||_2 of k unit rows (k x 3), rounded up (gram_norm). */
+static double rows_norm(const double *A, ptrdiff_t k) {
+    double G[9] = {0};
+    for (ptrdiff_t i = 0; i < k; i++)
+        for (int a = 0; a < 3; a++)
+            for (int b = 0; b < 3; b++) G[3 * a + b] += A[3 * i + a] * A[3 * i + b];
+    return gram_norm(G);
 }
 
 /* Only the kept facets carry multipliers to the next tick. */
@@ -65,8 +72,8 @@ static void scatter_facets(double *nu, long long nf, long long above, const doub
  * (hull_bound at these points, written to bound) when O lies in its set and C in the piece
  * (every facet, not only the kept ones, within feas): then |OC| >= the distance >= the
  * bound.  Infinite while either is outside (bound then untouched).  Bsoa, f (nbf facets): all
- * of the piece's facets, in its own frame by coordinate (rows bstride apart), where C is xl; A, e (naf): all of the other
- * side's (a polytope, hp->nf > 0; else its exact shape in hp). */
+ * of the piece's facets, in its own frame by coordinate (rows bstride apart), where C is xl;
+ * A, e (naf): all of the other side's (a polytope, hp->nf > 0; else its exact shape in hp). */
 static double hull_gap_sets(const double *Bsoa, long long bstride, const double *f,
                             long long nbf, const double *A, const double *e, long long naf,
                             const double *z, const double *x, const double *xl,
@@ -103,8 +110,19 @@ typedef struct {
     double As[3 * NA_PRUNE_KEEP], es[NA_PRUNE_KEEP], nus[NA_PRUNE_KEEP];
     double Bs[3 * NA_PRUNE_KEEP], fs[NA_PRUNE_KEEP], mus[NA_PRUNE_KEEP], *nuu, *muu;
     long long ia[NA_PRUNE_KEEP], ib[NA_PRUNE_KEEP];
-    hull_cols ca, cb; /* the same by coordinate, for the steps */
+    hull_cols ca, cb; /* the same by coordinate, for the steps (flow_columns) */
 } hull_rows;
+
+static void flow_columns(const hull_problem *hp, hull_rows *hr) {
+    hull_columns(hp->A, hp->nf, &hr->ca);
+    hull_columns(hp->B, hp->nb, &hr->cb);
+}
+
+/* ||K||_2 = max(||A||, ||B||) of the facets a flow steps on, from the Gram matrices their
+ * columns carry (flow_columns). */
+static double flow_norm(const hull_rows *hr) {
+    return na_fmax(gram_norm(hr->ca.G), gram_norm(hr->cb.G));
+}
 
 /* A world point in the x side's frame. */
 static void flow_local(const hull_flow *fl, const double *y, double *out) {
@@ -167,14 +185,12 @@ static double flow_run(na_ctrl *c, const hull_flow *fl, hull_problem *hp, int pr
     if (prime)
         for (long long steps = 0; steps < c->prime_steps; steps += 500) {
             flow_gather(fl, hp, &hr);
-            double k_norm = na_fmax(rows_norm(hp->A, hp->nf), rows_norm(hp->B, hp->nb));
             double b;
             int rests = !(hull_residual(hp, z, x, hr.nuu, hr.muu, c->rn, c->rm) > c->prime_tol);
             if (rests && flow_gap(fl, hp, &b) < fl->gap) break;
-            hull_columns(hp->A, hp->nf, &hr.ca);
-            hull_columns(hp->B, hp->nb, &hr.cb);
+            flow_columns(hp, &hr);
             hull_steps(hp, &hr.ca, &hr.cb, z, x, hr.nuu, hr.muu,
-                       gpnn_h_over_eps(k_norm, c->step_scale), 500);
+                       gpnn_h_over_eps(flow_norm(&hr), c->step_scale), 500);
             flow_scatter(fl, hp, &hr);
         }
     flow_gather(fl, hp, &hr);
@@ -184,14 +200,12 @@ static double flow_run(na_ctrl *c, const hull_flow *fl, hull_problem *hp, int pr
     if (flow_gap(fl, hp, &b) < fl->gap) {
         bound = b;
     } else {
-        double k_norm = na_fmax(rows_norm(hp->A, hp->nf), rows_norm(hp->B, hp->nb)); /* ||K||_2 */
+        flow_columns(hp, &hr); /* the facets this tick's steps run on */
         double cstep;
         long long n_steps =
-            na_period_steps(c->dt, gpnn_h_over_eps(k_norm, c->step_scale), c->eps_gpnn,
+            na_period_steps(c->dt, gpnn_h_over_eps(flow_norm(&hr), c->step_scale), c->eps_gpnn,
                             NA_MAX_GPNN_STEPS, &cstep);
         if (n_steps > NA_HULL_MAX_STEPS) n_steps = NA_HULL_MAX_STEPS;
-        hull_columns(hp->A, hp->nf, &hr.ca); /* the facets this tick's steps run on */
-        hull_columns(hp->B, hp->nb, &hr.cb);
         for (long long done = 0; done < n_steps; done += NA_HULL_CHECK) {
             if (done > 0 && flow_gap(fl, hp, &b) < fl->gap) {
                 bound = b;

@@ -13,6 +13,22 @@
  * ====================================================================================== */
 #include "_hull.h"
 
+/* The points' brackets from the sums an = A^T nu and bm = B^T mu: (rz, rx) = (x + A^T nu - z,
+ * z + B^T mu - x), w - Q w + K^T nu less w, z's part projected onto S for an exact shape. */
+NA_INLINE void hull_point_brackets(const hull_problem *restrict hp, const double *restrict z,
+                                   const double *restrict x, const double *restrict an,
+                                   const double *restrict bm, double *restrict rz,
+                                   double *restrict rx) {
+    if (hp->nf > 0) {
+        for (int j = 0; j < 3; j++) rz[j] = x[j] + an[j] - z[j];
+    } else {
+        double pz[3];
+        capsule_project(x, hp->p, hp->v, hp->h, hp->r, pz);
+        for (int j = 0; j < 3; j++) rz[j] = pz[j] - z[j];
+    }
+    for (int j = 0; j < 3; j++) rx[j] = z[j] + bm[j] - x[j];
+}
+
 NA_INLINE void hull_parts(const hull_problem *restrict hp, const double *restrict z,
                           const double *restrict x, const double *restrict nu,
                           const double *restrict mu, double *restrict rz, double *restrict rx,
@@ -32,15 +48,7 @@ NA_INLINE void hull_parts(const hull_problem *restrict hp, const double *restric
         double t = kx - mu[i];
         rm[i] = (t < hp->f[i] ? t : hp->f[i]) - kx;
     }
-    /* w - Q w + K^T nu = (x + A^T nu, z + B^T mu); z projected onto S for an exact shape. */
-    if (hp->nf > 0) {
-        for (int j = 0; j < 3; j++) rz[j] = x[j] + an[j] - z[j];
-    } else {
-        double pz[3];
-        capsule_project(x, hp->p, hp->v, hp->h, hp->r, pz);
-        for (int j = 0; j < 3; j++) rz[j] = pz[j] - z[j];
-    }
-    for (int j = 0; j < 3; j++) rx[j] = z[j] + bm[j] - x[j];
+    hull_point_brackets(hp, z, x, an, bm, rz, rx);
 }
 
 static void hull_columns(const double *restrict A, ptrdiff_t n, hull_cols *restrict hc) {
@@ -87,15 +95,7 @@ static void hull_steps(const hull_problem *hp, const hull_cols *ca, const hull_c
         for (int j = 0; j < 3; j++) bm[j] += hp->B[3 * i + j] * mu[i];
     for (ptrdiff_t s = 0; s < n_steps; s++) {
         double rz[3], rx[3], ez[3] = {0, 0, 0}, ex[3];
-        /* (x + A^T nu - z, z + B^T mu - x); z projected onto S for an exact shape */
-        if (hp->nf > 0) {
-            for (int j = 0; j < 3; j++) rz[j] = x[j] + an[j] - z[j];
-        } else {
-            double pz[3];
-            capsule_project(x, hp->p, hp->v, hp->h, hp->r, pz);
-            for (int j = 0; j < 3; j++) rz[j] = pz[j] - z[j];
-        }
-        for (int j = 0; j < 3; j++) rx[j] = z[j] + bm[j] - x[j];
+        hull_point_brackets(hp, z, x, an, bm, rz, rx);
         if (hp->nf > 0) hull_side(ca, hp->e, hp->nf, z, rz, nu, c, ez);
         hull_side(cb, hp->f, hp->nb, x, rx, mu, c, ex);
         for (int j = 0; j < 3; j++) {

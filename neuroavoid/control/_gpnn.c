@@ -141,6 +141,20 @@ NA_INLINE void prune_push(double *heap, long long *hid, long long *k, long long 
     }
 }
 
+/* The scores of m facets at C (x, y, z: the rows' coordinates, gap apart for each next row;
+ * inlined with gap 1 or 3, so each caller's loop is compiled for its own layout): a . C - e,
+ * viol more for a facet C lies outside of, 1e6 more for one with a multiplier (active at the
+ * previous tick). */
+NA_INLINE void prune_scores(const double *x, const double *y, const double *z, ptrdiff_t gap,
+                            const double *e, const double *nu, const double *C, double viol,
+                            long long m, double *sc) {
+    for (long long i = 0; i < m; i++) {
+        double v = x[gap * i] * C[0] + y[gap * i] * C[1] + z[gap * i] * C[2] - e[i];
+        v += v > NA_HULL_FEAS ? viol : 0.0;
+        sc[i] = v + (nu[i] < 0.0 ? 1e6 : 0.0);
+    }
+}
+
 /* The same selection around any point C, of n_skel + n_local facets; violated_first: facets
  * that C lies outside of come first (a hull pair chooses each side's facets at its own point:
  * an equilibrium outside a dropped facet is then never kept).  The scores are computed a chunk
@@ -158,21 +172,13 @@ static long long prune_at(const double *A, const double *soa, long long stride, 
     const double viol = violated_first ? 2e6 : 0.0; /* C outside it: it must enter */
     for (long long base = n_skel; base < nf; base += NA_PRUNE_CHUNK) {
         long long m = nf - base < NA_PRUNE_CHUNK ? nf - base : NA_PRUNE_CHUNK;
-        const double *Ab = A + 3 * base, *eb = e + base, *nb = nu + base;
-        if (soa) { /* the rows by coordinate: in vector lanes */
-            const double *sx = soa + base, *sy = sx + stride, *sz = sy + stride;
-            for (long long i = 0; i < m; i++) {
-                double v = sx[i] * C[0] + sy[i] * C[1] + sz[i] * C[2] - eb[i];
-                v += v > NA_HULL_FEAS ? viol : 0.0;
-                sc[i] = v + (nb[i] < 0.0 ? 1e6 : 0.0);
-            }
-        } else {
-            for (long long i = 0; i < m; i++) {
-                double v = Ab[3 * i] * C[0] + Ab[3 * i + 1] * C[1] + Ab[3 * i + 2] * C[2] - eb[i];
-                v += v > NA_HULL_FEAS ? viol : 0.0;
-                sc[i] = v + (nb[i] < 0.0 ? 1e6 : 0.0); /* active at the previous tick */
-            }
-        }
+        const double *eb = e + base, *nb = nu + base;
+        if (soa) /* the rows by coordinate: in vector lanes */
+            prune_scores(soa + base, soa + stride + base, soa + 2 * stride + base, 1, eb, nb,
+                         C, viol, m, sc);
+        else
+            prune_scores(A + 3 * base, A + 3 * base + 1, A + 3 * base + 2, 3, eb, nb, C, viol,
+                         m, sc);
         double t = -INFINITY;
         if (m >= n_local) {
             t = INFINITY;

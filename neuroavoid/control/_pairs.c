@@ -38,15 +38,15 @@ static void gpnn_problem(na_ctrl *c, long long p) {
                            (A[3 * i] * p1[0] + A[3 * i + 1] * p1[1] + A[3 * i + 2] * p1[2]);
 }
 
-/* Broad phase of one link's pairs (link-major: pair p0 + j is obstacle j's).  Each pair's lower
- * bound on its distance from the obstacle's bounding ball (its centre in the world,
- * ball_world; its radius, ball_local's fourth) and the link's segment a + s u, less the
- * covering capsule's radius for a hull piece (which lies inside it), all of them first (into
- * dist, one loop the compiler runs in vector lanes, on ball_soa).  Then a pair beyond cull_distance (a
- * capsule piece's surface: less its radius) pauses: culled, with that bound as its distance,
- * and as points its held state's (rewritten only where they change: a capsule piece's link
- * point moves with its link); the others are left to the pair loop (culled 0), their
- * indices appended to live (their number returned). */
+/* Broad phase of one link's pairs (link-major: pair p0 + j is obstacle j's).  Each pair's
+ * lower bound on its distance from the obstacle's bounding ball (ball_soa: its centre in the
+ * world by coordinate, and its radius) and the link's segment a + s u, less the covering
+ * capsule's radius for a hull piece (which lies inside it), all of them first (into dist, one
+ * loop the compiler runs in vector lanes).  Then a pair beyond cull_distance (a capsule
+ * piece's surface: less its radius) pauses: culled, with that bound as its distance, and as
+ * points its held state's (rewritten only where they change: a capsule piece's link point
+ * moves with its link); the others are left to the pair loop (culled 0), their indices
+ * appended to live (their number returned). */
 static void hull_cold(na_ctrl *c, long long p);
 
 static long long cull_link(na_ctrl *c, long long link, long long *live) {

@@ -32,9 +32,9 @@
 
 static const double NA_EYE3[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1}, NA_ORIGIN[3] = {0, 0, 0};
 
-/* The z side of a self hull pair: link lz's world vertices (a hull piece: its facets, which
- * the bound does not read, only where the network runs, self_facets) or its exact capsule (a
- * segment or point piece: centre, unit axis v (3), half length, radius). */
+/* The z side of a self hull pair: link lz's world vertices (a hull piece; its world facets,
+ * which the bound does not read, self_hull_pair adds where the network runs) or its exact
+ * capsule (a segment or point piece: centre, unit axis v (3), half length, radius). */
 static hull_problem self_side(na_ctrl *c, long long lz, double *centre, double *v,
                               const double **V, long long *nv) {
     hull_problem hp = {NULL, NULL, 0, centre, v, 0.0, c->radii[lz], NULL, NULL, 0};

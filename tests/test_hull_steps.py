@@ -10,7 +10,7 @@ import pytest
 from neuroavoid.control import kernels
 from neuroavoid.control.core import CONSTANTS
 from neuroavoid.errors import ParameterError
-from neuroavoid.reference.hull import hull_euler
+from neuroavoid.reference.hull import hull_euler, network_matrix
 
 
 def _unit_rows(rng, n):
@@ -25,6 +25,11 @@ def _polytope(rng, n, centre, radius):
     if n >= 6:
         A[:6] = np.vstack([np.eye(3), -np.eye(3)])
     return A, A @ centre + radius * rng.uniform(1.0, 1.5, n)
+
+
+def _k_norm(A, B):
+    """||K||_2 of K = blockdiag(A, B) (no A block for an exact shape)."""
+    return max(np.linalg.norm(A, 2) if len(A) else 0.0, np.linalg.norm(B, 2))
 
 
 def _problem(seed, nf, nb, exact=False, far=(0.06, 0.15)):
@@ -43,8 +48,7 @@ def _problem(seed, nf, nb, exact=False, far=(0.06, 0.15)):
     x = rng.normal(scale=0.01, size=3)
     nu = -np.abs(rng.normal(scale=0.02, size=len(e))) * (rng.random(len(e)) < 0.3)
     mu = -np.abs(rng.normal(scale=0.02, size=nb)) * (rng.random(nb) < 0.3)
-    norm = max(np.linalg.norm(A, 2) if len(A) else 0.0, np.linalg.norm(B, 2), 1.0)
-    c = 1.5 / (3.0 + norm) ** 2  # the stable step of gpnn_h_over_eps
+    c = kernels.hull_step(_k_norm(A, B))  # the controller's stable step
     return z, x, nu, mu, A, e, B, f, c, capsule
 
 
@@ -117,3 +121,44 @@ def test_the_step_norm_is_the_rows_spectral_norm_rounded_up():
         want = np.linalg.norm(A, 2)
         got = kernels.rows_norm(A)
         assert want <= got <= want * (1 + 1e-7), (A, got, want)
+
+
+def _step_cases():
+    """(A, B) pairs: the step tests' problems, and boxes turned anyhow against one row, a box,
+    a piece's 14 kept facets and a mesh obstacle's 64 (A empty: an exact shape)."""
+    rng = np.random.default_rng(11)
+    cases = [_problem(seed, nf, nb, ex)[4:7:2] for seed, nf, nb, ex in CASES]
+    for R in _rotations(rng, 10):
+        box = np.vstack([np.eye(3), -np.eye(3)]) @ R.T
+        for B in (box[:1], box, _unit_rows(rng, 14), _unit_rows(rng, 64)):
+            cases += [(box, B), (B, box), (np.zeros((0, 3)), B)]
+    return cases
+
+
+def test_the_hull_step_is_within_the_networks_stability_bound():
+    """c ||M + N||_2^2 <= 1.5 (< 2: each step then brings the state no farther from any
+    solution) with M + N built as written and its norm from LAPACK (two boxes meet 1.5 to
+    rounding); and above 1, at least 1.5 times the step of the triangle bound (3 + ||K||)^2
+    it was first taken from, which stays below 0.97: the closed form is near the norm."""
+    for A, B in _step_cases():
+        lam = np.linalg.norm(network_matrix(A, B), 2) ** 2
+        c = kernels.hull_step(_k_norm(A, B))
+        assert 1.0 < c * lam <= 1.5 * (1 + 1e-12), (A, B, c * lam)
+        assert c >= 1.5 * 1.5 / (3.0 + _k_norm(A, B)) ** 2
+
+
+def test_each_step_brings_the_state_no_farther_from_the_solution():
+    """Fejer monotone at the controller's step: |u_k - u*| never grows (u* from a long run),
+    for polytope and exact-capsule obstacles, points started inside and outside their sets."""
+    cases = [(300, 6, 14, False), (301, 6, 14, False), (302, 42, 14, False),
+             (303, 0, 14, True), (304, 0, 7, True), (305, 6, 1, False)]  # fmt: skip
+    for seed, nf, nb, exact in cases:
+        z, x, nu, mu, A, e, B, f, c, capsule = _problem(seed, nf, nb, exact, far=(0.06, 0.1))
+        star = np.concatenate(hull_euler(z, x, nu, mu, A, e, B, f, c, 40000, capsule))
+        u = (z, x, nu, mu)
+        last = np.linalg.norm(np.concatenate(u) - star)
+        for _ in range(300):
+            u = hull_euler(*u, A, e, B, f, c, 1, capsule)
+            now = np.linalg.norm(np.concatenate(u) - star)
+            assert now <= last + 1e-15, (seed, now, last)
+            last = now

@@ -190,7 +190,7 @@ static double flow_run(na_ctrl *c, const hull_flow *fl, hull_problem *hp, int pr
             if (rests && flow_gap(fl, hp, &b) < fl->gap) break;
             flow_columns(hp, &hr);
             hull_steps(hp, &hr.ca, &hr.cb, z, x, hr.nuu, hr.muu,
-                       gpnn_h_over_eps(flow_norm(&hr), c->step_scale), 500);
+                       hull_h_over_eps(flow_norm(&hr), c->step_scale), 500);
             flow_scatter(fl, hp, &hr);
         }
     flow_gather(fl, hp, &hr);
@@ -203,7 +203,7 @@ static double flow_run(na_ctrl *c, const hull_flow *fl, hull_problem *hp, int pr
         flow_columns(hp, &hr); /* the facets this tick's steps run on */
         double cstep;
         long long n_steps =
-            na_period_steps(c->dt, gpnn_h_over_eps(flow_norm(&hr), c->step_scale), c->eps_gpnn,
+            na_period_steps(c->dt, hull_h_over_eps(flow_norm(&hr), c->step_scale), c->eps_gpnn,
                             NA_MAX_GPNN_STEPS, &cstep);
         if (n_steps > NA_HULL_MAX_STEPS) n_steps = NA_HULL_MAX_STEPS;
         for (long long done = 0; done < n_steps; done += NA_HULL_CHECK) {

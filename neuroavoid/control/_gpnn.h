@@ -17,6 +17,7 @@ static double primal_bound(const double *O, const double *C, const double *a, co
                            double len, const double *V, ptrdiff_t nv, const double *R,
                            const double *pos);
 static double gpnn_h_over_eps(double a_norm, double step_scale);
+static double hull_h_over_eps(double k_norm, double step_scale);
 
 /* Facet pruning: the most facets a pruned polytope's network runs on. */
 #define NA_PRUNE_KEEP (NA_PRUNE_SKELETON + NA_PRUNE_LOCAL)

@@ -8,7 +8,8 @@
  * R^3 x R^3, or S x R^3 for an exact shape (closed form projection, capsule_project).  The
  * network is the segment network's: the bracket r = P_{W x Pi}((N - M) u) - N u (the KKT
  * residual of (1)), then u += c (M + N)^T r with (M + N)^T = [[Q + I, K^T], [-K, I]]; its
- * Euler step is that of the segment network with ||K|| = max(||A||, ||B||) (gpnn_h_over_eps).
+ * Euler step c = 1.5 / L2 with L2 >= ||M + N||^2 in closed form from ||K|| = max(||A||,
+ * ||B||) (hull_h_over_eps).
  * Multipliers nu (obstacle facets) and mu (link facets) are <= 0 at the solution.
  * ====================================================================================== */
 #include "_hull.h"

@@ -196,5 +196,8 @@ NA_EXPORT double na_k_hull_steps(double *z, double *x, double *nu, double *mu, c
     return hull_residual(&hp, z, x, nu, mu, rn, rm);
 }
 
+/* A hull network's Euler step h / eps for ||K||_2 <= k_norm (hull_h_over_eps). */
+NA_EXPORT double na_k_hull_step(double k_norm) { return hull_h_over_eps(k_norm, 1.0); }
+
 /* ||A||_2 of k unit rows A (k x 3), rounded up: a hull network's step (rows_norm). */
 NA_EXPORT double na_k_rows_norm(const double *A, long long k) { return rows_norm(A, k); }

@@ -49,6 +49,7 @@ _kkt = _proto("na_k_kkt_residual", _D, *[_P] * 6, _L, _L, _L, _P, _P)
 _qp_solve = _proto("na_k_qp_solve", _L, _L, _L, _L, *[_P] * 14)
 _box_gap = _proto("na_k_box_gap", _D, _L, _L, *[_P] * 6)
 _rows_norm = _proto("na_k_rows_norm", _D, _P, _L)
+_hull_step = _proto("na_k_hull_step", _D, _D)
 _hull_steps = _proto("na_k_hull_steps", _D, *[_P] * 6, _L, _P, _P, _D, _D, _P, _P, _L, _D, _L)
 
 
@@ -110,6 +111,12 @@ def rows_norm(A) -> float:
     if A.ndim != 2 or A.shape[1] != 3:
         raise ParameterError(f"rows_norm: A must be (k, 3), got {A.shape}")
     return float(_rows_norm(address(A), len(A)))
+
+
+def hull_step(k_norm: float) -> float:
+    """A hull network's Euler step ``h / eps`` for ``||K||_2 <= k_norm`` (``K`` =
+    blockdiag(A, B), the two sides' facet rows)."""
+    return float(_hull_step(float(k_norm)))
 
 
 def box_gap(model, data, g1: int, g2: int) -> float:

@@ -38,13 +38,10 @@ def hull_euler(
     nf, nb = len(A), len(B)
     m = nf + nb
     k = 6 + m
-    eye3 = np.eye(3)
-    Q = np.block([[eye3, -eye3], [-eye3, eye3]])
-    K = np.zeros((m, 6))
-    K[:nf, :3], K[nf:, 3:] = A, B
+    Q, K = _q_and_k(A, B)
     N_minus_M = np.block([[np.eye(6) - Q, K.T], [K, -np.eye(m)]])
     N = np.block([[np.eye(6), np.zeros((6, m))], [K, np.zeros((m, m))]])
-    MN_T = np.block([[Q + np.eye(6), K.T], [-K, np.eye(m)]])
+    MN_T = network_matrix(A, B).T
     hi = np.concatenate([e, f])
     u = np.concatenate([np.ravel(z), np.ravel(x), np.ravel(nu), np.ravel(mu)]).astype(float)
     assert u.shape == (k,)
@@ -58,3 +55,21 @@ def hull_euler(
         proj[6:] = np.minimum(g[6:], hi)
         u = u + c * (MN_T @ (proj - N @ u))
     return u[:3], u[3:6], u[6 : 6 + nf], u[6 + nf :]
+
+
+def _q_and_k(A: NDArray[np.float64], B: NDArray[np.float64]):
+    nf, nb = len(A), len(B)
+    eye3 = np.eye(3)
+    K = np.zeros((nf + nb, 6))
+    K[:nf, :3], K[nf:, 3:] = A, B
+    return np.block([[eye3, -eye3], [-eye3, eye3]]), K
+
+
+def network_matrix(A: ArrayLike, B: ArrayLike) -> NDArray[np.float64]:
+    """``M + N = [[Q + I, -K^T], [K, I]]`` of the hull network, as written: the matrix whose
+    norm sets its stable Euler step (``c ||M + N||_2^2 < 2``)."""
+    A = np.asarray(A, dtype=float).reshape(-1, 3)
+    B = np.asarray(B, dtype=float).reshape(-1, 3)
+    Q, K = _q_and_k(A, B)
+    m = len(K)
+    return np.block([[Q + np.eye(6), -K.T], [K, np.eye(m)]])

@@ -18,8 +18,10 @@ and it stays 2 cm clear of the obstacles already placed.  Writes ``scenarios/<ar
 ``--clear-bodies link1 link7`` writes ``<arm>-clutter-clear.toml`` instead: as the bundled
 scene, but every obstacle also at least ``--clear`` (default 9 cm, outside ``d2``) from the
 geoms of those bodies along the nominal motion: the bands where (8) has no solution by
-construction (a body that only joint 1 turns; the hand, which must keep its circle).  Not
-bundled (docs/reproduction.md).
+construction (a body that only joint 1 turns; the hand, which must keep its circle).  The
+bundled ``panda-clutter-clear`` and ``iiwa14-clutter-clear`` are these, with ``link1 link7``:
+the clutter scenes where avoidance is possible; ``<arm>-clutter`` keeps the bands, the
+infeasibility case (docs/reproduction.md).
 """
 
 from __future__ import annotations
@@ -165,12 +167,16 @@ def _write(arm: str, base, placed: list[ObstacleSpec], seed: int, nearest: float
         name = f"{arm}-clutter-clear"
         lines[:5] = [
             f"# Written by scripts/make_clutter.py {arm} --seed {seed} --clear-bodies "
-            f"{' '.join(clear_bodies)} --clear {clear_distance:g}: as {arm}-clutter, and every",
-            f"# obstacle at least {clear_distance * 100:g} cm from those bodies' geoms along the",
-            "# nominal motion.",
-            "# Not bundled (docs/reproduction.md).",
+            f"{' '.join(clear_bodies)} --clear {clear_distance:g}:",
+            f"# as {arm}-clutter, and every obstacle at least {clear_distance * 100:g} cm from "
+            "those bodies' geoms",
+            "# along the nominal motion: the bands where (8) has no solution by construction",
+            f"# left out, so that avoidance is possible ({arm}-clutter keeps them).",
             f'name = "{name}"',
+            f'description = "{arm}: the paper\'s circle among 10 spheres and 10 boxes moving on '
+            f'loops, kept {clear_distance * 100:g} cm from {" and ".join(clear_bodies)}"',
         ]
+        del lines[6]  # the bundled scene's description
     out = ROOT / "scenarios" / f"{name}.toml"
     out.write_text("\n".join(lines))
     return out

@@ -154,6 +154,28 @@ def test_panda_clutter_keeps_the_hand_on_its_circle_with_geom_pieces() -> None:
     assert step <= cfg.max_joint_accel * cfg.control_period + 1e-12
 
 
+@pytest.mark.parametrize("name", ["panda-clutter-clear", "iiwa14-clutter-clear"])
+def test_clutter_where_avoidance_is_possible_keeps_the_task(name) -> None:
+    """The clutter scenes without the bands where (8) has no solution by construction
+    (obstacles kept 9 cm from link1, which only joint 1 turns, and from the hand): on the arm's
+    own geoms no contact, (8) infeasible or unsafe on at most 2 % of the ticks and the hand
+    within 5 mm of its circle (the arm-geometry issue's acceptance; measured 0 and 86
+    infeasible ticks of 10,000, 0.06 and 0.39 mm).  The iiwa14's scene on capsules: 1,566
+    infeasible or unsafe ticks and 50 mm (scripts/compare_pieces.py)."""
+    from neuroavoid.sim.runner import run
+    from neuroavoid.sim.scenario import load_scenario
+
+    if name.startswith("panda"):
+        _panda_path()
+    result = run(load_scenario(name))
+    log = result.log
+    assert None not in result.simulation.arm.link_geom_ids  # the pieces: the arm's geoms
+    assert result.metrics["contact_steps"] == 0 and result.metrics["self_contact_steps"] == 0
+    bad = np.isin(log["status"], (2, 3))  # infeasible, unsafe
+    assert bad.mean() <= 0.02, bad.sum()
+    assert np.linalg.norm(log["r_des"] - log["r"], axis=1).max() <= 5e-3
+
+
 #: robotblockset Panda (rbs-panda-crossing), joints 1-7 and the fingers, and the centre of a
 #: capsule obstacle (radius 25 mm, half length 60 mm, upright) lying along an edge of the left
 #: finger's hull: configuration 729 of scripts/hull_accuracy.py, where the finger's network

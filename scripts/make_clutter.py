@@ -173,7 +173,7 @@ def _write(arm: str, base, placed: list[ObstacleSpec], seed: int, nearest: float
             "# along the nominal motion: the bands where (8) has no solution by construction",
             f"# left out, so that avoidance is possible ({arm}-clutter keeps them).",
             f'name = "{name}"',
-            f'description = "{arm}: the paper\'s circle among 10 spheres and 10 boxes moving on '
+            f"description = \"{arm}: the paper's circle among 10 spheres and 10 boxes moving on "
             f'loops, kept {clear_distance * 100:g} cm from {" and ".join(clear_bodies)}"',
         ]
         del lines[6]  # the bundled scene's description

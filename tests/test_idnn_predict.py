@@ -47,7 +47,7 @@ def test_the_prediction_halves_the_lagging_ticks_in_clutter():
     assert predicted["contacts"] == paper["contacts"] == 0
     # the two runs' paths differ within idnn_tol, so the stretches where (8) has no solution
     # (docs/reproduction.md: LP-confirmed) may begin or end a tick apart: measured equal with
-    # the hull network's first step, 2 ticks apart with its tighter step
+    # the hull network's first step, 2 ticks apart with its longer step
     assert abs(predicted["solved"] - paper["solved"]) <= 5, (paper, predicted)
 
 

@@ -100,12 +100,13 @@ static double gpnn_h_over_eps(double a_norm, double step_scale) {
 /* A hull network's stable Euler step (_flow.c), from k_norm >= ||K||_2 = max(||A||, ||B||):
  * h / eps = 1.5 s / L2 with L2 >= ||M + N||_2^2, so that c ||M + N||^2 <= 1.5 < 2, the
  * condition under which each step brings u no farther from any solution (the projection and
- * contraction argument: (u - u*)^T (M + N)^T r >= |r|^2, so |u' - u*|^2 <= |u - u*|^2 - c (2 -
- * c ||M + N||^2) |r|^2).  With P = Q + I (||P|| = 3, ||Q|| = 2) and k = ||K||^2,
+ * contraction argument: (u - u*)^T (M + N)^T r <= -|r|^2, so |u' - u*|^2 <= |u - u*|^2 - c (2
+ * - c ||M + N||^2) |r|^2).  With P = Q + I (||P|| = 3, ||Q|| = 2) and k = ||K||^2,
  * (M + N)(M + N)^T = [[P^2 + K^T K, Q K^T], [K Q, I + K K^T]], whose norm is at most that of
  * the 2 x 2 matrix of its blocks' norms [[9 + k, 2 sqrt(k)], [2 sqrt(k), 1 + k]]: L2 = 5 + k +
- * 2 sqrt(4 + k).  That is 1.7 times less than the triangle bound (3 + ||K||)^2 of the segment
- * network's step (gpnn_h_over_eps) for the hulls' norms (tests/test_hull_steps.py). */
+ * 2 sqrt(4 + k).  That is 1.5-1.7 times less than the triangle bound (3 + ||K||)^2 of the
+ * segment network's step (gpnn_h_over_eps): 1.64 for a box, 1.71 at most (k near 5.6;
+ * tests/test_hull_steps.py). */
 static double hull_h_over_eps(double k_norm, double step_scale) {
     double k = k_norm * k_norm;
     return 1.5 * step_scale / (5.0 + k + 2.0 * sqrt(4.0 + k));

@@ -21,7 +21,8 @@ _Static_assert(NA_PRUNE_SKELETON + NA_PRUNE_LOCAL <= NA_HULL_ROWS &&
                    NA_HULL_SKELETON + NA_HULL_LOCAL <= NA_HULL_ROWS,
                "a hull network's kept facets fit its step buffers");
 /* Euler steps per tick at most (the bound holds whatever the lag): about the network time of
- * 60 steps of the triangle-bound step, hull_h_over_eps's being 1.7 times longer */
+ * 60 steps of the triangle-bound step (0.92-1.03 of it), hull_h_over_eps's being 1.5-1.7
+ * times longer */
 #define NA_HULL_MAX_STEPS 36
 /* [m] a hull pair whose certified bound is this far beyond its threshold pauses (_pairs.c) */
 #define NA_HULL_PAUSE 0.01

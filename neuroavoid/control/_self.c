@@ -23,10 +23,11 @@
 
 /* [m] a self pair's network rests once its points are within NA_SELF_FEAS of their pieces
  * and its bound within NA_SELF_GAP of their distance (the obstacle pairs ask 1e-8 and 1e-6:
- * held to those, a self pair at a static pose ran its 60 steps every tick with its points
- * 1e-7 m outside).  The bound is certified either way; this only decides when the network
- * rests.  Measured on panda-crossing with self rows: 1e-4 / 1e-4 rested more but gave 150
- * unsafe ticks (0 with these); 20 steps a tick at most instead of 60 missed 1 mm. */
+ * held to those, a self pair at a static pose ran its steps every tick, then 60, with its
+ * points 1e-7 m outside).  The bound is certified either way; this only decides when the
+ * network rests.  Measured on panda-crossing with self rows, with the hull network's first
+ * step and 60 steps a tick (now 36 longer ones, NA_HULL_MAX_STEPS): 1e-4 / 1e-4 rested more
+ * but gave 150 unsafe ticks (0 with these); 20 steps a tick at most missed 1 mm. */
 #define NA_SELF_FEAS 1e-6
 #define NA_SELF_GAP 1e-5
 

@@ -56,7 +56,7 @@ class ControllerConfig:
         d1, d2: inner and outer safety thresholds [m] (paper: 0.05, 0.10).
         eps_gpnn, eps_idnn: network time scales [s] (paper: 1e-4).  A tick runs each
             network for the control period at its stable Euler step, at most 2,000 steps
-            (``MAX_GPNN_STEPS``, ``MAX_IDNN_STEPS``; a hull pair 60): a time scale so small
+            (``MAX_GPNN_STEPS``, ``MAX_IDNN_STEPS``; a hull pair 36): a time scale so small
             that the period needs more covers less network time than the period.
         control_period: [s] (1 ms).
         reading: how ``b_hat`` is read: ``nominal`` (default, chosen by measurement),

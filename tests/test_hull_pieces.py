@@ -176,6 +176,25 @@ def test_clutter_where_avoidance_is_possible_keeps_the_task(name) -> None:
     assert np.linalg.norm(log["r_des"] - log["r"], axis=1).max() <= 5e-3
 
 
+def test_a_box_passing_the_forearm_at_50_mm_leaves_the_held_hand_where_it_is() -> None:
+    """panda-pass: the hand held still, a cube passing 50 mm from the forearm's real surface
+    (the scene as it says: 49-51 mm with no avoidance, the arm standing).  On the arm's own
+    geoms (8) is never infeasible and the hand stays within 1 mm (measured 0.017 mm; the
+    arm-geometry issue's acceptance), no contact.  Red on capsules (5 infeasible ticks)."""
+    from neuroavoid.sim.runner import run
+    from neuroavoid.sim.scenario import load_scenario
+
+    _panda_path()
+    sc = load_scenario("panda-pass")
+    still = run(replace(sc, controller=replace(sc.controller, method="none")))
+    assert 0.049 <= np.nanmin(still.log["clearance"]) <= 0.051
+    result = run(sc)
+    log = result.log
+    assert result.metrics["contact_steps"] == 0
+    assert not np.isin(log["status"], (2, 3)).any()  # never infeasible or unsafe
+    assert np.linalg.norm(log["r_des"] - log["r"], axis=1).max() <= 1e-3
+
+
 #: robotblockset Panda (rbs-panda-crossing), joints 1-7 and the fingers, and the centre of a
 #: capsule obstacle (radius 25 mm, half length 60 mm, upright) lying along an edge of the left
 #: finger's hull: configuration 729 of scripts/hull_accuracy.py, where the finger's network

@@ -14,9 +14,11 @@ J v = rdot and L v <= b within
 
 and, for (b), whether removing any single row would make it feasible, and how many times the
 speed limits the slowest solution needs (min over v of max_i |v_i| / limit_i; above 1: no
-solution within the limits).  Prints the counts, the pairs whose rows the flagged ticks hold
-and those percentiles.  A flagged tick whose certificate margin is below HiGHS's feasibility
-tolerance (1e-9 here) may read feasible to HiGHS; such ticks are counted apart.
+solution within the limits).  On the ticks flagged unsafe (not even the rows met) the same
+three questions for the rows alone, L v <= b.  Prints the counts, the pairs whose rows the
+flagged ticks hold and those percentiles.  A flagged tick whose certificate margin is below
+HiGHS's feasibility tolerance (1e-9 here) may read feasible to HiGHS; such ticks are counted
+apart.
 """
 
 from __future__ import annotations
@@ -36,8 +38,9 @@ OPTIONS = {"primal_feasibility_tolerance": TOL, "dual_feasibility_tolerance": TO
 
 
 def feasible(J, rdot, L, b, lo=None, hi=None) -> bool:
-    """Whether some v meets J v = rdot, L v <= b (and lo <= v <= hi), by HiGHS."""
-    n = J.shape[1]
+    """Whether some v meets J v = rdot, L v <= b (and lo <= v <= hi), by HiGHS; J None: the
+    rows alone."""
+    n = L.shape[1] if J is None else J.shape[1]
     bounds = [(None, None)] * n if lo is None else list(zip(lo, hi, strict=True))
     res = linprog(np.zeros(n), A_ub=L if len(L) else None, b_ub=b if len(L) else None,
                   A_eq=J, b_eq=rdot, bounds=bounds, method="highs", options=OPTIONS)  # fmt: skip
@@ -108,6 +111,18 @@ def analyse(name: str) -> None:
         print(f"  (b) ticks: any one row removed makes {n['one row']} of {n['b']} feasible "
               f"within the limits{need}")  # fmt: skip
         print("  rows on those ticks: " + ", ".join(f"{k} {v}" for k, v in pairs.most_common(6)))
+    unsafe = np.flatnonzero(log["status"] == 3)  # not even the rows met: the rows alone
+    u = Counter()
+    for k in unsafe:
+        r = int(log["active_rows"][k])
+        L, b = log["L"][k][:r], log["b"][k][:r]
+        u["a"] += not feasible(None, None, L, b, log["lo"][k], log["hi"][k])
+        u["b"] += not feasible(None, None, L, b, -vmax, vmax)
+        u["c"] += not feasible(None, None, L, b)
+    if len(unsafe):
+        print(f"  {len(unsafe)} unsafe ticks: the rows alone have no v within (a) the logged "
+              f"box on {u['a']}, (b) the speed limits alone on {u['b']}, (c) no bound on "
+              f"{u['c']}")  # fmt: skip
     print(
         f"  hand error over the run {res.metrics['max_position_error_m'] * 1e3:.2f} mm, "
         f"contact steps {res.metrics['contact_steps']}"

@@ -6,8 +6,9 @@ The arm, its task (the paper's 20 cm circle) and its controller come from the ar
 ``*-crossing`` scenario.  The hand's circle is run once without obstacles (method ``none``: the
 nominal motion); then each obstacle (a sphere of radius 3-5 cm or a box of half sizes 2-4 cm,
 randomly turned) gets a seeded ``oscillate`` path (amplitude 3-10 cm per axis, period 4-8 s)
-around an origin drawn near a random collision geom, redrawn until its distance from every arm
-geom (``mj_geomDistance``) is 9-35 cm at the start and at least 4 cm along the nominal motion
+around an origin drawn near a random collision geom, redrawn until its distance from the arm
+(its nearest collision geom, ``mj_geomDistance``) is 9-35 cm at the start and at least 4 cm
+along the nominal motion
 (every 50 ms: obstacles come within the thresholds of the nominal arm, which must make way),
 and it stays 2 cm clear of the obstacles already placed.  Writes ``scenarios/<arm>-clutter.toml``.
 
@@ -19,9 +20,11 @@ and it stays 2 cm clear of the obstacles already placed.  Writes ``scenarios/<ar
 scene, but every obstacle also at least ``--clear`` (default 9 cm, outside ``d2``) from the
 geoms of those bodies along the nominal motion: the bands where (8) has no solution by
 construction (a body that only joint 1 turns; the hand, which must keep its circle).  The
-bundled ``panda-clutter-clear`` and ``iiwa14-clutter-clear`` are these, with ``link1 link7``:
-the clutter scenes where avoidance is possible; ``<arm>-clutter`` keeps the bands, the
-infeasibility case (docs/reproduction.md).
+bundled ``panda-clutter-clear`` and ``iiwa14-clutter-clear`` are these, with ``link1 link7``
+(seed 0); ``<arm>-clutter`` keeps the bands, the infeasibility case.  Other seeds can still
+bring obstacles to points no joint moves away, e.g. on the iiwa14's ``link2``
+(docs/reproduction.md, the seeds 0-5 of both).  A seed other than 0 adds ``-seed<N>`` to the
+file's name (not bundled).
 """
 
 from __future__ import annotations
@@ -132,8 +135,8 @@ def _write(arm: str, base, placed: list[ObstacleSpec], seed: int, nearest: float
     ctrl_table = src[src.index("[controller]") :].strip()  # and [physics]
     lines = [
         f"# Written by scripts/make_clutter.py {arm} --seed {seed}: 10 spheres and 10 boxes on",
-        "# seeded closed loops around the arm, each 9-35 cm from every collision geom at the",
-        "# start and at least 4 cm from it along the arm's nominal motion (the circle without",
+        "# seeded closed loops around the arm, each 9-35 cm from its nearest collision geom at",
+        "# the start and at least 4 cm from the arm along its nominal motion (the circle without",
         "# obstacles: they come within d2, the arm must make way); the hand follows the circle.",
         f'name = "{arm}-clutter"',
         f'description = "{arm}: the paper\'s circle among 10 spheres and 10 boxes moving on loops"',
@@ -154,11 +157,12 @@ def _write(arm: str, base, placed: list[ObstacleSpec], seed: int, nearest: float
                   f"amplitude = {list(ob.amplitude)}", f"period = {ob.period}",
                   f"phase = {list(ob.phase)}"]  # fmt: skip
     lines += ["", ctrl_table, ""]
+    seeded = "" if seed == 0 else f"-seed{seed}"  # the bundled scenes are seed 0's
     name = f"{arm}-clutter" + ("" if nearest == NEAREST else f"-nearest{nearest * 100:g}cm")
     if nearest != NEAREST:
         lines[:5] = [
             f"# Written by scripts/make_clutter.py {arm} --seed {seed} --nearest {nearest:g}:",
-            "# 10 spheres and 10 boxes on seeded loops, each 9-35 cm from every collision geom",
+            "# 10 spheres and 10 boxes on seeded loops, each 9-35 cm from the arm's nearest geom",
             f"# at the start and at least {nearest * 100:g} cm from it along the nominal motion.",
             "# Not bundled (docs/reproduction.md).",
             f'name = "{name}"',
@@ -170,13 +174,15 @@ def _write(arm: str, base, placed: list[ObstacleSpec], seed: int, nearest: float
             f"{' '.join(clear_bodies)} --clear {clear_distance:g}:",
             f"# as {arm}-clutter, and every obstacle at least {clear_distance * 100:g} cm from "
             "those bodies' geoms",
-            "# along the nominal motion: the bands where (8) has no solution by construction",
-            f"# left out, so that avoidance is possible ({arm}-clutter keeps them).",
+            "# along the nominal motion: the bands at the shoulder and the hand where (8) has no",
+            f"# solution by construction left out ({arm}-clutter keeps them).",
             f'name = "{name}"',
             f"description = \"{arm}: the paper's circle among 10 spheres and 10 boxes moving on "
             f'loops, kept {clear_distance * 100:g} cm from {" and ".join(clear_bodies)}"',
         ]
         del lines[6]  # the bundled scene's description
+    name += seeded
+    lines[4] = f'name = "{name}"'
     out = ROOT / "scenarios" / f"{name}.toml"
     out.write_text("\n".join(lines))
     return out

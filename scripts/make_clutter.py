@@ -133,12 +133,16 @@ def _write(arm: str, base, placed: list[ObstacleSpec], seed: int, nearest: float
     src = (ROOT / "scenarios" / f"{arm}-crossing.toml").read_text()
     arm_table = src[src.index("[arm]") : src.index("[task]")].strip()
     ctrl_table = src[src.index("[controller]") :].strip()  # and [physics]
+    name = f"{arm}-clutter" + ("" if nearest == NEAREST else f"-nearest{nearest * 100:g}cm")
+    if clear_bodies:
+        name = f"{arm}-clutter-clear"
+    name += "" if seed == 0 else f"-seed{seed}"  # the bundled scenes are seed 0's
     lines = [
         f"# Written by scripts/make_clutter.py {arm} --seed {seed}: 10 spheres and 10 boxes on",
         "# seeded closed loops around the arm, each 9-35 cm from its nearest collision geom at",
         "# the start and at least 4 cm from the arm along its nominal motion (the circle without",
         "# obstacles: they come within d2, the arm must make way); the hand follows the circle.",
-        f'name = "{arm}-clutter"',
+        f'name = "{name}"',
         f'description = "{arm}: the paper\'s circle among 10 spheres and 10 boxes moving on loops"',
         f"duration = {base.duration}",
         "",
@@ -157,8 +161,6 @@ def _write(arm: str, base, placed: list[ObstacleSpec], seed: int, nearest: float
                   f"amplitude = {list(ob.amplitude)}", f"period = {ob.period}",
                   f"phase = {list(ob.phase)}"]  # fmt: skip
     lines += ["", ctrl_table, ""]
-    seeded = "" if seed == 0 else f"-seed{seed}"  # the bundled scenes are seed 0's
-    name = f"{arm}-clutter" + ("" if nearest == NEAREST else f"-nearest{nearest * 100:g}cm")
     if nearest != NEAREST:
         lines[:5] = [
             f"# Written by scripts/make_clutter.py {arm} --seed {seed} --nearest {nearest:g}:",
@@ -168,7 +170,6 @@ def _write(arm: str, base, placed: list[ObstacleSpec], seed: int, nearest: float
             f'name = "{name}"',
         ]
     if clear_bodies:
-        name = f"{arm}-clutter-clear"
         lines[:5] = [
             f"# Written by scripts/make_clutter.py {arm} --seed {seed} --clear-bodies "
             f"{' '.join(clear_bodies)} --clear {clear_distance:g}:",
@@ -181,8 +182,6 @@ def _write(arm: str, base, placed: list[ObstacleSpec], seed: int, nearest: float
             f'loops, kept {clear_distance * 100:g} cm from {" and ".join(clear_bodies)}"',
         ]
         del lines[6]  # the bundled scene's description
-    name += seeded
-    lines[4] = f'name = "{name}"'
     out = ROOT / "scenarios" / f"{name}.toml"
     out.write_text("\n".join(lines))
     return out

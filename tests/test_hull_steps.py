@@ -91,6 +91,8 @@ def test_too_many_facets_are_refused_by_name():
     with pytest.raises(ParameterError, match="at most"):
         kernels.hull_steps(z, x, np.zeros(n), mu, _unit_rows(np.random.default_rng(0), n),
                            np.ones(n), B, f, c, 1)  # fmt: skip
+    with pytest.raises(ParameterError, match="k <= "):
+        kernels.rows_norm(_unit_rows(np.random.default_rng(0), n))
 
 
 def _rotations(rng, n):

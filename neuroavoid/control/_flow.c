@@ -51,15 +51,6 @@ static double gram_norm(const double *G) {
     return sqrt(na_fmax(na_fmax(eig[0], eig[1]), na_fmax(eig[2], 0.0))) * (1.0 + 1e-9);
 }
 
-/* ||A||_2 of k unit rows (k x 3), rounded up (gram_norm). */
-static double rows_norm(const double *A, ptrdiff_t k) {
-    double G[9] = {0};
-    for (ptrdiff_t i = 0; i < k; i++)
-        for (int a = 0; a < 3; a++)
-            for (int b = 0; b < 3; b++) G[3 * a + b] += A[3 * i + a] * A[3 * i + b];
-    return gram_norm(G);
-}
-
 /* Only the kept facets carry multipliers to the next tick. */
 static void scatter_facets(double *nu, long long nf, long long above, const double *nus,
                            const long long *idx, ptrdiff_t k) {

@@ -199,5 +199,11 @@ NA_EXPORT double na_k_hull_steps(double *z, double *x, double *nu, double *mu, c
 /* A hull network's Euler step h / eps for ||K||_2 <= k_norm (hull_h_over_eps). */
 NA_EXPORT double na_k_hull_step(double k_norm) { return hull_h_over_eps(k_norm, 1.0); }
 
-/* ||A||_2 of k unit rows A (k x 3), rounded up: a hull network's step (rows_norm). */
-NA_EXPORT double na_k_rows_norm(const double *A, long long k) { return rows_norm(A, k); }
+/* ||A||_2 of k unit rows A (k x 3), rounded up, as a hull flow takes it (hull_columns' Gram
+ * matrix, gram_norm); k <= NA_HULL_ROWS, else -1. */
+NA_EXPORT double na_k_rows_norm(const double *A, long long k) {
+    if (k < 0 || k > NA_HULL_ROWS) return -1.0;
+    hull_cols hc;
+    hull_columns(A, (ptrdiff_t)k, &hc);
+    return gram_norm(hc.G);
+}

@@ -204,7 +204,8 @@ static int hull_paused(na_ctrl *c, long long p, double *lb_out) {
     c->culled[p] = 1;
     c->dist[p] = c->gpnn_bound[p] = lb;
     c->gpnn_res[p] = NAN;
-    for (int j = 0; j < 3; j++) c->O[3 * p + j] = c->gw[4 * p + j], c->C[3 * p + j] = c->gx[3 * p + j];
+    for (int j = 0; j < 3; j++)
+        c->O[3 * p + j] = c->gw[4 * p + j], c->C[3 * p + j] = c->gx[3 * p + j];
     return 1;
 }
 

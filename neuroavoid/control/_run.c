@@ -121,9 +121,9 @@ static double box_gap_of(long long t1, long long t2, const double *x1, const dou
     }
     double dn = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
     if (dn > 0.0) /* the line between the centres */
-        best = na_fmax(best, dn - (h1[0] * fabs(d1[0]) + h1[1] * fabs(d1[1]) + h1[2] * fabs(d1[2]) +
-                                h2[0] * fabs(d2[0]) + h2[1] * fabs(d2[1]) + h2[2] * fabs(d2[2])) /
-                                   dn);
+        best = na_fmax(best, dn - (h1[0] * fabs(d1[0]) + h1[1] * fabs(d1[1]) +
+                                   h1[2] * fabs(d1[2]) + h2[0] * fabs(d2[0]) +
+                                   h2[1] * fabs(d2[1]) + h2[2] * fabs(d2[2])) / dn);
     return best - NA_BOX_SLACK - NA_BOX_FLOAT * (box_reach(t1, a1) + box_reach(t2, a2));
 }
 
@@ -214,8 +214,9 @@ static double link_clearance(const na_run *r, const void *m, const void *d, long
         if (i >= g0 && g == near) continue;
         int cg = (int)r->coll_geom[g];
         if (geom_gap(r, og, cg, clear) >= clear) continue;
-        clear = na_fmin(clear, cg == probe && have_dp ? dp
-                                                      : dist(m, d, og, cg, NA_TRUTH_RANGE_M, NULL));
+        clear = na_fmin(clear, cg == probe && have_dp
+                                   ? dp
+                                   : dist(m, d, og, cg, NA_TRUTH_RANGE_M, NULL));
     }
     return clear;
 }
@@ -324,7 +325,7 @@ static void truth_and_log(na_run *r, const void *m, const void *d, long long k) 
         for (long long ga = r->coll_start[la]; ga < r->coll_start[la + 1]; ga++)
             for (long long gb = r->coll_start[lb]; gb < r->coll_start[lb + 1]; gb++)
                 best = na_fmin(best, capped_distance(r, m, d, (int)r->coll_geom[ga],
-                                                  (int)r->coll_geom[gb], r->self_truth_cap));
+                                                     (int)r->coll_geom[gb], r->self_truth_cap));
         r->log_self_distance[r->n_self_truth * k + q] = best;
     }
     r->log_objective[k] = 0.5 * objective;

@@ -106,10 +106,11 @@ def hull_steps(z, x, nu, mu, A, e, B, f, c, n_steps, capsule=None):
 
 def rows_norm(A) -> float:
     """``||A||_2`` of unit rows ``A`` (k, 3), rounded up: the norm a hull network's Euler step
-    is taken from."""
+    is taken from (at most ``PRUNE_ABOVE`` rows, as a side it steps on)."""
     A = _f64(A)
-    if A.ndim != 2 or A.shape[1] != 3:
-        raise ParameterError(f"rows_norm: A must be (k, 3), got {A.shape}")
+    if A.ndim != 2 or A.shape[1] != 3 or len(A) > CONSTANTS["PRUNE_ABOVE"]:
+        raise ParameterError(f"rows_norm: A must be (k, 3) with k <= "
+                             f"{CONSTANTS['PRUNE_ABOVE']}, got {A.shape}")  # fmt: skip
     return float(_rows_norm(address(A), len(A)))
 
 
